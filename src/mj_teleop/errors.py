@@ -1,0 +1,49 @@
+"""The package's small error hierarchy (STYLE.md §6).
+
+``MjTeleopError`` is the base.  ``SceneError`` is also a ``ValueError``: it is
+raised for bad user input and always names the file, the field, the value and
+what would be accepted.  ``DivergenceError`` carries the partial trajectory of
+a run that was stopped.  ``DependencyNotInstalled`` says how to install what
+is missing.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+
+class MjTeleopError(Exception):
+    """Base class of every error mj-teleop raises on purpose."""
+
+
+class SceneError(MjTeleopError, ValueError):
+    """Bad user input: a scene file, a ``--set`` override or a flag."""
+
+
+class DependencyNotInstalled(MjTeleopError, ImportError):
+    """An optional dependency is missing; the message is the install command."""
+
+
+class RenderError(MjTeleopError):
+    """Offscreen rendering could not be set up (no GL backend, buffer too small)."""
+
+
+class DivergenceError(MjTeleopError):
+    """The closed loop blew up: a signal became non-finite or left its bound.
+
+    Attributes:
+      time: simulated time (s) of the first bad sample.
+      signal: the name of the offending signal.
+      value: its value there.
+      trajectory: the run up to (excluding) the bad sample, a ``Trajectory``.
+    """
+
+    def __init__(self, time: float, signal: str, value: float, trajectory: Any = None):
+        self.time = time
+        self.signal = signal
+        self.value = value
+        self.trajectory = trajectory
+        super().__init__(
+            f"simulation diverged at t = {time:.6g} s: {signal} = {value!r} "
+            "(non-finite or beyond its bound); the trajectory up to that point was kept"
+        )

@@ -1,0 +1,108 @@
+"""The human operator: a torque profile on the master, or an impedance tracking an intent.
+
+    force:      f_h(t) = profile(t)                                  (N·m)
+    impedance:  f_h = K_h (x_d(t) - x_m) - B_h ẋ_m,  x_d(t) = profile(t)  (rad)
+
+Profiles are evaluated for the whole run at once (``profile_values``), so the
+control loop only indexes an array.  In the simulator the impedance
+operator's -K_h x_m - B_h ẋ_m part is integrated implicitly like the
+controllers' (the human's hand is an actuator, plant.py).  Pure numpy.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from pathlib import Path
+
+import numpy as np
+
+from mj_teleop.errors import SceneError
+from mj_teleop.scene import HumanConfig
+
+
+def load_trace(path: Path, source: str = "") -> tuple[np.ndarray, np.ndarray]:
+    """Read a CSV of (t, value) rows; a header row is allowed.
+
+    Raises:
+      SceneError: naming the scene, the field ``human.file``, the file and the row.
+    """
+    where = f"{source}: human.file = {str(path)!r}" if source else f"human.file = {str(path)!r}"
+    try:
+        with open(path, newline="", encoding="utf-8") as fh:
+            rows = list(csv.reader(fh))
+    except OSError as exc:
+        raise SceneError(f"{where}: cannot read the trace: {exc.strerror}") from None
+    except UnicodeDecodeError:
+        raise SceneError(f"{where}: not a text CSV file") from None
+    ts, vs = [], []
+    for i, row in enumerate(rows, start=1):
+        if not row or all(not c.strip() for c in row):
+            continue
+        if len(row) < 2:
+            raise SceneError(f"{where}: row {i}: expected two columns t, value; got {row!r}")
+        try:
+            t, v = float(row[0]), float(row[1])
+        except ValueError:
+            if i == 1 and not ts:
+                continue  # header
+            raise SceneError(f"{where}: row {i}: not numbers: {row!r}") from None
+        if not (math.isfinite(t) and math.isfinite(v)):
+            raise SceneError(f"{where}: row {i}: non-finite value {row!r}")
+        ts.append(t)
+        vs.append(v)
+    if len(ts) < 2:
+        raise SceneError(f"{where}: a trace needs at least two rows of t, value")
+    t_arr = np.asarray(ts)
+    if np.any(np.diff(t_arr) <= 0):
+        bad = int(np.argmax(np.diff(t_arr) <= 0)) + 2
+        raise SceneError(f"{where}: times must increase strictly (row {bad} does not)")
+    return t_arr, np.asarray(vs)
+
+
+def multisine_phases(n: int, seed: int) -> np.ndarray:
+    """Random phases for an n-component multisine, fixed by the scene's seed."""
+    return np.random.default_rng(seed).uniform(0.0, 2.0 * np.pi, size=n)
+
+
+def profile_values(human: HumanConfig, t: np.ndarray, seed: int = 0,
+                   trace: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
+    """The human profile (torque, or intended angle) at the times ``t``.
+
+    Args:
+      human: the ``[human]`` section.
+      t: sample times (s).
+      seed: the scene's seed (multisine phases).
+      trace: the (t, value) arrays of a ``trace`` profile (linear
+        interpolation, held at the ends).
+    """
+    h = human
+    t = np.asarray(t, dtype=float)
+    if h.profile == "constant":
+        return np.full_like(t, h.value)
+    if h.profile == "step":
+        return np.where(t >= h.t_start, h.value, 0.0)
+    if h.profile == "ramp":
+        up = np.clip((t - h.t_start) / h.rise, 0.0, 1.0) if h.rise > 0 else (t >= h.t_start) * 1.0
+        if h.t_stop >= 0:
+            down = (np.clip(1.0 - (t - h.t_stop) / h.rise, 0.0, 1.0) if h.rise > 0
+                    else (t < h.t_stop) * 1.0)
+            up = np.minimum(up, down)
+        return h.value * up
+    if h.profile == "sine":
+        return h.offset + h.amplitude * np.sin(2.0 * np.pi * h.frequency * t + h.phase)
+    if h.profile == "multisine":
+        f = np.asarray(h.frequencies)
+        ph = multisine_phases(len(f), seed)
+        return h.offset + h.amplitude * np.sin(2.0 * np.pi * f[None, :] * t[:, None]
+                                               + ph[None, :]).sum(axis=1)
+    if h.profile == "chirp":
+        from scipy.signal import chirp
+
+        return h.offset + h.amplitude * chirp(t, f0=h.f0, t1=h.t1, f1=h.f1, method="linear",
+                                              phi=-90.0)
+    if h.profile == "trace":
+        if trace is None:
+            raise ValueError("a trace profile needs the trace's (t, value) arrays")
+        return np.interp(t, trace[0], trace[1])
+    raise ValueError(f"unknown profile {h.profile!r}")  # scene.py validates first

@@ -1,0 +1,154 @@
+"""The plant: the master and slave arms of eqs. (1)-(2) and the wall, in MuJoCo.
+
+``Plant(scene)`` loads ``models/teleop.xml``, applies the scene (inertia,
+damping, gains, wall pose and compliance, dt) and resolves every name to an
+id once.  It is the only module that steps MuJoCo.
+
+Two facts the rest of the package relies on:
+
+* **Inertia.** The links' mass and inertia are scaled so that the inertia
+  about each joint equals the scene's m exactly (the mesh only sets the
+  shape), so MuJoCo's mass matrix is diag(m_m, m_s) plus the wall plate.
+* **Torque applied over a step.** Each motor is a general actuator with an
+  affine bias b0 + b1 x + b2 v (b1 = -K, b2 = -B).  Under ``implicitfast``
+  MuJoCo integrates M (v' - v)/dt = u + f - c v' with the bias's velocity
+  term at the *new* velocity v', while ``actuator_force`` is evaluated at the
+  old one.  The torque actually applied is therefore
+  ``actuator_force + b2 * (v' - v)`` (``applied_torques``); the observers use
+  that, and the human's torque f_h is measured the same way.
+"""
+
+from __future__ import annotations
+
+import math
+
+import mujoco
+import numpy as np
+
+from mj_teleop._resources import model_path
+from mj_teleop.scene import Scene
+
+#: Tip sphere radius and wall plate half-thickness (m); match models/teleop.xml.
+TIP_RADIUS = 0.008
+PLATE_HALF_THICKNESS = 0.003
+#: The link length the mesh was made for (scripts/make_meshes.py).
+MESH_LENGTH = 0.1
+
+
+class Plant:
+    """The MuJoCo model and data of one scene, with ids resolved once.
+
+    Attributes:
+      model, data: the ``mujoco.MjModel`` / ``MjData``.
+      qm, qs: qpos addresses of the master and slave hinges (also their dof ids).
+      act_m, act_s, act_h: actuator ids of the master motor, slave motor, human hand.
+      b2_m, b2_s, b2_h: the velocity coefficients of their biases (-B_m, -B_s, -B_h).
+    """
+
+    def __init__(self, scene: Scene):
+        self.scene = scene
+        spec = mujoco.MjSpec.from_file(str(model_path()))
+        ell = scene.plant.link_length
+        scale = ell / MESH_LENGTH
+        spec.mesh("link_mesh").scale = [scale, 1.0, 1.0]
+        for side in ("master", "slave"):
+            spec.geom(f"{side}_tip").pos = [ell, 0.0, 0.0]
+            spec.site(f"{side}_tip_site").pos = [ell, 0.0, 0.0]
+        self.model = model = spec.compile()
+        self.data = mujoco.MjData(model)
+        m, d = model, self.data
+
+        def jid(name: str) -> int:
+            return mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, name)
+
+        def bid(name: str) -> int:
+            return mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, name)
+
+        def aid(name: str) -> int:
+            return mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, name)
+
+        self.j_m, self.j_s, self.j_w = jid("master_hinge"), jid("slave_hinge"), jid("wall_slide")
+        self.qm, self.qs = int(m.jnt_qposadr[self.j_m]), int(m.jnt_qposadr[self.j_s])
+        self.dm, self.ds = int(m.jnt_dofadr[self.j_m]), int(m.jnt_dofadr[self.j_s])
+        self.dw = int(m.jnt_dofadr[self.j_w])
+        self.act_m, self.act_s, self.act_h = aid("master_motor"), aid("slave_motor"), aid("human_hand")
+        self.body_master, self.body_slave = bid("master_link"), bid("slave_link")
+        self.body_wall, self.body_mount = bid("wall"), bid("wall_mount")
+        self.tip_site_m = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, "master_tip_site")
+        self.tip_site_s = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, "slave_tip_site")
+
+        p, c, w, h = scene.plant, scene.controller, scene.wall, scene.human
+        m.opt.timestep = scene.sim.dt
+        m.opt.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+        self._set_joint_inertia(self.body_master, self.dm, p.m_m)
+        self._set_joint_inertia(self.body_slave, self.ds, p.m_s)
+        m.dof_damping[self.dm] = p.c_m
+        m.dof_damping[self.ds] = p.c_s
+        # Eqs. (14)/(26): the local -K x - B xdot as the actuators' affine bias.
+        m.actuator_biasprm[self.act_m, :3] = (0.0, -c.K_m, -c.B_m)
+        m.actuator_biasprm[self.act_s, :3] = (0.0, -c.K_s, -c.B_s)
+        if h.kind == "impedance":
+            m.actuator_biasprm[self.act_h, :3] = (0.0, -h.K_h, -h.B_h)
+        else:
+            m.actuator_biasprm[self.act_h, :3] = (0.0, 0.0, 0.0)
+        self.b2_m = float(m.actuator_biasprm[self.act_m, 2])
+        self.b2_s = float(m.actuator_biasprm[self.act_s, 2])
+        self.b2_h = float(m.actuator_biasprm[self.act_h, 2])
+
+        # The wall: plate pose from the contact angle, spring-damper mount in N/m, N*s/m.
+        a = w.angle
+        base = m.body_pos[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "slave_base")]
+        tangent = np.array([-math.sin(a), math.cos(a), 0.0])
+        tip = base + ell * np.array([math.cos(a), math.sin(a), 0.0])
+        m.body_pos[self.body_mount] = tip + (TIP_RADIUS + PLATE_HALF_THICKNESS) * tangent
+        half = 0.5 * (a + math.pi / 2)
+        m.body_quat[self.body_mount] = (math.cos(half), 0.0, 0.0, math.sin(half))
+        m.jnt_stiffness[self.j_w] = w.stiffness
+        m.dof_damping[self.dw] = w.damping
+        m.body_mass[self.body_wall] = w.mass
+        # The tip-plate contact: as stiff as the step allows (time constant 2 dt).
+        m.pair_solref[0, 0] = max(m.pair_solref[0, 0], 2.0 * scene.sim.dt)
+        if not w.enabled:
+            m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
+        mujoco.mj_setConst(m, d)
+        mujoco.mj_resetData(m, d)
+        mujoco.mj_forward(m, d)
+
+    def _set_joint_inertia(self, body: int, dof: int, target: float) -> None:
+        """Scale a link's mass and inertia so its inertia about the joint is ``target``."""
+        m = self.model
+        axis = m.jnt_axis[m.dof_jntid[dof]]
+        rot = np.zeros(9)
+        mujoco.mju_quat2Mat(rot, m.body_iquat[body])
+        rot = rot.reshape(3, 3)
+        inertia = rot @ np.diag(m.body_inertia[body]) @ rot.T
+        r = m.body_ipos[body] - m.jnt_pos[m.dof_jntid[dof]]
+        r_perp = r - axis * (axis @ r)
+        about_joint = axis @ inertia @ axis + m.body_mass[body] * (r_perp @ r_perp)
+        k = target / about_joint
+        m.body_mass[body] *= k
+        m.body_inertia[body] *= k
+
+    # -- state -----------------------------------------------------------------
+
+    def mass_matrix(self) -> np.ndarray:
+        """MuJoCo's dense joint-space mass matrix (nv x nv)."""
+        out = np.zeros((self.model.nv, self.model.nv))
+        mujoco.mj_fullM(self.model, self.data, out)
+        return out
+
+    def contact_torque(self) -> float:
+        """f_e: the torque MuJoCo's contact exerts on the slave, positive opposing +x (eq. 2)."""
+        return -float(self.data.qfrc_constraint[self.ds])
+
+    def tip_positions(self) -> tuple[np.ndarray, np.ndarray]:
+        """World positions of the master's and slave's tip sites (after ``mj_forward``)."""
+        return (self.data.site_xpos[self.tip_site_m].copy(),
+                self.data.site_xpos[self.tip_site_s].copy())
+
+    def set_state(self, x_m: float, x_s: float, v_m: float = 0.0, v_s: float = 0.0) -> None:
+        """Put the arms at the given angles and velocities (for playback and tests)."""
+        d = self.data
+        d.qpos[self.qm], d.qpos[self.qs] = x_m, x_s
+        d.qvel[self.dm], d.qvel[self.ds] = v_m, v_s
+        mujoco.mj_forward(self.model, d)

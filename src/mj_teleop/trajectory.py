@@ -1,0 +1,127 @@
+"""A closed-loop run as data: equal-length columns, validated, saved byte-for-byte reproducibly.
+
+Compute first, then present (STYLE.md §4): ``simulate.run`` returns a
+``Trajectory``; metrics, the CLI's files, video and rerun consume it.
+
+Columns (index k is tick k, time t_k = k dt; states are at the start of the step):
+
+    t                 time (s)
+    x_m, x_s          joint angles (rad), positive toward the wall
+    v_m, v_s          joint velocities (rad/s)
+    x_m_T, x_s_T      the master angle as received at the slave (x_m delayed by T1),
+                      the slave angle as received at the master (x_s delayed by T2)
+    v_m_T, v_s_T      the same for the velocities
+    u_m, u_s          the control torque actually applied over the step (N·m)
+    f_h               the human torque applied over the step (N·m), eq. (1)
+    f_h_hat           the master observer's estimate used in the step, eqs. (5)-(7)
+    f_e               the torque MuJoCo's contact exerts on the slave, opposing +x, eq. (2)
+    f_e_hat           the slave observer's estimate used in the step
+    f_e_hat_T         f_e_hat as received at the master (delayed by T2)
+    f_h_hat_T         f_h_hat as received at the slave (delayed by T1)
+    s_m, s_s          the sliding variables s1, s2 of eqs. (16), (25) (0 for pd)
+    wall_x            the wall plate's displacement (m)
+    contact           bool: the contact exerted a force over the step
+"""
+
+from __future__ import annotations
+
+import io
+import os
+import tempfile
+import zipfile
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+#: The columns every trajectory carries, in file order.
+COLUMNS: tuple[str, ...] = (
+    "t", "x_m", "x_s", "v_m", "v_s", "x_m_T", "x_s_T", "v_m_T", "v_s_T", "u_m", "u_s",
+    "f_h", "f_h_hat", "f_e", "f_e_hat", "f_h_hat_T", "f_e_hat_T", "s_m", "s_s", "wall_x",
+    "contact",
+)
+
+# A fixed timestamp makes the zip bytes depend on the data only.
+_ZIP_DATE = (1980, 1, 1, 0, 0, 0)
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """The columns of one run (``COLUMNS``) and the scene TOML that made it."""
+
+    columns: Mapping[str, np.ndarray]
+    scene_toml: str = ""
+    complete: bool = True
+    meta: Mapping[str, str] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        missing = [c for c in COLUMNS if c not in self.columns]
+        if missing:
+            raise ValueError(f"trajectory is missing columns: {', '.join(missing)}")
+        n = len(self.columns["t"])
+        for name, col in self.columns.items():
+            if col.ndim != 1 or len(col) != n:
+                raise ValueError(f"column {name!r} has shape {col.shape}, expected ({n},)")
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        return self.columns[name]
+
+    def __getattr__(self, name: str) -> np.ndarray:
+        cols = self.__dict__.get("columns")
+        if cols is not None and name in cols:
+            return cols[name]
+        raise AttributeError(name)
+
+    def __len__(self) -> int:
+        return len(self.columns["t"])
+
+    @property
+    def dt(self) -> float:
+        t = self.columns["t"]
+        return float(t[1] - t[0]) if len(t) > 1 else 0.0
+
+    def save(self, path: str | Path) -> Path:
+        """Write an ``.npz`` whose bytes depend only on the data (atomic: temp then rename)."""
+        path = Path(path)
+        arrays = {c: np.ascontiguousarray(self.columns[c]) for c in COLUMNS}
+        arrays["scene_toml"] = np.array(self.scene_toml)
+        arrays["complete"] = np.array(self.complete)
+        buf = io.BytesIO()
+        with zipfile.ZipFile(buf, "w", compression=zipfile.ZIP_STORED) as zf:
+            for name, arr in arrays.items():
+                info = zipfile.ZipInfo(f"{name}.npy", date_time=_ZIP_DATE)
+                info.external_attr = 0o644 << 16
+                data = io.BytesIO()
+                np.lib.format.write_array(data, arr, allow_pickle=False)
+                zf.writestr(info, data.getvalue())
+        atomic_write_bytes(path, buf.getvalue())
+        return path
+
+    @classmethod
+    def load(cls, path: str | Path) -> Trajectory:
+        with np.load(path, allow_pickle=False) as z:
+            cols = {c: z[c] for c in COLUMNS}
+            scene_toml = str(z["scene_toml"]) if "scene_toml" in z else ""
+            complete = bool(z["complete"]) if "complete" in z else True
+        return cls(columns=cols, scene_toml=scene_toml, complete=complete)
+
+
+def atomic_write_bytes(path: Path, data: bytes) -> None:
+    """Write ``data`` to ``path`` via a temporary file in the same folder, then rename."""
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def atomic_write_text(path: Path, text: str) -> None:
+    atomic_write_bytes(path, text.encode("utf-8"))
