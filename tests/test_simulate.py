@@ -1,0 +1,137 @@
+"""The closed loop in MuJoCo against the paper's equations and MuJoCo's own contact force.
+
+References used here, all independent of the code under test:
+  * scipy's ZOH discretisation of L/(s + L) (eqs. 34-35) applied to the true
+    torques (f_h as applied by the hand actuator, f_e as MuJoCo's contact
+    constraint force on the slave joint);
+  * the error transfer s/(s + L) implied by (34) for a sine;
+  * the steady states of the desired models (21), (28), and of the PD loop;
+  * the definition of the delay, x^T(t) = x(t - T).
+"""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy import signal
+
+import mj_teleop as mt
+from mj_teleop.trajectory import COLUMNS
+
+SCENES = sorted((Path(__file__).resolve().parents[1] / "scenes").glob("*.toml"))
+
+
+def zoh_lowpass(f: np.ndarray, L: float, dt: float) -> np.ndarray:
+    num, den, _ = signal.cont2discrete(([L], [1.0, L]), dt, method="zoh")
+    return signal.lfilter(num.ravel(), den, f)
+
+
+def run(name: str, *overrides: str) -> mt.Trajectory:
+    return mt.run(mt.load_scene(name, list(overrides)))
+
+
+def test_at_rest_with_no_human_torque_everything_stays_exactly_zero():
+    traj = run("contact_wall", "human.value=0.0", "sim.duration=2.0")
+    for name in COLUMNS:
+        if name != "t":
+            assert np.all(traj[name] == 0), name
+
+
+def test_constant_human_torque_is_estimated_to_one_ppm_within_3_s():
+    traj = run("free_motion", "human.profile=constant", "human.value=0.2", "sim.duration=3.0")
+    rel = np.abs(traj.f_h - traj.f_h_hat) / 0.2
+    assert np.all(traj.f_h == 0.2)
+    assert rel[-1] < 1e-6
+    # Eq. (9) with f' = 0: the error decays as exp(-L t), sample for sample.
+    k = np.arange(len(traj))
+    alpha = np.exp(-12.0 * traj.dt)
+    np.testing.assert_allclose(rel[:1000], alpha ** k[:1000], rtol=1e-6)
+
+
+def test_sine_estimation_error_has_the_amplitude_of_s_over_s_plus_L():
+    A, freq, L = 0.2, 0.5, 12.0
+    traj = run("free_motion", f"human.amplitude={A}", f"human.frequency={freq}",
+               "sim.duration=12.0")
+    w = 2 * np.pi * freq
+    steady = traj.t >= 4.0  # 48 observer time constants
+    t, e = traj.t[steady], (traj.f_h - traj.f_h_hat)[steady]
+    # Least-squares fit of e = a sin(wt) + b cos(wt) over whole periods.
+    basis = np.column_stack([np.sin(w * t), np.cos(w * t)])
+    (a, b), *_ = np.linalg.lstsq(basis, e, rcond=None)
+    expected = A * w / np.sqrt(w**2 + L**2)
+    assert np.hypot(a, b) == pytest.approx(expected, rel=0.02)
+
+
+def test_environment_estimate_is_the_lowpass_of_mujocos_contact_torque():
+    traj = run("contact_wall")
+    scene = mt.load_scene("contact_wall")
+    assert traj.contact.any() and (~traj.contact).any()
+    ref = zoh_lowpass(traj.f_e, scene.controller.L_e, scene.sim.dt)
+    peak = np.abs(traj.f_e).max()
+    assert np.abs(traj.f_e_hat - ref).max() <= 0.01 * peak
+    # And, while the push is held (t_stop = 8 s) and the contact settled, it reaches it.
+    held = (traj.t > 7.0) & (traj.t < 8.0)
+    assert traj.contact[held].all()
+    assert np.all(np.abs(traj.f_e_hat[held] - traj.f_e[held]) <= 0.01 * np.abs(traj.f_e[held]))
+
+
+def test_human_estimate_is_the_lowpass_of_the_applied_torque_under_stiff_gains():
+    """paper_table2: an impedance hand (implicit B_h) on a master with B/m = 2.5e5 1/s.
+
+    Using ``actuator_force`` (evaluated at the old velocity) instead of the
+    torque actually applied would be off by B dv, some 250 times the inertial term.
+    """
+    traj = run("paper_table2", "sim.duration=10.0")
+    ref = zoh_lowpass(traj.f_h, 12.0, 1e-3)
+    assert np.abs(traj.f_h_hat - ref).max() <= 1e-6 * np.abs(traj.f_h).max()
+
+
+@pytest.mark.parametrize("kind, theta", [("smc", 0.6), ("smc", 0.3), ("pd", 0.0)])
+def test_contact_steady_state_follows_the_desired_models_21_28(kind, theta):
+    f_h = 0.3
+    traj = run("contact_wall", f"controller.kind={kind}", f"controller.theta_m={theta}",
+               f"controller.theta_s={theta}", "human.t_stop=-1.0", "sim.duration=15.0")
+    K = 0.85
+    assert traj.contact[-1] and traj.f_h[-1] == f_h
+    gap = traj.x_m[-1] - traj.x_s[-1]
+    expected_gap = (1 - theta) * f_h / K if kind == "smc" else f_h / K
+    assert gap == pytest.approx(expected_gap, rel=0.02)
+    assert traj.f_e[-1] == pytest.approx(f_h, rel=0.02)
+
+
+def test_delays_are_exact_sample_for_sample_with_T1_not_T2():
+    traj = run("free_motion", "channel.T1=0.137", "channel.T2=0.3", "sim.duration=2.0")
+    n1, n2 = 137, 300
+    np.testing.assert_array_equal(traj.x_m_T[n1:], traj.x_m[:-n1])
+    np.testing.assert_array_equal(traj.v_m_T[n1:], traj.v_m[:-n1])
+    np.testing.assert_array_equal(traj.f_h_hat_T[n1:], traj.f_h_hat[:-n1])
+    np.testing.assert_array_equal(traj.x_s_T[n2:], traj.x_s[:-n2])
+    np.testing.assert_array_equal(traj.f_e_hat_T[n2:], traj.f_e_hat[:-n2])
+    # Before the first sample arrives the receiver sees the sender's initial state.
+    assert np.all(traj.x_m_T[:n1] == traj.x_m[0]) and np.all(traj.x_s_T[:n2] == traj.x_s[0])
+    assert np.abs(traj.x_m).max() > 0.01  # the signals do move
+
+
+def test_paper_table2_runs_its_full_duration_finite_and_bounded():
+    scene = mt.load_scene("paper_table2")
+    traj = mt.run(scene)
+    assert traj.complete and len(traj) == scene.sim.n_steps
+    for name in COLUMNS:
+        assert np.all(np.isfinite(traj[name].astype(float))), name
+    amplitude = scene.human.amplitude
+    assert np.abs(traj.x_m).max() < 1.5 * amplitude
+    assert np.abs(traj.x_s).max() < 1.5 * amplitude
+    # The slave follows the master (delayed by T1) through the whole run.
+    assert np.sqrt(np.mean((traj.x_s - traj.x_m_T) ** 2)) < 0.2 * amplitude
+
+
+@pytest.mark.parametrize("path", SCENES, ids=[p.stem for p in SCENES])
+def test_every_shipped_scene_runs_finite_and_bit_identically(path, tmp_path):
+    scene = mt.load_scene(path)
+    a = mt.run(scene).save(tmp_path / "a.npz")
+    b = mt.run(mt.load_scene(path)).save(tmp_path / "b.npz")
+    assert a.read_bytes() == b.read_bytes()
+    traj = mt.Trajectory.load(a)
+    assert len(traj) == scene.sim.n_steps
+    for name in COLUMNS:
+        assert np.all(np.isfinite(traj[name].astype(float))), name
