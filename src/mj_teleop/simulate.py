@@ -93,7 +93,7 @@ def run(scene: Scene, progress: Callable[[int, int], None] | None = None) -> Tra
     n = scene.sim.n_steps
     dt = scene.sim.dt
     t = np.arange(n) * dt
-    ctrl_h = human_command(scene, t)
+    ctrl_h = human_command(scene, t).tolist()
     c = scene.controller
     obs_h, obs_e = make_observers(scene)
     con_m, con_s = make_controllers(scene)
@@ -114,8 +114,9 @@ def run(scene: Scene, progress: Callable[[int, int], None] | None = None) -> Tra
     bad_warnings = int(d.warning[mujoco.mjtWarning.mjWARN_BADQACC].number)
 
     for k in range(n):
-        # 1. Read the arms.
-        x_m, v_m, x_s, v_s = qpos[qm], qvel[dm], qpos[qs], qvel[ds]
+        # 1. Read the arms (as Python floats: cheaper arithmetic than numpy scalars).
+        q, v = qpos.tolist(), qvel.tolist()
+        x_m, v_m, x_s, v_s = q[qm], v[dm], q[qs], v[ds]
         fh_hat, fe_hat = obs_h.f_hat, obs_e.f_hat
         s_m, s_s = con_m.s, con_s.s
         # 2. The channel (section 2.2).
@@ -129,17 +130,18 @@ def run(scene: Scene, progress: Callable[[int, int], None] | None = None) -> Tra
         # 4. Physics.
         step(m, d)
         # 5. What was applied over the step, then the observers and sliding variables.
-        v_m1, v_s1 = qvel[dm], qvel[ds]
-        u_m = act_force[am] + b2_m * (v_m1 - v_m)
-        u_s = act_force[as_] + b2_s * (v_s1 - v_s)
-        f_h = act_force[ah] + b2_h * (v_m1 - v_m)
-        f_e = -qfrc_con[ds]
+        v1, fa = qvel.tolist(), act_force.tolist()
+        v_m1, v_s1 = v1[dm], v1[ds]
+        u_m = fa[am] + b2_m * (v_m1 - v_m)
+        u_s = fa[as_] + b2_s * (v_s1 - v_s)
+        f_h = fa[ah] + b2_h * (v_m1 - v_m)
+        f_e = -qfrc_con.item(ds)
         obs_h.update(v_m, v_m1, u_m)
         obs_e.update(v_s, v_s1, u_s)
         con_m.update(v_m1, u_m, fh_hat)
         con_s.update(v_s1, u_s, fe_hat)
         append((x_m, x_s, v_m, v_s, xmT, xsT, vmT, vsT, u_m, u_s, f_h, fh_hat, f_e, fe_hat,
-                fhT, feT, s_m, s_s, qpos[qw], f_e != 0.0))
+                fhT, feT, s_m, s_s, q[qw], f_e != 0.0))
         if (k + 1) % _CHECK_EVERY == 0 or k + 1 == n:
             bad = _first_bad(rows)
             warn = int(d.warning[mujoco.mjtWarning.mjWARN_BADQACC].number)
