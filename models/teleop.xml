@@ -36,7 +36,7 @@
     <mesh name="link_mesh" file="link.stl"/>
     <texture name="grid_tex" type="2d" builtin="checker" rgb1="0.93 0.93 0.93" rgb2="0.85 0.85 0.87"
              width="256" height="256"/>
-    <material name="floor_mat" texture="grid_tex" texrepeat="12 12" reflectance="0"/>
+    <material name="floor_mat" rgba="0.90 0.90 0.91 1" reflectance="0"/>
     <material name="master_mat" rgba="0.20 0.45 0.80 1"/>
     <material name="slave_mat" rgba="0.85 0.40 0.15 1"/>
     <material name="hub_mat" rgba="0.25 0.25 0.28 1"/>
@@ -83,11 +83,11 @@
     <!-- Pose set from [wall] angle at load: local +x is the direction the tip
          moves at first contact, so the slide joint pushes straight back. -->
     <body name="wall_mount" pos="0.2955 0.0376 0" quat="0.5319 0 0 0.8468">
-      <geom name="wall_mount_geom" class="visual" type="box" size="0.004 0.03 0.012" pos="0.03 0 0"
+      <geom name="wall_mount_geom" class="visual" type="box" size="0.004 0.055 0.012" pos="0.03 0 0"
             material="mount_mat"/>
       <body name="wall">
         <joint name="wall_slide" type="slide" axis="1 0 0" stiffness="100" damping="1"/>
-        <geom name="wall_plate" type="box" size="0.003 0.025 0.012" contype="0" conaffinity="0"
+        <geom name="wall_plate" type="box" size="0.003 0.05 0.012" contype="0" conaffinity="0"
               mass="0.01" material="wall_mat"/>
       </body>
     </body>
