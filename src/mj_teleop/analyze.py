@@ -227,10 +227,10 @@ def _fig_llewellyn(scene: Scene, report: dict[str, Any]) -> Any:
               "without": "without (smc, θ = 0)", "pd": "PD, true forces (Fig. 7)"}
     fig = Figure(figsize=(7.5, 8.5))
     axes = fig.subplots(3, 1, sharex=True)
+    styles = {"with": "-", "without": "--", "pd": ":"}  # η of "with" = "without" if θ_m = θ_s
     for name, v in report["variants"].items():
-        axes[0].plot(v.w, v.re_h11, label=labels[name])
-        axes[1].plot(v.w, v.re_h22, label=labels[name])
-        axes[2].plot(v.w, v.eta, label=labels[name])
+        for ax, y in zip(axes, (v.re_h11, v.re_h22, v.eta), strict=True):
+            ax.plot(v.w, y, styles[name], label=labels[name])
     titles = ("a  Re h11 (N·m·s/rad)", "b  Re h22 (rad/(N·m·s))", "c  η(ω)")
     for ax, title in zip(axes, titles, strict=True):
         ax.set_xscale("log")
