@@ -28,7 +28,7 @@
   <visual>
     <global offwidth="1920" offheight="1080" azimuth="90" elevation="-55"/>
     <quality shadowsize="0" offsamples="0"/>
-    <headlight ambient="0.45 0.45 0.45" diffuse="0.5 0.5 0.5" specular="0.1 0.1 0.1"/>
+    <headlight ambient="0.30 0.30 0.30" diffuse="0.35 0.35 0.35" specular="0.1 0.1 0.1"/>
     <map znear="0.01"/>
   </visual>
 
@@ -36,7 +36,7 @@
     <mesh name="link_mesh" file="link.stl"/>
     <texture name="grid_tex" type="2d" builtin="checker" rgb1="0.93 0.93 0.93" rgb2="0.85 0.85 0.87"
              width="256" height="256"/>
-    <material name="floor_mat" rgba="0.90 0.90 0.91 1" reflectance="0"/>
+    <material name="floor_mat" rgba="0.80 0.80 0.82 1" specular="0.05" reflectance="0"/>
     <material name="master_mat" rgba="0.20 0.45 0.80 1"/>
     <material name="slave_mat" rgba="0.85 0.40 0.15 1"/>
     <material name="hub_mat" rgba="0.25 0.25 0.28 1"/>
@@ -51,9 +51,10 @@
   </default>
 
   <worldbody>
-    <light name="key_light" pos="0 -0.3 1.2" dir="0 0.25 -1" directional="true" castshadow="false"/>
+    <light name="key_light" pos="0 -0.3 1.2" dir="0 0.25 -1" directional="true" castshadow="false"
+           diffuse="0.45 0.45 0.45" specular="0.2 0.2 0.2"/>
     <geom name="floor" class="visual" type="plane" pos="0 0 -0.02" size="0.6 0.4 0.01" material="floor_mat"/>
-    <camera name="overview" pos="0 -0.42 0.55" xyaxes="1 0 0 0 0.79 0.61" fovy="45"/>
+    <camera name="overview" pos="0.05 -0.24 0.40" xyaxes="1 0 0 0 0.8192 0.5735" fovy="45"/>
     <camera name="top" pos="0 0.05 0.75" xyaxes="1 0 0 0 1 0" fovy="45"/>
 
     <body name="master_base" pos="-0.2 0 0">

@@ -1,0 +1,47 @@
+"""A dependency-free progress line on stderr, shown only when stderr is a terminal."""
+
+from __future__ import annotations
+
+import sys
+import time
+from typing import TextIO
+
+
+class ProgressBar:
+    """``bar(done, total)`` redraws one ``\\r`` line; ``close()`` ends it.
+
+    Redraws at most every ``min_interval`` seconds (and always on the last call).
+    """
+
+    WIDTH = 30
+
+    def __init__(self, label: str, stream: TextIO | None = None, min_interval: float = 0.1):
+        self.label = label
+        self.stream = stream if stream is not None else sys.stderr
+        self.min_interval = min_interval
+        self._last = -1.0
+        self._shown = False
+
+    @classmethod
+    def maybe(cls, label: str) -> ProgressBar | None:
+        """A bar on stderr if it is a terminal, else None (nothing is printed)."""
+        isatty = getattr(sys.stderr, "isatty", None)
+        return cls(label) if isatty is not None and isatty() else None
+
+    def __call__(self, done: int, total: int) -> None:
+        now = time.monotonic()
+        if done < total and now - self._last < self.min_interval:
+            return
+        self._last = now
+        frac = min(1.0, done / total) if total > 0 else 1.0
+        filled = int(round(frac * self.WIDTH))
+        bar = "#" * filled + "-" * (self.WIDTH - filled)
+        self.stream.write(f"\r{self.label} [{bar}] {100 * frac:5.1f}%")
+        self.stream.flush()
+        self._shown = True
+
+    def close(self) -> None:
+        if self._shown:
+            self.stream.write("\n")
+            self.stream.flush()
+            self._shown = False
