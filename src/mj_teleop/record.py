@@ -1,0 +1,256 @@
+"""A rerun recording (``.rrd``) of a run: every signal, the 3D scene, the video.
+
+Compute first, then present (STYLE.md §4): everything is logged from a
+finished ``Trajectory`` as whole columns (``send_columns``), one call per
+entity, on a ``sim_time`` timeline in seconds; every tick is kept.
+
+Entities:
+
+    signals/<group>/<column>   each column of trajectory.npz as a scalar series
+                               (groups: position, velocity, control, force,
+                               sliding, wall)
+    world/master, world/slave  the arms' bases (static); .../link the link mesh
+                               rotating about z by x_m / x_s; .../ghost the
+                               delayed counterpart (x_s^T on the master's base,
+                               x_m^T on the slave's), translucent
+    world/wall_mount/plate     the wall plate (a box), sliding by wall_x
+    world/contact_force        the force f_e / link_length on the slave's tip
+    scene                      the resolved scene TOML (a text document)
+    video                      the MP4, if one was made, in step with sim_time
+
+Nothing is sent anywhere: the stream's only sink is the file (no viewer is
+spawned, no port is opened).  Rerun's usage analytics live in its viewer,
+which this never starts.  The file is written under a temporary name in the
+target folder and renamed when complete.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from mj_teleop.scene import Scene
+from mj_teleop.trajectory import COLUMNS, Trajectory
+
+TIMELINE = "sim_time"
+
+#: Which plot group each trajectory column is logged under.
+GROUPS: dict[str, str] = {
+    "x_m": "position", "x_s": "position", "x_m_T": "position", "x_s_T": "position",
+    "v_m": "velocity", "v_s": "velocity", "v_m_T": "velocity", "v_s_T": "velocity",
+    "u_m": "control", "u_s": "control",
+    "f_h": "force", "f_h_hat": "force", "f_e": "force", "f_e_hat": "force",
+    "f_h_hat_T": "force", "f_e_hat_T": "force",
+    "s_m": "sliding", "s_s": "sliding",
+    "wall_x": "wall", "contact": "wall",
+}
+
+_BLUE, _ORANGE = (51, 115, 204), (217, 102, 38)
+_COLOURS = {"_m": _BLUE, "_s": _ORANGE, "f_h": _BLUE, "f_e": _ORANGE}
+
+
+def signal_path(column: str) -> str:
+    """The entity path of a trajectory column, e.g. ``signals/force/f_e_hat``."""
+    return f"signals/{GROUPS[column]}/{column}"
+
+
+def entity_paths(video: bool = False) -> list[str]:
+    """Every entity path a recording holds (the tests read these back from the file)."""
+    paths = [signal_path(c) for c in COLUMNS if c != "t"]
+    paths += ["world/master", "world/master/link", "world/master/ghost",
+              "world/slave", "world/slave/link", "world/slave/ghost",
+              "world/wall_mount", "world/wall_mount/plate", "world/contact_force", "scene"]
+    if video:
+        paths.append("video")
+    return paths
+
+
+def write_rrd(traj: Trajectory, scene: Scene, path: str | Path,
+              video: str | Path | None = None) -> Path:
+    """Write the recording of ``traj`` to ``path`` (temp file, then rename).
+
+    Args:
+      traj: the run.
+      scene: the scene that made it (for the model's geometry and the caption).
+      video: an MP4 of the same run (``render.write_video``) to embed, or None.
+    """
+    import rerun as rr
+
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".rrd")
+    os.close(fd)
+    try:
+        rec = rr.RecordingStream("mj_teleop", recording_id=f"{scene.name}",
+                                 send_properties=False)
+        rec.save(tmp, default_blueprint=blueprint(video is not None))
+        t = np.asarray(traj["t"], dtype=np.float64)
+        _log_signals(rec, traj, t)
+        _log_world(rec, traj, scene, t)
+        rec.log("scene", rr.TextDocument(_scene_text(traj, scene),
+                                         media_type=rr.MediaType.MARKDOWN), static=True)
+        if video is not None:
+            _log_video(rec, Path(video))
+        rec.flush()
+        rec.disconnect()
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
+
+
+def _colour(column: str) -> tuple[int, int, int]:
+    for key in ("f_h", "f_e"):
+        if column.startswith(key):
+            return _COLOURS[key]
+    return _BLUE if "_m" in column else _ORANGE if "_s" in column else (90, 90, 90)
+
+
+def _log_signals(rec, traj: Trajectory, t: np.ndarray) -> None:
+    import rerun as rr
+
+    index = [rr.TimeColumn(TIMELINE, duration=t)]
+    for c in COLUMNS:
+        if c == "t":
+            continue
+        entity = signal_path(c)
+        delayed = c.endswith("_T")
+        rec.log(entity, rr.SeriesLines(colors=[_colour(c)], names=[c],
+                                       widths=[1.0 if delayed or "hat" in c else 2.0]),
+                static=True)
+        rec.send_columns(entity, indexes=index,
+                         columns=rr.Scalars.columns(
+                             scalars=np.asarray(traj[c], dtype=np.float64)))
+
+
+def _z_quaternions(angle: np.ndarray) -> np.ndarray:
+    """Rotations about +z by ``angle`` as rerun's xyzw quaternions, one row per tick."""
+    q = np.zeros((len(angle), 4))
+    q[:, 2] = np.sin(0.5 * angle)
+    q[:, 3] = np.cos(0.5 * angle)
+    return q
+
+
+def link_mesh(link_length: float):
+    """models/meshes/link.stl scaled along x to ``link_length``, as plant.py scales it."""
+    import trimesh
+
+    from mj_teleop._resources import models_dir
+    from mj_teleop.plant import MESH_LENGTH
+
+    mesh = trimesh.load(str(models_dir() / "meshes" / "link.stl"), force="mesh")
+    mesh.apply_scale([link_length / MESH_LENGTH, 1.0, 1.0])
+    return mesh
+
+
+def _log_world(rec, traj: Trajectory, scene: Scene, t: np.ndarray) -> None:
+    import mujoco
+    import rerun as rr
+
+    from mj_teleop.plant import TIP_RADIUS, Plant
+    from mj_teleop.render import ARROW_M_PER_N
+
+    plant = Plant(scene)
+    m = plant.model
+    ell = scene.plant.link_length
+    mesh = link_mesh(ell)
+    verts, faces = np.asarray(mesh.vertices), np.asarray(mesh.faces)
+    normals = np.asarray(mesh.vertex_normals)
+    index = [rr.TimeColumn(TIMELINE, duration=t)]
+    rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+    for side, own, other, rgb, other_rgb in (("master", "x_m", "x_s_T", _BLUE, _ORANGE),
+                                             ("slave", "x_s", "x_m_T", _ORANGE, _BLUE)):
+        base = m.body(f"{side}_base").pos
+        rec.log(f"world/{side}", rr.Transform3D(translation=base), static=True)
+        for child, column, colour in (("link", own, (*rgb, 255)),
+                                      ("ghost", other, (*other_rgb, 90))):
+            entity = f"world/{side}/{child}"
+            rec.log(entity, rr.Mesh3D(vertex_positions=verts, triangle_indices=faces,
+                                      vertex_normals=normals, albedo_factor=colour), static=True)
+            rec.send_columns(entity, indexes=index,
+                             columns=rr.Transform3D.columns(
+                                 quaternion=_z_quaternions(np.asarray(traj[column]))))
+    # The wall: the mount's pose (set from [wall] angle), the plate sliding along its x.
+    mount = plant.body_mount
+    wxyz = m.body_quat[mount]
+    rec.log("world/wall_mount", rr.Transform3D(translation=m.body_pos[mount],
+                                               quaternion=[*wxyz[1:], wxyz[0]]), static=True)
+    plate = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "wall_plate")
+    rec.log("world/wall_mount/plate",
+            rr.Boxes3D(half_sizes=[m.geom_size[plate]], colors=[(115, 179, 115)],
+                       fill_mode=rr.components.FillMode.Solid), static=True)
+    wall_x = np.asarray(traj["wall_x"])
+    rec.send_columns("world/wall_mount/plate", indexes=index,
+                     columns=rr.Transform3D.columns(
+                         translation=np.column_stack([wall_x, np.zeros_like(wall_x),
+                                                      np.zeros_like(wall_x)])))
+    # The contact force on the slave's tip: f_e / link_length along the wall normal,
+    # pushing the tip back (-x of the mount), tail at the tip.
+    mat = np.zeros(9)
+    mujoco.mju_quat2Mat(mat, wxyz)
+    normal = mat.reshape(3, 3)[:, 0]
+    x_s = np.asarray(traj["x_s"])
+    tip = m.body("slave_base").pos + ell * np.column_stack(
+        [np.cos(x_s), np.sin(x_s), np.zeros_like(x_s)])
+    force = np.maximum(np.asarray(traj["f_e"]) / ell, 0.0)
+    vectors = -ARROW_M_PER_N * force[:, None] * normal[None, :]
+    origins = tip - TIP_RADIUS * normal[None, :]
+    rec.log("world/contact_force", rr.Arrows3D.from_fields(colors=[(217, 26, 166)],
+                                                            radii=[0.0015]), static=True)
+    rec.send_columns("world/contact_force", indexes=index,
+                     columns=rr.Arrows3D.columns(vectors=vectors, origins=origins))
+
+
+def _scene_text(traj: Trajectory, scene: Scene) -> str:
+    from mj_teleop.scene import to_toml
+
+    toml = traj.scene_toml or to_toml(scene)
+    return f"# Scene `{scene.name}`\n\n```toml\n{toml}\n```\n"
+
+
+def _log_video(rec, video: Path) -> None:
+    import rerun as rr
+
+    asset = rr.AssetVideo(path=video)
+    rec.log("video", asset, static=True)
+    ts = asset.read_frame_timestamps_nanos()
+    # The video's time 0 is sim time 0 and its frames are k / fps (render.frame_times).
+    seconds = ts.astype(np.float64) * 1e-9
+    rec.send_columns("video", indexes=[rr.TimeColumn(TIMELINE, duration=seconds)],
+                     columns=rr.VideoFrameReference.columns_nanos(ts))
+
+
+def blueprint(video: bool = False):
+    """Opens on the 3D view; position tracking, force reflection and force estimation beside it."""
+    import rerun.blueprint as rrb
+
+    left = [rrb.Spatial3DView(name="arms", origin="world")]
+    if video:
+        left.append(rrb.Spatial2DView(name="video", origin="video"))
+    plots = [
+        rrb.TimeSeriesView(name="position tracking",
+                           contents=["signals/position/x_m", "signals/position/x_s",
+                                     "signals/position/x_m_T", "signals/position/x_s_T"]),
+        rrb.TimeSeriesView(name="force reflection",
+                           contents=["signals/force/f_h", "signals/force/f_e"]),
+        rrb.TimeSeriesView(name="force estimation",
+                           contents=["signals/force/f_h", "signals/force/f_h_hat",
+                                     "signals/force/f_e", "signals/force/f_e_hat"]),
+    ]
+    rest = rrb.Tabs(
+        rrb.TimeSeriesView(name="velocity", origin="signals/velocity"),
+        rrb.TimeSeriesView(name="control", origin="signals/control"),
+        rrb.TimeSeriesView(name="sliding variables", origin="signals/sliding"),
+        rrb.TimeSeriesView(name="wall", origin="signals/wall"),
+        rrb.TextDocumentView(name="scene", origin="scene"),
+    )
+    return rrb.Blueprint(
+        rrb.Horizontal(rrb.Vertical(*left), rrb.Vertical(*plots, rest)),
+        collapse_panels=True,
+    )
