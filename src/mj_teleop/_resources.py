@@ -16,7 +16,8 @@ def _find(name: str) -> Path:
     for candidate in (_PKG / name, _PKG.parent.parent / name):
         if candidate.is_dir():
             return candidate
-    raise FileNotFoundError(f"mj-teleop's {name}/ folder is missing from {_PKG}; reinstall the package")
+    raise FileNotFoundError(
+        f"mj-teleop's {name}/ folder is missing from {_PKG}; reinstall the package")
 
 
 def models_dir() -> Path:

@@ -27,7 +27,8 @@ def add_scene_arguments(p: argparse.ArgumentParser) -> None:
                    help=f"a scene file, or the name of a shipped scene (default: {DEFAULT_SCENE})")
     p.add_argument("--out", type=Path, default=None,
                    help="output folder (default: runs/<scene name>)")
-    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="SECTION.KEY=VALUE",
+    p.add_argument("--set", dest="overrides", action="append", default=[],
+                   metavar="SECTION.KEY=VALUE",
                    help="override a scene value, e.g. --set channel.T1=0.3 (repeatable)")
 
 

@@ -75,12 +75,17 @@ def human_command(scene: Scene, t: np.ndarray) -> np.ndarray:
     return h.K_h * values if h.kind == "impedance" else values
 
 
-def run(scene: Scene, progress: Callable[[int, int], None] | None = None) -> Trajectory:
+def run(scene: Scene, progress: Callable[[int, int], None] | None = None,
+        env_torque: np.ndarray | None = None) -> Trajectory:
     """Simulate the scene's closed loop for ``scene.sim.duration`` seconds.
 
     Args:
       scene: a validated scene (``load_scene``).
       progress: called as ``progress(ticks_done, ticks_total)`` now and then.
+      env_torque: optional, one value per tick: an environment torque on the
+        slave besides the wall's (N·m, positive opposing +x like f_e, eq. 2),
+        applied through ``qfrc_applied``; the ``f_e`` column then holds the
+        contact torque plus this one.  For identification experiments.
 
     Returns:
       The complete ``Trajectory``.
@@ -94,10 +99,17 @@ def run(scene: Scene, progress: Callable[[int, int], None] | None = None) -> Tra
     dt = scene.sim.dt
     t = np.arange(n) * dt
     ctrl_h = human_command(scene, t).tolist()
+    if env_torque is not None:
+        env_torque = np.asarray(env_torque, dtype=float)
+        if env_torque.shape != (n,) or not np.all(np.isfinite(env_torque)):
+            raise ValueError(f"env_torque must be {n} finite values (one per tick), "
+                             f"got shape {env_torque.shape}")
+        env = (-env_torque).tolist()
+    qfrc_app = d.qfrc_applied
     c = scene.controller
     obs_h, obs_e = make_observers(scene)
     con_m, con_s = make_controllers(scene)
-    qm, qs, dm, ds, dw = plant.qm, plant.qs, plant.dm, plant.ds, plant.dw
+    qm, qs, dm, ds = plant.qm, plant.qs, plant.dm, plant.ds
     qw = int(m.jnt_qposadr[plant.j_w])
     am, as_, ah = plant.act_m, plant.act_s, plant.act_h
     b2_m, b2_s, b2_h = plant.b2_m, plant.b2_s, plant.b2_h
@@ -127,6 +139,8 @@ def run(scene: Scene, progress: Callable[[int, int], None] | None = None) -> Tra
         ctrl[am] = K_m * xsT + B_m * vsT + con_m.command(fh_hat)
         ctrl[as_] = K_s * xmT + B_s * vmT + con_s.command(fe_hat)
         ctrl[ah] = ctrl_h[k]
+        if env_torque is not None:
+            qfrc_app[ds] = env[k]
         # 4. Physics.
         step(m, d)
         # 5. What was applied over the step, then the observers and sliding variables.
@@ -135,13 +149,14 @@ def run(scene: Scene, progress: Callable[[int, int], None] | None = None) -> Tra
         u_m = fa[am] + b2_m * (v_m1 - v_m)
         u_s = fa[as_] + b2_s * (v_s1 - v_s)
         f_h = fa[ah] + b2_h * (v_m1 - v_m)
-        f_e = -qfrc_con.item(ds)
+        f_c = -qfrc_con.item(ds)
+        f_e = f_c if env_torque is None else f_c - env[k]
         obs_h.update(v_m, v_m1, u_m)
         obs_e.update(v_s, v_s1, u_s)
         con_m.update(v_m1, u_m, fh_hat)
         con_s.update(v_s1, u_s, fe_hat)
         append((x_m, x_s, v_m, v_s, xmT, xsT, vmT, vsT, u_m, u_s, f_h, fh_hat, f_e, fe_hat,
-                fhT, feT, s_m, s_s, q[qw], f_e != 0.0))
+                fhT, feT, s_m, s_s, q[qw], f_c != 0.0))
         if (k + 1) % _CHECK_EVERY == 0 or k + 1 == n:
             bad = _first_bad(rows)
             warn = int(d.warning[mujoco.mjtWarning.mjWARN_BADQACC].number)

@@ -1,0 +1,68 @@
+"""MuJoCo against the analysis: hybrid parameters identified from runs vs section 4.
+
+Short runs (two analysed periods of the 0.05 rad/s fundamental) with a
+multisine small enough to keep the switching term inside its boundary layer.
+The acceptance bound: magnitude within 1 dB and phase within 5 degrees of the
+analytic h11 and h21 over 0.05-5 rad/s wherever the coherence exceeds 0.99.
+"""
+
+import json
+
+import numpy as np
+import pytest
+
+import mj_teleop as mt
+from mj_teleop.cli import main
+from mj_teleop.identify import identify
+
+
+@pytest.mark.parametrize("kind, model", [("smc", "smc"), ("smc", "smc_boundary"), ("pd", "pd")])
+def test_identified_h11_h21_match_the_analysis(kind, model):
+    scene = mt.load_scene("contact_wall", [f"controller.kind={kind}"])
+    result = identify(scene, model=model, w_min=0.05, w_max=5.0, n_lines=15, periods=2)
+    assert result.w[0] == pytest.approx(0.05, rel=1e-3)
+    assert result.w[-1] == pytest.approx(5.0, rel=1e-2)
+    assert result.max_sliding < 1.0  # linear: the switching never left its boundary layer
+    for i, j in ((0, 0), (1, 0)):
+        mask, db, deg = result.errors(i, j)
+        assert mask.sum() >= 0.8 * len(result.w)
+        assert np.abs(db[mask]).max() < 1.0, (i, j, db)
+        assert np.abs(deg[mask]).max() < 5.0, (i, j, deg)
+    # h12, h22 from the second experiment are checked to the same bound.
+    for i, j in ((0, 1), (1, 1)):
+        mask, db, deg = result.errors(i, j)
+        assert mask.any()
+        assert np.abs(db[mask]).max() < 1.0 and np.abs(deg[mask]).max() < 5.0
+
+
+def test_identification_distinguishes_the_controllers():
+    """The comparison can fail: smc measured against the pd model is far off."""
+    scene = mt.load_scene("contact_wall", ["controller.kind=smc"])
+    result = identify(scene, model="pd", w_min=0.05, w_max=5.0, n_lines=6, periods=2)
+    mask, db, _ = result.errors(0, 0)
+    assert np.abs(db[mask]).max() > 3.0  # h11 differs by 1/(1 - θ) = 2.5: ~8 dB
+
+
+def test_identify_command_writes_its_report(tmp_path):
+    out = tmp_path / "id"
+    code = main(["identify", "contact_wall", "--out", str(out), "--lines", "5",
+                 "--periods", "2", "--w-min", "0.2", "--w-max", "2"])
+    assert code == 0
+    summary = json.loads((out / "identify.json").read_text())
+    assert summary["h11"]["lines_used"] >= 4
+    with np.load(out / "identify.npz") as z:
+        assert z["h_measured"].shape == (len(z["w"]), 2, 2)
+    assert (out / "identify.png").stat().st_size > 10_000
+
+
+@pytest.mark.parametrize("argv, field", [
+    (["--w-min", "5", "--w-max", "1"], "w-min"),
+    (["--lines", "1"], "lines"),
+    (["--periods", "1"], "periods"),
+    (["--amplitude", "0"], "amplitude"),
+])
+def test_identify_bad_input_exits_2_and_writes_nothing(tmp_path, capsys, argv, field):
+    out = tmp_path / "id"
+    assert main(["identify", "--out", str(out), *argv]) == 2
+    assert field in capsys.readouterr().err
+    assert not out.exists()
