@@ -102,9 +102,6 @@ def test_written_scene_reproduces_every_column_bit_for_bit(contact_run, tmp_path
         assert strip(a["scene_toml"]) == strip(b["scene_toml"])
 
 
-@pytest.mark.xfail(strict=True, reason="scene.to_toml's header embeds the source path "
-                   "('fully resolved (from <path>)'), and the trajectory stores that text, so "
-                   "trajectory.npz differs by those bytes; see the report")
 def test_written_scene_reproduces_trajectory_npz_bytes(contact_run, tmp_path):
     first, second = rerun(contact_run, tmp_path)
     assert first.read_bytes() == second.read_bytes()

@@ -222,9 +222,6 @@ def test_bad_trace_is_refused_at_load(write_scene, tmp_path, content, match):
     assert str(path) in str(exc.value)
 
 
-@pytest.mark.xfail(strict=True, reason="operator.load_trace opens the CSV as 'utf-8', not "
-                   "'utf-8-sig': a byte-order mark (Excel's 'CSV UTF-8') makes the first data row "
-                   "look like a header, and it is dropped silently; see the report")
 def test_trace_with_a_byte_order_mark_keeps_its_first_row(tmp_path):
     csv = tmp_path / "excel.csv"
     csv.write_bytes(b"\xef\xbb\xbf0,0.5\n1,1\n2,0\n")
@@ -386,3 +383,11 @@ def test_trace_profile_interpolates_linearly_and_holds_the_ends(tmp_path):
     t = np.array([-1.0, 0.0, 0.25, 1.0, 1.5, 2.0, 2.75, 3.2, 10.0])
     expected = [0.0, 0.0, 0.5, 2.0, 1.0, 0.0, -1.5, -2.0, -2.0]
     np.testing.assert_allclose(profile_values(h, t, trace=trace), expected, atol=1e-15)
+
+
+def test_a_typo_in_the_first_trace_row_is_an_error_not_a_header(tmp_path, write_scene):
+    trace = tmp_path / "typo.csv"
+    trace.write_text("O,0.5\n1,1\n2,0\n")
+    path = write_scene(f'[human]\nprofile = "trace"\nfile = "{trace.name}"\n', "typo")
+    with pytest.raises(SceneError, match=r"human\.file.*row 1"):
+        load_scene(path)

@@ -29,7 +29,7 @@ def load_trace(path: Path, source: str = "") -> tuple[np.ndarray, np.ndarray]:
     """
     where = f"{source}: human.file = {str(path)!r}" if source else f"human.file = {str(path)!r}"
     try:
-        with open(path, newline="", encoding="utf-8") as fh:
+        with open(path, newline="", encoding="utf-8-sig") as fh:  # a BOM is not data
             rows = list(csv.reader(fh))
     except OSError as exc:
         raise SceneError(f"{where}: cannot read the trace: {exc.strerror}") from None
@@ -44,8 +44,8 @@ def load_trace(path: Path, source: str = "") -> tuple[np.ndarray, np.ndarray]:
         try:
             t, v = float(row[0]), float(row[1])
         except ValueError:
-            if i == 1 and not ts:
-                continue  # header
+            if not ts and not vs and i == 1 and not any(_is_number(c) for c in row[:2]):
+                continue  # a header row such as "t,value"
             raise SceneError(f"{where}: row {i}: not numbers: {row!r}") from None
         if not (math.isfinite(t) and math.isfinite(v)):
             raise SceneError(f"{where}: row {i}: non-finite value {row!r}")
@@ -58,6 +58,14 @@ def load_trace(path: Path, source: str = "") -> tuple[np.ndarray, np.ndarray]:
         bad = int(np.argmax(np.diff(t_arr) <= 0)) + 2
         raise SceneError(f"{where}: times must increase strictly (row {bad} does not)")
     return t_arr, np.asarray(vs)
+
+
+def _is_number(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
 
 
 def multisine_phases(n: int, seed: int) -> np.ndarray:

@@ -477,7 +477,9 @@ def to_dict(scene: Scene) -> dict[str, Any]:
 
 def to_toml(scene: Scene) -> str:
     """The fully resolved scene as TOML; ``load_scene`` of it reproduces the run."""
-    lines = [f"# mj-teleop scene, fully resolved (from {scene.path or 'defaults'})", ""]
+    # No source path in the text: the trajectory stores it, and a run re-made
+    # from the written file must give the same bytes.
+    lines = ["# mj-teleop scene, fully resolved: loading this file reproduces the run", ""]
     data = to_dict(scene)
     for sec, table in data.items():
         nested = {k: v for k, v in table.items() if isinstance(v, dict)}
