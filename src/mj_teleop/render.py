@@ -9,10 +9,10 @@ tick, the sample is that tick's value exactly.
 
 What a frame shows: the master (blue) and the slave (orange) arms with their
 wall; a translucent ghost of each arm's delayed counterpart, drawn on its own
-base (x_s^T on the master's, x_m^T on the slave's: what each side receives);
-the contact force f_e / link_length as an arrow at the slave's tip along the
-wall normal, scaled ``ARROW_M_PER_N``; and a caption (time, controller,
-theta, delays, f_e).
+base just under the arms' plane (x_s^T on the master's, x_m^T on the
+slave's: what each side receives); the contact force f_e / link_length as
+an arrow at the slave's tip along the wall normal, scaled
+``ARROW_M_PER_N``; and a caption (time, controller, theta, delays, f_e).
 
 The GL context.  ``import mujoco`` reads ``MUJOCO_GL`` once and picks its
 backend then (glfw when unset, which needs a display), and this package
@@ -59,6 +59,11 @@ INSTALL_HINT = {
 ARROW_M_PER_N = 0.02
 ARROW_WIDTH = 0.003
 GHOST_ALPHA = 0.35
+#: The ghosts are drawn this far (m) below the arms' plane, under the link (4 mm half-thick)
+#: and above the floor (20 mm down): the real arm hides its ghost where they overlap, so the
+#: ghost shows only where it differs, and never tints the arm itself.
+GHOST_DROP = 0.009
+GHOST_TIP_RADIUS = 0.005
 #: Colours of the ghosts and the arrow (the arms' own come from the model's materials).
 MASTER_RGBA = (0.20, 0.45, 0.80)
 SLAVE_RGBA = (0.85, 0.40, 0.15)
@@ -292,17 +297,18 @@ class FrameRenderer:
         return g
 
     def _ghost(self, base: np.ndarray, angle: float, rgb: tuple[float, float, float]) -> None:
-        """A translucent capsule and tip of the other arm at its delayed angle."""
-        tip = base + self._ell * np.array([math.cos(angle), math.sin(angle), 0.0])
+        """A translucent capsule and tip of the other arm at its delayed angle (under the arm)."""
+        root = base - np.array([0.0, 0.0, GHOST_DROP])
+        tip = root + self._ell * np.array([math.cos(angle), math.sin(angle), 0.0])
         rgba = np.array([*rgb, GHOST_ALPHA], dtype=np.float32)
         g = self._add_geom()
         mujoco.mjv_initGeom(g, int(mujoco.mjtGeom.mjGEOM_CAPSULE), np.zeros(3), np.zeros(3),
                             np.eye(3).ravel(), rgba)
         mujoco.mjv_connector(g, int(mujoco.mjtGeom.mjGEOM_CAPSULE), 0.4 * TIP_RADIUS,
-                             base.astype(np.float64), tip)
+                             root, tip)
         g.category = int(mujoco.mjtCatBit.mjCAT_DECOR)
         g = self._add_geom()
-        mujoco.mjv_initGeom(g, int(mujoco.mjtGeom.mjGEOM_SPHERE), np.full(3, TIP_RADIUS), tip,
+        mujoco.mjv_initGeom(g, int(mujoco.mjtGeom.mjGEOM_SPHERE), np.full(3, GHOST_TIP_RADIUS), tip,
                             np.eye(3).ravel(), rgba)
         g.category = int(mujoco.mjtCatBit.mjCAT_DECOR)
 

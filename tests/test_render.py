@@ -1,0 +1,181 @@
+"""Video of a run (render.py, outputs.py): properties, not golden pixels (STYLE.md §11).
+
+A short contact_wall run at a small size; the slave is checked to be where
+the physics puts it by projecting its tip through the camera.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import av  # noqa: E402
+import mujoco  # noqa: E402
+
+from mj_teleop import cli, render  # noqa: E402
+from mj_teleop.plant import Plant  # noqa: E402
+from mj_teleop.scene import load_scene  # noqa: E402
+from mj_teleop.trajectory import Trajectory  # noqa: E402
+
+W, H, FPS = 320, 180, 30  # 16:9, the aspect the cameras are framed for
+RUN = ["run", "contact_wall", "--set", "sim.duration=3.0", "-q"]
+
+
+def decode(path: Path) -> list[np.ndarray]:
+    with av.open(str(path)) as c:
+        return [f.to_ndarray(format="rgb24") for f in c.decode(video=0)]
+
+
+@pytest.fixture(scope="module")
+def run_dir(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("run")
+    rc = cli.main([*RUN, "--out", str(out), "--video", "--width", str(W), "--height", str(H)])
+    assert rc == 0
+    return out
+
+
+@pytest.fixture(scope="module")
+def frames(run_dir) -> list[np.ndarray]:
+    return decode(run_dir / "run.mp4")
+
+
+def test_video_has_one_frame_per_1_over_fps_at_the_requested_size(run_dir, frames):
+    traj = Trajectory.load(run_dir / "trajectory.npz")
+    # Frames at k / fps for every k whose time is within the run (the last tick is t[-1]).
+    expected = sum(1 for k in range(10 * len(traj)) if k / FPS <= traj["t"][-1] + 1e-12)
+    assert len(frames) == expected == 90
+    assert all(f.shape == (H, W, 3) for f in frames)
+
+
+def test_frames_are_not_blank_and_change(frames):
+    assert all(f.std() > 10 for f in frames)
+    diffs = [np.abs(f.astype(int) - frames[0].astype(int)).mean() for f in frames]
+    assert max(diffs) > 1.0
+
+
+def _project(plant: Plant, camera: str, point: np.ndarray) -> tuple[int, int]:
+    """Pixel (column, row) of a world point: pinhole from fovy, pose from cam_xpos/cam_xmat."""
+    m, d = plant.model, plant.data
+    cid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_CAMERA, camera)
+    rot = d.cam_xmat[cid].reshape(3, 3)  # columns: camera x (right), y (up), z (backward)
+    p = rot.T @ (point - d.cam_xpos[cid])
+    f = 0.5 * H / math.tan(0.5 * math.radians(m.cam_fovy[cid]))
+    return int(round(0.5 * W + f * p[0] / -p[2])), int(round(0.5 * H - f * p[1] / -p[2]))
+
+
+def _is_slave_orange(frame: np.ndarray, col: int, row: int) -> bool:
+    r, g, b = np.median(frame[row - 1:row + 2, col - 1:col + 2].reshape(-1, 3), axis=0)
+    return r - b > 80 and r - g > 40
+
+
+def test_slave_is_drawn_where_the_physics_puts_it(run_dir, frames):
+    scene = load_scene(run_dir / "scene.toml")
+    traj = Trajectory.load(run_dir / "trajectory.npz")
+    times = np.arange(len(frames)) / FPS
+    x_s = np.interp(times, traj["t"], traj["x_s"])
+    k_a, k_b = 0, int(np.argmax(x_s))
+    assert x_s[k_b] - x_s[k_a] > 0.2  # the tip moves ~2 cm: well clear of itself
+    plant = Plant(scene)
+    pixels = []
+    for k in (k_a, k_b):
+        x_m = np.interp(times[k], traj["t"], traj["x_m"])
+        plant.set_state(x_m, x_s[k])
+        pixels.append(_project(plant, "overview", plant.data.site_xpos[plant.tip_site_s].copy()))
+    (ca, ra), (cb, rb) = pixels
+    assert abs(ca - cb) + abs(ra - rb) > 6
+    assert _is_slave_orange(frames[k_a], ca, ra)
+    assert _is_slave_orange(frames[k_b], cb, rb)
+    assert not _is_slave_orange(frames[k_b], ca, ra)
+    assert not _is_slave_orange(frames[k_a], cb, rb)
+
+
+def test_render_of_a_saved_run_gives_the_same_frames(run_dir, frames):
+    again = run_dir / "again.mp4"
+    rc = cli.main(["render", str(run_dir), "--video", str(again), "--width", str(W),
+                   "--height", str(H), "-q"])
+    assert rc == 0
+    other = decode(again)
+    assert len(other) == len(frames)
+    assert all(np.array_equal(a, b) for a, b in zip(frames, other, strict=True))
+    # The encoder is run with fixed threads and no timestamps: the bytes agree too.
+    assert again.read_bytes() == (run_dir / "run.mp4").read_bytes()
+    assert not (run_dir / "run.rrd").exists()  # only what was asked for
+
+
+def test_interpolation_is_exact_on_ticks_and_linear_between():
+    t = np.arange(0, 1.001, 0.001)
+    cols = {c: np.zeros_like(t) for c in
+            ("x_m", "x_s", "v_m", "v_s", "x_m_T", "x_s_T", "v_m_T", "v_s_T", "u_m", "u_s", "f_h",
+             "f_h_hat", "f_e", "f_e_hat", "f_h_hat_T", "f_e_hat_T", "s_m", "s_s", "wall_x")}
+    cols["x_s"] = t ** 2
+    traj = Trajectory(columns={"t": t, "contact": np.zeros(len(t), bool), **cols})
+    times = render.frame_times(traj, 30)
+    assert len(times) == 31 and times[-1] == pytest.approx(1.0)
+    s = render.sample(traj, times)
+    i = np.floor(times / 0.001 + 1e-9).astype(int)
+    i = np.minimum(i, len(t) - 2)
+    w = times / 0.001 - i
+    assert np.allclose(s["x_s"], (1 - w) * t[i] ** 2 + w * t[i + 1] ** 2, rtol=0, atol=1e-15)
+    assert s["x_s"][3] == t[100] ** 2  # 0.1 s is a tick: no interpolation error at all
+
+
+@pytest.mark.parametrize("flags, message", [
+    (["--camera", "side"], "cameras: overview, top"),
+    (["--width", "4000"], 'offwidth="4000"'),
+    (["--height", "2000"], 'offheight="2000"'),
+    (["--width", "321"], "even"),
+    (["--fps", "0"], "--fps"),
+])
+def test_bad_video_flags_exit_2_and_write_nothing(tmp_path, capsys, flags, message):
+    out = tmp_path / "out"
+    rc = cli.main([*RUN, "--out", str(out), "--video", *flags])
+    assert rc == 2
+    assert message in capsys.readouterr().err
+    assert not out.exists()
+
+
+def test_unwritable_video_path_exits_2_and_writes_nothing(tmp_path, capsys):
+    blocker = tmp_path / "a_file"
+    blocker.write_text("not a folder")
+    out = tmp_path / "out"
+    rc = cli.main([*RUN, "--out", str(out), "--video", str(blocker / "run.mp4")])
+    assert rc == 2
+    assert "is not a folder" in capsys.readouterr().err
+    assert not out.exists()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a_file"]
+
+
+def test_no_gl_backend_exits_2_with_the_install_command(tmp_path, capsys, monkeypatch):
+    monkeypatch.setattr(render, "_backend", None)
+    monkeypatch.setenv("MUJOCO_GL", "osmesa")  # not installed here
+    # Keep PyOpenGL on EGL for the rest of the session: mujoco.osmesa then refuses at once.
+    monkeypatch.setenv("PYOPENGL_PLATFORM", os.environ.get("PYOPENGL_PLATFORM", "egl"))
+    out = tmp_path / "out"
+    rc = cli.main([*RUN, "--out", str(out), "--video"])
+    assert rc == 2
+    assert "apt-get install libosmesa6" in capsys.readouterr().err
+    assert not out.exists()
+
+
+def test_a_failure_while_rendering_leaves_no_partial_video(run_dir, tmp_path, monkeypatch):
+    scene = load_scene(run_dir / "scene.toml")
+    traj = Trajectory.load(run_dir / "trajectory.npz")
+    real = render.FrameRenderer.render
+    calls = []
+
+    def failing(self, *args):
+        calls.append(1)
+        if len(calls) > 20:
+            raise RuntimeError("boom")
+        return real(self, *args)
+
+    monkeypatch.setattr(render.FrameRenderer, "render", failing)
+    with pytest.raises(RuntimeError, match="boom"):
+        render.write_video(traj, scene, tmp_path / "v.mp4", render.VideoSettings(W, H))
+    assert list(tmp_path.iterdir()) == []
