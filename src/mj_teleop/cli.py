@@ -156,6 +156,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except MjTeleopError as exc:
         print(f"mj-teleop: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
+    except BrokenPipeError:  # stdout closed early (| head): the files are written, stop quietly
+        sys.stderr.close()
+        return EXIT_OK
 
 
 if __name__ == "__main__":
