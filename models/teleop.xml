@@ -53,7 +53,7 @@
   <worldbody>
     <light name="key_light" pos="0 -0.3 1.2" dir="0 0.25 -1" directional="true" castshadow="false"
            diffuse="0.45 0.45 0.45" specular="0.2 0.2 0.2"/>
-    <geom name="floor" class="visual" type="plane" pos="0 0 -0.02" size="0.6 0.4 0.01" material="floor_mat"/>
+    <geom name="floor" class="visual" type="plane" pos="0 0 -0.02" size="0.6 0.4 0.5" material="floor_mat"/>
     <camera name="overview" pos="0.05 -0.24 0.40" xyaxes="1 0 0 0 0.8192 0.5735" fovy="45"/>
     <camera name="top" pos="0 0.05 0.75" xyaxes="1 0 0 0 1 0" fovy="45"/>
 
@@ -84,7 +84,7 @@
     <!-- Pose set from [wall] angle at load: local +x is the direction the tip
          moves at first contact, so the slide joint pushes straight back. -->
     <body name="wall_mount" pos="0.2955 0.0376 0" quat="0.5319 0 0 0.8468">
-      <geom name="wall_mount_geom" class="visual" type="box" size="0.004 0.055 0.012" pos="0.03 0 0"
+      <geom name="wall_mount_geom" class="visual" type="box" size="0.004 0.055 0.010" pos="0.03 0 0"
             material="mount_mat"/>
       <body name="wall">
         <joint name="wall_slide" type="slide" axis="1 0 0" stiffness="100" damping="1"/>
