@@ -26,14 +26,12 @@ target folder and renamed when complete.
 
 from __future__ import annotations
 
-import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
 from mj_teleop.scene import Scene
-from mj_teleop.trajectory import COLUMNS, Trajectory
+from mj_teleop.trajectory import COLUMNS, Trajectory, atomic_output
 
 TIMELINE = "sim_time"
 
@@ -80,12 +78,10 @@ def write_rrd(traj: Trajectory, scene: Scene, path: str | Path,
     import rerun as rr
 
     path = Path(path)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".rrd")
-    os.close(fd)
-    try:
+    with atomic_output(path, suffix=".rrd") as tmp:
         rec = rr.RecordingStream("mj_teleop", recording_id=f"{scene.name}",
                                  send_properties=False)
-        rec.save(tmp, default_blueprint=blueprint(video is not None))
+        rec.save(str(tmp), default_blueprint=blueprint(video is not None))
         t = np.asarray(traj["t"], dtype=np.float64)
         _log_signals(rec, traj, t)
         _log_world(rec, traj, scene, t)
@@ -95,13 +91,6 @@ def write_rrd(traj: Trajectory, scene: Scene, path: str | Path,
             _log_video(rec, Path(video))
         rec.flush()
         rec.disconnect()
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
     return path
 
 

@@ -34,7 +34,6 @@ import importlib
 import math
 import os
 import queue
-import tempfile
 import threading
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
@@ -47,7 +46,7 @@ import numpy as np
 from mj_teleop.errors import RenderError, SceneError
 from mj_teleop.plant import TIP_RADIUS, Plant
 from mj_teleop.scene import Scene
-from mj_teleop.trajectory import Trajectory
+from mj_teleop.trajectory import Trajectory, atomic_output
 
 #: Headless GL backends tried in order when ``MUJOCO_GL`` is unset, and how to install each.
 BACKENDS: tuple[str, ...] = ("egl", "osmesa")
@@ -375,11 +374,9 @@ def write_video(traj: Trajectory, scene: Scene, path: str | Path,
     times = frame_times(traj, settings.fps)
     total = len(times)
     rate = fps_fraction(settings.fps)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".mp4")
-    os.close(fd)
-    try:
+    with atomic_output(path, suffix=".mp4") as tmp:
         with FrameRenderer(scene, settings.width, settings.height, settings.camera) as fr:
-            container = av.open(tmp, mode="w", format="mp4")
+            container = av.open(str(tmp), mode="w", format="mp4")
             try:
                 stream = container.add_stream("libx264", rate=rate)
                 stream.width, stream.height = settings.width, settings.height
@@ -390,13 +387,6 @@ def write_video(traj: Trajectory, scene: Scene, path: str | Path,
                 _encode_all(container, stream, fr.frames(traj, settings.fps), total, progress)
             finally:
                 container.close()
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
     return path
 
 
