@@ -161,12 +161,18 @@ def test_unknown_scene_name_exits_2_listing_the_shipped_scenes(tmp_path, scenes_
     assert not out.exists()
 
 
-def test_bad_override_of_a_shipped_scene_names_its_file(tmp_path, scenes_dir):
+def test_bad_override_of_a_shipped_scene_names_its_file(tmp_path):
+    # The shipped file is the installed package's copy (site-packages after
+    # ``pip install .``, the repository's scenes/ in an editable install).
+    from mj_teleop.scene import resolve_scene_path
+
     out = tmp_path / "out"
     code, _, stderr = run_cli(["run", "free_motion", "--out", str(out), "--set",
                                "controller.theta_m=1.5", "-q"])
     assert code == 2
-    assert str(scenes_dir / "free_motion.toml") in stderr and "controller.theta_m" in stderr
+    shipped = resolve_scene_path("free_motion")
+    assert shipped.name == "free_motion.toml" and shipped.is_file()
+    assert str(shipped) in stderr and "controller.theta_m" in stderr
     assert not out.exists()
 
 
