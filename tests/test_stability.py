@@ -461,3 +461,206 @@ def test_analyze_bad_input_exits_2_and_writes_nothing(tmp_path, capsys, argv, ma
     assert _cli(["analyze", "--out", str(out), *argv]) == 2
     assert match in capsys.readouterr().err
     assert not out.exists()
+
+
+# ---------------------------------------------------------------------------
+# The scene's own terminated loop: characteristic roots
+# ---------------------------------------------------------------------------
+
+from numpy.polynomial import Polynomial  # noqa: E402
+from scipy.special import lambertw  # noqa: E402
+
+from mj_teleop.stability import (  # noqa: E402
+    QuasiPolynomial,
+    characteristic_quasi_polynomial,
+    count_rhp_roots,
+    rightmost_roots,
+    scene_terminated_loops,
+    terminated_roots,
+    wall_operating_point,
+)
+
+
+@pytest.mark.parametrize(("a", "b", "tau"), [
+    (-1.0, -2.0, 1.0), (0.5, -1.0, 0.3), (0.0, -1.0, 2.0), (-0.2, -3.0, 1.0),
+    (1.0, -0.5, 1.0), (-1.0, -50.0, 1.0), (0.3, -20.0, 0.5), (2.0, 1.0, 1.0)])
+def test_first_order_delay_roots_are_lambert_w(a, b, tau):
+    # ẋ = a x + b x(t - τ): s - a - b e^{-sτ} = 0, s = a + W_k(b τ e^{-aτ})/τ
+    qp = QuasiPolynomial((Polynomial([-a, 1.0]), Polynomial([-b])), (0.0, tau))
+    exact = [a + complex(lambertw(b * tau * math.exp(-a * tau), k)) / tau
+             for k in range(-40, 41)]
+    assert count_rhp_roots(qp)[0] == sum(z.real > 0 for z in exact)
+    upper = sorted((z for z in exact if z.imag >= -1e-12), key=lambda z: -z.real)
+    found = rightmost_roots(qp, 3)
+    np.testing.assert_allclose(found[:3], [complex(z.real, abs(z.imag)) for z in upper[:3]],
+                               rtol=1e-9, atol=1e-9)
+
+
+@pytest.mark.parametrize("roots", [
+    [-1.0, -0.5 + 3j, -0.5 - 3j, -4.0],
+    [1.0, 0.1 + 2j, 0.1 - 2j, -3.0, -0.5 + 3j, -0.5 - 3j],
+    [-0.01 + 40j, -0.01 - 40j, 2.0, 0.3]])
+def test_polynomial_without_delay_matches_numpy_roots(roots):
+    qp = QuasiPolynomial((Polynomial(3.0 * np.poly(roots)[::-1].real),), (0.0,))
+    assert count_rhp_roots(qp) == (sum(np.real(roots) > 0), 0)
+    exact = sorted((complex(z) for z in np.roots(np.poly(roots)) if z.imag >= -1e-12),
+                   key=lambda z: -z.real)
+    found = rightmost_roots(qp, len(exact), sigma_min=-50)
+    np.testing.assert_allclose(found, [complex(z.real, abs(z.imag)) for z in exact],
+                               rtol=1e-8, atol=1e-8)
+
+
+def test_origin_root_is_reported_not_counted():
+    # s (s + 1 - e^{-s}) / s-factor: D = s + 1 - e^{-s} has D(0) = 0 and no RHP root
+    qp = QuasiPolynomial((Polynomial([1.0, 1.0]), Polynomial([-1.0])), (0.0, 1.0))
+    assert count_rhp_roots(qp) == (0, 1)
+    assert all(abs(z) > 1e-6 for z in rightmost_roots(qp, 2))
+
+
+def test_characteristic_function_is_the_papers_for_smc_with_true_nominal():
+    # [(Z_s + C_s) + (1-θ_s) G_e Z_e](Z_m + C_m) - C_m C_s e^{-s(T1+T2)}, times the
+    # cleared factors s² (s + L_h)(s + L_e) (s³ cleared, one common s stripped).
+    p = ASYM_TRUE_NOMINAL
+    wall = (0.01, 2.0, 150.0, 0.1)
+    qp = characteristic_quasi_polynomial(p, "smc", wall)
+    s = _random_s(9)
+    Cm, Cs = p.B_m + p.K_m / s, p.B_s + p.K_s / s
+    Zm, Zs = p.m_m * s + p.c_m, p.m_s * s + p.c_s
+    Ge = p.L_e / (s + p.L_e)
+    Ze = wall_impedance(s, wall[0], wall[2], wall[1], wall[3])
+    paper = (((Zs + Cs) + (1 - p.theta_s) * Ge * Ze) * (Zm + Cm)
+             - Cm * Cs * np.exp(-s * (p.T1 + p.T2)))
+    ratio = qp(s) / (paper * s**2 * (s + p.L_h) * (s + p.L_e))
+    np.testing.assert_allclose(ratio, ratio[0], rtol=1e-10)
+
+
+@pytest.mark.parametrize("model", MODELS)
+@pytest.mark.parametrize(("z_e", "z_h"), [(None, None), ((0.01, 1.0, 100.0, 0.1), None),
+                                          ((0.01, 1.0, 100.0, 0.1), (0.5, 0.02))])
+def test_located_roots_close_the_terminated_two_port(model, z_e, z_h):
+    # Each root makes the terminated hybrid two-port singular:
+    # (h11 + Z_h)(1 + h22 Z_e) - h12 h21 Z_e = 0, with h from the numeric solve.
+    p = ASYM.replace(T1=0.25, T2=0.25, K_m=0.85, K_s=0.85, B_m=0.45, B_s=0.45)
+    loop = terminated_roots(p, model, z_e, z_h, n_rightmost=3)
+    n_located = sum(1 if abs(z.imag) < 1e-9 else 2 for z in loop.rhp_roots)
+    assert n_located == loop.rhp_count
+    for z in loop.rightmost:
+        h = hybrid_matrix(np.array([z]), p, model)[0]
+        ze = 0.0 if z_e is None else wall_impedance(z, z_e[0], z_e[2], z_e[1], z_e[3])[0]
+        zh = 0.0 if z_h is None else z_h[1] + z_h[0] / z
+        a, b = (h[0, 0] + zh) * (1 + h[1, 1] * ze), h[0, 1] * h[1, 0] * ze
+        size = abs(a) + abs(b) + abs(p.B_m + p.K_m / z)  # h11's terms are ~ C_m/Γ_m
+        assert abs(a - b) <= 1e-7 * size
+
+
+def test_scene_loop_lists_rhp_roots_as_the_count_says():
+    scene = load_scene("contact_wall", ["channel.T1=0.25", "channel.T2=0.25",
+                                        "wall.damping=1.0"])
+    loops = scene_terminated_loops(scene, "smc")
+    assert set(loops) == {"contact", "free"}
+    c = loops["contact"]
+    assert not c.stable and c.growth_rate > 0 and c.rhp_roots[0] == c.rightmost[0]
+    # free, a torque source: the common position is an origin root, reported apart
+    assert loops["free"].origin_order == 1
+
+
+def test_wall_operating_point_by_hand():
+    # 0.3 N·m held on ℓ²k = 1 N·m/rad: sin 2Δ0 = 0.6; h12(0) = 1 (same K, same θ)
+    scene = load_scene("contact_wall")
+    M, b, k, ell, d0 = wall_operating_point(scene)
+    assert d0 == pytest.approx(0.5 * math.asin(0.6), rel=1e-12)
+    assert (M, b, k, ell) == pytest.approx((0.01 * math.cos(d0)**2, 10 * math.cos(d0)**2,
+                                           100 * math.cos(2 * d0), 0.1), rel=1e-12)
+    with pytest.raises(SceneError, match="human.value"):
+        wall_operating_point(load_scene("contact_wall", ["human.value=0.6"]))
+
+
+# -- simulation against theory ------------------------------------------------
+
+
+def _contact_run(overrides, duration):
+    import mj_teleop
+
+    scene = load_scene("contact_wall", ["human.t_stop=-1.0", f"sim.duration={duration}",
+                                        *overrides])
+    return scene, mj_teleop.run(scene)
+
+
+def _mode_fit(traj, w0, t0, t1):
+    """Growth rate (1/s) of x_m - x_s in a ±20 % band around w0, from the log of its
+    Hilbert envelope; and the FFT peak (rad/s) of the whole window."""
+    from scipy.signal import hilbert
+
+    c = traj.columns
+    m = (c["t"] >= t0) & (c["t"] < t1)
+    t, y = c["t"][m], (c["x_m"] - c["x_s"])[m]
+    y = y - np.polyval(np.polyfit(t, y, 1), t)
+    w = 2 * np.pi * np.fft.rfftfreq(t.size, t[1] - t[0])
+    peak = w[1:][np.argmax(np.abs(np.fft.rfft(y * np.hanning(t.size)))[1:])]
+    Y = np.fft.rfft(y)
+    Y[(w < 0.8 * w0) | (w > 1.2 * w0)] = 0.0
+    env = np.abs(hilbert(np.fft.irfft(Y, t.size)))
+    cut = t.size // 10  # the band-pass rings at the window's ends
+    return np.polyfit(t[cut:-cut], np.log(env[cut:-cut]), 1)[0], peak
+
+
+def _window_spreads(traj, edges):
+    c = traj.columns
+    e = c["x_m"] - c["x_s"]
+    return [np.ptp(e[(c["t"] >= a) & (c["t"] < b)])
+            for a, b in zip(edges[:-1], edges[1:], strict=True)]
+
+
+@pytest.mark.parametrize(("overrides", "dt", "stable"), [
+    ([], 0.001, True),  # (a) shipped: T = 0.1 s, 100 N/m, 10 N·s/m
+    (["channel.T1=0.25", "channel.T2=0.25", "wall.damping=1.0"], 0.0005, False),  # (b)
+])
+def test_simulated_contact_mode_matches_the_rightmost_root(overrides, dt, stable):
+    # smc θ = 0.6; in the boundary layer the simulator runs model smc_boundary exactly.
+    scene, traj = _contact_run([*overrides, f"sim.dt={dt}"], 60.0)
+    assert traj.columns["contact"][traj.columns["t"] > 5].all()  # linear while in contact
+    loop = scene_terminated_loops(scene, "smc_boundary")["contact"]
+    assert loop.stable is stable
+    rate, peak = _mode_fit(traj, loop.frequency, 10.0, 60.0)
+    assert bool(rate < 0) == stable
+    assert rate == pytest.approx(loop.growth_rate, rel=0.25)
+    assert peak == pytest.approx(loop.frequency, rel=0.10)
+
+
+def test_simulated_growth_converges_to_theory_as_dt_shrinks():
+    # Case (b): the growth rate carries an O(dt) error (0.039/s at 1 ms, 0.035/s
+    # at 0.5 ms); Richardson's 2 r(dt/2) - r(dt) removes it.
+    base = ["channel.T1=0.25", "channel.T2=0.25", "wall.damping=1.0"]
+    rates = []
+    for dt in (0.001, 0.0005):
+        scene, traj = _contact_run([*base, f"sim.dt={dt}"], 60.0)
+        loop = scene_terminated_loops(scene, "smc_boundary")["contact"]
+        rates.append(_mode_fit(traj, loop.frequency, 10.0, 60.0)[0])
+    assert 2 * rates[1] - rates[0] == pytest.approx(loop.growth_rate, rel=0.05)
+
+
+@pytest.mark.parametrize(("overrides", "edges"), [
+    (["controller.kind=pd"], (3.0, 8.0, 13.0)),
+    (["controller.kind=pd", "channel.T1=0.25", "channel.T2=0.25", "wall.damping=1.0"],
+     (10.0, 30.0, 50.0)),
+])
+def test_pd_contact_settles_as_its_roots_say(overrides, edges):
+    scene, traj = _contact_run(overrides, edges[-1])
+    assert scene_terminated_loops(scene, "pd")["contact"].stable
+    a, b = _window_spreads(traj, edges)
+    assert b < 0.5 * a
+
+
+def test_analyze_reports_the_scenes_own_loop(tmp_path, capsys):
+    out = tmp_path / "own"
+    assert _cli(["analyze", "contact_wall", "--out", str(out), "--points", "40",
+                 "--set", "channel.T1=0.25", "--set", "channel.T2=0.25",
+                 "--set", "wall.damping=1.0"]) == 0
+    line = capsys.readouterr().out.splitlines()[1]
+    assert line.startswith("contact_wall (smc), this scene's own loop: in contact")
+    info = json.loads((out / "stability.json").read_text())["terminated_loop"]
+    loops = scene_terminated_loops(load_scene("contact_wall", [
+        "channel.T1=0.25", "channel.T2=0.25", "wall.damping=1.0"]), "smc")
+    assert info["stable"] is False and info["contact"]["stable"] is False
+    assert info["contact"]["growth_rate"] == loops["contact"].growth_rate > 0
+    assert "UNSTABLE" in line

@@ -41,6 +41,7 @@ from mj_teleop.stability import (
     check_map_axis,
     frequency_grid,
     params_from_scene,
+    scene_terminated_loops,
     scene_wall_impedance,
     stability_map,
     transmitted_impedance,
@@ -135,6 +136,8 @@ def analyze_main(args: argparse.Namespace) -> int:
     if smap is not None:
         written += write_map(out, smap)
     print(f"{scene.name} ({model}): {verdict_line(report['result'])}")
+    print(f"{scene.name} ({model}), this scene's own loop: " + "; ".join(
+        loop.summary() for loop in report["terminated"].values()))
     if smap is not None:
         n_ok = int(smap.stable.sum())
         print(f"map: {n_ok} of {smap.stable.size} points of {smap.x_key} x {smap.y_key} "
@@ -165,7 +168,9 @@ def analyze_scene(scene: Scene, w: np.ndarray, model: str) -> dict[str, Any]:
     }
     z_e = scene_wall_impedance(s, scene)
     return {"params": params, "result": res, "variants": variants, "z_e_wall": z_e,
-            "z_t_wall": transmitted_impedance(res.h, z_e), "model": model}
+            "z_t_wall": transmitted_impedance(res.h, z_e), "model": model,
+            # necessary and sufficient, for this operator and this wall only
+            "terminated": scene_terminated_loops(scene, model)}
 
 
 def _npz_bytes(arrays: dict[str, np.ndarray]) -> bytes:
@@ -209,6 +214,9 @@ def write_report(out: Path, scene: Scene, report: dict[str, Any]) -> list[Path]:
                         "min_re_h11": v.min_re_h11, "min_re_h22": v.min_re_h22,
                         "w_first_re_h11_negative": v.w_first_re_h11_negative}
                  for name, v in report["variants"].items()},
+        "terminated_loop": {
+            "stable": all(t.stable for t in report["terminated"].values()),
+            **{k: t.to_json_dict() for k, t in report["terminated"].items()}},
     })
     paths = [out / "hybrid.npz", out / "stability.json", out / "llewellyn.png",
              out / "transparency.png"]

@@ -345,6 +345,7 @@ class RationalHybrid:
     P: Polynomial
     T1: float
     T2: float
+    A: Polynomial  # p11 = A · P, A = s dΓ_m (Ẑ_m + C_m - Γ_m ΔZ_m)
 
 
 def _gamma(model: str, theta: float, L: float, kappa: float) -> tuple[Polynomial, Polynomial]:
@@ -376,8 +377,9 @@ def rational_hybrid(params: TwoPortParams, model: str = "smc") -> RationalHybrid
     dz_m = Polynomial([ch_m - p.c_m, mh_m - p.m_m])  # ΔZ_m = Ẑ_m - Z_m
     dz_s = Polynomial([ch_s - p.c_s, mh_s - p.m_s])
     P = dg_s * nz_s - _S * ng_s * dz_s  # s dΓ_s D_s
+    A = nz_m * dg_m - _S * ng_m * dz_m
     return RationalHybrid(
-        p11=(nz_m * dg_m - _S * ng_m * dz_m) * P,
+        p11=A * P,
         q11=-(cp_m * cp_s * dg_m * dg_s),
         den11=(_S, ng_m, P),
         n12=cp_m * dg_m * ng_s,
@@ -387,6 +389,7 @@ def rational_hybrid(params: TwoPortParams, model: str = "smc") -> RationalHybrid
         P=P,
         T1=p.T1,
         T2=p.T2,
+        A=A,
     )
 
 
@@ -823,3 +826,505 @@ def stability_map(scene: Scene, x_key: str, x: np.ndarray, y_key: str, y: np.nda
                                                              res.min_re_h22)
     return StabilityMap(model, x_key, x, y_key, y, np.asarray(w), stable, min_eta, min11,
                         min22, rhp)
+
+
+# ---------------------------------------------------------------------------
+# The scene's own terminated loop: characteristic roots (beyond Llewellyn)
+# ---------------------------------------------------------------------------
+#
+# Llewellyn's criteria are sufficient for every passive termination.  With the
+# scene's own operator Z_h and wall Z_e the loop is a linear system whose
+# characteristic function, by eliminating the two-port's internal signals
+# (a Schur complement of the closed-loop equations), is
+#
+#     det = det(internal) · [h11 + Δh Z_e + Z_h (1 + h22 Z_e)],
+#
+# and with the closed form above (Δh = A n22 / (s nΓ_m P), no delay: the
+# delayed parts of h11 h22 and h12 h21 cancel) the bracket's numerator is the
+# quasi-polynomial
+#
+#     D(s) = dZ_h [A Q + q11 dZ_e e^{-s(T1+T2)}] + nZ_h s nΓ_m Q,
+#     Q = P dZ_e + n22 nZ_e,
+#
+# for Z_e = nZ_e/dZ_e, Z_h = nZ_h/dZ_h.  The factors cleared on the way (s,
+# s + L, s + κ, nΓ_m, whose roots are at the origin or in the open LHP for
+# 0 ≤ θ < 1) are dropped.  For smc with nominal = true and Z_h = 0 this is
+# s²(s+L_h)(s+L_e)·{[(Z_s + C_s) + (1-θ_s) G_e Z_e](Z_m + C_m) - C_m C_s e^{-sτ}}.
+
+
+@dataclass(frozen=True)
+class QuasiPolynomial:
+    """D(s) = Σ_k P_k(s) e^{-s τ_k} (Bellman & Cooke, ch. 13; Michiels & Niculescu,
+    *Stability and Stabilization of Time-Delay Systems*, ch. 1).
+
+    ``polys[0]`` is the delay-free term (τ = 0).  The quasi-polynomial is of
+    retarded type when every delayed term has lower degree than ``polys[0]``:
+    then only finitely many roots lie right of any vertical line and, for
+    large |s| in the closed RHP, D ≈ P_0.
+    """
+
+    polys: tuple[Polynomial, ...]
+    delays: tuple[float, ...]
+
+    def __call__(self, s: Any) -> np.ndarray:
+        s = np.asarray(s, dtype=complex)
+        return sum(p(s) * np.exp(-s * t) for p, t in zip(self.polys, self.delays, strict=True))
+
+    def derivative(self, s: Any) -> np.ndarray:
+        """D'(s) = Σ (P_k' - τ_k P_k) e^{-sτ_k}."""
+        s = np.asarray(s, dtype=complex)
+        return sum((p.deriv()(s) - t * p(s)) * np.exp(-s * t)
+                   for p, t in zip(self.polys, self.delays, strict=True))
+
+    def magnitude(self, s: Any) -> np.ndarray:
+        """Σ_k Σ_i |p_ki| |s|^i |e^{-sτ_k}|: the size of the terms, against which
+        D is small (its rounding scale)."""
+        s = np.asarray(s, dtype=complex)
+        return sum(Polynomial(np.abs(p.coef))(np.abs(s)) * np.abs(np.exp(-s * t))
+                   for p, t in zip(self.polys, self.delays, strict=True))
+
+    def shifted(self, sigma: float) -> QuasiPolynomial:
+        """D(s + σ) = Σ [P_k(s + σ) e^{-στ_k}] e^{-sτ_k}."""
+        x = Polynomial([sigma, 1.0])
+        return QuasiPolynomial(tuple(p(x) * math.exp(-sigma * t)
+                                     for p, t in zip(self.polys, self.delays, strict=True)),
+                               self.delays)
+
+    def taylor_at_zero(self, n: int) -> tuple[np.ndarray, np.ndarray]:
+        """The first n Taylor coefficients of D about 0, and a rounding scale
+        for each (the same sums of absolute values)."""
+        c, scale = np.zeros(n), np.zeros(n)
+        for p, t in zip(self.polys, self.delays, strict=True):
+            a = np.zeros(n)
+            a[: min(n, p.coef.size)] = p.coef[:n]
+            for j in range(n):
+                terms = np.array([a[i] * (-t) ** (j - i) / math.factorial(j - i)
+                                  for i in range(j + 1)])
+                c[j] += terms.sum()
+                scale[j] += np.abs(terms).sum()
+        return c, scale
+
+
+def _check_retarded(qp: QuasiPolynomial) -> int:
+    n = qp.polys[0].degree()
+    for p, t in zip(qp.polys[1:], qp.delays[1:], strict=True):
+        if t <= 0.0:
+            raise ValueError("quasi-polynomial: only polys[0] may have delay 0, got "
+                             f"delays {qp.delays}")
+        if p.degree() >= n and np.any(p.coef != 0):
+            raise ValueError(f"quasi-polynomial of neutral type (a delayed term of degree "
+                             f"{p.degree()} >= {n}): the RHP count needs a retarded one")
+    return n
+
+
+def _origin_order(qp: QuasiPolynomial, tol: float = 1e-10) -> int:
+    """Order of the zero of D at s = 0 (0 if D(0) ≠ 0)."""
+    n = qp.polys[0].degree() + 1
+    c, scale = qp.taylor_at_zero(n + 1)
+    m = 0
+    while m < n and abs(c[m]) <= tol * max(scale[m], 1e-300):
+        m += 1
+    return m
+
+
+def _mag2_poly(p: Polynomial) -> Polynomial:
+    """|p(jω)|² as a polynomial in ω (p real)."""
+    q = p * Polynomial(p.coef * (-1.0) ** np.arange(p.coef.size))  # p(s) p(-s), even
+    c = np.zeros(q.coef.size)
+    c[::2] = q.coef[::2] * (-1.0) ** np.arange((q.coef.size + 1) // 2)
+    return Polynomial(c)
+
+
+def _crossover(qp: QuasiPolynomial) -> float:
+    """An ω_c beyond which Σ_{k≥1} |P_k(jω)| < |P_0(jω)| / 2 (so arg D = arg P_0 + a
+    winding-free correction): the last real root of 4 n Σ|P_k|² - |P_0|²."""
+    k = len(qp.polys) - 1
+    if k == 0:
+        return 0.0
+    e = -_mag2_poly(qp.polys[0])
+    for p in qp.polys[1:]:
+        e = e + 4.0 * k * _mag2_poly(p)
+    e = e.trim()
+    if e.degree() < 1:
+        return 0.0
+    r = e.roots()
+    real = r[(np.abs(r.imag) <= 1e-9 * np.maximum(1.0, np.abs(r))) & (r.real > 0)].real
+    return float(real.max()) * 1.01 if real.size else 0.0
+
+
+def _root_angle(w: np.ndarray, r: complex) -> np.ndarray:
+    """arg(jω - r), continuous in ω for Re r ≠ 0."""
+    if r.real < 0:
+        return np.arctan2(w - r.imag, -r.real)
+    return np.arctan2(r.imag - w, r.real) + math.pi
+
+
+def _strip_s(qp: QuasiPolynomial) -> tuple[QuasiPolynomial, int]:
+    """Divide out the power of s common to every P_k (an exact origin root)."""
+    k = 0
+    polys = [p.trim() for p in qp.polys]
+    while all(p.coef.size > 1 and p.coef[0] == 0.0 for p in polys if np.any(p.coef != 0)):
+        polys = [Polynomial(p.coef[1:]) if p.coef.size > 1 else p for p in polys]
+        k += 1
+    return QuasiPolynomial(tuple(polys), qp.delays), k
+
+
+def _axis_phase(qp: QuasiPolynomial, m: int, max_depth: int = 40) -> float:
+    """Δ_{ω: 0→∞} arg g(jω), g = D/s^m (m = order of D's zero at 0, P_0(0) ≠ 0 or m = 0).
+
+    A uniform grid where the delayed terms can dominate (ω < ω_c), refined by
+    bisection until every phase step is below π/4; beyond ω_c,
+    arg D = arg P_0 + arg(1 + R) with |R| < 1/2, which cannot wind, and
+    arg P_0 changes by Σ_roots [π/2 - arg(jω_c - r)] up to ω = ∞.
+    """
+    w_c = _crossover(qp)
+    tau = max(qp.delays)
+    phase = 0.0
+    if w_c > 0:
+        c_m = qp.taylor_at_zero(m + 1)[0][m]  # g(0), real and nonzero
+
+        def g(w: np.ndarray) -> np.ndarray:
+            s = 1j * w
+            return qp(s) / s**m
+
+        n_grid = int(min(64 + 16.0 * w_c * tau / math.pi, 200_000))
+        w = np.linspace(0.0, w_c, n_grid)
+        vals = np.empty(w.size, dtype=complex)
+        vals[0] = c_m
+        vals[1:] = g(w[1:])
+        for _ in range(max_depth):
+            bad = np.flatnonzero(~(np.abs(np.angle(vals[1:] / vals[:-1])) < math.pi / 4))
+            if bad.size == 0:
+                break
+            mid = 0.5 * (w[bad] + w[bad + 1])
+            w = np.insert(w, bad + 1, mid)
+            vals = np.insert(vals, bad + 1, g(mid))
+        else:
+            raise ArithmeticError("argument principle: the phase of D(jω) does not resolve "
+                                  f"near ω = {w[bad[0]]:.6g} rad/s (a root on the axis)")
+        phase = float(np.sum(np.angle(vals[1:] / vals[:-1])))
+    p0 = qp.polys[0]
+    s_c = complex(0.0, w_c)
+    if m > 0 and w_c == 0.0:
+        raise ArithmeticError("D has a zero at s = 0 that P_0 shares: strip it first")
+    phase -= float(np.angle(qp(np.array([s_c]))[0] / p0(s_c)))  # arg(1 + R) → 0 at ∞
+    for r in (p0.roots() if p0.degree() >= 1 else ()):
+        if abs(r.real) <= 1e-12 * abs(r):
+            if abs(r.imag) < w_c:
+                continue  # arg(jω - r) = π/2 all along ω > ω_c
+            raise ArithmeticError("P_0 has a root on the imaginary axis past ω_c")
+        phase += math.pi / 2 - float(_root_angle(np.array([w_c]), complex(r))[0])
+    return phase
+
+
+def count_rhp_roots(qp: QuasiPolynomial, sigma: float = 0.0) -> tuple[int, int]:
+    """Roots of D with Re s > σ, by the argument principle (Michiels & Niculescu,
+    *Stability and Stabilization of Time-Delay Systems*, 2nd ed., sec. 1.2;
+    Stépán, *Retarded Dynamical Systems*, 1989, ch. 2).
+
+    Along Re s = σ (shifted to the axis): N = (n - m)/2 - Δ_{ω:0→∞} arg g(jω)/π,
+    g = D/s^m, n = deg P_0 (the big semicircle contributes (n - m)π for a
+    retarded D), m the order of a zero of D exactly at s = σ (not in the open
+    half-plane; reported instead).
+
+    Returns:
+      (N, m).
+
+    Raises:
+      ArithmeticError: a root on (or too near) the line: the count would not
+        be an integer.
+    """
+    q = qp if sigma == 0.0 else qp.shifted(sigma)
+    q, k = _strip_s(q)
+    n = _check_retarded(q)
+    m = _origin_order(q)
+    x = (n - m) / 2.0 - _axis_phase(q, m) / math.pi
+    N = int(round(x))
+    if abs(x - N) > 0.05:
+        raise ArithmeticError(f"argument principle gave {x:.3f} roots: a root on or near "
+                              f"Re s = {sigma:g}")
+    return N, m + k
+
+
+def newton_root(qp: QuasiPolynomial, s0: complex, max_iter: int = 100) -> complex | None:
+    """A root of D by Newton's iteration from s0 (steps capped at |s0|/2 + 1),
+    or None if it does not converge to |D| ≤ 1e-10 Σ|terms|."""
+    s = complex(s0)
+    for _ in range(max_iter):
+        d = complex(qp(np.array([s]))[0])
+        dd = complex(qp.derivative(np.array([s]))[0])
+        if dd == 0:
+            return None
+        step = d / dd
+        cap = 0.5 * abs(s) + 1.0
+        if abs(step) > cap:
+            step *= cap / abs(step)
+        s -= step
+        if abs(step) <= 1e-14 * max(1.0, abs(s)):
+            break
+    if not np.isfinite(s):
+        return None
+    mag = float(qp.magnitude(np.array([s]))[0])
+    return s if abs(complex(qp(np.array([s]))[0])) <= 1e-10 * mag else None
+
+
+def _line_seeds(qp: QuasiPolynomial, sigma: float, n_seeds: int = 8) -> list[complex]:
+    """Starting points on Re s = σ where |D|/Σ|terms| has its deepest local minima."""
+    w_c = _crossover(qp.shifted(sigma))
+    p0 = qp.polys[0]
+    w_p = float(np.abs(p0.roots()).max()) if p0.degree() >= 1 else 0.0
+    w_max = 2.0 * max(w_c, w_p) + 10.0
+    n = int(min(400 + 40.0 * w_max * max(qp.delays) / math.pi, 100_000))
+    w = np.linspace(0.0, w_max, n)
+    s = sigma + 1j * w
+    rel = np.abs(qp(s)) / qp.magnitude(s)
+    i = np.flatnonzero((rel[1:-1] <= rel[:-2]) & (rel[1:-1] <= rel[2:])) + 1
+    i = np.concatenate([[0], i]) if rel[0] <= rel[1] else i
+    i = i[np.argsort(rel[i])][:n_seeds]
+    return [complex(x) for x in s[i]]
+
+
+def _count_at(qp: QuasiPolynomial, sigma: float) -> int:
+    """N(Re s > σ), nudging σ by a hair when a root sits on the line."""
+    for nudge in (0.0, 1e-7, -1e-7, 1e-5, -1e-5):
+        try:
+            return count_rhp_roots(qp, sigma + nudge * max(1.0, abs(sigma)))[0]
+        except ArithmeticError:
+            continue
+    raise ArithmeticError(f"cannot count roots right of Re s = {sigma:g}")
+
+
+def rightmost_roots(qp: QuasiPolynomial, n_levels: int = 3, sigma_min: float = -200.0,
+                    at_least: int = 0) -> list[complex]:
+    """The rightmost roots of D (Im ≥ 0, by decreasing real part).
+
+    The spectral abscissa is bracketed by root counts (``count_rhp_roots``
+    right of a line) and bisected; Newton's iteration from the deepest minima
+    of |D|/Σ|terms| just left of it then locates the root(s).  This repeats
+    for the next real part, ``n_levels`` times or until ``at_least`` roots
+    (counting conjugates) are found; each level is confirmed by the count.
+    A root at s = 0 is counted but not listed (``count_rhp_roots`` reports it).
+    """
+    found: list[complex] = []
+    origin: list[complex] = []  # a root at s = 0 (count_rhp_roots' m): not listed
+    n_found = 0
+    hi = 0.0
+    while _count_at(qp, hi) > 0:
+        hi = 2.0 * hi + 1.0
+    for _ in range(max(n_levels, 1) + at_least):
+        if len(found) >= n_levels and n_found >= at_least:
+            break
+        lo = hi - 1.0
+        while _count_at(qp, lo) <= n_found:
+            if lo < sigma_min:
+                return found
+            lo = 2.0 * lo - 1.0 if lo < 0 else lo - 1.0
+        for _ in range(60):  # bisect N(σ) > n_found to the next real part
+            mid = 0.5 * (lo + hi)
+            if _count_at(qp, mid) > n_found:
+                lo = mid
+            else:
+                hi = mid
+            if hi - lo <= 1e-9 * max(1.0, abs(lo)):
+                break
+        level = []
+        for seed in _line_seeds(qp, lo - 1e-3 * max(1.0, abs(lo))):
+            r = newton_root(qp, seed)
+            if r is None or r.real < lo - 1e-6 * max(1.0, abs(r)):
+                continue
+            r = complex(r.real, abs(r.imag))
+            if all(abs(r - x) > 1e-7 * max(1.0, abs(r)) for x in found + origin + level):
+                level.append(r)
+        if not level:
+            raise ArithmeticError(f"no root located near Re s = {lo:.6g} "
+                                  "although the count says one is there")
+        origin += [z for z in level if abs(z) <= 1e-9]  # counted, reported apart
+        found += sorted((z for z in level if abs(z) > 1e-9), key=lambda z: -z.real)
+        n_found = sum(1 if abs(z.imag) <= 1e-9 * max(1.0, abs(z)) else 2
+                      for z in found + origin)
+        hi = min(z.real for z in level) - 1e-6 * max(1.0, abs(lo))
+        if _count_at(qp, hi) != n_found:
+            raise ArithmeticError(f"located {n_found} roots right of Re s = {hi:.6g} but "
+                                  f"the argument principle counts {_count_at(qp, hi)}")
+    return found
+
+
+def characteristic_quasi_polynomial(
+        params: TwoPortParams, model: str = "smc",
+        z_e_poly: tuple[float, float, float, float] | None = None,
+        z_h: tuple[float, float] | None = None) -> QuasiPolynomial:
+    """D(s) of the two-port terminated by a wall and an operator (section comment).
+
+    Args:
+      params, model: the two-port (``rational_hybrid``).
+      z_e_poly: (M_w kg, b N·s/m, k N/m, lever m): Z_e = ℓ²(M_w s + b + k/s)
+        (``wall_impedance``), in contact; None: free motion (Z_e = 0).
+      z_h: (K_h N·m/rad, B_h N·m·s/rad): an impedance operator
+        F_h = F_h* - (B_h + K_h/s) V_m; None: a torque source (Z_h = 0).
+
+    Returns:
+      D = P_0 + P_1 e^{-s(T1+T2)} with the powers of s common to both removed.
+    """
+    r = rational_hybrid(params, model)
+    if z_e_poly is None:
+        n_ze, d_ze = Polynomial([0.0]), Polynomial([1.0])
+    else:
+        mass, damping, stiffness, lever = z_e_poly
+        n_ze, d_ze = lever**2 * Polynomial([stiffness, damping, mass]), _S
+    if z_h is None:
+        n_zh, d_zh = Polynomial([0.0]), Polynomial([1.0])
+    else:
+        n_zh, d_zh = Polynomial([z_h[0], z_h[1]]), _S
+    ng_m = _gamma(model, params.theta_m, params.L_h, params.kappa_m)[0]
+    Q = r.P * d_ze + r.n22 * n_ze
+    p0 = d_zh * r.A * Q + n_zh * _S * ng_m * Q
+    p1 = d_zh * r.q11 * d_ze
+    qp, _ = _strip_s(QuasiPolynomial((p0.trim(), p1.trim()), (0.0, r.T1 + r.T2)))
+    return qp
+
+
+@dataclass
+class TerminatedLoop:
+    """Stability of one terminated loop: its RHP roots and rightmost roots."""
+
+    label: str
+    model: str
+    rhp_count: int
+    origin_order: int
+    rhp_roots: list[complex]
+    rightmost: list[complex]
+
+    @property
+    def stable(self) -> bool:
+        """No root in the open RHP (roots at s = 0 are reported separately)."""
+        return self.rhp_count == 0
+
+    @property
+    def growth_rate(self) -> float:
+        """Re of the rightmost root (1/s): > 0 grows, < 0 decays."""
+        return self.rightmost[0].real
+
+    @property
+    def frequency(self) -> float:
+        """Im of the rightmost root (rad/s)."""
+        return self.rightmost[0].imag
+
+    def summary(self) -> str:
+        verdict = "stable" if self.stable else f"UNSTABLE ({self.rhp_count} RHP roots)"
+        r = self.rightmost[0]
+        text = (f"{self.label}: {verdict}, rightmost root {r.real:.4g} 1/s at "
+                f"{r.imag:.4g} rad/s")
+        if self.origin_order:
+            text += f" (and {self.origin_order} at s = 0)"
+        return text
+
+    def to_json_dict(self) -> dict[str, Any]:
+        return {"label": self.label, "model": self.model, "stable": self.stable,
+                "rhp_count": self.rhp_count, "origin_roots": self.origin_order,
+                "growth_rate": self.growth_rate, "frequency": self.frequency,
+                "rhp_roots": [[z.real, z.imag] for z in self.rhp_roots],
+                "rightmost_roots": [[z.real, z.imag] for z in self.rightmost]}
+
+
+def terminated_roots(params: TwoPortParams, model: str = "smc",
+                     z_e_poly: tuple[float, float, float, float] | None = None,
+                     z_h: tuple[float, float] | None = None, n_rightmost: int = 3,
+                     label: str = "") -> TerminatedLoop:
+    """Roots of the two-port closed by its own wall and operator.
+
+    The characteristic quasi-polynomial (``characteristic_quasi_polynomial``)
+    has ``rhp_count`` roots in Re s > 0 by the argument principle; they and
+    the ``n_rightmost`` rightmost root levels are located by
+    ``rightmost_roots`` (Im ≥ 0 only; conjugates implied).  Unlike Llewellyn's
+    absolute stability this is necessary and sufficient, for this
+    termination only.
+    """
+    qp = characteristic_quasi_polynomial(params, model, z_e_poly, z_h)
+    n_rhp, m = count_rhp_roots(qp)
+    roots = rightmost_roots(qp, n_rightmost, at_least=n_rhp)
+    rhp = [z for z in roots if z.real > 0]
+    return TerminatedLoop(label, model, n_rhp, m, rhp, roots)
+
+
+def _held_profile_value(scene: Scene) -> float:
+    """The operator's held value: what the profile settles to (its mean if periodic)."""
+    h = scene.human
+    if h.profile in ("constant", "step", "ramp"):
+        return h.value  # a ramp's release comes after the held contact
+    return h.offset  # sine, multisine, chirp: the mean; a trace: its offset is 0
+
+
+def wall_operating_point(scene: Scene, model: str | None = None,
+                         held: float | None = None) -> tuple[float, float, float, float, float]:
+    """The wall linearised where the held push leaves the slave (a static solve).
+
+    The plate slides along the tip's tangent at first contact, so a slave
+    rotated Δ past the contact angle moves it d = ℓ sin Δ and the contact
+    torque is τ = ℓ cos Δ (M d̈ + b ḋ + k d).  About Δ0 the small-signal
+    wall is Z_e = ℓ² [cos²Δ0 (M s + b) + k cos 2Δ0 / s] (the k sin²Δ0 part is
+    the lever's geometric softening).  Δ0 solves the statics of the loop at
+    DC: F_h = h12(0) f_e, f_e = ℓ² k sin Δ0 cos Δ0, and for an impedance
+    operator F_h = K_h (x_d - x_m), x_m = x_s + g f_e / K_s with g = 1 - θ_s
+    (smc, eq. 28) or 1 (pd), x_s = angle + Δ0.
+
+    Args:
+      held: the operator's held value (torque, or intended angle); default
+        the profile's settled value.
+
+    Returns:
+      (M_eff, b_eff, k_eff, lever, Δ0): ``z_e_poly`` for ``terminated_roots``
+      with M_eff = M cos²Δ0, b_eff = b cos²Δ0, k_eff = k cos 2Δ0.
+
+    Raises:
+      SceneError: when the push exceeds what the lever can hold (2 f_e > ℓ² k).
+    """
+    from scipy.optimize import brentq
+
+    model = model or scene.controller.kind
+    w, c, ell = scene.wall, scene.controller, scene.plant.link_length
+    h = scene.human
+    held = _held_profile_value(scene) if held is None else held
+    g_s = 1.0 if model == "pd" else 1.0 - c.theta_s
+    g_m = 1.0 if model == "pd" else 1.0 - c.theta_m
+    h12_0 = c.K_m / c.K_s * g_s / g_m  # DC of h12 (tests: test_dc_limit_worked_by_hand)
+    k_j = ell**2 * w.stiffness
+
+    def f_e(d: float) -> float:
+        return k_j * math.sin(d) * math.cos(d)
+
+    if h.kind == "force":
+        fe0 = held / h12_0
+        if not abs(2.0 * fe0) <= k_j:
+            raise SceneError(f"human.value = {held:g}: the held push f_e = {fe0:g} N·m is "
+                             f"more than the wall's lever can hold (ℓ²k/2 = {k_j / 2:g} N·m)")
+        d0 = 0.5 * math.asin(2.0 * fe0 / k_j) if k_j > 0 else 0.0
+    else:
+        def balance(d: float) -> float:
+            x_m = w.angle + d + g_s * f_e(d) / c.K_s
+            return h.K_h * (held - x_m) - h12_0 * f_e(d)
+
+        if balance(0.0) <= 0.0:
+            d0 = 0.0  # the intent does not reach the wall
+        else:
+            d0 = brentq(balance, 0.0, math.pi / 4)
+    c2 = math.cos(d0) ** 2
+    return (w.mass * c2, w.damping * c2, w.stiffness * math.cos(2.0 * d0), ell, d0)
+
+
+def scene_terminated_loops(scene: Scene, model: str | None = None) -> dict[str, TerminatedLoop]:
+    """``terminated_roots`` with the scene's operator, in contact with its wall
+    (if enabled; linearised at the held push, ``wall_operating_point``) and
+    free.  A ``force`` operator is a torque source (Z_h = 0); an
+    ``impedance`` one is Z_h = B_h + K_h/s."""
+    model = model or scene.controller.kind
+    params = params_from_scene(scene)
+    h = scene.human
+    z_h = (h.K_h, h.B_h) if h.kind == "impedance" else None
+    out = {}
+    if scene.wall.enabled:
+        *z_e, d0 = wall_operating_point(scene, model)
+        out["contact"] = terminated_roots(
+            params, model, tuple(z_e), z_h,
+            label=f"in contact (held {d0:.3g} rad into the wall)")
+    out["free"] = terminated_roots(params, model, None, z_h, label="free motion")
+    return out
