@@ -664,3 +664,23 @@ def test_analyze_reports_the_scenes_own_loop(tmp_path, capsys):
     assert info["stable"] is False and info["contact"]["stable"] is False
     assert info["contact"]["growth_rate"] == loops["contact"].growth_rate > 0
     assert "UNSTABLE" in line
+
+
+@pytest.mark.parametrize("name", ["contact_wall", "free_motion", "paper_table2"])
+def test_every_shipped_scene_gets_a_verdict_on_its_own_loop(name):
+    """The demo scenes are stable as analysed; none makes the analysis fail.
+
+    paper_table2 (B/m = 2.5e5 1/s, a 1 s round trip, a stiff hand and wall)
+    has hundreds of roots hugging the imaginary axis: the analysis must say
+    it cannot decide rather than crash or guess.
+    """
+    scene = load_scene(name)
+    loops = scene_terminated_loops(scene, "smc_boundary" if scene.controller.kind == "smc"
+                                   else "pd")
+    assert set(loops) == ({"contact", "free"} if scene.wall.enabled else {"free"})
+    for loop in loops.values():
+        assert loop.stable in (True, False, None)
+        json.dumps(loop.to_json_dict())  # finite or null, never NaN in the report
+        if name != "paper_table2":
+            assert loop.stable is True, loop.summary()
+            assert loop.growth_rate < 0

@@ -1193,23 +1193,35 @@ class TerminatedLoop:
     origin_order: int
     rhp_roots: list[complex]
     rightmost: list[complex]
+    located: bool = True
 
     @property
-    def stable(self) -> bool:
-        """No root in the open RHP (roots at s = 0 are reported separately)."""
+    def stable(self) -> bool | None:
+        """No root in the open RHP (roots at s = 0 are reported separately).
+
+        None when the roots could not be located: the count alone is then not
+        trusted (a loop with very many roots hugging the imaginary axis, such
+        as Table 2's gains against a stiff hand and wall).
+        """
+        if not self.located:
+            return None
         return self.rhp_count == 0
 
     @property
     def growth_rate(self) -> float:
-        """Re of the rightmost root (1/s): > 0 grows, < 0 decays."""
-        return self.rightmost[0].real
+        """Re of the rightmost root (1/s): > 0 grows, < 0 decays (NaN if not located)."""
+        return self.rightmost[0].real if self.rightmost else math.nan
 
     @property
     def frequency(self) -> float:
-        """Im of the rightmost root (rad/s)."""
-        return self.rightmost[0].imag
+        """Im of the rightmost root (rad/s) (NaN if not located)."""
+        return self.rightmost[0].imag if self.rightmost else math.nan
 
     def summary(self) -> str:
+        if not self.located:
+            return (f"{self.label}: undetermined: the argument principle counts "
+                    f"{self.rhp_count} roots right of the axis but they could not be located "
+                    "(very many roots lie near the imaginary axis); simulate to find out")
         verdict = "stable" if self.stable else f"UNSTABLE ({self.rhp_count} RHP roots)"
         r = self.rightmost[0]
         text = (f"{self.label}: {verdict}, rightmost root {r.real:.4g} 1/s at "
@@ -1219,9 +1231,12 @@ class TerminatedLoop:
         return text
 
     def to_json_dict(self) -> dict[str, Any]:
+        located = self.located
         return {"label": self.label, "model": self.model, "stable": self.stable,
+                "located": located,
                 "rhp_count": self.rhp_count, "origin_roots": self.origin_order,
-                "growth_rate": self.growth_rate, "frequency": self.frequency,
+                "growth_rate": self.growth_rate if located else None,
+                "frequency": self.frequency if located else None,
                 "rhp_roots": [[z.real, z.imag] for z in self.rhp_roots],
                 "rightmost_roots": [[z.real, z.imag] for z in self.rightmost]}
 
@@ -1241,7 +1256,10 @@ def terminated_roots(params: TwoPortParams, model: str = "smc",
     """
     qp = characteristic_quasi_polynomial(params, model, z_e_poly, z_h)
     n_rhp, m = count_rhp_roots(qp)
-    roots = rightmost_roots(qp, n_rightmost, at_least=n_rhp)
+    try:
+        roots = rightmost_roots(qp, n_rightmost, at_least=n_rhp)
+    except ArithmeticError:  # counts and located roots disagree: report, do not guess
+        return TerminatedLoop(label, model, n_rhp, m, [], [], located=False)
     rhp = [z for z in roots if z.real > 0]
     return TerminatedLoop(label, model, n_rhp, m, rhp, roots)
 
