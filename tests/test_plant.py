@@ -292,3 +292,14 @@ def test_slave_step_in_contact_is_implicit_euler_of_eq2():
             -w.stiffness * xw_old - w.damping * vw_new + d.qfrc_constraint[plant.dw], abs=1e-9)
     assert in_contact > 200
     assert plant.contact_torque() > 0.0  # the wall pushes back, against +x
+
+
+def test_a_disabled_wall_is_not_drawn(write_scene):
+    """Nothing the slave could seem to meet: plate and mount are fully transparent."""
+    plant = Plant(load_scene(write_scene("[wall]\nenabled = false\n")))
+    for name in ("wall_plate", "wall_mount_geom"):
+        gid = mujoco.mj_name2id(plant.model, mujoco.mjtObj.mjOBJ_GEOM, name)
+        assert plant.model.geom_rgba[gid, 3] == 0.0
+    shown = Plant(load_scene(write_scene("[wall]\nenabled = true\n", "on.toml")))
+    gid = mujoco.mj_name2id(shown.model, mujoco.mjtObj.mjOBJ_GEOM, "wall_plate")
+    assert shown.model.geom_rgba[gid, 3] > 0.0

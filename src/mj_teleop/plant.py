@@ -110,7 +110,10 @@ class Plant:
         # The tip-plate contact: as stiff as the step allows (time constant 2 dt).
         m.pair_solref[0, 0] = max(m.pair_solref[0, 0], 2.0 * scene.sim.dt)
         if not w.enabled:
+            # No wall: no contact, and nothing drawn that the slave could seem to meet.
             m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
+            for name in ("wall_plate", "wall_mount_geom"):
+                m.geom_rgba[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, name), 3] = 0.0
         mujoco.mj_setConst(m, d)
         mujoco.mj_resetData(m, d)
         mujoco.mj_forward(m, d)

@@ -172,7 +172,8 @@ def _log_world(rec, traj: Trajectory, scene: Scene, t: np.ndarray) -> None:
                                                quaternion=[*wxyz[1:], wxyz[0]]), static=True)
     plate = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "wall_plate")
     rec.log("world/wall_mount/plate",
-            rr.Boxes3D(half_sizes=[m.geom_size[plate]], colors=[(115, 179, 115)],
+            rr.Boxes3D(half_sizes=[m.geom_size[plate]],
+                       colors=[(115, 179, 115, 255 if scene.wall.enabled else 0)],
                        fill_mode=rr.components.FillMode.Solid), static=True)
     wall_x = np.asarray(traj["wall_x"])
     rec.send_columns("world/wall_mount/plate", indexes=index,
