@@ -123,6 +123,14 @@ def test_paper_table2_runs_its_full_duration_finite_and_bounded():
     assert np.abs(traj.x_s).max() < 1.5 * amplitude
     # The slave follows the master (delayed by T1) through the whole run.
     assert np.sqrt(np.mean((traj.x_s - traj.x_m_T) ** 2)) < 0.2 * amplitude
+    # No growing oscillation (the analysis cannot decide this loop, so the run
+    # must): content above 2 Hz, far above the 0.05 Hz intent, compared over
+    # two windows one intent period (20 s) apart.
+    b, a = signal.butter(4, 2.0, "highpass", fs=1.0 / scene.sim.dt)
+    fast = np.abs(signal.filtfilt(b, a, traj.x_s))
+    early, late = fast[(traj.t >= 10) & (traj.t < 20)], fast[(traj.t >= 30) & (traj.t < 40)]
+    assert early.max() > 0  # there is fast content to compare
+    assert late.max() < 1.25 * early.max()
 
 
 @pytest.mark.parametrize("path", SCENES, ids=[p.stem for p in SCENES])
