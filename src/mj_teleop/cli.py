@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -44,8 +45,6 @@ def prepare_output_dir(out: Path) -> Path:
         raise SceneError(f"--out {out}: cannot create the output folder: {exc.strerror}") from None
     if not out.is_dir():
         raise SceneError(f"--out {out}: exists and is not a folder")
-    import os
-
     if not os.access(out, os.W_OK):
         raise SceneError(f"--out {out}: the folder is not writable")
     return out

@@ -40,7 +40,8 @@ class Plant:
 
     Attributes:
       model, data: the ``mujoco.MjModel`` / ``MjData``.
-      qm, qs: qpos addresses of the master and slave hinges (also their dof ids).
+      qm, qs, qw: qpos addresses of the master and slave hinges and the wall slide.
+      dm, ds, dw: their dof addresses.
       act_m, act_s, act_h: actuator ids of the master motor, slave motor, human hand.
       b2_m, b2_s, b2_h: the velocity coefficients of their biases (-B_m, -B_s, -B_h).
     """
@@ -71,6 +72,7 @@ class Plant:
         self.qm, self.qs = int(m.jnt_qposadr[self.j_m]), int(m.jnt_qposadr[self.j_s])
         self.dm, self.ds = int(m.jnt_dofadr[self.j_m]), int(m.jnt_dofadr[self.j_s])
         self.dw = int(m.jnt_dofadr[self.j_w])
+        self.qw = int(m.jnt_qposadr[self.j_w])
         self.act_m, self.act_s = aid("master_motor"), aid("slave_motor")
         self.act_h = aid("human_hand")
         self.body_master, self.body_slave = bid("master_link"), bid("slave_link")

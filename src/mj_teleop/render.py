@@ -214,7 +214,7 @@ class FrameRenderer:
         self.camera_id = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_CAMERA, camera)
         self.caption = caption
         self._scene_cfg = scene
-        self._qw = int(m.jnt_qposadr[self.plant.j_w])
+        self._qw = self.plant.qw
         self._ell = scene.plant.link_length
         self._base_m = m.body("master_base").pos.copy()
         self._base_s = m.body("slave_base").pos.copy()

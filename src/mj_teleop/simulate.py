@@ -110,7 +110,7 @@ def run(scene: Scene, progress: Callable[[int, int], None] | None = None,
     obs_h, obs_e = make_observers(scene)
     con_m, con_s = make_controllers(scene)
     qm, qs, dm, ds = plant.qm, plant.qs, plant.dm, plant.ds
-    qw = int(m.jnt_qposadr[plant.j_w])
+    qw = plant.qw
     am, as_, ah = plant.act_m, plant.act_s, plant.act_h
     b2_m, b2_s, b2_h = plant.b2_m, plant.b2_s, plant.b2_h
     K_m, B_m, K_s, B_s = c.K_m, c.B_m, c.K_s, c.B_s
@@ -131,7 +131,8 @@ def run(scene: Scene, progress: Callable[[int, int], None] | None = None,
         x_m, v_m, x_s, v_s = q[qm], v[dm], q[qs], v[ds]
         fh_hat, fe_hat = obs_h.f_hat, obs_e.f_hat
         s_m, s_s = con_m.s, con_s.s
-        # 2. The channel (section 2.2).
+        # 2. The channel (section 2.2). The estimates cross too (Fig. 1), for each
+        #    side to display; eqs. (22), (26) use only their own side's estimate.
         xmT, vmT, fhT = to_slave((x_m, v_m, fh_hat))
         xsT, vsT, feT = to_master((x_s, v_s, fe_hat))
         # 3. Eqs. (22), (26): remote PD terms and feed-forward through ctrl; the
