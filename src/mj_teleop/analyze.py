@@ -159,13 +159,15 @@ def analyze_scene(scene: Scene, w: np.ndarray, model: str) -> dict[str, Any]:
     """Everything the outputs need: the main result and Fig. 5's variants."""
     params = params_from_scene(scene)
     s = 1j * w
-    res = analyze_stability(params, w, model)
     variants = {
         # Fig. 5: "with" = the scene's θ, "without" = the same gains with θ = 0.
         "with": analyze_stability(params, w, "smc"),
         "without": analyze_stability(params.replace(theta_m=0.0, theta_s=0.0), w, "smc"),
         "pd": analyze_stability(params, w, "pd"),
     }
+    # The main result is one of the variants unless the model is smc_boundary.
+    same = {"smc": "with", "pd": "pd"}.get(model)
+    res = variants[same] if same else analyze_stability(params, w, model)
     z_e = scene_wall_impedance(s, scene)
     return {"params": params, "result": res, "variants": variants, "z_e_wall": z_e,
             "z_t_wall": transmitted_impedance(res.h, z_e), "model": model,

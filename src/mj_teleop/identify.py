@@ -162,10 +162,9 @@ def identify(scene: Scene, model: str | None = None, w_min: float = 0.05, w_max:
         model = "pd" if scene.controller.kind == "pd" else "smc_boundary"
     h_model = stability.hybrid_matrix(1j * w, stability.params_from_scene(scene), model)
     phi = scene.controller.phi
-    sliding = max(np.abs(tr.s_m).max() for tr in (tr_a, tr_b)), max(
-        np.abs(tr.s_s).max() for tr in (tr_a, tr_b))
+    sliding = max(np.abs(tr[col]).max() for tr in (tr_a, tr_b) for col in ("s_m", "s_s"))
     return Identification(w=w, h_measured=h, h_model=h_model, coherence_a=coh_a,
-                          coherence_b=coh_b, model=model, max_sliding=float(max(sliding) / phi))
+                          coherence_b=coh_b, model=model, max_sliding=float(sliding / phi))
 
 
 # ---------------------------------------------------------------------------
@@ -245,8 +244,7 @@ def _plot(result: Identification, path: Path, scene: Scene) -> None:
         axes[0, col].set_title(name)
         axes[1, col].semilogx(wf, np.degrees(np.unwrap(np.angle(hf[:, i, j]))), "-")
         ph_meas = np.degrees(np.angle(result.h_measured[:, i, j]))
-        ph_model = np.degrees(np.angle(stability.hybrid_matrix(
-            1j * result.w, stability.params_from_scene(scene), result.model)[:, i, j]))
+        ph_model = np.degrees(np.angle(result.h_model[:, i, j]))
         # Put the measured phase on the analytic curve's branch.
         ph_ref = np.interp(result.w, wf, np.degrees(np.unwrap(np.angle(hf[:, i, j]))))
         ph_meas = ph_ref + (ph_meas - ph_model + 180) % 360 - 180
