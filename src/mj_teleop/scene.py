@@ -457,15 +457,36 @@ def _controller_options(table: Mapping[str, Any], fields: Mapping[str, Any],
     if config is None:
         return dict(table), None
     own = {f.name: f for f in dataclasses.fields(config)}
+    # A layer over another architecture (``tdpa``): fields ``base`` and
+    # ``base_options``; the base's own keys are written beside the layer's.
+    layered = "base" in own and "base_options" in own
+    own.pop("base_options", None)
+    base_own: dict[str, Any] = {}
+    base_config = None
+    if layered:
+        base = table.get("base", own["base"].default)
+        if not (isinstance(base, str) and base in kinds and base != kind):
+            names = ", ".join(k for k in kinds if k != kind)
+            raise SceneError(f"{src}: controller.base = {excerpt(base)}: must be one of "
+                             f"{names} (the architecture kind = {kind!r} wraps)")
+        base_config = kinds[base].config
+        if base_config is not None:
+            base_own = {f.name: f for f in dataclasses.fields(base_config)}
     shared = {k: v for k, v in table.items() if k in fields}
     extra = {k: v for k, v in table.items() if k not in fields}
-    _check_keys(extra, [*fields, *own], src, "controller.")
+    _check_keys(extra, [*fields, *own, *base_own], src, "controller.")
     values = {k: _coerce(raw, type(own[k].default), src, f"controller.{k}")
-              for k, raw in extra.items()}
+              for k, raw in extra.items() if k in own}
     try:
+        if base_config is not None:
+            values["base_options"] = base_config(**{
+                k: _coerce(raw, type(base_own[k].default), src, f"controller.{k}")
+                for k, raw in extra.items() if k in base_own and k not in own})
         options = config(**values)
     except (TypeError, ValueError) as exc:
-        raise SceneError(f"{src}: [controller] (kind = {kind!r}): {exc}") from None
+        where = f"kind = {kind!r}" + (f", base = {values.get('base', own['base'].default)!r}"
+                                      if layered else "")
+        raise SceneError(f"{src}: [controller] ({where}): {exc}") from None
     return shared, options
 
 
@@ -781,8 +802,10 @@ def to_dict(scene: Scene, trace_file: tuple[str, str] | None = None) -> dict[str
         if sec == "controller":
             if d.get("nominal") is None:
                 d.pop("nominal")
-            options = d.pop("options")
-            d.update(options or {})
+            options = d.pop("options") or {}
+            base_options = options.pop("base_options", None)  # a layer's base (tdpa)
+            d.update(options)
+            d.update(base_options or {})
         if sec == "human":
             d["frequencies"] = list(d["frequencies"])
             if trace_file is not None:
