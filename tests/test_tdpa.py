@@ -108,7 +108,7 @@ def test_wave_loses_passivity_under_a_varying_delay_and_tdpa_bound_restores_it()
     # The acceptance of issue 11: with the delay varied as in the network issue (the
     # jitter scene: jitter, Gilbert-Elliott loss, a packet every 10 ticks), wave
     # variables generate energy; the same waves under tdpa's bound rule keep the channel
-    # energy >= 0 at every tick, and the contact still settles.
+    # energy >= 0 at every tick.
     for b in (0.1, 0.45, 1.0):
         sets = ["sim.duration=20", f"controller.b={b}"]
         wave = simulate.run(mt.load_scene("contact_wall_jitter",
