@@ -194,3 +194,34 @@ def test_the_base_and_its_keys_round_trip_through_the_scene_file(tmp_path):
 def test_bad_tdpa_keys_are_refused_naming_the_key(sets, named):
     with pytest.raises(SceneError, match=named.replace("(", r"\(")):
         mt.load_scene("contact_wall", ["controller.kind=tdpa", *sets])
+
+
+def test_compare_takes_a_layered_kind_with_its_keys_as_a_column(tmp_path):
+    import csv
+
+    from mj_teleop.cli import main
+
+    out = tmp_path / "cmp"
+    assert main(["compare", "contact_wall", "--kinds", "smc, tdpa(base=smc, mode=bound)",
+                 "--set", "sim.duration=3", "--out", str(out)]) == 0
+    rows = list(csv.DictReader((out / "compare.csv").open()))
+    assert [r["kind"] for r in rows] == ["smc", "tdpa(base=smc,mode=bound)"]
+    direct = metrics.compute(simulate.run(mt.load_scene("contact_wall", [
+        "sim.duration=3", "controller.kind=tdpa", "controller.base=smc",
+        "controller.mode=bound"])))
+    for key in ("force_reflection_err_rms", "pos_err_rms_contact", "f_e_peak"):
+        assert float(rows[1][key]) == pytest.approx(direct[key], rel=1e-12)
+
+
+@pytest.mark.parametrize("kinds, named", [("smc,tdpa(base=smc", "'(' without its ')'"),
+                                          ("smc)", "')' without its '('"),
+                                          ("tdpa(base)", "'base' is not key=value"),
+                                          ("smc,,pd", "an empty item"),
+                                          ("tdpa(base=nope)", "controller.base = 'nope'")])
+def test_compare_refuses_a_bad_kinds_list_and_writes_nothing(tmp_path, capsys, kinds, named):
+    from mj_teleop.cli import main
+
+    out = tmp_path / "cmp"
+    assert main(["compare", "--kinds", kinds, "--set", "sim.duration=1", "--out", str(out)]) == 2
+    assert named in capsys.readouterr().err
+    assert not out.exists()

@@ -5,7 +5,10 @@ default keys (and the caller's overrides, applied to every pair) and returns
 a ``Comparison``: its rows (``COLUMNS``, from ``metrics.compute``), the
 trajectories, ``.markdown()``, ``.to_csv()``, ``.figure(scene)`` and
 ``.save(folder)``.  A kind is any registered one: built in, an installed
-entry point (``mj_teleop.controllers``) or ``register``'d.
+entry point (``mj_teleop.controllers``) or ``register``'d, optionally with
+its own keys, ``NAME(key=value, ...)``: ``tdpa(base=smc, mode=bound)`` is
+the paper's controller under the exact passivity layer, a column of its own
+(``parse_kinds``).
 
 The table's columns (``metrics.py`` defines each):
 
@@ -43,6 +46,56 @@ COLUMNS: tuple[str, ...] = (
 )
 #: The kinds ``mj-teleop compare`` runs when ``--kinds`` is not given.
 DEFAULT_KINDS: tuple[str, ...] = ("smc", "pd", "four_channel", "wave", "tdpa")
+
+
+def parse_kinds(text: str | Sequence[str]) -> list[tuple[str, str, tuple[str, ...]]]:
+    """``"smc,tdpa(base=smc, mode=bound)"`` -> [(label, kind, overrides)].
+
+    Items are separated by commas outside parentheses; an item is a kind name,
+    optionally followed by ``(key=value, ...)``: ``[controller]`` keys of that
+    column (applied after the caller's overrides).  The label is the item
+    without spaces.  A sequence of items is parsed item by item.
+
+    Raises:
+      SceneError: an empty item, unbalanced parentheses or a key without ``=``.
+    """
+    from mj_teleop.errors import SceneError
+
+    items: list[str] = []
+    if isinstance(text, str):
+        depth, cur = 0, ""
+        for ch in text:
+            if ch == "," and depth == 0:
+                items.append(cur)
+                cur = ""
+                continue
+            depth += {"(": 1, ")": -1}.get(ch, 0)
+            if depth < 0:
+                raise SceneError(f"--kinds {text!r}: a ')' without its '('")
+            cur += ch
+        if depth:
+            raise SceneError(f"--kinds {text!r}: a '(' without its ')'")
+        items.append(cur)
+    else:
+        items = list(text)
+    out = []
+    for raw in items:
+        item = "".join(raw.split())
+        if not item:
+            raise SceneError(f"--kinds {text!r}: an empty item; give kind names, e.g. "
+                             f"{','.join(DEFAULT_KINDS)}")
+        name, _, rest = item.partition("(")
+        keys: tuple[str, ...] = ()
+        if rest:
+            if not rest.endswith(")") or not name:
+                raise SceneError(f"--kinds item {raw.strip()!r}: write NAME(key=value, ...)")
+            pairs = [p for p in rest[:-1].split(",") if p]
+            bad = [p for p in pairs if "=" not in p or p.startswith("=")]
+            if bad:
+                raise SceneError(f"--kinds item {raw.strip()!r}: {bad[0]!r} is not key=value")
+            keys = tuple(f"controller.{p}" for p in pairs)
+        out.append((item, name, keys))
+    return out
 
 
 def run_one(scene: Scene) -> tuple[Trajectory, str]:
@@ -160,22 +213,28 @@ def compare(scenes: Sequence[str | Path | Scene], kinds: Sequence[str] = DEFAULT
 
     Args:
       scenes: scene files, shipped scene names, or ``Scene`` objects.
-      kinds: controller kinds (each must be registered).
+      kinds: controller kinds (each must be registered), each optionally with its
+        keys: ``"smc,tdpa(base=smc)"`` or a sequence of such items (``parse_kinds``).
       overrides: ``SECTION.KEY=VALUE`` strings applied to every run (before the kind).
       executor: optional ``concurrent.futures.Executor`` for the runs (default: in turn).
 
     Raises:
       SceneError: a scene, an override or a kind that does not load (names it).
     """
+    columns = parse_kinds(kinds)
+    kinds = [label for label, _, _ in columns]
     loaded: list[Scene] = []
     jobs: list[tuple[Scene, str, Scene]] = []
     for sc in scenes:
         base = sc if isinstance(sc, Scene) else load_scene(sc, list(overrides))
         loaded.append(base)
-        for kind in kinds:
-            ksc = (base.replace(controller=_with_kind(base, kind)) if isinstance(sc, Scene)
-                   else load_scene(sc, [*overrides, f"controller.kind={kind}"]))
-            jobs.append((base, kind, ksc))
+        for label, kind, keys in columns:
+            if isinstance(sc, Scene):
+                ksc = base.replace(controller=_with_kind(base, kind))
+                ksc = ksc.with_overrides(keys) if keys else ksc
+            else:
+                ksc = load_scene(sc, [*overrides, f"controller.kind={kind}", *keys])
+            jobs.append((base, label, ksc))
     if executor is None:
         results = [run_one(ksc) for _, _, ksc in jobs]
     else:
@@ -201,4 +260,4 @@ def _with_kind(scene: Scene, kind: str):
     return dataclasses.replace(scene.controller, kind=kind, options=options)
 
 
-__all__ = ["COLUMNS", "DEFAULT_KINDS", "Comparison", "compare", "run_one"]
+__all__ = ["COLUMNS", "DEFAULT_KINDS", "Comparison", "compare", "parse_kinds", "run_one"]

@@ -18,7 +18,9 @@ def add_compare_parser(sub) -> None:
     p.add_argument("scenes", nargs="*", default=["contact_wall"], metavar="SCENE",
                    help="scene files or shipped scene names (default: contact_wall)")
     p.add_argument("--kinds", default=",".join(DEFAULT_KINDS),
-                   help=f"comma-separated controller kinds (default: {','.join(DEFAULT_KINDS)})")
+                   help="comma-separated controller kinds, each optionally with its own "
+                        "[controller] keys, e.g. 'smc,tdpa(base=smc, mode=bound)' "
+                        f"(default: {','.join(DEFAULT_KINDS)})")
     p.add_argument("--out", default="runs/compare", help="output folder (default: runs/compare)")
     p.add_argument("--set", dest="overrides", action="append", default=[],
                    metavar="SECTION.KEY=VALUE",
@@ -30,15 +32,18 @@ def add_compare_parser(sub) -> None:
 
 def compare_main(args: argparse.Namespace) -> int:
     from mj_teleop import runfolder
-    from mj_teleop.compare import compare
+    from mj_teleop.compare import compare, parse_kinds
     from mj_teleop.controllers import specs
 
-    kinds = [k.strip() for k in args.kinds.split(",") if k.strip()]
+    if not args.kinds.strip():
+        raise SceneError(f"--kinds {args.kinds!r}: no kind given; kinds: {', '.join(specs())}")
+    columns = parse_kinds(args.kinds)
     known = specs()
-    bad = [k for k in kinds if k not in known]
-    if not kinds or bad:
-        what = "no kind given" if not kinds else "unknown " + ", ".join(repr(k) for k in bad)
-        raise SceneError(f"--kinds {args.kinds!r}: {what}; kinds: {', '.join(known)}")
+    bad = [name for _, name, _ in columns if name not in known]
+    if bad:
+        raise SceneError(f"--kinds {args.kinds!r}: unknown " + ", ".join(repr(k) for k in bad)
+                         + f"; kinds: {', '.join(known)}")
+    kinds = [label for label, _, _ in columns]
     if args.jobs < 1:
         raise SceneError(f"--jobs {args.jobs}: must be a whole number >= 1")
     if not str(args.out).strip():
