@@ -225,3 +225,14 @@ def test_compare_refuses_a_bad_kinds_list_and_writes_nothing(tmp_path, capsys, k
     assert main(["compare", "--kinds", kinds, "--set", "sim.duration=1", "--out", str(out)]) == 2
     assert named in capsys.readouterr().err
     assert not out.exists()
+
+
+@pytest.mark.parametrize("base", ["smc", "four_channel"])
+def test_predict_mode_is_passive_on_every_shipped_scene_for_a_smooth_base(base):
+    # pd's case is tests/test_architectures.py's; wave under jitter is the exception above.
+    for name in SCENES:
+        traj = simulate.run(mt.load_scene(name, ["controller.kind=tdpa",
+                                                 f"controller.base={base}"]))
+        e, scale = metrics.channel_energy(traj), metrics.channel_energy_scale(traj)
+        assert scale > 1e-3, (name, base)
+        assert e.min() >= -1e-9 * scale, (name, base, e.min(), scale)
