@@ -69,3 +69,16 @@ def test_identify_bad_input_exits_2_and_writes_nothing(tmp_path, capsys, argv, f
     assert main(["identify", "--out", str(out), *argv]) == 2
     assert field in capsys.readouterr().err
     assert not out.exists()
+
+
+def test_the_nyquist_messages_name_the_control_tick_when_it_is_set():
+    # With sim.control_dt the profile and the identification sample at the tick, not at
+    # sim.dt: the refusal names the key the limit comes from.
+    from mj_teleop.errors import SceneError
+
+    with pytest.raises(SceneError, match=r"sim.control_dt = 0.005 s.*1/\(2 x sim.control_dt\)"):
+        mt.load_scene("contact_wall", ["sim.control_dt=0.005", "human.profile=sine",
+                                       "human.frequency=150"])
+    scene = mt.load_scene("contact_wall", ["sim.control_dt=0.005"])
+    with pytest.raises(SceneError, match=r"pi/sim.control_dt, sim.control_dt = 0.005 s"):
+        identify(scene, w_min=1.0, w_max=700.0)

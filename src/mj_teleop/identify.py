@@ -182,17 +182,18 @@ class Identification:
 
 
 def multisine_lines(w_min: float, w_max: float, n_lines: int,
-                    dt: float) -> tuple[float, np.ndarray]:
+                    dt: float, dt_name: str = "sim.dt") -> tuple[float, np.ndarray]:
     """The period T_p (s, whole ticks) with fundamental ≈ w_min, and log-spread harmonic numbers.
 
     Raises:
       SceneError: naming the parameter (``w_min``, ``w_max``, ``n_lines``), its
         value and the accepted range: 0 < w_min < w_max, finite, and the top
-        line below the Nyquist rate π/dt that the runs' sampling resolves.
+        line below the Nyquist rate π/dt that the runs' sampling resolves
+        (``dt`` the control tick, ``dt_name`` the key it comes from, for the message).
     """
     top = nyquist_rate(dt)
-    accepted = (f"accepted: 0 < w_min < w_max < {top:g} rad/s (the Nyquist rate pi/sim.dt, "
-                f"sim.dt = {dt:g} s)")
+    accepted = (f"accepted: 0 < w_min < w_max < {top:g} rad/s (the Nyquist rate "
+                f"pi/{dt_name}, {dt_name} = {dt:g} s)")
     if not (isinstance(w_min, (int, float)) and math.isfinite(w_min) and w_min > 0):
         raise SceneError(f"w_min = {w_min!r}: must be finite and > 0 rad/s; {accepted}")
     if not (isinstance(w_max, (int, float)) and math.isfinite(w_max) and w_max > w_min):
@@ -201,7 +202,7 @@ def multisine_lines(w_min: float, w_max: float, n_lines: int,
     if isinstance(n_lines, bool) or not (isinstance(n_lines, int) and n_lines >= 2):
         raise SceneError(f"n_lines = {n_lines!r}: need a whole number >= 2")
     if not w_max < top:
-        raise SceneError(f"w_max = {w_max!r}: above what sim.dt resolves; {accepted}")
+        raise SceneError(f"w_max = {w_max!r}: above what {dt_name} resolves; {accepted}")
     period = round(2 * math.pi / w_min / dt) * dt
     w0 = 2 * math.pi / period
     if n_lines > round(period / dt) // 2:
@@ -261,7 +262,8 @@ def identify(scene: Scene, model: str | None = None, w_min: float = 0.05, w_max:
       amplitude: torque per line (N·m).
     """
     dt = scene.sim.tick
-    period, k = multisine_lines(w_min, w_max, n_lines, dt)
+    period, k = multisine_lines(w_min, w_max, n_lines, dt,
+                                "sim.dt" if scene.sim.control_dt == 0 else "sim.control_dt")
     check_size(scene, period, periods, len(k))
     freqs_hz = k / period
     n_per = int(round(period / dt))

@@ -668,7 +668,7 @@ def _validate_human(scene: Scene, src: str, bad: Callable[..., SceneError]) -> N
     def below_nyquist(key: str, f: float) -> None:
         if f >= nyquist:
             raise bad(f"human.{key}", f, f"is at or above the Nyquist rate of {tname} = {tick} s "
-                      f"(must be < {nyquist:g} Hz, 1/(2 dt))")
+                      f"(must be < {nyquist:g} Hz, 1/(2 x {tname}))")
 
     if h.profile in ("step", "ramp") and h.t_start >= s.duration:
         raise bad("human.t_start", h.t_start,
