@@ -154,10 +154,10 @@ class TDPASide:
         self._shed = 0.0   # (1 - g) A: the base's torque the step did not apply
 
     def initial_packet(self, x: float, v: float) -> tuple:
-        return (*self.base.initial_packet(x, v), 0.0)
+        return tuple(self.base.initial_packet(x, v)) + (0.0,)
 
     def send(self, x: float, v: float, f_hat: float) -> tuple:
-        return (*self.base.send(x, v, f_hat), self.e_in)
+        return tuple(self.base.send(x, v, f_hat)) + (self.e_in,)
 
     def command(self, x: float, v: float, received: tuple, f_hat: float) -> tuple:
         n = self._n
