@@ -107,7 +107,7 @@ class WaveSide:
 
     Args:
       b: wave impedance (N·m·s/rad).
-      dt: sample time (s).
+      dt: the control tick (s): the filter runs once a tick.
       cutoff: wave filter cutoff (rad/s), 0 for none.
     """
 
@@ -144,7 +144,7 @@ def _config(options) -> WaveConfig:
 
 
 def make(scene: Scene) -> tuple[WaveSide, WaveSide]:
-    o, dt = _config(scene.controller.options), scene.sim.dt
+    o, dt = _config(scene.controller.options), scene.sim.tick
     return WaveSide(o.b, dt, o.filter_cutoff), WaveSide(o.b, dt, o.filter_cutoff)
 
 
