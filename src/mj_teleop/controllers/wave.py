@@ -40,13 +40,82 @@ every wave is constant, v_m = -u_m, U_m = -F_h and U_s = -U_m, so F_e = F_h
 exactly: the operator feels the wall's force; x_m - x_s is whatever the
 history left.
 
+Local PD (``local = "pd"``; Niemeyer & Slotine 2004, position tracking; the
+default ``"damper"`` is the law above).  The slave's port moves to a massless
+point x_sd between the channel and the arm; the channel's force on it is the
+torque F_s applied to the arm, and the scene's PD (K_s, B_s) joins it to the
+joint:
+
+    ẋ_sd = (√(2b) u_s - F_s)/b,        F_s = K_s (x_sd - x_s) + B_s (ẋ_sd - ẋ_s),
+    v_s = (b ẋ_sd - F_s)/√(2b),         x_sd,k+1 = x_sd,k + dt ẋ_sd,k.
+
+The pair (F_s, ẋ_sd) is the solution of two linear equations, solved exactly
+each tick (``WavePDSide``): the joint receives the command
+(b K_s/(b + B_s), b B_s/(b + B_s), x_sd, √(2/b) u_s, 0), the PD in series
+with b, and after the step ẋ_sd and v_s follow from the torque MuJoCo
+applied.  So the port (ẋ_sd, F_s) meets the wave transform exactly, and the
+waves' energy is ≥ 0 as above.  ``master_local = "pd"`` is the mirror image
+at the master (x_md, K_m, B_m; port force -U_m; the same formulas): a spring
+between the hand and the channel, which the operator feels in series with
+the remote side (h11 the softer for it), and which holds x_md - x_m instead
+of letting the master coast.  ``s`` logs x_sd (x_md at the master), in rad.
+
+What ``metrics.channel_energy`` then measures, at the joints: the waves'
+energy plus the PD element's.  With e = x_sd - x_s, the PD absorbs each tick
+F_s Δe = (K_s e_k + B_s Δe/dt) Δe = K_s (e_k+1² - e_k²)/2 + (B_s/dt - K_s/2) Δe²
+(its spring acts at x_k, the step's start; its damper at ẋ_k+1), so
+
+    E_joint,k = E_waves,k + K_s e_k²/2 + (B_s/dt - K_s/2) Σ_j<k Δe_j²   (e_0 = 0),
+
+≥ 0 at every tick when B_s ≥ K_s dt/2 (Colgate's condition for a sampled
+spring; every shipped scene meets it by orders of magnitude); below it the
+sampled spring can make energy and the joint-port energy can go negative
+while the waves' stays ≥ 0 (``tests/test_wave.py``).  The master's PD adds
+its own such terms.  Exact with one physics step a tick (``sim.substeps``
+= 1); with S > 1 the held command's work over the sub-steps is not the
+logged mean torque times the tick's displacement.
+
+Drift.  The wave still carries no absolute position: without the filter,
+x_sd(t) = x_m(t - T1) + (1/b) ∫ (F_m(t - T1) - F_s) dt + x_sd(0) - x_m(0)
+(F_m = -U_m; x_md for x_m with the master PD), so
+every transient of force mismatch (contact, the wave filter, lost packets)
+leaves a lasting offset between x_sd and x_m; the PD only makes the slave
+hold x_sd (to F_s/K_s).  The known remedy, sending the wave integrals or the
+master's position and correcting x_sd within the energy the channel holds
+(Niemeyer & Slotine 2004; Chopra, Spong, Ortega & Barabanov 2006), is not
+built: it needs an energy reserve to stay passive.
+
+Observer force (``force = "observer"``).  The slave encodes (and, with the
+PD, decodes) with F = F̂_e, the environment observer's estimate of eqs.
+(5)-(7) (the ``f_hat`` the controller receives, from the steps before), in
+place of the torque it applies: a force-sensor wave scheme, the sensor
+replaced by the observer.
+
+    damper:  U_s = √(2b) u_s - b ẋ_s,   v_s = (b ẋ_s,k+1 - F̂_e)/√(2b)
+    pd:      ẋ_sd = (√(2b) u_s - F̂_e)/b,   v_s = (b ẋ_sd - F̂_e)/√(2b),
+             command (K_s, B_s, x_sd, ẋ_sd, 0)   (F̂_e known: no algebraic loop)
+
+What remains: the transform is still exact in the port variables it uses,
+(ẋ_s or ẋ_sd, F̂_e), so the channel alone stores the waves' energy ≥ 0 with
+respect to them; but F̂_e is not the torque at the joint, and the loop through
+the observer (its lag G_e = L_e/(s + L_e), its nominal model) is outside
+that argument.  The joint-port energy can go negative (it does, by a few %
+of the port work, on ``contact_wall`` with the damper and on ``free_motion``
+with either local loop; README), and the contact settles more slowly.  The master always encodes its own command: an F̂_h-encoding master
+would send the operator's force forward, another causality, not this option.
+
+Closed-form steady state, every option (constant F_h, arms and x_sd, x_md at
+rest, the observer converged: at rest F̂_e = U_s whatever its nominal model):
+all waves constant with u = -v at both ends, so F_e = F_h exactly; with the
+slave PD K_s (x_sd - x_s) = F_e; with the master PD K_m (x_m - x_md) = F_h.
+
 The packet carries the wave and, for the run's logging only, the sender's
 x, v, f̂ (``WavePacket``).
 
 Its linear model (``rows_wave``), constant delays, true forces: the equations
-above in the Laplace domain, the filter as ω_c/(s + ω_c); the one tick by which
-a wave leaves after the velocity it carries is left out (0.3° at 5 rad/s for
-dt = 1 ms).
+above in the Laplace domain, the PD as C = B + K/s, the observer as eq. (35),
+the filter as ω_c/(s + ω_c); the one tick by which a wave leaves after the
+velocity it carries is left out (0.3° at 5 rad/s for dt = 1 ms).
 
 Pure Python and numpy.
 """
@@ -66,11 +135,18 @@ from mj_teleop.controllers.linear import (
     empty_rows,
     master_arm_row,
     slave_arm_row,
+    slave_observer_row,
 )
 
 if TYPE_CHECKING:
     from mj_teleop.analysis.twoport import TwoPortParams
     from mj_teleop.scene import Scene
+
+
+#: ``local``, ``master_local``: what sits between the joint and the channel's port.
+LOCALS = ("damper", "pd")
+#: ``force``: the force the slave encodes in its wave.
+FORCES = ("command", "observer")
 
 
 @dataclass(frozen=True)
@@ -79,10 +155,18 @@ class WaveConfig:
 
     b: the wave impedance (N·m·s/rad), > 0.
     filter_cutoff: the received waves' low-pass cutoff (rad/s); 0 = no filter.
+    local: the slave's local loop, "damper" (the joint is the port) or "pd"
+      (the scene's K_s, B_s track the decoded position x_sd).
+    master_local: the same at the master ("pd": K_m, B_m track x_md).
+    force: the force F the slave encodes, "command" (the torque it applies)
+      or "observer" (the environment observer's F̂_e, eqs. (5)-(7)).
     """
 
     b: float = 0.45
     filter_cutoff: float = 0.0
+    local: str = "damper"
+    master_local: str = "damper"
+    force: str = "command"
 
     def __post_init__(self):
         if not (math.isfinite(self.b) and 1e-9 <= self.b <= 1e9):
@@ -91,6 +175,11 @@ class WaveConfig:
         if not (math.isfinite(self.filter_cutoff) and 0.0 <= self.filter_cutoff <= 1e9):
             raise ValueError(f"filter_cutoff = {self.filter_cutoff!r}: must be in [0, 1e+09] "
                              "rad/s (0: no filter)")
+        for key, allowed in (("local", LOCALS), ("master_local", LOCALS), ("force", FORCES)):
+            value = getattr(self, key)
+            if value not in allowed:
+                raise ValueError(f"{key} = {value!r}: must be one of "
+                                 + ", ".join(repr(a) for a in allowed))
 
 
 class WavePacket(NamedTuple):
@@ -139,47 +228,218 @@ class WaveSide:
         self.w_out = self.k_out * v_new - self.w_in
 
 
+class WaveObserverSide(WaveSide):
+    """The slave's damper of ``WaveSide``, encoding F = F̂_e (``force = "observer"``).
+
+    The command is the damper's; the wave sent back is (b ẋ_s,k+1 - F̂_e)/√(2b),
+    F̂_e the environment observer's estimate (eqs. (5)-(7)) the command used.
+    """
+
+    __slots__ = ("k_f",)
+
+    def __init__(self, b: float, dt: float, cutoff: float = 0.0):
+        super().__init__(b, dt, cutoff)
+        self.k_f = 1.0 / self.k_out
+
+    def update(self, v_new: float, u_applied: float, f_hat: float) -> None:
+        # v_s = (b ẋ_s - F̂_e)/√(2b)
+        self.w_out = self.k_f * (self.b * v_new - f_hat)
+
+
+class WavePDSide:
+    """One side's local PD (K, B) toward the position x_d the wave port decodes.
+
+    The port is a massless point x_d between the channel and the PD; the
+    channel's force F on it and its velocity ẋ_d meet the wave transform
+    (w the arriving, filtered wave, F = the torque applied to the joint):
+
+        ẋ_d = (√(2b) w - F)/b,   F = K (x_d - x) + B (ẋ_d - ẋ_k+1),
+        sent = (b ẋ_d - F)/√(2b) = w - √(2/b) F,   x_d,k+1 = x_d,k + dt ẋ_d.
+
+    The two equations in (F, ẋ_d) are linear: solved, the joint receives the
+    impedance command (K b/(b + B), B b/(b + B), x_d, √(2/b) w, 0): the PD's
+    spring in series with the wave damper b.  The same at both sides (at the
+    master the port force is -U_m and the wave names swap; the formulas do not
+    change).  ``s`` logs x_d (rad).
+
+    Args:
+      K, B: the local PD (N·m/rad, N·m·s/rad).
+      b: wave impedance (N·m·s/rad).
+      dt: the control tick (s).
+      cutoff: wave filter cutoff (rad/s), 0 for none.
+
+    x_d starts at the joint's position at the first command.
+    """
+
+    __slots__ = ("b", "dt", "k_ref", "k_out", "a", "K", "B", "w_in", "w_out", "s", "started")
+    Packet = WavePacket
+
+    def __init__(self, K: float, B: float, b: float, dt: float, cutoff: float = 0.0):
+        self.b, self.dt = b, dt
+        self.k_ref = math.sqrt(2.0 / b)
+        self.k_out = math.sqrt(2.0 * b)
+        self.a = math.exp(-cutoff * dt) if cutoff > 0 else 0.0
+        self.K, self.B = K * b / (b + B), B * b / (b + B)  # the PD in series with b
+        self.w_in = 0.0
+        self.w_out = 0.0
+        self.s = 0.0  # x_d
+        self.started = False
+
+    def initial_packet(self, x: float, v: float) -> tuple:
+        return (x, v, 0.0, 0.0)  # a WavePacket's fields
+
+    def send(self, x: float, v: float, f_hat: float) -> tuple:
+        return (x, v, f_hat, self.w_out)
+
+    def command(self, x: float, v: float, received: WavePacket, f_hat: float) -> tuple:
+        if not self.started:
+            self.s, self.started = x, True
+        a = self.a
+        self.w_in = w = a * self.w_in + (1.0 - a) * received[3]
+        return (self.K, self.B, self.s, self.k_ref * w, 0.0)
+
+    def update(self, v_new: float, u_applied: float, f_hat: float) -> None:
+        # The port over the step: ẋ_d from the wave and the force applied, exactly.
+        v_d = (self.k_out * self.w_in - u_applied) / self.b
+        self.w_out = (self.b * v_d - u_applied) / self.k_out
+        self.s += self.dt * v_d
+
+
+class WaveObserverPDSide:
+    """The slave's local PD (K_s, B_s) toward x_sd decoded with F = F̂_e (``force = "observer"``).
+
+        ẋ_sd = (√(2b) u_s - F̂_e)/b,   sent v_s = (b ẋ_sd - F̂_e)/√(2b),
+        command (K_s, B_s, x_sd, ẋ_sd, 0),   x_sd,k+1 = x_sd,k + dt ẋ_sd.
+
+    F̂_e is known before the step, so there is no algebraic loop; ``s`` logs x_sd.
+    """
+
+    __slots__ = ("b", "dt", "k_out", "a", "K", "B", "w_in", "w_out", "v_d", "s", "started")
+    Packet = WavePacket
+
+    def __init__(self, K: float, B: float, b: float, dt: float, cutoff: float = 0.0):
+        self.b, self.dt = b, dt
+        self.k_out = math.sqrt(2.0 * b)
+        self.a = math.exp(-cutoff * dt) if cutoff > 0 else 0.0
+        self.K, self.B = K, B
+        self.w_in = self.w_out = self.v_d = 0.0
+        self.s = 0.0  # x_sd
+        self.started = False
+
+    def initial_packet(self, x: float, v: float) -> tuple:
+        return (x, v, 0.0, 0.0)  # a WavePacket's fields
+
+    def send(self, x: float, v: float, f_hat: float) -> tuple:
+        return (x, v, f_hat, self.w_out)
+
+    def command(self, x: float, v: float, received: WavePacket, f_hat: float) -> tuple:
+        if not self.started:
+            self.s, self.started = x, True
+        a = self.a
+        self.w_in = w = a * self.w_in + (1.0 - a) * received[3]
+        self.v_d = v_d = (self.k_out * w - f_hat) / self.b
+        self.w_out = (self.b * v_d - f_hat) / self.k_out  # leaves at the next tick
+        return (self.K, self.B, self.s, v_d, 0.0)
+
+    def update(self, v_new: float, u_applied: float, f_hat: float) -> None:
+        self.s += self.dt * self.v_d
+
+
 def _config(options) -> WaveConfig:
     return options if options is not None else WaveConfig()
 
 
-def make(scene: Scene) -> tuple[WaveSide, WaveSide]:
+def make(scene: Scene) -> tuple:
     o, dt = _config(scene.controller.options), scene.sim.tick
-    return WaveSide(o.b, dt, o.filter_cutoff), WaveSide(o.b, dt, o.filter_cutoff)
+    c, b, cut = scene.controller, o.b, o.filter_cutoff
+    master = (WavePDSide(c.K_m, c.B_m, b, dt, cut) if o.master_local == "pd"
+              else WaveSide(b, dt, cut))
+    if o.local == "pd":
+        slave = (WaveObserverPDSide if o.force == "observer" else WavePDSide)(
+            c.K_s, c.B_s, b, dt, cut)
+    else:
+        slave = (WaveObserverSide if o.force == "observer" else WaveSide)(b, dt, cut)
+    return master, slave
 
 
 def rows_wave(s: np.ndarray, p: TwoPortParams) -> Rows:
-    """The wave transforms at both joints, the delayed channel, true plant (1)-(2).
+    """The wave transforms at both ports, the delayed channel, true plant (1)-(2).
 
-    Unknowns (F_h, U_m, u_m, v_m, V_s, U_s, u_s, v_s); inputs (V_m, F_e).
+    Unknowns (F_h, U_m, u_m, v_m, V_s, U_s, u_s, v_s), then V_md if
+    ``master_local = "pd"``, V_sd if ``local = "pd"``, F̂_e if
+    ``force = "observer"``; inputs (V_m, F_e).  The PD parts are C = B + K/s
+    (``common_terms``), the observer row eq. (35).
     """
     o = _config(getattr(p, "options", None))
     c = common_terms(s, p)
-    r2b = math.sqrt(2.0 * o.b)
+    b, r2b = o.b, math.sqrt(2.0 * o.b)
     filt = o.filter_cutoff / (s + o.filter_cutoff) if o.filter_cutoff > 0 else np.ones_like(s)
     FH, UM, WU, WVM, VS, US, WUS, WV = range(8)
-    M, R = empty_rows(8, s.size)
+    n = 8
+    VMD = VSD = FEH = -1
+    if o.master_local == "pd":
+        VMD, n = n, n + 1
+    if o.local == "pd":
+        VSD, n = n, n + 1
+    if o.force == "observer":
+        FEH, n = n, n + 1
+    M, R = empty_rows(n, s.size)
+    extra = iter(range(8, n))  # the rows of the extra unknowns' equations
     master_arm_row(M, R, c, 0, FH, UM)  # (1)
-    # U_m = √(2b) v_m - b V_m   (v_m: the filtered arriving wave)
-    M[:, 1, UM] = 1.0
-    M[:, 1, WVM] = -r2b
-    R[:, 1, 0] = -o.b
-    # u_m = √(2b) V_m - v_m
-    M[:, 2, WU] = 1.0
-    M[:, 2, WVM] = 1.0
-    R[:, 2, 0] = r2b
+    if VMD < 0:
+        # U_m = √(2b) v_m - b V_m   (v_m: the filtered arriving wave)
+        M[:, 1, UM] = 1.0
+        M[:, 1, WVM] = -r2b
+        R[:, 1, 0] = -b
+        # u_m = √(2b) V_m - v_m
+        M[:, 2, WU] = 1.0
+        M[:, 2, WVM] = 1.0
+        R[:, 2, 0] = r2b
+    else:
+        # the port at x_md, force -U_m: b V_md = √(2b) v_m - U_m
+        M[:, 1, VMD] = b
+        M[:, 1, WVM] = -r2b
+        M[:, 1, UM] = 1.0
+        # √(2b) u_m = b V_md - U_m
+        M[:, 2, WU] = r2b
+        M[:, 2, VMD] = -b
+        M[:, 2, UM] = 1.0
+        # the PD: U_m = C_m (V_md - V_m)
+        i = next(extra)
+        M[:, i, UM] = 1.0
+        M[:, i, VMD] = -c["Cm"]
+        R[:, i, 0] = -c["Cm"]
     # v_m = filter · e2 v_s
     M[:, 3, WVM] = 1.0
     M[:, 3, WV] = -filt * c["e2"]
     slave_arm_row(M, R, c, 4, VS, US)  # (2)
-    # U_s = √(2b) u_s - b V_s
-    M[:, 5, US] = 1.0
+    # The port's velocity V (V_s, or V_sd with the PD); the force that decodes it, F_d
+    # (F̂_e only with the PD: the damper's law is U_s whatever the slave encodes).
+    V = VSD if VSD >= 0 else VS
+    F_d = FEH if FEH >= 0 and VSD >= 0 else US
+    # b V = √(2b) u_s - F_d
+    M[:, 5, V] = b
     M[:, 5, WUS] = -r2b
-    M[:, 5, VS] = o.b
-    # v_s = √(2b) V_s - u_s
-    M[:, 6, WV] = 1.0
-    M[:, 6, VS] = -r2b
-    M[:, 6, WUS] = 1.0
+    M[:, 5, F_d] = 1.0
+    if FEH < 0:
+        # v_s = √(2b) V - u_s   (= (b V - U_s)/√(2b) by the row above)
+        M[:, 6, WV] = 1.0
+        M[:, 6, V] = -r2b
+        M[:, 6, WUS] = 1.0
+    else:
+        # √(2b) v_s = b V - F̂_e
+        M[:, 6, WV] = r2b
+        M[:, 6, V] = -b
+        M[:, 6, FEH] = 1.0
+    if VSD >= 0:
+        # the PD: U_s = C_s (V_sd - V_s)
+        i = next(extra)
+        M[:, i, US] = 1.0
+        M[:, i, VSD] = -c["Cs"]
+        M[:, i, VS] = c["Cs"]
+    if FEH >= 0:
+        i = next(extra)
+        slave_observer_row(M, R, c, i, FEH, US, VS)  # (35)
     # u_s = filter · e1 u_m
     M[:, 7, WUS] = 1.0
     M[:, 7, WU] = -filt * c["e1"]
