@@ -101,8 +101,9 @@ respect to them; but F̂_e is not the torque at the joint, and the loop through
 the observer (its lag G_e = L_e/(s + L_e), its nominal model) is outside
 that argument.  The joint-port energy can go negative (it does, by a few %
 of the port work, on ``contact_wall`` with the damper and on ``free_motion``
-with either local loop; README), and the contact settles more slowly.  The master always encodes its own command: an F̂_h-encoding master
-would send the operator's force forward, another causality, not this option.
+with either local loop; README), and the contact settles more slowly.  The
+master always encodes its own command: an F̂_h-encoding master would send the
+operator's force forward, another causality, not this option.
 
 Closed-form steady state, every option (constant F_h, arms and x_sd, x_md at
 rest, the observer converged: at rest F̂_e = U_s whatever its nominal model):
