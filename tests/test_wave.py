@@ -216,6 +216,18 @@ def test_the_observers_force_loses_the_joint_port_guarantee():
         assert energy.min() < -1e-3 * scale, opts
 
 
+@pytest.mark.parametrize("name", SCENES)
+def test_with_the_pd_the_observers_channel_is_passive_in_its_own_port_variables(name):
+    # force = "observer", local = "pd": the slave's port is (x_sd, F̂_e), x_sd logged as
+    # s_s and F̂_e as f_e_hat (the estimate the command used); the master's its joint.
+    traj = simulate.run(_scene(name, *CONSTANT_CHANNEL, *PD_OBSERVER))
+    work = traj.u_m[:-1] * np.diff(traj.x_m) + traj.f_e_hat[:-1] * np.diff(traj.s_s)
+    energy = np.concatenate(([0.0], -np.cumsum(work)))
+    scale = float(np.abs(work).sum())
+    assert scale > 1e-3
+    assert energy.min() >= -1e-9 * scale, (name, energy.min())
+
+
 @pytest.mark.parametrize("opts", [BOTH_PD, PD_OBSERVER], ids=["both_pd", "pd_observer"])
 def test_fast_and_reference_loops_agree(opts):
     scene = _scene("contact_wall", "sim.duration=2.5", *opts)

@@ -95,13 +95,19 @@ replaced by the observer.
     pd:      ẋ_sd = (√(2b) u_s - F̂_e)/b,   v_s = (b ẋ_sd - F̂_e)/√(2b),
              command (K_s, B_s, x_sd, ẋ_sd, 0)   (F̂_e known: no algebraic loop)
 
-What remains: the transform is still exact in the port variables it uses,
-(ẋ_s or ẋ_sd, F̂_e), so the channel alone stores the waves' energy ≥ 0 with
-respect to them; but F̂_e is not the torque at the joint, and the loop through
-the observer (its lag G_e = L_e/(s + L_e), its nominal model) is outside
-that argument.  The joint-port energy can go negative (it does, by a few %
-of the port work, on ``contact_wall`` with the damper and on ``free_motion``
-with either local loop; README), and the contact settles more slowly.  The
+What remains.  With the PD the slave decodes and encodes with the same F̂_e,
+so the transform is exact in the port variables it uses, (ẋ_sd, F̂_e): the
+channel alone stores Σ (F̂_e ẋ_sd at the slave, -U_m ẋ_m at the master) dt
+≥ 0, the waves in flight (``tests/test_wave.py``).  But F̂_e is not the
+torque at the joint, and the loop through the observer (its lag
+G_e = L_e/(s + L_e), its nominal model) is outside that argument.  With the
+damper the slave decodes with the torque it applies (the damper's law) and
+encodes F̂_e, so no port meets the transform: the wave sent differs from the
+damper's exact one by (U_s - F̂_e)/√(2b), the arm's own inertial and damping
+torque as the lagging observer sees it; there is no passivity statement.
+Either way the joint-port energy can go negative (it does, by a few % of the
+port work, on ``contact_wall`` with the damper and on ``free_motion`` with
+either local loop; README), and the contact settles more slowly.  The
 master always encodes its own command: an F̂_h-encoding master would send the
 operator's force forward, another causality, not this option.
 
