@@ -29,9 +29,10 @@ energy of ``metrics.channel_energy`` is ≥ 0 at every tick to rounding
 constant here; the margin with a varying delay is not guaranteed).
 
 Wave filter (``filter_cutoff`` ω_c > 0, rad/s): each side low-passes the wave
-it receives, y_k = a y_k-1 + (1 - a) w_k, a = exp(-ω_c dt), against wave
-reflections.  Its gain is ≤ 1 at every frequency and it is causal, so over
-every prefix of the run Σ y² ≤ Σ w²: the channel stays passive.
+it receives, y_k = a y_k-1 + (1 - a) w_k, a = exp(-ω_c dt) (dt the control
+tick), against wave reflections.  Its gain is ≤ 1 at every frequency and it
+is causal, so over every prefix of the run Σ y² ≤ Σ w²: the channel stays
+passive.
 
 The law is a damper toward the remote velocity, no stiffness: positions drift
 apart (the wave carries no position), and free-motion position tracking is
