@@ -6,8 +6,6 @@ varying delay, in MuJoCo.
 
 from __future__ import annotations
 
-import dataclasses
-
 import numpy as np
 import pytest
 
@@ -179,8 +177,9 @@ def test_the_base_and_its_keys_round_trip_through_the_scene_file(tmp_path):
     assert mt.load_scene("contact_wall", ["controller.kind=tdpa"]).controller.options.base_options \
         is None
     w = mt.load_scene("contact_wall", ["controller.kind=tdpa", "controller.base=wave"])
-    assert dataclasses.asdict(w.controller.options.base_options) == {"b": 0.45,
-                                                                     "filter_cutoff": 0.0}
+    from mj_teleop.controllers.wave import WaveConfig
+
+    assert w.controller.options.base_options == WaveConfig()
 
 
 @pytest.mark.parametrize("sets, named", [
