@@ -112,7 +112,7 @@ class StabilityResult:
     re_h11: np.ndarray
     re_h22: np.ndarray
     eta: np.ndarray
-    absolutely_stable: bool
+    absolutely_stable: bool | None
     min_eta: float
     w_at_min_eta: float
     min_re_h11: float
@@ -126,6 +126,9 @@ class StabilityResult:
     w_first_re_h22_negative: float | None
     w_first_eta_below_1: float | None
     reasons: tuple[str, ...] = ()
+    #: Why a condition could not be decided (the poles of a model without a closed
+    #: form, ``generic``); then ``absolutely_stable`` is None unless another fails.
+    undetermined: tuple[str, ...] = ()
 
     @property
     def band(self) -> tuple[float, float]:
@@ -138,6 +141,9 @@ class StabilityResult:
         eta = f"min eta {self.min_eta:.3g} at {self.w_at_min_eta:.3g} rad/s"
         if self.absolutely_stable:
             return f"absolutely stable over {band} ({eta})"
+        if self.absolutely_stable is None:
+            return (f"absolute stability over {band} undetermined: the frequency conditions "
+                    f"hold ({eta}) but " + "; ".join(self.undetermined))
         return f"NOT absolutely stable over {band}: " + "; ".join(self.reasons)
 
     def to_json_dict(self) -> dict[str, Any]:
@@ -159,6 +165,7 @@ class StabilityResult:
             "bad_imaginary_axis_poles": [p.to_json_dict() for p in self.bad_axis_poles],
             "poles": [p.to_json_dict() for p in self.poles],
             "reasons": list(self.reasons),
+            **({"undetermined": list(self.undetermined)} if self.undetermined else {}),
         }
 
     def arrays(self) -> dict[str, np.ndarray]:
@@ -249,7 +256,7 @@ def analyze_stability(params: TwoPortParams, w: np.ndarray, model: str = "smc",
                       h: np.ndarray | None = None) -> StabilityResult:
     """Llewellyn's absolute-stability criteria (section 4.1) over the ω grid.
 
-    Conditions: h11, h22 have no open-RHP poles, and poles on the imaginary
+    Conditions (section 4.1, eq. (29)): h11, h22 have no open-RHP poles, and poles on the imaginary
     axis are simple with real positive residues; Re h11 ≥ 0 and Re h22 ≥ 0;
     η(ω) ≥ 1.  The frequency conditions are checked on the grid only, with a
     relative tolerance ``TOL`` (η ≥ 1 - TOL; Re h ≥ -TOL·|h|).
@@ -257,7 +264,9 @@ def analyze_stability(params: TwoPortParams, w: np.ndarray, model: str = "smc",
     Args:
       params: the two-port's numbers.
       w: angular frequencies (rad/s), increasing, > 0.
-      model: one of ``MODELS``.
+      model: a name in ``LINEAR_MODELS``: the poles from the closed form for
+        ``MODELS``, from the rows otherwise (``generic``; the right half-plane's
+        only, and ``absolutely_stable`` None when they cannot be decided).
       h: the hybrid matrix at 1j*w if already computed.
     """
     w = np.asarray(w, dtype=float)
@@ -268,7 +277,12 @@ def analyze_stability(params: TwoPortParams, w: np.ndarray, model: str = "smc",
     neg11 = re11 < -TOL * np.abs(h[:, 0, 0])
     neg22 = re22 < -TOL * np.abs(h[:, 1, 1])
     low_eta = ~(eta >= 1.0 - TOL)  # NaN counts as a failure
-    poles = hybrid_poles(params, model)
+    undetermined = []
+    try:
+        poles = hybrid_poles(params, model)
+    except ArithmeticError as e:  # a model without a closed form: never guess (generic)
+        poles = []
+        undetermined.append(f"the poles of h11/h22 are undetermined ({e})")
     rhp = [p for p in poles if _classify(p) == "rhp"]
     bad_axis = [p for p in poles if _classify(p) == "axis" and not _axis_pole_ok(p)]
     i_eta = int(np.nanargmin(np.where(np.isnan(eta), -np.inf, eta)))
@@ -288,7 +302,7 @@ def analyze_stability(params: TwoPortParams, w: np.ndarray, model: str = "smc",
         reasons.append(f"eta < 1 (min {eta[i_eta]:.4g} at {w[i_eta]:.4g} rad/s)")
     return StabilityResult(
         model=model, w=w, h=h, re_h11=re11, re_h22=re22, eta=eta,
-        absolutely_stable=not reasons,
+        absolutely_stable=False if reasons else (None if undetermined else True),
         min_eta=float(eta[i_eta]), w_at_min_eta=float(w[i_eta]),
         min_re_h11=float(re11[i11]), w_at_min_re_h11=float(w[i11]),
         min_re_h22=float(re22[i22]), w_at_min_re_h22=float(w[i22]),
@@ -296,7 +310,7 @@ def analyze_stability(params: TwoPortParams, w: np.ndarray, model: str = "smc",
         w_first_re_h11_negative=_first(w, neg11),
         w_first_re_h22_negative=_first(w, neg22),
         w_first_eta_below_1=_first(w, low_eta),
-        reasons=tuple(reasons),
+        reasons=tuple(reasons), undetermined=tuple(undetermined),
     )
 
 

@@ -98,7 +98,8 @@ class SceneAnalysis:
         info.update({
             "scene": scene.name,
             "scene_path": str(scene.path) if scene.path else None,
-            "params": {k: float(v) for k, v in vars(self.params).items() if k != "options"},
+            "params": {k: float(v) for k, v in vars(self.params).items()
+                       if k not in ("options", "delay_terms")},
             "fig5": {name: {"absolutely_stable": v.absolutely_stable,
                             "min_eta": v.to_json_dict()["min_eta"],
                             "min_re_h11": v.min_re_h11, "min_re_h22": v.min_re_h22,

@@ -39,6 +39,7 @@ from mj_teleop.analysis.roots import (
 )
 from mj_teleop.analysis.twoport import (
     _S,
+    MODELS,
     TwoPortParams,
     _gamma,
     params_from_scene,
@@ -93,6 +94,9 @@ class TerminatedLoop:
     rhp_roots: tuple[complex, ...]
     rightmost: tuple[complex, ...]
     located: bool = True
+    #: Why the roots are undetermined when it is not the count's disagreement
+    #: (a rows-only model: a neutral-type loop, a fit that fails its check); "" if not.
+    reason: str = ""
 
     @property
     def stable(self) -> bool | None:
@@ -117,6 +121,8 @@ class TerminatedLoop:
         return self.rightmost[0].imag if self.rightmost else math.nan
 
     def summary(self) -> str:
+        if not self.located and self.reason:
+            return f"{self.label}: undetermined: {self.reason}; simulate to find out"
         if not self.located:
             return (f"{self.label}: undetermined: the argument principle counts "
                     f"{self.rhp_count} roots right of the axis but they could not be located "
@@ -131,9 +137,12 @@ class TerminatedLoop:
 
     def to_json_dict(self) -> dict[str, Any]:
         located = self.located
+        counted = not self.reason  # a reason: not even counted
         return {"label": self.label, "model": self.model, "stable": self.stable,
                 "located": located,
-                "rhp_count": self.rhp_count, "origin_roots": self.origin_order,
+                **({"reason": self.reason} if self.reason else {}),
+                "rhp_count": self.rhp_count if counted else None,
+                "origin_roots": self.origin_order if counted else None,
                 "growth_rate": self.growth_rate if located else None,
                 "frequency": self.frequency if located else None,
                 "rhp_roots": [[z.real, z.imag] for z in self.rhp_roots],
@@ -152,9 +161,27 @@ def terminated_roots(params: TwoPortParams, model: str = "smc",
     ``rightmost_roots`` (Im ≥ 0 only; conjugates implied).  Unlike Llewellyn's
     absolute stability this is necessary and sufficient, for this
     termination only.
+
+    A model without a closed form (not in ``MODELS``) goes through its rows
+    (``generic.generic_characteristic_quasi_polynomial``); when that cannot be
+    decided (a neutral-type loop, a fit failing its check) the loop is
+    undetermined with the reason, never a guessed verdict.
     """
-    qp = characteristic_quasi_polynomial(params, model, z_e_poly, z_h)
-    n_rhp, m = count_rhp_roots(qp)
+    if model in MODELS:
+        qp = characteristic_quasi_polynomial(params, model, z_e_poly, z_h)
+        n_rhp, m = count_rhp_roots(qp)
+    else:
+        from mj_teleop.analysis.generic import (
+            generic_characteristic_quasi_polynomial,
+            retarded_or_raise,
+        )
+
+        try:
+            qp = generic_characteristic_quasi_polynomial(params, model, z_e_poly, z_h)
+            retarded_or_raise(qp, "the loop's characteristic quasi-polynomial")
+            n_rhp, m = count_rhp_roots(qp)
+        except ArithmeticError as e:
+            return TerminatedLoop(label, model, 0, 0, (), (), located=False, reason=str(e))
     try:
         roots = rightmost_roots(qp, n_rightmost, at_least=n_rhp)
     except ArithmeticError:  # counts and located roots disagree: report, do not guess
@@ -204,6 +231,10 @@ def wall_operating_point(scene: Scene, model: str | None = None,
     g_s = 1.0 if model == "pd" else 1.0 - c.theta_s
     g_m = 1.0 if model == "pd" else 1.0 - c.theta_m
     h12_0 = c.K_m / c.K_s * g_s / g_m  # DC of h12 (tests: test_dc_limit_worked_by_hand)
+    if model not in MODELS:  # from the rows: x_s = -h21(0) x_m - [h22/s](0) f_e
+        from mj_teleop.analysis.generic import dc_gains
+
+        h12_0, h21_0, k22 = dc_gains(params_from_scene(scene), model, h.kind != "force")
     k_j = ell**2 * w.stiffness
 
     def f_e(d: float) -> float:
@@ -217,7 +248,10 @@ def wall_operating_point(scene: Scene, model: str | None = None,
         d0 = 0.5 * math.asin(2.0 * fe0 / k_j) if k_j > 0 else 0.0
     else:
         def balance(d: float) -> float:
-            x_m = w.angle + d + g_s * f_e(d) / c.K_s
+            if model in MODELS:
+                x_m = w.angle + d + g_s * f_e(d) / c.K_s
+            else:
+                x_m = (w.angle + d + k22 * f_e(d)) / -h21_0
             return h.K_h * (held - x_m) - h12_0 * f_e(d)
 
         if balance(0.0) <= 0.0:
@@ -242,10 +276,15 @@ def scene_terminated_loops(scene: Scene, model: str | None = None,
     z_h = (h.K_h, h.B_h) if h.kind == "impedance" else None
     out = {}
     if scene.wall.enabled:
-        *z_e, d0 = wall_operating_point(scene, model)
-        out["contact"] = terminated_roots(
-            params, model, tuple(z_e), z_h,
-            label=f"in contact (held {d0:.3g} rad into the wall)")
+        try:
+            *z_e, d0 = wall_operating_point(scene, model)
+        except ArithmeticError as e:  # a rows-only model without a static position
+            out["contact"] = TerminatedLoop("in contact", model, 0, 0, (), (), located=False,
+                                            reason=str(e))
+        else:
+            out["contact"] = terminated_roots(
+                params, model, tuple(z_e), z_h,
+                label=f"in contact (held {d0:.3g} rad into the wall)")
     out["free"] = terminated_roots(params, model, None, z_h, label="free motion")
     return out
 

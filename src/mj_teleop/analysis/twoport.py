@@ -103,6 +103,11 @@ class TwoPortParams:
     #: The architecture's own ``[controller]`` keys (``scene.controller.options``,
     #: its ``ControllerSpec.config`` instance), for the rows that need them; None if none.
     options: Any = None
+    #: The channel terms (e^{-sT1}, e^{-sT2}) replaced by given values (arrays the shape
+    #: of s, or scalars) for ``controllers.linear.common_terms``: the generic analysis
+    #: (``analysis.generic``) reads a model's rows as polynomials in these two symbols.
+    #: None (always, outside that analysis): the exponentials themselves.
+    delay_terms: Any = None
 
     def replace(self, **changes: float) -> TwoPortParams:
         return dataclasses.replace(self, **changes)
@@ -419,7 +424,17 @@ def _poles(name: str, p: Polynomial, q: Polynomial | None, tau: float,
 
 
 def hybrid_poles(params: TwoPortParams, model: str = "smc") -> list[Pole]:
-    """All poles of h11 and h22 (finite s), from the closed form's polynomials."""
+    """All poles of h11 and h22 (finite s), from the closed form's polynomials.
+
+    A model without a closed form (not in ``MODELS``) goes through its rows
+    (``generic.generic_hybrid_poles``): only its poles in the closed right
+    half-plane are listed, and ``ArithmeticError`` says they are undetermined.
+    """
+    if model not in MODELS:
+        linear_model(model)  # an unknown name: the error lists the registered ones
+        from mj_teleop.analysis.generic import generic_hybrid_poles
+
+        return generic_hybrid_poles(params, model)
     r = rational_hybrid(params, model)
     return (_poles("h11", r.p11, r.q11, r.T1 + r.T2, r.den11)
             + _poles("h22", r.n22, None, 0.0, (r.P,)))

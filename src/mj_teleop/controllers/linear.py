@@ -37,12 +37,17 @@ RowsFunction = Callable[[np.ndarray, "TwoPortParams"], Rows]
 
 def common_terms(s: np.ndarray, p: TwoPortParams) -> dict[str, np.ndarray]:
     """The transfer functions every model's rows use, at the frequencies s."""
+    symbols = getattr(p, "delay_terms", None)
+    if symbols is None:
+        e1, e2 = np.exp(-s * p.T1), np.exp(-s * p.T2)              # channel, section 2.2
+    else:  # the generic analysis reads the rows as polynomials in e1, e2
+        e1, e2 = (np.broadcast_to(np.asarray(z, dtype=complex), s.shape) for z in symbols)
     return {
         "Cm": p.B_m + p.K_m / s, "Cs": p.B_s + p.K_s / s,          # PD parts of (14), (26)
         "Zm": p.m_m * s + p.c_m, "Zs": p.m_s * s + p.c_s,          # true arms (1), (2)
         "Zhm": p.mh_m * s + p.ch_m, "Zhs": p.mh_s * s + p.ch_s,    # nominal arms
         "Gh": p.L_h / (s + p.L_h), "Ge": p.L_e / (s + p.L_e),      # observers (34), (35)
-        "e1": np.exp(-s * p.T1), "e2": np.exp(-s * p.T2),          # channel, section 2.2
+        "e1": e1, "e2": e2,
     }
 
 

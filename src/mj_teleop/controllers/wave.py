@@ -186,6 +186,16 @@ def rows_wave(s: np.ndarray, p: TwoPortParams) -> Rows:
     return M, R, FH, VS
 
 
+def _rows_wave_poles(p: TwoPortParams) -> list[float]:
+    """The poles of ``rows_wave``'s entries besides common_terms' (0, -L): the wave
+    filter's -ω_c (the generic analysis clears them, ``analysis.generic``)."""
+    o = _config(getattr(p, "options", None))
+    return [-o.filter_cutoff] if o.filter_cutoff > 0 else []
+
+
+rows_wave.poles = _rows_wave_poles
+
+
 SPEC = ControllerSpec("wave", make, config=WaveConfig, linear_models={"wave": rows_wave},
                       description="wave variables (Niemeyer & Slotine): passive for any "
                                   "constant delay")
