@@ -27,6 +27,7 @@ from mj_teleop.analysis import (
     hybrid_matrix,
     linear_model,
     params_from_scene,
+    rational_hybrid,
     register_linear_model,
     twoport,
 )
@@ -158,8 +159,13 @@ def test_a_registered_model_is_solved_without_edits_to_the_solver():
         s = 1j * W
         np.testing.assert_array_equal(hybrid_matrix(s, PARAMS, "pd_again"),
                                       hybrid_matrix(s, PARAMS, "pd"))
+        # No closed form for the new name; Llewellyn's pole condition then comes from
+        # its rows (analysis.generic) and gives pd's verdict.
         with pytest.raises(SceneError, match="no closed form"):
-            analyze_stability(PARAMS, W, "pd_again")
+            rational_hybrid(PARAMS, "pd_again")
+        again, pd = analyze_stability(PARAMS, W, "pd_again"), analyze_stability(PARAMS, W, "pd")
+        assert again.absolutely_stable == pd.absolutely_stable
+        assert again.reasons == pd.reasons and not again.undetermined
         with pytest.raises(ValueError, match="already registered"):
             register_linear_model("pd_again", rows_pd)
     finally:

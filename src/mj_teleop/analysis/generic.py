@@ -440,7 +440,10 @@ def generic_hybrid_poles(params: TwoPortParams, model: str) -> list[Pole]:
     n_rhp, m = count_rhp_roots(D)
     zeros: list[tuple[complex, int]] = [(0j, m)] if m else []
     if n_rhp:
-        found = rightmost_roots(D, n_levels=1, at_least=n_rhp)
+        if len(D.polys) == 1:  # no delay left (e.g. pd's det): the polynomial's own roots
+            found = [complex(z) for z in D.polys[0].roots() if z.imag >= 0]
+        else:
+            found = rightmost_roots(D, n_levels=1, at_least=n_rhp)
         rhp = [z for z in found if z.real > 0]
         for z in rhp:
             zeros.append((z, 1))
