@@ -17,6 +17,9 @@ are imported by the methods that draw or export, never at import):
 ``terminated``
     the loop closed by the scene's own operator and wall (necessary and
     sufficient for that termination), the wall's operating point.
+``generic``
+    the poles and the terminated loop of a model without a closed form, from
+    its rows (their determinants fitted as quasi-polynomials).
 ``maps``
     Llewellyn's verdict over a grid of two scene keys.
 ``delays``

@@ -88,7 +88,7 @@ def stability_map(scene: Scene, x_key: str, x: np.ndarray, y_key: str, y: np.nda
         sy = set_scene_value(scene, y_key, yv)
         for ix, xv in enumerate(x):
             res = analyze_stability(params_from_scene(set_scene_value(sy, x_key, xv)), w, model)
-            stable[iy, ix] = res.absolutely_stable
+            stable[iy, ix] = res.absolutely_stable is True  # undetermined: not shown stable
             rhp[iy, ix] = bool(res.rhp_poles)
             min_eta[iy, ix], min11[iy, ix], min22[iy, ix] = (res.min_eta, res.min_re_h11,
                                                              res.min_re_h22)
