@@ -221,3 +221,19 @@ def test_analyze_still_refuses_an_architecture_without_rows(tmp_path, capsys):
 
 def test_default_params_are_untouched_by_the_delay_symbols():
     assert params_from_scene(Scene()).delay_terms is None
+
+
+def test_a_registered_model_gets_its_own_loop_from_its_rows():
+    # pd's rows under a new name have no closed form: the generic path gives pd's loop.
+    from mj_teleop.analysis import LINEAR_MODELS, register_linear_model, terminated_roots
+    from mj_teleop.controllers.pd import rows_pd
+
+    register_linear_model("pd_rows_only", rows_pd)
+    try:
+        got = terminated_roots(CONTACT, "pd_rows_only", WALL, n_rightmost=2)
+        want = terminated_roots(CONTACT, "pd", WALL, n_rightmost=2)
+        assert (got.rhp_count, got.stable) == (want.rhp_count, want.stable)
+        assert got.growth_rate == pytest.approx(want.growth_rate, rel=1e-6)
+        assert got.frequency == pytest.approx(want.frequency, rel=1e-9)
+    finally:
+        del LINEAR_MODELS["pd_rows_only"]
