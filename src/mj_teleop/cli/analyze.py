@@ -10,10 +10,13 @@ the flags, check them, call ``analysis.analyze_scene`` (and
 Usage::
 
     mj-teleop analyze [SCENE] [--out DIR] [--set section.key=value ...]
-                      [--model smc|pd|smc_boundary] [--w-min W] [--w-max W]
+                      [--model MODEL] [--w-min W] [--w-max W]
                       [--points N] [--paper-band] [--delay nominal|mean|max]
                       [--map --map-x KEY --map-x-range A B
                              --map-y KEY --map-y-range A B --map-points N]
+
+``--model`` is any model with rows (``analysis.LINEAR_MODELS``): the closed
+form for smc, pd, smc_boundary, the rows otherwise (``analysis.generic``).
 
 Map keys are any numeric ``plant.*``, ``channel.*``, ``controller.*`` or
 ``controller.nominal.*`` key, or an alias that sets both sides at once:
