@@ -123,6 +123,7 @@ def test_four_channel_without_delay_has_the_roots_worked_by_hand():
 def test_a_fit_that_does_not_reproduce_its_rows_is_refused():
     # Rows with a pole they do not declare (a filter at -7): not a polynomial once
     # 0, -L_h, -L_e are cleared, so ArithmeticError (undetermined), never a wrong fit.
+    from mj_teleop.analysis import LINEAR_MODELS, register_linear_model, terminated_roots
     from mj_teleop.controllers.pd import rows_pd
 
     def rows(s, p):
@@ -130,21 +131,18 @@ def test_a_fit_that_does_not_reproduce_its_rows_is_refused():
         M[:, 1, i_vs] += 1.0 / (s + 7.0)
         return M, R, i_fh, i_vs
 
-    with pytest.raises(ArithmeticError, match=r"rows\.poles"):
-        generic.fit_quasi_polynomial(
-            generic._det_function(generic.terminated_matrix(rows, None, None), CONTACT,
-                                  generic._row_denominators(
-                                      generic.terminated_matrix(rows, None, None), CONTACT,
-                                      generic._candidate_poles(CONTACT, rows))),
-            (1, 1), CONTACT.T1, CONTACT.T2)
-    rows.poles = lambda p: [-7.0]  # declared: the fit now reproduces the rows
-    qp = generic.fit_quasi_polynomial(
-        generic._det_function(generic.terminated_matrix(rows, None, None), CONTACT,
-                              generic._row_denominators(
-                                  generic.terminated_matrix(rows, None, None), CONTACT,
-                                  generic._candidate_poles(CONTACT, rows))),
-        (1, 1), CONTACT.T1, CONTACT.T2)
-    assert qp.delays == (0.0, CONTACT.T1 + CONTACT.T2)
+    register_linear_model("pd_filtered", rows)
+    try:
+        with pytest.raises(ArithmeticError, match=r"rows\.poles"):
+            generic.generic_characteristic_quasi_polynomial(CONTACT, "pd_filtered")
+        loop = terminated_roots(CONTACT, "pd_filtered")
+        assert loop.stable is None and "rows.poles" in loop.reason
+        rows.poles = lambda p: [-7.0]  # declared: the fit now reproduces the rows
+        qp = generic.generic_characteristic_quasi_polynomial(CONTACT, "pd_filtered")
+        assert qp.delays == (0.0, CONTACT.T1 + CONTACT.T2)
+        assert terminated_roots(CONTACT, "pd_filtered").stable is not None
+    finally:
+        del LINEAR_MODELS["pd_filtered"]
 
 
 def test_wave_without_its_filter_is_neutral_and_undetermined():

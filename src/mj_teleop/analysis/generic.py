@@ -149,11 +149,6 @@ def _symbol_degrees(matrix: MatrixFunction, params: TwoPortParams) -> tuple[int,
 # ---------------------------------------------------------------------------
 
 
-def _log_det(A: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    sign, logabs = np.linalg.slogdet(A)
-    return sign, logabs
-
-
 def fit_quasi_polynomial(value: Callable[[np.ndarray, Any, Any], tuple[np.ndarray, np.ndarray]],
                          degrees: tuple[int, int], T1: float, T2: float,
                          what: str = "det") -> QuasiPolynomial:
@@ -269,7 +264,7 @@ def _det_function(matrix: MatrixFunction, params: TwoPortParams, dens: Sequence[
         if column is not None:
             B[:, :, column] = A[:, :, n + rhs]
         A = B
-        sg, lg = _log_det(A)
+        sg, lg = np.linalg.slogdet(A)
         return sign * sg, lg
     return value
 
