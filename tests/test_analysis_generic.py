@@ -179,6 +179,21 @@ def test_four_channel_contact_grows_or_decays_as_its_roots_say(T, stable):
     assert rate == pytest.approx(loop.growth_rate, abs=0.01)
 
 
+def test_filtered_wave_contact_decays_at_its_roots_rate():
+    # wave, filter_cutoff 20 rad/s (retarded, so decided): contact_wall's held push
+    # decays at -0.61/s, 3.16 rad/s predicted; simulated -0.52/s over 2-12 s (the
+    # model leaves out the tick by which each wave leaves: wave.py).
+    scene = load_scene("contact_wall", ["human.t_stop=-1", "sim.duration=12",
+                                        'controller.kind="wave"', "controller.filter_cutoff=20"])
+    loop = scene_terminated_loops(scene)["contact"]
+    assert loop.stable is True
+    c = mt.run(scene).columns
+    keep = c["t"] > 2.0
+    assert c["contact"][keep].all()
+    rate = oscillation_growth_rate(c["t"][keep], c["x_s"][keep])
+    assert rate == pytest.approx(loop.growth_rate, rel=0.25)
+
+
 # -- the command ------------------------------------------------------------------
 
 
