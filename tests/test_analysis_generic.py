@@ -194,6 +194,27 @@ def test_filtered_wave_contact_decays_at_its_roots_rate():
     assert rate == pytest.approx(loop.growth_rate, rel=0.25)
 
 
+@pytest.mark.parametrize("options", [["controller.local=pd"],
+                                     ["controller.local=pd", "controller.force=observer"]])
+def test_wave_over_a_pd_loop_decays_at_its_roots_rate(options):
+    # The wave options' rows (a PD toward the decoded position, the observer's estimate
+    # as F) through the generic path: -0.81/s and -0.51/s predicted; MuJoCo's held
+    # contact decays at -0.83/s and -0.49/s over the last third of 30 s (the contact
+    # metric; the decay is fast against the 2.5 s period, so the early swings mix modes).
+    from mj_teleop import metrics
+
+    scene = load_scene("contact_wall", ["human.t_stop=-1", "sim.duration=30",
+                                        'controller.kind="wave"', "controller.filter_cutoff=20",
+                                        *options])
+    loop = scene_terminated_loops(scene)["contact"]
+    assert loop.stable is True
+    traj = mt.run(scene)
+    assert traj.contact[traj.t > 2.0].all()
+    m = metrics.compute(traj)
+    assert m["contact_settles"] is True
+    assert m["contact_growth_rate"] == pytest.approx(loop.growth_rate, rel=0.1)
+
+
 # -- the command ------------------------------------------------------------------
 
 
