@@ -71,7 +71,7 @@ def test_identify_bad_input_exits_2_and_writes_nothing(tmp_path, capsys, argv, f
     assert not out.exists()
 
 
-def test_the_nyquist_messages_name_the_control_tick_when_it_is_set():
+def test_the_nyquist_messages_name_the_control_tick_when_it_is_set(tmp_path, capsys):
     # With sim.control_dt the profile and the identification sample at the tick, not at
     # sim.dt: the refusal names the key the limit comes from.
     from mj_teleop.errors import SceneError
@@ -82,3 +82,8 @@ def test_the_nyquist_messages_name_the_control_tick_when_it_is_set():
     scene = mt.load_scene("contact_wall", ["sim.control_dt=0.005"])
     with pytest.raises(SceneError, match=r"pi/sim.control_dt, sim.control_dt = 0.005 s"):
         identify(scene, w_min=1.0, w_max=700.0)
+    out = tmp_path / "an"
+    assert main(["analyze", "contact_wall", "--set", "sim.control_dt=0.005", "--w-max", "700",
+                 "--out", str(out)]) == 2
+    assert "above what sim.control_dt resolves" in capsys.readouterr().err
+    assert not out.exists()

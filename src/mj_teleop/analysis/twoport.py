@@ -136,14 +136,16 @@ def nyquist_rate(dt: float) -> float:
 
 
 def frequency_grid(w_min: float, w_max: float, points: int,
-                   dt: float | None = None) -> np.ndarray:
+                   dt: float | None = None, dt_name: str = "sim.dt") -> np.ndarray:
     """Log-spaced ω (rad/s) from w_min to w_max, both included.
 
     Args:
       w_min, w_max: the band (rad/s), 0 < w_min < w_max, finite.
       points: how many frequencies, a whole number >= 2.
-      dt: the scene's ``sim.dt``: if given, w_max may not exceed the Nyquist
+      dt: the scene's control tick: if given, w_max may not exceed the Nyquist
         rate π/dt (a band the simulated loop cannot resolve).
+      dt_name: the key ``dt`` comes from, for the message (``sim.dt`` or
+        ``sim.control_dt``).
 
     Raises:
       SceneError: naming the parameter (``w_min``, ``w_max``, ``points``),
@@ -153,8 +155,8 @@ def frequency_grid(w_min: float, w_max: float, points: int,
         raise SceneError(f"points = {points!r}: need a whole number >= 2")
     top = math.inf if dt is None else nyquist_rate(dt)
     accepted = ("accepted: 0 < w_min < w_max, finite" if dt is None else
-                f"accepted: 0 < w_min < w_max <= {top:g} rad/s (the Nyquist rate pi/sim.dt, "
-                f"sim.dt = {dt:g} s)")
+                f"accepted: 0 < w_min < w_max <= {top:g} rad/s (the Nyquist rate "
+                f"pi/{dt_name}, {dt_name} = {dt:g} s)")
     if not (isinstance(w_min, numbers.Real) and math.isfinite(w_min) and w_min > 0):
         raise SceneError(f"w_min = {w_min!r}: must be finite and > 0 rad/s on a log-spaced "
                          f"grid; {accepted}")
@@ -162,7 +164,7 @@ def frequency_grid(w_min: float, w_max: float, points: int,
         raise SceneError(f"w_max = {w_max!r}: must be finite and > w_min = {w_min!r}; "
                          f"{accepted}")
     if w_max > top:
-        raise SceneError(f"w_max = {w_max!r}: above what sim.dt resolves; {accepted}")
+        raise SceneError(f"w_max = {w_max!r}: above what {dt_name} resolves; {accepted}")
     return np.logspace(math.log10(w_min), math.log10(w_max), int(points))
 
 

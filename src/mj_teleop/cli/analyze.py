@@ -83,7 +83,7 @@ def add_analyze_parser(subparsers: Any) -> argparse.ArgumentParser:
                    help=f"lowest ω, rad/s (default {DEFAULT_BAND[0]:g})")
     p.add_argument("--w-max", type=float, default=None, metavar="W",
                    help=f"highest ω, rad/s (default {DEFAULT_BAND[1]:g}; at most the "
-                        "Nyquist rate pi/sim.dt)")
+                        "Nyquist rate pi/sim.dt, or pi/sim.control_dt when set)")
     p.add_argument("--points", type=int, default=DEFAULT_POINTS, metavar="N",
                    help=f"log-spaced frequencies (default {DEFAULT_POINTS})")
     p.add_argument("--delay", choices=list(DELAY_CHOICES), default="max",
@@ -166,7 +166,8 @@ def analyze_main(args: argparse.Namespace) -> int:
                          "(mj-teleop identify still measures its hybrid matrix)")
     check_size(args.points, args.map_points if args.map else None)  # before any allocation
     with renamed_parameters(FLAGS):
-        w = frequency_grid(*resolve_band(args), args.points, dt=scene.sim.tick)
+        w = frequency_grid(*resolve_band(args), args.points, dt=scene.sim.tick,
+                           dt_name="sim.dt" if scene.sim.control_dt == 0 else "sim.control_dt")
     if args.map:
         if not (isinstance(args.map_points, int) and args.map_points >= 2):
             raise SceneError(f"--map-points = {args.map_points!r}: need a whole number >= 2")

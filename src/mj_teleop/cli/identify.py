@@ -23,7 +23,8 @@ def add_identify_parser(sub: Any) -> None:
     add_scene_arguments(p)
     p.add_argument("--w-min", type=float, default=0.05, help="rad/s (default 0.05)")
     p.add_argument("--w-max", type=float, default=5.0,
-                   help="rad/s (default 5; below the Nyquist rate pi/sim.dt)")
+                   help="rad/s (default 5; below the Nyquist rate pi/sim.dt, or "
+                        "pi/sim.control_dt when set)")
     p.add_argument("--lines", type=int, default=20, help="about how many multisine lines")
     p.add_argument("--periods", type=int, default=3, help="analysed periods after one settling")
     p.add_argument("--amplitude", type=float, default=0.005, help="N*m per line")
