@@ -88,8 +88,12 @@ def test_channel_energy_is_the_negated_work_of_the_control_torques():
     # work_0 = 1 (0.2) + 0 (0.1) = 0.2; work_1 = 2 (0.3) - 1 (0.35) = 0.25;
     # work_2 = 0 (-0.07) + 1 (-0.05) = -0.05; E = 0, -0.2, -0.45, -0.40.
     traj = trajectory(u_m=[1.0, 2.0, 0.0, 0.0], u_s=[0.0, -1.0, 1.0, 0.0])
-    np.testing.assert_allclose(metrics.channel_energy(traj), [0.0, -0.2, -0.45, -0.40],
-                               rtol=0, atol=1e-15)
+    np.testing.assert_allclose(metrics.channel_energy_from_rows(traj),
+                               [0.0, -0.2, -0.45, -0.40], rtol=0, atol=1e-15)
+    # The metrics read the loop's column (tests/test_simulate.py: it is the same sum).
+    traj = trajectory(u_m=[1.0, 2.0, 0.0, 0.0], u_s=[0.0, -1.0, 1.0, 0.0],
+                      channel_energy=metrics.channel_energy_from_rows(traj))
+    np.testing.assert_array_equal(metrics.channel_energy(traj), traj["channel_energy"])
     m = metrics.compute(traj)
     assert m["channel_energy_min"] == pytest.approx(-0.45)
     assert m["channel_energy_generated"] == pytest.approx(0.45)

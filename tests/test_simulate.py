@@ -347,3 +347,21 @@ def test_delays_and_duration_count_control_ticks():
     with pytest.raises(mt.SceneError, match="sim.duration = 1.0005: must be a whole number of "
                                             "sim.control_dt"):
         mt.load_scene("contact_wall", [*FINE, "sim.duration=1.0005"])
+
+
+def test_the_channel_energy_column_is_the_port_work_summed_at_every_tick_whatever_is_kept():
+    # With every tick kept the column is the sum recomputed from the rows (the metric's
+    # definition, metrics.channel_energy_from_rows); with every 7th tick kept it is the
+    # every-tick column at those ticks, bit for bit, where the rows alone (u held over
+    # 7 ticks) only approximate it.
+    from mj_teleop import metrics
+
+    sets = ["controller.kind=wave", "sim.duration=6"]
+    full = mt.run(mt.load_scene("contact_wall_jitter", sets))
+    e = full["channel_energy"]
+    np.testing.assert_array_equal(e, metrics.channel_energy_from_rows(full))
+    assert np.ptp(e) > 1e-2 and e.min() < 0  # it moved, and the check can see a deficit
+    kept = mt.run(mt.load_scene("contact_wall_jitter", [*sets, "sim.log_every=7"]))
+    np.testing.assert_array_equal(kept["channel_energy"], e[::7])
+    rows = metrics.channel_energy_from_rows(kept)
+    assert np.abs(rows - e[::7]).max() > 1e-6 * np.abs(e).max()  # the rows differ

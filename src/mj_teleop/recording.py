@@ -10,8 +10,8 @@ Entities:
                                (groups: position, velocity, control, force,
                                sliding, wall, channel: the delay each side's
                                sample had and whether the tick got a new packet)
-    signals/energy/channel_energy   the channel energy E_k (J) of
-                               ``metrics.channel_energy``, from the columns
+    signals/energy/channel_energy   the channel energy E_k (J): the trajectory's
+                               ``channel_energy`` column (``metrics.channel_energy``)
     world/master, world/slave  the arms' bases (static); .../link the link mesh
                                rotating about z by x_m / x_s; .../ghost the
                                delayed counterpart (x_s^T on the master's base,
@@ -56,7 +56,7 @@ _BLUE, _ORANGE = (51, 115, 204), (217, 102, 38)
 _COLOURS = {"_m": _BLUE, "_s": _ORANGE, "f_h": _BLUE, "f_e": _ORANGE}
 
 
-#: The channel energy E_k of ``metrics.channel_energy`` (J), derived from the columns.
+#: The channel energy E_k (J): the trajectory's ``channel_energy`` column.
 ENERGY_PATH = "signals/energy/channel_energy"
 
 

@@ -172,6 +172,11 @@ def run(scene: Scene, progress: Callable[[int, int], None] | None = None,
     gK_m = gB_m = gK_s = gB_s = math.nan  # the K, B now in each motor's bias (nan: none yet)
     b2_m = b2_s = 0.0
     log = _Log(scene, n, (link_s, link_m))
+    # The channel energy (metrics module docstring): the work done at both ports, summed
+    # tick by tick whatever is kept; u_m, u_s hold the previous tick's torques.
+    work = 0.0
+    u_m = u_s = 0.0
+    x_pm, x_ps = float(qpos[qm]), float(qpos[qs])
 
     with _mujoco_warnings() as warned:
         for k0 in range(0, n, _CHUNK):
@@ -184,6 +189,8 @@ def run(scene: Scene, progress: Callable[[int, int], None] | None = None,
                 # 1. Read the arms (as Python floats: cheaper arithmetic than numpy scalars).
                 q, v = qpos.tolist(), qvel.tolist()
                 x_m, v_m, x_s, v_s = q[qm], v[dm], q[qs], v[ds]
+                work += u_m * (x_m - x_pm) + u_s * (x_s - x_ps)
+                x_pm, x_ps = x_m, x_s
                 # Every row is checked at the chunk's end, to the tick; rows not kept
                 # (log_every > 1) are checked here, by their state.
                 if check_state and not (-x_lim < x_m < x_lim and -x_lim < x_s < x_lim
@@ -243,7 +250,7 @@ def run(scene: Scene, progress: Callable[[int, int], None] | None = None,
                 if k % every == 0:
                     append((x_m, x_s, v_m, v_s, rm[ix_m], rs[ix_s], rm[iv_m], rs[iv_s], u_m,
                             u_s, f_h, fh_hat, f_e, fe_hat, rm[if_m], rs[if_s], s_m, s_s, q[qw],
-                            f_c != 0.0))
+                            f_c != 0.0, -work))
             log.extend(rows, k0)
             if warned:
                 log.diverged_warning(warned[0], k1)
@@ -409,11 +416,15 @@ def reference_run(scene: Scene, controllers: tuple | None = None) -> Trajectory:
         scene, master.initial_packet(float(data.qpos[plant.qm]), float(data.qvel[plant.dm])),
         slave.initial_packet(float(data.qpos[plant.qs]), float(data.qvel[plant.ds])))
     rows = []
+    work = 0.0  # the work done at both ports so far (the channel energy is its negative)
     for k in range(n):
         # 1. Read the arms.
         x_m, v_m = float(data.qpos[plant.qm]), float(data.qvel[plant.dm])
         x_s, v_s = float(data.qpos[plant.qs]), float(data.qvel[plant.ds])
         wall_x = float(data.qpos[plant.qw])
+        if rows:  # the torques of the tick before, over the motion since
+            before = rows[-1]
+            work += before["u_m"] * (x_m - before["x_m"]) + before["u_s"] * (x_s - before["x_s"])
         f_h_hat, f_e_hat = observer_h.f_hat, observer_e.f_hat
         s_m, s_s = master.s, slave.s
         # 2. Send; receive what has arrived.
@@ -458,7 +469,7 @@ def reference_run(scene: Scene, controllers: tuple | None = None) -> Trajectory:
                      "f_e": f_e, "f_e_hat": f_e_hat,
                      "f_h_hat_T": at_slave.f_hat, "f_e_hat_T": at_master.f_hat,
                      "s_m": s_m, "s_s": s_s, "wall_x": wall_x,
-                     "contact": f_e != 0.0})
+                     "contact": f_e != 0.0, "channel_energy": -work})
         # What the channel did at this tick: the age of each held sample, whether it is new.
         rows[-1].update({"delay_m2s": to_slave.age * dt, "delay_s2m": to_master.age * dt,
                          "fresh_m2s": to_slave.fresh, "fresh_s2m": to_master.fresh})

@@ -59,7 +59,7 @@ import numpy as np
 COLUMNS: tuple[str, ...] = (
     "t", "x_m", "x_s", "v_m", "v_s", "x_m_T", "x_s_T", "v_m_T", "v_s_T", "u_m", "u_s",
     "f_h", "f_h_hat", "f_e", "f_e_hat", "f_h_hat_T", "f_e_hat_T", "s_m", "s_s", "wall_x",
-    "contact", "delay_m2s", "delay_s2m", "fresh_m2s", "fresh_s2m",
+    "contact", "channel_energy", "delay_m2s", "delay_s2m", "fresh_m2s", "fresh_s2m",
 )
 #: The columns the channel's links give (computed from their records, not per tick).
 CHANNEL_COLUMNS: tuple[str, ...] = ("delay_m2s", "delay_s2m", "fresh_m2s", "fresh_s2m")
@@ -77,7 +77,7 @@ UNITS: dict[str, str] = {
     "x_m_T": "rad", "x_s_T": "rad", "v_m_T": "rad/s", "v_s_T": "rad/s",
     "u_m": "N*m", "u_s": "N*m", "f_h": "N*m", "f_h_hat": "N*m", "f_e": "N*m",
     "f_e_hat": "N*m", "f_h_hat_T": "N*m", "f_e_hat_T": "N*m",
-    "s_m": "N*m*s", "s_s": "N*m*s", "wall_x": "m", "contact": "1",
+    "s_m": "N*m*s", "s_s": "N*m*s", "wall_x": "m", "contact": "1", "channel_energy": "J",
     "delay_m2s": "s", "delay_s2m": "s", "fresh_m2s": "1", "fresh_s2m": "1",
 }
 
@@ -188,7 +188,9 @@ class Trajectory:
                 missing = [c for c in COLUMNS if c not in names]
                 if missing:
                     raise RunFolderError(f"{path}: not a complete trajectory: missing column(s) "
-                                         f"{', '.join(missing)}")
+                                         f"{', '.join(missing)} (a run folder written by an "
+                                         "older mj-teleop lacks the newer columns: run the "
+                                         "scene again)")
                 cols = {}
                 for c in COLUMNS:
                     try:
