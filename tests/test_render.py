@@ -114,7 +114,7 @@ def test_interpolation_is_exact_on_ticks_and_linear_between():
     cols = {c: np.zeros_like(t) for c in
             ("x_m", "x_s", "v_m", "v_s", "x_m_T", "x_s_T", "v_m_T", "v_s_T", "u_m", "u_s", "f_h",
              "f_h_hat", "f_e", "f_e_hat", "f_h_hat_T", "f_e_hat_T", "s_m", "s_s", "wall_x",
-             "delay_m2s", "delay_s2m")}
+             "channel_energy", "delay_m2s", "delay_s2m")}
     cols["x_s"] = t ** 2
     cols["delay_m2s"] = 0.1 + (np.arange(len(t)) % 7) * 0.001  # a sawtooth of ages
     flags = {c: np.zeros(len(t), bool) for c in ("contact", "fresh_m2s", "fresh_s2m")}

@@ -33,7 +33,6 @@ from pathlib import Path
 
 import numpy as np
 
-from mj_teleop.metrics import channel_energy
 from mj_teleop.scene import Scene
 from mj_teleop.trajectory import COLUMNS, Trajectory, atomic_output
 
@@ -47,7 +46,7 @@ GROUPS: dict[str, str] = {
     "f_h": "force", "f_h_hat": "force", "f_e": "force", "f_e_hat": "force",
     "f_h_hat_T": "force", "f_e_hat_T": "force",
     "s_m": "sliding", "s_s": "sliding",
-    "wall_x": "wall", "contact": "wall",
+    "wall_x": "wall", "contact": "wall", "channel_energy": "energy",
     "delay_m2s": "channel", "delay_s2m": "channel", "fresh_m2s": "channel",
     "fresh_s2m": "channel",
 }
@@ -67,8 +66,7 @@ def signal_path(column: str) -> str:
 
 def entity_paths(video: bool = False) -> list[str]:
     """Every entity path a recording holds (the tests read these back from the file)."""
-    paths = [signal_path(c) for c in COLUMNS if c != "t"]
-    paths.append(ENERGY_PATH)
+    paths = [signal_path(c) for c in COLUMNS if c != "t"]  # ENERGY_PATH among them
     paths += ["world/master", "world/master/link", "world/master/ghost",
               "world/slave", "world/slave/link", "world/slave/ghost",
               "world/wall_mount", "world/wall_mount/plate", "world/contact_force", "scene"]
@@ -127,10 +125,6 @@ def _log_signals(rec, traj: Trajectory, t: np.ndarray) -> None:
         rec.send_columns(entity, indexes=index,
                          columns=rr.Scalars.columns(
                              scalars=np.asarray(traj[c], dtype=np.float64)))
-    rec.log(ENERGY_PATH, rr.SeriesLines(colors=[(90, 90, 90)], names=["channel energy"],
-                                        widths=[2.0]), static=True)
-    rec.send_columns(ENERGY_PATH, indexes=index,
-                     columns=rr.Scalars.columns(scalars=channel_energy(traj)))
 
 
 def _z_quaternions(angle: np.ndarray) -> np.ndarray:
