@@ -53,6 +53,8 @@ def test_the_default_options_reproduce_the_damper_bytes(extra):
     traj = mt.run(_scene("contact_wall", "sim.duration=3", *extra))
     h = hashlib.sha256()
     for c in traj.columns:
+        if c == "channel_energy":  # a column added after the hashes were taken
+            continue
         h.update(np.ascontiguousarray(traj[c]).tobytes())
     assert h.hexdigest() == DAMPER_HASHES[extra]
 
