@@ -1,4 +1,5 @@
-"""Shared fixtures: where the shipped scenes are, and a writer of scene files.
+"""Shared fixtures: where the shipped scenes are, a writer of scene files, and the
+check that an identification agrees with its linear model.
 
 ``shipped_scene`` is parametrized over ``scenes/*.toml`` (STYLE.md §10): a test
 that takes it runs once per shipped scene.
@@ -10,6 +11,7 @@ import textwrap
 from collections.abc import Callable
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 #: The repository's scenes/ folder, found from this file (not from the package
@@ -38,3 +40,20 @@ def write_scene(tmp_path: Path) -> Callable[..., Path]:
         return path
 
     return write
+
+
+def _assert_agrees_with_model(result, db: float = 1.0, deg: float = 5.0) -> None:
+    """Every line coherent (> 0.99) and within db / deg of the linear model, for h11, h21
+    (experiment A) and h12, h22 (A and B): one good line cannot carry the check."""
+    for i, j in ((0, 0), (1, 0), (0, 1), (1, 1)):
+        mask, e_db, e_deg = result.errors(i, j)
+        assert mask.all(), (i, j, result.coherence_a.min(), result.coherence_b.min())
+        assert np.abs(e_db).max() < db, (i, j, e_db)
+        assert np.abs(e_deg).max() < deg, (i, j, e_deg)
+
+
+@pytest.fixture
+def agrees_with_model() -> Callable[..., None]:
+    """``agrees_with_model(result, db=1.0, deg=5.0)``: an ``identify`` result against
+    its model (``IdentificationResult.errors``), every entry at every line."""
+    return _assert_agrees_with_model

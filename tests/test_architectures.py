@@ -53,16 +53,12 @@ def test_four_channel_with_ideal_forces_is_transparent_in_mujoco():
     assert np.abs(h_plain[:, 0, 0] / z_m).min() > 0.9
 
 
-def test_four_channel_with_delay_matches_its_linear_model():
+def test_four_channel_with_delay_matches_its_linear_model(agrees_with_model):
     scene = mt.load_scene("contact_wall", ["controller.kind=four_channel"])
     assert scene.channel.T1 == 0.1
     r = identify(scene, w_min=0.05, w_max=5.0, n_lines=8, periods=2)
     assert r.model == "four_channel"
-    for i, j in ((0, 0), (1, 0), (0, 1), (1, 1)):
-        mask, db, deg = r.errors(i, j)
-        assert mask.all(), (i, j)
-        assert np.abs(db).max() < 1.0, (i, j, db)
-        assert np.abs(deg).max() < 5.0, (i, j, deg)
+    agrees_with_model(r)
 
 
 @pytest.mark.parametrize("gains", [[], ["controller.C5=1", "controller.C6=1",
@@ -138,16 +134,13 @@ def test_the_same_channel_energy_goes_negative_for_delayed_pd_and_varying_delay_
     assert metrics.compute(simulate.run(jitter))["channel_energy_min"] < 0
 
 
-def test_wave_matches_its_linear_model_and_reflects_the_force_in_steady_contact():
+def test_wave_matches_its_linear_model_and_reflects_the_force_in_steady_contact(
+        agrees_with_model):
     scene = mt.load_scene("contact_wall", ["controller.kind=wave", "controller.b=2",
                                            "controller.filter_cutoff=20"])
     r = identify(scene, w_min=0.2, w_max=5.0, n_lines=8, periods=2)
     assert r.model == "wave"
-    for i, j in ((0, 0), (1, 0), (0, 1), (1, 1)):
-        mask, db, deg = r.errors(i, j)
-        assert mask.all(), (i, j)
-        assert np.abs(db).max() < 1.0, (i, j, db)
-        assert np.abs(deg).max() < 5.0, (i, j, deg)
+    agrees_with_model(r)
     # Module docstring: at rest F_e = F_h exactly; the model's DC says the same.
     traj = mt.run(mt.load_scene("contact_wall", ["controller.kind=wave"]))
     held = (traj.t > 7.5) & (traj.t < 8.0)

@@ -18,7 +18,7 @@ from mj_teleop.identify import identify, multisine_lines
 
 
 @pytest.mark.parametrize("kind, model", [("smc", "smc"), ("smc", "smc_boundary"), ("pd", "pd")])
-def test_identified_h11_h21_match_the_analysis(kind, model):
+def test_identified_h11_h21_match_the_analysis(kind, model, agrees_with_model):
     scene = mt.load_scene("contact_wall", [f"controller.kind={kind}"])
     result = identify(scene, model=model, w_min=0.05, w_max=5.0, n_lines=15, periods=2)
     assert result.w[0] == pytest.approx(0.05, rel=1e-3)
@@ -26,11 +26,7 @@ def test_identified_h11_h21_match_the_analysis(kind, model):
     assert result.max_sliding < 1.0  # linear: the switching never left its boundary layer
     # Every line coherent (> 0.99) and within the bound, for h11, h21 (experiment A)
     # and h12, h22 (A and B): one good line cannot carry the check.
-    for i, j in ((0, 0), (1, 0), (0, 1), (1, 1)):
-        mask, db, deg = result.errors(i, j)
-        assert mask.all(), (i, j, result.coherence_a.min(), result.coherence_b.min())
-        assert np.abs(db).max() < 1.0, (i, j, db)
-        assert np.abs(deg).max() < 5.0, (i, j, deg)
+    agrees_with_model(result)
 
 
 def test_identification_distinguishes_the_controllers():

@@ -119,15 +119,11 @@ def test_the_linear_model_without_delay_is_the_closed_form(opts):
 
 @pytest.mark.parametrize("opts", [PD, MASTER_PD, OBSERVER, PD_OBSERVER],
                          ids=["pd", "master_pd", "observer", "pd_observer"])
-def test_each_option_matches_its_linear_model_in_mujoco(opts):
+def test_each_option_matches_its_linear_model_in_mujoco(opts, agrees_with_model):
     scene = _scene("contact_wall", "controller.b=2", "controller.filter_cutoff=20", *opts)
     r = identify(scene, w_min=0.2, w_max=5.0, n_lines=8, periods=2)
     assert r.model == "wave"
-    for i, j in ((0, 0), (1, 0), (0, 1), (1, 1)):
-        mask, db, deg = r.errors(i, j)
-        assert mask.all(), (i, j)
-        assert np.abs(db).max() < 1.0, (i, j, db)
-        assert np.abs(deg).max() < 5.0, (i, j, deg)
+    agrees_with_model(r)
     # The damper's model misses the same measurement: the option's rows are what matched.
     damper = hybrid_matrix(1j * r.w, params_from_scene(_scene(
         "contact_wall", "controller.b=2", "controller.filter_cutoff=20")), "wave")
