@@ -254,7 +254,42 @@ class WaveObserverSide(WaveSide):
         self.w_out = self.k_f * (self.b * v_new - f_hat)
 
 
-class WavePDSide:
+class _WavePDPort:
+    """What both local-PD sides share: the wave port's state, the packet, the filter.
+
+    ``s`` logs x_d, the port's position, which starts at the joint's position at
+    the first command.
+    """
+
+    __slots__ = ("b", "dt", "k_out", "a", "K", "B", "w_in", "w_out", "s", "started")
+    Packet = WavePacket
+
+    def __init__(self, K: float, B: float, b: float, dt: float, cutoff: float):
+        self.b, self.dt = b, dt
+        self.k_out = math.sqrt(2.0 * b)
+        self.a = math.exp(-cutoff * dt) if cutoff > 0 else 0.0
+        self.K, self.B = K, B
+        self.w_in = 0.0
+        self.w_out = 0.0
+        self.s = 0.0  # x_d
+        self.started = False
+
+    def initial_packet(self, x: float, v: float) -> tuple:
+        return (x, v, 0.0, 0.0)  # a WavePacket's fields
+
+    def send(self, x: float, v: float, f_hat: float) -> tuple:
+        return (x, v, f_hat, self.w_out)
+
+    def _arrived(self, x: float, received: WavePacket) -> float:
+        """The arriving wave, filtered (kept as ``w_in``); x_d starts at x."""
+        if not self.started:
+            self.s, self.started = x, True
+        a = self.a
+        self.w_in = w = a * self.w_in + (1.0 - a) * received[3]
+        return w
+
+
+class WavePDSide(_WavePDPort):
     """One side's local PD (K, B) toward the position x_d the wave port decodes.
 
     The port is a massless point x_d between the channel and the PD; the
@@ -279,31 +314,14 @@ class WavePDSide:
     x_d starts at the joint's position at the first command.
     """
 
-    __slots__ = ("b", "dt", "k_ref", "k_out", "a", "K", "B", "w_in", "w_out", "s", "started")
-    Packet = WavePacket
+    __slots__ = ("k_ref",)
 
     def __init__(self, K: float, B: float, b: float, dt: float, cutoff: float = 0.0):
-        self.b, self.dt = b, dt
+        super().__init__(K * b / (b + B), B * b / (b + B), b, dt, cutoff)  # PD in series with b
         self.k_ref = math.sqrt(2.0 / b)
-        self.k_out = math.sqrt(2.0 * b)
-        self.a = math.exp(-cutoff * dt) if cutoff > 0 else 0.0
-        self.K, self.B = K * b / (b + B), B * b / (b + B)  # the PD in series with b
-        self.w_in = 0.0
-        self.w_out = 0.0
-        self.s = 0.0  # x_d
-        self.started = False
-
-    def initial_packet(self, x: float, v: float) -> tuple:
-        return (x, v, 0.0, 0.0)  # a WavePacket's fields
-
-    def send(self, x: float, v: float, f_hat: float) -> tuple:
-        return (x, v, f_hat, self.w_out)
 
     def command(self, x: float, v: float, received: WavePacket, f_hat: float) -> tuple:
-        if not self.started:
-            self.s, self.started = x, True
-        a = self.a
-        self.w_in = w = a * self.w_in + (1.0 - a) * received[3]
+        w = self._arrived(x, received)
         return (self.K, self.B, self.s, self.k_ref * w, 0.0)
 
     def update(self, v_new: float, u_applied: float, f_hat: float) -> None:
@@ -313,7 +331,7 @@ class WavePDSide:
         self.s += self.dt * v_d
 
 
-class WaveObserverPDSide:
+class WaveObserverPDSide(_WavePDPort):
     """The slave's local PD (K_s, B_s) toward x_sd decoded with F = F̂_e (``force = "observer"``).
 
         ẋ_sd = (√(2b) u_s - F̂_e)/b,   sent v_s = (b ẋ_sd - F̂_e)/√(2b),
@@ -322,29 +340,14 @@ class WaveObserverPDSide:
     F̂_e is known before the step, so there is no algebraic loop; ``s`` logs x_sd.
     """
 
-    __slots__ = ("b", "dt", "k_out", "a", "K", "B", "w_in", "w_out", "v_d", "s", "started")
-    Packet = WavePacket
+    __slots__ = ("v_d",)
 
     def __init__(self, K: float, B: float, b: float, dt: float, cutoff: float = 0.0):
-        self.b, self.dt = b, dt
-        self.k_out = math.sqrt(2.0 * b)
-        self.a = math.exp(-cutoff * dt) if cutoff > 0 else 0.0
-        self.K, self.B = K, B
-        self.w_in = self.w_out = self.v_d = 0.0
-        self.s = 0.0  # x_sd
-        self.started = False
-
-    def initial_packet(self, x: float, v: float) -> tuple:
-        return (x, v, 0.0, 0.0)  # a WavePacket's fields
-
-    def send(self, x: float, v: float, f_hat: float) -> tuple:
-        return (x, v, f_hat, self.w_out)
+        super().__init__(K, B, b, dt, cutoff)
+        self.v_d = 0.0
 
     def command(self, x: float, v: float, received: WavePacket, f_hat: float) -> tuple:
-        if not self.started:
-            self.s, self.started = x, True
-        a = self.a
-        self.w_in = w = a * self.w_in + (1.0 - a) * received[3]
+        w = self._arrived(x, received)
         self.v_d = v_d = (self.k_out * w - f_hat) / self.b
         self.w_out = (self.b * v_d - f_hat) / self.k_out  # leaves at the next tick
         return (self.K, self.B, self.s, v_d, 0.0)
