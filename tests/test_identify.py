@@ -8,6 +8,7 @@ analytic h11, h21, h12 and h22.
 """
 
 import json
+import math
 
 import numpy as np
 import pytest
@@ -23,7 +24,10 @@ def test_identified_h11_h21_match_the_analysis(kind, model, agrees_with_model):
     result = identify(scene, model=model, w_min=0.05, w_max=5.0, n_lines=15, periods=2)
     assert result.w[0] == pytest.approx(0.05, rel=1e-3)
     assert result.w[-1] == pytest.approx(5.0, rel=1e-2)
-    assert result.max_sliding < 1.0  # linear: the switching never left its boundary layer
+    if kind == "smc":  # linear: the switching never left its boundary layer
+        assert result.max_sliding < 1.0
+    else:  # pd has no sliding variable: nothing to report
+        assert math.isnan(result.max_sliding)
     # Every line coherent (> 0.99) and within the bound, for h11, h21 (experiment A)
     # and h12, h22 (A and B): one good line cannot carry the check.
     agrees_with_model(result)

@@ -53,7 +53,9 @@ class Identification:
       coherence_a: (N, 2) coherence of (F_h, V_m) and (F_h, V_s) in experiment A.
       coherence_b: (N, 2) coherence of (F_e, V_m) and (F_e, V_s) in experiment B.
       model: the analytic model compared with (``analysis.LINEAR_MODELS``).
-      max_sliding: max |s|/φ over both runs (< 1: the switching stayed linear).
+      max_sliding: max |s|/φ over both runs (< 1: the switching stayed linear);
+        NaN for a kind other than ``smc``, whose ``s`` columns are not eq. (25)'s
+        sliding variable (tdpa logs its added damping there, wave's PD x_d).
       params: the two-port the model was evaluated with (for ``plot``'s curves).
       scene_name: the scene's name, for titles.
     """
@@ -84,7 +86,9 @@ class Identification:
     def summary(self, min_coherence: float = 0.99) -> dict:
         out: dict = {"model": self.model, "lines": len(self.w),
                      "band": [float(self.w[0]), float(self.w[-1])],
-                     "min_coherence": min_coherence, "max_sliding_over_phi": self.max_sliding}
+                     "min_coherence": min_coherence,
+                     "max_sliding_over_phi": (self.max_sliding
+                                              if math.isfinite(self.max_sliding) else None)}
         for i, j in ((0, 0), (1, 0), (0, 1), (1, 1)):
             mask, db, deg = self.errors(i, j, min_coherence)
             key = f"h{i + 1}{j + 1}"
@@ -307,8 +311,10 @@ def identify(scene: Scene, model: str | None = None, w_min: float = 0.05, w_max:
     params = params_from_scene(scene)
     h_model = (np.full((len(w), 2, 2), np.nan + 0j) if model == NO_MODEL
                else hybrid_matrix(1j * w, params, model))
-    phi = scene.controller.phi
-    sliding = max(np.abs(tr[col]).max() for tr in (tr_a, tr_b) for col in ("s_m", "s_s"))
+    sliding = math.nan
+    if scene.controller.kind == "smc":
+        sliding = max(np.abs(tr[col]).max() for tr in (tr_a, tr_b) for col in ("s_m", "s_s"))
+        sliding /= scene.controller.phi
     return Identification(w=w, h_measured=h, h_model=h_model, coherence_a=coh_a,
-                          coherence_b=coh_b, model=model, max_sliding=float(sliding / phi),
+                          coherence_b=coh_b, model=model, max_sliding=float(sliding),
                           params=params, scene_name=scene.name)

@@ -55,9 +55,11 @@ def identify_main(args: argparse.Namespace) -> int:
         result.save(tmp)
         write_status(tmp, "identify", "ok")
     out = folder.out
+    sliding = (f"; max |s|/phi = {result.max_sliding:.3g}"
+               if math.isfinite(result.max_sliding) else "")  # smc's sliding variable only
     print(f"mj-teleop identify {scene.name}: {scene.controller.kind} vs the '{result.model}' "
-          f"model, {len(result.w)} lines over {result.w[0]:.3g}-{result.w[-1]:.3g} rad/s; "
-          f"max |s|/phi = {result.max_sliding:.3g}")
+          f"model, {len(result.w)} lines over {result.w[0]:.3g}-{result.w[-1]:.3g} rad/s"
+          f"{sliding}")
     for key in ("h11", "h21", "h12", "h22"):
         e = summary[key]
         if e["lines_used"]:
