@@ -1,8 +1,10 @@
 """Teleoperation architectures, one a file, behind one interface (``base.py``).
 
-Built in: ``smc`` (the paper's eqs. (14)-(28)) and ``pd`` (Fig. 7's
-comparison).  A package adds its own architecture by declaring an entry point
-in the group ``mj_teleop.controllers`` whose value is a ``ControllerSpec``::
+Built in: ``smc`` (the paper's eqs. (14)-(28)), ``pd`` (Fig. 7's
+comparison) and the field's baselines ``four_channel``, ``wave`` and
+``tdpa`` (a passivity layer over any of the others, ``controller.base``).
+A package adds its own architecture by declaring an entry point in the
+group ``mj_teleop.controllers`` whose value is a ``ControllerSpec``::
 
     [project.entry-points."mj_teleop.controllers"]
     pos_force = "my_package.pos_force:SPEC"
