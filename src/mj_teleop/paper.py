@@ -501,41 +501,42 @@ def _lines(ax: Any, traj: Any, cols: Sequence[tuple[str, str, str, str]]) -> Non
     ax.margins(x=0)
 
 
+def _two_panels(traj: Any, title: str, top: tuple, bottom: tuple) -> Any:
+    """Two time-series panels over the contact shading; ``top``, ``bottom``:
+    (``_lines`` columns, y label)."""
+    fig = _fig((7.0, 5.0))
+    axes = fig.subplots(2, 1, sharex=True)
+    for ax, (cols, ylabel) in zip(axes, (top, bottom), strict=True):
+        _shade(ax, traj)
+        _lines(ax, traj, cols)
+        ax.set_ylabel(ylabel)
+    axes[1].set_xlabel("t (s)  (shaded: in contact)")
+    fig.suptitle(title, fontsize=9)
+    _layout(fig)
+    return fig
+
+
 def fig_tracking(sc: Scene, traj: Any, title: str) -> Any:
     """Figs. 7, 8: (a) position tracking, (b) force reflection."""
     from mj_teleop.plot import MASTER, SLAVE
 
-    fig = _fig((7.0, 5.0))
-    a, b = fig.subplots(2, 1, sharex=True)
-    _shade(a, traj)
-    _lines(a, traj, (("x_m", "$x_m$", MASTER, "-"), ("x_s", "$x_s$", SLAVE, "-"),
-                     ("x_m_T", "$x_m^T$", MASTER, ":")))
-    a.set_ylabel("(a) angle (rad)")
-    _shade(b, traj)
-    _lines(b, traj, (("f_h", "$f_h$", MASTER, "-"), ("f_e", "$f_e$", SLAVE, "-")))
-    b.set_ylabel("(b) torque (N·m)")
-    b.set_xlabel("t (s)  (shaded: in contact)")
-    fig.suptitle(title, fontsize=9)
-    _layout(fig)
-    return fig
+    return _two_panels(
+        traj, title,
+        ((("x_m", "$x_m$", MASTER, "-"), ("x_s", "$x_s$", SLAVE, "-"),
+          ("x_m_T", "$x_m^T$", MASTER, ":")), "(a) angle (rad)"),
+        ((("f_h", "$f_h$", MASTER, "-"), ("f_e", "$f_e$", SLAVE, "-")), "(b) torque (N·m)"))
 
 
 def fig_estimation(sc: Scene, traj: Any, title: str) -> Any:
     """Fig. 10: (a) human, (b) environment torque, estimated against true."""
     from mj_teleop.plot import MASTER, SLAVE
 
-    fig = _fig((7.0, 5.0))
-    a, b = fig.subplots(2, 1, sharex=True)
-    _shade(a, traj)
-    _lines(a, traj, (("f_h", "$f_h$", MASTER, "-"), ("f_h_hat", r"$\hat f_h$", "black", "--")))
-    a.set_ylabel("(a) torque (N·m)")
-    _shade(b, traj)
-    _lines(b, traj, (("f_e", "$f_e$", SLAVE, "-"), ("f_e_hat", r"$\hat f_e$", "black", "--")))
-    b.set_ylabel("(b) torque (N·m)")
-    b.set_xlabel("t (s)  (shaded: in contact)")
-    fig.suptitle(title, fontsize=9)
-    _layout(fig)
-    return fig
+    return _two_panels(
+        traj, title,
+        ((("f_h", "$f_h$", MASTER, "-"), ("f_h_hat", r"$\hat f_h$", "black", "--")),
+         "(a) torque (N·m)"),
+        ((("f_e", "$f_e$", SLAVE, "-"), ("f_e_hat", r"$\hat f_e$", "black", "--")),
+         "(b) torque (N·m)"))
 
 
 def fig_spectra(sc: Scene, traj: Any, title: str) -> Any:
