@@ -35,9 +35,7 @@ def compare_main(args: argparse.Namespace) -> int:
     from mj_teleop.compare import compare, parse_kinds
     from mj_teleop.controllers import specs
 
-    if not args.kinds.strip():
-        raise SceneError(f"--kinds {args.kinds!r}: no kind given; kinds: {', '.join(specs())}")
-    columns = parse_kinds(args.kinds)
+    columns = parse_kinds(args.kinds)  # an empty list is refused there, as an empty item
     known = specs()
     bad = [name for _, name, _ in columns if name not in known]
     if bad:
