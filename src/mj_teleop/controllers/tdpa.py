@@ -139,8 +139,7 @@ class TDPASide:
       mode: one of ``MODES``.
     """
 
-    __slots__ = ("base", "Packet", "dt", "b_max", "bound", "e_in", "e_out", "s", "_added",
-                 "_shed", "_n")
+    __slots__ = ("base", "Packet", "dt", "b_max", "bound", "e_in", "e_out", "s", "_shed", "_n")
 
     def __init__(self, base: Controller, dt: float, max_damping: float,
                  mode: str = "predict"):
@@ -149,8 +148,7 @@ class TDPASide:
         self.Packet = _packet_class(base.Packet)
         self._n = len(base.Packet._fields)  # where e_in sits in the packet
         self.e_in = self.e_out = 0.0
-        self.s = 0.0
-        self._added = 0.0  # B_tot - B of the step being taken
+        self.s = 0.0  # B_tot - B of the step being taken (the added damping, logged)
         self._shed = 0.0   # (1 - g) A: the base's torque the step did not apply
 
     def initial_packet(self, x: float, v: float) -> tuple:
@@ -181,7 +179,7 @@ class TDPASide:
             vv = v * v * dt
             if (a - B * v) * v * dt > w and vv > 0.0:
                 b_tot = min((a * v * dt - w) / vv, max(self.b_max, B))
-        self.s = self._added = b_tot - B
+        self.s = b_tot - B
         if b_tot == B and g == 1.0:  # the passivity controller idle: the base's own command
             self._shed = 0.0
             return (K, B, x_ref, v_ref, tau_ff)
@@ -196,7 +194,7 @@ class TDPASide:
         else:
             self.e_out -= p
         # The base advances with the torque its own law commanded (module docstring).
-        self.base.update(v_new, u_applied + self._added * v_new + self._shed, f_hat)
+        self.base.update(v_new, u_applied + self.s * v_new + self._shed, f_hat)
 
 
 def _config(options) -> TDPAConfig:
