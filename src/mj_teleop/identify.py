@@ -266,8 +266,7 @@ def identify(scene: Scene, model: str | None = None, w_min: float = 0.05, w_max:
       amplitude: torque per line (N·m).
     """
     dt = scene.sim.tick
-    period, k = multisine_lines(w_min, w_max, n_lines, dt,
-                                "sim.dt" if scene.sim.control_dt == 0 else "sim.control_dt")
+    period, k = multisine_lines(w_min, w_max, n_lines, dt, scene.sim.tick_key)
     check_size(scene, period, periods, len(k))
     freqs_hz = k / period
     n_per = int(round(period / dt))

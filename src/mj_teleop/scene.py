@@ -58,6 +58,11 @@ class SimConfig:
         return self.control_dt if self.control_dt > 0 else self.dt
 
     @property
+    def tick_key(self) -> str:
+        """The key the control tick comes from, for messages: ``sim.control_dt`` or ``sim.dt``."""
+        return "sim.control_dt" if self.control_dt > 0 else "sim.dt"
+
+    @property
     def substeps(self) -> int:
         """MuJoCo steps per control tick (``tick / dt``, exact)."""
         return int(round(self.tick / self.dt)) if self.control_dt > 0 else 1
@@ -602,8 +607,7 @@ def _validate(scene: Scene, src: str) -> None:
                   f"must be 0 (the control tick is sim.dt) or a whole multiple of sim.dt = "
                   f"{s.dt} s, at most {BOUNDS['sim.dt'][1]:g} s (it is "
                   f"{s.control_dt / s.dt:.6g} dt)")
-    # The tick's name in messages: the control tick, sim.dt unless control_dt is set.
-    tick, tname = (s.dt, "sim.dt") if s.control_dt == 0 else (s.tick, "sim.control_dt")
+    tick, tname = s.tick, s.tick_key  # validated just above
     unit = "dt" if s.control_dt == 0 else "control ticks"
     if s.duration <= 0:
         raise bad("sim.duration", s.duration, "must be > 0 (seconds)")
@@ -654,7 +658,7 @@ def _validate(scene: Scene, src: str) -> None:
 
 def _validate_human(scene: Scene, src: str, bad: Callable[..., SceneError]) -> None:
     s, h = scene.sim, scene.human
-    tick, tname = (s.dt, "sim.dt") if s.control_dt == 0 else (s.tick, "sim.control_dt")
+    tick, tname = s.tick, s.tick_key
     nyquist = 0.5 / tick  # the profile is sampled at the control tick
     if h.kind not in HUMAN_KINDS:
         raise bad("human.kind", h.kind, f"must be one of {', '.join(HUMAN_KINDS)}")

@@ -167,7 +167,7 @@ def analyze_main(args: argparse.Namespace) -> int:
     check_size(args.points, args.map_points if args.map else None)  # before any allocation
     with renamed_parameters(FLAGS):
         w = frequency_grid(*resolve_band(args), args.points, dt=scene.sim.tick,
-                           dt_name="sim.dt" if scene.sim.control_dt == 0 else "sim.control_dt")
+                           dt_name=scene.sim.tick_key)
     if args.map:
         if not (isinstance(args.map_points, int) and args.map_points >= 2):
             raise SceneError(f"--map-points = {args.map_points!r}: need a whole number >= 2")
