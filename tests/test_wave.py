@@ -6,7 +6,6 @@ The damper law itself is tested in test_architectures.py ("wave").
 
 from __future__ import annotations
 
-import hashlib
 import math
 
 import numpy as np
@@ -36,27 +35,10 @@ def _scene(name: str, *overrides: str):
 
 
 # ---------------------------------------------------------------------------
-# The defaults are the damper, byte for byte
+# The defaults are the damper, byte for byte: the golden cases ``wave[damper]`` and
+# ``wave[damper,b=2,fc=20]`` (tests/golden/make_golden.py), whose arrays hash, on
+# mujoco 4.0.0, to the sums taken on a5870a2 before the options existed.
 # ---------------------------------------------------------------------------
-
-#: sha256 over every column of a 3 s wave run, computed on a5870a2, before the options
-#: existed (control_dt = 0: the later fix of the filter's tick does not touch these).
-DAMPER_HASHES = {
-    (): "4e6e386a2b9612561fef648f724c4a90681a0f8ef4b742043cd726b6d23355f0",
-    ("controller.b=2", "controller.filter_cutoff=20"):
-        "b117fe9b019662e370dd7af1ec82f1cddb75e13300221a42647f583a932470b0",
-}
-
-
-@pytest.mark.parametrize("extra", sorted(DAMPER_HASHES))
-def test_the_default_options_reproduce_the_damper_bytes(extra):
-    traj = mt.run(_scene("contact_wall", "sim.duration=3", *extra))
-    h = hashlib.sha256()
-    for c in traj.columns:
-        if c == "channel_energy":  # a column added after the hashes were taken
-            continue
-        h.update(np.ascontiguousarray(traj[c]).tobytes())
-    assert h.hexdigest() == DAMPER_HASHES[extra]
 
 
 def test_the_wave_filter_runs_at_the_control_tick():
