@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from mj_teleop import cli, plot
+from mj_teleop.files import png_bytes
 from mj_teleop.scene import load_scene, to_toml
 from mj_teleop.trajectory import COLUMNS, Trajectory
 
@@ -122,7 +123,7 @@ def test_cli_plot_writes_run_dir_plot_png_titled_after_the_folder(run_dir, capsy
     assert cli.main(["plot", str(run_dir)]) == 0
     assert f"wrote {run_dir / 'plot.png'}" in capsys.readouterr().out
     traj, scene = Trajectory.load(run_dir / "trajectory.npz"), load_scene(run_dir / "scene.toml")
-    expected = plot.png_bytes(plot.plot_run(traj, scene, name="myrun"))
+    expected = png_bytes(plot.plot_run(traj, scene, name="myrun"))
     assert (run_dir / "plot.png").read_bytes() == expected
 
 

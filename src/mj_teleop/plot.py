@@ -23,7 +23,6 @@ cursor over them.
 
 from __future__ import annotations
 
-import io
 import math
 from pathlib import Path
 from typing import Any
@@ -189,18 +188,6 @@ def _fixed_layout(fig: Any, fontsize: float, ncols: int, title: bool) -> None:
                         wspace=(7.0 * em / (w / ncols)) if ncols > 1 else 0.2)
 
 
-def png_bytes(fig: Any) -> bytes:
-    """The figure as PNG bytes that depend on the drawing only (no "Software" chunk)."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-
-    FigureCanvasAgg(fig)
-    buf = io.BytesIO()
-    # Fast zlib level: the picture is flat colour, and level 6 costs more than the drawing.
-    fig.savefig(buf, format="png", dpi=fig.dpi, metadata={"Software": None},
-                pil_kwargs={"compress_level": 1})
-    return buf.getvalue()
-
-
 def rgb_array(fig: Any) -> np.ndarray:
     """The figure drawn by Agg as an (H, W, 3) uint8 array, top row first."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
@@ -213,6 +200,8 @@ def rgb_array(fig: Any) -> np.ndarray:
 def write_plot(traj: Trajectory, scene: Scene, path: str | Path, name: str | None = None) -> Path:
     """Draw ``plot_run`` to a PNG at ``path`` (temporary file, then rename). Returns the path."""
     path = Path(path)
+    from mj_teleop.files import png_bytes
+
     atomic_write_bytes(path, png_bytes(plot_run(traj, scene, name=name)))
     return path
 

@@ -1,7 +1,7 @@
-"""Bytes of the analysis's files (npz, png), written atomically by the results' ``save``.
+"""Bytes of the analysis's npz files, its figures and output folders (the results' ``save``).
 
-Stdlib and numpy at import; matplotlib's Agg canvas only inside ``png_bytes``
-(attached to the given figure, never through pyplot or ``matplotlib.use``).
+Stdlib and numpy at import; matplotlib only inside ``new_figure``.  PNGs are
+``mj_teleop.files.png_bytes``'s, at ``DPI``.
 """
 
 from __future__ import annotations
@@ -12,19 +12,13 @@ from typing import Any
 
 import numpy as np
 
+#: The resolution of the analysis's PNGs.
+DPI = 120
+
 
 def npz_bytes(arrays: dict[str, np.ndarray]) -> bytes:
     buf = io.BytesIO()
     np.savez(buf, **arrays)
-    return buf.getvalue()
-
-
-def png_bytes(fig: Any, dpi: int = 120) -> bytes:
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-
-    FigureCanvasAgg(fig)
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=dpi)
     return buf.getvalue()
 
 

@@ -63,13 +63,14 @@ class StabilityMap:
 
     def save(self, folder: str | Path) -> list[Path]:
         """Write ``map.npz`` (``arrays``) and ``map.png`` (``plot``) into ``folder``."""
-        from mj_teleop.analysis._io import npz_bytes, output_folder, png_bytes
+        from mj_teleop.analysis._io import DPI, npz_bytes, output_folder
+        from mj_teleop.files import png_bytes
         from mj_teleop.trajectory import atomic_write_bytes
 
         out = output_folder(folder)
         paths = [out / "map.npz", out / "map.png"]
         atomic_write_bytes(paths[0], npz_bytes(self.arrays()))
-        atomic_write_bytes(paths[1], png_bytes(self.plot()))
+        atomic_write_bytes(paths[1], png_bytes(self.plot(), DPI))
         return paths
 
 

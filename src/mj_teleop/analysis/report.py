@@ -117,7 +117,8 @@ class SceneAnalysis:
     def save(self, folder: str | Path) -> list[Path]:
         """Write hybrid.npz, stability.json, llewellyn.png (Fig. 5) and transparency.png
         into ``folder``, each atomically; return their paths."""
-        from mj_teleop.analysis._io import npz_bytes, output_folder, png_bytes
+        from mj_teleop.analysis._io import DPI, npz_bytes, output_folder
+        from mj_teleop.files import png_bytes
         from mj_teleop.trajectory import atomic_write_bytes, atomic_write_text
 
         out = output_folder(folder)
@@ -125,8 +126,8 @@ class SceneAnalysis:
                  out / "transparency.png"]
         atomic_write_bytes(paths[0], npz_bytes(self.arrays()))
         atomic_write_text(paths[1], json.dumps(self.to_json_dict(), indent=2) + "\n")
-        atomic_write_bytes(paths[2], png_bytes(self.plot()))
-        atomic_write_bytes(paths[3], png_bytes(self.plot_transparency()))
+        atomic_write_bytes(paths[2], png_bytes(self.plot(), DPI))
+        atomic_write_bytes(paths[3], png_bytes(self.plot_transparency(), DPI))
         return paths
 
     def plot(self, fig: Any = None) -> Any:
