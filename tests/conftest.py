@@ -7,6 +7,8 @@ that takes it runs once per shipped scene.
 
 from __future__ import annotations
 
+import shutil
+import sys
 import textwrap
 from collections.abc import Callable
 from pathlib import Path
@@ -17,6 +19,28 @@ import pytest
 #: The repository's scenes/ folder, found from this file (not from the package
 #: under test, so a packaging mistake cannot hide a scene).
 SCENES_DIR = Path(__file__).resolve().parent.parent / "scenes"
+
+
+def console_script(name: str) -> str | None:
+    """The path of an installed console script: beside this Python first (a venv's
+    ``bin/``, whether or not it is activated), else on PATH."""
+    beside = Path(sys.executable).with_name(name)
+    return str(beside) if beside.is_file() else shutil.which(name)
+
+
+def assert_names_its_build(status: dict) -> None:
+    """A folder's ``status.json`` names the versions and platform that made it."""
+    import platform
+
+    import mujoco
+
+    from mj_teleop.versions import versions
+
+    v = status["versions"]
+    assert v == versions()
+    assert v["mujoco"] == mujoco.__version__ and v["numpy"] == np.__version__
+    assert v["python"] == platform.python_version() and v["platform"] == platform.platform()
+    assert set(v) == {"mj-teleop", "mujoco", "numpy", "scipy", "python", "platform"}
 
 
 def pytest_generate_tests(metafunc: pytest.Metafunc) -> None:

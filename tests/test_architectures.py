@@ -6,9 +6,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from conftest import assert_names_its_build
 
 import mj_teleop as mt
-from mj_teleop import metrics, simulate
+from mj_teleop import metrics, runfolder, simulate
 from mj_teleop._resources import scenes_dir
 from mj_teleop.analysis import hybrid_matrix, params_from_scene
 from mj_teleop.errors import DivergenceError, SceneError
@@ -259,6 +260,7 @@ def test_compare_writes_the_table_and_figures_with_a_user_kind(tmp_path):
             "contact_wall", ["sim.duration=3", "controller.kind=pd"])))
         assert float(rows[2]["pos_err_rms_free"]) == pd_direct["pos_err_rms_free"]
         assert "| contact_wall | tdpa | ok |" in (out / "compare.md").read_text()
+        assert_names_its_build(runfolder.read_status(out))
         for name in ("contact_wall", "free_motion"):
             assert (out / f"compare_{name}.png").stat().st_size > 20_000
     finally:

@@ -6,11 +6,11 @@ import contextlib
 import io
 import json
 import math
-import shutil
 import subprocess
 
 import numpy as np
 import pytest
+from conftest import assert_names_its_build, console_script
 
 from mj_teleop.cli import main
 from mj_teleop.scene import load_scene
@@ -45,6 +45,7 @@ def test_run_writes_trajectory_metrics_and_scene(contact_run):
     status = json.loads((out / "status.json").read_text(encoding="utf-8"))
     assert status["status"] == "ok" and status["command"] == "run"
     assert status["files"] == ["metrics.json", "plot.png", "scene.toml", "trajectory.npz"]
+    assert_names_its_build(status)
     assert (out / "plot.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     n = round(DURATION / DT)
     with np.load(out / "trajectory.npz", allow_pickle=False) as z:
@@ -313,7 +314,7 @@ def test_help_exits_0(argv):
 
 @pytest.mark.parametrize("argv", [["--help"], ["run", "--help"]])
 def test_console_script_help_exits_0(argv):
-    exe = shutil.which("mj-teleop")
+    exe = console_script("mj-teleop")
     if exe is None:
         pytest.skip("the mj-teleop console script is not on PATH")
     proc = subprocess.run([exe, *argv], capture_output=True, text=True, timeout=60)

@@ -14,11 +14,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import assert_names_its_build
 
 from mj_teleop import runfolder
 from mj_teleop.cli import main
 from mj_teleop.paper import CONFIRMED, NOT_CONFIRMED, NOT_TESTABLE, SETS, plan, write_paper
 from mj_teleop.progress import ProgressBar
+from mj_teleop.versions import describe
 
 FIGURES = [f"fig{n}_{gs.key}.png" for gs in SETS for n in range(5, 12)]
 
@@ -72,6 +74,9 @@ def test_the_report_names_version_command_and_scene_hashes(reports):
     a, _, _, _ = reports
     text = (a / "REPORT.md").read_text(encoding="utf-8")
     assert f"mj-teleop {mt.__version__}" in text
+    assert f"- build: {describe()} " in text
+    assert_names_its_build(runfolder.read_status(a))
+    assert_names_its_build(runfolder.read_status(a / "runs" / "table2-pd"))
     assert "`mj-teleop paper --quick`" in text
     for name in ("table2-pd", "table2-smc", "scaled-pd", "scaled-smc"):
         scene, _ = runfolder.load_run(a / "runs" / name)

@@ -12,8 +12,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import assert_names_its_build
 
 import mj_teleop
+from mj_teleop import runfolder
 from mj_teleop.cli import main
 from mj_teleop.errors import DependencyNotInstalled, SceneError
 from mj_teleop.progress import ProgressBar
@@ -27,6 +29,7 @@ from mj_teleop.sweep import (
     parse_spec,
     sweep,
 )
+from mj_teleop.versions import describe
 
 BASE = ["sim.duration=2.0"]
 # A 3 x 3 grid: the delay (both ways) against theta (both sides).
@@ -332,6 +335,12 @@ def test_sweep_toml_reruns_the_same_points(tmp_path):
     scene = mj_teleop.load_scene("contact_wall", ["sim.duration=1.0", "wall.damping=3.0"])
     axes = parse_axes(["controller.kind=smc,pd"], ["channel.T1=0.1,0.2", "channel.T2=0.15,0.3"])
     sweep(scene, axes, out=tmp_path)
+    status = runfolder.read_status(tmp_path)
+    assert status["command"] == "sweep" and status["status"] == "ok"
+    assert status["message"] == "4 of 4 points"  # 2 kinds x 2 zipped delays
+    assert status["files"] == ["sweep.csv", "sweep.parquet", "sweep.toml"]
+    assert_names_its_build(status)
+    assert f"# made by: {describe()}\n" in (tmp_path / "sweep.toml").read_text()
     again_scene, again_axes = load_sweep_toml(tmp_path / "sweep.toml")
     assert again_axes == axes and again_scene == scene
     assert [p.hash for p in expand(again_scene, again_axes)] == \

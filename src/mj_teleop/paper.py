@@ -633,7 +633,7 @@ def _layout(fig: Any) -> None:
 
 
 def _png(fig: Any) -> bytes:
-    from mj_teleop.plot import png_bytes
+    from mj_teleop.files import png_bytes
 
     return png_bytes(fig)
 
@@ -829,10 +829,13 @@ def _verdict(vs: Sequence[str], keys: Sequence[str]) -> str:
 def report_text(results: Sequence[SetResult], quick: bool, figures: dict[str, str]) -> str:
     """REPORT.md."""
     from mj_teleop import __version__
+    from mj_teleop.versions import describe
 
     keys = [r.gs.key for r in results]
     lines = ["# The paper's experiments, redone in simulation", "",
              f"- mj-teleop {__version__}",
+             f"- build: {describe()} (the numbers hold on these versions; another mujoco "
+             "or numpy moves their last bits)",
              f"- command: `mj-teleop paper{' --quick' if quick else ''}` (the report does not "
              "depend on `--out`)",
              "- scenes (base scene + overrides; SHA-256 of the resolved scene, "

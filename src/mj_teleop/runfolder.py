@@ -16,7 +16,8 @@ kept runs) writes it through ``OutputFolder``:
    removed and the folder is exactly as it was.
 
 ``status.json`` is written last and says what the folder holds: the command,
-``status`` (``ok``, ``diverged``), a message, and the file list.
+``status`` (``ok``, ``diverged``), a message, the file list, and the build that
+made it (``versions``: mj-teleop, mujoco, numpy, scipy, Python, the platform).
 
 ``load_run`` reads a run folder back (``render``, ``plot``) and refuses, as a
 ``RunFolderError`` (exit 2), anything damaged: a truncated or foreign
@@ -122,12 +123,13 @@ def write_status(folder: Path, command: str, status: str, message: str = "",
     """Write ``status.json`` (atomically); ``files`` defaults to what the folder holds."""
     from mj_teleop import __version__
     from mj_teleop.trajectory import atomic_write_text
+    from mj_teleop.versions import versions
 
     folder = Path(folder)
     if files is None:
         files = sorted(p.name for p in folder.iterdir() if p.name != STATUS)
     data = {"mj_teleop": __version__, "command": command, "status": status,
-            "message": message, "files": sorted(files)}
+            "message": message, "files": sorted(files), "versions": versions()}
     atomic_write_text(folder / STATUS, json.dumps(data, indent=2) + "\n")
 
 

@@ -468,8 +468,11 @@ def read_finished(path: Path, names: Sequence[str]) -> dict[str, dict[str, Any]]
 
 def sweep_toml(scene: Scene, axes: Sequence[Axis]) -> str:
     """``sweep.toml``: the axes and the fully resolved base scene, re-runnable alone."""
+    from mj_teleop.versions import describe
+
     lines = ["# mj-teleop sweep: `mj-teleop sweep sweep.toml --out DIR` re-runs it;",
-             "# the points are the cartesian product of the axes, in this order.", ""]
+             "# the points are the cartesian product of the axes, in this order.",
+             f"# made by: {describe()}", ""]
     for a in axes:
         lines.append("[[sweep.axis]]")
         lines.append(f"keys = {_toml_value(list(a.keys))}")
@@ -626,13 +629,10 @@ class SweepResult:
         if hue:
             ax.legend(fontsize="small")
         if path is not None:
-            from matplotlib.backends.backend_agg import FigureCanvasAgg
+            from mj_teleop.files import png_bytes
+            from mj_teleop.trajectory import atomic_write_bytes
 
-            from mj_teleop.trajectory import atomic_output
-
-            FigureCanvasAgg(fig)
-            with atomic_output(Path(path), suffix=".png") as tmp:
-                fig.savefig(tmp, format="png", dpi=120)
+            atomic_write_bytes(Path(path), png_bytes(fig, dpi=120))
         return fig
 
     def write_tables(self, out: Path, parquet: bool = True) -> list[Path]:
@@ -735,6 +735,11 @@ def sweep(scene: Scene, grid: Mapping[str, Any] | Sequence[Axis], *,
             return
         if final:
             write_tables(out_dir, scene, axes, columns, ordered())
+            from mj_teleop import runfolder
+
+            # Last, like a run folder's: what the folder holds and which build made it.
+            runfolder.write_status(out_dir, "sweep", "ok" if complete else "partial",
+                                   f"{len(rows)} of {len(points)} points")
         else:
             from mj_teleop.trajectory import atomic_write_text
 
