@@ -413,6 +413,13 @@ STAGES = {
 }
 
 
+def _as_from_a_terminal() -> None:
+    """In the child: SIGINT at its default, as a shell starts a foreground command.  A
+    process started in the background by a non-interactive shell inherits SIGINT
+    ignored (and Python then leaves it so), which would make the test say nothing."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _wait_for(parent: Path, stage: str, proc: subprocess.Popen, timeout: float = 60.0) -> None:
     t0 = time.monotonic()
     while time.monotonic() - t0 < timeout:
@@ -442,7 +449,7 @@ def test_an_interrupt_exits_130_or_143_in_one_line_leaving_the_folder_as_it_was(
     env = dict(os.environ, MUJOCO_GL="egl")
     proc = subprocess.Popen([sys.executable, "-m", "mj_teleop.cli", "run", str(CONTACT), "--out",
                              str(out), "-q", *args], stderr=subprocess.PIPE, text=True, env=env,
-                            cwd=tmp_path)
+                            cwd=tmp_path, preexec_fn=_as_from_a_terminal)
     try:
         _wait_for(tmp_path, marker, proc)
         proc.send_signal(sig)

@@ -10,7 +10,6 @@ from __future__ import annotations
 import json
 import os
 import re
-import shutil
 import subprocess
 from collections import defaultdict
 from pathlib import Path
@@ -19,11 +18,13 @@ import pytest
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
+from conftest import console_script  # noqa: E402
+
 from mj_teleop import cli  # noqa: E402
 from mj_teleop import recording as record  # noqa: E402
 from mj_teleop.trajectory import COLUMNS, Trajectory  # noqa: E402
 
-RERUN = shutil.which("rerun")
+RERUN = console_script("rerun")
 pytestmark = pytest.mark.skipif(RERUN is None, reason="the rerun CLI (rerun-sdk) is not installed")
 RUN = ["run", "contact_wall", "--set", "sim.duration=3.0", "-q"]
 _CHUNK = re.compile(r"with (\d+) rows .* - (/\S*) - data columns: \[(.*)\]")
