@@ -9,6 +9,7 @@ is missing.
 
 from __future__ import annotations
 
+import errno as _errno
 from typing import Any
 
 
@@ -34,6 +35,22 @@ class Interrupted(BaseException):
     def __init__(self, signum: int):
         self.signum = signum
         super().__init__(f"interrupted by signal {signum}")
+
+
+class OutputError(MjTeleopError):
+    """The operating system refused to write an output (a full disk, a read-only or
+    unwritable folder, a name too long, a path the kernel refuses): the message names
+    the flag, the path, the file and the errno's meaning, and what was left behind.
+
+    Attributes:
+      os_error: the ``OSError`` the system raised.
+      errno: its errno (``errno.ENOSPC``, ...), or None.
+    """
+
+    def __init__(self, message: str, os_error: OSError | None = None):
+        self.os_error = os_error
+        self.errno = os_error.errno if os_error is not None else None
+        super().__init__(message)
 
 
 class DependencyNotInstalled(MjTeleopError, ImportError):
@@ -85,3 +102,12 @@ def renamed_parameters(mapping: dict[str, str]) -> Any:
             raise SceneError(pattern.sub(lambda m: mapping[m.group(1)], str(exc))) from None
 
     return scope()
+
+
+def os_error_text(exc: OSError) -> str:
+    """An ``OSError`` as words: what the errno means and its name, e.g. "No space left on
+    device (ENOSPC)", after the file it concerned when that is known."""
+    meaning = exc.strerror or str(exc)
+    name = _errno.errorcode.get(exc.errno) if exc.errno is not None else None
+    text = f"{meaning} ({name})" if name else meaning
+    return f"{exc.filename}: {text}" if exc.filename else text

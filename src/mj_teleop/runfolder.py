@@ -13,7 +13,15 @@ kept runs) writes it through ``OutputFolder``:
 3. everything is written into a hidden sibling ``.NAME.tmp-*``;
 4. on success the sibling replaces the folder in two renames, with SIGINT and
    SIGTERM held off in between; on any error or interrupt the sibling is
-   removed and the folder is exactly as it was.
+   removed and the folder is exactly as it was, and so is everything above it:
+   a parent folder the command made for it (``--out n1/n2/run``) is removed
+   again.
+
+What the operating system refuses while the folder is checked, locked, written
+or swapped (a full disk, a read-only file system, a name too long, a path the
+kernel does not allow) is an ``OutputError`` (exit 2) naming the flag, the
+path, the file and the errno's meaning (``os_error_text``), raised after the
+clean-up above; never a traceback.
 
 ``status.json`` is written last and says what the folder holds: the command,
 ``status`` (``ok``, ``diverged``), a message, the file list, and the build that
@@ -34,12 +42,13 @@ import json
 import os
 import shutil
 import signal
+import sys
 import tempfile
 from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
-from mj_teleop.errors import RunFolderError, SceneError
+from mj_teleop.errors import OutputError, RunFolderError, SceneError, os_error_text
 
 #: The marker of a folder this package wrote, and its description.
 STATUS = "status.json"
@@ -49,15 +58,70 @@ TRACE_COPY = "human_trace.csv"
 _SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
 
+@contextlib.contextmanager
+def output_errors(flag: str, target: Path | str, left: str = "nothing was written"
+                  ) -> Iterator[None]:
+    """Turn an ``OSError`` raised in the block into an ``OutputError`` naming ``flag``,
+    ``target``, the file, the errno's meaning and ``left`` (what remains)."""
+    try:
+        yield
+    except OSError as exc:
+        shown = exc
+        if exc.filename and os.path.abspath(exc.filename) == os.path.abspath(target):
+            shown = OSError(exc.errno, exc.strerror)  # the file is the target: said once
+        name = f"{flag} {target}" if flag else str(target)
+        raise OutputError(f"{name}: the system refused to write it: "
+                          f"{os_error_text(shown)}; {left}", exc) from None
+
+
+def make_parents(folder: Path) -> list[Path]:
+    """Create ``folder`` and its missing parents; return the folders made, outermost first
+    (for ``remove_made`` to take back)."""
+    missing = []
+    p = Path(os.path.abspath(folder))
+    while not p.exists():
+        missing.append(p)
+        if p == p.parent:
+            break
+        p = p.parent
+    made: list[Path] = []
+    try:
+        for d in reversed(missing):
+            try:
+                d.mkdir()
+            except FileExistsError:  # made meanwhile by another process: not ours to remove
+                continue
+            made.append(d)
+    except BaseException:
+        remove_made(made)
+        raise
+    return made
+
+
+def remove_made(made: Sequence[Path]) -> None:
+    """Remove the folders ``make_parents`` made, innermost first, each only if empty."""
+    for d in reversed(made):
+        try:
+            d.rmdir()
+        except OSError:
+            return
+
+
 def check_output_path(out: Path | str, flag: str = "--out") -> Path:
     """Check that ``out`` may be (re)written as a whole; return it as a ``Path``.
 
     Raises:
       SceneError: naming ``flag``, the path and why not.
+      OutputError: the system refused to look at the path (a name too long, ...).
     """
     if str(out).strip() == "":
         raise SceneError(f"{flag} '': an empty path; give a folder name such as runs/test")
     out = Path(out)
+    with output_errors(flag, out, "nothing was written"):
+        return _check_output_path(out, flag)
+
+
+def _check_output_path(out: Path, flag: str) -> Path:
     try:
         absolute = out.resolve()
         cwd = Path.cwd().resolve()
@@ -143,12 +207,23 @@ def add_files(folder: Path, names: Sequence[str]) -> None:
 
 @contextlib.contextmanager
 def folder_lock(out: Path, flag: str = "--out") -> Iterator[None]:
-    """Hold ``.NAME.lock`` beside ``out``; a second holder is refused at once."""
+    """Hold ``.NAME.lock`` beside ``out``; a second holder is refused at once.
+
+    The parent folders it makes for the lock are removed again if the block
+    raises (an error or an interrupt), so a failed command leaves nothing above
+    its folder either.
+    """
     out = Path(out)
     parent = out.absolute().parent
-    parent.mkdir(parents=True, exist_ok=True)
     lock = parent / f".{out.name}.lock"
-    fd = os.open(lock, os.O_CREAT | os.O_RDWR, 0o666)
+    made: list[Path] = []
+    try:
+        with output_errors(flag, out):
+            made = make_parents(parent)
+            fd = os.open(lock, os.O_CREAT | os.O_RDWR, 0o666)
+    except BaseException:
+        remove_made(made)
+        raise
     try:
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
@@ -162,8 +237,14 @@ def folder_lock(out: Path, flag: str = "--out") -> Iterator[None]:
         finally:
             with contextlib.suppress(OSError):
                 os.unlink(lock)
-    finally:
+    except BaseException:
         os.close(fd)
+        fd = -1
+        remove_made(made)
+        raise
+    finally:
+        if fd >= 0:
+            os.close(fd)
 
 
 class OutputFolder:
@@ -186,6 +267,7 @@ class OutputFolder:
         stack = contextlib.ExitStack()
         stack.enter_context(folder_lock(self.out, self.flag))
         try:
+            stack.enter_context(output_errors(self.flag, self.out))
             # Under the lock: anything a killed writer left beside the folder is ours.
             parent = self.out.absolute().parent
             for stale in parent.glob(f".{self.out.name}.tmp-*"):
@@ -197,21 +279,27 @@ class OutputFolder:
             self.tmp = Path(tempfile.mkdtemp(dir=parent, prefix=f".{self.out.name}.tmp-"))
             os.chmod(self.tmp, 0o777 & ~current_umask())
         except BaseException:
-            stack.close()
+            stack.__exit__(*sys.exc_info())
             raise
         self._lock = stack
         return self.tmp
 
-    def __exit__(self, exc_type, exc, tb) -> None:
+    def __exit__(self, exc_type, exc, tb) -> bool:
         if self.tmp is None or self._lock is None:  # pragma: no cover - misuse
             raise RuntimeError("OutputFolder left without being entered")
-        try:
-            if exc_type is None:
+        # The lock's stack sees how the block ended: an OSError becomes an OutputError,
+        # and a failure takes back the parent folders the lock made.
+        if exc_type is None:
+            try:
                 self._swap()
-            else:
-                shutil.rmtree(self.tmp, ignore_errors=True)
-        finally:
-            self._lock.close()
+            except BaseException:
+                if not self._lock.__exit__(*sys.exc_info()):
+                    raise
+                return False  # pragma: no cover - the stack suppresses nothing
+            self._lock.__exit__(None, None, None)
+            return False
+        shutil.rmtree(self.tmp, ignore_errors=True)
+        return bool(self._lock.__exit__(exc_type, exc, tb))
 
     def _swap(self) -> None:
         tmp, out = self.tmp, self.out

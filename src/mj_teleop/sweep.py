@@ -49,7 +49,7 @@ from typing import Any
 
 import numpy as np
 
-from mj_teleop.errors import DependencyNotInstalled, DivergenceError, SceneError
+from mj_teleop.errors import DependencyNotInstalled, DivergenceError, OutputError, SceneError
 from mj_teleop.scene import Scene, _toml_value, from_dict, to_toml
 
 STATUSES = ("ok", "diverged", "error")
@@ -292,14 +292,15 @@ def write_point_run(folder: Path, scene: Scene, result: Mapping[str, Any]) -> Pa
     from mj_teleop import runfolder
     from mj_teleop.trajectory import atomic_write_text
 
-    folder.mkdir(parents=True, exist_ok=True)
-    traj = result.get("trajectory")
-    if traj is not None:
-        runfolder.write_run(folder, scene, traj, result.get("metrics"))
-    else:  # the point raised before it had a trajectory
-        atomic_write_text(folder / runfolder.SCENE, to_toml(scene))
-    runfolder.write_status(folder, "sweep", result.get("status", "error"),
-                           result.get("error") or "")
+    # Whole or not at all, like any run folder: a full disk leaves no half-written point.
+    with runfolder.OutputFolder(folder, "sweep", flag="") as tmp:
+        traj = result.get("trajectory")
+        if traj is not None:
+            runfolder.write_run(tmp, scene, traj, result.get("metrics"))
+        else:  # the point raised before it had a trajectory
+            atomic_write_text(tmp / runfolder.SCENE, to_toml(scene))
+        runfolder.write_status(tmp, "sweep", result.get("status", "error"),
+                               result.get("error") or "")
     return folder
 
 
@@ -721,8 +722,12 @@ def sweep(scene: Scene, grid: Mapping[str, Any] | Sequence[Axis], *,
     resumed = len(rows)
     todo = [p for p in points if p.index not in rows]
     executor = executor if executor is not None else InProcessExecutor()
+    made: list[Path] = []
     if out_dir is not None:
-        out_dir.mkdir(parents=True, exist_ok=True)
+        from mj_teleop import runfolder
+
+        with runfolder.output_errors("", out_dir):
+            made = runfolder.make_parents(out_dir)
     t0 = time.monotonic()
     last_write = [t0]
     failed = [0]
@@ -747,17 +752,18 @@ def sweep(scene: Scene, grid: Mapping[str, Any] | Sequence[Axis], *,
         last_write[0] = time.monotonic()
 
     def finish(p: Point, result: Mapping[str, Any]) -> None:
+        if keep_runs and out_dir is not None:  # first: a row is recorded with its run folder
+            write_point_run(out_dir / "runs" / p.hash, p.scene, result)
         rows[p.index] = _row(p, result, names)
         if result["status"] != "ok":
             failed[0] += 1
-        if keep_runs and out_dir is not None:
-            write_point_run(out_dir / "runs" / p.hash, p.scene, result)
         if time.monotonic() - last_write[0] >= write_every:
             flush()
         if progress is not None:
             progress(len(rows), len(points), failed=failed[0])
 
     complete = False
+    stopped: OSError | None = None  # the folder refused a write: stop, keep what is whole
     try:
         if out_dir is not None:
             flush(final=not todo)
@@ -773,12 +779,41 @@ def sweep(scene: Scene, grid: Mapping[str, Any] | Sequence[Axis], *,
         for f in cf.as_completed(futures):
             finish(futures.pop(f), _result_of(f))
         complete = True
+    except OSError as exc:
+        stopped = exc
+    except OutputError as exc:  # a point's run folder (runfolder.OutputFolder)
+        stopped = exc.os_error or OSError(exc.errno, str(exc))
     finally:
-        if out_dir is not None:
-            flush(final=True)
+        if out_dir is not None and (stopped is None or rows):
+            try:
+                flush(final=True)
+            except OSError as exc:
+                stopped = stopped or exc
+    if stopped is not None:
+        _stopped_writing(out_dir, made, stopped, resumable=bool(rows))
     return SweepResult(scene, tuple(axes), tuple(ordered()), columns, ran=len(todo),
                        resumed=resumed, elapsed=time.monotonic() - t0,
                        executor=type(executor).__name__, complete=complete, out=out_dir)
+
+
+def _stopped_writing(out_dir: Path | None, made: Sequence[Path], exc: OSError,
+                     resumable: bool) -> None:
+    """Raise the ``OutputError`` of a sweep whose folder refused a write; a folder the
+    sweep made and holds nothing yet is removed."""
+    from mj_teleop import runfolder
+
+    if resumable and out_dir is not None and (out_dir / "sweep.csv").exists():
+        left = (f"the finished rows are in {out_dir / 'sweep.csv'}; free the space and run "
+                "the same command with --resume to finish")
+    else:  # no row: take back the (empty) table written at the start, and the folders
+        if out_dir is not None:
+            for name in ("sweep.csv", "sweep.toml", "sweep.parquet", runfolder.STATUS):
+                with contextlib.suppress(OSError):
+                    (out_dir / name).unlink()
+        runfolder.remove_made(made)
+        left = "nothing was written"
+    with runfolder.output_errors("", out_dir or "", left):
+        raise exc
 
 
 def _result_of(f: cf.Future) -> dict[str, Any]:

@@ -18,7 +18,13 @@ import warnings
 from collections.abc import Sequence
 
 from mj_teleop.cli._common import DEFAULT_SCENE
-from mj_teleop.errors import DivergenceError, Interrupted, MjTeleopError, SceneError
+from mj_teleop.errors import (
+    DivergenceError,
+    Interrupted,
+    MjTeleopError,
+    SceneError,
+    os_error_text,
+)
 
 EXIT_OK, EXIT_BAD_INPUT, EXIT_DIVERGED = 0, 2, 3
 __all__ = ["DEFAULT_SCENE", "EXIT_BAD_INPUT", "EXIT_DIVERGED", "EXIT_OK", "build_parser", "main"]
@@ -73,6 +79,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         except BrokenPipeError:  # stdout closed early (| head): the files are written
             sys.stderr.close()
             return EXIT_OK
+        except OSError as exc:  # what no writer turned into an OutputError: still no traceback
+            print(f"mj-teleop: error: {os_error_text(exc)}", file=sys.stderr)
+            return EXIT_BAD_INPUT
 
 
 @contextlib.contextmanager

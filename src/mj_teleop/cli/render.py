@@ -154,6 +154,7 @@ def write(p: Plan, traj, scene, folder: Path | None = None) -> list[Path]:
     Returns the planned paths.
     """
     from mj_teleop.progress import ProgressBar
+    from mj_teleop.runfolder import output_errors
 
     def target(path: Path) -> Path:
         return folder / path.name if folder is not None and _same(path.parent, p.out) else path
@@ -162,7 +163,8 @@ def write(p: Plan, traj, scene, folder: Path | None = None) -> list[Path]:
     if p.video is not None:
         from mj_teleop import render
 
-        with ProgressBar.context(None if p.quiet else f"video {p.video.name}") as bar:
+        with ProgressBar.context(None if p.quiet else f"video {p.video.name}") as bar, \
+                output_errors("--video", p.video):
             render.write_video(traj, scene, target(p.video),
                                render.VideoSettings(p.width, p.height, p.fps, p.camera,
                                                     p.layout or render.DEFAULT_LAYOUT),
@@ -172,7 +174,8 @@ def write(p: Plan, traj, scene, folder: Path | None = None) -> list[Path]:
         from mj_teleop import recording
 
         video = target(p.video) if p.video is not None else None
-        recording.write_rrd(traj, scene, target(p.rrd), video=video)
+        with output_errors("--rrd", p.rrd):
+            recording.write_rrd(traj, scene, target(p.rrd), video=video)
         written.append(p.rrd)
     return written
 
