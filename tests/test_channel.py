@@ -446,7 +446,8 @@ def test_channel_module_imports_numpy_and_the_standard_library_only():
             names.add(node.module if node.module.startswith("mj_teleop") else
                       node.module.split(".")[0])
     allowed = {"__future__", "csv", "difflib", "math", "collections", "dataclasses", "pathlib",
-               "typing", "numpy", "mj_teleop.errors", "mj_teleop._resources", "mj_teleop._text"}
+               "typing", "numpy", "mj_teleop.errors", "mj_teleop._resources", "mj_teleop._text",
+               "hashlib"}
     assert names <= allowed, names - allowed
 
 

@@ -127,9 +127,9 @@ def test_trace_scene_round_trips_from_another_folder(tmp_path):
     out.write_text(to_toml(scene), encoding="utf-8")
     again = load_scene(out)
     assert again.trace_path() == scene.trace_path()
-    # The file is written resolved (absolute); everything else is equal.
-    assert again.human.file == str(tmp_path / "a" / "push.csv")
-    assert dataclasses.replace(again.human, file="push.csv") == scene.human
+    # The file is resolved once, at load (absolute), and written so: the copies are equal.
+    assert scene.human.file == again.human.file == str(tmp_path / "a" / "push.csv")
+    assert again.human == scene.human
     assert to_dict(again) == to_dict(scene)
 
 

@@ -1,4 +1,11 @@
-"""Reading users' text files and quoting them in messages: one home for both trace readers.
+"""Reading users' files and quoting them in messages: one home for every reader.
+
+``read_user_file`` is the one door a user's file comes in by (scene files,
+traces, a sweep's files, a run folder's status): a regular file of at most a
+stated size, or a ``SceneError`` naming it.  A named pipe, a device (a
+symlink to ``/dev/zero``), a socket or a folder is refused before a byte is
+read, so nothing hangs or fills memory; the size is checked on the open file
+and again while reading (a file may grow).
 
 Pure standard library.
 """
@@ -7,11 +14,85 @@ from __future__ import annotations
 
 import csv
 import io
+import os
+import stat
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
-from mj_teleop.errors import SceneError
+from mj_teleop.errors import SceneError, os_error_text
+
+#: What a file that is not a regular file is, for messages.
+_KINDS = ((stat.S_ISDIR, "a folder"), (stat.S_ISFIFO, "a named pipe (FIFO)"),
+          (stat.S_ISCHR, "a character device"), (stat.S_ISBLK, "a block device"),
+          (stat.S_ISSOCK, "a socket"))
+
+#: Size limits (bytes) of the files users give; each reader names its own.
+MAX_TEXT_BYTES = 1 << 20        # a scene, a sweep.toml, a status.json: a few kB
+MAX_TRACE_BYTES = 256 << 20     # a trace: 10^7 rows of two numbers
+MAX_TABLE_BYTES = 1 << 30       # a sweep.csv read back by --resume
+
+
+def _not_regular(mode: int) -> str | None:
+    if stat.S_ISREG(mode):
+        return None
+    return next((name for test, name in _KINDS if test(mode)), "not a regular file")
+
+
+def _unreadable(where: str, what: str, exc: OSError) -> SceneError:
+    reason = "no such file" if isinstance(exc, FileNotFoundError) else os_error_text(exc)
+    return SceneError(f"{where}: cannot read {what}: {reason}")
+
+
+def check_regular_file(path: str | Path, where: str, what: str = "the file") -> int:
+    """``path`` is a regular file (after symlinks); return its size.
+
+    Raises:
+      SceneError: ``where``: no such file, not a regular file (saying what it is).
+    """
+    try:
+        st = os.stat(path)
+    except OSError as exc:
+        raise _unreadable(where, what, exc) from None
+    kind = _not_regular(st.st_mode)
+    if kind:
+        raise SceneError(f"{where}: {what} is {kind}, not a regular file")
+    return st.st_size
+
+
+def read_user_file(path: str | Path, where: str, limit: int, what: str = "the file") -> bytes:
+    """The bytes of a user's regular file of at most ``limit`` bytes; messages start with
+    ``where`` and call the file ``what``.
+
+    Raises:
+      SceneError: missing, unreadable, not a regular file, or larger than ``limit``.
+    """
+    try:
+        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | os.O_CLOEXEC)
+    except OSError as exc:
+        raise _unreadable(where, what, exc) from None
+    try:
+        st = os.fstat(fd)
+        kind = _not_regular(st.st_mode)
+        if kind:
+            raise SceneError(f"{where}: {what} is {kind}, not a regular file")
+        if st.st_size > limit:
+            raise SceneError(f"{where}: {what} is {st.st_size} bytes, too large (at most "
+                             f"{limit} bytes)")
+        parts, n = [], 0
+        while n <= limit:
+            chunk = os.read(fd, min(1 << 20, limit + 1 - n))
+            if not chunk:
+                break
+            parts.append(chunk)
+            n += len(chunk)
+        if n > limit:
+            raise SceneError(f"{where}: {what} grew past {limit} bytes while being read")
+        return b"".join(parts)
+    except OSError as exc:
+        raise _unreadable(where, what, exc) from None
+    finally:
+        os.close(fd)
 
 
 def excerpt(value: Any, limit: int = 60) -> str:
@@ -41,10 +122,7 @@ def csv_rows(path: Path, where: str, raw: bytes | None = None) -> Iterator[tuple
       SceneError: ``where``: the file cannot be read or is not text.
     """
     if raw is None:
-        try:
-            raw = Path(path).read_bytes()
-        except OSError as exc:
-            raise SceneError(f"{where}: cannot read the file: {exc.strerror}") from None
+        raw = read_user_file(path, where, MAX_TRACE_BYTES)
     try:
         text = raw.decode("utf-8-sig")
     except UnicodeDecodeError:

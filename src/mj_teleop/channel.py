@@ -30,7 +30,7 @@ from typing import Any, Generic, TypeVar
 
 import numpy as np
 
-from mj_teleop._text import csv_rows, is_number, row_excerpt
+from mj_teleop._text import MAX_TRACE_BYTES, csv_rows, is_number, read_user_file, row_excerpt
 from mj_teleop.errors import SceneError
 
 S = TypeVar("S")
@@ -114,6 +114,12 @@ MODELS = ("constant", "jitter", "trace")
 DISTRIBUTIONS = ("uniform", "normal", "gamma", "pareto")
 #: The direction ids (they mirror T1, T2).
 TO_SLAVE, TO_MASTER = 1, 2
+#: The longest delay (s) a scene may give a direction (T1, T2, a jitter's scale) and the
+#: analysis may take (``analysis.delays``): beyond it no arm or network means anything.
+MAX_DELAY = 1e4
+#: Bytes one packet in flight takes in the constant channel's FIFO (a tuple of a few
+#: floats and its slot; measured about 150 for smc's three fields): the channel's memory.
+PACKET_BYTES = 200
 
 _STREAM_TAG = 10  # issue 10: keeps these streams apart from other users of sim.seed
 _BATCH = 4096  # random numbers drawn per refill (fixed: outputs do not depend on it)
@@ -539,6 +545,8 @@ class Link:
 # live in ``scene.ChannelConfig``.
 
 _DIR_NAME = {TO_SLAVE: "master→slave", TO_MASTER: "slave→master"}
+#: Each direction's short name, as in the trajectory's columns (delay_m2s, ...).
+DIRECTIONS = {TO_SLAVE: "m2s", TO_MASTER: "s2m"}
 _PROBABILITIES = ("loss", "ge_p", "ge_r", "ge_loss_good", "ge_loss_bad")
 
 
@@ -590,19 +598,30 @@ def is_shipped_trace(value: str) -> bool:
     return bool(value) and "/" not in value and "\\" not in value and not Path(value).suffix
 
 
-def load_delay_trace(path: Path, where: str = "channel.trace") -> tuple[np.ndarray, np.ndarray]:
+def load_delay_trace(path: Path, where: str = "channel.trace", sha256: str = ""
+                     ) -> tuple[np.ndarray, np.ndarray]:
     """Read a delay trace: CSV rows of (send time s, one-way delay s); a header is allowed.
 
     An empty or ``nan`` delay is a lost packet (NaN in the result).  Send times
-    must be finite and strictly increasing, delays finite and >= 0.
+    must be finite and strictly increasing, delays finite and >= 0.  ``sha256``,
+    if given, must be the file's (a run folder's scene.toml records it).
 
     Raises:
       SceneError: naming ``where``, the file, the row and a short excerpt of it.
     """
+    import hashlib
+
     loc = f"{where} = {str(path)!r}"
+    raw = read_user_file(path, loc, MAX_TRACE_BYTES, "the trace")
+    if sha256:
+        got = hashlib.sha256(raw).hexdigest()
+        if got != sha256:
+            raise SceneError(f"{loc}: the trace changed since the scene was written (its "
+                             f"SHA-256 is {got[:12]}..., channel.trace_sha256 is "
+                             f"{sha256[:20]!r}); restore it or clear channel.trace_sha256")
     ts: list[float] = []
     ds: list[float] = []
-    for i, row in csv_rows(path, loc):
+    for i, row in csv_rows(path, loc, raw):
         if len(row) != 2:
             raise SceneError(f"{loc}: row {i}: expected two columns send_time, delay (s); "
                              f"got {row_excerpt(row)}")
@@ -653,8 +672,9 @@ def validate_channel(scene: Any, src: str) -> None:
         if dist not in DISTRIBUTIONS:
             raise bad("distribution",
                       f"must be one of {', '.join(DISTRIBUTIONS)}{_hint(dist, DISTRIBUTIONS)}")
-        if get("jitter") < 0:
-            raise bad("jitter", "must be >= 0 (seconds, the scale of the jitter distribution)")
+        if not 0 <= get("jitter") <= MAX_DELAY:
+            raise bad("jitter", "must be >= 0 and at most "
+                      f"{MAX_DELAY:g} s (the scale of the jitter distribution)")
         if get("shape") <= 0:
             raise bad("shape", "must be > 0 (the gamma or pareto shape)")
         for key in _PROBABILITIES:
@@ -667,7 +687,7 @@ def validate_channel(scene: Any, src: str) -> None:
                 raise bad("trace", 'model = "trace" needs trace = a CSV of send time, delay '
                           "(a path relative to the scene file, or a shipped trace's name)")
             path = trace_path(get("trace"), scene.path)
-            t, _ = load_delay_trace(path, f"{src}: channel.trace")
+            t, _ = load_delay_trace(path, f"{src}: channel.trace", get("trace_sha256"))
             span, need = float(t[-1] - t[0]), (sim.n_steps - 1) * sim.tick
             if span < need - _TOL * max(1.0, need):
                 raise SceneError(
@@ -713,7 +733,7 @@ def make_link(scene: Any, direction: int, initial: Any = None, block: int = _BLO
     elif model == "jitter":
         delay = JitterDelay(T, dt, get("distribution"), get("jitter"), get("shape"), rngs[0])
     elif model == "trace":
-        t, d = load_delay_trace(trace_path(get("trace"), scene.path))
+        t, d = load_delay_trace(trace_path(get("trace"), scene.path), sha256=get("trace_sha256"))
         delay = TraceDelay(t, d, dt)
     else:
         raise ValueError(f"unknown channel model {model!r} (one of {', '.join(MODELS)})")

@@ -189,6 +189,16 @@ def check_video_settings(width: int, height: int, fps: float, camera: str,
         raise SceneError(f"--fps {fps}: must be > 0 (frames per second)")
 
 
+def check_fps(fps: float, sample_period: float) -> None:
+    """A video shows the trajectory's kept ticks: more frames a second than it has ticks
+    would only repeat interpolated states (``SceneError``, exit 2)."""
+    most = 1.0 / sample_period
+    if fps > most * (1 + 1e-9):
+        raise SceneError(f"--fps {fps:g}: more frames a second than the run keeps ticks "
+                         f"({most:g} a second: the control tick x sim.log_every = "
+                         f"{sample_period:g} s); use --fps {most:g} or less")
+
+
 # ---------------------------------------------------------------------------
 # Playback: which state each frame shows
 # ---------------------------------------------------------------------------
@@ -622,6 +632,8 @@ def write_video(traj: Trajectory, scene: Scene, path: str | Path,
     import av
 
     path = Path(path)
+    if len(traj) > 1:
+        check_fps(settings.fps, float(traj.t[1] - traj.t[0]))
     times = frame_times(traj, settings.fps)
     total = len(times)
     rate = fps_fraction(settings.fps)

@@ -53,8 +53,10 @@ from mj_teleop.errors import OutputError, RunFolderError, SceneError, os_error_t
 #: The marker of a folder this package wrote, and its description.
 STATUS = "status.json"
 TRAJECTORY, METRICS, SCENE = "trajectory.npz", "metrics.json", "scene.toml"
-#: A run folder's copy of its human trace (scene.toml names it, with its SHA-256).
+#: A run folder's copies of the files its scene reads (scene.toml names them, with their
+#: SHA-256): the human trace, the channel's delay trace (one per direction if they differ).
 TRACE_COPY = "human_trace.csv"
+CHANNEL_TRACE_COPY = "channel_trace{}.csv"
 _SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
 
@@ -169,12 +171,16 @@ def read_status(folder: Path) -> dict[str, Any]:
     Raises:
       RunFolderError: it exists but is not a status file of this package.
     """
+    from mj_teleop._text import MAX_TEXT_BYTES, read_user_file
+
     path = Path(folder) / STATUS
     if not path.exists():
         return {}
     try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        data = json.loads(read_user_file(path, str(path), MAX_TEXT_BYTES).decode("utf-8"))
+    except SceneError as exc:
+        raise RunFolderError(f"{exc}; not a readable mj-teleop status file") from None
+    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
         raise RunFolderError(f"{path}: not a readable mj-teleop status file ({exc})") from None
     files = data.get("files") if isinstance(data, dict) else None
     if not isinstance(files, list) or not all(isinstance(f, str) for f in files):
@@ -183,8 +189,9 @@ def read_status(folder: Path) -> dict[str, Any]:
 
 
 def write_status(folder: Path, command: str, status: str, message: str = "",
-                 files: Sequence[str] | None = None) -> None:
-    """Write ``status.json`` (atomically); ``files`` defaults to what the folder holds."""
+                 files: Sequence[str] | None = None, **extra: Any) -> None:
+    """Write ``status.json`` (atomically); ``files`` defaults to what the folder holds;
+    ``extra``: more fields (a sweep's ``sweep_toml_sha256``)."""
     from mj_teleop import __version__
     from mj_teleop.trajectory import atomic_write_text
     from mj_teleop.versions import versions
@@ -193,7 +200,7 @@ def write_status(folder: Path, command: str, status: str, message: str = "",
     if files is None:
         files = sorted(p.name for p in folder.iterdir() if p.name != STATUS)
     data = {"mj_teleop": __version__, "command": command, "status": status,
-            "message": message, "files": sorted(files), "versions": versions()}
+            "message": message, "files": sorted(files), "versions": versions(), **extra}
     atomic_write_text(folder / STATUS, json.dumps(data, indent=2) + "\n")
 
 
@@ -345,29 +352,24 @@ def write_run(folder: Path, scene: Any, traj: Any,
     ``run_metrics``: ``metrics.compute(traj)`` if the caller has it already
     (computed here otherwise).  The status is ``write_status``'s, written last.
 
-    A human trace is copied in (``human_trace.csv``) and ``scene.toml`` names
-    the copy with its SHA-256, so the folder reproduces the run from any
-    working directory.  The trajectory carries the same scene text, which is
-    what ``load_run`` checks the folder's ``scene.toml`` against.
+    Every file the scene reads (``Scene.outside_files``: a human trace, the
+    channel's delay traces) is copied in and ``scene.toml`` names the copy with
+    its SHA-256 (``capture_files``), so the folder reproduces the run from any
+    working directory, whatever happens to the originals.  The trajectory
+    carries the same scene text, which is what ``load_run`` checks the folder's
+    ``scene.toml`` against.
 
     Returns the names written.
     """
     import dataclasses
-    import hashlib
 
     from mj_teleop import metrics
     from mj_teleop.scene import to_toml
-    from mj_teleop.trajectory import atomic_write_bytes, atomic_write_text
+    from mj_teleop.trajectory import atomic_write_text
 
     folder = Path(folder)
-    names = []
-    trace_file = None
-    if scene.human.profile == "trace":
-        raw = scene.trace_path().read_bytes()
-        atomic_write_bytes(folder / TRACE_COPY, raw)
-        trace_file = (TRACE_COPY, hashlib.sha256(raw).hexdigest())
-        names.append(TRACE_COPY)
-    text = to_toml(scene, trace_file)
+    captured, names = capture_files(folder, scene)
+    text = to_toml(scene, captured)
     dataclasses.replace(traj, scene_toml=text).save(folder / TRAJECTORY)
     atomic_write_text(folder / SCENE, text)
     names += [TRAJECTORY, SCENE]
@@ -376,6 +378,42 @@ def write_run(folder: Path, scene: Any, traj: Any,
         atomic_write_text(folder / METRICS, json.dumps(m, indent=2) + "\n")
         names.append(METRICS)
     return names
+
+
+def planned_copies(scene: Any) -> dict[str, tuple[str, str, Path]]:
+    """Where ``capture_files`` copies each file the scene reads: ``{key: (copy's name,
+    sha256, the file)}`` (``human_trace.csv``; ``channel_trace.csv``, or one a direction
+    when the directions read different files)."""
+    from mj_teleop.scene import file_sha256
+
+    files = scene.outside_files()
+    channel = {p for k, p in files.items() if k.startswith("channel.trace.")}
+    out = {}
+    for key, path in files.items():
+        if key == "human.file":
+            name = TRACE_COPY
+        else:
+            name = CHANNEL_TRACE_COPY.format("" if len(channel) <= 1
+                                             else "_" + key.rsplit(".", 1)[1])
+        out[key] = (name, file_sha256(path, key), path)
+    return out
+
+
+def capture_files(folder: Path, scene: Any) -> tuple[dict[str, tuple[str, str]], list[str]]:
+    """Copy every file the scene reads into ``folder``; return ``to_toml``'s ``captured``
+    (``{key: (copy's name, sha256)}``) and the names written."""
+    from mj_teleop._text import MAX_TRACE_BYTES, read_user_file
+    from mj_teleop.trajectory import atomic_write_bytes
+
+    captured: dict[str, tuple[str, str]] = {}
+    names: list[str] = []
+    for key, (name, sha, path) in planned_copies(scene).items():
+        if name not in names:
+            atomic_write_bytes(folder / name,
+                               read_user_file(path, f"{key} = {str(path)!r}", MAX_TRACE_BYTES))
+            names.append(name)
+        captured[key] = (name, sha)
+    return captured, names
 
 
 def load_run(run_dir: Path | str) -> tuple[Any, Any]:

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
+import functools
 import hashlib
 import math
 import os
@@ -27,7 +28,16 @@ from typing import Any
 import numpy as np
 
 from mj_teleop import controllers
-from mj_teleop._text import csv_rows, excerpt, is_number, row_excerpt
+from mj_teleop._text import (
+    MAX_TEXT_BYTES,
+    MAX_TRACE_BYTES,
+    csv_rows,
+    excerpt,
+    is_number,
+    read_user_file,
+    row_excerpt,
+)
+from mj_teleop.channel import MAX_DELAY, PACKET_BYTES
 from mj_teleop.controllers.smc import theta_problem
 from mj_teleop.errors import SceneError
 
@@ -97,7 +107,10 @@ class ChannelConfig:
     ``distribution`` uniform | normal | gamma | pareto of the jitter, ``jitter``
     its scale (s), ``shape`` (gamma, pareto); ``loss`` (Bernoulli); ``ge_p``,
     ``ge_r``, ``ge_loss_good``, ``ge_loss_bad`` (Gilbert-Elliott); ``packet_period``
-    (control ticks between packets); ``trace`` (a CSV of send time, delay).
+    (control ticks between packets); ``trace`` (a CSV of send time, delay, resolved
+    relative to the scene file at load, or a shipped trace's name) and
+    ``trace_sha256`` (when given, the file's SHA-256 must match: a run folder's
+    scene.toml records it with its copy of the trace).
     Each sets both directions, or, as a pair [master→slave, slave→master], each.
     """
 
@@ -114,6 +127,7 @@ class ChannelConfig:
     ge_loss_bad: float | tuple[float, float] = 1.0
     packet_period: int | tuple[int, int] = 1
     trace: str | tuple[str, str] = ""
+    trace_sha256: str | tuple[str, str] = ""
 
 
 @dataclass(frozen=True)
@@ -173,7 +187,7 @@ class HumanConfig:
       sine:      amplitude, frequency (Hz), offset, phase (rad)
       multisine: amplitude, frequencies (Hz, list), offset; phases from [sim] seed
       chirp:     amplitude, f0, f1 (Hz), t1 (s, sweep length), offset
-      trace:     file (CSV of t, value, resolved relative to the scene file);
+      trace:     file (CSV of t, value, resolved relative to the scene file at load);
                  file_sha256, when given, must match the file's SHA-256 (a run
                  folder's scene.toml records it, so a trace that changed since
                  the run is reported instead of silently giving other bytes)
@@ -251,11 +265,24 @@ class Scene:
         return NominalConfig(m_m=p.m_m, c_m=p.c_m, m_s=p.m_s, c_s=p.c_s)
 
     def trace_path(self) -> Path:
-        """The human trace CSV, resolved relative to the scene file's folder."""
-        f = Path(self.human.file)
-        if not f.is_absolute() and self.path is not None:
-            f = self.path.parent / f
-        return f
+        """The human trace CSV (made absolute at load, relative to the scene file's folder;
+        a scene built without a file resolves it against the working folder)."""
+        return _resolve_file(self.human.file, self.path)
+
+    def outside_files(self) -> dict[str, Path]:
+        """The files beyond the scene file that a run reads, resolved: ``human.file`` (a
+        trace profile) and ``channel.trace.m2s`` / ``.s2m`` (a direction whose model is
+        ``trace``; a shipped trace included)."""
+        from mj_teleop.channel import DIRECTIONS, link_value, trace_path
+
+        out = {}
+        if self.human.profile == "trace":
+            out["human.file"] = self.trace_path()
+        for d, name in DIRECTIONS.items():
+            if link_value(self.channel, "model", d) == "trace":
+                out[f"channel.trace.{name}"] = trace_path(link_value(self.channel, "trace", d),
+                                                          self.path)
+        return out
 
     def replace(self, **changes: Any) -> Scene:
         """A copy with whole sections replaced (``scene.replace(sim=...)``), validated.
@@ -266,13 +293,28 @@ class Scene:
         return dataclasses.replace(self, **changes)
 
     def content_hash(self) -> str:
-        """SHA-256 of the fully resolved scene text (``to_toml``): equal scenes, equal hashes."""
-        return hashlib.sha256(to_toml(self).encode("utf-8")).hexdigest()
+        """SHA-256 of the fully resolved scene text (``to_toml``) and of the content of every
+        file it reads (``outside_files``): equal scenes, equal hashes; an edited trace, a
+        new hash."""
+        h = hashlib.sha256(to_toml(self).encode("utf-8"))
+        for key, path in sorted(self.outside_files().items()):
+            h.update(f"\n{key} {file_sha256(path, key)}".encode())
+        return h.hexdigest()
 
     def with_overrides(self, overrides: Iterable[str]) -> Scene:
-        """A copy with ``section.key=value`` strings applied and re-validated."""
+        """A copy with ``section.key=value`` strings applied and re-validated.
+
+        A file key given a new value (``human.file``, ``channel.trace``) drops the old
+        file's recorded SHA-256 unless the overrides set that too.
+        """
         data = to_dict(self)
         source = str(self.path) if self.path else "<scene>"
+        overrides = list(overrides)
+        keys = {item.partition("=")[0].strip() for item in overrides}
+        for key, sha in (("human.file", "file_sha256"), ("channel.trace", "trace_sha256")):
+            sec = key.split(".")[0]
+            if key in keys and f"{sec}.{sha}" not in keys:
+                data[sec].pop(sha, None)
         for item in overrides:
             _apply_override(data, item, source)
         return from_dict(data, path=self.path, name=self.name)
@@ -293,6 +335,51 @@ PROFILES = ("constant", "step", "ramp", "sine", "multisine", "chirp", "trace")
 
 def _ticks(seconds: float, dt: float) -> int:
     return int(round(seconds / dt))
+
+
+def file_sha256(path: Path, key: str) -> str:
+    """The SHA-256 of a file a scene reads (``key`` names it in messages); computed once per
+    version of the file (its size and modification time), so a sweep's points share it."""
+    from mj_teleop._text import check_regular_file
+
+    check_regular_file(path, f"{key} = {str(path)!r}")
+    st = os.stat(path)
+    return _sha256_of(str(path), st.st_size, st.st_mtime_ns, key)
+
+
+@functools.lru_cache(maxsize=64)
+def _sha256_of(path: str, size: int, mtime_ns: int, key: str) -> str:
+    from mj_teleop._text import MAX_TRACE_BYTES, read_user_file
+
+    return hashlib.sha256(read_user_file(path, f"{key} = {path!r}", MAX_TRACE_BYTES)).hexdigest()
+
+
+def _resolve_file(value: str, scene_path: Path | None) -> Path:
+    """A file named in a scene: absolute as given, else relative to the scene file's folder
+    (the working folder for a scene without a file), made absolute."""
+    f = Path(value)
+    if not f.is_absolute() and scene_path is not None:
+        f = scene_path.parent / f
+    return Path(os.path.abspath(f))
+
+
+def _resolved_files(built: dict[str, Any], path: Path | None) -> dict[str, Any]:
+    """``built`` with ``human.file`` and the channel's trace files made absolute against
+    the scene file's folder, once, at load: a copy of the scene (``with_overrides``, a
+    sweep's points, ``to_toml``) then names the same files from any working folder."""
+    from mj_teleop.channel import is_shipped_trace
+
+    h, ch = built["human"], built["channel"]
+    if h.file:
+        built["human"] = dataclasses.replace(h, file=str(_resolve_file(h.file, path)))
+
+    def one(v: str) -> str:
+        return v if not v or is_shipped_trace(v) else str(_resolve_file(v, path))
+
+    trace = tuple(one(v) for v in ch.trace) if isinstance(ch.trace, tuple) else one(ch.trace)
+    if trace != ch.trace:
+        built["channel"] = dataclasses.replace(ch, trace=trace)
+    return built
 
 
 # ---------------------------------------------------------------------------
@@ -322,7 +409,7 @@ def load_scene(path: str | Path, overrides: Iterable[str] = ()) -> Scene:
 
 
 #: Scene files larger than this are refused unread (a scene is a few kB).
-MAX_SCENE_BYTES = 1 << 20
+MAX_SCENE_BYTES = MAX_TEXT_BYTES
 
 
 def read_toml(p: Path, what: str) -> dict[str, Any]:
@@ -331,16 +418,7 @@ def read_toml(p: Path, what: str) -> dict[str, Any]:
     Raises:
       SceneError: naming the file and what is wrong with it.
     """
-    try:
-        if p.is_dir():
-            raise SceneError(f"{p}: is a folder, not a {what}")
-        size = p.stat().st_size
-        if size > MAX_SCENE_BYTES:
-            raise SceneError(f"{p}: {size} bytes is too large for a {what} "
-                             f"(at most {MAX_SCENE_BYTES} bytes)")
-        raw = p.read_bytes()
-    except OSError as exc:
-        raise SceneError(f"{p}: cannot read the {what}: {exc.strerror}") from None
+    raw = read_user_file(p, str(p), MAX_SCENE_BYTES, f"the {what}")
     if b"\x00" in raw:
         raise SceneError(f"{p}: a binary file, not a {what} (expected TOML text)")
     try:
@@ -405,6 +483,7 @@ def from_dict(data: Mapping[str, Any], path: Path | None = None, name: str = "sc
         if not isinstance(table, Mapping):
             raise SceneError(f"{src}: [{sec}] must be a table, got {table!r}")
         built[sec] = _build(cls, table, src, sec, built)
+    built = _resolved_files(built, path)
     return Scene(**built, path=path, name=name)  # validated in Scene.__post_init__
 
 
@@ -546,7 +625,7 @@ BOUNDS: dict[str, tuple[float, float, str]] = {
     "plant.m_m": (1e-9, 1e3, "kg*m^2"), "plant.m_s": (1e-9, 1e3, "kg*m^2"),
     "plant.c_m": (0.0, 1e6, "N*m*s/rad"), "plant.c_s": (0.0, 1e6, "N*m*s/rad"),
     "plant.link_length": (1e-3, 10.0, "m"),
-    "channel.T1": (0.0, 1e4, "s"), "channel.T2": (0.0, 1e4, "s"),
+    "channel.T1": (0.0, MAX_DELAY, "s"), "channel.T2": (0.0, MAX_DELAY, "s"),
     "controller.K_m": (0.0, 1e9, "N*m/rad"), "controller.K_s": (0.0, 1e9, "N*m/rad"),
     "controller.B_m": (0.0, 1e9, "N*m*s/rad"), "controller.B_s": (0.0, 1e9, "N*m*s/rad"),
     "controller.K1": (0.0, 1e6, "N*m"), "controller.K2": (0.0, 1e6, "N*m"),
@@ -627,6 +706,14 @@ def _validate(scene: Scene, src: str) -> None:
                   f"the trajectory would take {need / 2**30:.3g} GiB ({s.n_logged} kept ticks x "
                   f"{need // s.n_logged} bytes), more than half this machine's memory "
                   f"({budget / 2**30:.3g} GiB); set sim.log_every >= {fit} or shorten the run")
+    in_flight = sum(_ticks(getattr(ch, k), tick) for k in ("T1", "T2"))  # the FIFOs' slots
+    if need + in_flight * PACKET_BYTES > budget:
+        key = "T1" if ch.T1 >= ch.T2 else "T2"
+        raise bad(f"channel.{key}", getattr(ch, key),
+                  f"the channel would hold {in_flight} packets in flight (the delays in "
+                  f"{tname} = {tick:g} s ticks), about {in_flight * PACKET_BYTES / 2**30:.3g} "
+                  f"GiB, more than half this machine's memory ({budget / 2**30:.3g} GiB) with "
+                  f"the trajectory; use a longer {tname} or a shorter delay")
     for key in ("T1", "T2"):
         value = getattr(ch, key)
         if not _whole(value, tick):
@@ -748,10 +835,7 @@ def load_trace(path: Path, source: str = "",
         (quoting at most a short printable excerpt of it).
     """
     where = f"{source}: human.file = {str(path)!r}" if source else f"human.file = {str(path)!r}"
-    try:
-        raw = path.read_bytes()
-    except OSError as exc:
-        raise SceneError(f"{where}: cannot read the trace: {exc.strerror}") from None
+    raw = read_user_file(path, where, MAX_TRACE_BYTES, "the trace")
     if sha256:
         got = hashlib.sha256(raw).hexdigest()
         if got != sha256:
@@ -792,14 +876,17 @@ def _whole(value: float, dt: float) -> bool:
 # ---------------------------------------------------------------------------
 
 
-def to_dict(scene: Scene, trace_file: tuple[str, str] | None = None) -> dict[str, Any]:
+def to_dict(scene: Scene, captured: Mapping[str, tuple[str, str]] | None = None
+            ) -> dict[str, Any]:
     """The scene as nested plain data (what ``from_dict`` accepts).
 
     Args:
-      trace_file: ``(name, sha256)`` to write as ``human.file`` and
-        ``human.file_sha256`` instead of the trace's resolved path (a run
-        folder holds a copy of the trace under ``name``).
+      captured: for keys of ``Scene.outside_files`` (``human.file``,
+        ``channel.trace.m2s``, ...), ``(name, sha256)`` to write instead of the
+        file's resolved path, with its SHA-256 (a run folder holds a copy of each
+        file under ``name``).
     """
+    captured = captured or {}
     out: dict[str, Any] = {}
     for sec in SECTIONS:
         d = dataclasses.asdict(getattr(scene, sec))
@@ -812,41 +899,47 @@ def to_dict(scene: Scene, trace_file: tuple[str, str] | None = None) -> dict[str
             d.update(base_options or {})
         if sec == "human":
             d["frequencies"] = list(d["frequencies"])
-            if trace_file is not None:
-                d["file"], d["file_sha256"] = trace_file
-            elif scene.path is not None and d["file"]:
-                d["file"] = str(scene.trace_path())
+            if "human.file" in captured:
+                d["file"], d["file_sha256"] = captured["human.file"]
             if not d["file_sha256"]:
                 d.pop("file_sha256")
         if sec == "channel":
+            d["trace"], d["trace_sha256"] = _channel_traces(scene, captured)
             d = {k: list(v) if isinstance(v, tuple) else v for k, v in d.items()}
-            d["trace"] = _channel_traces(scene)
+            if not d["trace_sha256"]:
+                d.pop("trace_sha256")
         out[sec] = d
     return out
 
 
-def _channel_traces(scene: Scene) -> str | list[str]:
-    """``channel.trace`` with file paths made absolute (a shipped trace's name stays)."""
-    from mj_teleop.channel import is_shipped_trace, trace_path
+def _channel_traces(scene: Scene, captured: Mapping[str, tuple[str, str]]
+                    ) -> tuple[Any, Any]:
+    """``channel.trace`` and ``channel.trace_sha256``, each direction's captured copy (if
+    any) in place of its file; one value when both directions agree, else a pair."""
+    from mj_teleop.channel import DIRECTIONS, link_value
 
-    def one(v: str) -> str:
-        if not v or is_shipped_trace(v) or scene.path is None:
-            return v
-        return str(trace_path(v, scene.path))
+    ch = scene.channel
+    traces, shas = [], []
+    for d, name in DIRECTIONS.items():
+        copy = captured.get(f"channel.trace.{name}")
+        traces.append(copy[0] if copy else link_value(ch, "trace", d))
+        shas.append(copy[1] if copy else link_value(ch, "trace_sha256", d))
 
-    v = scene.channel.trace
-    return [one(x) for x in v] if isinstance(v, tuple) else one(v)
+    def one(v: list[str]) -> Any:
+        return v[0] if v[0] == v[1] else tuple(v)
+
+    return one(traces), one(shas)
 
 
-def to_toml(scene: Scene, trace_file: tuple[str, str] | None = None) -> str:
+def to_toml(scene: Scene, captured: Mapping[str, tuple[str, str]] | None = None) -> str:
     """The fully resolved scene as TOML; ``load_scene`` of it reproduces the run.
 
-    ``trace_file``: as for ``to_dict``.
+    ``captured``: as for ``to_dict``.
     """
     # No source path in the text: the trajectory stores it, and a run re-made
     # from the written file must give the same bytes.
     lines = ["# mj-teleop scene, fully resolved: loading this file reproduces the run", ""]
-    data = to_dict(scene, trace_file)
+    data = to_dict(scene, captured)
     for sec, table in data.items():
         nested = {k: v for k, v in table.items() if isinstance(v, dict)}
         lines.append(f"[{sec}]")

@@ -49,6 +49,7 @@ from typing import Any
 
 import numpy as np
 
+from mj_teleop._text import excerpt
 from mj_teleop.errors import DependencyNotInstalled, DivergenceError, OutputError, SceneError
 from mj_teleop.scene import Scene, _toml_value, from_dict, to_toml
 
@@ -102,6 +103,9 @@ def parse_spec(spec: str, flag: str = "--grid") -> list[Any]:
         if count < 1:
             raise SceneError(f"{flag} ...={spec}: count = {parts[2]!r} must be a whole "
                              "number >= 1")
+        if count > MAX_POINTS:
+            raise SceneError(f"{flag} ...={spec}: count = {count} is more than the "
+                             f"{MAX_POINTS} points a sweep takes")
         if not (math.isfinite(start) and math.isfinite(stop)):
             raise SceneError(f"{flag} ...={spec}: start and stop must be finite")
         if len(parts) == 4:
@@ -223,12 +227,31 @@ def _override_text(v: Any) -> str:
 
 
 def scene_hash(scene: Scene) -> str:
-    """The sha256 of the scene's fully resolved TOML: its content, not its file name."""
-    return hashlib.sha256(to_toml(scene).encode("utf-8")).hexdigest()
+    """The point's identity for ``--resume``: ``Scene.content_hash`` (the fully resolved
+    TOML and the content of every file it reads), not its file name."""
+    return scene.content_hash()
+
+
+#: The most points one sweep takes.  Each is validated up front (measured: about 1 ms
+#: and 2 kB apiece) and then run: 10^5 points of the 12 s default scene take about
+#: 1.5 minutes and 0.2 GB to validate and 6 CPU-hours to run.
+MAX_POINTS = 100_000
 
 
 def expand(scene: Scene, axes: Sequence[Axis]) -> list[Point]:
-    """Every point of the grid, validated; ``SceneError`` names the first bad one."""
+    """Every point of the grid, validated; ``SceneError`` names the first bad one.
+
+    Raises:
+      SceneError: also for a grid of more than ``MAX_POINTS`` points, counted before
+        anything is built.
+    """
+    n = math.prod(len(a) for a in axes)
+    if n > MAX_POINTS:
+        sizes = " x ".join(f"{len(a)} ({', '.join(a.keys)})" for a in axes)
+        raise SceneError(f"the grid has {n} points ({sizes}), more than the {MAX_POINTS} a "
+                         "sweep takes (each is validated before anything runs, then run for "
+                         f"sim.duration = {scene.sim.duration:g} s); use fewer values per "
+                         "axis, or split the grid into several sweeps")
     points = []
     for i, combo in enumerate(itertools.product(*(a.values for a in axes))):
         values = tuple((k, v) for a, vals in zip(axes, combo, strict=True)
@@ -446,12 +469,14 @@ def read_finished(path: Path, names: Sequence[str]) -> dict[str, dict[str, Any]]
 
     A row is reused only if it has every metric column of this version.
     """
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
+    from mj_teleop._text import MAX_TABLE_BYTES, read_user_file
+
+    if not path.exists():
         return {}
-    except OSError as exc:
-        raise SceneError(f"--resume: cannot read {path}: {exc.strerror}") from None
+    try:
+        text = read_user_file(path, f"--resume: {path}", MAX_TABLE_BYTES).decode("utf-8")
+    except UnicodeDecodeError:
+        raise SceneError(f"--resume: {path}: not a sweep table (not UTF-8 text)") from None
     reader = csv.DictReader(io.StringIO(text))
     header = reader.fieldnames or []
     if not set(names) | set(INFO_COLUMNS) <= set(header):
@@ -467,49 +492,164 @@ def read_finished(path: Path, names: Sequence[str]) -> dict[str, dict[str, Any]]
     return done
 
 
-def sweep_toml(scene: Scene, axes: Sequence[Axis]) -> str:
-    """``sweep.toml``: the axes and the fully resolved base scene, re-runnable alone."""
+def sweep_toml(scene: Scene, axes: Sequence[Axis],
+               captured: Mapping[str, tuple[str, str]] | None = None) -> str:
+    """``sweep.toml``: the axes and the fully resolved base scene, re-runnable alone.
+
+    ``captured``: the base scene's files copied beside it (``to_toml``'s); a file an
+    axis varies is written with its resolved path.
+    """
     from mj_teleop.versions import describe
 
     lines = ["# mj-teleop sweep: `mj-teleop sweep sweep.toml --out DIR` re-runs it;",
              "# the points are the cartesian product of the axes, in this order.",
              f"# made by: {describe()}", ""]
     for a in axes:
+        values = [[_axis_file(k, x, scene) for k, x in _zip(a.keys, v, strict=True)]
+                  for v in a.values]
         lines.append("[[sweep.axis]]")
         lines.append(f"keys = {_toml_value(list(a.keys))}")
-        lines.append("values = [" + ", ".join(_toml_value(list(v)) for v in a.values) + "]")
+        lines.append("values = [" + ", ".join(_toml_value(v) for v in values) + "]")
         lines.append("")
     lines.append(f"[scene]\nname = {_toml_value(scene.name)}\n")
-    for line in to_toml(scene).splitlines()[2:]:
+    for line in to_toml(scene, captured).splitlines()[2:]:
         lines.append(f"[scene.{line[1:]}" if line.startswith("[") else line)
     return "\n".join(lines) + "\n"
 
 
+def _axis_file(key: str, value: Any, scene: Scene) -> Any:
+    """An axis value as sweep.toml keeps it: a file key's relative path resolved against the
+    base scene's folder (where the points read it), anything else as it is."""
+    from mj_teleop.channel import is_shipped_trace
+
+    if key in ("human.file", "channel.trace") and isinstance(value, str) and value \
+            and not (key == "channel.trace" and is_shipped_trace(value)):
+        p = Path(value)
+        if not p.is_absolute() and scene.path is not None:
+            p = scene.path.parent / p
+        return os.path.abspath(p)
+    return value
+
+
+def check_sweep_folder(out: Path, resume: bool, scene: Scene, axes: Sequence[Axis],
+                       flag: str = "--out") -> None:
+    """A sweep writes its rows into ``out`` as they finish (so an interrupted sweep keeps
+    them for ``--resume``): ``out`` must be new, empty, or, with ``resume``, a folder of
+    *this* sweep: its ``sweep.toml`` loads as a sweep file, is the one the sweep wrote
+    (the SHA-256 its ``status.json`` records) and describes the same base scene and axes
+    (``sweep_toml`` of both, comments aside).
+
+    Raises:
+      SceneError: naming ``flag``, the folder and what is accepted.
+    """
+    from mj_teleop import runfolder
+
+    out = Path(out)
+    if str(out).strip() == "":
+        raise SceneError(f"{flag} '': an empty path; give a folder name such as sweeps/test")
+    if not (out.is_dir() and not out.is_symlink() and any(out.iterdir())):
+        runfolder.check_output_path(out, flag)
+        return
+    toml = out / "sweep.toml"
+    if not toml.is_file():
+        raise SceneError(f"{flag} {out}: the folder exists, is not empty and holds no "
+                         "sweep (no sweep.toml); it is left alone: choose a new or empty "
+                         "folder")
+    if not resume:
+        raise SceneError(f"{flag} {out}: holds a sweep already; add --resume to finish it, "
+                         "or choose another folder")
+    try:
+        old_scene, old_axes = load_sweep_toml(toml)
+    except SceneError as exc:
+        raise SceneError(f"{flag} {out}: --resume: its sweep.toml is not a sweep file: "
+                         f"{exc}") from None
+    text = runfolder.read_status(out).get("sweep_toml_sha256")
+    if text and hashlib.sha256(toml.read_bytes()).hexdigest() != text:
+        raise SceneError(f"{flag} {out}: --resume: its sweep.toml was edited after the sweep "
+                         "wrote it (the SHA-256 in status.json differs), so its rows may not be "
+                         "its points; run the edited file into a new folder")
+    want, have = _identity(scene, axes), _identity(old_scene, old_axes)
+    if want != have:
+        diff = next((f"{a!r} here, {b!r} there" for a, b in _zip(want, have) if a != b),
+                    "a different number of lines")
+        raise SceneError(f"{flag} {out}: --resume: the folder holds a different sweep (its "
+                         f"sweep.toml differs: {diff}); resume it with its own sweep.toml, or "
+                         "choose another folder")
+
+
+def _identity(scene: Scene, axes: Sequence[Axis]) -> list[str]:
+    """A sweep as ``sweep.toml`` states it, comments left out, with each copied file named
+    by its SHA-256 (so the same sweep read back from its folder is the same)."""
+    from mj_teleop.runfolder import planned_copies
+
+    captured = {k: (sha, sha) for k, (_, sha, _) in planned_copies(scene).items()}
+    return [line for line in sweep_toml(scene, axes, captured).splitlines()
+            if line.strip() and not line.startswith("#")]
+
+
 def load_sweep_toml(path: str | Path) -> tuple[Scene, list[Axis]]:
-    """The base scene and axes of a ``sweep.toml``."""
+    """The base scene and axes of a ``sweep.toml``, validated like a scene file.
+
+    Raises:
+      SceneError: naming the file, the field (``sweep.axis[i].keys``, ...), the value
+        and what is accepted.
+    """
+    from mj_teleop.scene import read_toml
+
     p = Path(path)
-    try:
-        data = tomllib.loads(p.read_text(encoding="utf-8"))
-    except (OSError, tomllib.TOMLDecodeError) as exc:
-        raise SceneError(f"{p}: cannot read the sweep file: {exc}") from None
-    try:
-        base = dict(data["scene"])
-        name = base.pop("name", p.stem)
-        raw_axes = data["sweep"]["axis"]
-        axes = [Axis(tuple(a["keys"]), tuple(tuple(v) for v in a["values"])) for a in raw_axes]
-    except (KeyError, TypeError) as exc:
-        raise SceneError(f"{p}: not a sweep file (needs [[sweep.axis]] and [scene]): "
-                         f"missing {exc}") from None
+    data = read_toml(p, "sweep file")
+    base = data.get("scene")
+    sweep_table = data.get("sweep")
+    if not isinstance(base, dict) or not isinstance(sweep_table, dict):
+        raise SceneError(f"{p}: not a sweep file: it needs a [scene] table and "
+                         "[[sweep.axis]] tables (mj-teleop sweep writes one as sweep.toml)")
+    raw_axes = sweep_table.get("axis")
+    if not isinstance(raw_axes, list) or not raw_axes:
+        raise SceneError(f"{p}: sweep.axis = {excerpt(raw_axes)}: needs at least one "
+                         "[[sweep.axis]] table with keys and values")
+    axes = [_axis_from_toml(a, f"{p}: sweep.axis[{i}]") for i, a in enumerate(raw_axes)]
+    base = dict(base)
+    name = base.pop("name", p.stem)
+    if not isinstance(name, str):
+        raise SceneError(f"{p}: scene.name = {excerpt(name)}: expected a string")
     return from_dict(base, path=p, name=name), _check_axes(axes)
 
 
+def _axis_from_toml(a: Any, where: str) -> Axis:
+    """One ``[[sweep.axis]]``: ``keys`` a non-empty list of scene keys, ``values`` a
+    non-empty list of points, each a list with one value per key."""
+    if not isinstance(a, dict) or set(a) != {"keys", "values"}:
+        raise SceneError(f"{where}: expected a table of exactly keys and values, got "
+                         f"{excerpt(a)}")
+    keys, values = a["keys"], a["values"]
+    if not (isinstance(keys, list) and keys and all(isinstance(k, str) and "." in k
+                                                    for k in keys)):
+        raise SceneError(f"{where}.keys = {excerpt(keys)}: expected a non-empty list of "
+                         'scene keys such as ["wall.stiffness"]')
+    if len(set(keys)) != len(keys):
+        raise SceneError(f"{where}.keys = {excerpt(keys)}: a key is listed twice")
+    if not isinstance(values, list) or not values:
+        raise SceneError(f"{where}.values = {excerpt(values)}: expected a non-empty list of "
+                         f"points, each a list of {len(keys)} value(s) (one per key)")
+    for j, v in enumerate(values):
+        if not (isinstance(v, list) and len(v) == len(keys)
+                and all(isinstance(x, (int, float, str, bool)) for x in v)):
+            raise SceneError(f"{where}.values[{j}] = {excerpt(v)}: expected a list of "
+                             f"{len(keys)} number(s) or string(s), one per key {keys}")
+    return Axis(tuple(keys), tuple(tuple(v) for v in values))
+
+
 def is_sweep_file(path: str | Path) -> bool:
+    """Whether ``path`` is a ``.toml`` file with a ``[sweep]`` table (a sweep to re-run)."""
+    from mj_teleop._text import MAX_TEXT_BYTES, read_user_file
+
     p = Path(path)
     if p.suffix != ".toml" or not p.is_file():
         return False
     try:
-        return "sweep" in tomllib.loads(p.read_text(encoding="utf-8"))
-    except (OSError, tomllib.TOMLDecodeError, UnicodeDecodeError):
+        return "sweep" in tomllib.loads(read_user_file(p, str(p), MAX_TEXT_BYTES)
+                                        .decode("utf-8"))
+    except (SceneError, tomllib.TOMLDecodeError, UnicodeDecodeError):
         return False
 
 
@@ -664,10 +804,12 @@ def dataframe(columns: Sequence[str], rows: Sequence[Mapping[str, Any]]) -> Any:
 
 def write_tables(out: Path, scene: Scene, axes: Sequence[Axis], columns: Sequence[str],
                  rows: Sequence[Mapping[str, Any]], parquet: bool = True) -> list[Path]:
+    from mj_teleop.runfolder import capture_files
     from mj_teleop.trajectory import atomic_output, atomic_write_text
 
     atomic_write_text(out / "sweep.csv", csv_text(columns, rows))
-    atomic_write_text(out / "sweep.toml", sweep_toml(scene, axes))
+    captured, _ = capture_files(out, scene)  # the folder re-runs the sweep on its own
+    atomic_write_text(out / "sweep.toml", sweep_toml(scene, axes, captured))
     written = [out / "sweep.csv", out / "sweep.toml"]
     if parquet and has_parquet():
         df = dataframe(columns, rows)
@@ -714,7 +856,23 @@ def sweep(scene: Scene, grid: Mapping[str, Any] | Sequence[Axis], *,
     out_dir = Path(out) if out is not None else None
     if keep_runs and out_dir is None:
         raise SceneError("keep_runs needs an output folder (out=...)")
-    done = read_finished(out_dir / "sweep.csv", names) if (resume and out_dir) else {}
+    if out_dir is None:
+        return _sweep(scene, axes, points, names, columns, executor, None, keep_runs, {},
+                      progress, write_every)
+    check_sweep_folder(out_dir, resume, scene, axes, flag="out")
+    from mj_teleop import runfolder
+
+    with runfolder.folder_lock(out_dir, "out"):
+        done = read_finished(out_dir / "sweep.csv", names) if resume else {}
+        return _sweep(scene, axes, points, names, columns, executor, out_dir, keep_runs, done,
+                      progress, write_every)
+
+
+def _sweep(scene: Scene, axes: Sequence[Axis], points: Sequence[Point], names: Sequence[str],
+           columns: tuple[str, ...], executor: Any, out_dir: Path | None, keep_runs: bool,
+           done: Mapping[str, Any], progress: Callable[..., None] | None,
+           write_every: float) -> SweepResult:
+    """``sweep``'s body, with the folder (if any) checked and locked."""
     rows: dict[int, dict[str, Any]] = {}
     for p in points:
         if p.hash in done:
@@ -742,9 +900,12 @@ def sweep(scene: Scene, grid: Mapping[str, Any] | Sequence[Axis], *,
             write_tables(out_dir, scene, axes, columns, ordered())
             from mj_teleop import runfolder
 
-            # Last, like a run folder's: what the folder holds and which build made it.
+            # Last, like a run folder's: what the folder holds and which build made it, and
+            # the sweep.toml it wrote (--resume refuses one edited since).
             runfolder.write_status(out_dir, "sweep", "ok" if complete else "partial",
-                                   f"{len(rows)} of {len(points)} points")
+                                   f"{len(rows)} of {len(points)} points",
+                                   sweep_toml_sha256=hashlib.sha256(
+                                       (out_dir / "sweep.toml").read_bytes()).hexdigest())
         else:
             from mj_teleop.trajectory import atomic_write_text
 

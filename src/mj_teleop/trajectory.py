@@ -179,9 +179,14 @@ class Trajectory:
             this package, or a column is missing, not numeric, of the wrong
             length or not finite; or it has no ticks.
         """
-        from mj_teleop.errors import RunFolderError
+        from mj_teleop._text import check_regular_file
+        from mj_teleop.errors import RunFolderError, SceneError
 
         path = Path(path)
+        try:
+            check_regular_file(path, str(path))  # a named pipe would hang np.load
+        except SceneError as exc:
+            raise RunFolderError(str(exc)) from None
         try:
             with np.load(path, allow_pickle=False) as z:
                 names = set(z.files)

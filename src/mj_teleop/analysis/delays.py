@@ -119,7 +119,7 @@ def analysis_delay(scene: Any, direction: int, choice: str) -> float:
             return float(T) + m + hold
         return float(T) + jitter_quantile(dist, jit, shape, 1.0 if dist == "uniform"
                                           else MAX_QUANTILE) + hold
-    t, d = load_delay_trace(trace_path(get("trace"), scene.path))
+    t, d = load_delay_trace(trace_path(get("trace"), scene.path), sha256=get("trace_sha256"))
     run_end = (scene.sim.n_steps - 1) * dt
     used = (t - t[0] <= run_end * (1 + _TOL)) & ~np.isnan(d)
     if not used.any():
@@ -129,7 +129,22 @@ def analysis_delay(scene: Any, direction: int, choice: str) -> float:
 
 
 def analysis_delays(scene: Any, choice: str) -> tuple[float, float]:
-    """(T1, T2) for the analysis: ``analysis_delay`` of each direction."""
-    from mj_teleop.channel import TO_MASTER, TO_SLAVE
+    """(T1, T2) for the analysis: ``analysis_delay`` of each direction.
 
-    return (analysis_delay(scene, TO_SLAVE, choice), analysis_delay(scene, TO_MASTER, choice))
+    Raises:
+      SceneError: also a delay beyond ``channel.MAX_DELAY`` (a heavy jitter tail's
+        quantile, say), which no analysis of an arm means.
+    """
+    from mj_teleop.channel import _DIR_NAME, MAX_DELAY, TO_MASTER, TO_SLAVE
+
+    out = []
+    for d in (TO_SLAVE, TO_MASTER):
+        T = analysis_delay(scene, d, choice)
+        if not (math.isfinite(T) and T <= MAX_DELAY):
+            raise SceneError(
+                f"--delay {choice}: the {_DIR_NAME[d]} delay would be {T:g} s (channel.jitter "
+                f"= {scene.channel.jitter!r}, channel.shape = {scene.channel.shape!r}), beyond "
+                f"the {MAX_DELAY:g} s the analysis takes; use --delay nominal or a smaller "
+                "jitter")
+        out.append(T)
+    return out[0], out[1]

@@ -75,7 +75,7 @@ class Plan:
         return write(self, traj, scene, folder)
 
 
-def plan(args: argparse.Namespace, out: Path) -> Plan:
+def plan(args: argparse.Namespace, out: Path, scene=None) -> Plan:
     """Resolve and check the output flags against folder ``out`` (which may not exist yet).
 
     Raises:
@@ -95,6 +95,8 @@ def plan(args: argparse.Namespace, out: Path) -> Plan:
         if p.layout is None:
             p = dataclasses.replace(p, layout=render.DEFAULT_LAYOUT)
         render.check_video_settings(p.width, p.height, p.fps, p.camera, layout=p.layout)
+        if scene is not None:
+            render.check_fps(p.fps, scene.sim.tick * scene.sim.log_every)
         render.gl_backend()
     if rrd is not None:
         _require("rerun", "rerun-sdk")
@@ -187,7 +189,7 @@ def _cmd_render(args: argparse.Namespace) -> int:
     scene, traj = runfolder.load_run(run_dir)
     if args.video is None and args.rrd is None:
         args.video = args.rrd = DEFAULT
-    p = plan(args, run_dir)
+    p = plan(args, run_dir, scene)
     if not traj.complete:
         print(f"mj-teleop: note: {run_dir / runfolder.TRAJECTORY} is a diverged run; "
               "rendering the part that was kept", file=sys.stderr)

@@ -31,7 +31,7 @@ def run_main(args: argparse.Namespace) -> int:
     scene = load_scene(args.scene, args.overrides)
     out = output_dir(args, scene.name)
     folder = runfolder.OutputFolder(out, "run")  # checked before anything runs
-    p = render.plan(args, out)  # validates --video/--rrd before anything runs
+    p = render.plan(args, out, scene)  # validates --video/--rrd before anything runs
     with folder as tmp:
         try:
             with progress(args, f"run {scene.name}") as bar:

@@ -54,33 +54,9 @@ def add_sweep_parser(subparsers) -> None:
     p.set_defaults(func=sweep_main)
 
 
-def check_sweep_folder(out: Path, resume: bool) -> None:
-    """A sweep writes its rows into ``out`` as they finish (so an interrupted sweep keeps
-    them for ``--resume``): ``out`` must be new, empty, or, with ``--resume``, a sweep's.
-
-    Raises:
-      SceneError: naming --out and what is accepted.
-    """
-    from mj_teleop.runfolder import check_output_path
-
-    if str(out).strip() == "":
-        raise SceneError("--out '': an empty path; give a folder name such as sweeps/test")
-    if out.exists() and out.is_dir() and any(out.iterdir()):
-        if not (out / "sweep.toml").is_file():
-            raise SceneError(f"--out {out}: the folder exists, is not empty and holds no "
-                             "sweep (no sweep.toml); it is left alone: choose a new or empty "
-                             "folder")
-        if not resume:
-            raise SceneError(f"--out {out}: holds a sweep already; add --resume to finish it, "
-                             "or choose another folder")
-        return
-    check_output_path(out)
-
-
 def sweep_main(args: argparse.Namespace) -> int:
     import importlib
 
-    from mj_teleop import runfolder
     from mj_teleop.scene import load_scene
 
     # The module; ``mj_teleop.sweep`` as an attribute of the package is the function.
@@ -101,7 +77,7 @@ def sweep_main(args: argparse.Namespace) -> int:
     if args.executor is not None:
         sw._require_distributed()
     out = Path(args.out) if args.out is not None else Path("sweeps") / scene.name
-    check_sweep_folder(out, args.resume)
+    sw.check_sweep_folder(out, args.resume, scene, axes)  # before a cluster is started
 
     bar = None
     if not args.quiet:
@@ -109,7 +85,7 @@ def sweep_main(args: argparse.Namespace) -> int:
 
         bar = ProgressBar.maybe(f"sweep {scene.name}", counts=True)
     try:
-        with runfolder.folder_lock(out), sw.open_executor(args.jobs, args.executor,
+        with sw.open_executor(args.jobs, args.executor,
                               log=lambda s: print(s, file=sys.stderr)) as (ex, label):
             try:
                 res = sw.sweep(scene, axes, executor=ex, out=out, keep_runs=args.keep_runs,
