@@ -7,23 +7,14 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from conftest import assert_names_its_build
+from verdicts import STIFF_WALL_PD  # delayed PD that generates energy on a stiff wall
 
 import mj_teleop as mt
 from mj_teleop import metrics, runfolder, simulate
 from mj_teleop._resources import scenes_dir
 from mj_teleop.analysis import hybrid_matrix, params_from_scene
-from mj_teleop.errors import DivergenceError, SceneError
+from mj_teleop.errors import SceneError
 from mj_teleop.identify import identify
-
-#: Delayed PD that generates energy in contact: light damping B = 0.05, a stiff operator
-#: (impedance K_h = 3 toward 0.6 rad, past the wall at 0.3) and a 300 N/m wall with little
-#: damping; T = 0.1 s.  Without the wall the same loop is stable; with it the slave
-#: bounces ever harder (|f_e| past 30 N*m) and the channel energy goes far below 0.
-STIFF_WALL_PD = ["controller.kind=pd", "channel.T1=0.1", "channel.T2=0.1",
-                 "controller.K_m=2", "controller.K_s=2", "controller.B_m=0.05",
-                 "controller.B_s=0.05", "wall.stiffness=300", "wall.damping=0.1",
-                 "human.kind=impedance", "human.K_h=3", "human.B_h=0", "human.value=0.6",
-                 "human.t_stop=100"]
 
 # ---------------------------------------------------------------------------
 # four_channel
@@ -163,52 +154,10 @@ def test_wave_keys_are_validated():
 # ---------------------------------------------------------------------------
 
 
-def _swing(traj, t0: float, t1: float) -> float:
-    """Peak-to-peak x_s over [t0, t1) (rad)."""
-    w = (traj.t >= t0) & (traj.t < t1)
-    return float(np.ptp(traj.x_s[w]))
-
-
-def test_tdpa_keeps_the_channel_passive_where_delayed_pd_generates_energy():
-    # Delayed PD: the contact oscillation grows and the channel generates energy.
-    pd = simulate.run(mt.load_scene("contact_wall", STIFF_WALL_PD))
-    pd_energy = metrics.channel_energy(pd)
-    assert pd_energy.min() < -0.1 * metrics.channel_energy_scale(pd)
-    assert _swing(pd, 9.0, 11.0) > 3.0 * _swing(pd, 5.0, 7.0) > 0.1
-    # The same loop under TDPA, for 36 s: the observers' W never goes negative, so the
-    # channel energy does not either (at every tick); the oscillation that the channel's
-    # stored energy feeds at first then dies away.
-    scene = mt.load_scene("contact_wall", [*STIFF_WALL_PD, "controller.kind=tdpa",
-                                           "sim.duration=36"])
-    traj = simulate.run(scene)
-    energy, scale = metrics.channel_energy(traj), metrics.channel_energy_scale(traj)
-    assert energy.min() >= -1e-9 * scale
-    assert traj.contact[traj.t > 3.0].all()
-    m = metrics.compute(traj)
-    assert m["contact_settles"] is True and m["contact_growth_rate"] < 0
-    peak = max(_swing(traj, a, a + 1.0) for a in range(3, 33))
-    assert _swing(traj, 33.0, 36.0) < 0.25 * peak
-    assert m["f_e_peak"] < 0.05 * metrics.compute(pd)["f_e_peak"]
-    assert traj.s_m.max() > 0  # the passivity controller acted (s logs its added damping)
-
-
-@pytest.mark.parametrize("T, K, B, K_h, k_w", [(0.5, 2, 0.05, 3, 300),   # longer delay
-                                               (0.1, 2, 0.05, 0.3, 300),  # softer operator
-                                               (0.1, 3, 0.01, 3, 1000)])  # stiffer wall
-def test_tdpa_is_passive_and_settles_on_other_walls_where_pd_generates_energy(T, K, B, K_h, k_w):
-    sets = [*STIFF_WALL_PD, f"channel.T1={T}", f"channel.T2={T}", f"controller.K_m={K}",
-            f"controller.K_s={K}", f"controller.B_m={B}", f"controller.B_s={B}",
-            f"human.K_h={K_h}", f"wall.stiffness={k_w}", "sim.duration=40"]
-    try:
-        pd = simulate.run(mt.load_scene("contact_wall", sets))
-    except DivergenceError as exc:  # some of these diverge: the kept part is enough
-        pd = exc.trajectory
-    assert metrics.channel_energy(pd).min() < -0.1 * metrics.channel_energy_scale(pd)
-    traj = simulate.run(mt.load_scene("contact_wall", [*sets, "controller.kind=tdpa"]))
-    energy, scale = metrics.channel_energy(traj), metrics.channel_energy_scale(traj)
-    assert energy.min() >= -1e-9 * scale
-    m = metrics.compute(traj)
-    assert m["contact_settles"] is True and m["contact_growth_rate"] < 0
+# Delayed PD generating energy on stiff walls and tdpa over it (passive at every tick;
+# settled, bounded, or, on the 1000 N/m wall with little damping, bursting without
+# settling: that loop is chaotic, a 1e-9 nudge of the wall moves x_s by 1e-3 rad
+# within 15 s): claims of tests/verdicts.py, checked on nudged runs by test_verdicts.py.
 
 
 @pytest.mark.parametrize("name", SCENES)

@@ -91,8 +91,10 @@ def test_the_base_advances_with_the_torque_its_own_law_commanded():
 
 @pytest.mark.parametrize("base", ["smc", "pd", "four_channel"])
 def test_tdpa_is_its_base_bit_for_bit_while_the_passivity_controller_is_idle(base):
-    # Table 2's scene never asks the passivity controller to act (W always covers the
-    # predicted output): the layer must then be invisible, every column equal.
+    # The layer adds damping up to max(max_damping, B).  On Table 2's scene B = 450 is
+    # above the default max_damping = 100, so the layer adds nothing, even at the ticks
+    # where the observer asks for damping (o > W on 1556 / 2280 / 7411 side-ticks for
+    # smc / pd / four_channel): it must then be invisible, every column equal.
     plain = simulate.run(mt.load_scene("paper_table2", [f"controller.kind={base}"]))
     layered = simulate.run(mt.load_scene("paper_table2", ["controller.kind=tdpa",
                                                           f"controller.base={base}"]))
