@@ -17,11 +17,13 @@ import signal
 import subprocess
 import sys
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 import pytest
+from test_user_controller import plugin_path  # noqa: F401  (a fixture)
 
 from mj_teleop.cli import main
 from mj_teleop.trajectory import COLUMNS, Trajectory
@@ -179,6 +181,73 @@ CASES: dict[str, Case] = {
                                      "--width", "321"], ["width", "321"]),
     "--video unknown camera": Case(None, ["run", CONTACT, "--out", "{out}", "-q", "--video",
                                           "--camera", "sideways"], ["sideways", "overview"]),
+    # 11. The operating system's refusals at the output: exit 2 naming the path and the
+    # errno, nothing created (a parent folder included).
+    "--out a name too long": Case(None, ["run", CONTACT, "--out", "{tmp}/n1/" + "x" * 300 + "/r",
+                                         "-q", *SHORT], ["ENAMETOOLONG", "nothing was written"]),
+    "--out where the kernel refuses": Case(None, ["run", CONTACT, "--out", "/proc/mj-x", "-q",
+                                                  *SHORT], ["--out /proc/mj-x", "(ENOENT)"]),
+    "--video where the kernel refuses": Case(
+        None, ["run", CONTACT, "--out", "{tmp}/n1/n2/r", "-q", *SHORT, "--video",
+               "/proc/mj-x.mp4", "--width", "160", "--height", "90"],
+        ["--video /proc/mj-x.mp4", "(ENOENT)"]),
+    # 12. Unbounded inputs, bounded before anything is allocated.
+    "jitter beyond any delay": Case(None, ["run", CONTACT, "--out", "{out}", "-q", "--set",
+                                           "channel.model=jitter", "--set",
+                                           "channel.jitter=1e300"],
+                                    ["channel.jitter = 1e+300", "at most 10000 s"]),
+    "analyze a heavy tail's delay": Case(
+        None, ["analyze", CONTACT, "--out", "{out}", "--set", "channel.model=jitter", "--set",
+               "channel.jitter=1", "--set", "channel.distribution=pareto", "--set",
+               "channel.shape=0.01"], ["--delay max", "beyond the 10000 s"]),
+    "a channel too long for memory": Case(
+        None, ["run", CONTACT, "--out", "{out}", "-q", "--set", "sim.dt=1e-6", "--set",
+               "channel.T1=1000", "--set", "sim.duration=1"],
+        ["channel.T1 = 1000.0", "packets in flight", "GiB"]),
+    "a grid too large": Case(None, ["sweep", CONTACT, "--grid", "wall.stiffness=1:1000:1000000",
+                                    "--out", "{out}", "-q"], ["count = 1000000", "100000"]),
+    "a grid too large as a product": Case(
+        None, ["sweep", CONTACT, "--grid", "wall.stiffness=1:1000:1000", "--grid",
+               "wall.damping=1:10:1000", "--out", "{out}", "-q"], ["1000000 points"]),
+    "--fps beyond the kept ticks": Case(None, ["run", CONTACT, "--out", "{out}", "-q",
+                                               "--video", "--fps", "100000"],
+                                        ["--fps 100000", "1000 a second"]),
+    "--fps beyond log_every's ticks": Case(
+        None, ["run", CONTACT, "--out", "{out}", "-q", "--set", "sim.log_every=100", "--video",
+               "--fps", "30"], ["--fps 30", "10 a second"]),
+    "a scene that is a device": Case(None, ["run", "/dev/zero", "--out", "{out}", "-q"],
+                                     ["/dev/zero", "a character device"]),
+    "a human trace that is a device": Case(
+        scene_text(human='profile = "trace"\nfile = "/dev/zero"'), RUN,
+        ["human.file", "a character device"]),
+    "a channel trace that is a folder": Case(
+        scene_text(channel='model = "trace"\ntrace = "dir.csv"'), RUN,
+        ["channel.trace", "a folder"], files={"dir.csv/x": "0,0"}),
+    # 13. A sweep file is checked like a scene.
+    "sweep.toml: no values": Case(
+        '[[sweep.axis]]\nkeys = ["wall.stiffness"]\nvalues = []\n[scene]\nname = "s"\n',
+        ["sweep", "{scene}", "--out", "{out}", "-q"],
+        ["sweep.axis[0].values = []", "non-empty"]),
+    "sweep.toml: a point of two values for one key": Case(
+        '[[sweep.axis]]\nkeys = ["wall.stiffness"]\nvalues = [[100, 1], [200, 2]]\n'
+        '[scene]\nname = "s"\n', ["sweep", "{scene}", "--out", "{out}", "-q"],
+        ["sweep.axis[0].values[0] = [100, 1]", "1 number(s)"]),
+    "sweep.toml: keys a string": Case(
+        '[[sweep.axis]]\nkeys = "wall.stiffness"\nvalues = [[100]]\n[scene]\nname = "s"\n',
+        ["sweep", "{scene}", "--out", "{out}", "-q"], ["sweep.axis[0].keys = 'wall.stiffness'",
+                                                        "list of scene keys"]),
+    "sweep.toml: no axis": Case('[sweep]\n[scene]\nname = "s"\n',
+                                ["sweep", "{scene}", "--out", "{out}", "-q"],
+                                ["sweep.axis", "at least one"]),
+    # 14. Holes between the parts.
+    "compare: kind= inside a column": Case(None, ["compare", "--kinds", "tdpa(kind=smc)",
+                                                  "--out", "{out}"],
+                                           ["tdpa(kind=smc)", "kind= cannot change it"]),
+    "compare: a column twice": Case(None, ["compare", "--kinds", "pd,pd", "--out", "{out}"],
+                                    ["listed twice"]),
+    "analyze --map over a word": Case(
+        None, ["analyze", CONTACT, "--out", "{out}", "--map", "--map-x", "channel.model",
+               "--map-y", "channel.T"], ["channel.model", "not a scene key"]),
 }
 
 
@@ -461,3 +530,412 @@ def test_an_interrupt_exits_130_or_143_in_one_line_leaving_the_folder_as_it_was(
     lines = [line for line in stderr.splitlines() if line.strip()]
     assert len(lines) == 1 and "interrupted" in lines[0], stderr
     assert snapshot(tmp_path) == before
+
+
+# ---------------------------------------------------------------------------
+# The file system's own refusals: a full disk, a read-only folder (a real tmpfs)
+# ---------------------------------------------------------------------------
+
+
+@pytest.fixture
+def small_disk(tmp_path):
+    """A 384 kB tmpfs (root can mount one; elsewhere the test is skipped, saying why)."""
+    mnt = tmp_path / "disk"
+    mnt.mkdir()
+    if os.geteuid() != 0:
+        pytest.skip("mounting a small tmpfs needs root")
+    r = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=384k", "tmpfs", str(mnt)],
+                       capture_output=True, text=True)
+    if r.returncode != 0:
+        pytest.skip(f"cannot mount a tmpfs here: {r.stderr.strip()}")
+    try:
+        yield mnt
+    finally:
+        subprocess.run(["umount", "-l", str(mnt)], check=False)
+
+
+def _fill_disk(disk: Path, leave: int = 0) -> None:
+    """Fill the disk to within ``leave`` bytes."""
+    with open(disk / "filler", "wb") as f:
+        try:
+            while True:
+                f.write(b"\0" * 4096)
+                f.flush()
+                if leave and os.statvfs(disk).f_bavail * os.statvfs(disk).f_frsize <= leave:
+                    return
+        except OSError:
+            return
+
+
+@pytest.mark.parametrize("argv", [
+    ["run", CONTACT, "--out", "{disk}/n1/n2/r", "-q", "--set", "sim.duration=4"],
+    ["compare", CONTACT, "--kinds", "smc,pd", "--set", "sim.duration=3",
+     "--out", "{disk}/c/d"],
+    ["analyze", CONTACT, "--out", "{disk}/a/b", "--points", "400"],
+], ids=["run", "compare", "analyze"])
+def test_a_full_disk_is_exit_2_naming_enospc_and_leaves_the_disk_as_it_was(
+        argv, small_disk, capsys):
+    _fill_disk(small_disk, leave=16 << 10)
+    before = snapshot(small_disk)
+    code, message = run_cli([str(a).replace("{disk}", str(small_disk)) for a in argv], capsys)
+    assert code == 2, message
+    assert "No space left on device (ENOSPC)" in message and "nothing was written" in message
+    assert "Traceback" not in message
+    assert snapshot(small_disk) == before  # no partial file, no parent folder
+
+
+def test_a_sweep_on_a_full_disk_keeps_whole_rows_for_resume_and_no_half_written_point(
+        small_disk, capsys):
+    out = small_disk / "sw"
+    argv = ["sweep", CONTACT, "--set", "sim.duration=1", "--set", "human.t_start=0.1",
+            "--grid", "wall.stiffness=100,200,300,400,500,600,700,800", "--keep-runs",
+            "--jobs", "1", "-q", "--out", str(out)]
+    code, message = run_cli(argv, capsys)
+    assert code == 2 and "(ENOSPC)" in message, message
+    rows = (out / "sweep.csv").read_text().splitlines()[1:]
+    assert 0 < len(rows) < 8 and "--resume" in message
+    runs = sorted((out / "runs").iterdir())
+    # every kept point folder is whole: its status lists exactly what it holds
+    assert len(runs) == len(rows)
+    for run in runs:
+        status = json.loads((run / "status.json").read_text())
+        assert sorted(p.name for p in run.iterdir()) == sorted([*status["files"], "status.json"])
+    assert not [p for p in out.rglob(".*") if p.name.startswith(".")]  # no temporary files
+    (small_disk / "filler").unlink(missing_ok=True)
+
+
+def test_plot_of_a_read_only_run_folder_is_exit_2_and_plot_out_elsewhere_works(
+        small_disk, good_run, tmp_path, capsys):
+    import shutil
+
+    ro = small_disk / "run"
+    shutil.copytree(good_run, ro)
+    subprocess.run(["mount", "-o", "remount,ro", str(small_disk)], check=True)
+    code, message = run_cli(["plot", ro], capsys)
+    assert code == 2 and "Read-only file system (EROFS)" in message, message
+    code, message = run_cli(["plot", ro, "--out", tmp_path / "p.png"], capsys)
+    assert code == 0, message
+    assert (tmp_path / "p.png").read_bytes()[:4] == b"\x89PNG"
+
+
+def test_an_unreachable_dask_scheduler_leaves_no_folder(tmp_path, capsys, monkeypatch):
+    pytest.importorskip("distributed")
+    monkeypatch.chdir(tmp_path)
+    code, message = run_cli(["sweep", CONTACT, "--grid", "wall.stiffness=100,200",
+                             "--executor", "tcp://127.0.0.1:9", "--out", "o/sw", "-q"], capsys)
+    assert code == 2 and "cannot reach a Dask scheduler" in message
+    assert list(tmp_path.iterdir()) == []
+
+
+# ---------------------------------------------------------------------------
+# Files outside the folder: resolved once, copied in, pinned
+# ---------------------------------------------------------------------------
+
+
+def _channel_trace_scene(folder: Path) -> Path:
+    import shutil
+
+    scenes = folder / "scenes"
+    scenes.mkdir()
+    shutil.copy(CONTACT, scenes / "contact_wall.toml")
+    (scenes / "tr.csv").write_text("send_time,delay\n" + "".join(
+        f"{t / 100:.2f},{0.05 + 0.01 * (t % 3):.2f}\n" for t in range(400)))
+    return scenes / "contact_wall.toml"
+
+
+def test_a_channel_trace_is_copied_pinned_and_its_folder_plots_without_the_original(
+        tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    _channel_trace_scene(tmp_path)
+    trace = ["--set", "channel.model=trace", "--set", "channel.trace=tr.csv",
+             "--set", "sim.duration=3"]
+    assert run_cli(["run", "scenes/contact_wall.toml", *trace, "--out", "r1", "-q"],
+                   capsys)[0] == 0
+    text = (tmp_path / "r1" / "scene.toml").read_text()
+    assert 'trace = "channel_trace.csv"' in text and "trace_sha256 = " in text
+    assert (tmp_path / "r1" / "channel_trace.csv").read_bytes() == \
+        (tmp_path / "scenes" / "tr.csv").read_bytes()
+    (tmp_path / "scenes" / "tr.csv").unlink()  # the folder holds everything it needs
+    assert run_cli(["plot", "r1", "--out", "p.png"], capsys)[0] == 0
+    assert run_cli(["run", "r1/scene.toml", "--out", "r2", "-q"], capsys)[0] == 0
+    assert (tmp_path / "r2" / "trajectory.npz").read_bytes() == \
+        (tmp_path / "r1" / "trajectory.npz").read_bytes()
+    with open(tmp_path / "r1" / "channel_trace.csv", "a") as f:
+        f.write("9.99,0.5\n")
+    code, message = run_cli(["run", "r1/scene.toml", "--out", "r3", "-q"], capsys)
+    assert code == 2 and "channel.trace" in message and "changed since" in message
+    assert not (tmp_path / "r3").exists()
+
+
+def test_a_relative_trace_of_a_relatively_loaded_scene_sweeps_and_resumes_by_content(
+        tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    _channel_trace_scene(tmp_path)
+    argv = ["sweep", "scenes/contact_wall.toml", "--set", "channel.model=trace", "--set",
+            "channel.trace=tr.csv", "--set", "sim.duration=2", "--grid",
+            "wall.stiffness=100,200", "--jobs", "1", "-q", "--out", "sw"]
+    code, message = run_cli(argv, capsys)
+    assert code == 0, message  # it read scenes/tr.csv, not scenes/scenes/tr.csv
+    assert (tmp_path / "sw" / "channel_trace.csv").exists()
+    first = (tmp_path / "sw" / "sweep.csv").read_text()
+    # An edited trace is a different point: --resume runs it again rather than reuse a row.
+    with open(tmp_path / "scenes" / "tr.csv", "a") as f:
+        f.write("4.00,0.30\n")
+    code, message = run_cli([*argv, "--resume"], capsys)
+    assert code == 2 and "a different sweep" in message  # the folder's copy is pinned
+    code, message = run_cli([*argv[:-1], "sw2"], capsys)
+    assert code == 0, message
+    second = (tmp_path / "sw2" / "sweep.csv").read_text()
+    hashes = [{line.split(",")[-1] for line in t.splitlines()[1:]} for t in (first, second)]
+    assert not hashes[0] & hashes[1]
+
+
+def test_with_overrides_of_a_relative_human_trace_reads_the_same_file(tmp_path, monkeypatch):
+    import mj_teleop as mt
+
+    (tmp_path / "sc").mkdir()
+    (tmp_path / "sc" / "push.csv").write_text("0,0\n1,0.1\n20,0.1\n")
+    (tmp_path / "sc" / "s.toml").write_text('[human]\nprofile = "trace"\nfile = "push.csv"\n')
+    monkeypatch.chdir(tmp_path)
+    scene = mt.load_scene("sc/s.toml")
+    again = scene.with_overrides(["wall.stiffness=200"])
+    assert again.trace_path() == scene.trace_path() == tmp_path / "sc" / "push.csv"
+
+
+# ---------------------------------------------------------------------------
+# --resume and sweep folders: checked, never trusted
+# ---------------------------------------------------------------------------
+
+SWEEP = ["sweep", CONTACT, "--set", "sim.duration=1", "--set", "human.t_start=0.1",
+         "--jobs", "1", "-q"]
+
+
+def test_resume_refuses_the_folder_of_another_sweep_and_leaves_it_as_it_was(tmp_path, capsys):
+    out = tmp_path / "sw"
+    assert run_cli([*SWEEP, "--grid", "wall.stiffness=100,200", "--keep-runs", "--out", out],
+                   capsys)[0] == 0
+    before = snapshot(tmp_path)
+    code, message = run_cli([*SWEEP, "--grid", "wall.damping=1,2", "--out", out, "--resume"],
+                            capsys)
+    assert code == 2 and "holds a different sweep" in message and "wall.damping" in message
+    assert snapshot(tmp_path) == before
+
+
+def test_resume_refuses_a_sweep_toml_edited_by_hand(tmp_path, capsys):
+    out = tmp_path / "sw"
+    assert run_cli([*SWEEP, "--grid", "wall.stiffness=100,200", "--out", out], capsys)[0] == 0
+    toml = out / "sweep.toml"
+    import re
+
+    edited = re.sub(r"^values = .*$", "values = [[100], [300]]", toml.read_text(), flags=re.M)
+    assert edited != toml.read_text()
+    toml.write_text(edited)
+    before = snapshot(tmp_path)
+    code, message = run_cli(["sweep", toml, "--out", out, "--resume", "-q"], capsys)
+    assert code == 2 and "edited after the sweep wrote it" in message
+    assert snapshot(tmp_path) == before
+
+
+def test_the_library_sweep_refuses_a_users_folder_like_the_command(tmp_path):
+    import mj_teleop as mt
+    from mj_teleop.errors import SceneError
+
+    (tmp_path / "mine").mkdir()
+    (tmp_path / "mine" / "sweep.csv").write_text("my own table\n")
+    before = snapshot(tmp_path)
+    with pytest.raises(SceneError, match="not empty and holds no sweep"):
+        mt.sweep(mt.load_scene("contact_wall"), {"wall.stiffness": [100, 200]},
+                 out=tmp_path / "mine")
+    assert snapshot(tmp_path) == before
+
+
+# ---------------------------------------------------------------------------
+# Holes between the parts
+# ---------------------------------------------------------------------------
+
+
+@pytest.mark.usefixtures("plugin_path")
+def test_tdpa_runs_over_a_users_kind_which_gets_its_own_packet():
+    import mj_teleop as mt
+
+    scene = mt.load_scene("contact_wall", ["controller.kind=tdpa",
+                                           "controller.base=pos_force", "sim.duration=3"])
+    traj = mt.run(scene)  # pos_force reads received.f_hat: a named packet
+    base = mt.run(mt.load_scene("contact_wall", ["controller.kind=pos_force",
+                                                 "sim.duration=3"]))
+    assert len(traj) == 3000 and np.isfinite(traj.x_s).all()
+    np.testing.assert_allclose(traj.x_s[:500], base.x_s[:500])  # free motion: the layer idles
+
+
+def test_compare_of_two_scenes_with_the_same_name_keeps_both(tmp_path, capsys):
+    import shutil
+
+    for d in ("a", "b"):
+        (tmp_path / d).mkdir()
+        shutil.copy(CONTACT, tmp_path / d / "contact_wall.toml")
+    out = tmp_path / "cmp"
+    code, message = run_cli(["compare", tmp_path / "a" / "contact_wall.toml",
+                             tmp_path / "b" / "contact_wall.toml", "--kinds", "pd",
+                             "--set", "sim.duration=2", "--out", out], capsys)
+    assert code == 0, message
+    table = (out / "compare.csv").read_text().splitlines()
+    assert [r.split(",")[0] for r in table[1:]] == ["a-contact_wall", "b-contact_wall"]
+    assert sorted(p.name for p in out.glob("*.png")) == ["compare_a-contact_wall.png",
+                                                         "compare_b-contact_wall.png"]
+
+
+# ---------------------------------------------------------------------------
+# The Python API: arguments checked at the door, with the library's own errors
+# ---------------------------------------------------------------------------
+
+
+def _api_cases():
+    import concurrent.futures as cf
+    import dataclasses
+
+    import mj_teleop as mt
+    from mj_teleop.compare import compare
+
+    scene = mt.load_scene("contact_wall", ["sim.duration=1", "human.t_start=0.1"])
+
+    class RaisingExecutor:
+        def submit(self, fn, *args):
+            raise RuntimeError("the pool is closed")
+
+    class NotAFuture:
+        def submit(self, fn, *args):
+            return ValueError("a point failed")
+
+    return {
+        "run a scene name": (lambda: mt.run("contact_wall"), "scene = 'contact_wall'"),
+        "run a progress that is not callable": (lambda: mt.run(scene, progress=3),
+                                                "progress = 3"),
+        "run controllers that are not a pair": (lambda: mt.run(scene, controllers=(1,)),
+                                                "controllers"),
+        "run controllers without the interface": (
+            lambda: mt.run(scene, controllers=(object(), object())), "has no method"),
+        "run env_torque of the wrong length": (lambda: mt.run(scene, env_torque=[0.0]),
+                                               "env_torque"),
+        "reference_run a dict": (lambda: mt.reference_run({}), "scene = {}"),
+        "sweep a scene name": (lambda: mt.sweep("contact_wall", {"wall.stiffness": [1]}),
+                               "scene = 'contact_wall'"),
+        "sweep an executor without submit": (
+            lambda: mt.sweep(scene, {"wall.stiffness": [100]}, executor=object()),
+            "executor"),
+        "sweep an executor whose submit raises": (
+            lambda: mt.sweep(scene, {"wall.stiffness": [100]}, executor=RaisingExecutor()),
+            "executor.submit raised RuntimeError"),
+        "sweep an executor returning an exception": (
+            lambda: mt.sweep(scene, {"wall.stiffness": [100]}, executor=NotAFuture()),
+            "not a concurrent.futures.Future"),
+        "sweep with no values": (lambda: mt.sweep(scene, {"wall.stiffness": []}),
+                                 "no values"),
+        "compare a string of scenes": (lambda: compare("contact_wall"), "scenes = "),
+        "compare an unknown kind": (lambda: compare([scene], ["nope"]), "'nope'"),
+        "compare an executor without map": (lambda: compare([scene], ["pd"],
+                                                            executor=cf.Future()), "executor"),
+        "Scene.replace a seed of 1.5": (
+            lambda: scene.replace(sim=dataclasses.replace(scene.sim, seed=1.5)),
+            "sim.seed = 1.5"),
+        "Scene.replace an unknown section": (lambda: scene.replace(walls=None),
+                                             "not a section"),
+        "Scene.replace a section of the wrong kind": (lambda: scene.replace(wall={}),
+                                                      "[wall] must be a WallConfig"),
+    }
+
+
+@pytest.mark.parametrize("name", list(_api_cases()))
+def test_the_python_api_refuses_a_bad_argument_naming_it(name):
+    from mj_teleop.errors import MjTeleopError
+
+    call, names = _api_cases()[name]
+    with pytest.raises(MjTeleopError) as info:
+        call()
+    assert names in str(info.value), str(info.value)
+
+
+# ---------------------------------------------------------------------------
+# Signals that always stop, and leave nothing half-done
+# ---------------------------------------------------------------------------
+
+
+def _signal_during(argv: list[str], cwd: Path, ready: Callable[[], bool], sig: int,
+                   timeout: float = 120.0) -> tuple[int, str]:
+    env = dict(os.environ, MUJOCO_GL="egl")
+    proc = subprocess.Popen([sys.executable, "-m", "mj_teleop.cli", *map(str, argv)],
+                            stderr=subprocess.PIPE, stdout=subprocess.DEVNULL, text=True,
+                            env=env, cwd=cwd, preexec_fn=_as_from_a_terminal)
+    try:
+        t0 = time.monotonic()
+        while not ready():
+            if proc.poll() is not None:
+                raise AssertionError(f"finished before the signal: {proc.stderr.read()}")
+            if time.monotonic() - t0 > timeout:
+                raise AssertionError("never got ready")
+            time.sleep(0.05)
+        proc.send_signal(sig)
+        _, stderr = proc.communicate(timeout=timeout)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    return proc.returncode, stderr
+
+
+@pytest.mark.slow
+def test_an_interrupt_takes_back_the_parent_folders_a_run_made(tmp_path):
+    code, stderr = _signal_during(
+        ["run", CONTACT, "--out", "n1/n2/r", "-q", "--set", "sim.duration=120"], tmp_path,
+        lambda: any((tmp_path / "n1" / "n2").glob(".r.tmp-*")), signal.SIGINT)
+    assert code == 130 and "interrupted" in stderr, stderr
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.slow
+def test_sigterm_stops_a_sweep_pool_without_waiting_for_its_running_points(tmp_path):
+    # Each point simulates 600 s (about 10 s of work): a pool that waited for the two
+    # running points would finish them and write their rows.
+    out = tmp_path / "sw"
+    code, stderr = _signal_during(
+        ["sweep", CONTACT, "--set", "sim.duration=600", "--grid",
+         "wall.stiffness=100,200,300,400", "--jobs", "2", "-q", "--out", out], tmp_path,
+        lambda: (out / "sweep.csv").exists(), signal.SIGTERM)
+    assert code == 143, stderr
+    assert "interrupted (signal 15)" in stderr and "--resume" in stderr
+    assert (out / "sweep.csv").read_text().count("\n") == 1  # the header: no point finished
+    assert json.loads((out / "status.json").read_text())["status"] == "partial"
+
+
+@pytest.mark.slow
+def test_sigterm_during_the_paper_report_leaves_its_folder_as_it_was(tmp_path, good_run):
+    import shutil
+
+    out = tmp_path / "paper"
+    shutil.copytree(good_run, out)  # an earlier folder of ours, to be kept
+    before = snapshot(tmp_path)
+    code, stderr = _signal_during(
+        ["paper", "--quick", "-q", "--out", out], tmp_path,
+        lambda: any(p.name.startswith(".paper.tmp-") and any((p / "runs").glob("*"))
+                    for p in tmp_path.glob(".paper.tmp-*")), signal.SIGTERM)
+    assert code == 143 and "interrupted" in stderr, stderr
+    assert snapshot(tmp_path) == before
+
+
+@pytest.mark.filterwarnings("ignore::pytest.PytestUnraisableExceptionWarning")
+def test_a_signal_a_callback_swallowed_still_keeps_the_folder_from_being_replaced(tmp_path):
+    # An exception raised in __del__ is printed and dropped by the interpreter; the
+    # signal is remembered, and the folder swap refuses to happen.
+    from mj_teleop import interrupts
+    from mj_teleop.errors import Interrupted
+    from mj_teleop.runfolder import OutputFolder
+
+    class Swallows:
+        def __del__(self):
+            interrupts._on_signal(signal.SIGTERM, None)  # raises here, swallowed
+
+    with interrupts.handling():
+        with pytest.raises(Interrupted), OutputFolder(tmp_path / "out", "run") as tmp:
+            (tmp / "x").write_text("1")
+            Swallows()  # collected at once: the interrupt is lost to the block
+        assert interrupts.pending() == signal.SIGTERM
+    assert list(tmp_path.iterdir()) == []
+    assert interrupts.pending() is None

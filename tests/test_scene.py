@@ -6,7 +6,6 @@ The expected values are written out by hand or read from the raw TOML with
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import re
 import tomllib

@@ -93,6 +93,10 @@ def parse_kinds(text: str | Sequence[str]) -> list[tuple[str, str, tuple[str, ..
             bad = [p for p in pairs if "=" not in p or p.startswith("=")]
             if bad:
                 raise SceneError(f"--kinds item {raw.strip()!r}: {bad[0]!r} is not key=value")
+            if any(p.partition("=")[0] == "kind" for p in pairs):
+                raise SceneError(f"--kinds item {raw.strip()!r}: the column's kind is its name "
+                                 f"({name!r}); kind= cannot change it (write the kind itself "
+                                 "as its own item)")
             keys = tuple(f"controller.{p}" for p in pairs)
         out.append((item, name, keys))
     return out
@@ -117,6 +121,8 @@ class Comparison:
     kinds: tuple[str, ...]
     rows: tuple[dict[str, Any], ...]
     trajectories: dict[tuple[str, str], Trajectory] = field(repr=False)
+    #: each scene's label in the rows (its name, made unique where two scenes share one)
+    labels: tuple[str, ...] = ()
 
     def markdown(self) -> str:
         """One table, a line per (scene, kind)."""
@@ -192,9 +198,9 @@ class Comparison:
                            ("compare.csv", self.to_csv().encode())):
             atomic_write_bytes(folder / name, data)
             written.append(folder / name)
-        for sc in self.scenes:
-            path = folder / f"compare_{sc.name}.png"
-            atomic_write_bytes(path, png_bytes(self.figure(sc.name)))
+        for label in self.labels or tuple(sc.name for sc in self.scenes):
+            path = folder / f"compare_{label}.png"
+            atomic_write_bytes(path, png_bytes(self.figure(label)))
             written.append(path)
         return written
 
@@ -221,11 +227,36 @@ def compare(scenes: Sequence[str | Path | Scene], kinds: Sequence[str] = DEFAULT
     Raises:
       SceneError: a scene, an override or a kind that does not load (names it).
     """
+    from mj_teleop.errors import ArgumentError, SceneError
+
+    if isinstance(scenes, (str, Path, Scene)) or not isinstance(scenes, Sequence):
+        raise ArgumentError(f"compare: scenes = {scenes!r}: expected a list of scene files, "
+                            "shipped scene names or Scene objects")
+    if not scenes:
+        raise SceneError("compare: scenes = []: give at least one scene")
+    if isinstance(overrides, str):
+        raise ArgumentError(f"compare: overrides = {overrides!r}: expected a list of "
+                            "'section.key=value' strings")
+    if executor is not None and not callable(getattr(executor, "map", None)):
+        raise ArgumentError(f"compare: executor = {executor!r}: expected a "
+                            "concurrent.futures.Executor (an object with map)")
     columns = parse_kinds(kinds)
     kinds = [label for label, _, _ in columns]
+    from mj_teleop.controllers import specs
+
+    known = specs()
+    unknown = [name for _, name, _ in columns if name not in known]
+    if unknown:
+        raise SceneError("compare: unknown kind(s) " + ", ".join(map(repr, unknown))
+                         + f"; kinds: {', '.join(known)}")
+    if len(set(kinds)) != len(kinds):
+        raise SceneError(f"compare: kinds = {kinds}: a column is listed twice")
     loaded: list[Scene] = []
     jobs: list[tuple[Scene, str, Scene]] = []
     for sc in scenes:
+        if not isinstance(sc, (str, Path, Scene)):
+            raise ArgumentError(f"compare: scene {sc!r}: expected a scene file, a shipped "
+                                "scene name or a Scene")
         base = sc if isinstance(sc, Scene) else load_scene(sc, list(overrides))
         loaded.append(base)
         for label, kind, keys in columns:
@@ -239,14 +270,37 @@ def compare(scenes: Sequence[str | Path | Scene], kinds: Sequence[str] = DEFAULT
         results = [run_one(ksc) for _, _, ksc in jobs]
     else:
         results = list(executor.map(run_one, [ksc for _, _, ksc in jobs]))
+    labels = _scene_labels(loaded)
     rows, trajs = [], {}
     for (sc, kind, _), (traj, status) in zip(jobs, results, strict=True):
         m = metrics.compute(traj)
-        rows.append({"scene": sc.name, "kind": kind, "status": status,
+        label = labels[id(sc)]
+        rows.append({"scene": label, "kind": kind, "status": status,
                      **{c: m[c] for c in COLUMNS}})
-        trajs[(sc.name, kind)] = traj
+        trajs[(label, kind)] = traj
     return Comparison(scenes=tuple(loaded), kinds=tuple(kinds), rows=tuple(rows),
-                      trajectories=trajs)
+                      trajectories=trajs, labels=tuple(labels[id(s)] for s in loaded))
+
+
+def _scene_labels(scenes: Sequence[Scene]) -> dict[int, str]:
+    """Each scene's label in the table and its figure's name: its name, or, where two
+    scenes share a name (``a/contact_wall.toml``, ``b/contact_wall.toml``), the name with
+    its file's folder, then a count."""
+    counts: dict[str, int] = {}
+    for s in scenes:
+        counts[s.name] = counts.get(s.name, 0) + 1
+    out: dict[int, str] = {}
+    used: set[str] = set()
+    for s in scenes:
+        label = s.name
+        if counts[s.name] > 1 and s.path is not None:
+            label = f"{Path(s.path).parent.name}-{s.name}"
+        base, n = label, 2
+        while label in used:
+            label, n = f"{base}-{n}", n + 1
+        used.add(label)
+        out[id(s)] = label
+    return out
 
 
 def _with_kind(scene: Scene, kind: str):

@@ -21,6 +21,12 @@ class SceneError(MjTeleopError, ValueError):
     """Bad user input: a scene file, a ``--set`` override or a flag."""
 
 
+class ArgumentError(MjTeleopError, TypeError):
+    """A public function was given an argument of the wrong kind (a string where a
+    ``Scene`` goes, an executor without ``submit``): the message names the function, the
+    parameter, what it got and what it accepts."""
+
+
 class RunFolderError(SceneError):
     """A run folder (trajectory.npz, scene.toml) that is missing, damaged or inconsistent."""
 

@@ -8,6 +8,8 @@ import time
 from collections.abc import Iterator
 from typing import TextIO
 
+from mj_teleop import interrupts
+
 
 class ProgressBar:
     """``bar(done, total)`` redraws one ``\\r`` line; ``close()`` ends it.
@@ -51,6 +53,7 @@ class ProgressBar:
                 bar.close()
 
     def __call__(self, done: int, total: int, failed: int | None = None) -> None:
+        interrupts.raise_if_pending()
         now = time.monotonic()
         if self._start is None:
             self._start = (now, done)

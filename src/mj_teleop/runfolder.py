@@ -48,6 +48,7 @@ from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
+from mj_teleop import interrupts
 from mj_teleop.errors import OutputError, RunFolderError, SceneError, os_error_text
 
 #: The marker of a folder this package wrote, and its description.
@@ -298,8 +299,10 @@ class OutputFolder:
         # and a failure takes back the parent folders the lock made.
         if exc_type is None:
             try:
+                interrupts.raise_if_pending()  # a signal some callback swallowed: keep `out`
                 self._swap()
             except BaseException:
+                shutil.rmtree(self.tmp, ignore_errors=True)
                 if not self._lock.__exit__(*sys.exc_info()):
                     raise
                 return False  # pragma: no cover - the stack suppresses nothing

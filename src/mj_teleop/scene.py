@@ -244,8 +244,12 @@ class Scene:
 
     def __post_init__(self) -> None:
         # Every way of making a scene validates like load_scene (a delay that is
-        # not a whole number of ticks raises; it is never rounded).
-        _validate(self, str(self.path) if self.path else "<scene>")
+        # not a whole number of ticks raises; it is never rounded), types included:
+        # a Scene built or replaced in Python is held to what a file may say.
+        src = str(self.path) if self.path else "<scene>"
+        for sec, cls in SECTIONS.items():
+            object.__setattr__(self, sec, _typed_section(getattr(self, sec), cls, sec, src))
+        _validate(self, src)
 
     # Ticks, computed once (STYLE.md §3).
     @property
@@ -288,8 +292,13 @@ class Scene:
         """A copy with whole sections replaced (``scene.replace(sim=...)``), validated.
 
         Raises:
-          SceneError: as ``load_scene`` would for the same values.
+          SceneError: as ``load_scene`` would for the same values; also a name that is not
+            a section (``sim``, ``plant``, ``channel``, ``controller``, ``human``, ``wall``).
         """
+        unknown = [k for k in changes if k not in SECTIONS and k not in ("path", "name")]
+        if unknown:
+            raise SceneError(f"Scene.replace: {', '.join(unknown)}: not a section (sections: "
+                             f"{', '.join(SECTIONS)})")
         return dataclasses.replace(self, **changes)
 
     def content_hash(self) -> str:
@@ -315,6 +324,11 @@ class Scene:
             sec = key.split(".")[0]
             if key in keys and f"{sec}.{sha}" not in keys:
                 data[sec].pop(sha, None)
+        if "controller.kind" in keys:  # a new kind starts from its own defaults
+            shared = {f.name for f in dataclasses.fields(ControllerConfig)}
+            for k in [k for k in data["controller"] if k not in shared]:
+                if f"controller.{k}" not in keys:
+                    del data["controller"][k]
         for item in overrides:
             _apply_override(data, item, source)
         return from_dict(data, path=self.path, name=self.name)
@@ -572,6 +586,36 @@ def _controller_options(table: Mapping[str, Any], fields: Mapping[str, Any],
                                       if layered else "")
         raise SceneError(f"{src}: [controller] ({where}): {exc}") from None
     return shared, options
+
+
+def _typed_section(obj: Any, cls: type, sec: str, src: str) -> Any:
+    """``obj`` checked to be a ``cls`` whose every field has the type a scene file gives
+    it (``_build``'s rules): whole numbers where a number goes become floats; anything
+    else wrong (a seed of 1.5, a string gain, a bool as a number) is a ``SceneError``."""
+    if not isinstance(obj, cls):
+        raise SceneError(f"{src}: [{sec}] must be a {cls.__name__}, got {excerpt(obj)}")
+    changes: dict[str, Any] = {}
+    for f in dataclasses.fields(cls):
+        if f.name == "options":  # the architecture's own config validates itself
+            continue
+        value = getattr(obj, f.name)
+        where = f"{sec}.{f.name}"
+        if f.name == "nominal":
+            if value is not None:
+                value = _typed_section(value, NominalConfig, where, src)
+        elif sec == "channel" and f.name not in ("T1", "T2"):
+            from mj_teleop.channel import coerce_pair
+
+            value = coerce_pair(value, f.default, src, where)
+        else:
+            kind = (float if f.default is None or f.default is dataclasses.MISSING
+                    else type(f.default))
+            value = _coerce(list(value) if isinstance(value, tuple) else value, kind, src,
+                            where)
+        old = getattr(obj, f.name)
+        if type(value) is not type(old) or value != old:
+            changes[f.name] = value
+    return dataclasses.replace(obj, **changes) if changes else obj
 
 
 def _unknown_kind(kind: str, kinds: Mapping[str, Any], src: str) -> SceneError:
@@ -986,11 +1030,14 @@ _MAP_POSITIVE = {"plant.m_m", "plant.m_s", "controller.L_h", "controller.L_e",
 
 
 def map_keys() -> list[str]:
-    """Every scene key a stability map can vary (the analysis ignores the rest)."""
+    """Every scene key a stability map can vary: the numbers of [plant], [channel] and
+    [controller] (the analysis ignores the rest); a word such as ``channel.model`` is not
+    an axis."""
     keys = list(MAP_ALIASES)
     for sec in _MAP_SECTIONS:
         for f in dataclasses.fields(SECTIONS[sec]):
-            if f.name in ("kind", "nominal"):
+            if f.name in ("kind", "nominal", "options") or not isinstance(
+                    f.default, (int, float)) or isinstance(f.default, bool):
                 continue
             keys.append(f"{sec}.{f.name}")
     keys += [f"controller.nominal.{k}" for k in ("m_m", "c_m", "m_s", "c_s")]

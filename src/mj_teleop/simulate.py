@@ -54,14 +54,17 @@ import operator
 import re
 from collections import deque
 from collections.abc import Callable, Iterator
+from typing import Any
 
 import mujoco
 import numpy as np
 
+from mj_teleop._text import excerpt
 from mj_teleop.channel import ConstantLink, make_channel, packet_fates
 from mj_teleop.controllers import make_controllers
-from mj_teleop.controllers.base import MASTER, SLAVE
-from mj_teleop.errors import DivergenceError
+from mj_teleop.controllers.base import MASTER, SLAVE, check_controllers
+from mj_teleop.errors import ArgumentError, DivergenceError, SceneError
+from mj_teleop.interrupts import raise_if_pending
 from mj_teleop.observer import ForceObserver
 from mj_teleop.operator import profile_values
 from mj_teleop.plant import Plant
@@ -101,13 +104,32 @@ def human_command(scene: Scene, t: np.ndarray) -> np.ndarray:
 def _check_env_torque(env_torque: np.ndarray | None, n: int) -> np.ndarray | None:
     if env_torque is None:
         return None
-    env_torque = np.asarray(env_torque, dtype=float)
+    try:
+        env_torque = np.asarray(env_torque, dtype=float)
+    except (TypeError, ValueError):
+        raise SceneError(f"run: env_torque = {excerpt(env_torque)}: expected {n} numbers "
+                         "(one per tick)") from None
     if env_torque.shape != (n,) or not np.all(np.isfinite(env_torque)):
-        raise ValueError(f"env_torque must be {n} finite values (one per tick), "
+        raise SceneError(f"run: env_torque must be {n} finite values (one per tick), "
                          f"got shape {env_torque.shape}")
     if np.max(np.abs(env_torque), initial=0.0) > LIMITS["torque"]:
-        raise ValueError(f"env_torque exceeds the torque bound {LIMITS['torque']:g} N*m")
+        raise SceneError(f"run: env_torque exceeds the torque bound {LIMITS['torque']:g} N*m")
     return env_torque
+
+
+def _arguments(scene: Any, progress: Any, controllers: Any, where: str) -> tuple:
+    """``run``'s and ``reference_run``'s arguments checked at the door: the scene, the
+    progress callback and the (master, slave) pair (the scene's kind when None)."""
+    if not isinstance(scene, Scene):
+        raise ArgumentError(f"{where}: scene = {excerpt(scene)}: expected a Scene "
+                            "(mj_teleop.load_scene(path or name))")
+    if progress is not None and not callable(progress):
+        raise ArgumentError(f"{where}: progress = {excerpt(progress)}: expected a callable "
+                            "progress(done, total), or None")
+    if controllers is None:
+        return check_controllers(make_controllers(scene),
+                                 f"controller.kind = {scene.controller.kind!r}: its make")
+    return check_controllers(controllers, f"{where}: controllers")
 
 
 # ---------------------------------------------------------------------------
@@ -137,6 +159,7 @@ def run(scene: Scene, progress: Callable[[int, int], None] | None = None,
     Raises:
       DivergenceError: with ``.trajectory`` holding the run up to the bad tick.
     """
+    con_m, con_s = _arguments(scene, progress, controllers, "run")
     plant = Plant(scene)
     m, d = plant.model, plant.data
     n, dt, every = scene.sim.n_steps, scene.sim.tick, scene.sim.log_every
@@ -144,7 +167,6 @@ def run(scene: Scene, progress: Callable[[int, int], None] | None = None,
     ctrl_h_all = human_command(scene, np.arange(n) * dt)
     env_all = _check_env_torque(env_torque, n)
     obs_h, obs_e = make_observers(scene)
-    con_m, con_s = controllers if controllers is not None else make_controllers(scene)
     qm, qs, dm, ds, qw = plant.qm, plant.qs, plant.dm, plant.ds, plant.qw
     am, as_, ah = plant.act_m, plant.act_s, plant.act_h
     b2_h = plant.b2_h
@@ -254,6 +276,7 @@ def run(scene: Scene, progress: Callable[[int, int], None] | None = None,
             log.extend(rows, k0)
             if warned:
                 log.diverged_warning(warned[0], k1)
+            raise_if_pending()  # a signal a callback swallowed still stops the run
             if progress is not None:
                 progress(k1, n)
     return log.trajectory(complete=True, ticks=n)
@@ -406,12 +429,12 @@ def reference_run(scene: Scene, controllers: tuple | None = None) -> Trajectory:
     MuJoCo where it lives.  ``run`` must give identical arrays
     (``tests/test_simulate.py``).
     """
+    master, slave = _arguments(scene, None, controllers, "reference_run")
     plant = Plant(scene)
     model, data = plant.model, plant.data
     n, dt, substeps = scene.sim.n_steps, scene.sim.tick, scene.sim.substeps
     human = human_command(scene, np.arange(n) * dt)
     observer_h, observer_e = make_observers(scene)
-    master, slave = controllers if controllers is not None else make_controllers(scene)
     to_slave, to_master = make_channel(
         scene, master.initial_packet(float(data.qpos[plant.qm]), float(data.qvel[plant.dm])),
         slave.initial_packet(float(data.qpos[plant.qs]), float(data.qvel[plant.ds])))

@@ -50,7 +50,14 @@ from typing import Any
 import numpy as np
 
 from mj_teleop._text import excerpt
-from mj_teleop.errors import DependencyNotInstalled, DivergenceError, OutputError, SceneError
+from mj_teleop.errors import (
+    ArgumentError,
+    DependencyNotInstalled,
+    DivergenceError,
+    OutputError,
+    SceneError,
+)
+from mj_teleop.interrupts import raise_if_pending
 from mj_teleop.scene import Scene, _toml_value, from_dict, to_toml
 
 STATUSES = ("ok", "diverged", "error")
@@ -391,6 +398,9 @@ def open_executor(jobs: int | None = None, address: str | None = None,
         ex = cf.ProcessPoolExecutor(max_workers=n, mp_context=ctx)
         try:
             yield ex, f"{n} processes"
+        except BaseException:  # an error or an interrupt: stop the running points now
+            _stop_workers(ex)
+            raise
         finally:
             ex.shutdown(wait=True, cancel_futures=True)
         return
@@ -417,6 +427,18 @@ def open_executor(jobs: int | None = None, address: str | None = None,
             yield ex, label
         finally:
             ex.shutdown(wait=False)
+
+
+def _stop_workers(ex: cf.ProcessPoolExecutor) -> None:
+    """Kill a pool's worker processes (their points are abandoned): an interrupted sweep
+    stops within a second instead of waiting for the points that are running."""
+    kill = getattr(ex, "kill_workers", None)  # Python 3.14
+    if kill is not None:
+        kill()
+        return
+    for proc in list((getattr(ex, "_processes", None) or {}).values()):
+        with contextlib.suppress(Exception):
+            proc.kill()
 
 
 # ---------------------------------------------------------------------------
@@ -849,6 +871,17 @@ def sweep(scene: Scene, grid: Mapping[str, Any] | Sequence[Axis], *,
     Raises:
       SceneError: a bad key or value, before anything runs or is written.
     """
+    if not isinstance(scene, Scene):
+        raise ArgumentError(f"sweep: scene = {excerpt(scene)}: expected a Scene "
+                            "(mj_teleop.load_scene(path or name))")
+    if executor is not None and not callable(getattr(executor, "submit", None)):
+        raise ArgumentError(f"sweep: executor = {excerpt(executor)}: expected a "
+                            "concurrent.futures.Executor (an object with submit)")
+    if progress is not None and not callable(progress):
+        raise ArgumentError(f"sweep: progress = {excerpt(progress)}: expected a callable "
+                            "progress(done, total, failed=n), or None")
+    if not (isinstance(write_every, (int, float)) and write_every >= 0):
+        raise SceneError(f"sweep: write_every = {excerpt(write_every)}: expected seconds >= 0")
     axes = axes_from_grid(grid, zip)
     points = expand(scene, axes)  # validates every point before anything runs
     names = metric_names()
@@ -897,7 +930,8 @@ def _sweep(scene: Scene, axes: Sequence[Axis], points: Sequence[Point], names: S
         if out_dir is None:
             return
         if final:
-            write_tables(out_dir, scene, axes, columns, ordered())
+            # An unfinished sweep skips the parquet (pandas alone takes a second to import)
+            write_tables(out_dir, scene, axes, columns, ordered(), parquet=complete)
             from mj_teleop import runfolder
 
             # Last, like a run folder's: what the folder holds and which build made it, and
@@ -913,6 +947,7 @@ def _sweep(scene: Scene, axes: Sequence[Axis], points: Sequence[Point], names: S
         last_write[0] = time.monotonic()
 
     def finish(p: Point, result: Mapping[str, Any]) -> None:
+        raise_if_pending()  # a signal a callback swallowed: stop here, the rows are kept
         if keep_runs and out_dir is not None:  # first: a row is recorded with its run folder
             write_point_run(out_dir / "runs" / p.hash, p.scene, result)
         rows[p.index] = _row(p, result, names)
@@ -932,7 +967,7 @@ def _sweep(scene: Scene, axes: Sequence[Axis], points: Sequence[Point], names: S
             progress(len(rows), len(points), failed=0)
         futures: dict[Any, Point] = {}
         for p in todo:
-            f = executor.submit(run_point, p.scene, keep_runs)
+            f = _submit(executor, p, keep_runs)
             if f.done():  # an in-process executor: record it now, in grid order
                 finish(p, _result_of(f))
             else:
@@ -975,6 +1010,19 @@ def _stopped_writing(out_dir: Path | None, made: Sequence[Path], exc: OSError,
         left = "nothing was written"
     with runfolder.output_errors("", out_dir or "", left):
         raise exc
+
+
+def _submit(executor: Any, p: Point, keep_runs: bool) -> cf.Future:
+    """``executor.submit(run_point, ...)``, refusing what is not an executor's answer."""
+    try:
+        f = executor.submit(run_point, p.scene, keep_runs)
+    except Exception as exc:  # a closed pool, a broken cluster: the sweep cannot go on
+        raise ArgumentError(f"sweep: executor.submit raised {type(exc).__name__}: {exc} "
+                            f"(point {p.index}); the rows finished so far are kept") from None
+    if not isinstance(f, cf.Future):
+        raise ArgumentError(f"sweep: executor.submit returned {excerpt(f)}, not a "
+                            "concurrent.futures.Future")
+    return f
 
 
 def _result_of(f: cf.Future) -> dict[str, Any]:

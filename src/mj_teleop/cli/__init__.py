@@ -10,13 +10,12 @@ that point is kept).
 from __future__ import annotations
 
 import argparse
-import contextlib
 import signal
 import sys
-import threading
 import warnings
 from collections.abc import Sequence
 
+from mj_teleop import interrupts
 from mj_teleop.cli._common import DEFAULT_SCENE
 from mj_teleop.errors import (
     DivergenceError,
@@ -55,11 +54,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         args = parser.parse_args(argv)
     except SystemExit as exc:  # argparse: --help (0) or a usage error (2)
         return int(exc.code or 0)
-    with _interrupts(), warnings.catch_warnings():
+    with interrupts.handling(), warnings.catch_warnings():
         warnings.simplefilter("default")
         warnings.showwarning = _show_warning
         try:
-            return int(args.func(args) or 0)
+            code = int(args.func(args) or 0)
+            interrupts.raise_if_pending()  # a signal that a callback swallowed
+            return code
         except SceneError as exc:
             print(f"mj-teleop: error: {exc}", file=sys.stderr)
             return EXIT_BAD_INPUT
@@ -82,23 +83,6 @@ def main(argv: Sequence[str] | None = None) -> int:
         except OSError as exc:  # what no writer turned into an OutputError: still no traceback
             print(f"mj-teleop: error: {os_error_text(exc)}", file=sys.stderr)
             return EXIT_BAD_INPUT
-
-
-@contextlib.contextmanager
-def _interrupts():
-    """SIGTERM raises ``Interrupted`` while the command runs (the main thread only)."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-
-    def on_term(signum, frame):
-        raise Interrupted(signum)
-
-    previous = signal.signal(signal.SIGTERM, on_term)
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGTERM, previous)
 
 
 def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:

@@ -33,15 +33,10 @@ def add_compare_parser(sub) -> None:
 def compare_main(args: argparse.Namespace) -> int:
     from mj_teleop import runfolder
     from mj_teleop.compare import compare, parse_kinds
-    from mj_teleop.controllers import specs
 
-    columns = parse_kinds(args.kinds)  # an empty list is refused there, as an empty item
-    known = specs()
-    bad = [name for _, name, _ in columns if name not in known]
-    if bad:
-        raise SceneError(f"--kinds {args.kinds!r}: unknown " + ", ".join(repr(k) for k in bad)
-                         + f"; kinds: {', '.join(known)}")
-    kinds = [label for label, _, _ in columns]
+    # An empty list, bad syntax, a kind= key: refused by parse_kinds; an unknown kind by
+    # compare, before anything runs.
+    kinds = [label for label, _, _ in parse_kinds(args.kinds)]
     if args.jobs < 1:
         raise SceneError(f"--jobs {args.jobs}: must be a whole number >= 1")
     if not str(args.out).strip():

@@ -13,12 +13,11 @@ Exit codes: 0 every point ran (some may be ``diverged``/``error`` rows);
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
 from pathlib import Path
 
-from mj_teleop.errors import SceneError
-
-EXIT_INTERRUPTED = 130
+from mj_teleop.errors import Interrupted, SceneError
 
 
 def add_sweep_parser(subparsers) -> None:
@@ -93,10 +92,12 @@ def sweep_main(args: argparse.Namespace) -> int:
             finally:
                 if bar is not None:
                     bar.close()
-    except KeyboardInterrupt:
-        print(f"mj-teleop sweep: interrupted; the finished rows are in {out / 'sweep.csv'}; "
-              "run the same command with --resume to finish", file=sys.stderr)
-        return EXIT_INTERRUPTED
+    except (KeyboardInterrupt, Interrupted) as exc:
+        signum = getattr(exc, "signum", signal.SIGINT)
+        kept = (f"the finished rows are in {out / 'sweep.csv'}; run the same command with "
+                "--resume to finish" if (out / "sweep.csv").is_file() else "nothing was written")
+        print(f"\nmj-teleop sweep: interrupted (signal {signum}); {kept}", file=sys.stderr)
+        return 128 + signum
     c = res.counts()
     files = "sweep.csv, sweep.parquet, sweep.toml" if sw.has_parquet() else \
         f"sweep.csv, sweep.toml (no sweep.parquet: {sw.EXTRA})"

@@ -120,6 +120,41 @@ class ControllerSpec:
         return self.exact_model or next(iter(self.linear_models), None)
 
 
+#: What the runner calls on each side, and what it reads.
+_METHODS = ("initial_packet", "send", "command", "update")
+
+
+def check_controllers(pair: Any, where: str) -> tuple[Controller, Controller]:
+    """``pair`` as the runner needs it: two objects, each with the interface's methods, a
+    ``Packet`` NamedTuple class whose fields include ``x``, ``v`` and ``f_hat`` (logged as
+    the received x_m^T, ...), and ``s``.
+
+    Raises:
+      ArgumentError: ``where`` (``run: controllers``, a kind's ``make``), naming what is
+        missing.
+    """
+    from mj_teleop.errors import ArgumentError
+
+    if not isinstance(pair, (tuple, list)) or len(pair) != 2:
+        raise ArgumentError(f"{where} = {pair!r}: expected (master, slave), two objects "
+                            "implementing mj_teleop.controllers.base.Controller")
+    for side, c in zip(("master", "slave"), pair, strict=True):
+        missing = [m for m in _METHODS if not callable(getattr(c, m, None))]
+        if missing:
+            raise ArgumentError(f"{where}: the {side} ({type(c).__name__}) has no method "
+                                f"{', '.join(missing)} (the controller interface: "
+                                f"{', '.join(_METHODS)})")
+        fields = getattr(getattr(c, "Packet", None), "_fields", None)
+        if not isinstance(fields, tuple) or not {"x", "v", "f_hat"} <= set(fields):
+            raise ArgumentError(f"{where}: the {side} ({type(c).__name__}).Packet has fields "
+                                f"{fields}; the runner logs the received x, v and f_hat, so "
+                                "it needs a NamedTuple with them")
+        if not hasattr(c, "s"):
+            raise ArgumentError(f"{where}: the {side} ({type(c).__name__}) has no attribute "
+                                "s (its logged internal variable; 0.0 if it has none)")
+    return pair[0], pair[1]
+
+
 def sat(y: float) -> float:
     """The saturation of Remark 1: sat(y) = y for |y| <= 1, sgn(y) beyond."""
     return 1.0 if y > 1.0 else -1.0 if y < -1.0 else y

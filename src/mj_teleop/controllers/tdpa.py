@@ -139,7 +139,8 @@ class TDPASide:
       mode: one of ``MODES``.
     """
 
-    __slots__ = ("base", "Packet", "dt", "b_max", "bound", "e_in", "e_out", "s", "_shed", "_n")
+    __slots__ = ("base", "Packet", "dt", "b_max", "bound", "e_in", "e_out", "s", "_shed", "_n",
+                 "_base_packet")
 
     def __init__(self, base: Controller, dt: float, max_damping: float,
                  mode: str = "predict"):
@@ -147,6 +148,7 @@ class TDPASide:
         self.bound = mode == "bound"
         self.Packet = _packet_class(base.Packet)
         self._n = len(base.Packet._fields)  # where e_in sits in the packet
+        self._base_packet = base.Packet._make
         self.e_in = self.e_out = 0.0
         self.s = 0.0  # B_tot - B of the step being taken (the added damping, logged)
         self._shed = 0.0   # (1 - g) A: the base's torque the step did not apply
@@ -159,7 +161,10 @@ class TDPASide:
 
     def command(self, x: float, v: float, received: tuple, f_hat: float) -> tuple:
         n = self._n
-        K, B, x_ref, v_ref, tau_ff = self.base.command(x, v, received[:n], f_hat)
+        # The base receives its own Packet, as the interface promises (a user's kind reads
+        # received.f_hat): the fields the other side's base sent, without e_in.
+        K, B, x_ref, v_ref, tau_ff = self.base.command(x, v, self._base_packet(received[:n]),
+                                                       f_hat)
         a = K * (x_ref - x) + B * v_ref + tau_ff
         w = received[n] - self.e_out  # the passivity observer: W = E_in,remote^T - E_out
         dt = self.dt
