@@ -67,13 +67,19 @@ def test_results_are_frozen(result):
 # -- to_frd -------------------------------------------------------------------
 
 
+def _response(frd) -> np.ndarray:
+    """The FRD's (outputs, inputs, frequencies) array: ``frdata`` (python-control 0.10.2),
+    ``fresp`` before (0.10.1, the oldest supported)."""
+    return frd.frdata if "frdata" in vars(frd) else frd.fresp
+
+
 def test_stability_result_to_frd_carries_h_exactly_with_the_signal_names(result):
     frd = result.to_frd()
     assert list(frd.input_labels) == ["V_m", "F_e"] == list(INPUTS)
     assert list(frd.output_labels) == ["F_h", "-V_s"] == list(OUTPUTS)
     np.testing.assert_array_equal(frd.omega, result.w)
     for k, wk in enumerate(result.w):  # frd[i, j](jω_k) = h_{i+1, j+1}(jω_k), bit for bit
-        np.testing.assert_array_equal(frd.frdata[:, :, k], result.h[k])
+        np.testing.assert_array_equal(_response(frd)[:, :, k], result.h[k])
         np.testing.assert_array_equal(frd.eval(wk), result.h[k])
 
 
@@ -84,7 +90,7 @@ def test_identification_to_frd_carries_measured_and_model_h_exactly():
         assert list(frd.input_labels) == list(INPUTS)
         assert list(frd.output_labels) == list(OUTPUTS)
         np.testing.assert_array_equal(frd.omega, ident.w)
-        np.testing.assert_array_equal(np.moveaxis(frd.frdata, -1, 0), h)
+        np.testing.assert_array_equal(np.moveaxis(_response(frd), -1, 0), h)
     with pytest.raises(ValueError, match="which"):
         ident.to_frd("both")
 

@@ -36,7 +36,8 @@ def import_control() -> Any:
 def hybrid_frd(h: np.ndarray, w: np.ndarray, name: str | None = None) -> Any:
     """``control.FrequencyResponseData`` of h (N, 2, 2) at ω = w (N,) rad/s.
 
-    ``frd.fresp[i, j, k] = h[k, i, j]`` exactly; inputs ``INPUTS``, outputs
+    ``frd.frdata[i, j, k] = h[k, i, j]`` exactly (``fresp`` before python-control
+    0.10.2); inputs ``INPUTS``, outputs
     ``OUTPUTS`` (the sign convention of the module docstring).
     """
     control = import_control()

@@ -216,7 +216,8 @@ class StabilityResult:
         """The hybrid matrix as python-control ``FrequencyResponseData`` (2x2).
 
         Inputs (V_m, F_e), outputs (F_h, -V_s), as eq. (29) defines them:
-        ``frd.frdata[i, j, k] = h[k, i, j]`` at ``frd.omega = w`` (rad/s).  V are
+        ``frd.frdata[i, j, k] = h[k, i, j]`` (``fresp`` before python-control
+        0.10.2) at ``frd.omega = w`` (rad/s).  V are
         joint velocities (rad/s), F torques (N·m); F_h is the operator's torque
         on the master, F_e the environment's reaction on the slave (positive
         opposing +x), and the second output is the *negated* slave velocity.

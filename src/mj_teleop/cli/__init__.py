@@ -86,7 +86,16 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
-    """A warning is one line on stderr: ``mj-teleop: warning: ...``."""
+    """A warning of mj-teleop's is one line on stderr: ``mj-teleop: warning: ...``.
+
+    Another library's (a deprecation inside matplotlib's font parser, say) is not for
+    the command's user: it is left out, so the command's output is the same on every
+    supported build."""
+    import os
+
+    ours = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    if not os.path.abspath(filename).startswith(ours + os.sep):
+        return
     print(f"mj-teleop: warning: {message}", file=sys.stderr)
 
 
