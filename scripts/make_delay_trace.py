@@ -38,7 +38,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mj_teleop.trajectory import atomic_write_bytes
+from mj_teleop.files import atomic_write_bytes
 
 FLOOR = 0.090      # s, propagation + transmission
 SHAPE = 2.0        # gamma shape of the queueing delay

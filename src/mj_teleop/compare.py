@@ -189,8 +189,7 @@ class Comparison:
 
     def save(self, folder: str | Path) -> list[Path]:
         """compare.md, compare.csv and compare_<scene>.png in ``folder`` (written atomically)."""
-        from mj_teleop.files import png_bytes
-        from mj_teleop.trajectory import atomic_write_bytes
+        from mj_teleop.files import atomic_write_bytes, png_bytes
 
         folder = Path(folder)
         written = []

@@ -1,4 +1,9 @@
-"""Bytes of the files the package writes, the same on every build where their content is.
+"""Writing the package's files: whole or not at all, and the same bytes on every build.
+
+``atomic_output`` / ``atomic_write_bytes`` / ``atomic_write_text``: every file
+the package writes goes through a temporary file beside it that is renamed
+into place, so a reader never sees half a file and an error or an interrupt
+leaves none behind.
 
 ``png_bytes``: a figure as a PNG whose bytes depend on its pixels only.  Agg
 draws the figure; the PNG is written here (IHDR, pHYs for the dpi, one IDAT,
@@ -13,13 +18,20 @@ Stdlib and numpy at import; matplotlib's Agg canvas only inside ``png_bytes``
 
 from __future__ import annotations
 
+import contextlib
+import io
+import os
+import secrets
 import struct
 import zlib
+from collections.abc import Iterator
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-__all__ = ["encode_png", "png_bytes"]
+__all__ = ["atomic_output", "atomic_write_bytes", "atomic_write_text", "encode_png",
+           "npz_bytes", "png_bytes"]
 
 #: zlib's level for the image data: the "Up"-filtered rows of a plot are mostly zeros.
 PNG_LEVEL = 6
@@ -71,3 +83,47 @@ def encode_png(pixels: np.ndarray, dpi: float | None = None) -> bytes:
 def _chunk(kind: bytes, data: bytes) -> bytes:
     return (struct.pack(">I", len(data)) + kind + data
             + struct.pack(">I", zlib.crc32(kind + data) & 0xFFFFFFFF))
+
+
+@contextlib.contextmanager
+def atomic_output(path: str | Path, suffix: str = ".tmp") -> Iterator[Path]:
+    """Yield a temporary path beside ``path``; on success rename it to ``path``.
+
+    On any error (an interrupt included) the temporary file is removed, so a
+    reader never sees a half-written output.  The file is created with mode
+    0666 and the kernel applies the umask (no process-wide ``os.umask`` call).
+    """
+    path = Path(path)
+    for _ in range(100):
+        tmp = path.parent / f".{path.name}.{secrets.token_hex(4)}{suffix}"
+        try:
+            os.close(os.open(tmp, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o666))
+            break
+        except FileExistsError:
+            continue
+    else:  # pragma: no cover - 100 collisions of 32 random bits
+        raise FileExistsError(f"cannot make a temporary file beside {path}")
+    try:
+        yield tmp
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+
+
+def atomic_write_bytes(path: Path, data: bytes) -> None:
+    """Write ``data`` to ``path`` via a temporary file in the same folder, then rename."""
+    with atomic_output(path) as tmp:
+        tmp.write_bytes(data)
+
+
+def atomic_write_text(path: Path, text: str) -> None:
+    """``atomic_write_bytes`` of ``text`` in UTF-8."""
+    atomic_write_bytes(path, text.encode("utf-8"))
+
+
+def npz_bytes(arrays: dict[str, np.ndarray]) -> bytes:
+    """``np.savez`` of ``arrays`` as bytes (uncompressed, no pickles)."""
+    buf = io.BytesIO()
+    np.savez(buf, **arrays)
+    return buf.getvalue()

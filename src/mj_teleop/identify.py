@@ -107,9 +107,8 @@ class Identification:
     def save(self, folder: str | Path) -> list[Path]:
         """Write identify.npz, identify.json (``summary``) and identify.png (``plot``)
         into ``folder``, each atomically; return their paths."""
-        from mj_teleop.analysis._io import npz_bytes, output_folder
-        from mj_teleop.files import png_bytes
-        from mj_teleop.trajectory import atomic_write_bytes, atomic_write_text
+        from mj_teleop.analysis._io import output_folder
+        from mj_teleop.files import atomic_write_bytes, atomic_write_text, npz_bytes, png_bytes
 
         out = output_folder(folder)
         paths = [out / "identify.npz", out / "identify.json", out / "identify.png"]

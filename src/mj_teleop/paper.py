@@ -345,9 +345,8 @@ def _save_analysis(an: Any, folder: Path) -> None:
     """hybrid.npz and stability.json, as ``analyze`` writes them (the figure is Fig. 5)."""
     import json
 
-    from mj_teleop.analysis._io import npz_bytes
+    from mj_teleop.files import atomic_write_bytes, atomic_write_text, npz_bytes
     from mj_teleop.runfolder import write_status
-    from mj_teleop.trajectory import atomic_write_bytes, atomic_write_text
 
     folder.mkdir(parents=True)
     atomic_write_bytes(folder / "hybrid.npz", npz_bytes(an.arrays()))
@@ -359,9 +358,8 @@ def _save_identification(ident: Any, folder: Path) -> None:
     """identify.npz and identify.json, as ``identify`` writes them (the figure is Fig. 6)."""
     import json
 
-    from mj_teleop.analysis._io import npz_bytes
+    from mj_teleop.files import atomic_write_bytes, atomic_write_text, npz_bytes
     from mj_teleop.runfolder import write_status
-    from mj_teleop.trajectory import atomic_write_bytes, atomic_write_text
 
     folder.mkdir(parents=True)
     atomic_write_bytes(folder / "identify.npz", npz_bytes(ident.arrays()))
@@ -959,8 +957,8 @@ def write_paper(out: str | Path, quick: bool = False,
     """Run the report's experiments and write ``out`` (replaced as a whole, with
     ``status.json``): REPORT.md, ``figures/``, ``runs/``.  ``progress(done, total)``
     is called after each task of ``plan(quick)``."""
+    from mj_teleop.files import atomic_write_bytes, atomic_write_text
     from mj_teleop.runfolder import OutputFolder, write_status
-    from mj_teleop.trajectory import atomic_write_bytes, atomic_write_text
 
     folder = OutputFolder(out, "paper")
     total = len(plan(quick))

@@ -29,8 +29,9 @@ from typing import Any
 
 import numpy as np
 
+from mj_teleop.files import atomic_write_bytes
 from mj_teleop.scene import Scene
-from mj_teleop.trajectory import Trajectory, atomic_write_bytes
+from mj_teleop.trajectory import Trajectory
 
 #: Size and resolution of ``plot.png``: 7.5 x 9 in at 120 dpi is 900 x 1080 pixels.
 FIGSIZE = (7.5, 9.0)

@@ -33,8 +33,9 @@ from pathlib import Path
 
 import numpy as np
 
+from mj_teleop.files import atomic_output
 from mj_teleop.scene import Scene
-from mj_teleop.trajectory import COLUMNS, Trajectory, atomic_output
+from mj_teleop.trajectory import COLUMNS, Trajectory
 
 TIMELINE = "sim_time"
 

@@ -55,9 +55,10 @@ import mujoco
 import numpy as np
 
 from mj_teleop.errors import RenderError, SceneError
+from mj_teleop.files import atomic_output
 from mj_teleop.plant import TIP_RADIUS, Plant
 from mj_teleop.scene import Scene
-from mj_teleop.trajectory import Trajectory, atomic_output
+from mj_teleop.trajectory import Trajectory
 
 #: Headless GL backends tried in order when ``MUJOCO_GL`` is unset, and how to install each.
 BACKENDS: tuple[str, ...] = ("egl", "osmesa")

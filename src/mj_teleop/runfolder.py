@@ -194,7 +194,7 @@ def write_status(folder: Path, command: str, status: str, message: str = "",
     """Write ``status.json`` (atomically); ``files`` defaults to what the folder holds;
     ``extra``: more fields (a sweep's ``sweep_toml_sha256``)."""
     from mj_teleop import __version__
-    from mj_teleop.trajectory import atomic_write_text
+    from mj_teleop.files import atomic_write_text
     from mj_teleop.versions import versions
 
     folder = Path(folder)
@@ -367,8 +367,8 @@ def write_run(folder: Path, scene: Any, traj: Any,
     import dataclasses
 
     from mj_teleop import metrics
+    from mj_teleop.files import atomic_write_text
     from mj_teleop.scene import to_toml
-    from mj_teleop.trajectory import atomic_write_text
 
     folder = Path(folder)
     captured, names = capture_files(folder, scene)
@@ -406,7 +406,7 @@ def capture_files(folder: Path, scene: Any) -> tuple[dict[str, tuple[str, str]],
     """Copy every file the scene reads into ``folder``; return ``to_toml``'s ``captured``
     (``{key: (copy's name, sha256)}``) and the names written."""
     from mj_teleop._text import MAX_TRACE_BYTES, read_user_file
-    from mj_teleop.trajectory import atomic_write_bytes
+    from mj_teleop.files import atomic_write_bytes
 
     captured: dict[str, tuple[str, str]] = {}
     names: list[str] = []

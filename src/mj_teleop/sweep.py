@@ -320,7 +320,7 @@ def write_point_run(folder: Path, scene: Scene, result: Mapping[str, Any]) -> Pa
     ``render``, ``plot`` and ``--rrd`` accept it like any other.
     """
     from mj_teleop import runfolder
-    from mj_teleop.trajectory import atomic_write_text
+    from mj_teleop.files import atomic_write_text
 
     # Whole or not at all, like any run folder: a full disk leaves no half-written point.
     with runfolder.OutputFolder(folder, "sweep", flag="") as tmp:
@@ -792,8 +792,7 @@ class SweepResult:
         if hue:
             ax.legend(fontsize="small")
         if path is not None:
-            from mj_teleop.files import png_bytes
-            from mj_teleop.trajectory import atomic_write_bytes
+            from mj_teleop.files import atomic_write_bytes, png_bytes
 
             atomic_write_bytes(Path(path), png_bytes(fig, dpi=120))
         return fig
@@ -826,8 +825,8 @@ def dataframe(columns: Sequence[str], rows: Sequence[Mapping[str, Any]]) -> Any:
 
 def write_tables(out: Path, scene: Scene, axes: Sequence[Axis], columns: Sequence[str],
                  rows: Sequence[Mapping[str, Any]], parquet: bool = True) -> list[Path]:
+    from mj_teleop.files import atomic_output, atomic_write_text
     from mj_teleop.runfolder import capture_files
-    from mj_teleop.trajectory import atomic_output, atomic_write_text
 
     atomic_write_text(out / "sweep.csv", csv_text(columns, rows))
     captured, _ = capture_files(out, scene)  # the folder re-runs the sweep on its own
@@ -941,7 +940,7 @@ def _sweep(scene: Scene, axes: Sequence[Axis], points: Sequence[Point], names: S
                                    sweep_toml_sha256=hashlib.sha256(
                                        (out_dir / "sweep.toml").read_bytes()).hexdigest())
         else:
-            from mj_teleop.trajectory import atomic_write_text
+            from mj_teleop.files import atomic_write_text
 
             atomic_write_text(out_dir / "sweep.csv", csv_text(columns, ordered()))
         last_write[0] = time.monotonic()

@@ -44,16 +44,15 @@ without them (by hand, or saved before they existed) has ``packets == {}``.
 
 from __future__ import annotations
 
-import contextlib
 import io
-import os
-import secrets
 import zipfile
-from collections.abc import Iterator, Mapping
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+
+from mj_teleop.files import atomic_write_bytes
 
 #: The columns every trajectory carries, in file order.
 COLUMNS: tuple[str, ...] = (
@@ -261,39 +260,3 @@ def _optional(module: str):
 
         raise DependencyNotInstalled(f"{module} is not installed; it comes with the export "
                                      "extra: pip install 'mj-teleop[export]'") from None
-
-
-@contextlib.contextmanager
-def atomic_output(path: str | Path, suffix: str = ".tmp") -> Iterator[Path]:
-    """Yield a temporary path beside ``path``; on success rename it to ``path``.
-
-    On any error (an interrupt included) the temporary file is removed, so a
-    reader never sees a half-written output.  The file is created with mode
-    0666 and the kernel applies the umask (no process-wide ``os.umask`` call).
-    """
-    path = Path(path)
-    for _ in range(100):
-        tmp = path.parent / f".{path.name}.{secrets.token_hex(4)}{suffix}"
-        try:
-            os.close(os.open(tmp, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o666))
-            break
-        except FileExistsError:
-            continue
-    else:  # pragma: no cover - 100 collisions of 32 random bits
-        raise FileExistsError(f"cannot make a temporary file beside {path}")
-    try:
-        yield tmp
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
-
-
-def atomic_write_bytes(path: Path, data: bytes) -> None:
-    """Write ``data`` to ``path`` via a temporary file in the same folder, then rename."""
-    with atomic_output(path) as tmp:
-        tmp.write_bytes(data)
-
-
-def atomic_write_text(path: Path, text: str) -> None:
-    atomic_write_bytes(path, text.encode("utf-8"))

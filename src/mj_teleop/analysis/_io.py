@@ -1,25 +1,16 @@
-"""Bytes of the analysis's npz files, its figures and output folders (the results' ``save``).
+"""The analysis results' figures and output folders (their ``save``).
 
-Stdlib and numpy at import; matplotlib only inside ``new_figure``.  PNGs are
-``mj_teleop.files.png_bytes``'s, at ``DPI``.
+Stdlib at import; matplotlib only inside ``new_figure``.  Files are written by
+``mj_teleop.files`` (atomic writes, PNGs at ``DPI``, npz bytes).
 """
 
 from __future__ import annotations
 
-import io
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 #: The resolution of the analysis's PNGs.
 DPI = 120
-
-
-def npz_bytes(arrays: dict[str, np.ndarray]) -> bytes:
-    buf = io.BytesIO()
-    np.savez(buf, **arrays)
-    return buf.getvalue()
 
 
 def new_figure(figsize: tuple[float, float]) -> Any:

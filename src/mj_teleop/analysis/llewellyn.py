@@ -179,8 +179,8 @@ class StabilityResult:
     def save(self, folder: str | Path) -> list[Path]:
         """Write ``hybrid.npz`` (``arrays``) and ``stability.json`` (``to_json_dict``)
         into ``folder``, each atomically; return their paths."""
-        from mj_teleop.analysis._io import npz_bytes, output_folder
-        from mj_teleop.trajectory import atomic_write_bytes, atomic_write_text
+        from mj_teleop.analysis._io import output_folder
+        from mj_teleop.files import atomic_write_bytes, atomic_write_text, npz_bytes
 
         out = output_folder(folder)
         paths = [out / "hybrid.npz", out / "stability.json"]

@@ -63,9 +63,8 @@ class StabilityMap:
 
     def save(self, folder: str | Path) -> list[Path]:
         """Write ``map.npz`` (``arrays``) and ``map.png`` (``plot``) into ``folder``."""
-        from mj_teleop.analysis._io import DPI, npz_bytes, output_folder
-        from mj_teleop.files import png_bytes
-        from mj_teleop.trajectory import atomic_write_bytes
+        from mj_teleop.analysis._io import DPI, output_folder
+        from mj_teleop.files import atomic_write_bytes, npz_bytes, png_bytes
 
         out = output_folder(folder)
         paths = [out / "map.npz", out / "map.png"]

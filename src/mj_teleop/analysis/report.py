@@ -117,9 +117,8 @@ class SceneAnalysis:
     def save(self, folder: str | Path) -> list[Path]:
         """Write hybrid.npz, stability.json, llewellyn.png (Fig. 5) and transparency.png
         into ``folder``, each atomically; return their paths."""
-        from mj_teleop.analysis._io import DPI, npz_bytes, output_folder
-        from mj_teleop.files import png_bytes
-        from mj_teleop.trajectory import atomic_write_bytes, atomic_write_text
+        from mj_teleop.analysis._io import DPI, output_folder
+        from mj_teleop.files import atomic_write_bytes, atomic_write_text, npz_bytes, png_bytes
 
         out = output_folder(folder)
         paths = [out / "hybrid.npz", out / "stability.json", out / "llewellyn.png",
