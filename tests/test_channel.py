@@ -1,6 +1,7 @@
 """The channel: section 2.2's constant delay x^T(t) = x(t - T), and the network of issue 10.
 
-The constant model against ``DelayLine`` and its definition; the receiver against a
+The constant model against a plain ring buffer (``DelayLine``, here) and its definition;
+the receiver against a
 plain loop; loss rates against binomial and Markov-chain intervals; jitter against
 its distribution (Kolmogorov-Smirnov); a hand-made trace against exact rational
 arithmetic, tick by tick; every scene key's error path.
@@ -22,10 +23,8 @@ from mj_teleop.channel import (
     TO_MASTER,
     TO_SLAVE,
     BernoulliLoss,
-    Channel,
     ConstantDelay,
     ConstantLink,
-    DelayLine,
     GilbertElliott,
     JitterDelay,
     Link,
@@ -39,29 +38,56 @@ from mj_teleop.errors import SceneError
 from mj_teleop.scene import load_scene, to_toml
 
 
+class DelayLine:
+    """The definition, plainly: a ring buffer of ``delay`` slots; ``transmit(s_k)``
+    returns ``s_{k - delay}`` (``initial`` before the first sample arrives)."""
+
+    def __init__(self, delay: int, initial):
+        self.delay, self._buf, self._i = delay, [initial] * delay, 0
+
+    def transmit(self, sample):
+        if self.delay == 0:
+            return sample
+        out, self._buf[self._i] = self._buf[self._i], sample
+        self._i = (self._i + 1) % self.delay
+        return out
+
+
 @pytest.mark.parametrize("delay", [0, 1, 7, 250])
-def test_delay_line_returns_the_sample_sent_delay_ticks_earlier(delay):
+def test_the_constant_link_returns_the_sample_sent_delay_ticks_earlier(delay):
     rng = np.random.default_rng(delay)
     sent = rng.normal(size=1000)
-    line = DelayLine(delay, initial=-99.0)
-    received = np.array([line.transmit(float(x)) for x in sent])
+    link = ConstantLink(delay, initial=-99.0)
+    received = np.array([link.transmit(float(x)) for x in sent])
     # Before the first sample arrives the receiver sees the initial state.
     assert np.all(received[:delay] == -99.0)
     np.testing.assert_array_equal(received[delay:], sent[: len(sent) - delay])
 
 
-def test_channel_directions_are_independent():
-    ch = Channel(3, 5, master0=(1.0, 0.0, 0.0), slave0=(2.0, 0.0, 0.0))
-    to_s = [ch.to_slave.transmit((float(k), 0.0, 0.0))[0] for k in range(10)]
-    to_m = [ch.to_master.transmit((float(-k), 0.0, 0.0))[0] for k in range(10)]
+def test_the_channels_directions_are_independent():
+    scene = load_scene("contact_wall", ["channel.T1=0.003", "channel.T2=0.005"])
+    to_slave, to_master = make_channel(scene, (1.0, 0.0, 0.0), (2.0, 0.0, 0.0))
+    to_s = [to_slave.transmit((float(k), 0.0, 0.0))[0] for k in range(10)]
+    to_m = [to_master.transmit((float(-k), 0.0, 0.0))[0] for k in range(10)]
     assert to_s == [1.0] * 3 + [float(k) for k in range(7)]
     assert to_m == [2.0] * 5 + [float(-k) for k in range(5)]
 
 
+def test_the_fifo_of_the_fast_loop_is_the_links_own():
+    link = ConstantLink(4, -1.0)
+    push, pop = link.fifo()
+    out = []
+    for k in range(10):
+        push(float(k))
+        out.append(pop())
+    assert out == [-1.0] * 4 + [float(k) for k in range(6)]
+    assert link.record(10).age[4:].tolist() == [4] * 6  # the record is known in closed form
+
+
 @pytest.mark.parametrize("bad", [-1, 1.5, True, "3"])
-def test_delay_line_refuses_a_delay_that_is_not_whole_ticks(bad):
+def test_the_constant_link_refuses_a_delay_that_is_not_whole_ticks(bad):
     with pytest.raises(ValueError, match="whole number of ticks"):
-        DelayLine(bad, initial=0.0)
+        ConstantLink(bad, initial=0.0)
 
 
 # ---------------------------------------------------------------------------
@@ -447,7 +473,7 @@ def test_channel_module_imports_numpy_and_the_standard_library_only():
                       node.module.split(".")[0])
     allowed = {"__future__", "csv", "difflib", "math", "collections", "dataclasses", "pathlib",
                "typing", "numpy", "mj_teleop.errors", "mj_teleop._resources", "mj_teleop._text",
-               "hashlib"}
+               "hashlib", "mj_teleop.ticks"}
     assert names <= allowed, names - allowed
 
 

@@ -2,11 +2,11 @@
 
     x_m^T(t) = x_m(t - T1),  x_s^T(t) = x_s(t - T2)      (and likewise for ẋ, f̂)
 
-``DelayLine`` (and ``Channel``, its two directions) delays whatever it carries
-by a whole number of ticks (the scene refuses delays that are not whole ticks,
-STYLE.md §3); before the first sample has crossed, the receiver sees the
-sender's initial state.  ``ConstantLink`` gives the same outputs and also says
-what it holds (send tick, age, fresh).
+``ConstantLink`` delays whatever it carries by a whole number of ticks (the
+scene refuses delays that are not whole ticks, STYLE.md §3); before the first
+sample has crossed, the receiver sees the sender's initial state.  It also
+says what the receiver holds (send tick, age, fresh), and its FIFO is the one
+the fast loop uses inline (``fifo``).
 
 ``Link`` is one direction of a network: the sender transmits every
 ``packet_period`` ticks; a delay model (``ConstantDelay``, ``JitterDelay``,
@@ -26,59 +26,13 @@ from collections import deque
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Generic, TypeVar
+from typing import Any
 
 import numpy as np
 
 from mj_teleop._text import MAX_TRACE_BYTES, csv_rows, is_number, read_user_file, row_excerpt
 from mj_teleop.errors import SceneError
-
-S = TypeVar("S")
-
-
-class DelayLine(Generic[S]):
-    """A FIFO of ``delay`` ticks: ``transmit(s_k)`` returns ``s_{k - delay}``.
-
-    Args:
-      delay: the delay in ticks, >= 0 (0: the receiver sees the sample at once).
-      initial: what the receiver sees before the first sample arrives.
-    """
-
-    __slots__ = ("delay", "_buf", "_i")
-
-    def __init__(self, delay: int, initial: S):
-        if not isinstance(delay, int) or isinstance(delay, bool) or delay < 0:
-            raise ValueError(f"delay must be a whole number of ticks >= 0, got {delay!r}")
-        self.delay = delay
-        self._buf: list[S] = [initial] * delay
-        self._i = 0
-
-    def transmit(self, sample: S) -> S:
-        """Send ``sample`` at this tick; return what arrives at this tick."""
-        if self.delay == 0:
-            return sample
-        i = self._i
-        out = self._buf[i]
-        self._buf[i] = sample
-        self._i = i + 1 if i + 1 < self.delay else 0
-        return out
-
-
-class Channel:
-    """The two directions of the teleoperation channel (Fig. 1).
-
-    master→slave carries (x_m, ẋ_m, f̂_h) delayed by T1 ticks;
-    slave→master carries (x_s, ẋ_s, f̂_e) delayed by T2 ticks.
-    """
-
-    __slots__ = ("to_slave", "to_master")
-
-    def __init__(self, T1_ticks: int, T2_ticks: int,
-                 master0: tuple[float, float, float] = (0.0, 0.0, 0.0),
-                 slave0: tuple[float, float, float] = (0.0, 0.0, 0.0)):
-        self.to_slave: DelayLine[tuple[float, float, float]] = DelayLine(T1_ticks, master0)
-        self.to_master: DelayLine[tuple[float, float, float]] = DelayLine(T2_ticks, slave0)
-
+from mj_teleop.ticks import TICK_TOL
 
 # ---------------------------------------------------------------------------
 # A network between master and slave (issue 10): varying delay, loss, a packet
@@ -125,7 +79,6 @@ _STREAM_TAG = 10  # issue 10: keeps these streams apart from other users of sim.
 _BATCH = 4096  # random numbers drawn per refill (fixed: outputs do not depend on it)
 _BLOCK = 4096  # receiver ticks computed at once
 _NEVER = np.iinfo(np.int64).max // 4  # a run length that never ends (p = 0 or r = 0)
-_TOL = 1e-9
 
 
 def delay_ticks(delay_s: np.ndarray | float, dt: float) -> np.ndarray:
@@ -135,7 +88,7 @@ def delay_ticks(delay_s: np.ndarray | float, dt: float) -> np.ndarray:
     """
     x = np.asarray(delay_s, dtype=float) / dt
     x = np.minimum(np.where(np.isnan(x), np.inf, x), float(_NEVER))
-    return np.ceil(x - _TOL * np.maximum(1.0, np.abs(x))).astype(np.int64)
+    return np.ceil(x - TICK_TOL * np.maximum(1.0, np.abs(x))).astype(np.int64)
 
 
 class _Stream:
@@ -225,7 +178,7 @@ class TraceDelay:
         d = np.asarray(delays, dtype=float)
         self._lost = np.isnan(d)
         self._ticks = np.where(self._lost, 0, delay_ticks(np.where(self._lost, 0.0, d), dt))
-        self.horizon = int(np.floor(self._row_ticks[-1] + _TOL * max(1.0, self._row_ticks[-1])))
+        self.horizon = int(np.floor(self._row_ticks[-1] + TICK_TOL * max(1.0, self._row_ticks[-1])))
         self.horizon += 1
 
     def rows(self, send: np.ndarray) -> np.ndarray:
@@ -234,7 +187,7 @@ class TraceDelay:
             raise ValueError(f"the delay trace covers ticks 0..{self.horizon - 1}; "
                              f"a packet sent at tick {int(send[-1])} is past its end")
         x = send.astype(float)
-        return np.searchsorted(self._row_ticks, x + _TOL * np.maximum(1.0, x), side="right") - 1
+        return np.searchsorted(self._row_ticks, x + TICK_TOL * np.maximum(1.0, x), side="right") - 1
 
     def arrivals(self, send: np.ndarray) -> np.ndarray:
         i = self.rows(send)
@@ -372,11 +325,8 @@ def _record(n: int, send_tick: np.ndarray, psend: np.ndarray, parr: np.ndarray) 
 
 
 class ConstantLink:
-    """The constant channel: ``DelayLine``'s outputs, with the receiver's bookkeeping.
-
-    ``transmit(s_k)`` returns ``s_{k - T}`` (``initial`` for k < T), a deque as
-    fast as ``DelayLine``'s ring buffer.
-    """
+    """The constant channel, section 2.2: ``transmit(s_k)`` returns ``s_{k - T}``
+    (``initial`` for k < T), with the receiver's bookkeeping (send tick, age, fresh)."""
 
     __slots__ = ("T", "_buf", "_k")
 
@@ -393,6 +343,12 @@ class ConstantLink:
         buf = self._buf
         buf.append(sample)
         return buf.popleft()
+
+    def fifo(self) -> tuple[Callable[[Any], None], Callable[[], Any]]:
+        """``(push, pop)``, the FIFO ``transmit`` uses, for a loop that pushes the tick's
+        sample and pops what arrives itself (``simulate.run``'s fast path).  The link's
+        own tick count is then not advanced: ``record(n)`` takes the ticks run."""
+        return self._buf.append, self._buf.popleft
 
     @property
     def send_tick(self) -> int:
@@ -689,7 +645,7 @@ def validate_channel(scene: Any, src: str) -> None:
             path = trace_path(get("trace"), scene.path)
             t, _ = load_delay_trace(path, f"{src}: channel.trace", get("trace_sha256"))
             span, need = float(t[-1] - t[0]), (sim.n_steps - 1) * sim.tick
-            if span < need - _TOL * max(1.0, need):
+            if span < need - TICK_TOL * max(1.0, need):
                 raise SceneError(
                     f"{src}: channel.trace = {str(path)!r}: the trace covers {span:g} s of send "
                     f"times, the run sends until {need:g} s (sim.duration = {sim.duration:g}); "

@@ -103,6 +103,7 @@ import math
 
 import numpy as np
 
+from mj_teleop import channel
 from mj_teleop.channel import LOST, STALE, loss_bursts
 from mj_teleop.trajectory import Trajectory
 
@@ -247,7 +248,7 @@ def _settling(traj: Trajectory) -> dict[str, float | bool | None]:
 
 
 #: The channel's directions, as the trajectory names them (master→slave, slave→master).
-DIRECTIONS = ("m2s", "s2m")
+DIRECTIONS = tuple(channel.DIRECTIONS.values())
 
 
 def channel_metrics(traj: Trajectory) -> dict[str, float | None]:

@@ -40,6 +40,7 @@ from mj_teleop._text import (
 from mj_teleop.channel import MAX_DELAY, PACKET_BYTES
 from mj_teleop.controllers.smc import theta_problem
 from mj_teleop.errors import SceneError
+from mj_teleop.ticks import is_whole, to_ticks
 
 # ---------------------------------------------------------------------------
 # The dataclasses
@@ -75,12 +76,12 @@ class SimConfig:
     @property
     def substeps(self) -> int:
         """MuJoCo steps per control tick (``tick / dt``, exact)."""
-        return int(round(self.tick / self.dt)) if self.control_dt > 0 else 1
+        return to_ticks(self.tick, self.dt) if self.control_dt > 0 else 1
 
     @property
     def n_steps(self) -> int:
         """Number of control ticks in the run (``duration / tick``, exact)."""
-        return int(round(self.duration / self.tick))
+        return to_ticks(self.duration, self.tick)
 
     @property
     def n_logged(self) -> int:
@@ -254,11 +255,11 @@ class Scene:
     # Ticks, computed once (STYLE.md §3).
     @property
     def T1_ticks(self) -> int:
-        return _ticks(self.channel.T1, self.sim.tick)
+        return to_ticks(self.channel.T1, self.sim.tick)
 
     @property
     def T2_ticks(self) -> int:
-        return _ticks(self.channel.T2, self.sim.tick)
+        return to_ticks(self.channel.T2, self.sim.tick)
 
     @property
     def nominal(self) -> NominalConfig:
@@ -345,10 +346,6 @@ SECTIONS: dict[str, type] = {
 
 HUMAN_KINDS = ("force", "impedance")
 PROFILES = ("constant", "step", "ramp", "sine", "multisine", "chirp", "trace")
-
-
-def _ticks(seconds: float, dt: float) -> int:
-    return int(round(seconds / dt))
 
 
 def file_sha256(path: Path, key: str) -> str:
@@ -724,7 +721,7 @@ def _validate(scene: Scene, src: str) -> None:
             what = "a delay " if sec == "channel" else ""
             lower = "must be >= 0" if lo == 0 else f"must be > 0 (at least {lo:g})"
             raise bad(where, value, f"{what}{lower} and at most {hi:g} {unit}")
-    if s.control_dt != 0 and not (s.control_dt >= s.dt and _whole(s.control_dt, s.dt)
+    if s.control_dt != 0 and not (s.control_dt >= s.dt and is_whole(s.control_dt, s.dt)
                                   and s.control_dt <= BOUNDS["sim.dt"][1]):
         raise bad("sim.control_dt", s.control_dt,
                   f"must be 0 (the control tick is sim.dt) or a whole multiple of sim.dt = "
@@ -734,7 +731,7 @@ def _validate(scene: Scene, src: str) -> None:
     unit = "dt" if s.control_dt == 0 else "control ticks"
     if s.duration <= 0:
         raise bad("sim.duration", s.duration, "must be > 0 (seconds)")
-    if not _whole(s.duration, tick):
+    if not is_whole(s.duration, tick):
         raise bad("sim.duration", s.duration,
                   f"must be a whole number of {tname} = {tick} "
                   f"(it is {s.duration / tick:.6g} {unit})")
@@ -750,7 +747,7 @@ def _validate(scene: Scene, src: str) -> None:
                   f"the trajectory would take {need / 2**30:.3g} GiB ({s.n_logged} kept ticks x "
                   f"{need // s.n_logged} bytes), more than half this machine's memory "
                   f"({budget / 2**30:.3g} GiB); set sim.log_every >= {fit} or shorten the run")
-    in_flight = sum(_ticks(getattr(ch, k), tick) for k in ("T1", "T2"))  # the FIFOs' slots
+    in_flight = sum(to_ticks(getattr(ch, k), tick) for k in ("T1", "T2"))  # the FIFOs' slots
     if need + in_flight * PACKET_BYTES > budget:
         key = "T1" if ch.T1 >= ch.T2 else "T2"
         raise bad(f"channel.{key}", getattr(ch, key),
@@ -760,7 +757,7 @@ def _validate(scene: Scene, src: str) -> None:
                   f"the trajectory; use a longer {tname} or a shorter delay")
     for key in ("T1", "T2"):
         value = getattr(ch, key)
-        if not _whole(value, tick):
+        if not is_whole(value, tick):
             raise bad(f"channel.{key}", value,
                       f"must be a whole number of {tname} = {tick} "
                       f"(it is {value / tick:.6g} {unit}; delays are never rounded)")
@@ -908,11 +905,6 @@ def load_trace(path: Path, source: str = "",
         bad = int(np.argmax(np.diff(t_arr) <= 0)) + 2
         raise SceneError(f"{where}: times must increase strictly (row {bad} does not)")
     return t_arr, np.asarray(vs)
-
-
-def _whole(value: float, dt: float) -> bool:
-    n = value / dt
-    return abs(n - round(n)) <= 1e-9 * max(1.0, abs(n))
 
 
 # ---------------------------------------------------------------------------

@@ -52,7 +52,6 @@ import functools
 import math
 import operator
 import re
-from collections import deque
 from collections.abc import Callable, Iterator
 from typing import Any
 
@@ -60,7 +59,7 @@ import mujoco
 import numpy as np
 
 from mj_teleop._text import excerpt
-from mj_teleop.channel import ConstantLink, make_channel, packet_fates
+from mj_teleop.channel import DIRECTIONS, ConstantLink, make_channel, packet_fates
 from mj_teleop.controllers import make_controllers
 from mj_teleop.controllers.base import MASTER, SLAVE, check_controllers
 from mj_teleop.errors import ArgumentError, DivergenceError, SceneError
@@ -177,11 +176,11 @@ def run(scene: Scene, progress: Callable[[int, int], None] | None = None,
     init_s = con_s.initial_packet(float(qpos[qs]), float(qvel[ds]))
     link_s, link_m = make_channel(scene, init_m, init_s)
     tx_s, tx_m = link_s.transmit, link_m.transmit
-    # Two constant delays (the paper's channel) run inline: the same FIFO as
-    # ConstantLink.transmit, a packet pushed at tick k popped at tick k + T.
+    # Two constant delays (the paper's channel) run inline: the links' own FIFOs, a
+    # packet pushed at tick k popped at tick k + T, without a method call per tick.
     inline = isinstance(link_s, ConstantLink) and isinstance(link_m, ConstantLink)
-    line_s, line_m = deque([init_m] * scene.T1_ticks), deque([init_s] * scene.T2_ticks)
-    push_s, pop_s, push_m, pop_m = line_s.append, line_s.popleft, line_m.append, line_m.popleft
+    if inline:
+        (push_s, pop_s), (push_m, pop_m) = link_s.fifo(), link_m.fifo()
     ix_m, iv_m, if_m = _received_fields(con_m)
     ix_s, iv_s, if_s = _received_fields(con_s)
     send_m, send_s = con_m.send, con_s.send
@@ -315,7 +314,7 @@ def channel_columns(links: tuple, ticks: int, every: int, dt: float
     packets: each sent before tick ``ticks``, its send tick and ``packet_fates``.
     """
     cols, packets = {}, {}
-    for d, link in zip(("m2s", "s2m"), links, strict=True):
+    for d, link in zip(DIRECTIONS.values(), links, strict=True):
         rec = link.record(ticks)
         cols[f"delay_{d}"] = rec.age[::every] * dt
         cols[f"fresh_{d}"] = rec.fresh[::every].astype(bool)
@@ -494,14 +493,14 @@ def reference_run(scene: Scene, controllers: tuple | None = None) -> Trajectory:
                      "s_m": s_m, "s_s": s_s, "wall_x": wall_x,
                      "contact": f_e != 0.0, "channel_energy": -work})
         # What the channel did at this tick: the age of each held sample, whether it is new.
-        rows[-1].update({"delay_m2s": to_slave.age * dt, "delay_s2m": to_master.age * dt,
-                         "fresh_m2s": to_slave.fresh, "fresh_s2m": to_master.fresh})
+        for d, link in zip(DIRECTIONS.values(), (to_slave, to_master), strict=True):
+            rows[-1].update({f"delay_{d}": link.age * dt, f"fresh_{d}": link.fresh})
     columns = {"t": np.arange(n) * dt}
     for name in COLUMNS[1:]:
         columns[name] = np.array([row[name] for row in rows],
                                  dtype=bool if name in BOOL_COLUMNS else float)
     packets = {}
-    for d, link in (("m2s", to_slave), ("s2m", to_master)):
+    for d, link in zip(DIRECTIONS.values(), (to_slave, to_master), strict=True):
         rec = link.record()
         packets[f"packet_send_{d}"] = rec.packet_send.astype(np.int64)
         packets[f"packet_fate_{d}"] = packet_fates(rec)

@@ -52,21 +52,22 @@ from pathlib import Path
 
 import numpy as np
 
+from mj_teleop.channel import DIRECTIONS
 from mj_teleop.files import atomic_write_bytes
 
+_D = tuple(DIRECTIONS.values())  # ("m2s", "s2m")
+#: The columns the channel's links give (computed from their records, not per tick).
+CHANNEL_COLUMNS: tuple[str, ...] = (*(f"delay_{d}" for d in _D), *(f"fresh_{d}" for d in _D))
 #: The columns every trajectory carries, in file order.
 COLUMNS: tuple[str, ...] = (
     "t", "x_m", "x_s", "v_m", "v_s", "x_m_T", "x_s_T", "v_m_T", "v_s_T", "u_m", "u_s",
     "f_h", "f_h_hat", "f_e", "f_e_hat", "f_h_hat_T", "f_e_hat_T", "s_m", "s_s", "wall_x",
-    "contact", "channel_energy", "delay_m2s", "delay_s2m", "fresh_m2s", "fresh_s2m",
+    "contact", "channel_energy", *CHANNEL_COLUMNS,
 )
-#: The columns the channel's links give (computed from their records, not per tick).
-CHANNEL_COLUMNS: tuple[str, ...] = ("delay_m2s", "delay_s2m", "fresh_m2s", "fresh_s2m")
 #: The boolean columns.
-BOOL_COLUMNS: tuple[str, ...] = ("contact", "fresh_m2s", "fresh_s2m")
+BOOL_COLUMNS: tuple[str, ...] = ("contact", *(f"fresh_{d}" for d in _D))
 #: The per-packet arrays (``Trajectory.packets``), per direction.
-PACKET_ARRAYS: tuple[str, ...] = ("packet_send_m2s", "packet_fate_m2s",
-                                  "packet_send_s2m", "packet_fate_s2m")
+PACKET_ARRAYS: tuple[str, ...] = tuple(f"packet_{a}_{d}" for d in _D for a in ("send", "fate"))
 #: ``packet_fate_<d>`` codes.
 PACKET_FATES: tuple[str, ...] = ("used", "lost", "stale", "late")
 
@@ -242,7 +243,7 @@ class Trajectory:
             if arr.ndim != 1 or not np.issubdtype(arr.dtype, np.integer):
                 raise RunFolderError(f"{path}: {k} has dtype {arr.dtype} and shape "
                                      f"{arr.shape}; expected one row of integers")
-        for d in ("m2s", "s2m"):
+        for d in _D:
             if packets and len(packets[f"packet_send_{d}"]) != len(packets[f"packet_fate_{d}"]):
                 raise RunFolderError(f"{path}: packet_send_{d} and packet_fate_{d} differ "
                                      "in length")

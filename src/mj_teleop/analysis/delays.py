@@ -29,6 +29,7 @@ import numpy as np
 from scipy.special import erfinv, gammaincinv
 
 from mj_teleop.errors import SceneError
+from mj_teleop.ticks import TICK_TOL
 
 #: The delays ``analysis_delays`` can take.
 DELAY_CHOICES = ("nominal", "mean", "max")
@@ -86,7 +87,6 @@ def analysis_delay(scene: Any, direction: int, choice: str) -> float:
     """
     from mj_teleop.channel import (
         _DIR_NAME,
-        _TOL,
         TO_SLAVE,
         link_value,
         load_delay_trace,
@@ -121,7 +121,7 @@ def analysis_delay(scene: Any, direction: int, choice: str) -> float:
                                           else MAX_QUANTILE) + hold
     t, d = load_delay_trace(trace_path(get("trace"), scene.path), sha256=get("trace_sha256"))
     run_end = (scene.sim.n_steps - 1) * dt
-    used = (t - t[0] <= run_end * (1 + _TOL)) & ~np.isnan(d)
+    used = (t - t[0] <= run_end * (1 + TICK_TOL)) & ~np.isnan(d)
     if not used.any():
         raise SceneError(f"channel.trace = {get('trace')!r}: every row the run replays is "
                          "lost; no delay to analyse (use --delay nominal)")
