@@ -425,7 +425,8 @@ def test_analysis_modules_import_numpy_scipy_only(module):
                    "numbers", "pathlib", "typing", "numpy", "scipy", "mj_teleop"}, top
     own = {n for n in names if n.startswith("mj_teleop")}
     # The architectures' linear models live beside their laws (controllers/), pure too.
-    pure = ("mj_teleop.scene", "mj_teleop.errors", "mj_teleop.controllers",
+    pure = ("mj_teleop.scene", "mj_teleop.errors", "mj_teleop.ticks", "mj_teleop.budget",
+            "mj_teleop.controllers",
             "mj_teleop.controllers.smc", "mj_teleop.controllers.pd", "mj_teleop.controllers.linear")
     assert all(n.startswith("mj_teleop.analysis") or n in pure for n in own), own
 

@@ -104,13 +104,10 @@ def parse_kinds(text: str | Sequence[str]) -> list[tuple[str, str, tuple[str, ..
 
 def run_one(scene: Scene) -> tuple[Trajectory, str]:
     """One run: (trajectory, "ok"), or the kept part and "diverged: <message>"."""
-    from mj_teleop import simulate
-    from mj_teleop.errors import DivergenceError
+    from mj_teleop.simulate import run_or_diverged
 
-    try:
-        return simulate.run(scene), "ok"
-    except DivergenceError as exc:
-        return exc.trajectory, f"diverged: {exc}"
+    traj, exc = run_or_diverged(scene)
+    return traj, "ok" if exc is None else f"diverged: {exc}"
 
 
 @dataclass(frozen=True)

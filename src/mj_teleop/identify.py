@@ -34,10 +34,11 @@ from scipy import signal
 from mj_teleop import simulate
 from mj_teleop.analysis import TwoPortParams, hybrid_matrix, params_from_scene
 from mj_teleop.analysis.twoport import nyquist_rate
+from mj_teleop.budget import memory_budget
 from mj_teleop.controllers import get_spec
 from mj_teleop.errors import SceneError
 from mj_teleop.operator import profile_values
-from mj_teleop.scene import Scene, memory_budget, trajectory_bytes
+from mj_teleop.scene import Scene, trajectory_bytes
 
 #: ``Identification.model`` of an architecture that has no linear model.
 NO_MODEL = "none"
@@ -221,7 +222,7 @@ def multisine_lines(w_min: float, w_max: float, n_lines: int,
 
 
 def check_size(scene: Scene, period: float, periods: int, lines: int) -> None:
-    """Refuse experiments whose runs would not fit in ``scene.memory_budget()``.
+    """Refuse experiments whose runs would not fit in ``budget.memory_budget()``.
 
     A run keeps its trajectory (``scene.trajectory_bytes``) and the multisine is
     synthesised as a ticks x lines array (and its sine), 16 bytes a tick and line.

@@ -37,6 +37,7 @@ from mj_teleop._text import (
     read_user_file,
     row_excerpt,
 )
+from mj_teleop.budget import memory_budget
 from mj_teleop.channel import MAX_DELAY, PACKET_BYTES
 from mj_teleop.controllers.smc import theta_problem
 from mj_teleop.errors import SceneError
@@ -680,14 +681,6 @@ BOUNDS: dict[str, tuple[float, float, str]] = {
     "wall.stiffness": (1e-9, 1e9, "N/m"), "wall.damping": (0.0, 1e9, "N*s/m"),
     "wall.mass": (1e-6, 1e3, "kg"),
 }
-
-#: The largest trajectory a run may keep in memory: half of this machine's RAM.
-def memory_budget() -> int:
-    try:
-        return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES") // 2
-    except (ValueError, OSError, AttributeError):  # pragma: no cover - not POSIX
-        return 8 << 30
-
 
 def trajectory_bytes(sim: SimConfig) -> int:
     """The memory a run's trajectory takes (bytes): ``n_logged`` x its columns x 8 bytes.

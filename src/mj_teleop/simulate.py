@@ -281,6 +281,16 @@ def run(scene: Scene, progress: Callable[[int, int], None] | None = None,
     return log.trajectory(complete=True, ticks=n)
 
 
+def run_or_diverged(scene: Scene) -> tuple[Trajectory, DivergenceError | None]:
+    """``run``, with a divergence returned instead of raised: ``(trajectory, None)``, or
+    the trajectory up to the bad tick and the ``DivergenceError`` (what a sweep's point
+    and a comparison's cell record)."""
+    try:
+        return run(scene), None
+    except DivergenceError as exc:
+        return exc.trajectory, exc
+
+
 def _substeps(m, d, sub: int, v_m: float, v_s: float, ids: tuple, b2: tuple
               ) -> tuple[float, float, float, float, float, float]:
     """``sub`` MuJoCo steps with ctrl and the bias held; the mean over them of each

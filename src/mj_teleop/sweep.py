@@ -53,7 +53,6 @@ from mj_teleop._text import excerpt
 from mj_teleop.errors import (
     ArgumentError,
     DependencyNotInstalled,
-    DivergenceError,
     OutputError,
     SceneError,
 )
@@ -299,14 +298,13 @@ def run_point(scene: Scene, keep_trajectory: bool = False) -> dict[str, Any]:
     out: dict[str, Any] = {"status": "ok", "error": None, "diverged_at": None,
                            "metrics": None, "trajectory": None}
     try:
-        traj = simulate.run(scene)
-        out["metrics"] = metrics.compute(traj)
+        traj, exc = simulate.run_or_diverged(scene)
+        if exc is None:
+            out["metrics"] = metrics.compute(traj)
+        else:
+            out.update(status="diverged", error=str(exc), diverged_at=float(exc.time))
         if keep_trajectory:
             out["trajectory"] = traj
-    except DivergenceError as exc:
-        out.update(status="diverged", error=str(exc), diverged_at=float(exc.time))
-        if keep_trajectory:
-            out["trajectory"] = exc.trajectory
     except Exception as exc:  # a sweep reports a failed point as a row, never crashes
         out.update(status="error", error=f"{type(exc).__name__}: {exc}")
     out["wall_time"] = time.perf_counter() - t0

@@ -42,7 +42,7 @@ from mj_teleop.analysis.llewellyn import (
 )
 from mj_teleop.analysis.maps import StabilityMap, stability_map
 from mj_teleop.analysis.models import LINEAR_MODELS, linear_model, register_linear_model
-from mj_teleop.analysis.report import SceneAnalysis, analyze_scene
+from mj_teleop.analysis.report import SceneAnalysis, analyze_scene, check_analysis_size
 from mj_teleop.analysis.roots import (
     QuasiPolynomial,
     count_rhp_roots,
@@ -75,6 +75,7 @@ from mj_teleop.analysis.twoport import (
 __all__ = [
     "INPUTS", "LINEAR_MODELS", "MODELS", "OUTPUTS", "TOL",
     "Pole", "QuasiPolynomial", "RationalHybrid", "SceneAnalysis", "StabilityMap",
+    "check_analysis_size",
     "StabilityResult", "TerminatedLoop", "TwoPortParams",
     "analyze_scene", "analyze_stability", "appendix_hybrid", "characteristic_quasi_polynomial",
     "closed_form_hybrid", "combined_stable", "count_rhp_roots", "frequency_grid",

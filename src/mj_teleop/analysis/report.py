@@ -28,6 +28,8 @@ from mj_teleop.analysis.llewellyn import (
 )
 from mj_teleop.analysis.terminated import TerminatedLoop, combined_stable, scene_terminated_loops
 from mj_teleop.analysis.twoport import TwoPortParams, params_from_scene
+from mj_teleop.budget import memory_budget
+from mj_teleop.errors import SceneError
 from mj_teleop.scene import Scene
 
 
@@ -202,3 +204,35 @@ def analyze_scene(scene: Scene, w: np.ndarray, model: str | None = None,
                          z_t_wall=transmitted_impedance(res.h, z_e),
                          terminated=scene_terminated_loops(scene, model, delays),
                          delay=delay, varying=channel_varies(scene))
+
+
+#: Memory of an analysis per frequency (bytes).  tracemalloc measures a peak of
+#: 1.2 KiB a frequency at 2·10^5 points (contact_wall, smc_boundary, with the
+#: figures); it does not see Agg's own C++ buffers, so the estimate takes 4 KiB.
+BYTES_PER_POINT = 4096
+#: A map keeps five (ny, nx) arrays: two bool, three float64.
+BYTES_PER_MAP_CELL = 26
+
+def check_analysis_size(points: int, map_points: int | None = None) -> None:
+    """Refuse a grid of ``points`` frequencies (and a ``map_points`` x ``map_points`` map)
+    whose analysis would not fit in ``memory_budget()``, with the estimate.
+
+    Raises:
+      SceneError: naming ``points`` or ``map_points``, the estimate and what fits.
+    """
+    budget = memory_budget()
+    need = points * BYTES_PER_POINT
+    if need > budget:
+        raise SceneError(
+            f"points = {points}: the analysis would hold about {need / 2**30:.3g} GiB "
+            f"({BYTES_PER_POINT} bytes a frequency), more than the {budget / 2**30:.3g} GiB "
+            f"budget (half this machine's memory); use points <= {budget // BYTES_PER_POINT}")
+    if map_points is not None:
+        cells = map_points ** 2
+        need = cells * BYTES_PER_MAP_CELL + points * BYTES_PER_POINT
+        if need > budget:
+            limit = int(((budget - points * BYTES_PER_POINT) / BYTES_PER_MAP_CELL) ** 0.5)
+            raise SceneError(
+                f"map_points = {map_points}: a {map_points} x {map_points} map would hold "
+                f"about {need / 2**30:.3g} GiB, more than the {budget / 2**30:.3g} GiB budget "
+                f"(half this machine's memory); use map_points <= {limit}")

@@ -25,11 +25,9 @@ Map keys are any numeric ``plant.*``, ``channel.*``, ``controller.*`` or
 The analysis is continuous-time, so map values bypass the scene's
 whole-multiple-of-``dt`` rule for delays (a ``--set`` delay is still checked).
 
-Size: the analysis holds about ``BYTES_PER_POINT`` bytes per frequency
-(four results, the files' arrays and the figures' curves) and a map about
-``BYTES_PER_MAP_CELL`` per grid cell; a request above
-``scene.memory_budget()`` (half this machine's memory, the budget a run
-has) is refused with the estimate before anything is computed.
+Size: ``analysis.check_analysis_size`` refuses, with the estimate and before
+anything is computed, a grid or map above ``budget.memory_budget()`` (half
+this machine's memory, the budget a run has).
 """
 
 from __future__ import annotations
@@ -43,29 +41,23 @@ from mj_teleop.analysis import (
     LINEAR_MODELS,
     SceneAnalysis,
     analyze_scene,
+    check_analysis_size,
     frequency_grid,
     stability_map,
 )
 from mj_teleop.analysis.delays import DELAY_CHOICES, MAX_QUANTILE
 from mj_teleop.controllers import get_spec
 from mj_teleop.errors import SceneError, renamed_parameters
-from mj_teleop.scene import check_map_axis, load_scene, memory_budget
+from mj_teleop.scene import check_map_axis, load_scene
 
 DEFAULT_BAND = (1e-3, 1e3)
 PAPER_BAND = (1e-3, 0.5)  # Fig. 6: 0 < ω ≤ 0.5 rad/s, from 1e-3 on a log grid
 DEFAULT_POINTS = 2000
 MAP_DEFAULTS = ("controller.theta", (0.0, 0.95), "channel.T", (0.0, 1.0), 20)
 
-#: Memory of ``analyze`` per frequency (bytes).  tracemalloc measures a peak of
-#: 1.2 KiB a frequency at 2·10^5 points (contact_wall, smc_boundary, with the
-#: figures); it does not see Agg's own C++ buffers, so the estimate takes 4 KiB.
-BYTES_PER_POINT = 4096
-#: A map keeps five (ny, nx) arrays: two bool, three float64.
-BYTES_PER_MAP_CELL = 26
-
 #: The library's parameter names as this command's flags.
 FLAGS = {"w_min": "--w-min", "w_max": "--w-max", "points": "--points",
-         "x_key": "--map-x", "y_key": "--map-y"}
+         "map_points": "--map-points", "x_key": "--map-x", "y_key": "--map-y"}
 
 
 def add_analyze_parser(subparsers: Any) -> argparse.ArgumentParser:
@@ -121,26 +113,6 @@ def resolve_band(args: argparse.Namespace) -> tuple[float, float]:
     return w_min, w_max
 
 
-def check_size(points: int, map_points: int | None = None) -> None:
-    """Refuse a grid whose analysis would not fit in ``memory_budget()``, with the estimate."""
-    budget = memory_budget()
-    need = points * BYTES_PER_POINT
-    if need > budget:
-        raise SceneError(
-            f"--points = {points}: the analysis would hold about {need / 2**30:.3g} GiB "
-            f"({BYTES_PER_POINT} bytes a frequency), more than the {budget / 2**30:.3g} GiB "
-            f"budget (half this machine's memory); use --points <= {budget // BYTES_PER_POINT}")
-    if map_points is not None:
-        cells = map_points ** 2
-        need = cells * BYTES_PER_MAP_CELL + points * BYTES_PER_POINT
-        if need > budget:
-            limit = int(((budget - points * BYTES_PER_POINT) / BYTES_PER_MAP_CELL) ** 0.5)
-            raise SceneError(
-                f"--map-points = {map_points}: a {map_points} x {map_points} map would hold "
-                f"about {need / 2**30:.3g} GiB, more than the {budget / 2**30:.3g} GiB budget "
-                f"(half this machine's memory); use --map-points <= {limit}")
-
-
 def _map_axis(args: argparse.Namespace, axis: str) -> tuple[str, np.ndarray]:
     key = getattr(args, f"map_{axis}")
     a, b = getattr(args, f"map_{axis}_range")
@@ -164,7 +136,8 @@ def analyze_main(args: argparse.Namespace) -> int:
         raise SceneError(f"controller.kind = {model!r}: this architecture has no linear model "
                          f"for the analysis; give --model one of {', '.join(LINEAR_MODELS)} "
                          "(mj-teleop identify still measures its hybrid matrix)")
-    check_size(args.points, args.map_points if args.map else None)  # before any allocation
+    with renamed_parameters(FLAGS):  # before any allocation
+        check_analysis_size(args.points, args.map_points if args.map else None)
     with renamed_parameters(FLAGS):
         w = frequency_grid(*resolve_band(args), args.points, dt=scene.sim.tick,
                            dt_name=scene.sim.tick_key)
