@@ -161,7 +161,7 @@ def test_unwritable_video_path_exits_2_and_writes_nothing(tmp_path, capsys):
 
 
 def test_no_gl_backend_exits_2_with_the_install_command(tmp_path, capsys, monkeypatch):
-    monkeypatch.setattr(render, "_backend", None)
+    monkeypatch.setattr(render.gl, "_backend", None)
     monkeypatch.setenv("MUJOCO_GL", "osmesa")  # not installed here
     # Keep PyOpenGL on EGL for the rest of the session: mujoco.osmesa then refuses at once.
     monkeypatch.setenv("PYOPENGL_PLATFORM", os.environ.get("PYOPENGL_PLATFORM", "egl"))

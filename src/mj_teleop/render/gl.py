@@ -1,0 +1,79 @@
+"""The headless OpenGL context, and the model's cameras and offscreen buffer size.
+
+``import mujoco`` reads ``MUJOCO_GL`` once and picks its backend then (glfw
+when unset, which needs a display), and this package imports mujoco long
+before a video is asked for.  So the context is made here, from
+``mujoco.egl`` or ``mujoco.osmesa`` directly (``gl_backend``), probed once a
+process and never by writing the environment.
+"""
+
+from __future__ import annotations
+
+import importlib
+import os
+from collections.abc import Callable
+
+import mujoco
+
+from mj_teleop.errors import RenderError
+
+__all__ = ["BACKENDS", "INSTALL_HINT", "gl_backend", "model_limits"]
+
+#: Headless GL backends tried in order when ``MUJOCO_GL`` is unset, and how to install each.
+BACKENDS: tuple[str, ...] = ("egl", "osmesa")
+INSTALL_HINT = {
+    "egl": "apt-get install libegl1 libgl1-mesa-dri",
+    "osmesa": "apt-get install libosmesa6",
+}
+
+#: The probed backend, once found (``gl_backend``).
+_backend: tuple[str, Callable[..., object]] | None = None
+
+
+def gl_backend() -> tuple[str, Callable[..., object]]:
+    """The headless GL backend: ``(name, GLContext class)``, probed once per process.
+
+    ``MUJOCO_GL`` set: that backend only (``egl``, ``osmesa``, or mujoco's own
+    choice for any other value).  Unset: ``egl``, then ``osmesa``.  The
+    environment is never written (no process-wide side effects).
+
+    Raises:
+      RenderError: no backend could make a context; the message has the fix.
+    """
+    global _backend
+    if _backend is not None:
+        return _backend
+    requested = os.environ.get("MUJOCO_GL", "").strip().lower()
+    names = (requested,) if requested else BACKENDS
+    failures = []
+    for name in names:
+        try:
+            if name in INSTALL_HINT:
+                cls = importlib.import_module(f"mujoco.{name}").GLContext
+            else:
+                cls = mujoco.GLContext
+            ctx = cls(16, 16)
+            ctx.make_current()
+            ctx.free()
+        except Exception as exc:  # noqa: BLE001 - any failure means "not this backend"
+            failures.append(f"{name}: {type(exc).__name__}: {exc}")
+            continue
+        _backend = (name, cls)
+        return _backend
+    fixes = "; ".join(f"for {n}: {INSTALL_HINT[n]}" for n in names if n in INSTALL_HINT)
+    raise RenderError(
+        "no working headless OpenGL backend for the video "
+        f"(MUJOCO_GL={requested or 'unset'}; tried {', '.join(names)}). "
+        f"Install one ({fixes or 'or set MUJOCO_GL=egl or osmesa'}), "
+        "or leave out --video. Details: " + " | ".join(failures))
+
+
+def model_limits(model: mujoco.MjModel | None = None) -> tuple[list[str], int, int]:
+    """The model's camera names and offscreen buffer size (offwidth, offheight)."""
+    if model is None:
+        from mj_teleop._resources import model_path
+
+        model = mujoco.MjModel.from_xml_path(str(model_path()))
+    cams = [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_CAMERA, i) for i in range(model.ncam)]
+    g = model.vis.global_
+    return cams, int(g.offwidth), int(g.offheight)

@@ -1,0 +1,110 @@
+"""Encoding: the frames of a run to an H.264 MP4 with PyAV (imported when a video is written).
+
+libx264, yuv420p, a fixed thread count and no wall-clock metadata, so
+identical input gives identical bytes on a given machine and library build;
+the file is written to a temporary name in the target folder and renamed at
+the end, so an error leaves no partial video.
+"""
+
+from __future__ import annotations
+
+import queue
+import threading
+from collections.abc import Callable, Iterator
+from fractions import Fraction
+from pathlib import Path
+
+import numpy as np
+
+from mj_teleop.render.frames import FrameRenderer
+from mj_teleop.render.playback import fps_fraction, frame_times
+from mj_teleop.render.settings import VideoSettings, check_fps
+from mj_teleop.scene import Scene
+from mj_teleop.trajectory import Trajectory, atomic_output
+
+__all__ = ["X264_OPTIONS", "X264_THREADS", "write_video"]
+
+#: libx264 settings: speed over size (the scene is simple), fixed threads for determinism.
+X264_OPTIONS = {"preset": "superfast", "crf": "20"}
+X264_THREADS = 2
+
+
+def write_video(traj: Trajectory, scene: Scene, path: str | Path,
+                settings: VideoSettings = VideoSettings(),  # noqa: B008 - frozen, immutable
+                progress: Callable[[int, int], None] | None = None) -> Path:
+    """Render ``traj`` and write an H.264 MP4 to ``path`` (temp file, then rename).
+
+    Rendering (this thread, plus Mesa's) and encoding (a worker thread, libx264's
+    own threads) overlap through a short queue of frame copies.
+
+    Returns the path.  Raises ``RenderError`` if GL is unavailable.
+    """
+    import av
+
+    path = Path(path)
+    if len(traj) > 1:
+        check_fps(settings.fps, float(traj.t[1] - traj.t[0]))
+    times = frame_times(traj, settings.fps)
+    total = len(times)
+    rate = fps_fraction(settings.fps)
+    with atomic_output(path, suffix=".mp4") as tmp:
+        with FrameRenderer(scene, settings.width, settings.height, settings.camera,
+                           layout=settings.layout, traj=traj) as fr:
+            container = av.open(str(tmp), mode="w", format="mp4")
+            try:
+                stream = container.add_stream("libx264", rate=rate)
+                stream.width, stream.height = settings.width, settings.height
+                stream.pix_fmt = "yuv420p"
+                stream.time_base = Fraction(rate.denominator, rate.numerator)
+                stream.options = dict(X264_OPTIONS)
+                stream.codec_context.thread_count = X264_THREADS
+                _encode_all(container, stream, fr.frames(traj, settings.fps), total, progress)
+            finally:
+                container.close()
+    return path
+
+
+_DONE = object()
+
+
+def _encode_all(container, stream, frames: Iterator[np.ndarray], total: int,
+                progress: Callable[[int, int], None] | None) -> None:
+    """Encode ``frames`` on a worker thread while this one renders the next; the first
+    failure on either side is raised here."""
+    import av
+
+    q: queue.Queue = queue.Queue(maxsize=4)
+    failure: list[BaseException] = []
+
+    def encoder() -> None:
+        try:
+            while True:
+                item = q.get()
+                if item is _DONE:
+                    break
+                k, rgb = item
+                frame = av.VideoFrame.from_ndarray(rgb, format="rgb24")
+                frame.pts = k
+                for packet in stream.encode(frame):
+                    container.mux(packet)
+            for packet in stream.encode():
+                container.mux(packet)
+        except BaseException as exc:  # noqa: BLE001 - re-raised in the caller
+            failure.append(exc)
+            while q.get() is not _DONE:  # drain so the producer never blocks
+                pass
+
+    worker = threading.Thread(target=encoder, name="mj-teleop-encoder", daemon=True)
+    worker.start()
+    try:
+        for k, rgb in enumerate(frames):
+            if failure:
+                break
+            q.put((k, np.ascontiguousarray(rgb)))
+            if progress is not None and ((k + 1) % 10 == 0 or k + 1 == total):
+                progress(k + 1, total)
+    finally:
+        q.put(_DONE)
+        worker.join()
+    if failure:
+        raise failure[0]
