@@ -18,6 +18,7 @@ import numpy as np
 import pytest
 from scipy import stats
 
+from mj_teleop.blocks import link_params
 from mj_teleop.channel import (
     DISTRIBUTIONS,
     TO_MASTER,
@@ -66,7 +67,7 @@ def test_the_constant_link_returns_the_sample_sent_delay_ticks_earlier(delay):
 
 def test_the_channels_directions_are_independent():
     scene = load_scene("contact_wall", ["channel.T1=0.003", "channel.T2=0.005"])
-    to_slave, to_master = make_channel(scene, (1.0, 0.0, 0.0), (2.0, 0.0, 0.0))
+    to_slave, to_master = make_channel(link_params(scene), (1.0, 0.0, 0.0), (2.0, 0.0, 0.0))
     to_s = [to_slave.transmit((float(k), 0.0, 0.0))[0] for k in range(10)]
     to_m = [to_master.transmit((float(-k), 0.0, 0.0))[0] for k in range(10)]
     assert to_s == [1.0] * 3 + [float(k) for k in range(7)]
@@ -289,7 +290,7 @@ JITTERY = 'model = "jitter"\ndistribution = "gamma"\njitter = 0.003\nloss = 0.05
 
 
 def _records(scene, n=1500):
-    links = make_channel(scene, -1, -1)
+    links = make_channel(link_params(scene), -1, -1)
     for k in range(n):
         for link in links:
             link.transmit(k)
@@ -308,16 +309,16 @@ def test_same_seed_same_outputs_different_seed_different_jitter(write_scene):
 
 def test_the_two_directions_draw_independent_streams(write_scene):
     scene = _scene(write_scene, 'model = "jitter"\njitter = 0.003', duration=1.0)
-    j1 = make_link(scene, TO_SLAVE).delay.draw(200_000)
-    j2 = make_link(scene, TO_MASTER).delay.draw(200_000)
+    j1 = make_link(link_params(scene)[0]).delay.draw(200_000)
+    j2 = make_link(link_params(scene)[1]).delay.draw(200_000)
     assert not np.array_equal(j1, j2)
     assert abs(np.corrcoef(j1, j2)[0, 1]) < Z999 / math.sqrt(len(j1))
 
 
 def test_constant_scene_gives_the_constant_link(write_scene):
-    to_slave, to_master = make_channel(_scene(write_scene, ""))
+    to_slave, to_master = make_channel(link_params(_scene(write_scene, "")))
     assert isinstance(to_slave, ConstantLink) and (to_slave.T, to_master.T) == (10, 20)
-    lossy = make_channel(_scene(write_scene, "loss = [0.0, 0.1]", name="l.toml"))
+    lossy = make_channel(link_params(_scene(write_scene, "loss = [0.0, 0.1]", name="l.toml")))
     assert isinstance(lossy[0], ConstantLink) and isinstance(lossy[1], Link)
 
 
@@ -342,7 +343,7 @@ def test_trace_packets_arrive_at_the_first_tick_at_or_after_send_plus_delay(writ
     for k in range(n):
         _, d = [r for r in rows if r[0] <= k * dt][-1]
         expect_arrival.append(-1 if d is None else math.ceil((k * dt + d) / dt))
-    link, _ = make_channel(scene, -1, -1)
+    link, _ = make_channel(link_params(scene), -1, -1)
     held, expected = -1, []
     for t in range(n):
         got = link.transmit(t)
@@ -450,7 +451,7 @@ def test_network_scenes_load_with_their_keys(name):
     for key, value in raw["channel"].items():
         assert getattr(scene.channel, key) == (tuple(value) if isinstance(value, list) else value)
     assert scene.channel.model != "constant"
-    links = make_channel(scene, -1, -1)
+    links = make_channel(link_params(scene), -1, -1)
     for k in range(scene.sim.n_steps):
         for link in links:
             link.transmit(k)
@@ -506,7 +507,7 @@ def test_a_run_uses_exactly_the_packet_the_receiver_holds(name):
 
     scene = mt.load_scene(name, ["sim.duration=4.0"])
     traj = mt.run(scene)
-    links = make_channel(scene, -1, -1)
+    links = make_channel(link_params(scene), -1, -1)
     held = np.empty((2, scene.sim.n_steps), dtype=int)
     for k in range(scene.sim.n_steps):
         for i, link in enumerate(links):

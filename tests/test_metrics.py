@@ -19,6 +19,7 @@ import numpy as np
 import pytest
 
 from mj_teleop import metrics
+from mj_teleop.blocks import link_params
 from mj_teleop.trajectory import COLUMNS, Trajectory
 
 TABLE = {
@@ -275,7 +276,7 @@ def test_channel_metrics_of_a_jittery_lossy_run_match_the_links_own_record():
     traj = mt.run(scene)
     m = metrics.compute(traj)
     n = scene.sim.n_steps
-    for d, link in zip(("m2s", "s2m"), make_channel(scene, 0.0, 0.0), strict=True):
+    for d, link in zip(("m2s", "s2m"), make_channel(link_params(scene), 0.0, 0.0), strict=True):
         for _ in range(n):  # the same channel, driven alone: its draws depend on the seed only
             link.transmit(0.0)
         rec = link.record()

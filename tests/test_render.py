@@ -82,7 +82,7 @@ def test_slave_is_drawn_where_the_physics_puts_it(run_dir, frames):
     x_s = np.interp(times, traj["t"], traj["x_s"])
     k_a, k_b = 0, int(np.argmax(x_s))
     assert x_s[k_b] - x_s[k_a] > 0.2  # the tip moves ~2 cm: well clear of itself
-    plant = Plant(scene)
+    plant = Plant.from_scene(scene)
     pixels = []
     for k in (k_a, k_b):
         x_m = np.interp(times[k], traj["t"], traj["x_m"])
@@ -276,7 +276,8 @@ def test_split_view_is_framed_on_the_arms_and_shows_the_slave_where_it_is(split)
     t = 2.0
     frame = _frame_at(fr, traj, t)
     x_m, x_s = (float(np.interp(t, traj["t"], traj[c])) for c in ("x_m", "x_s"))
-    plant = Plant(load_scene(Path(fr._scene_cfg.path)) if fr._scene_cfg.path else fr._scene_cfg)
+    cfg = fr._scene_cfg
+    plant = Plant.from_scene(load_scene(Path(cfg.path)) if cfg.path else cfg)
     plant.set_state(x_m, x_s)
     col, row = _pinhole(fr, plant.data.site_xpos[plant.tip_site_s].copy())
     assert _is_slave_orange(frame, col, row)

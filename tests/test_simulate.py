@@ -17,6 +17,7 @@ import pytest
 from scipy import signal
 
 import mj_teleop as mt
+from mj_teleop.blocks import link_params
 from mj_teleop.trajectory import CHANNEL_COLUMNS, COLUMNS, PACKET_ARRAYS
 
 SCENES = sorted((Path(__file__).resolve().parents[1] / "scenes").glob("*.toml"))
@@ -250,7 +251,7 @@ def test_a_diverged_run_keeps_the_channels_record_up_to_the_bad_tick(write_scene
         mt.run(scene)
     traj, k = exc.value.trajectory, round(exc.value.time / scene.sim.dt)
     assert k > 200
-    for d, link in zip(("m2s", "s2m"), make_channel(scene, 0.0, 0.0), strict=True):
+    for d, link in zip(("m2s", "s2m"), make_channel(link_params(scene), 0.0, 0.0), strict=True):
         for _ in range(k):
             link.transmit(0.0)
         rec = link.record()
@@ -289,7 +290,7 @@ def test_control_dt_holds_the_command_over_each_five_physics_steps(monkeypatch):
 
     scene = mt.load_scene("contact_wall", ["sim.duration=3.0", *FINE])
     assert scene.sim.substeps == 5 and scene.sim.n_steps == 3000 and scene.T1_ticks == 100
-    seen = _recording_mj_step(monkeypatch, Plant(scene).ds)
+    seen = _recording_mj_step(monkeypatch, Plant.from_scene(scene).ds)
     traj = mt.run(scene)
     assert len(seen) == 5 * len(traj) == 15000
     ctrl = np.array([c for c, _, _ in seen]).reshape(len(traj), 5, -1)

@@ -15,6 +15,7 @@ import mj_teleop as mt
 from mj_teleop import metrics, simulate
 from mj_teleop._resources import scenes_dir
 from mj_teleop.analysis import hybrid_matrix, params_from_scene
+from mj_teleop.blocks import controller_params
 from mj_teleop.controllers import wave
 from mj_teleop.errors import SceneError
 from mj_teleop.identify import identify
@@ -47,7 +48,7 @@ def test_the_wave_filter_runs_at_the_control_tick():
     for opts in ([], PD):
         scene = _scene("contact_wall", "sim.control_dt=0.002", "controller.filter_cutoff=20",
                        *opts)
-        _, slave = wave.make(scene)
+        _, slave = wave.make(controller_params(scene))
         for _ in range(25):
             slave.command(0.0, 0.0, (0.0, 0.0, 0.0, 1.0), 0.0)
         assert slave.w_in == pytest.approx(1.0 - math.exp(-20.0 * 25 * 0.002), rel=1e-12)

@@ -24,7 +24,7 @@ import difflib
 import math
 from collections import deque
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -666,48 +666,80 @@ def _streams(seed: int, direction: int) -> list[np.random.Generator]:
     return [np.random.default_rng(c) for c in children]
 
 
-def make_link(scene: Any, direction: int, initial: Any = None, block: int = _BLOCK
-              ) -> ConstantLink | Link:
-    """One direction of the scene's channel (TO_SLAVE: T1, TO_MASTER: T2).
+@dataclass(frozen=True)
+class LinkParams:
+    """One direction of the channel, as numbers (``mj_teleop.blocks.link_params`` makes
+    them from a scene's ``[channel]``).
+
+    ``T``: the constant part of the delay (control ticks); ``dt``: the control tick (s);
+    ``model``, ``distribution``, ``jitter``, ``shape``, ``loss``, ``ge_*``,
+    ``packet_period``: as the ``[channel]`` keys (module docstring); ``trace``: the
+    delay trace's (send times, delays) arrays for ``model = "trace"``; ``seed`` and
+    ``direction`` (``TO_SLAVE``, ``TO_MASTER``) pick its random streams.
+    """
+
+    T: int
+    dt: float
+    model: str = "constant"
+    distribution: str = "uniform"
+    jitter: float = 0.0
+    shape: float = 2.0
+    loss: float = 0.0
+    ge_p: float = 0.0
+    ge_r: float = 1.0
+    ge_loss_good: float = 0.0
+    ge_loss_bad: float = 1.0
+    packet_period: int = 1
+    trace: tuple[np.ndarray, np.ndarray] | None = field(default=None, compare=False,
+                                                        repr=False)
+    seed: int = 0
+    direction: int = TO_SLAVE
+
+    @property
+    def gilbert_elliott(self) -> bool:
+        """Whether the Gilbert-Elliott loss model is on."""
+        return self.ge_p > 0 or self.ge_loss_good > 0
+
+    @property
+    def constant(self) -> bool:
+        """The paper's channel: a constant delay, no loss, a packet every tick."""
+        return (self.model == "constant" and self.packet_period == 1 and self.loss == 0
+                and not self.gilbert_elliott)
+
+
+def make_link(p: LinkParams, initial: Any = None, block: int = _BLOCK) -> ConstantLink | Link:
+    """One direction of the channel.
 
     The constant model without loss and with a packet every tick is a
-    ``ConstantLink`` (``DelayLine``'s outputs exactly); anything else a ``Link``.
+    ``ConstantLink``; anything else a ``Link``.
     """
-    ch, dt = scene.channel, scene.sim.tick  # the control tick: packets are sent on it
-    T = scene.T1_ticks if direction == TO_SLAVE else scene.T2_ticks
-
-    def get(key: str) -> Any:
-        return link_value(ch, key, direction)
-
-    ge_on = get("ge_p") > 0 or get("ge_loss_good") > 0
-    model, period = get("model"), get("packet_period")
-    if model == "constant" and period == 1 and get("loss") == 0 and not ge_on:
-        return ConstantLink(T, initial)
-    rngs = _streams(scene.sim.seed, direction)
-    if model == "constant":
-        delay: Any = ConstantDelay(T)
-    elif model == "jitter":
-        delay = JitterDelay(T, dt, get("distribution"), get("jitter"), get("shape"), rngs[0])
-    elif model == "trace":
-        t, d = load_delay_trace(trace_path(get("trace"), scene.path), sha256=get("trace_sha256"))
-        delay = TraceDelay(t, d, dt)
+    if p.constant:
+        return ConstantLink(p.T, initial)
+    rngs = _streams(p.seed, p.direction)
+    if p.model == "constant":
+        delay: Any = ConstantDelay(p.T)
+    elif p.model == "jitter":
+        delay = JitterDelay(p.T, p.dt, p.distribution, p.jitter, p.shape, rngs[0])
+    elif p.model == "trace":
+        if p.trace is None:
+            raise ValueError("a trace link needs its trace's (send times, delays) arrays")
+        delay = TraceDelay(p.trace[0], p.trace[1], p.dt)
     else:
-        raise ValueError(f"unknown channel model {model!r} (one of {', '.join(MODELS)})")
+        raise ValueError(f"unknown channel model {p.model!r} (one of {', '.join(MODELS)})")
     losses: list[Any] = []
-    if get("loss") > 0:
-        losses.append(BernoulliLoss(get("loss"), rngs[1]))
-    if ge_on:
-        losses.append(GilbertElliott(get("ge_p"), get("ge_r"), get("ge_loss_good"),
-                                     get("ge_loss_bad"), rngs[2:6]))
-    return Link(delay, losses, period, initial, block)
+    if p.loss > 0:
+        losses.append(BernoulliLoss(p.loss, rngs[1]))
+    if p.gilbert_elliott:
+        losses.append(GilbertElliott(p.ge_p, p.ge_r, p.ge_loss_good, p.ge_loss_bad, rngs[2:6]))
+    return Link(delay, losses, p.packet_period, initial, block)
 
 
-def make_channel(scene: Any, master0: Any = None, slave0: Any = None, block: int = _BLOCK
+def make_channel(links: tuple[LinkParams, LinkParams], master0: Any = None,
+                 slave0: Any = None, block: int = _BLOCK
                  ) -> tuple[ConstantLink | Link, ConstantLink | Link]:
-    """The scene's two directions: (master→slave, slave→master).
+    """Both directions: ``links`` = (master→slave, slave→master) params.
 
     ``master0``/``slave0`` are what each receiver holds before the first packet
     arrives (the sender's state before the run).
     """
-    return (make_link(scene, TO_SLAVE, master0, block),
-            make_link(scene, TO_MASTER, slave0, block))
+    return make_link(links[0], master0, block), make_link(links[1], slave0, block)

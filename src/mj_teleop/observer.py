@@ -31,6 +31,22 @@ MuJoCo's contact force).  Pure Python: no MuJoCo, no I/O.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
+
+__all__ = ["ForceObserver", "ObserverParams"]
+
+
+@dataclass(frozen=True)
+class ObserverParams:
+    """One observer's numbers: the nominal inertia m (kg·m²) and viscous coefficient c
+    (N·m·s/rad) it believes, its gain L (1/s), the sample time dt (s) and ``side`` (+1
+    the human torque on the master, -1 the environment torque on the slave)."""
+
+    m: float
+    c: float
+    L: float
+    dt: float
+    side: float = 1.0
 
 
 class ForceObserver:
@@ -48,6 +64,11 @@ class ForceObserver:
 
     __slots__ = ("m", "c", "L", "dt", "side", "alpha", "beta", "z", "f_hat", "_sb", "_k1",
                  "_k2")
+
+    @classmethod
+    def from_params(cls, p: ObserverParams, v0: float = 0.0) -> ForceObserver:
+        """The observer of ``p`` (an arm starting at velocity ``v0``)."""
+        return cls(p.m, p.c, p.L, p.dt, side=p.side, v0=v0)
 
     def __init__(self, m: float, c: float, L: float, dt: float, side: float = 1.0,
                  v0: float = 0.0):

@@ -3,17 +3,55 @@
     force:      f_h(t) = profile(t)                                  (N·m)
     impedance:  f_h = K_h (x_d(t) - x_m) - B_h ẋ_m,  x_d(t) = profile(t)  (rad)
 
-Profiles are evaluated for the whole run at once (``profile_values``), so the
-control loop only indexes an array.  In the simulator the impedance
-operator's -K_h x_m - B_h ẋ_m part is integrated implicitly like the
-controllers' (the human's hand is an actuator, plant.py).  Pure numpy.
+Profiles are evaluated for the whole run at once (``profile_values``,
+``hand_commands``), so the control loop only indexes an array.  In the
+simulator the impedance operator's -K_h x_m - B_h ẋ_m part is integrated
+implicitly like the controllers' (the human's hand is an actuator, plant.py).
+Built from ``OperatorParams`` (``mj_teleop.blocks.operator_params(scene)`` makes
+one from a scene's ``[human]``).  Pure numpy (scipy for the chirp).
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass, field
+
 import numpy as np
 
-from mj_teleop.scene import HumanConfig
+__all__ = ["OperatorParams", "hand_commands", "multisine_phases", "profile_values"]
+
+
+@dataclass(frozen=True)
+class OperatorParams:
+    """The operator: ``kind`` "force" (the profile is f_h(t), N·m) or "impedance" (the
+    profile is the intended angle x_d(t), rad, and f_h = K_h (x_d - x_m) - B_h ẋ_m), and
+    the profile with its keys (the scene's ``[human]`` section lists them).  ``trace``:
+    the (t, value) arrays of a ``trace`` profile."""
+
+    kind: str = "force"
+    profile: str = "constant"
+    value: float = 0.0
+    t_start: float = 0.0
+    rise: float = 0.5
+    t_stop: float = -1.0
+    amplitude: float = 0.0
+    frequency: float = 0.1
+    offset: float = 0.0
+    phase: float = 0.0
+    frequencies: tuple[float, ...] = ()
+    f0: float = 0.01
+    f1: float = 1.0
+    t1: float = 10.0
+    K_h: float = 0.0
+    B_h: float = 0.0
+    trace: tuple[np.ndarray, np.ndarray] | None = field(default=None, compare=False,
+                                                        repr=False)
+
+
+def hand_commands(op: OperatorParams, t: np.ndarray, seed: int = 0) -> np.ndarray:
+    """The human hand actuator's ctrl at the times ``t``: f_h(t), or K_h x_d(t) for an
+    impedance (its -K_h x_m - B_h ẋ_m is the actuator's bias)."""
+    values = profile_values(op, t, seed=seed, trace=op.trace)
+    return op.K_h * values if op.kind == "impedance" else values
 
 
 def multisine_phases(n: int, seed: int) -> np.ndarray:
@@ -21,12 +59,12 @@ def multisine_phases(n: int, seed: int) -> np.ndarray:
     return np.random.default_rng(seed).uniform(0.0, 2.0 * np.pi, size=n)
 
 
-def profile_values(human: HumanConfig, t: np.ndarray, seed: int = 0,
+def profile_values(human: OperatorParams, t: np.ndarray, seed: int = 0,
                    trace: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
     """The human profile (torque, or intended angle) at the times ``t``.
 
     Args:
-      human: the ``[human]`` section.
+      human: the operator's parameters (or a scene's ``[human]``, which has their keys).
       t: sample times (s).
       seed: the scene's seed (multisine phases).
       trace: the (t, value) arrays of a ``trace`` profile (linear

@@ -155,7 +155,7 @@ def _log_world(rec, traj: Trajectory, scene: Scene, t: np.ndarray) -> None:
     from mj_teleop.plant import TIP_RADIUS, Plant
     from mj_teleop.render import ARROW_M_PER_N
 
-    plant = Plant(scene)
+    plant = Plant.from_scene(scene)
     m = plant.model
     ell = scene.plant.link_length
     mesh = link_mesh(ell)

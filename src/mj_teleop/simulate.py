@@ -47,27 +47,23 @@ arises instead of being replaced by zeros.
 
 from __future__ import annotations
 
-import contextlib
-import functools
 import math
-import operator
 import re
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from typing import Any
 
-import mujoco
 import numpy as np
 
+from mj_teleop import blocks
 from mj_teleop._text import excerpt
 from mj_teleop.channel import DIRECTIONS, ConstantLink, make_channel, packet_fates
-from mj_teleop.controllers import make_controllers
 from mj_teleop.controllers.base import MASTER, SLAVE, check_controllers
 from mj_teleop.errors import ArgumentError, DivergenceError, SceneError
 from mj_teleop.interrupts import raise_if_pending
-from mj_teleop.observer import ForceObserver
-from mj_teleop.operator import profile_values
-from mj_teleop.plant import Plant
-from mj_teleop.scene import LIMITS, Scene, load_trace, to_toml
+from mj_teleop.observer import ForceObserver, ObserverParams
+from mj_teleop.operator import hand_commands
+from mj_teleop.plant import CTRL_LIMIT, Plant
+from mj_teleop.scene import LIMITS, Scene, to_toml
 from mj_teleop.trajectory import BOOL_COLUMNS, CHANNEL_COLUMNS, COLUMNS, Trajectory
 
 _LIMIT_OF = {c: LIMITS["x"] for c in ("x_m", "x_s", "x_m_T", "x_s_T", "wall_x")}
@@ -78,26 +74,18 @@ _LIMIT_OF.update({"s_m": LIMITS["s"], "s_s": LIMITS["s"]})
 # every column but t and the channel's (from the links' records, after the run), in row order
 _LOGGED = tuple(c for c in COLUMNS[1:] if c not in CHANNEL_COLUMNS)
 _LIMIT_ROW = np.array([_LIMIT_OF.get(c, np.inf) for c in _LOGGED])
-#: MuJoCo zeroes a control that is non-finite or beyond this, and only warns.
-CTRL_LIMIT = float(mujoco.mjMAXVAL)
-
 _CHUNK = 1000  # ticks between conversions of logged rows to arrays (and progress calls)
 
 
-def make_observers(scene: Scene) -> tuple[ForceObserver, ForceObserver]:
+def make_observers(params: tuple[ObserverParams, ObserverParams]
+                   ) -> tuple[ForceObserver, ForceObserver]:
     """The human- and environment-torque observers (eqs. (5)-(7) and their slave twin)."""
-    c, nom, dt = scene.controller, scene.nominal, scene.sim.tick
-    return (ForceObserver(nom.m_m, nom.c_m, c.L_h, dt, side=MASTER),
-            ForceObserver(nom.m_s, nom.c_s, c.L_e, dt, side=SLAVE))
+    return ForceObserver.from_params(params[0]), ForceObserver.from_params(params[1])
 
 
 def human_command(scene: Scene, t: np.ndarray) -> np.ndarray:
     """The human hand actuator's ctrl per tick: f_h(t), or K_h x_d(t) for an impedance."""
-    h = scene.human
-    trace = (load_trace(scene.trace_path(), str(scene.path or ""), h.file_sha256)
-             if h.profile == "trace" else None)
-    values = profile_values(h, t, seed=scene.sim.seed, trace=trace)
-    return h.K_h * values if h.kind == "impedance" else values
+    return hand_commands(blocks.operator_params(scene), t, seed=scene.sim.seed)
 
 
 def _check_env_torque(env_torque: np.ndarray | None, n: int) -> np.ndarray | None:
@@ -126,7 +114,7 @@ def _arguments(scene: Any, progress: Any, controllers: Any, where: str) -> tuple
         raise ArgumentError(f"{where}: progress = {excerpt(progress)}: expected a callable "
                             "progress(done, total), or None")
     if controllers is None:
-        return check_controllers(make_controllers(scene),
+        return check_controllers(blocks.controllers_for(scene),
                                  f"controller.kind = {scene.controller.kind!r}: its make")
     return check_controllers(controllers, f"{where}: controllers")
 
@@ -159,22 +147,15 @@ def run(scene: Scene, progress: Callable[[int, int], None] | None = None,
       DivergenceError: with ``.trajectory`` holding the run up to the bad tick.
     """
     con_m, con_s = _arguments(scene, progress, controllers, "run")
-    plant = Plant(scene)
-    m, d = plant.model, plant.data
+    plant = Plant(blocks.plant_params(scene))
     n, dt, every = scene.sim.n_steps, scene.sim.tick, scene.sim.log_every
-    sub = scene.sim.substeps
     ctrl_h_all = human_command(scene, np.arange(n) * dt)
     env_all = _check_env_torque(env_torque, n)
-    obs_h, obs_e = make_observers(scene)
-    qm, qs, dm, ds, qw = plant.qm, plant.qs, plant.dm, plant.ds, plant.qw
-    am, as_, ah = plant.act_m, plant.act_s, plant.act_h
-    b2_h = plant.b2_h
-    qpos, qvel, ctrl = d.qpos, d.qvel, d.ctrl
-    act_force, qfrc_con, qfrc_app = d.actuator_force, d.qfrc_constraint, d.qfrc_applied
-    biasprm = m.actuator_biasprm
-    init_m = con_m.initial_packet(float(qpos[qm]), float(qvel[dm]))
-    init_s = con_s.initial_packet(float(qpos[qs]), float(qvel[ds]))
-    link_s, link_m = make_channel(scene, init_m, init_s)
+    obs_h, obs_e = make_observers(blocks.observer_params(scene))
+    state, step, set_impedance = plant.state, plant.step, plant.set_impedance
+    x_m, v_m, x_s, v_s, _ = state()
+    init_m, init_s = con_m.initial_packet(x_m, v_m), con_s.initial_packet(x_s, v_s)
+    link_s, link_m = make_channel(blocks.link_params(scene), init_m, init_s)
     tx_s, tx_m = link_s.transmit, link_m.transmit
     # Two constant delays (the paper's channel) run inline: the links' own FIFOs, a
     # packet pushed at tick k popped at tick k + T, without a method call per tick.
@@ -187,19 +168,17 @@ def run(scene: Scene, progress: Callable[[int, int], None] | None = None,
     command_m, command_s = con_m.command, con_s.command
     update_m, update_s = con_m.update, con_s.update
     update_h, update_e = obs_h.update, obs_e.update
-    step = mujoco.mj_step
     x_lim, v_lim, c_lim = LIMITS["x"], LIMITS["v"], CTRL_LIMIT
     check_state = every > 1
     gK_m = gB_m = gK_s = gB_s = math.nan  # the K, B now in each motor's bias (nan: none yet)
-    b2_m = b2_s = 0.0
     log = _Log(scene, n, (link_s, link_m))
     # The channel energy (metrics module docstring): the work done at both ports, summed
     # tick by tick whatever is kept; u_m, u_s hold the previous tick's torques.
     work = 0.0
     u_m = u_s = 0.0
-    x_pm, x_ps = float(qpos[qm]), float(qpos[qs])
+    x_pm, x_ps = x_m, x_s
 
-    with _mujoco_warnings() as warned:
+    with plant.capture_warnings() as warned:
         for k0 in range(0, n, _CHUNK):
             k1 = min(n, k0 + _CHUNK)
             ctrl_h = ctrl_h_all[k0:k1].tolist()
@@ -208,8 +187,7 @@ def run(scene: Scene, progress: Callable[[int, int], None] | None = None,
             append = rows.append
             for k in range(k0, k1):
                 # 1. Read the arms (as Python floats: cheaper arithmetic than numpy scalars).
-                q, v = qpos.tolist(), qvel.tolist()
-                x_m, v_m, x_s, v_s = q[qm], v[dm], q[qs], v[ds]
+                x_m, v_m, x_s, v_s, wall_x = state()
                 work += u_m * (x_m - x_pm) + u_s * (x_s - x_ps)
                 x_pm, x_ps = x_m, x_s
                 # Every row is checked at the chunk's end, to the tick; rows not kept
@@ -233,12 +211,10 @@ def run(scene: Scene, progress: Callable[[int, int], None] | None = None,
                 K_s, B_s, xr_s, vr_s, ff_s = command_s(x_s, v_s, rm, fe_hat)
                 if K_m != gK_m or B_m != gB_m:  # re-set the bias only when the gains change
                     gK_m, gB_m = K_m, B_m
-                    biasprm[am, 1], biasprm[am, 2] = -K_m, -B_m
-                    b2_m = -B_m
+                    set_impedance(MASTER, K_m, B_m)
                 if K_s != gK_s or B_s != gB_s:
                     gK_s, gB_s = K_s, B_s
-                    biasprm[as_, 1], biasprm[as_, 2] = -K_s, -B_s
-                    b2_s = -B_s
+                    set_impedance(SLAVE, K_s, B_s)
                 c_m = K_m * xr_m + B_m * vr_m + ff_m
                 c_s = K_s * xr_s + B_s * vr_s + ff_s
                 c_h = ctrl_h[k - k0]
@@ -247,22 +223,12 @@ def run(scene: Scene, progress: Callable[[int, int], None] | None = None,
                     name, value = ("ctrl of master_motor", c_m) if not -c_lim < c_m < c_lim \
                         else ("ctrl of slave_motor", c_s)
                     log.diverged(k, (name, value))
-                ctrl[am], ctrl[as_], ctrl[ah] = c_m, c_s, c_h
-                if env is not None:
-                    qfrc_app[ds] = env[k - k0]
-                # 4. Physics.
-                if sub == 1:
-                    step(m, d)
-                    # 5. What was applied over the step; the observers and controllers advance.
-                    v1, fa = qvel.tolist(), act_force.tolist()
-                    v_m1, v_s1 = v1[dm], v1[ds]
-                    u_m = fa[am] + b2_m * (v_m1 - v_m)
-                    u_s = fa[as_] + b2_s * (v_s1 - v_s)
-                    f_h = fa[ah] + b2_h * (v_m1 - v_m)
-                    f_c = -qfrc_con.item(ds)
-                else:  # S physics steps, the command held; 5. the means over them
-                    u_m, u_s, f_h, f_c, v_m1, v_s1 = _substeps(
-                        m, d, sub, v_m, v_s, (am, as_, ah, dm, ds), (b2_m, b2_s, b2_h))
+                # 4. Physics: sim.substeps steps, the command held; 5. what was applied over
+                # them (their means), and the observers and controllers advance.
+                if env is None:
+                    u_m, u_s, f_h, f_c, v_m1, v_s1 = step(c_m, c_s, c_h)
+                else:
+                    u_m, u_s, f_h, f_c, v_m1, v_s1 = step(c_m, c_s, c_h, env[k - k0])
                 f_e = f_c if env is None else f_c - env[k - k0]
                 update_h(v_m, v_m1, u_m)
                 update_e(v_s, v_s1, u_s)
@@ -270,7 +236,7 @@ def run(scene: Scene, progress: Callable[[int, int], None] | None = None,
                 update_s(v_s1, u_s, fe_hat)
                 if k % every == 0:
                     append((x_m, x_s, v_m, v_s, rm[ix_m], rs[ix_s], rm[iv_m], rs[iv_s], u_m,
-                            u_s, f_h, fh_hat, f_e, fe_hat, rm[if_m], rs[if_s], s_m, s_s, q[qw],
+                            u_s, f_h, fh_hat, f_e, fe_hat, rm[if_m], rs[if_s], s_m, s_s, wall_x,
                             f_c != 0.0, -work))
             log.extend(rows, k0)
             if warned:
@@ -289,30 +255,6 @@ def run_or_diverged(scene: Scene) -> tuple[Trajectory, DivergenceError | None]:
         return run(scene), None
     except DivergenceError as exc:
         return exc.trajectory, exc
-
-
-def _substeps(m, d, sub: int, v_m: float, v_s: float, ids: tuple, b2: tuple
-              ) -> tuple[float, float, float, float, float, float]:
-    """``sub`` MuJoCo steps with ctrl and the bias held; the mean over them of each
-    applied torque (the bias's damping at each step's new velocity) and of the
-    contact torque, and the final velocities."""
-    am, as_, ah, dm, ds = ids
-    b2_m, b2_s, b2_h = b2
-    qvel, act_force, qfrc_con = d.qvel, d.actuator_force, d.qfrc_constraint
-    step = mujoco.mj_step
-    for j in range(sub):  # sums from the first step's values (as reference_run's reduce)
-        step(m, d)
-        v1, fa = qvel.tolist(), act_force.tolist()
-        u_m = fa[am] + b2_m * (v1[dm] - v_m)
-        u_s = fa[as_] + b2_s * (v1[ds] - v_s)
-        f_h = fa[ah] + b2_h * (v1[dm] - v_m)
-        f_c = -qfrc_con.item(ds)
-        if j == 0:
-            su_m, su_s, sf_h, sf_c = u_m, u_s, f_h, f_c
-        else:
-            su_m, su_s, sf_h, sf_c = su_m + u_m, su_s + u_s, sf_h + f_h, sf_c + f_c
-        v_m, v_s = v1[dm], v1[ds]
-    return su_m / sub, su_s / sub, sf_h / sub, sf_c / sub, v_m, v_s
 
 
 def channel_columns(links: tuple, ticks: int, every: int, dt: float
@@ -413,18 +355,6 @@ class _Log:
                           packets=packets)
 
 
-@contextlib.contextmanager
-def _mujoco_warnings() -> Iterator[list[str]]:
-    """Collect MuJoCo's warnings (instead of stderr and MUJOCO_LOG.TXT) while the block runs."""
-    caught: list[str] = []
-    previous = mujoco.get_mju_user_warning()
-    mujoco.set_mju_user_warning(caught.append)
-    try:
-        yield caught
-    finally:
-        mujoco.set_mju_user_warning(previous)
-
-
 # ---------------------------------------------------------------------------
 # The plain reference loop
 # ---------------------------------------------------------------------------
@@ -433,27 +363,25 @@ def _mujoco_warnings() -> Iterator[list[str]]:
 def reference_run(scene: Scene, controllers: tuple | None = None) -> Trajectory:
     """The same closed loop as ``run``, written to be read: the README's five steps, plainly.
 
-    No chunking, no cached attribute lookups, no divergence checks;
-    ``sim.substeps`` MuJoCo steps per tick and every value read back from
-    MuJoCo where it lives.  ``run`` must give identical arrays
-    (``tests/test_simulate.py``).
+    No chunking, no cached lookups, no inline channel, no divergence checks: each
+    step one statement, MuJoCo's half of it the plant's (``state``,
+    ``set_impedance`` at every tick, ``step``), as in ``run``.  ``run`` must give
+    identical arrays (``tests/test_simulate.py``).
     """
     master, slave = _arguments(scene, None, controllers, "reference_run")
-    plant = Plant(scene)
-    model, data = plant.model, plant.data
-    n, dt, substeps = scene.sim.n_steps, scene.sim.tick, scene.sim.substeps
+    plant = Plant(blocks.plant_params(scene))
+    n, dt = scene.sim.n_steps, scene.sim.tick
     human = human_command(scene, np.arange(n) * dt)
-    observer_h, observer_e = make_observers(scene)
-    to_slave, to_master = make_channel(
-        scene, master.initial_packet(float(data.qpos[plant.qm]), float(data.qvel[plant.dm])),
-        slave.initial_packet(float(data.qpos[plant.qs]), float(data.qvel[plant.ds])))
+    observer_h, observer_e = make_observers(blocks.observer_params(scene))
+    x_m, v_m, x_s, v_s, _ = plant.state()
+    to_slave, to_master = make_channel(blocks.link_params(scene),
+                                       master.initial_packet(x_m, v_m),
+                                       slave.initial_packet(x_s, v_s))
     rows = []
     work = 0.0  # the work done at both ports so far (the channel energy is its negative)
     for k in range(n):
         # 1. Read the arms.
-        x_m, v_m = float(data.qpos[plant.qm]), float(data.qvel[plant.dm])
-        x_s, v_s = float(data.qpos[plant.qs]), float(data.qvel[plant.ds])
-        wall_x = float(data.qpos[plant.qw])
+        x_m, v_m, x_s, v_s, wall_x = plant.state()
         if rows:  # the torques of the tick before, over the motion since
             before = rows[-1]
             work += before["u_m"] * (x_m - before["x_m"]) + before["u_s"] * (x_s - before["x_s"])
@@ -463,33 +391,16 @@ def reference_run(scene: Scene, controllers: tuple | None = None) -> Trajectory:
         at_slave = master.Packet._make(to_slave.transmit(master.send(x_m, v_m, f_h_hat)))
         at_master = slave.Packet._make(to_master.transmit(slave.send(x_s, v_s, f_e_hat)))
         # 3. Impedance commands: K, B in the bias (implicit), the rest in ctrl.
-        for side, actuator, state, received, f_hat in (
-                (master, plant.act_m, (x_m, v_m), at_master, f_h_hat),
-                (slave, plant.act_s, (x_s, v_s), at_slave, f_e_hat)):
-            K, B, x_ref, v_ref, tau_ff = side.command(state[0], state[1], received, f_hat)
-            model.actuator_biasprm[actuator, 1] = -K
-            model.actuator_biasprm[actuator, 2] = -B
-            data.ctrl[actuator] = K * x_ref + B * v_ref + tau_ff
-        # 4. The human's hand, then physics: sim.substeps steps, the command held.
-        data.ctrl[plant.act_h] = human[k]
-        b2_m = float(model.actuator_biasprm[plant.act_m, 2])
-        b2_s = float(model.actuator_biasprm[plant.act_s, 2])
-        applied: dict[str, list[float]] = {"u_m": [], "u_s": [], "f_h": [], "f_e": []}
-        v0_m, v0_s = v_m, v_s
-        for _ in range(substeps):
-            mujoco.mj_step(model, data)
-            # Torques applied over the step (the bias's damping acts at the new velocity).
-            v1_m, v1_s = float(data.qvel[plant.dm]), float(data.qvel[plant.ds])
-            applied["u_m"].append(float(data.actuator_force[plant.act_m]) + b2_m * (v1_m - v0_m))
-            applied["u_s"].append(float(data.actuator_force[plant.act_s]) + b2_s * (v1_s - v0_s))
-            applied["f_h"].append(float(data.actuator_force[plant.act_h])
-                                  + plant.b2_h * (v1_m - v0_m))
-            applied["f_e"].append(-float(data.qfrc_constraint[plant.ds]))
-            v0_m, v0_s = v1_m, v1_s
-        # 5. Over the tick: the mean of each torque, the velocities at its end.
-        u_m, u_s, f_h, f_e = (functools.reduce(operator.add, applied[c]) / substeps
-                              for c in ("u_m", "u_s", "f_h", "f_e"))
-        v_m1, v_s1 = v0_m, v0_s
+        ctrl = []
+        for side, flag, x, v, received, f_hat in (
+                (master, MASTER, x_m, v_m, at_master, f_h_hat),
+                (slave, SLAVE, x_s, v_s, at_slave, f_e_hat)):
+            K, B, x_ref, v_ref, tau_ff = side.command(x, v, received, f_hat)
+            plant.set_impedance(flag, K, B)
+            ctrl.append(K * x_ref + B * v_ref + tau_ff)
+        # 4. The human's hand, then physics: sim.substeps steps, the command held; 5. the
+        # torques applied over the tick (their means), the velocities at its end.
+        u_m, u_s, f_h, f_e, v_m1, v_s1 = plant.step(ctrl[0], ctrl[1], human[k])
         observer_h.update(v_m, v_m1, u_m)
         observer_e.update(v_s, v_s1, u_s)
         master.update(v_m1, u_m, f_h_hat)

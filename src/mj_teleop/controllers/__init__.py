@@ -25,8 +25,10 @@ from mj_teleop.controllers.base import (
     MASTER,
     SLAVE,
     Controller,
+    ControllerParams,
     ControllerSpec,
     ImpedanceCommand,
+    SideParams,
     StatePacket,
     sat,
 )
@@ -86,13 +88,15 @@ def get_spec(kind: str) -> ControllerSpec:
         raise KeyError(f"no controller kind {kind!r} (kinds: {', '.join(specs())})") from None
 
 
-def make_controllers(scene) -> tuple[Controller, Controller]:
-    """The (master, slave) controllers of the scene's ``controller.kind``."""
-    return get_spec(scene.controller.kind).make(scene)
+def make_controllers(kind: str, params: ControllerParams) -> tuple[Controller, Controller]:
+    """The (master, slave) controllers of architecture ``kind``, built from ``params``
+    (``mj_teleop.blocks.controllers_for(scene)`` does this for a scene)."""
+    return get_spec(kind).make(params)
 
 
 __all__ = [
-    "BUILTIN", "ENTRY_POINT_GROUP", "MASTER", "SLAVE", "Controller", "ControllerSpec",
+    "BUILTIN", "ENTRY_POINT_GROUP", "MASTER", "SLAVE", "Controller", "ControllerParams",
+    "ControllerSpec", "SideParams",
     "ImpedanceCommand", "StatePacket", "get_spec", "make_controllers", "register", "sat",
     "specs", "unregister",
 ]

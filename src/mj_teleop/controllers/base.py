@@ -27,8 +27,13 @@ the runner (``simulate.py``; DESIGN.md, "One control tick") calls, per side:
 ``s`` is the controller's logged internal variable (the sliding variable of
 eq. (25) for ``smc``; 0 where there is none).
 
+Blocks take numbers: a pair is made from a ``ControllerParams`` (each side's
+gains, observer gain, θ, switching gain and nominal arm, the boundary layer,
+the control tick and the kind's own keys), never from a scene file;
+``mj_teleop.blocks.controller_params(scene)`` makes one from a scene.
+
 An architecture is registered as a ``ControllerSpec``: its kind name, a
-factory making the (master, slave) pair from a scene, optionally the
+factory making the (master, slave) pair from a ``ControllerParams``, optionally the
 dataclass of its own ``[controller]`` keys, and optionally its linear model
 for the hybrid-matrix analysis.  Built-in specs live in this package, one
 architecture a file; a package adds its own through the entry-point group
@@ -41,10 +46,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any, NamedTuple, Protocol
-
-if TYPE_CHECKING:
-    from mj_teleop.scene import Scene
+from typing import Any, NamedTuple, Protocol
 
 #: The master's flag is +1, the slave's -1: the sign with which each side's
 #: estimated force enters its law and its observer (eqs. (3), (2), (22), (26)).
@@ -67,6 +69,36 @@ class StatePacket(NamedTuple):
     x: float
     v: float
     f_hat: float
+
+
+@dataclass(frozen=True)
+class SideParams:
+    """One side's numbers: PD gains K (N·m/rad), B (N·m·s/rad) of eqs. (14)/(26), the
+    observer gain L (1/s) of eqs. (5)-(7), θ of the estimated force, the switching gain
+    K_sw (N·m, K1 or K2) and the nominal arm m̂ (kg·m²), ĉ (N·m·s/rad) it believes."""
+
+    K: float
+    B: float
+    L: float = 12.0
+    theta: float = 0.0
+    K_sw: float = 0.0
+    m_nom: float = 1.0
+    c_nom: float = 0.0
+
+
+@dataclass(frozen=True)
+class ControllerParams:
+    """What a ``ControllerSpec.make`` builds the (master, slave) pair from.
+
+    ``phi``: the boundary layer (N·m·s, Remark 1); ``dt``: the control tick (s);
+    ``options``: the kind's own keys (its ``ControllerSpec.config`` instance, or None).
+    """
+
+    master: SideParams
+    slave: SideParams
+    phi: float = 0.01
+    dt: float = 0.001
+    options: Any = None
 
 
 class Controller(Protocol):
@@ -94,7 +126,7 @@ class ControllerSpec:
 
     Attributes:
       kind: the name used as ``controller.kind`` in a scene.
-      make: ``make(scene) -> (master, slave)`` controllers.
+      make: ``make(params: ControllerParams) -> (master, slave)`` controllers.
       config: the frozen dataclass of the architecture's own ``[controller]``
         keys beyond the shared ones (observer gains, nominal model, K, B),
         or None.  Its fields' defaults are the defaults; unknown keys are refused.
@@ -108,7 +140,7 @@ class ControllerSpec:
     """
 
     kind: str
-    make: Callable[[Scene], tuple[Controller, Controller]]
+    make: Callable[[ControllerParams], tuple[Controller, Controller]]
     config: type | None = None
     linear_models: Mapping[str, Callable[..., Any]] = field(default_factory=dict)
     exact_model: str | None = None

@@ -61,7 +61,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from mj_teleop.controllers.base import ControllerSpec, StatePacket
+from mj_teleop.controllers.base import ControllerParams, ControllerSpec, StatePacket
 from mj_teleop.controllers.linear import (
     Rows,
     common_terms,
@@ -74,7 +74,6 @@ from mj_teleop.controllers.linear import (
 
 if TYPE_CHECKING:
     from mj_teleop.analysis.twoport import TwoPortParams
-    from mj_teleop.scene import Scene
 
 
 @dataclass(frozen=True)
@@ -141,10 +140,10 @@ def _config(options) -> FourChannelConfig:
     return options if options is not None else FourChannelConfig()
 
 
-def make(scene: Scene) -> tuple[FourChannelSide, FourChannelSide]:
-    c, o = scene.controller, _config(scene.controller.options)
-    return (FourChannelSide(c.K_m, c.B_m, o.C4, o.C2, o.C6, master=True),
-            FourChannelSide(c.K_s, c.B_s, o.C1, o.C3, o.C5, master=False))
+def make(p: ControllerParams) -> tuple[FourChannelSide, FourChannelSide]:
+    o = _config(p.options)
+    return (FourChannelSide(p.master.K, p.master.B, o.C4, o.C2, o.C6, master=True),
+            FourChannelSide(p.slave.K, p.slave.B, o.C1, o.C3, o.C5, master=False))
 
 
 def rows_four_channel(s: np.ndarray, p: TwoPortParams) -> Rows:
@@ -152,7 +151,7 @@ def rows_four_channel(s: np.ndarray, p: TwoPortParams) -> Rows:
 
     Unknowns (F_h, U_m, F̂_h, V_s, U_s, F̂_e); inputs (V_m, F_e).
     """
-    o = _config(getattr(p, "options", None))
+    o = _config(p.options)
     c = common_terms(s, p)
     FH, UM, FHH, VS, US, FEH = range(6)
     M, R = empty_rows(6, s.size)

@@ -19,12 +19,11 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from mj_teleop.controllers.base import ControllerSpec, StatePacket
+from mj_teleop.controllers.base import ControllerParams, ControllerSpec, StatePacket
 from mj_teleop.controllers.linear import Rows, common_terms, empty_rows
 
 if TYPE_CHECKING:
     from mj_teleop.analysis.twoport import TwoPortParams
-    from mj_teleop.scene import Scene
 
 
 class PDController:
@@ -50,9 +49,8 @@ class PDController:
         pass
 
 
-def make(scene: Scene) -> tuple[PDController, PDController]:
-    c = scene.controller
-    return PDController(c.K_m, c.B_m), PDController(c.K_s, c.B_s)
+def make(p: ControllerParams) -> tuple[PDController, PDController]:
+    return PDController(p.master.K, p.master.B), PDController(p.slave.K, p.slave.B)
 
 
 def rows_pd(s: np.ndarray, p: TwoPortParams) -> Rows:

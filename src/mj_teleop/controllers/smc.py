@@ -48,7 +48,14 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from mj_teleop.controllers.base import MASTER, SLAVE, ControllerSpec, StatePacket, sat
+from mj_teleop.controllers.base import (
+    MASTER,
+    SLAVE,
+    ControllerParams,
+    ControllerSpec,
+    StatePacket,
+    sat,
+)
 from mj_teleop.controllers.linear import (
     Rows,
     common_terms,
@@ -62,7 +69,6 @@ from mj_teleop.errors import SceneError
 
 if TYPE_CHECKING:
     from mj_teleop.analysis.twoport import TwoPortParams
-    from mj_teleop.scene import Scene
 
 
 def theta_problem(theta: float) -> str | None:
@@ -208,11 +214,11 @@ def rows_smc_boundary(s: np.ndarray, p: TwoPortParams) -> Rows:
     return M, R, FH, VS
 
 
-def make(scene: Scene) -> tuple[SlidingModeController, SlidingModeController]:
-    c, nom, dt = scene.controller, scene.nominal, scene.sim.tick
-    return (SlidingModeController(c.K_m, c.B_m, c.theta_m, c.K1, c.phi, nom.m_m, nom.c_m, dt,
+def make(p: ControllerParams) -> tuple[SlidingModeController, SlidingModeController]:
+    m, s = p.master, p.slave
+    return (SlidingModeController(m.K, m.B, m.theta, m.K_sw, p.phi, m.m_nom, m.c_nom, p.dt,
                                   side=MASTER),
-            SlidingModeController(c.K_s, c.B_s, c.theta_s, c.K2, c.phi, nom.m_s, nom.c_s, dt,
+            SlidingModeController(s.K, s.B, s.theta, s.K_sw, p.phi, s.m_nom, s.c_nom, p.dt,
                                   side=SLAVE))
 
 

@@ -63,11 +63,10 @@ from collections import namedtuple
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
-from mj_teleop.controllers.base import ControllerSpec
+from mj_teleop.controllers.base import ControllerParams, ControllerSpec
 
 if TYPE_CHECKING:
     from mj_teleop.controllers.base import Controller
-    from mj_teleop.scene import Scene
 
 
 @dataclass(frozen=True)
@@ -206,17 +205,13 @@ def _config(options) -> TDPAConfig:
     return options if options is not None else TDPAConfig()
 
 
-def make(scene: Scene) -> tuple[TDPASide, TDPASide]:
+def make(p: ControllerParams) -> tuple[TDPASide, TDPASide]:
     from mj_teleop.controllers import get_spec
 
-    o = _config(scene.controller.options)
-    base_scene = dataclasses.replace(
-        scene, controller=dataclasses.replace(scene.controller, kind=o.base,
-                                              options=o.base_options))
-    master, slave = get_spec(o.base).make(base_scene)
-    dt = scene.sim.tick
-    return (TDPASide(master, dt, o.max_damping, o.mode),
-            TDPASide(slave, dt, o.max_damping, o.mode))
+    o = _config(p.options)
+    master, slave = get_spec(o.base).make(dataclasses.replace(p, options=o.base_options))
+    return (TDPASide(master, p.dt, o.max_damping, o.mode),
+            TDPASide(slave, p.dt, o.max_damping, o.mode))
 
 
 SPEC = ControllerSpec("tdpa", make, config=TDPAConfig,

@@ -136,7 +136,7 @@ from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
-from mj_teleop.controllers.base import ControllerSpec
+from mj_teleop.controllers.base import ControllerParams, ControllerSpec
 from mj_teleop.controllers.linear import (
     Rows,
     common_terms,
@@ -148,7 +148,6 @@ from mj_teleop.controllers.linear import (
 
 if TYPE_CHECKING:
     from mj_teleop.analysis.twoport import TwoPortParams
-    from mj_teleop.scene import Scene
 
 
 #: ``local``, ``master_local``: what sits between the joint and the channel's port.
@@ -360,14 +359,14 @@ def _config(options) -> WaveConfig:
     return options if options is not None else WaveConfig()
 
 
-def make(scene: Scene) -> tuple:
-    o, dt = _config(scene.controller.options), scene.sim.tick
-    c, b, cut = scene.controller, o.b, o.filter_cutoff
-    master = (WavePDSide(c.K_m, c.B_m, b, dt, cut) if o.master_local == "pd"
+def make(p: ControllerParams) -> tuple:
+    o, dt = _config(p.options), p.dt
+    b, cut = o.b, o.filter_cutoff
+    master = (WavePDSide(p.master.K, p.master.B, b, dt, cut) if o.master_local == "pd"
               else WaveSide(b, dt, cut))
     if o.local == "pd":
         slave = (WaveObserverPDSide if o.force == "observer" else WavePDSide)(
-            c.K_s, c.B_s, b, dt, cut)
+            p.slave.K, p.slave.B, b, dt, cut)
     else:
         slave = (WaveObserverSide if o.force == "observer" else WaveSide)(b, dt, cut)
     return master, slave
@@ -381,7 +380,7 @@ def rows_wave(s: np.ndarray, p: TwoPortParams) -> Rows:
     ``force = "observer"``; inputs (V_m, F_e).  The PD parts are C = B + K/s
     (``common_terms``), the observer row eq. (35).
     """
-    o = _config(getattr(p, "options", None))
+    o = _config(p.options)
     c = common_terms(s, p)
     b, r2b = o.b, math.sqrt(2.0 * o.b)
     filt = o.filter_cutoff / (s + o.filter_cutoff) if o.filter_cutoff > 0 else np.ones_like(s)

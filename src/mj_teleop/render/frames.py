@@ -1,7 +1,7 @@
 """The frames of a video: ``FrameRenderer`` composes the 3D view, its text and the panels.
 
 Playback, not simulation (STYLE.md §4): a finished ``Trajectory`` is put back
-into a ``Plant(scene)`` frame by frame, at the states ``playback`` samples.
+into a ``Plant.from_scene(scene)`` frame by frame, at the states ``playback`` samples.
 The parts are drawn elsewhere: the 3D view (``view3d``), its camera in the
 split layout (``framing``), the labels and caption (``overlay``) and the
 panels with their cursor (``panels``).
@@ -46,7 +46,7 @@ class FrameRenderer:
     def __init__(self, scene: Scene, width: int = 1280, height: int = 720,
                  camera: str = "overview", caption: bool = True, layout: str = "3d",
                  traj: Trajectory | None = None):
-        self.plant = Plant(scene)
+        self.plant = Plant.from_scene(scene)
         m = self.model = self.plant.model
         self.data = self.plant.data
         check_video_settings(width, height, 1.0, camera, m, layout)

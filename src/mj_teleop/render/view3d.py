@@ -1,6 +1,6 @@
 """The 3D view: one scene drawn offscreen by MuJoCo, with the ghosts and the force arrow.
 
-A ``Plant(scene)`` is put into each frame's state and drawn with the calls
+A ``Plant.from_scene(scene)`` is put into each frame's state and drawn with the calls
 ``mujoco.Renderer`` makes (``mjv_updateScene``, ``mjr_render``,
 ``mjr_readPixels``) on the context of ``gl.gl_backend``, the frame buffer
 allocated once.  Over the model's own geoms (the master in blue, the slave in

@@ -64,9 +64,11 @@ class Slave(Master):
         return (self.K, self.B, received.x, received.v, 0.0)
 
 
-def make(scene):
-    c, own = scene.controller, scene.controller.options
-    return Master(own.force_gain, own.master_damping), Slave(c.K_s, c.B_s)
+def make(params):
+    """The pair, from mj-teleop's ``ControllerParams``: each side's numbers (``params.slave.K``,
+    ``.B``, ...) and this kind's own keys (``params.options``, a ``Config``)."""
+    own = params.options
+    return Master(own.force_gain, own.master_damping), Slave(params.slave.K, params.slave.B)
 
 
 SPEC = ControllerSpec("pos_force", make, config=Config,

@@ -1,55 +1,79 @@
-"""The plant: the master and slave arms of eqs. (1)-(2) and the wall, in MuJoCo.
+"""The plant in MuJoCo: the master and slave arms of eqs. (1)-(2) and the wall, and
+MuJoCo's half of every control tick.
 
-``Plant(scene)`` loads ``models/teleop.xml``, applies the scene (inertia,
-damping, gains, wall pose and compliance, dt) and resolves every name to an
-id once.  It is the only module that steps MuJoCo.
+``Plant(params)`` (``PlantParams``) loads ``models/teleop.xml``, applies the
+numbers (inertia, damping, the wall's pose and compliance, dt) and resolves
+every name to an id once.  It is the only module that steps MuJoCo: the loop
+(``simulate``) reads the arms with ``state``, sets each motor's impedance with
+``set_impedance`` and steps with ``step``, which returns the torques actually
+applied over the tick; it imports no MuJoCo itself.
 
 Two facts the rest of the package relies on:
 
 * **Inertia.** The links' mass and inertia are scaled so that the inertia
-  about each joint equals the scene's m exactly (the mesh only sets the
+  about each joint equals the params' m exactly (the mesh only sets the
   shape), so MuJoCo's mass matrix is diag(m_m, m_s) plus the wall plate.
 * **Torque applied over a step.** Each motor is a general actuator with an
   affine bias b0 + b1 x + b2 v (b1 = -K, b2 = -B).  Under ``implicitfast``
   MuJoCo integrates M (v' - v)/dt = u + f - c v' with the bias's velocity
   term at the *new* velocity v', while ``actuator_force`` is evaluated at the
   old one.  The torque actually applied is therefore
-  ``actuator_force + b2 * (v' - v)`` (``applied_torques``); the observers use
-  that, and the human's torque f_h is measured the same way.
+  ``actuator_force + b2 * (v' - v)`` (``step``, the one home of the formula);
+  the observers use that, and the human's torque f_h is measured the same way.
 """
 
 from __future__ import annotations
 
+import contextlib
 import math
+from collections.abc import Callable, Iterator
 
 import mujoco
 import numpy as np
 
 from mj_teleop._resources import model_path
-from mj_teleop.scene import Scene
+from mj_teleop.plant.params import PlantParams
+
+__all__ = ["CTRL_LIMIT", "MESH_LENGTH", "PLATE_HALF_THICKNESS", "TIP_RADIUS", "Plant"]
 
 #: Tip sphere radius and wall plate half-thickness (m); match models/teleop.xml.
 TIP_RADIUS = 0.008
 PLATE_HALF_THICKNESS = 0.003
 #: The link length the mesh was made for (scripts/make_meshes.py).
 MESH_LENGTH = 0.1
+#: MuJoCo zeroes a control that is non-finite or beyond this, and only warns.
+CTRL_LIMIT = float(mujoco.mjMAXVAL)
+#: ``set_impedance``'s sides (the controllers' ``MASTER``, ``SLAVE`` flags).
+_MASTER, _SLAVE = +1.0, -1.0
 
 
 class Plant:
-    """The MuJoCo model and data of one scene, with ids resolved once.
+    """The MuJoCo model and data of one plant, with ids resolved once.
 
     Attributes:
+      params: the ``PlantParams`` it was built from.
       model, data: the ``mujoco.MjModel`` / ``MjData``.
       qm, qs, qw: qpos addresses of the master and slave hinges and the wall slide.
       dm, ds, dw: their dof addresses.
       act_m, act_s, act_h: actuator ids of the master motor, slave motor, human hand.
-      b2_m, b2_s, b2_h: the velocity coefficients of their biases (-B_m, -B_s, -B_h).
+      b2_m, b2_s, b2_h: the velocity coefficients of their biases (-B_m, -B_s, -B_h)
+        as built (``set_impedance`` changes the motors').
+
+    The tick's calls (``state``, ``step``) are functions bound once, with every
+    array and id they touch, because the closed loop calls them at every tick.
     """
 
-    def __init__(self, scene: Scene):
-        self.scene = scene
+    @classmethod
+    def from_scene(cls, scene) -> Plant:
+        """``Plant(blocks.plant_params(scene))``: the scene's arms, wall and step."""
+        from mj_teleop.blocks import plant_params
+
+        return cls(plant_params(scene))
+
+    def __init__(self, params: PlantParams):
+        self.params = params
         spec = mujoco.MjSpec.from_file(str(model_path()))
-        ell = scene.plant.link_length
+        ell = params.link_length
         scale = ell / MESH_LENGTH
         spec.mesh("link_mesh").scale = [scale, 1.0, 1.0]
         for side in ("master", "slave"):
@@ -80,8 +104,8 @@ class Plant:
         self.tip_site_m = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, "master_tip_site")
         self.tip_site_s = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, "slave_tip_site")
 
-        p, c, w, h = scene.plant, scene.controller, scene.wall, scene.human
-        m.opt.timestep = scene.sim.dt
+        p, w = params, params.wall
+        m.opt.timestep = params.dt
         m.opt.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
         # A bad state stays visible where it arises (the run stops there) instead of
         # MuJoCo resetting the data to zeros and carrying on.
@@ -91,10 +115,10 @@ class Plant:
         m.dof_damping[self.dm] = p.c_m
         m.dof_damping[self.ds] = p.c_s
         # Eqs. (14)/(26): the local -K x - B xdot as the actuators' affine bias.
-        m.actuator_biasprm[self.act_m, :3] = (0.0, -c.K_m, -c.B_m)
-        m.actuator_biasprm[self.act_s, :3] = (0.0, -c.K_s, -c.B_s)
-        if h.kind == "impedance":
-            m.actuator_biasprm[self.act_h, :3] = (0.0, -h.K_h, -h.B_h)
+        m.actuator_biasprm[self.act_m, :3] = (0.0, -p.K_m, -p.B_m)
+        m.actuator_biasprm[self.act_s, :3] = (0.0, -p.K_s, -p.B_s)
+        if p.hand is not None:
+            m.actuator_biasprm[self.act_h, :3] = (0.0, -p.hand[0], -p.hand[1])
         else:
             m.actuator_biasprm[self.act_h, :3] = (0.0, 0.0, 0.0)
         self.b2_m = float(m.actuator_biasprm[self.act_m, 2])
@@ -112,7 +136,7 @@ class Plant:
         m.dof_damping[self.dw] = w.damping
         m.body_mass[self.body_wall] = w.mass
         # The tip-plate contact: as stiff as the step allows (time constant 2 dt).
-        m.pair_solref[0, 0] = max(m.pair_solref[0, 0], 2.0 * scene.sim.dt)
+        m.pair_solref[0, 0] = max(m.pair_solref[0, 0], 2.0 * params.dt)
         if not w.enabled:
             # No wall: no contact, and nothing drawn that the slave could seem to meet.
             m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
@@ -121,6 +145,88 @@ class Plant:
         mujoco.mj_setConst(m, d)
         mujoco.mj_resetData(m, d)
         mujoco.mj_forward(m, d)
+        # The motors' velocity coefficients now in their biases (set_impedance keeps them).
+        self._b2 = [self.b2_m, self.b2_s]
+        self.state: Callable[[], tuple[float, float, float, float, float]] = self._bind_state()
+        self.step: Callable[..., tuple[float, ...]] = self._bind_step(params.substeps)
+
+    # -- MuJoCo's half of the control tick ------------------------------------------
+
+    def _bind_state(self) -> Callable[[], tuple[float, float, float, float, float]]:
+        qpos, qvel = self.data.qpos, self.data.qvel
+        qm, qs, qw, dm, ds = self.qm, self.qs, self.qw, self.dm, self.ds
+
+        def state() -> tuple[float, float, float, float, float]:
+            """(x_m, v_m, x_s, v_s, wall_x): the arms' angles (rad) and velocities (rad/s)
+            and the wall plate's displacement (m), as Python floats."""
+            q, v = qpos.tolist(), qvel.tolist()
+            return q[qm], v[dm], q[qs], v[ds], q[qw]
+
+        return state
+
+    def set_impedance(self, side: float, K: float, B: float) -> None:
+        """The motor's impedance (N·m/rad, N·m·s/rad) in its affine bias, integrated
+        implicitly by MuJoCo: ``side`` +1 the master's, -1 the slave's (``MASTER``,
+        ``SLAVE`` of ``controllers.base``)."""
+        act = self.act_m if side == _MASTER else self.act_s
+        bias = self.model.actuator_biasprm
+        bias[act, 1], bias[act, 2] = -K, -B
+        self._b2[0 if side == _MASTER else 1] = -B
+
+    def _bind_step(self, sub: int) -> Callable[..., tuple[float, ...]]:
+        m, d = self.model, self.data
+        ctrl, qvel, act_force = d.ctrl, d.qvel, d.actuator_force
+        qfrc_con, qfrc_app = d.qfrc_constraint, d.qfrc_applied
+        am, as_, ah, dm, ds = self.act_m, self.act_s, self.act_h, self.dm, self.ds
+        b2, b2_h = self._b2, self.b2_h
+        mj_step = mujoco.mj_step
+
+        def step(c_m: float, c_s: float, c_h: float, env: float | None = None
+                 ) -> tuple[float, float, float, float, float, float]:
+            """Hold the commands over ``substeps`` physics steps; return the tick's applied
+            torques (u_m, u_s, f_h: their means over the steps, each step's bias damping
+            at its new velocity), the contact torque on the slave f_c (the mean of
+            -qfrc_constraint, positive opposing +x) and the final velocities.
+
+            ``c_m``, ``c_s``: the motors' ctrl (K x_ref + B v_ref + τ_ff); ``c_h``: the
+            hand's; ``env``: a torque on the slave besides the wall's (N·m, as
+            ``qfrc_applied``; None: none)."""
+            ctrl[am], ctrl[as_], ctrl[ah] = c_m, c_s, c_h
+            if env is not None:
+                qfrc_app[ds] = env
+            v0 = qvel.tolist()
+            v_m, v_s = v0[dm], v0[ds]
+            b2_m, b2_s = b2
+            for j in range(sub):  # sums from the first step's values
+                mj_step(m, d)
+                v1, fa = qvel.tolist(), act_force.tolist()
+                u_m = fa[am] + b2_m * (v1[dm] - v_m)
+                u_s = fa[as_] + b2_s * (v1[ds] - v_s)
+                f_h = fa[ah] + b2_h * (v1[dm] - v_m)
+                f_c = -qfrc_con.item(ds)
+                if j == 0:
+                    su_m, su_s, sf_h, sf_c = u_m, u_s, f_h, f_c
+                else:
+                    su_m, su_s, sf_h, sf_c = su_m + u_m, su_s + u_s, sf_h + f_h, sf_c + f_c
+                v_m, v_s = v1[dm], v1[ds]
+            if sub == 1:
+                return su_m, su_s, sf_h, sf_c, v_m, v_s
+            return su_m / sub, su_s / sub, sf_h / sub, sf_c / sub, v_m, v_s
+
+        return step
+
+    @staticmethod
+    @contextlib.contextmanager
+    def capture_warnings() -> Iterator[list[str]]:
+        """Collect MuJoCo's warnings (instead of stderr and MUJOCO_LOG.TXT) while the block
+        runs: the list fills with their messages (process-wide while it runs)."""
+        caught: list[str] = []
+        previous = mujoco.get_mju_user_warning()
+        mujoco.set_mju_user_warning(caught.append)
+        try:
+            yield caught
+        finally:
+            mujoco.set_mju_user_warning(previous)
 
     # -- geometry: the one home of the wall normal and the tips --------------------
 
@@ -135,7 +241,7 @@ class Plant:
         (3,) for a scalar angle, (n, 3) for an array."""
         base = self.model.body(f"{side}_base").pos
         a = np.asarray(angle, dtype=float)
-        ell = self.scene.plant.link_length
+        ell = self.params.link_length
         tip = base + ell * np.stack([np.cos(a), np.sin(a), np.zeros_like(a)], axis=-1)
         return tip
 

@@ -1,0 +1,131 @@
+"""A scene, turned into the blocks' own numbers: the one place this happens.
+
+A ``Scene`` is a file format, not a currency (DESIGN.md, "Blocks take
+numbers"): every block is built from its own frozen parameters, and these
+functions make them from a validated scene.  A test, a script or a real rig
+builds the parameters directly and never needs a scene file.
+
+    plant_params(scene)       -> plant.PlantParams          (MuJoCo's arms, wall, step)
+    observer_params(scene)    -> (ObserverParams, ObserverParams)   eqs. (5)-(7)
+    controller_params(scene)  -> controllers.ControllerParams       eqs. (14)-(28), ...
+    controllers_for(scene)    -> the (master, slave) pair of the scene's kind
+    operator_params(scene)    -> operator.OperatorParams (its trace read)
+    link_params(scene)        -> (channel.LinkParams, LinkParams)  (traces read)
+    twoport_params(scene)     -> analysis.TwoPortParams            section 4
+
+Pure: numpy and the blocks' modules; the only I/O is reading the trace files
+the scene names (the scene checked them at load).
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+from mj_teleop.channel import (
+    TO_MASTER,
+    TO_SLAVE,
+    LinkParams,
+    link_value,
+    load_delay_trace,
+    trace_path,
+)
+from mj_teleop.controllers import Controller, ControllerParams, SideParams, make_controllers
+from mj_teleop.controllers.base import MASTER, SLAVE
+from mj_teleop.observer import ObserverParams
+from mj_teleop.operator import OperatorParams
+from mj_teleop.plant.params import PlantParams, WallParams
+
+if TYPE_CHECKING:
+    from mj_teleop.analysis.twoport import TwoPortParams
+    from mj_teleop.scene import Scene
+
+__all__ = ["controller_params", "controllers_for", "link_params", "observer_params",
+           "operator_params", "plant_params", "twoport_params"]
+
+
+def plant_params(scene: Scene) -> PlantParams:
+    """The arms (Table 1), the wall, the physics step and the motors' first impedance."""
+    p, c, w, h, s = scene.plant, scene.controller, scene.wall, scene.human, scene.sim
+    return PlantParams(
+        m_m=p.m_m, c_m=p.c_m, m_s=p.m_s, c_s=p.c_s, link_length=p.link_length,
+        wall=WallParams(enabled=w.enabled, angle=w.angle, stiffness=w.stiffness,
+                        damping=w.damping, mass=w.mass),
+        dt=s.dt, substeps=s.substeps, K_m=c.K_m, B_m=c.B_m, K_s=c.K_s, B_s=c.B_s,
+        hand=(h.K_h, h.B_h) if h.kind == "impedance" else None)
+
+
+def observer_params(scene: Scene) -> tuple[ObserverParams, ObserverParams]:
+    """The human- and environment-torque observers (eqs. (5)-(7) and their slave twin),
+    on the nominal arms, at the control tick."""
+    c, nom, dt = scene.controller, scene.nominal, scene.sim.tick
+    return (ObserverParams(nom.m_m, nom.c_m, c.L_h, dt, side=MASTER),
+            ObserverParams(nom.m_s, nom.c_s, c.L_e, dt, side=SLAVE))
+
+
+def controller_params(scene: Scene) -> ControllerParams:
+    """Each side's gains, θ, switching gain and nominal arm; the boundary layer, the
+    control tick and the kind's own keys."""
+    c, nom = scene.controller, scene.nominal
+    return ControllerParams(
+        master=SideParams(K=c.K_m, B=c.B_m, L=c.L_h, theta=c.theta_m, K_sw=c.K1,
+                          m_nom=nom.m_m, c_nom=nom.c_m),
+        slave=SideParams(K=c.K_s, B=c.B_s, L=c.L_e, theta=c.theta_s, K_sw=c.K2,
+                         m_nom=nom.m_s, c_nom=nom.c_s),
+        phi=c.phi, dt=scene.sim.tick, options=c.options)
+
+
+def controllers_for(scene: Scene) -> tuple[Controller, Controller]:
+    """The (master, slave) controllers of the scene's ``controller.kind``."""
+    return make_controllers(scene.controller.kind, controller_params(scene))
+
+
+def operator_params(scene: Scene) -> OperatorParams:
+    """The scene's ``[human]`` as the operator's numbers, its trace file read."""
+    from mj_teleop.scene import load_trace
+
+    h = scene.human
+    trace = (load_trace(scene.trace_path(), str(scene.path or ""), h.file_sha256)
+             if h.profile == "trace" else None)
+    return OperatorParams(
+        kind=h.kind, profile=h.profile, value=h.value, t_start=h.t_start, rise=h.rise,
+        t_stop=h.t_stop, amplitude=h.amplitude, frequency=h.frequency, offset=h.offset,
+        phase=h.phase, frequencies=h.frequencies, f0=h.f0, f1=h.f1, t1=h.t1,
+        K_h=h.K_h, B_h=h.B_h, trace=trace)
+
+
+def link_params(scene: Scene) -> tuple[LinkParams, LinkParams]:
+    """(master→slave, slave→master): each direction's ``[channel]`` keys, in ticks of the
+    control tick, with its delay trace read."""
+    ch, sim = scene.channel, scene.sim
+    out = []
+    for d, T in ((TO_SLAVE, scene.T1_ticks), (TO_MASTER, scene.T2_ticks)):
+        def get(key: str, d: int = d):
+            return link_value(ch, key, d)
+
+        trace = None
+        if get("model") == "trace":
+            trace = load_delay_trace(trace_path(get("trace"), scene.path),
+                                     sha256=get("trace_sha256"))
+        out.append(LinkParams(
+            T=T, dt=sim.tick, model=get("model"), distribution=get("distribution"),
+            jitter=get("jitter"), shape=get("shape"), loss=get("loss"), ge_p=get("ge_p"),
+            ge_r=get("ge_r"), ge_loss_good=get("ge_loss_good"), ge_loss_bad=get("ge_loss_bad"),
+            packet_period=get("packet_period"), trace=trace, seed=sim.seed, direction=d))
+    return out[0], out[1]
+
+
+def twoport_params(scene: Scene, delays: tuple[float, float] | None = None) -> TwoPortParams:
+    """The two-port's numbers (section 4): the true and nominal arms, the gains, the
+    observers, θ, the delays (``delays``: (T1, T2) s instead of the scene's), κ = K_sw/φ
+    and the kind's own keys."""
+    from mj_teleop.analysis.twoport import TwoPortParams
+
+    p, c, ch, nom = scene.plant, scene.controller, scene.channel, scene.nominal
+    T1, T2 = (ch.T1, ch.T2) if delays is None else delays
+    return TwoPortParams(
+        m_m=p.m_m, c_m=p.c_m, m_s=p.m_s, c_s=p.c_s,
+        mh_m=nom.m_m, ch_m=nom.c_m, mh_s=nom.m_s, ch_s=nom.c_s,
+        K_m=c.K_m, B_m=c.B_m, K_s=c.K_s, B_s=c.B_s, L_h=c.L_h, L_e=c.L_e,
+        theta_m=c.theta_m, theta_s=c.theta_s, T1=T1, T2=T2,
+        kappa_m=c.K1 / c.phi, kappa_s=c.K2 / c.phi, options=c.options,
+    )
