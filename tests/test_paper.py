@@ -180,9 +180,10 @@ def test_a_bad_out_is_refused_before_anything_runs(tmp_path, capsys):
 def test_the_paper_library_imports_no_argparse():
     import ast
 
-    src = Path(__file__).resolve().parents[1] / "src" / "mj_teleop" / "paper.py"
-    tree = ast.parse(src.read_text(encoding="utf-8"))
-    names = {a.name for node in ast.walk(tree) if isinstance(node, ast.Import)
-             for a in node.names}
-    names |= {node.module for node in ast.walk(tree) if isinstance(node, ast.ImportFrom)}
-    assert "argparse" not in names and names  # the walk found the imports
+    package = Path(__file__).resolve().parents[1] / "src" / "mj_teleop" / "paper"
+    for src in sorted(package.glob("*.py")):
+        tree = ast.parse(src.read_text(encoding="utf-8"))
+        names = {a.name for node in ast.walk(tree) if isinstance(node, ast.Import)
+                 for a in node.names}
+        names |= {node.module for node in ast.walk(tree) if isinstance(node, ast.ImportFrom)}
+        assert "argparse" not in names and names, src  # the walk found the imports

@@ -44,7 +44,7 @@ beside the columns); they are ``None`` for a trajectory without them.
 A metric over an empty set of ticks (no contact) is ``None`` (JSON null).
 
 ``contact_growth_rate``.  Take the window W of ticks with t >= t_end - T/3,
-T the run's length.  If the slave is in contact on fewer than half of them,
+T the run's length (``settled_window``).  If the slave is in contact on fewer than half of them,
 the rate is ``None``.  Otherwise let y = x_s on W less its least-squares
 cubic in t (the slow creep of the held push, which can hide the oscillation's
 turns), and t_0 < t_1 < ... the
@@ -230,6 +230,18 @@ def oscillation_growth_rate(t: np.ndarray, y: np.ndarray) -> float | None:
     return float(np.median((ly[j] - ly[i]) / (x[j] - x[i])))
 
 
+def settled_window(t: np.ndarray) -> np.ndarray:
+    """The settled window of a run: the boolean mask of its last third in time,
+    t >= t_end - T/3 with T = t_end - t_0 the run's length.
+
+    Where ``contact_growth_rate`` is fitted (module docstring), and where the paper
+    report takes a run's settled contact (Fig. 9 and the held-push claims,
+    ``mj_teleop.paper.measure.settled_mask``).  ``t``: the run's ``t`` column,
+    increasing, at least one tick.
+    """
+    return t >= t[-1] - (t[-1] - t[0]) / 3.0
+
+
 def _settling(traj: Trajectory) -> dict[str, float | bool | None]:
     """``contact_growth_rate`` and ``contact_settles`` (module docstring)."""
     n = len(traj)
@@ -237,8 +249,7 @@ def _settling(traj: Trajectory) -> dict[str, float | bool | None]:
     if n < 3:
         return none
     t = traj["t"]
-    span = t[-1] - t[0]
-    w = t >= t[-1] - span / 3.0
+    w = settled_window(t)
     if np.mean(traj["contact"][w].astype(bool)) < 0.5:
         return none
     rate = oscillation_growth_rate(t[w], traj["x_s"][w])
