@@ -20,7 +20,7 @@ import math
 import os
 import tomllib
 import warnings
-from collections.abc import Callable, Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -38,10 +38,21 @@ from mj_teleop._text import (
     row_excerpt,
 )
 from mj_teleop.budget import memory_budget
-from mj_teleop.channel import MAX_DELAY, PACKET_BYTES
+from mj_teleop.channel import (
+    DIRECTION_LABELS,
+    DISTRIBUTIONS,
+    MAX_DELAY,
+    MODELS,
+    PACKET_BYTES,
+    TO_MASTER,
+    TO_SLAVE,
+    link_value,
+    load_delay_trace,
+    trace_path,
+)
 from mj_teleop.controllers.smc import theta_problem
 from mj_teleop.errors import SceneError
-from mj_teleop.ticks import is_whole, to_ticks
+from mj_teleop.ticks import TICK_TOL, is_whole, to_ticks
 
 # ---------------------------------------------------------------------------
 # The dataclasses
@@ -533,8 +544,6 @@ def _build(cls: type, table: Mapping[str, Any], src: str, sec: str,
             continue
         default = f.default
         if sec == "channel" and key not in ("T1", "T2"):  # one value, or a pair per direction
-            from mj_teleop.channel import coerce_pair
-
             kwargs[key] = coerce_pair(raw, default, src, where)
             continue
         kwargs[key] = _coerce(raw, type(default) if default is not None else float, src, where)
@@ -602,8 +611,6 @@ def _typed_section(obj: Any, cls: type, sec: str, src: str) -> Any:
             if value is not None:
                 value = _typed_section(value, NominalConfig, where, src)
         elif sec == "channel" and f.name not in ("T1", "T2"):
-            from mj_teleop.channel import coerce_pair
-
             value = coerce_pair(value, f.default, src, where)
         else:
             kind = (float if f.default is None or f.default is dataclasses.MISSING
@@ -754,8 +761,6 @@ def _validate(scene: Scene, src: str) -> None:
             raise bad(f"channel.{key}", value,
                       f"must be a whole number of {tname} = {tick} "
                       f"(it is {value / tick:.6g} {unit}; delays are never rounded)")
-    from mj_teleop.channel import validate_channel
-
     validate_channel(scene, src)  # the network keys of [channel] (issue 10)
     kinds = controllers.specs()
     if c.kind not in kinds:
@@ -775,6 +780,90 @@ def _validate(scene: Scene, src: str) -> None:
         raise bad("wall.angle", w.angle, "must be > 0 rad (the arms start at 0, clear of the wall)")
     if w.angle >= math.pi / 2:
         raise bad("wall.angle", w.angle, "must be < pi/2 rad")
+
+
+_PROBABILITIES = ("loss", "ge_p", "ge_r", "ge_loss_good", "ge_loss_bad")
+
+
+def coerce_pair(raw: Any, default: Any, src: str, where: str) -> Any:
+    """A [channel] key's value: one of the default's type, or a pair of them."""
+    kind = type(default)
+    names = {float: "a number", int: "a whole number", str: "a string"}
+
+    def one(v: Any) -> Any:
+        if kind is float and isinstance(v, (int, float)) and not isinstance(v, bool):
+            if not math.isfinite(v):
+                raise SceneError(f"{src}: {where} = {raw!r}: expected a finite number")
+            return float(v)
+        if kind is int and isinstance(v, int) and not isinstance(v, bool):
+            return v
+        if kind is str and isinstance(v, str):
+            return v
+        raise SceneError(f"{src}: {where} = {raw!r}: expected {names[kind]}, or a pair "
+                         f"[master→slave, slave→master] of them")
+
+    if isinstance(raw, (list, tuple)):
+        if len(raw) != 2:
+            raise SceneError(f"{src}: {where} = {raw!r}: a list must be a pair "
+                             "[master→slave, slave→master]")
+        return (one(raw[0]), one(raw[1]))
+    return one(raw)
+
+
+def validate_channel(scene: Any, src: str) -> None:
+    """Check every [channel] key but T1, T2 (which ``scene._validate`` checks).
+
+    Raises:
+      SceneError: naming the file, the field, the value and what is accepted.
+    """
+    ch, sim = scene.channel, scene.sim
+    for d in (TO_SLAVE, TO_MASTER):
+        def bad(key: str, accepted: str, d: int = d) -> SceneError:
+            v = getattr(ch, key)
+            side = f"the {DIRECTION_LABELS[d]} value: " if isinstance(v, tuple) else ""
+            return SceneError(f"{src}: channel.{key} = {_show(v)}: {side}{accepted}")
+
+        def get(key: str, d: int = d) -> Any:
+            return link_value(ch, key, d)
+
+        model = get("model")
+        if model not in MODELS:
+            raise bad("model", f"must be one of {', '.join(MODELS)}{_hint(model, MODELS)}")
+        dist = get("distribution")
+        if dist not in DISTRIBUTIONS:
+            raise bad("distribution",
+                      f"must be one of {', '.join(DISTRIBUTIONS)}{_hint(dist, DISTRIBUTIONS)}")
+        if not 0 <= get("jitter") <= MAX_DELAY:
+            raise bad("jitter", "must be >= 0 and at most "
+                      f"{MAX_DELAY:g} s (the scale of the jitter distribution)")
+        if get("shape") <= 0:
+            raise bad("shape", "must be > 0 (the gamma or pareto shape)")
+        for key in _PROBABILITIES:
+            if not 0.0 <= get(key) <= 1.0:
+                raise bad(key, "a probability must be in [0, 1]")
+        if get("packet_period") < 1:
+            raise bad("packet_period", "must be >= 1 (control ticks between packets)")
+        if model == "trace":
+            if not get("trace"):
+                raise bad("trace", 'model = "trace" needs trace = a CSV of send time, delay '
+                          "(a path relative to the scene file, or a shipped trace's name)")
+            path = trace_path(get("trace"), scene.path)
+            t, _ = load_delay_trace(path, f"{src}: channel.trace", get("trace_sha256"))
+            span, need = float(t[-1] - t[0]), (sim.n_steps - 1) * sim.tick
+            if span < need - TICK_TOL * max(1.0, need):
+                raise SceneError(
+                    f"{src}: channel.trace = {str(path)!r}: the trace covers {span:g} s of send "
+                    f"times, the run sends until {need:g} s (sim.duration = {sim.duration:g}); "
+                    "a trace is not looped: give a longer trace or a shorter run")
+
+
+def _show(v: Any) -> str:
+    return repr(list(v)) if isinstance(v, tuple) else repr(v)
+
+
+def _hint(value: str, choices: Sequence[str]) -> str:
+    close = difflib.get_close_matches(str(value), choices, n=1)
+    return f"; did you mean {close[0]!r}?" if close else ""
 
 
 def _validate_human(scene: Scene, src: str, bad: Callable[..., SceneError]) -> None:

@@ -86,7 +86,7 @@ def analysis_delay(scene: Any, direction: int, choice: str) -> float:
       SceneError: ``mean`` of a pareto jitter whose tail index is <= 1 (no mean).
     """
     from mj_teleop.channel import (
-        _DIR_NAME,
+        DIRECTION_LABELS,
         TO_SLAVE,
         link_value,
         load_delay_trace,
@@ -114,7 +114,7 @@ def analysis_delay(scene: Any, direction: int, choice: str) -> float:
             if not math.isfinite(m):
                 raise SceneError(
                     f"channel.shape = {shape!r}: a pareto jitter with tail index <= 1 has no "
-                    f"mean ({_DIR_NAME[direction]}); use --delay max (the {MAX_QUANTILE:g} "
+                    f"mean ({DIRECTION_LABELS[direction]}); use --delay max (the {MAX_QUANTILE:g} "
                     "quantile) or --delay nominal")
             return float(T) + m + hold
         return float(T) + jitter_quantile(dist, jit, shape, 1.0 if dist == "uniform"
@@ -135,16 +135,16 @@ def analysis_delays(scene: Any, choice: str) -> tuple[float, float]:
       SceneError: also a delay beyond ``channel.MAX_DELAY`` (a heavy jitter tail's
         quantile, say), which no analysis of an arm means.
     """
-    from mj_teleop.channel import _DIR_NAME, MAX_DELAY, TO_MASTER, TO_SLAVE
+    from mj_teleop.channel import DIRECTION_LABELS, MAX_DELAY, TO_MASTER, TO_SLAVE
 
     out = []
     for d in (TO_SLAVE, TO_MASTER):
         T = analysis_delay(scene, d, choice)
         if not (math.isfinite(T) and T <= MAX_DELAY):
             raise SceneError(
-                f"--delay {choice}: the {_DIR_NAME[d]} delay would be {T:g} s (channel.jitter "
-                f"= {scene.channel.jitter!r}, channel.shape = {scene.channel.shape!r}), beyond "
-                f"the {MAX_DELAY:g} s the analysis takes; use --delay nominal or a smaller "
-                "jitter")
+                f"--delay {choice}: the {DIRECTION_LABELS[d]} delay would be {T:g} s "
+                f"(channel.jitter = {scene.channel.jitter!r}, channel.shape = "
+                f"{scene.channel.shape!r}), beyond the {MAX_DELAY:g} s the analysis takes; use "
+                "--delay nominal or a smaller jitter")
         out.append(T)
     return out[0], out[1]
