@@ -18,7 +18,6 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from mj_teleop.blocks import link_params
 from mj_teleop.channel import (
     DISTRIBUTIONS,
     TO_MASTER,
@@ -37,6 +36,7 @@ from mj_teleop.channel import (
 )
 from mj_teleop.errors import SceneError
 from mj_teleop.scene import load_scene, to_toml
+from mj_teleop.scene.blocks import link_params
 
 
 class DelayLine:

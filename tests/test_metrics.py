@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 
 from mj_teleop import metrics
-from mj_teleop.blocks import link_params
+from mj_teleop.scene.blocks import link_params
 from mj_teleop.trajectory import COLUMNS, Trajectory
 
 TABLE = {

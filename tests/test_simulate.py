@@ -17,7 +17,7 @@ import pytest
 from scipy import signal
 
 import mj_teleop as mt
-from mj_teleop.blocks import link_params
+from mj_teleop.scene.blocks import link_params
 from mj_teleop.trajectory import CHANNEL_COLUMNS, COLUMNS, PACKET_ARRAYS
 
 SCENES = sorted((Path(__file__).resolve().parents[1] / "scenes").glob("*.toml"))

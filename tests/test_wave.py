@@ -15,10 +15,10 @@ import mj_teleop as mt
 from mj_teleop import metrics, simulate
 from mj_teleop._resources import scenes_dir
 from mj_teleop.analysis import hybrid_matrix, params_from_scene
-from mj_teleop.blocks import controller_params
 from mj_teleop.controllers import wave
 from mj_teleop.errors import SceneError
 from mj_teleop.identify import identify
+from mj_teleop.scene.blocks import controller_params
 
 SCENES = sorted(p.stem for p in scenes_dir().glob("*.toml"))
 #: The scene's own T1, T2 as a constant delay: no jitter, no loss, a packet every tick.

@@ -7,7 +7,7 @@ Profiles are evaluated for the whole run at once (``profile_values``,
 ``hand_commands``), so the control loop only indexes an array.  In the
 simulator the impedance operator's -K_h x_m - B_h ẋ_m part is integrated
 implicitly like the controllers' (the human's hand is an actuator, plant.py).
-Built from ``OperatorParams`` (``mj_teleop.blocks.operator_params(scene)`` makes
+Built from ``OperatorParams`` (``mj_teleop.scene.blocks.operator_params(scene)`` makes
 one from a scene's ``[human]``).  Pure numpy (scipy for the chirp).
 """
 

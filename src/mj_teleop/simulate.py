@@ -54,7 +54,6 @@ from typing import Any
 
 import numpy as np
 
-from mj_teleop import blocks
 from mj_teleop._text import excerpt
 from mj_teleop.channel import DIRECTIONS, ConstantLink, make_channel, packet_fates
 from mj_teleop.controllers.base import MASTER, SLAVE, check_controllers
@@ -63,7 +62,7 @@ from mj_teleop.interrupts import raise_if_pending
 from mj_teleop.observer import ForceObserver, ObserverParams
 from mj_teleop.operator import hand_commands
 from mj_teleop.plant import CTRL_LIMIT, Plant
-from mj_teleop.scene import LIMITS, Scene, to_toml
+from mj_teleop.scene import LIMITS, Scene, blocks, to_toml
 from mj_teleop.trajectory import BOOL_COLUMNS, CHANNEL_COLUMNS, COLUMNS, Trajectory
 
 _LIMIT_OF = {c: LIMITS["x"] for c in ("x_m", "x_s", "x_m_T", "x_s_T", "wall_x")}

@@ -57,7 +57,7 @@ from mj_teleop.errors import (
     SceneError,
 )
 from mj_teleop.interrupts import raise_if_pending
-from mj_teleop.scene import Scene, _toml_value, from_dict, to_toml
+from mj_teleop.scene import Scene, from_dict, to_toml, toml_value
 
 STATUSES = ("ok", "diverged", "error")
 #: The columns every row has besides the axis keys and the metrics.
@@ -229,7 +229,7 @@ class Point:
 
 
 def _override_text(v: Any) -> str:
-    return v if isinstance(v, str) else _toml_value(v)
+    return v if isinstance(v, str) else toml_value(v)
 
 
 def scene_hash(scene: Scene) -> str:
@@ -528,10 +528,10 @@ def sweep_toml(scene: Scene, axes: Sequence[Axis],
         values = [[_axis_file(k, x, scene) for k, x in _zip(a.keys, v, strict=True)]
                   for v in a.values]
         lines.append("[[sweep.axis]]")
-        lines.append(f"keys = {_toml_value(list(a.keys))}")
-        lines.append("values = [" + ", ".join(_toml_value(v) for v in values) + "]")
+        lines.append(f"keys = {toml_value(list(a.keys))}")
+        lines.append("values = [" + ", ".join(toml_value(v) for v in values) + "]")
         lines.append("")
-    lines.append(f"[scene]\nname = {_toml_value(scene.name)}\n")
+    lines.append(f"[scene]\nname = {toml_value(scene.name)}\n")
     for line in to_toml(scene, captured).splitlines()[2:]:
         lines.append(f"[scene.{line[1:]}" if line.startswith("[") else line)
     return "\n".join(lines) + "\n"

@@ -44,7 +44,7 @@ def link_value(cfg: Any, key: str, direction: int) -> Any:
 
 @dataclass(frozen=True)
 class LinkParams:
-    """One direction of the channel, as numbers (``mj_teleop.blocks.link_params`` makes
+    """One direction of the channel, as numbers (``mj_teleop.scene.blocks.link_params`` makes
     them from a scene's ``[channel]``).
 
     ``T``: the constant part of the delay (control ticks); ``dt``: the control tick (s);

@@ -90,7 +90,7 @@ def get_spec(kind: str) -> ControllerSpec:
 
 def make_controllers(kind: str, params: ControllerParams) -> tuple[Controller, Controller]:
     """The (master, slave) controllers of architecture ``kind``, built from ``params``
-    (``mj_teleop.blocks.controllers_for(scene)`` does this for a scene)."""
+    (``mj_teleop.scene.blocks.controllers_for(scene)`` does this for a scene)."""
     return get_spec(kind).make(params)
 
 

@@ -30,7 +30,7 @@ eq. (25) for ``smc``; 0 where there is none).
 Blocks take numbers: a pair is made from a ``ControllerParams`` (each side's
 gains, observer gain, θ, switching gain and nominal arm, the boundary layer,
 the control tick and the kind's own keys), never from a scene file;
-``mj_teleop.blocks.controller_params(scene)`` makes one from a scene.
+``mj_teleop.scene.blocks.controller_params(scene)`` makes one from a scene.
 
 An architecture is registered as a ``ControllerSpec``: its kind name, a
 factory making the (master, slave) pair from a ``ControllerParams``, optionally the

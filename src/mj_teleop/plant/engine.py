@@ -66,7 +66,7 @@ class Plant:
     @classmethod
     def from_scene(cls, scene) -> Plant:
         """``Plant(blocks.plant_params(scene))``: the scene's arms, wall and step."""
-        from mj_teleop.blocks import plant_params
+        from mj_teleop.scene.blocks import plant_params
 
         return cls(plant_params(scene))
 

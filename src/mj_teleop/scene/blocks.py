@@ -37,7 +37,7 @@ from mj_teleop.plant.params import PlantParams, WallParams
 
 if TYPE_CHECKING:
     from mj_teleop.analysis.twoport import TwoPortParams
-    from mj_teleop.scene import Scene
+    from mj_teleop.scene.schema import Scene
 
 __all__ = ["controller_params", "controllers_for", "link_params", "observer_params",
            "operator_params", "plant_params", "twoport_params"]
@@ -81,7 +81,7 @@ def controllers_for(scene: Scene) -> tuple[Controller, Controller]:
 
 def operator_params(scene: Scene) -> OperatorParams:
     """The scene's ``[human]`` as the operator's numbers, its trace file read."""
-    from mj_teleop.scene import load_trace
+    from mj_teleop.scene.files import load_trace
 
     h = scene.human
     trace = (load_trace(scene.trace_path(), str(scene.path or ""), h.file_sha256)

@@ -1,0 +1,327 @@
+"""A scene's schema: the frozen dataclass of each TOML section, and ``Scene``, the whole.
+
+A scene is the whole description of one run: the arms (Table 1 of the paper),
+the delayed channel (section 2.2), the controller and its gains (Table 2), the
+human operator and the wall.  Key names follow the paper's symbols and are the
+user-facing contract.  Every way of making a ``Scene`` validates it
+(``validate``): reading a file (``read``), ``replace``, ``with_overrides``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+from collections.abc import Iterable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from mj_teleop.errors import SceneError
+from mj_teleop.ticks import to_ticks
+
+__all__ = ["HUMAN_KINDS", "PROFILES", "SECTIONS", "ChannelConfig", "ControllerConfig",
+           "HumanConfig", "NominalConfig", "PlantConfig", "Scene", "SimConfig", "WallConfig"]
+
+
+@dataclass(frozen=True)
+class SimConfig:
+    """``[sim]``: integration step (s), run length (s), the random seed,
+    ``log_every``: the trajectory keeps every N-th tick (the loop still runs
+    every tick; memory grows as duration / (tick * log_every)), and
+    ``control_dt``: the control tick (s), a whole multiple of ``dt``; 0 (the
+    default) means equal to ``dt``.  The controllers, observers, channel,
+    operator profile and trajectory run at the tick; MuJoCo steps ``dt``,
+    ``substeps`` times per tick, with the command held (zero-order hold)."""
+
+    dt: float = 0.001
+    duration: float = 10.0
+    seed: int = 0
+    log_every: int = 1
+    control_dt: float = 0.0
+
+    @property
+    def tick(self) -> float:
+        """The control tick (s): ``control_dt``, or ``dt`` when it is 0 (unset)."""
+        return self.control_dt if self.control_dt > 0 else self.dt
+
+    @property
+    def tick_key(self) -> str:
+        """The key the control tick comes from, for messages: ``sim.control_dt`` or ``sim.dt``."""
+        return "sim.control_dt" if self.control_dt > 0 else "sim.dt"
+
+    @property
+    def substeps(self) -> int:
+        """MuJoCo steps per control tick (``tick / dt``, exact)."""
+        return to_ticks(self.tick, self.dt) if self.control_dt > 0 else 1
+
+    @property
+    def n_steps(self) -> int:
+        """Number of control ticks in the run (``duration / tick``, exact)."""
+        return to_ticks(self.duration, self.tick)
+
+    @property
+    def n_logged(self) -> int:
+        """Number of ticks the trajectory keeps: ticks 0, N, 2N, ... (N = ``log_every``)."""
+        return -(-self.n_steps // self.log_every)
+
+@dataclass(frozen=True)
+class PlantConfig:
+    """``[plant]``: eqs. (1)-(2), Table 1. m in kg·m², c in N·m·s/rad, length in m."""
+
+    m_m: float = 0.0018
+    c_m: float = 0.002
+    m_s: float = 0.0018
+    c_s: float = 0.002
+    link_length: float = 0.1
+
+@dataclass(frozen=True)
+class ChannelConfig:
+    """``[channel]``: T1 master→slave, T2 slave→master delays (s), section 2.2.
+
+    The network (``mj_teleop.channel``): ``model`` constant | jitter | trace;
+    ``distribution`` uniform | normal | gamma | pareto of the jitter, ``jitter``
+    its scale (s), ``shape`` (gamma, pareto); ``loss`` (Bernoulli); ``ge_p``,
+    ``ge_r``, ``ge_loss_good``, ``ge_loss_bad`` (Gilbert-Elliott); ``packet_period``
+    (control ticks between packets); ``trace`` (a CSV of send time, delay, resolved
+    relative to the scene file at load, or a shipped trace's name) and
+    ``trace_sha256`` (when given, the file's SHA-256 must match: a run folder's
+    scene.toml records it with its copy of the trace).
+    Each sets both directions, or, as a pair [master→slave, slave→master], each.
+    """
+
+    T1: float = 0.5
+    T2: float = 0.5
+    model: str | tuple[str, str] = "constant"
+    distribution: str | tuple[str, str] = "uniform"
+    jitter: float | tuple[float, float] = 0.0
+    shape: float | tuple[float, float] = 2.0
+    loss: float | tuple[float, float] = 0.0
+    ge_p: float | tuple[float, float] = 0.0
+    ge_r: float | tuple[float, float] = 1.0
+    ge_loss_good: float | tuple[float, float] = 0.0
+    ge_loss_bad: float | tuple[float, float] = 1.0
+    packet_period: int | tuple[int, int] = 1
+    trace: str | tuple[str, str] = ""
+    trace_sha256: str | tuple[str, str] = ""
+
+@dataclass(frozen=True)
+class NominalConfig:
+    """``[controller.nominal]``: the m, c the observers and controllers believe."""
+
+    m_m: float
+    c_m: float
+    m_s: float
+    c_s: float
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    """``[controller]``: eqs. (14)-(28) (``smc``) or the PD comparison (``pd``).
+
+    K (N·m/rad) and B (N·m·s/rad) are the position and velocity gains, L the
+    observer gains (1/s) of eqs. (5)-(7), K1/K2 the switching gains (N·m),
+    theta the coefficient of the estimated force and phi the boundary layer
+    (N·m·s, Remark 1).  ``nominal`` defaults to the true plant.
+
+    ``kind`` names an architecture of ``mj_teleop.controllers`` (built in, or
+    a package's entry point).  An architecture with keys of its own declares
+    a config dataclass; they are written in ``[controller]`` beside these and
+    kept here as ``options``, an instance of that dataclass (None for
+    ``smc`` and ``pd``).
+    """
+
+    kind: str = "smc"
+    K_m: float = 850.0
+    B_m: float = 450.0
+    K_s: float = 850.0
+    B_s: float = 450.0
+    L_h: float = 12.0
+    L_e: float = 12.0
+    K1: float = 1.0
+    K2: float = 1.0
+    theta_m: float = 0.6
+    theta_s: float = 0.6
+    phi: float = 0.01
+    nominal: NominalConfig | None = None
+    options: Any = None
+
+@dataclass(frozen=True)
+class HumanConfig:
+    """``[human]``: the operator.
+
+    ``kind = "force"``: the profile is the torque f_h(t) (N·m) on the master.
+    ``kind = "impedance"``: the profile is the intended angle x_d(t) (rad) and
+    f_h = K_h (x_d - x_m) - B_h ẋ_m.
+
+    Profiles and their keys (unused keys keep their defaults):
+      constant:  value
+      step:      value, t_start
+      ramp:      value, t_start, rise, t_stop (push, hold, release; t_stop < 0: never)
+      sine:      amplitude, frequency (Hz), offset, phase (rad)
+      multisine: amplitude, frequencies (Hz, list), offset; phases from [sim] seed
+      chirp:     amplitude, f0, f1 (Hz), t1 (s, sweep length), offset
+      trace:     file (CSV of t, value, resolved relative to the scene file at load);
+                 file_sha256, when given, must match the file's SHA-256 (a run
+                 folder's scene.toml records it, so a trace that changed since
+                 the run is reported instead of silently giving other bytes)
+    """
+
+    kind: str = "force"
+    profile: str = "constant"
+    value: float = 0.0
+    t_start: float = 0.0
+    rise: float = 0.5
+    t_stop: float = -1.0
+    amplitude: float = 0.0
+    frequency: float = 0.1
+    offset: float = 0.0
+    phase: float = 0.0
+    frequencies: tuple[float, ...] = ()
+    f0: float = 0.01
+    f1: float = 1.0
+    t1: float = 10.0
+    file: str = ""
+    file_sha256: str = ""
+    K_h: float = 0.0
+    B_h: float = 0.0
+
+@dataclass(frozen=True)
+class WallConfig:
+    """``[wall]``: the compliant wall the slave's tip meets.
+
+    angle: slave joint angle (rad) at first contact; stiffness (N/m) and
+    damping (N·s/m) at the contact point, physical: they are the spring and
+    damper of the wall plate's mount; mass (kg): the plate's own mass.
+    """
+
+    enabled: bool = True
+    angle: float = 0.3
+    stiffness: float = 100.0
+    damping: float = 1.0
+    mass: float = 0.01
+
+@dataclass(frozen=True)
+class Scene:
+    """A fully resolved scene. ``path`` is where it was read from (or None)."""
+
+    sim: SimConfig = field(default_factory=SimConfig)
+    plant: PlantConfig = field(default_factory=PlantConfig)
+    channel: ChannelConfig = field(default_factory=ChannelConfig)
+    controller: ControllerConfig = field(default_factory=ControllerConfig)
+    human: HumanConfig = field(default_factory=HumanConfig)
+    wall: WallConfig = field(default_factory=WallConfig)
+    path: Path | None = field(default=None, compare=False)
+    name: str = field(default="scene", compare=False)
+
+    def __post_init__(self) -> None:
+        # Every way of making a scene validates like load_scene (a delay that is
+        # not a whole number of ticks raises; it is never rounded), types included:
+        # a Scene built or replaced in Python is held to what a file may say.
+        from mj_teleop.scene.validate import typed_section, validate
+
+        src = str(self.path) if self.path else "<scene>"
+        for sec, cls in SECTIONS.items():
+            object.__setattr__(self, sec, typed_section(getattr(self, sec), cls, sec, src))
+        validate(self, src)
+
+    # Ticks, computed once (STYLE.md §3).
+    @property
+    def T1_ticks(self) -> int:
+        return to_ticks(self.channel.T1, self.sim.tick)
+
+    @property
+    def T2_ticks(self) -> int:
+        return to_ticks(self.channel.T2, self.sim.tick)
+
+    @property
+    def nominal(self) -> NominalConfig:
+        """The m, c the controllers believe (``[controller.nominal]`` or the plant)."""
+        if self.controller.nominal is not None:
+            return self.controller.nominal
+        p = self.plant
+        return NominalConfig(m_m=p.m_m, c_m=p.c_m, m_s=p.m_s, c_s=p.c_s)
+
+    def trace_path(self) -> Path:
+        """The human trace CSV (made absolute at load, relative to the scene file's folder;
+        a scene built without a file resolves it against the working folder)."""
+        from mj_teleop.scene.files import resolve_file
+
+        return resolve_file(self.human.file, self.path)
+
+    def outside_files(self) -> dict[str, Path]:
+        """The files beyond the scene file that a run reads, resolved: ``human.file`` (a
+        trace profile) and ``channel.trace.m2s`` / ``.s2m`` (a direction whose model is
+        ``trace``; a shipped trace included)."""
+        from mj_teleop.channel import DIRECTIONS, link_value, trace_path
+
+        out = {}
+        if self.human.profile == "trace":
+            out["human.file"] = self.trace_path()
+        for d, name in DIRECTIONS.items():
+            if link_value(self.channel, "model", d) == "trace":
+                out[f"channel.trace.{name}"] = trace_path(link_value(self.channel, "trace", d),
+                                                          self.path)
+        return out
+
+    def replace(self, **changes: Any) -> Scene:
+        """A copy with whole sections replaced (``scene.replace(sim=...)``), validated.
+
+        Raises:
+          SceneError: as ``load_scene`` would for the same values; also a name that is not
+            a section (``sim``, ``plant``, ``channel``, ``controller``, ``human``, ``wall``).
+        """
+        unknown = [k for k in changes if k not in SECTIONS and k not in ("path", "name")]
+        if unknown:
+            raise SceneError(f"Scene.replace: {', '.join(unknown)}: not a section (sections: "
+                             f"{', '.join(SECTIONS)})")
+        return dataclasses.replace(self, **changes)
+
+    def content_hash(self) -> str:
+        """SHA-256 of the fully resolved scene text (``to_toml``) and of the content of every
+        file it reads (``outside_files``): equal scenes, equal hashes; an edited trace, a
+        new hash."""
+        from mj_teleop.scene.files import file_sha256
+        from mj_teleop.scene.write import to_toml
+
+        h = hashlib.sha256(to_toml(self).encode("utf-8"))
+        for key, path in sorted(self.outside_files().items()):
+            h.update(f"\n{key} {file_sha256(path, key)}".encode())
+        return h.hexdigest()
+
+    def with_overrides(self, overrides: Iterable[str]) -> Scene:
+        """A copy with ``section.key=value`` strings applied and re-validated.
+
+        A file key given a new value (``human.file``, ``channel.trace``) drops the old
+        file's recorded SHA-256 unless the overrides set that too.
+        """
+        from mj_teleop.scene.read import apply_override, from_dict
+        from mj_teleop.scene.write import to_dict
+
+        data = to_dict(self)
+        source = str(self.path) if self.path else "<scene>"
+        overrides = list(overrides)
+        keys = {item.partition("=")[0].strip() for item in overrides}
+        for key, sha in (("human.file", "file_sha256"), ("channel.trace", "trace_sha256")):
+            sec = key.split(".")[0]
+            if key in keys and f"{sec}.{sha}" not in keys:
+                data[sec].pop(sha, None)
+        if "controller.kind" in keys:  # a new kind starts from its own defaults
+            shared = {f.name for f in dataclasses.fields(ControllerConfig)}
+            for k in [k for k in data["controller"] if k not in shared]:
+                if f"controller.{k}" not in keys:
+                    del data["controller"][k]
+        for item in overrides:
+            apply_override(data, item, source)
+        return from_dict(data, path=self.path, name=self.name)
+
+SECTIONS: dict[str, type] = {
+    "sim": SimConfig,
+    "plant": PlantConfig,
+    "channel": ChannelConfig,
+    "controller": ControllerConfig,
+    "human": HumanConfig,
+    "wall": WallConfig,
+}
+
+HUMAN_KINDS = ("force", "impedance")
+
+PROFILES = ("constant", "step", "ramp", "sine", "multisine", "chirp", "trace")

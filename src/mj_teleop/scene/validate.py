@@ -1,0 +1,338 @@
+"""Checking a scene: every bound, every whole tick, every key's type, at load (STYLE.md §3, §5).
+
+Time is converted to integer ticks once (``ticks``): a delay that is not a whole
+number of the control tick is refused, never rounded.  ``BOUNDS`` is the one
+table of what a 1-DOF arm scene can physically mean; ``LIMITS`` the run's own
+divergence bounds; a run, its channel and its trajectory must fit the machine's
+memory (``budget``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import math
+import warnings
+from collections.abc import Callable, Mapping, Sequence
+from typing import Any
+
+import numpy as np
+
+from mj_teleop import controllers
+from mj_teleop._text import excerpt
+from mj_teleop.budget import memory_budget
+from mj_teleop.channel import (
+    DIRECTION_LABELS,
+    DISTRIBUTIONS,
+    MAX_DELAY,
+    MODELS,
+    PACKET_BYTES,
+    TO_MASTER,
+    TO_SLAVE,
+    link_value,
+    load_delay_trace,
+    trace_path,
+)
+from mj_teleop.controllers.smc import theta_problem
+from mj_teleop.errors import SceneError
+from mj_teleop.scene.files import load_trace
+from mj_teleop.scene.schema import (
+    HUMAN_KINDS,
+    PROFILES,
+    HumanConfig,
+    NominalConfig,
+    Scene,
+    SimConfig,
+)
+from mj_teleop.scene.values import coerce, coerce_pair
+from mj_teleop.ticks import TICK_TOL, is_whole, to_ticks
+
+__all__ = ["BOUNDS", "LIMITS", "SceneWarning", "trajectory_bytes", "typed_section",
+           "unknown_kind", "validate", "validate_channel"]
+
+
+#: Bounds on what a 1-DOF arm scene can physically mean, one home for each
+#: (STYLE.md §15).  ``LIMITS`` are the run's divergence bounds (simulate.py
+#: stops a run whose signal leaves them): angles rad, velocities rad/s,
+#: torques N·m, sliding variables N·m·s.  Far past anything physical for a
+#: 1-DOF arm, well short of floating-point overflow and of the 1e10 above
+#: which MuJoCo silently zeroes a control.
+LIMITS: dict[str, float] = {"x": 1e3, "v": 1e5, "torque": 1e7, "s": 1e7}
+
+#: (lowest, highest) accepted value of each numeric key, with its unit.
+#: Outside them a value cannot describe this testbed's arms, wall or operator.
+BOUNDS: dict[str, tuple[float, float, str]] = {
+    "sim.dt": (1e-6, 0.1, "s"),
+    "plant.m_m": (1e-9, 1e3, "kg*m^2"), "plant.m_s": (1e-9, 1e3, "kg*m^2"),
+    "plant.c_m": (0.0, 1e6, "N*m*s/rad"), "plant.c_s": (0.0, 1e6, "N*m*s/rad"),
+    "plant.link_length": (1e-3, 10.0, "m"),
+    "channel.T1": (0.0, MAX_DELAY, "s"), "channel.T2": (0.0, MAX_DELAY, "s"),
+    "controller.K_m": (0.0, 1e9, "N*m/rad"), "controller.K_s": (0.0, 1e9, "N*m/rad"),
+    "controller.B_m": (0.0, 1e9, "N*m*s/rad"), "controller.B_s": (0.0, 1e9, "N*m*s/rad"),
+    "controller.K1": (0.0, 1e6, "N*m"), "controller.K2": (0.0, 1e6, "N*m"),
+    "controller.L_h": (1e-9, 1e6, "1/s"), "controller.L_e": (1e-9, 1e6, "1/s"),
+    "controller.phi": (1e-12, 1e6, "N*m*s"),
+    "controller.nominal.m_m": (1e-9, 1e3, "kg*m^2"),
+    "controller.nominal.m_s": (1e-9, 1e3, "kg*m^2"),
+    "controller.nominal.c_m": (0.0, 1e6, "N*m*s/rad"),
+    "controller.nominal.c_s": (0.0, 1e6, "N*m*s/rad"),
+    "human.K_h": (0.0, 1e9, "N*m/rad"), "human.B_h": (0.0, 1e9, "N*m*s/rad"),
+    "wall.stiffness": (1e-9, 1e9, "N/m"), "wall.damping": (0.0, 1e9, "N*s/m"),
+    "wall.mass": (1e-6, 1e3, "kg"),
+}
+
+def trajectory_bytes(sim: SimConfig) -> int:
+    """The memory a run's trajectory takes (bytes): ``n_logged`` x its columns x 8 bytes.
+
+    The loop's other state is a fixed size (it converts its rows to the
+    trajectory's arrays a chunk at a time), so this is how memory grows.
+    """
+    from mj_teleop.trajectory import COLUMNS
+
+    return sim.n_logged * len(COLUMNS) * 8
+
+class SceneWarning(UserWarning):
+    """A scene that runs, but perhaps not as meant (a trace that does not cover the run)."""
+
+def typed_section(obj: Any, cls: type, sec: str, src: str) -> Any:
+    """``obj`` checked to be a ``cls`` whose every field has the type a scene file gives
+    it (``_build``'s rules): whole numbers where a number goes become floats; anything
+    else wrong (a seed of 1.5, a string gain, a bool as a number) is a ``SceneError``."""
+    if not isinstance(obj, cls):
+        raise SceneError(f"{src}: [{sec}] must be a {cls.__name__}, got {excerpt(obj)}")
+    changes: dict[str, Any] = {}
+    for f in dataclasses.fields(cls):
+        if f.name == "options":  # the architecture's own config validates itself
+            continue
+        value = getattr(obj, f.name)
+        where = f"{sec}.{f.name}"
+        if f.name == "nominal":
+            if value is not None:
+                value = typed_section(value, NominalConfig, where, src)
+        elif sec == "channel" and f.name not in ("T1", "T2"):
+            value = coerce_pair(value, f.default, src, where)
+        else:
+            kind = (float if f.default is None or f.default is dataclasses.MISSING
+                    else type(f.default))
+            value = coerce(list(value) if isinstance(value, tuple) else value, kind, src,
+                            where)
+        old = getattr(obj, f.name)
+        if type(value) is not type(old) or value != old:
+            changes[f.name] = value
+    return dataclasses.replace(obj, **changes) if changes else obj
+
+def validate(scene: Scene, src: str) -> None:
+    def bad(where: str, value: Any, accepted: str) -> SceneError:
+        return SceneError(f"{src}: {where} = {excerpt(value)}: {accepted}")
+
+    s, ch, c, w = scene.sim, scene.channel, scene.controller, scene.wall
+    for where, (lo, hi, unit) in BOUNDS.items():
+        sec, _, key = where.partition(".")
+        obj = getattr(scene, sec)
+        if key.startswith("nominal."):
+            obj, key = obj.nominal, key.removeprefix("nominal.")
+            if obj is None:
+                continue
+        value = getattr(obj, key)
+        if not lo <= value <= hi:
+            what = "a delay " if sec == "channel" else ""
+            lower = "must be >= 0" if lo == 0 else f"must be > 0 (at least {lo:g})"
+            raise bad(where, value, f"{what}{lower} and at most {hi:g} {unit}")
+    if s.control_dt != 0 and not (s.control_dt >= s.dt and is_whole(s.control_dt, s.dt)
+                                  and s.control_dt <= BOUNDS["sim.dt"][1]):
+        raise bad("sim.control_dt", s.control_dt,
+                  f"must be 0 (the control tick is sim.dt) or a whole multiple of sim.dt = "
+                  f"{s.dt} s, at most {BOUNDS['sim.dt'][1]:g} s (it is "
+                  f"{s.control_dt / s.dt:.6g} dt)")
+    tick, tname = s.tick, s.tick_key  # validated just above
+    unit = "dt" if s.control_dt == 0 else "control ticks"
+    if s.duration <= 0:
+        raise bad("sim.duration", s.duration, "must be > 0 (seconds)")
+    if not is_whole(s.duration, tick):
+        raise bad("sim.duration", s.duration,
+                  f"must be a whole number of {tname} = {tick} "
+                  f"(it is {s.duration / tick:.6g} {unit})")
+    if s.seed < 0:
+        raise bad("sim.seed", s.seed, "must be >= 0")
+    if not 1 <= s.log_every <= s.n_steps:
+        raise bad("sim.log_every", s.log_every,
+                  f"must be a whole number from 1 to the run's {s.n_steps} ticks")
+    need, budget = trajectory_bytes(s), memory_budget()
+    if need > budget:
+        fit = -(-need * s.log_every // budget)
+        raise bad("sim.duration", s.duration,
+                  f"the trajectory would take {need / 2**30:.3g} GiB ({s.n_logged} kept ticks x "
+                  f"{need // s.n_logged} bytes), more than half this machine's memory "
+                  f"({budget / 2**30:.3g} GiB); set sim.log_every >= {fit} or shorten the run")
+    in_flight = sum(to_ticks(getattr(ch, k), tick) for k in ("T1", "T2"))  # the FIFOs' slots
+    if need + in_flight * PACKET_BYTES > budget:
+        key = "T1" if ch.T1 >= ch.T2 else "T2"
+        raise bad(f"channel.{key}", getattr(ch, key),
+                  f"the channel would hold {in_flight} packets in flight (the delays in "
+                  f"{tname} = {tick:g} s ticks), about {in_flight * PACKET_BYTES / 2**30:.3g} "
+                  f"GiB, more than half this machine's memory ({budget / 2**30:.3g} GiB) with "
+                  f"the trajectory; use a longer {tname} or a shorter delay")
+    for key in ("T1", "T2"):
+        value = getattr(ch, key)
+        if not is_whole(value, tick):
+            raise bad(f"channel.{key}", value,
+                      f"must be a whole number of {tname} = {tick} "
+                      f"(it is {value / tick:.6g} {unit}; delays are never rounded)")
+    validate_channel(scene, src)  # the network keys of [channel] (issue 10)
+    kinds = controllers.specs()
+    if c.kind not in kinds:
+        raise unknown_kind(c.kind, kinds, src)
+    config = kinds[c.kind].config
+    if (config is None) != (c.options is None) or (
+            config is not None and not isinstance(c.options, config)):
+        raise bad("controller.options", c.options,
+                  f"must be {'None' if config is None else config.__name__ + '(...)'} "
+                  f"for controller.kind = {c.kind!r}")
+    for key in ("theta_m", "theta_s"):
+        problem = theta_problem(getattr(c, key))
+        if problem:
+            raise bad(f"controller.{key}", getattr(c, key), problem)
+    _validate_human(scene, src, bad)
+    if w.angle <= 0 and w.enabled:
+        raise bad("wall.angle", w.angle, "must be > 0 rad (the arms start at 0, clear of the wall)")
+    if w.angle >= math.pi / 2:
+        raise bad("wall.angle", w.angle, "must be < pi/2 rad")
+
+_PROBABILITIES = ("loss", "ge_p", "ge_r", "ge_loss_good", "ge_loss_bad")
+
+def validate_channel(scene: Any, src: str) -> None:
+    """Check every [channel] key but T1, T2 (which ``scene._validate`` checks).
+
+    Raises:
+      SceneError: naming the file, the field, the value and what is accepted.
+    """
+    ch, sim = scene.channel, scene.sim
+    for d in (TO_SLAVE, TO_MASTER):
+        def bad(key: str, accepted: str, d: int = d) -> SceneError:
+            v = getattr(ch, key)
+            side = f"the {DIRECTION_LABELS[d]} value: " if isinstance(v, tuple) else ""
+            return SceneError(f"{src}: channel.{key} = {_show(v)}: {side}{accepted}")
+
+        def get(key: str, d: int = d) -> Any:
+            return link_value(ch, key, d)
+
+        model = get("model")
+        if model not in MODELS:
+            raise bad("model", f"must be one of {', '.join(MODELS)}{_hint(model, MODELS)}")
+        dist = get("distribution")
+        if dist not in DISTRIBUTIONS:
+            raise bad("distribution",
+                      f"must be one of {', '.join(DISTRIBUTIONS)}{_hint(dist, DISTRIBUTIONS)}")
+        if not 0 <= get("jitter") <= MAX_DELAY:
+            raise bad("jitter", "must be >= 0 and at most "
+                      f"{MAX_DELAY:g} s (the scale of the jitter distribution)")
+        if get("shape") <= 0:
+            raise bad("shape", "must be > 0 (the gamma or pareto shape)")
+        for key in _PROBABILITIES:
+            if not 0.0 <= get(key) <= 1.0:
+                raise bad(key, "a probability must be in [0, 1]")
+        if get("packet_period") < 1:
+            raise bad("packet_period", "must be >= 1 (control ticks between packets)")
+        if model == "trace":
+            if not get("trace"):
+                raise bad("trace", 'model = "trace" needs trace = a CSV of send time, delay '
+                          "(a path relative to the scene file, or a shipped trace's name)")
+            path = trace_path(get("trace"), scene.path)
+            t, _ = load_delay_trace(path, f"{src}: channel.trace", get("trace_sha256"))
+            span, need = float(t[-1] - t[0]), (sim.n_steps - 1) * sim.tick
+            if span < need - TICK_TOL * max(1.0, need):
+                raise SceneError(
+                    f"{src}: channel.trace = {str(path)!r}: the trace covers {span:g} s of send "
+                    f"times, the run sends until {need:g} s (sim.duration = {sim.duration:g}); "
+                    "a trace is not looped: give a longer trace or a shorter run")
+
+def _show(v: Any) -> str:
+    return repr(list(v)) if isinstance(v, tuple) else repr(v)
+
+def _hint(value: str, choices: Sequence[str]) -> str:
+    close = difflib.get_close_matches(str(value), choices, n=1)
+    return f"; did you mean {close[0]!r}?" if close else ""
+
+def _validate_human(scene: Scene, src: str, bad: Callable[..., SceneError]) -> None:
+    s, h = scene.sim, scene.human
+    tick, tname = s.tick, s.tick_key
+    nyquist = 0.5 / tick  # the profile is sampled at the control tick
+    if h.kind not in HUMAN_KINDS:
+        raise bad("human.kind", h.kind, f"must be one of {', '.join(HUMAN_KINDS)}")
+    if h.profile not in PROFILES:
+        close = difflib.get_close_matches(h.profile, PROFILES, n=1)
+        hint = f"; did you mean {close[0]!r}?" if close else ""
+        raise bad("human.profile", h.profile, f"must be one of {', '.join(PROFILES)}{hint}")
+    if h.kind == "impedance" and h.K_h == 0:
+        raise bad("human.K_h", h.K_h, "an impedance operator needs K_h > 0 (N·m/rad)")
+
+    def below_nyquist(key: str, f: float) -> None:
+        if f >= nyquist:
+            raise bad(f"human.{key}", f, f"is at or above the Nyquist rate of {tname} = {tick} s "
+                      f"(must be < {nyquist:g} Hz, 1/(2 x {tname}))")
+
+    if h.profile in ("step", "ramp") and h.t_start >= s.duration:
+        raise bad("human.t_start", h.t_start,
+                  f"the push would start after the run ends (sim.duration = {s.duration} s); "
+                  "must be < sim.duration")
+    if h.profile == "ramp":
+        if h.rise < 0:
+            raise bad("human.rise", h.rise, "must be >= 0 (seconds)")
+        if 0 <= h.t_stop <= h.t_start:
+            raise bad("human.t_stop", h.t_stop,
+                      f"the push would end before it starts (human.t_start = {h.t_start} s); "
+                      "must be > human.t_start, or < 0 for never")
+    if h.profile == "sine":
+        if h.frequency < 0:
+            raise bad("human.frequency", h.frequency, "must be >= 0 (Hz)")
+        below_nyquist("frequency", h.frequency)
+    if h.profile == "multisine":
+        if not h.frequencies or any(f <= 0 for f in h.frequencies):
+            raise bad("human.frequencies", list(h.frequencies),
+                      "a multisine needs a non-empty list of positive frequencies (Hz)")
+        below_nyquist("frequencies", max(h.frequencies))
+    if h.profile == "chirp":
+        for key in ("f0", "f1", "t1"):
+            if getattr(h, key) <= 0:
+                raise bad(f"human.{key}", getattr(h, key), "must be > 0")
+        below_nyquist("f0", h.f0)
+        below_nyquist("f1", h.f1)
+    trace = None
+    if h.profile == "trace":
+        if not h.file:
+            raise bad("human.file", h.file, "a trace profile needs file = a CSV of t, value")
+        # Read it now so that a bad trace fails at load, before anything is written.
+        trace = load_trace(scene.trace_path(), src, h.file_sha256)
+        t_end = (s.n_steps - 1) * s.tick
+        if trace[0][0] > 0 or trace[0][-1] < t_end:
+            warnings.warn(f"{src}: human.file = {excerpt(h.file)}: the trace covers "
+                          f"{trace[0][0]:g}-{trace[0][-1]:g} s, not the whole run (0-{t_end:g} s); "
+                          "it is held at its ends", SceneWarning, stacklevel=2)
+    # The operator's peak command, against the torque bound the run enforces.
+    peak = _profile_peak(h, trace)
+    command_peak = h.K_h * peak if h.kind == "impedance" else peak
+    if not command_peak <= LIMITS["torque"]:
+        key = {"trace": "file", "sine": "amplitude", "multisine": "amplitude",
+               "chirp": "amplitude"}.get(h.profile, "value")
+        what = "K_h times the intended angle" if h.kind == "impedance" else "the human torque"
+        raise bad(f"human.{key}", getattr(h, key),
+                  f"{what} would peak at {command_peak:.3g} N*m, beyond the bound "
+                  f"{LIMITS['torque']:g} N*m of any signal of a run (scene.LIMITS)")
+
+def _profile_peak(h: HumanConfig, trace: tuple[np.ndarray, np.ndarray] | None) -> float:
+    """An upper bound of |profile(t)| (N·m, or rad for an impedance operator's intent)."""
+    if h.profile in ("constant", "step", "ramp"):
+        return abs(h.value)
+    if h.profile in ("sine", "chirp"):
+        return abs(h.offset) + abs(h.amplitude)
+    if h.profile == "multisine":
+        return abs(h.offset) + len(h.frequencies) * abs(h.amplitude)
+    return float(np.max(np.abs(trace[1]))) if trace is not None else 0.0
+
+
+def unknown_kind(kind: str, kinds: Mapping[str, Any], src: str) -> SceneError:
+    close = difflib.get_close_matches(kind, list(kinds), n=1)
+    hint = f"; did you mean {close[0]!r}?" if close else ""
+    return SceneError(f"{src}: controller.kind = {excerpt(kind)}: must be one of "
+                      f"{', '.join(kinds)}{hint} (others come from installed packages' "
+                      f"{controllers.ENTRY_POINT_GROUP!r} entry points)")
