@@ -28,7 +28,7 @@ import numpy as np
 
 import mj_teleop as mt
 from mj_teleop import analysis as stab
-from mj_teleop.sweep import parse_axes
+from mj_teleop.cli.sweep import parse_axes
 
 
 def main() -> None:

@@ -17,6 +17,7 @@ from conftest import assert_names_its_build
 import mj_teleop
 from mj_teleop import runfolder
 from mj_teleop.cli import main
+from mj_teleop.cli.sweep import parse_axes
 from mj_teleop.errors import DependencyNotInstalled, SceneError
 from mj_teleop.progress import ProgressBar
 from mj_teleop.sweep import (
@@ -25,7 +26,6 @@ from mj_teleop.sweep import (
     axes_from_grid,
     expand,
     load_sweep_toml,
-    parse_axes,
     parse_spec,
     sweep,
 )

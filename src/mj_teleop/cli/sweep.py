@@ -4,7 +4,9 @@
                     [--set KEY=VALUE ...] [--jobs N] [--executor ADDR] [--out DIR]
                     [--keep-runs] [--resume] [-q]
 
-SPEC is ``start:stop:count``, ``start:stop:count:log`` or ``v1,v2,...``.
+SPEC is ``start:stop:count``, ``start:stop:count:log`` or ``v1,v2,...``
+(the library's grid format, ``sweep.grid.parse_spec``); the flags are read
+into axes here (``parse_axes``).
 Exit codes: 0 every point ran (some may be ``diverged``/``error`` rows);
 2 bad input, nothing run or written; 130 interrupted (finished rows kept,
 ``--resume`` finishes the sweep).
@@ -15,9 +17,12 @@ from __future__ import annotations
 import argparse
 import signal
 import sys
+from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 from mj_teleop.errors import Interrupted, SceneError
+from mj_teleop.sweep.grid import Axis, check_axes, parse_spec
 
 
 def add_sweep_parser(subparsers) -> None:
@@ -53,6 +58,46 @@ def add_sweep_parser(subparsers) -> None:
     p.set_defaults(func=sweep_main)
 
 
+def _split_flag(item: str, flag: str) -> tuple[tuple[str, ...], str]:
+    keys, sep, spec = item.partition("=")
+    names = tuple(k.strip() for k in keys.split(","))
+    if not sep or not spec.strip() or not all("." in k for k in names):
+        raise SceneError(f"{flag} {item!r}: expected KEY=SPEC (or KEY1,KEY2=SPEC), "
+                         "for example --grid channel.T1=0.05:0.3:6")
+    return names, spec
+
+
+def parse_axes(grid: Sequence[str] = (), zip_: Sequence[str] = ()) -> list[Axis]:
+    """The CLI's ``--grid`` and ``--zip`` flags as axes.
+
+    ``--grid KEY=SPEC`` is one axis; ``--grid K1,K2=SPEC`` gives K1 and K2 the
+    same values (``channel.T1,channel.T2``).  All ``--zip KEY=SPEC`` together
+    make one axis whose keys vary in step; their specs must have equal length.
+    The zip axis comes after the grid axes.
+    """
+    axes = []
+    for item in grid:
+        keys, spec = _split_flag(item, "--grid")
+        vals = parse_spec(spec, "--grid")
+        axes.append(Axis(keys, tuple(tuple([v] * len(keys)) for v in vals)))
+    if zip_:
+        keys_all: list[str] = []
+        columns: list[list[Any]] = []
+        for item in zip_:
+            keys, spec = _split_flag(item, "--zip")
+            vals = parse_spec(spec, "--zip")
+            for k in keys:
+                keys_all.append(k)
+                columns.append(vals)
+        lengths = {len(c) for c in columns}
+        if len(lengths) != 1:
+            raise SceneError("--zip: the zipped keys need the same number of values, got "
+                             + ", ".join(f"{k}: {len(c)}" for k, c in zip(keys_all, columns,
+                                                                          strict=True)))
+        axes.append(Axis(tuple(keys_all), tuple(zip(*columns, strict=True))))
+    return check_axes(axes)
+
+
 def sweep_main(args: argparse.Namespace) -> int:
     import importlib
 
@@ -71,7 +116,7 @@ def sweep_main(args: argparse.Namespace) -> int:
             scene = scene.with_overrides(args.overrides)
     else:
         scene = load_scene(args.scene, args.overrides)
-        axes = sw.parse_axes(args.grid, args.zip)
+        axes = parse_axes(args.grid, args.zip)
     points = sw.expand(scene, axes)  # every point validated: exit 2 before anything runs
     if args.executor is not None:
         sw._require_distributed()
