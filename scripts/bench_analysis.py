@@ -11,8 +11,10 @@ import time
 
 import numpy as np
 
-from mj_teleop.analysis import analyze_stability, frequency_grid, params_from_scene, stability_map
+from mj_teleop.analysis import analyze_stability, frequency_grid
 from mj_teleop.scene import load_scene
+from mj_teleop.scene.analysis import stability_map
+from mj_teleop.scene.blocks import twoport_params
 
 
 def best_of(fn, repeats: int) -> float:
@@ -26,7 +28,7 @@ def best_of(fn, repeats: int) -> float:
 
 def main(argv: list[str]) -> int:
     scene = load_scene(argv[0] if argv else "paper_table2")
-    params = params_from_scene(scene)
+    params = twoport_params(scene)
     w = frequency_grid(1e-3, 1e3, 10_000)
     for model in ("pd", "smc", "smc_boundary"):
         t = best_of(lambda m=model: analyze_stability(params, w, m), 5)

@@ -29,6 +29,7 @@ import numpy as np
 import mj_teleop as mt
 from mj_teleop import analysis as stab
 from mj_teleop.cli.sweep import parse_axes
+from mj_teleop.scene import analysis as scene_analysis
 
 
 def main() -> None:
@@ -56,16 +57,16 @@ def main() -> None:
     settles = ds["contact_settles"].values
     status = ds["status"].values
 
-    full = stab.stability_map(scene, "controller.theta", th, "channel.T", T,
-                              stab.frequency_grid(1e-3, 1e3, 2000), "smc")
-    paper = stab.stability_map(scene, "controller.theta", th, "channel.T", T,
-                               stab.frequency_grid(1e-3, 0.5, 2000), "smc")
+    full = scene_analysis.stability_map(scene, "controller.theta", th, "channel.T", T,
+                                        stab.frequency_grid(1e-3, 1e3, 2000), "smc")
+    paper = scene_analysis.stability_map(scene, "controller.theta", th, "channel.T", T,
+                                         stab.frequency_grid(1e-3, 0.5, 2000), "smc")
     pred = np.full(rate.shape, np.nan)
     for i, t in enumerate(T):
         for j, x in enumerate(th):
             s = scene.with_overrides([f"channel.T1={t}", f"channel.T2={t}",
                                       f"controller.theta_m={x}", f"controller.theta_s={x}"])
-            loop = stab.scene_terminated_loops(s, "smc_boundary")["contact"]
+            loop = scene_analysis.scene_terminated_loops(s, "smc_boundary")["contact"]
             pred[i, j] = loop.growth_rate if loop.stable is not None else np.nan
 
     ok = status == "ok"

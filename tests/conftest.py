@@ -1,5 +1,6 @@
-"""Shared fixtures: where the shipped scenes are, a writer of scene files, and the
-check that an identification agrees with its linear model.
+"""Shared fixtures: where the shipped scenes are, a writer of scene files, the
+check that an identification agrees with its linear model, and a linear model
+registered for one test.
 
 ``shipped_scene`` is parametrized over ``scenes/*.toml`` (STYLE.md §10): a test
 that takes it runs once per shipped scene.
@@ -10,8 +11,9 @@ from __future__ import annotations
 import shutil
 import sys
 import textwrap
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -81,3 +83,24 @@ def agrees_with_model() -> Callable[..., None]:
     """``agrees_with_model(result, db=1.0, deg=5.0)``: an ``identify`` result against
     its model (``IdentificationResult.errors``), every entry at every line."""
     return _assert_agrees_with_model
+
+
+@pytest.fixture
+def linear_model_named() -> Iterator[Callable[..., None]]:
+    """``linear_model_named(name, rows, kind=None)``: make ``rows`` the linear model
+    ``name`` for this test, the one way there is (an architecture, pd's laws, that
+    declares it; its kind is ``test_<name>`` unless given)."""
+    from mj_teleop import controllers
+    from mj_teleop.controllers import pd
+
+    kinds: list[str] = []
+
+    def add(name: str, rows: Callable[..., Any], kind: str | None = None) -> None:
+        kind = kind or f"test_{name}"
+        controllers.register(controllers.ControllerSpec(kind, pd.SPEC.make,
+                                                        linear_models={name: rows}))
+        kinds.append(kind)
+
+    yield add
+    for kind in kinds:
+        controllers.unregister(kind)

@@ -25,17 +25,17 @@ from mj_teleop.analysis import (
     hybrid_matrix,
     hybrid_poles,
     llewellyn_eta,
-    params_from_scene,
-    stability_map,
     transmitted_impedance,
     wall_impedance,
     z_twidth,
 )
 from mj_teleop.errors import SceneError
-from mj_teleop.scene import Scene, load_scene, set_scene_value
+from mj_teleop.scene import Scene, load_scene
+from mj_teleop.scene.analysis import stability_map
+from mj_teleop.scene.blocks import twoport_params
 
 # The scene's defaults (Tables 1-2, T = 0.5 s, κ = K_sw/φ = 100), defined once in scene.py.
-DEFAULT = params_from_scene(Scene())
+DEFAULT = twoport_params(Scene())
 
 # Everything different on the two sides, and nominal != true.
 ASYM = TwoPortParams(
@@ -350,17 +350,31 @@ def test_map_matches_pointwise_analysis_and_allows_off_grid_delays():
     x, y = np.array([0.0, 0.6]), np.array([0.0, 0.1234567])  # not a multiple of dt
     m = stability_map(scene, "controller.theta", x, "channel.T", y, w)
     assert m.stable.shape == (2, 2)
-    s2 = set_scene_value(set_scene_value(scene, "channel.T", y[1]), "controller.theta", x[1])
-    assert (s2.channel.T1, s2.channel.T2, s2.controller.theta_m, s2.controller.theta_s) == (
-        y[1], y[1], x[1], x[1])
-    ref = analyze_stability(params_from_scene(s2), w, "smc")
+    ref = analyze_stability(twoport_params(scene).replace(
+        T1=y[1], T2=y[1], theta_m=x[1], theta_s=x[1]), w, "smc")
     assert m.min_eta[1, 1] == ref.min_eta and m.stable[1, 1] == ref.absolutely_stable
 
 
 def test_nominal_follows_the_plant_in_a_map():
+    # Varying plant.m_s moves the nominal arm with it (the scene's nominal is the plant's)
+    # until a nominal key is set; then the nominal stays where it was put.
     scene = load_scene("contact_wall")
-    p = params_from_scene(set_scene_value(scene, "plant.m_s", 0.004))
-    assert p.m_s == p.mh_s == 0.004
+    w = frequency_grid(1e-3, 0.5, 40)
+    base = twoport_params(scene)
+
+    def cell(m):
+        return m.stable[0, 0], m.min_eta[0, 0], m.min_re_h11[0, 0], m.min_re_h22[0, 0]
+
+    def ref(p):
+        r = analyze_stability(p, w, "smc")
+        return r.absolutely_stable, r.min_eta, r.min_re_h11, r.min_re_h22
+
+    follows = ref(base.replace(m_s=0.004, mh_s=0.004, T1=0.1, T2=0.1))
+    assert cell(stability_map(scene, "plant.m_s", [0.004], "channel.T", [0.1], w)) == follows
+    held = ref(base.replace(m_s=0.004, mh_s=0.003))
+    assert held != follows  # min Re h11 tells the two apart
+    assert cell(stability_map(scene, "plant.m_s", [0.004], "controller.nominal.m_s",
+                              [0.003], w)) == held
 
 
 @pytest.mark.parametrize(("args", "match"), [
@@ -456,7 +470,7 @@ def test_analyze_command_writes_consistent_outputs(tmp_path, capsys):
     assert line.startswith(f"contact_wall (smc): {verdict} over 0.001-0.5 rad/s")
     with np.load(out / "hybrid.npz") as z:
         w = z["w"]
-        h = hybrid_matrix(1j * w, params_from_scene(load_scene("contact_wall")), "smc")
+        h = hybrid_matrix(1j * w, twoport_params(load_scene("contact_wall")), "smc")
         np.testing.assert_array_equal(z["h11"], h[:, 0, 0])
         np.testing.assert_array_equal(z["eta"], llewellyn_eta(h))
         assert info["min_eta"] == z["eta"].min()
@@ -503,8 +517,10 @@ from mj_teleop.analysis import (  # noqa: E402
     characteristic_quasi_polynomial,
     count_rhp_roots,
     rightmost_roots,
-    scene_terminated_loops,
     terminated_roots,
+)
+from mj_teleop.scene.analysis import (  # noqa: E402
+    scene_terminated_loops,
     wall_operating_point,
 )
 
@@ -727,7 +743,7 @@ def test_every_shipped_scene_gets_a_verdict_on_its_own_loop(name, expect):
     model = "smc_boundary" if scene.controller.kind == "smc" else "pd"
     loops = scene_terminated_loops(scene, model)
     assert {k: loop.stable for k, loop in loops.items()} == expect
-    params = params_from_scene(scene)
+    params = twoport_params(scene)
     h = scene.human
     z_h = (h.K_h, h.B_h) if h.kind == "impedance" else None
     for key, loop in loops.items():
@@ -749,7 +765,7 @@ def test_every_shipped_scene_gets_a_verdict_on_its_own_loop(name, expect):
 @pytest.mark.parametrize("choice", ["nominal", "mean", "max"])
 def test_analyze_over_a_varying_channel_says_which_delay_and_what_it_does_not_prove(
         tmp_path, capsys, choice):
-    from mj_teleop.analysis.delays import analysis_delays
+    from mj_teleop.scene.analysis import analysis_delays
 
     out = tmp_path / "an"
     assert _cli(["analyze", "contact_wall_jitter", "--out", str(out), "--points", "40",
@@ -763,7 +779,7 @@ def test_analyze_over_a_varying_channel_says_which_delay_and_what_it_does_not_pr
     assert info["delay"] == {"choice": choice, "channel_varies": True, "T1": T1, "T2": T2}
     assert info["params"]["T1"] == T1 and info["params"]["T2"] == T2
     with np.load(out / "hybrid.npz") as z:  # the matrix is the one with those delays
-        h = hybrid_matrix(1j * z["w"], params_from_scene(scene).replace(T1=T1, T2=T2), "smc")
+        h = hybrid_matrix(1j * z["w"], twoport_params(scene).replace(T1=T1, T2=T2), "smc")
         np.testing.assert_array_equal(z["h11"], h[:, 0, 0])
 
 

@@ -22,14 +22,14 @@ from mj_teleop.analysis import (
     count_rhp_roots,
     generic,
     hybrid_poles,
-    params_from_scene,
     rightmost_roots,
-    scene_terminated_loops,
 )
 from mj_teleop.metrics import oscillation_growth_rate
 from mj_teleop.scene import Scene, load_scene
+from mj_teleop.scene.analysis import scene_terminated_loops
+from mj_teleop.scene.blocks import twoport_params
 
-CONTACT = params_from_scene(load_scene("contact_wall"))
+CONTACT = twoport_params(load_scene("contact_wall"))
 # Everything different on the two sides, nominal != true, T1 != T2 (test_analysis.ASYM).
 ASYM = TwoPortParams(
     m_m=0.002, c_m=0.003, m_s=0.0015, c_s=0.001,
@@ -120,10 +120,10 @@ def test_four_channel_without_delay_has_the_roots_worked_by_hand():
     np.testing.assert_allclose(np.sort_complex(contact.polys[0].roots()), want, rtol=1e-9)
 
 
-def test_a_fit_that_does_not_reproduce_its_rows_is_refused():
+def test_a_fit_that_does_not_reproduce_its_rows_is_refused(linear_model_named):
     # Rows with a pole they do not declare (a filter at -7): not a polynomial once
     # 0, -L_h, -L_e are cleared, so ArithmeticError (undetermined), never a wrong fit.
-    from mj_teleop.analysis import LINEAR_MODELS, register_linear_model, terminated_roots
+    from mj_teleop.analysis import terminated_roots
     from mj_teleop.controllers.pd import rows_pd
 
     def rows(s, p):
@@ -131,18 +131,15 @@ def test_a_fit_that_does_not_reproduce_its_rows_is_refused():
         M[:, 1, i_vs] += 1.0 / (s + 7.0)
         return M, R, i_fh, i_vs
 
-    register_linear_model("pd_filtered", rows)
-    try:
-        with pytest.raises(ArithmeticError, match=r"rows\.poles"):
-            generic.generic_characteristic_quasi_polynomial(CONTACT, "pd_filtered")
-        loop = terminated_roots(CONTACT, "pd_filtered")
-        assert loop.stable is None and "rows.poles" in loop.reason
-        rows.poles = lambda p: [-7.0]  # declared: the fit now reproduces the rows
-        qp = generic.generic_characteristic_quasi_polynomial(CONTACT, "pd_filtered")
-        assert qp.delays == (0.0, CONTACT.T1 + CONTACT.T2)
-        assert terminated_roots(CONTACT, "pd_filtered").stable is not None
-    finally:
-        del LINEAR_MODELS["pd_filtered"]
+    linear_model_named("pd_filtered", rows)
+    with pytest.raises(ArithmeticError, match=r"rows\.poles"):
+        generic.generic_characteristic_quasi_polynomial(CONTACT, "pd_filtered")
+    loop = terminated_roots(CONTACT, "pd_filtered")
+    assert loop.stable is None and "rows.poles" in loop.reason
+    rows.poles = lambda p: [-7.0]  # declared: the fit now reproduces the rows
+    qp = generic.generic_characteristic_quasi_polynomial(CONTACT, "pd_filtered")
+    assert qp.delays == (0.0, CONTACT.T1 + CONTACT.T2)
+    assert terminated_roots(CONTACT, "pd_filtered").stable is not None
 
 
 def test_wave_without_its_filter_is_neutral_and_undetermined():
@@ -254,20 +251,17 @@ def test_analyze_still_refuses_an_architecture_without_rows(tmp_path, capsys):
 
 
 def test_default_params_are_untouched_by_the_delay_symbols():
-    assert params_from_scene(Scene()).delay_terms is None
+    assert twoport_params(Scene()).delay_terms is None
 
 
-def test_a_registered_model_gets_its_own_loop_from_its_rows():
+def test_a_registered_model_gets_its_own_loop_from_its_rows(linear_model_named):
     # pd's rows under a new name have no closed form: the generic path gives pd's loop.
-    from mj_teleop.analysis import LINEAR_MODELS, register_linear_model, terminated_roots
+    from mj_teleop.analysis import terminated_roots
     from mj_teleop.controllers.pd import rows_pd
 
-    register_linear_model("pd_rows_only", rows_pd)
-    try:
-        got = terminated_roots(CONTACT, "pd_rows_only", WALL, n_rightmost=2)
-        want = terminated_roots(CONTACT, "pd", WALL, n_rightmost=2)
-        assert (got.rhp_count, got.stable) == (want.rhp_count, want.stable)
-        assert got.growth_rate == pytest.approx(want.growth_rate, rel=1e-6)
-        assert got.frequency == pytest.approx(want.frequency, rel=1e-9)
-    finally:
-        del LINEAR_MODELS["pd_rows_only"]
+    linear_model_named("pd_rows_only", rows_pd)
+    got = terminated_roots(CONTACT, "pd_rows_only", WALL, n_rightmost=2)
+    want = terminated_roots(CONTACT, "pd", WALL, n_rightmost=2)
+    assert (got.rhp_count, got.stable) == (want.rhp_count, want.stable)
+    assert got.growth_rate == pytest.approx(want.growth_rate, rel=1e-6)
+    assert got.frequency == pytest.approx(want.frequency, rel=1e-9)

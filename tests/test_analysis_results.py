@@ -17,27 +17,25 @@ import pytest
 
 from mj_teleop.analysis import (
     INPUTS,
-    LINEAR_MODELS,
     OUTPUTS,
     TerminatedLoop,
-    analyze_scene,
     analyze_stability,
     combined_stable,
     frequency_grid,
     hybrid_matrix,
     linear_model,
-    params_from_scene,
     rational_hybrid,
-    register_linear_model,
     twoport,
 )
 from mj_teleop.analysis.models import rows_pd
 from mj_teleop.errors import DependencyNotInstalled, SceneError
 from mj_teleop.identify import Identification
 from mj_teleop.scene import Scene, load_scene
+from mj_teleop.scene.analysis import analyze_scene
+from mj_teleop.scene.blocks import twoport_params
 
 W = frequency_grid(1e-2, 1e2, 37)
-PARAMS = params_from_scene(Scene())
+PARAMS = twoport_params(Scene())
 
 
 @pytest.fixture(scope="module")
@@ -157,25 +155,25 @@ def test_unknown_model_lists_the_registered_ones():
         linear_model("nope")
 
 
-def test_a_registered_model_is_solved_without_edits_to_the_solver():
+def test_a_registered_model_is_solved_without_edits_to_the_solver(linear_model_named):
     # The same rows under a new name give the same h, bit for bit; the solver
     # finds it by name.  A model without a closed form says so for its poles.
-    register_linear_model("pd_again", rows_pd)
-    try:
-        s = 1j * W
-        np.testing.assert_array_equal(hybrid_matrix(s, PARAMS, "pd_again"),
-                                      hybrid_matrix(s, PARAMS, "pd"))
-        # No closed form for the new name; Llewellyn's pole condition then comes from
-        # its rows (analysis.generic) and gives pd's verdict.
-        with pytest.raises(SceneError, match="no closed form"):
-            rational_hybrid(PARAMS, "pd_again")
-        again, pd = analyze_stability(PARAMS, W, "pd_again"), analyze_stability(PARAMS, W, "pd")
-        assert again.absolutely_stable == pd.absolutely_stable
-        assert again.reasons == pd.reasons and not again.undetermined
-        with pytest.raises(ValueError, match="already registered"):
-            register_linear_model("pd_again", rows_pd)
-    finally:
-        del LINEAR_MODELS["pd_again"]
+    linear_model_named("pd_again", rows_pd)
+    s = 1j * W
+    np.testing.assert_array_equal(hybrid_matrix(s, PARAMS, "pd_again"),
+                                  hybrid_matrix(s, PARAMS, "pd"))
+    # No closed form for the new name; Llewellyn's pole condition then comes from
+    # its rows (analysis.generic) and gives pd's verdict.
+    with pytest.raises(SceneError, match="no closed form"):
+        rational_hybrid(PARAMS, "pd_again")
+    again, pd = analyze_stability(PARAMS, W, "pd_again"), analyze_stability(PARAMS, W, "pd")
+    assert again.absolutely_stable == pd.absolutely_stable
+    assert again.reasons == pd.reasons and not again.undetermined
+    # One registry: a name is one model, whichever architecture declared it first.
+    with pytest.raises(ValueError, match="linear model 'pd_again' is already"):
+        linear_model_named("pd_again", rows_pd, kind="another_kind")
+    with pytest.raises(ValueError, match="linear model 'smc' is already 'smc'"):
+        linear_model_named("smc", rows_pd)
 
 
 def test_solving_in_chunks_changes_nothing(monkeypatch):
@@ -308,9 +306,9 @@ def test_analyze_writes_null_when_the_own_loop_is_undetermined(tmp_path, monkeyp
     # here the command's plumbing from such loops to stability.json, in 1 s.
     from mj_teleop.analysis import report
 
-    monkeypatch.setattr(report, "scene_terminated_loops",
-                        lambda scene, model, delays=None: {"contact": _loop(None),
-                                                            "free": _loop(True)})
+    monkeypatch.setattr(report, "terminated_loops",
+                        lambda params, loads, model: {"contact": _loop(None),
+                                                      "free": _loop(True)})
     out = tmp_path / "null"
     assert _cli(["analyze", "contact_wall", "--out", str(out), "--points", "20"]) == 0
     info = json.loads((out / "stability.json").read_text())

@@ -12,9 +12,10 @@ from verdicts import STIFF_WALL_PD  # delayed PD that generates energy on a stif
 import mj_teleop as mt
 from mj_teleop import metrics, runfolder, simulate
 from mj_teleop._resources import scenes_dir
-from mj_teleop.analysis import hybrid_matrix, params_from_scene
+from mj_teleop.analysis import hybrid_matrix
 from mj_teleop.errors import SceneError
 from mj_teleop.identify import identify
+from mj_teleop.scene.blocks import twoport_params
 
 # ---------------------------------------------------------------------------
 # four_channel
@@ -41,7 +42,7 @@ def test_four_channel_with_ideal_forces_is_transparent_in_mujoco():
     assert (np.abs(h[:, 1, 1]) * np.abs(z_s)).max() <= 0.02
     # Without the local force feedback (C6 = 0) h11 is the arm itself: the test can fail.
     plain = mt.load_scene("contact_wall", IDEAL_4C[:5])
-    h_plain = hybrid_matrix(1j * r.w, params_from_scene(plain), "four_channel")
+    h_plain = hybrid_matrix(1j * r.w, twoport_params(plain), "four_channel")
     assert np.abs(h_plain[:, 0, 0] / z_m).min() > 0.9
 
 
@@ -68,7 +69,7 @@ def test_four_channel_steady_contact_matches_the_closed_form(gains):
     np.testing.assert_allclose(traj.x_s[held] - traj.x_m[held], 0.0,
                                atol=0.02 * (traj.x_s[held].mean() - scene.wall.angle))
     # The linear model's DC: F_h = h12(0) F_e and V_s = V_m.
-    h0 = hybrid_matrix(np.array([1e-9j]), params_from_scene(scene), "four_channel")[0]
+    h0 = hybrid_matrix(np.array([1e-9j]), twoport_params(scene), "four_channel")[0]
     assert h0[0, 1] == pytest.approx(1.0, rel=1e-6)
     assert h0[1, 0] == pytest.approx(-1.0, rel=1e-6)
 
@@ -138,7 +139,7 @@ def test_wave_matches_its_linear_model_and_reflects_the_force_in_steady_contact(
     held = (traj.t > 7.5) & (traj.t < 8.0)
     assert traj.contact[held].all()
     np.testing.assert_allclose(traj.f_e[held], scene.human.value, rtol=0.02)
-    h0 = hybrid_matrix(np.array([1e-9j]), params_from_scene(scene), "wave")[0]
+    h0 = hybrid_matrix(np.array([1e-9j]), twoport_params(scene), "wave")[0]
     assert h0[0, 1] == pytest.approx(1.0, rel=1e-6)
 
 

@@ -525,13 +525,15 @@ def test_a_run_uses_exactly_the_packet_the_receiver_holds(name):
 
 from mj_teleop.analysis.delays import (  # noqa: E402
     MAX_QUANTILE,
-    analysis_delay,
-    analysis_delays,
-    channel_varies,
     jitter_mean,
     jitter_quantile,
 )
 from mj_teleop.channel import jitter_sampler, link_value, trace_path  # noqa: E402
+from mj_teleop.scene.analysis import (  # noqa: E402
+    analysis_delay,
+    analysis_delays,
+)
+from mj_teleop.scene.analysis import channel_varies_in as channel_varies  # noqa: E402
 
 _JITTERS = [("uniform", 0.02, 2.0), ("normal", 0.01, 2.0), ("gamma", 0.004, 2.0),
             ("gamma", 0.01, 0.5), ("pareto", 0.01, 3.0), ("pareto", 0.01, 1.5)]

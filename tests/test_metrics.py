@@ -229,7 +229,7 @@ def test_mujoco_contact_growth_matches_the_scenes_own_loop():
     # grows; the analysis of the scene's own loop (smc_boundary) predicts +0.087/s and
     # 1 ms steps add about +0.007/s (README).  The shipped scene decays (-0.11 predicted).
     import mj_teleop
-    from mj_teleop.analysis import scene_terminated_loops
+    from mj_teleop.scene.analysis import scene_terminated_loops
 
     for extra, stable in (([], True), (["channel.T1=0.25", "channel.T2=0.25",
                                         "wall.damping=1.0", "controller.theta_m=0",

@@ -116,11 +116,12 @@ def test_analyze_says_it_has_no_linear_model_and_identify_still_measures_it(plug
     assert np.all(np.isfinite(h))
     # The slave is a plain PD on the delayed master position, as in pd, so its column of
     # the two-port is pd's: h21 = -C_s e^{-sT1} / (Z_s + C_s) (Fig. 7's model).
-    from mj_teleop.analysis import hybrid_matrix, params_from_scene
+    from mj_teleop.analysis import hybrid_matrix
     from mj_teleop.scene import load_scene
+    from mj_teleop.scene.blocks import twoport_params
 
     scene = load_scene(SCENE)
-    h21 = hybrid_matrix(1j * w, params_from_scene(scene), "pd")[:, 1, 0]
+    h21 = hybrid_matrix(1j * w, twoport_params(scene), "pd")[:, 1, 0]
     ratio = h[:, 1, 0] / h21
     assert np.all(np.abs(20 * np.log10(np.abs(ratio))) < 1.0), ratio
     assert np.all(np.abs(np.degrees(np.angle(ratio))) < 5.0), ratio

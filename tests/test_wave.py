@@ -14,11 +14,11 @@ import pytest
 import mj_teleop as mt
 from mj_teleop import metrics, simulate
 from mj_teleop._resources import scenes_dir
-from mj_teleop.analysis import hybrid_matrix, params_from_scene
+from mj_teleop.analysis import hybrid_matrix
 from mj_teleop.controllers import wave
 from mj_teleop.errors import SceneError
 from mj_teleop.identify import identify
-from mj_teleop.scene.blocks import controller_params
+from mj_teleop.scene.blocks import controller_params, twoport_params
 
 SCENES = sorted(p.stem for p in scenes_dir().glob("*.toml"))
 #: The scene's own T1, T2 as a constant delay: no jitter, no loss, a packet every tick.
@@ -91,7 +91,7 @@ def test_the_linear_model_without_delay_is_the_closed_form(opts):
     scene = _scene("contact_wall", "channel.T1=0", "channel.T2=0", "controller.b=2",
                    "controller.K_s=3", *opts)
     w = np.logspace(-1, 2, 7)
-    h = hybrid_matrix(1j * w, params_from_scene(scene).replace(L_e=1e12), "wave")
+    h = hybrid_matrix(1j * w, twoport_params(scene).replace(L_e=1e12), "wave")
     np.testing.assert_allclose(h, _closed_form(scene, w), rtol=1e-6, atol=1e-9)
 
 
@@ -108,7 +108,7 @@ def test_each_option_matches_its_linear_model_in_mujoco(opts, agrees_with_model)
     assert r.model == "wave"
     agrees_with_model(r)
     # The damper's model misses the same measurement: the option's rows are what matched.
-    damper = hybrid_matrix(1j * r.w, params_from_scene(_scene(
+    damper = hybrid_matrix(1j * r.w, twoport_params(_scene(
         "contact_wall", "controller.b=2", "controller.filter_cutoff=20")), "wave")
     ratio = damper / r.h_measured
     assert (np.abs(20 * np.log10(np.abs(ratio))).max() > 1.0
@@ -135,7 +135,7 @@ def test_steady_contact_matches_the_closed_form(opts):
         np.testing.assert_allclose(c.K_m * (traj.x_m - traj.s_m)[held], f_h, rtol=0.02)
     else:
         assert not traj.s_m.any()
-    h0 = hybrid_matrix(np.array([1e-9j]), params_from_scene(scene), "wave")[0]
+    h0 = hybrid_matrix(np.array([1e-9j]), twoport_params(scene), "wave")[0]
     assert h0[0, 1] == pytest.approx(1.0, rel=1e-6)
 
 

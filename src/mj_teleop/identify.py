@@ -32,13 +32,14 @@ import numpy as np
 from scipy import signal
 
 from mj_teleop import simulate
-from mj_teleop.analysis import TwoPortParams, hybrid_matrix, params_from_scene
+from mj_teleop.analysis import TwoPortParams, hybrid_matrix
 from mj_teleop.analysis.twoport import nyquist_rate
 from mj_teleop.budget import memory_budget
 from mj_teleop.controllers import get_spec
 from mj_teleop.errors import SceneError
 from mj_teleop.operator import profile_values
 from mj_teleop.scene import Scene, trajectory_bytes
+from mj_teleop.scene.blocks import twoport_params
 
 #: ``Identification.model`` of an architecture that has no linear model.
 NO_MODEL = "none"
@@ -309,7 +310,7 @@ def identify(scene: Scene, model: str | None = None, w_min: float = 0.05, w_max:
     w = 2 * np.pi * freqs_hz
     if model is None:
         model = get_spec(scene.controller.kind).identify_model or NO_MODEL
-    params = params_from_scene(scene)
+    params = twoport_params(scene)
     h_model = (np.full((len(w), 2, 2), np.nan + 0j) if model == NO_MODEL
                else hybrid_matrix(1j * w, params, model))
     sliding = math.nan

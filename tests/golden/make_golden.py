@@ -208,14 +208,15 @@ def load() -> tuple[dict, dict[str, np.ndarray]]:
 
 
 def analysis_arrays() -> dict[str, np.ndarray]:
-    from mj_teleop.analysis import hybrid_matrix, params_from_scene
+    from mj_teleop.analysis import hybrid_matrix
     from mj_teleop.scene import load_scene
+    from mj_teleop.scene.blocks import twoport_params
 
     arrays = {"w": W}
     for name in SCENE_NAMES:
         scene = load_scene(SCENES / f"{name}.toml")
         for model in ("smc", "pd", "smc_boundary"):
-            arrays[f"{name}:{model}"] = hybrid_matrix(1j * W, params_from_scene(scene),
+            arrays[f"{name}:{model}"] = hybrid_matrix(1j * W, twoport_params(scene),
                                                            model)
     return arrays
 

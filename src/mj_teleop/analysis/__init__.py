@@ -5,27 +5,31 @@ are imported by the methods that draw or export, never at import):
 
 ``models``
     each linear model's rows of the closed-loop equations, by name
-    (``LINEAR_MODELS``); a new architecture registers its own.
+    (``LINEAR_MODELS``, a view of the architectures' ``ControllerSpec.linear_models``).
 ``twoport``
-    ``TwoPortParams`` (from a ``Scene``), the hybrid matrix (29) solved from
-    a model's rows, its closed form, the Appendix as printed, the poles.
+    ``TwoPortParams``, the hybrid matrix (29) solved from a model's rows, its
+    closed form, the Appendix as printed, the poles.
 ``llewellyn``
     Llewellyn's absolute-stability criteria and the transparency measures
     Z_t (30), Z_tmin (32), Z_twidth (33); ``StabilityResult``.
 ``roots``
     roots of a retarded quasi-polynomial: argument principle, Newton.
 ``terminated``
-    the loop closed by the scene's own operator and wall (necessary and
+    the loop closed by its own operator and wall (``Loads``; necessary and
     sufficient for that termination), the wall's operating point.
 ``generic``
     the poles and the terminated loop of a model without a closed form, from
     its rows (their determinants fitted as quasi-polynomials).
 ``maps``
-    Llewellyn's verdict over a grid of two scene keys.
+    Llewellyn's verdict over a grid of two of the two-port's numbers.
 ``delays``
     one constant delay per direction for a varying channel (nominal, mean, max).
 ``report``
-    what ``mj-teleop analyze`` computes and saves for a scene.
+    what ``mj-teleop analyze`` computes and saves for a loop.
+
+The analysis runs on numbers, never on a scene: ``mj_teleop.scene.analysis``
+turns a scene into them (``analyze_scene``, ``scene_terminated_loops``,
+``stability_map`` over scene keys).
 """
 
 from mj_teleop.analysis.export import INPUTS, OUTPUTS
@@ -34,15 +38,14 @@ from mj_teleop.analysis.llewellyn import (
     StabilityResult,
     analyze_stability,
     llewellyn_eta,
-    scene_wall_impedance,
     transmitted_impedance,
     wall_impedance,
     z_tmin,
     z_twidth,
 )
 from mj_teleop.analysis.maps import StabilityMap, stability_map
-from mj_teleop.analysis.models import LINEAR_MODELS, linear_model, register_linear_model
-from mj_teleop.analysis.report import SceneAnalysis, analyze_scene, check_analysis_size
+from mj_teleop.analysis.models import LINEAR_MODELS, linear_model
+from mj_teleop.analysis.report import SceneAnalysis, analyze, check_analysis_size
 from mj_teleop.analysis.roots import (
     QuasiPolynomial,
     count_rhp_roots,
@@ -50,10 +53,11 @@ from mj_teleop.analysis.roots import (
     rightmost_roots,
 )
 from mj_teleop.analysis.terminated import (
+    Loads,
     TerminatedLoop,
     characteristic_quasi_polynomial,
     combined_stable,
-    scene_terminated_loops,
+    terminated_loops,
     terminated_roots,
     wall_operating_point,
 )
@@ -68,20 +72,17 @@ from mj_teleop.analysis.twoport import (
     hybrid_matrix,
     hybrid_poles,
     nyquist_rate,
-    params_from_scene,
     rational_hybrid,
 )
 
 __all__ = [
     "INPUTS", "LINEAR_MODELS", "MODELS", "OUTPUTS", "TOL",
-    "Pole", "QuasiPolynomial", "RationalHybrid", "SceneAnalysis", "StabilityMap",
-    "check_analysis_size",
+    "Loads", "Pole", "QuasiPolynomial", "RationalHybrid", "SceneAnalysis", "StabilityMap",
     "StabilityResult", "TerminatedLoop", "TwoPortParams",
-    "analyze_scene", "analyze_stability", "appendix_hybrid", "characteristic_quasi_polynomial",
-    "closed_form_hybrid", "combined_stable", "count_rhp_roots", "frequency_grid",
-    "hybrid_matrix", "hybrid_poles", "linear_model", "llewellyn_eta", "newton_root",
-    "nyquist_rate", "params_from_scene", "rational_hybrid", "register_linear_model",
-    "rightmost_roots", "scene_terminated_loops", "scene_wall_impedance", "stability_map",
-    "terminated_roots", "transmitted_impedance", "wall_impedance", "wall_operating_point",
-    "z_tmin", "z_twidth",
+    "analyze", "analyze_stability", "appendix_hybrid", "characteristic_quasi_polynomial",
+    "check_analysis_size", "closed_form_hybrid", "combined_stable", "count_rhp_roots",
+    "frequency_grid", "hybrid_matrix", "hybrid_poles", "linear_model", "llewellyn_eta",
+    "newton_root", "nyquist_rate", "rational_hybrid", "rightmost_roots", "stability_map",
+    "terminated_loops", "terminated_roots", "transmitted_impedance", "wall_impedance",
+    "wall_operating_point", "z_tmin", "z_twidth",
 ]

@@ -64,87 +64,60 @@ def jitter_quantile(distribution: str, jitter: float, shape: float, q: float) ->
     raise ValueError(f"unknown jitter distribution {distribution!r}")
 
 
-def channel_varies(scene: Any) -> bool:
-    """Whether either direction is not the paper's constant delay (``make_link`` would
-    build a ``Link``: jitter, a trace, loss or a packet period above 1)."""
-    from mj_teleop.channel import TO_MASTER, TO_SLAVE, link_value
-
-    ch = scene.channel
-    for d in (TO_SLAVE, TO_MASTER):
-        ge_on = link_value(ch, "ge_p", d) > 0 or link_value(ch, "ge_loss_good", d) > 0
-        if (link_value(ch, "model", d) != "constant" or link_value(ch, "packet_period", d) != 1
-                or link_value(ch, "loss", d) > 0 or ge_on):
-            return True
-    return False
+def channel_varies(links: tuple[Any, Any]) -> bool:
+    """Whether either direction (``channel.LinkParams``) is not the paper's constant
+    delay (``make_link`` would build a ``Link``: jitter, a trace, loss or a packet period
+    above 1)."""
+    return not all(link.constant for link in links)
 
 
-def analysis_delay(scene: Any, direction: int, choice: str) -> float:
+def link_delay(link: Any, T: float, choice: str, run_end: float) -> float:
     """One direction's constant delay (s) for the analysis: ``choice`` in
     ``DELAY_CHOICES`` (see the module docstring).
 
+    Args:
+      link: the direction's ``channel.LinkParams``.
+      T: its constant delay (s), as the scene states it (T1 or T2).
+      run_end: the run's last control tick (s): a trace's rows beyond it are not replayed.
+
     Raises:
-      SceneError: ``mean`` of a pareto jitter whose tail index is <= 1 (no mean).
+      SceneError: ``mean`` of a pareto jitter whose tail index is <= 1 (no mean); a trace
+        whose replayed rows are all lost; a delay beyond ``channel.MAX_DELAY``.
     """
-    from mj_teleop.channel import (
-        DIRECTION_LABELS,
-        TO_SLAVE,
-        link_value,
-        load_delay_trace,
-        trace_path,
-    )
+    from mj_teleop.channel import DIRECTION_LABELS, MAX_DELAY
 
     if choice not in DELAY_CHOICES:
         raise ValueError(f"delay choice {choice!r}: one of {', '.join(DELAY_CHOICES)}")
-    ch, dt = scene.channel, scene.sim.tick
-    T = ch.T1 if direction == TO_SLAVE else ch.T2
     if choice == "nominal":
         return float(T)
-
-    def get(key: str) -> Any:
-        return link_value(ch, key, direction)
-
-    model, N = get("model"), get("packet_period")
-    hold = (N - 1) * dt * (0.5 if choice == "mean" else 1.0)
-    if model == "constant":
-        return float(T) + hold
-    if model == "jitter":
-        dist, jit, shape = get("distribution"), get("jitter"), get("shape")
+    hold = (link.packet_period - 1) * link.dt * (0.5 if choice == "mean" else 1.0)
+    if link.model == "constant":
+        out = float(T) + hold
+    elif link.model == "jitter":
+        dist, jit, shape = link.distribution, link.jitter, link.shape
         if choice == "mean":
             m = jitter_mean(dist, jit, shape)
             if not math.isfinite(m):
                 raise SceneError(
                     f"channel.shape = {shape!r}: a pareto jitter with tail index <= 1 has no "
-                    f"mean ({DIRECTION_LABELS[direction]}); use --delay max (the {MAX_QUANTILE:g} "
-                    "quantile) or --delay nominal")
-            return float(T) + m + hold
-        return float(T) + jitter_quantile(dist, jit, shape, 1.0 if dist == "uniform"
-                                          else MAX_QUANTILE) + hold
-    t, d = load_delay_trace(trace_path(get("trace"), scene.path), sha256=get("trace_sha256"))
-    run_end = (scene.sim.n_steps - 1) * dt
-    used = (t - t[0] <= run_end * (1 + TICK_TOL)) & ~np.isnan(d)
-    if not used.any():
-        raise SceneError(f"channel.trace = {get('trace')!r}: every row the run replays is "
-                         "lost; no delay to analyse (use --delay nominal)")
-    return float(np.mean(d[used]) if choice == "mean" else np.max(d[used])) + hold
-
-
-def analysis_delays(scene: Any, choice: str) -> tuple[float, float]:
-    """(T1, T2) for the analysis: ``analysis_delay`` of each direction.
-
-    Raises:
-      SceneError: also a delay beyond ``channel.MAX_DELAY`` (a heavy jitter tail's
-        quantile, say), which no analysis of an arm means.
-    """
-    from mj_teleop.channel import DIRECTION_LABELS, MAX_DELAY, TO_MASTER, TO_SLAVE
-
-    out = []
-    for d in (TO_SLAVE, TO_MASTER):
-        T = analysis_delay(scene, d, choice)
-        if not (math.isfinite(T) and T <= MAX_DELAY):
-            raise SceneError(
-                f"--delay {choice}: the {DIRECTION_LABELS[d]} delay would be {T:g} s "
-                f"(channel.jitter = {scene.channel.jitter!r}, channel.shape = "
-                f"{scene.channel.shape!r}), beyond the {MAX_DELAY:g} s the analysis takes; use "
-                "--delay nominal or a smaller jitter")
-        out.append(T)
-    return out[0], out[1]
+                    f"mean ({DIRECTION_LABELS[link.direction]}); use --delay max (the "
+                    f"{MAX_QUANTILE:g} quantile) or --delay nominal")
+            out = float(T) + m + hold
+        else:
+            out = float(T) + jitter_quantile(dist, jit, shape, 1.0 if dist == "uniform"
+                                             else MAX_QUANTILE) + hold
+    else:
+        t, d = link.trace
+        used = (t - t[0] <= run_end * (1 + TICK_TOL)) & ~np.isnan(d)
+        if not used.any():
+            raise SceneError(f"channel.trace ({DIRECTION_LABELS[link.direction]}): every row "
+                             "the run replays is lost; no delay to analyse (use --delay "
+                             "nominal)")
+        out = float(np.mean(d[used]) if choice == "mean" else np.max(d[used])) + hold
+    if not (math.isfinite(out) and out <= MAX_DELAY):
+        raise SceneError(
+            f"--delay {choice}: the {DIRECTION_LABELS[link.direction]} delay would be "
+            f"{out:g} s (channel.jitter = {link.jitter!r}, channel.shape = {link.shape!r}), "
+            f"beyond the {MAX_DELAY:g} s the analysis takes; use --delay nominal or a smaller "
+            "jitter")
+    return out

@@ -2,7 +2,7 @@
 
 The closed form (``twoport.rational_hybrid``) exists for ``smc``, ``pd`` and
 ``smc_boundary`` only.  Every other model (``four_channel``, ``wave``, a user's
-``register_linear_model``) is its rows of the closed-loop equations
+architecture's ``linear_models``) is its rows of the closed-loop equations
 (``controllers.linear``), M(s) x = R(s) [V_m; F_e].  Its hybrid matrix (29)
 is M⁻¹R, so by Cramer's rule
 

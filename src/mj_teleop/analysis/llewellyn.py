@@ -24,7 +24,6 @@ from mj_teleop.analysis.twoport import (
     hybrid_matrix,
     hybrid_poles,
 )
-from mj_teleop.scene import Scene
 
 #: Relative tolerance of the verdict: Re h ≥ -TOL·scale and η ≥ 1 - TOL.
 TOL = 1e-9
@@ -90,12 +89,6 @@ def wall_impedance(s: Any, mass: float, stiffness: float, damping: float,
     """
     s = _as_s(s)
     return lever**2 * (mass * s + damping + stiffness / s)
-
-
-def scene_wall_impedance(s: Any, scene: Scene) -> np.ndarray:
-    """``wall_impedance`` with the scene's ``[wall]`` and ``plant.link_length``."""
-    w = scene.wall
-    return wall_impedance(s, w.mass, w.stiffness, w.damping, scene.plant.link_length)
 
 
 @dataclass(frozen=True)

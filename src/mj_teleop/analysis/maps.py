@@ -1,12 +1,14 @@
-"""Stability maps: Llewellyn's verdict over a grid of two scene keys.
+"""Stability maps: Llewellyn's verdict over a grid of two of the two-port's numbers.
 
-The keys and their aliases (``controller.theta`` sets θ_m and θ_s, ...) and
-the setter are the scene's (``scene.map_keys``, ``scene.set_scene_value``).
-Pure numpy; ``StabilityMap.plot`` imports matplotlib when called.
+The grid's points are given as a function from (x, y) to ``TwoPortParams``;
+``mj_teleop.scene.analysis.stability_map`` makes it from two scene keys (and
+their aliases: ``controller.theta`` sets θ_m and θ_s, ...).  Pure numpy;
+``StabilityMap.plot`` imports matplotlib when called.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -14,8 +16,9 @@ from typing import Any
 import numpy as np
 
 from mj_teleop.analysis.llewellyn import analyze_stability
-from mj_teleop.analysis.twoport import params_from_scene
-from mj_teleop.scene import Scene, check_map_axis, set_scene_value
+from mj_teleop.analysis.twoport import TwoPortParams
+
+__all__ = ["StabilityMap", "stability_map"]
 
 
 @dataclass(frozen=True)
@@ -73,21 +76,22 @@ class StabilityMap:
         return paths
 
 
-def stability_map(scene: Scene, x_key: str, x: np.ndarray, y_key: str, y: np.ndarray,
-                  w: np.ndarray, model: str | None = None) -> StabilityMap:
-    """``analyze_stability`` at every (x, y) of the grid (each vectorised over ω)."""
-    model = model or scene.controller.kind
-    check_map_axis(x_key, x, "x_key")
-    check_map_axis(y_key, y, "y_key")
+def stability_map(params_at: Callable[[float, float], TwoPortParams], x_key: str,
+                  x: np.ndarray, y_key: str, y: np.ndarray, w: np.ndarray,
+                  model: str = "smc") -> StabilityMap:
+    """``analyze_stability`` at every (x, y) of the grid (each vectorised over ω).
+
+    ``params_at(xv, yv)``: the two-port's numbers at a point (``x_key``, ``y_key`` name
+    the axes; ``mj_teleop.scene.analysis.stability_map`` maps a scene's keys).
+    """
     x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
     shape = (y.size, x.size)
     stable = np.zeros(shape, dtype=bool)
     rhp = np.zeros(shape, dtype=bool)
     min_eta, min11, min22 = np.zeros(shape), np.zeros(shape), np.zeros(shape)
     for iy, yv in enumerate(y):
-        sy = set_scene_value(scene, y_key, yv)
         for ix, xv in enumerate(x):
-            res = analyze_stability(params_from_scene(set_scene_value(sy, x_key, xv)), w, model)
+            res = analyze_stability(params_at(float(xv), float(yv)), w, model)
             stable[iy, ix] = res.absolutely_stable is True  # undetermined: not shown stable
             rhp[iy, ix] = bool(res.rhp_poles)
             min_eta[iy, ix], min11[iy, ix], min22[iy, ix] = (res.min_eta, res.min_re_h11,

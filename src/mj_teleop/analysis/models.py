@@ -5,7 +5,8 @@ Each architecture declares its linear models beside its time-domain law
 format is ``controllers.linear``), so the hybrid-matrix solver
 (``twoport.hybrid_matrix``) needs no edit for a new one: ``LINEAR_MODELS``
 is a live view of the built-in, entry-point and ``register``'d architectures'
-models, plus any registered here directly (``register_linear_model``).
+models: the one registry of linear models is ``ControllerSpec.linear_models``
+(register a model by registering an architecture that has it).
 
 Pure numpy.
 """
@@ -21,10 +22,7 @@ from mj_teleop.controllers.smc import check_theta, rows_smc, rows_smc_boundary
 from mj_teleop.errors import SceneError
 
 __all__ = ["LINEAR_MODELS", "Rows", "RowsFunction", "check_theta", "common_terms",
-           "empty_rows", "linear_model", "register_linear_model", "rows_pd", "rows_smc",
-           "rows_smc_boundary"]
-
-_extra: dict[str, RowsFunction] = {}
+           "empty_rows", "linear_model", "rows_pd", "rows_smc", "rows_smc_boundary"]
 
 
 class _LinearModels(Mapping):
@@ -34,7 +32,6 @@ class _LinearModels(Mapping):
         out: dict[str, RowsFunction] = {}
         for spec in specs().values():
             out.update(spec.linear_models)
-        out.update(_extra)
         return out
 
     def __getitem__(self, name: str) -> RowsFunction:
@@ -46,24 +43,9 @@ class _LinearModels(Mapping):
     def __len__(self) -> int:
         return len(self._all())
 
-    def __delitem__(self, name: str) -> None:
-        """Undo ``register_linear_model`` (an architecture's own models stay)."""
-        del _extra[name]
-
 
 #: Model name -> its rows function; the solver looks models up here.
 LINEAR_MODELS: Mapping[str, RowsFunction] = _LinearModels()
-
-
-def register_linear_model(name: str, rows: RowsFunction) -> None:
-    """Make ``name`` a model of ``hybrid_matrix`` (and of ``analyze --model``).
-
-    Raises:
-      ValueError: the name is taken.
-    """
-    if name in LINEAR_MODELS:
-        raise ValueError(f"linear model {name!r} is already registered")
-    _extra[name] = rows
 
 
 def linear_model(name: str) -> RowsFunction:

@@ -1,10 +1,11 @@
-"""What ``mj-teleop analyze`` computes for a scene, as one frozen result that saves itself.
+"""What ``mj-teleop analyze`` computes for a loop, as one frozen result that saves itself.
 
-``analyze_scene`` gathers the main ``StabilityResult``, Fig. 5's variants
-(with the estimated force, without it, PD), the transmitted impedance (30)
-against the scene's wall and the scene's own terminated loops;
-``SceneAnalysis.save`` writes ``hybrid.npz``, ``stability.json``,
-``llewellyn.png`` and ``transparency.png``.  Pure numpy at import.
+``analyze`` gathers, from the two-port's numbers and its loads, the main
+``StabilityResult``, Fig. 5's variants (with the estimated force, without it,
+PD), the transmitted impedance (30) against the wall and the loop's own
+terminations; ``SceneAnalysis.save`` writes ``hybrid.npz``, ``stability.json``,
+``llewellyn.png`` and ``transparency.png``.  ``mj_teleop.scene.analysis.
+analyze_scene`` runs it on a scene.  Pure numpy at import.
 """
 
 from __future__ import annotations
@@ -17,28 +18,34 @@ from typing import Any
 
 import numpy as np
 
-from mj_teleop.analysis.delays import analysis_delays, channel_varies
 from mj_teleop.analysis.llewellyn import (
     StabilityResult,
     analyze_stability,
     fig5_axes,
-    scene_wall_impedance,
     transmitted_impedance,
     z_tmin,
 )
-from mj_teleop.analysis.terminated import TerminatedLoop, combined_stable, scene_terminated_loops
-from mj_teleop.analysis.twoport import TwoPortParams, params_from_scene
+from mj_teleop.analysis.terminated import (
+    Loads,
+    TerminatedLoop,
+    combined_stable,
+    terminated_loops,
+)
+from mj_teleop.analysis.twoport import TwoPortParams
 from mj_teleop.budget import memory_budget
 from mj_teleop.errors import SceneError
-from mj_teleop.scene import Scene
+
+__all__ = ["BYTES_PER_MAP_CELL", "BYTES_PER_POINT", "SceneAnalysis", "analyze",
+           "check_analysis_size"]
 
 
 @dataclass(frozen=True)
 class SceneAnalysis:
-    """Section 4 for one scene: Llewellyn, Fig. 5's variants, Z_t, its own loop.
+    """Section 4 for one loop: Llewellyn, Fig. 5's variants, Z_t, its own terminations.
 
     Attributes:
-      scene, model, params: what was analysed.
+      name, path: the scene's name and file (for titles and ``stability.json``).
+      model, params, loads: what was analysed.
       result: Llewellyn's criteria for ``model``.
       variants: Fig. 5: ``"with"`` (smc, the scene's θ), ``"without"`` (smc,
         θ = 0), ``"pd"``.
@@ -51,9 +58,11 @@ class SceneAnalysis:
         is for that constant delay, not for the time-varying one.
     """
 
-    scene: Scene
+    name: str
+    path: str | None
     model: str
     params: TwoPortParams
+    loads: Loads
     result: StabilityResult
     variants: Mapping[str, StabilityResult]
     z_e_wall: np.ndarray
@@ -69,7 +78,7 @@ class SceneAnalysis:
         return combined_stable(self.terminated.values())
 
     def summary_lines(self) -> list[str]:
-        name = f"{self.scene.name} ({self.model})"
+        name = f"{self.name} ({self.model})"
         note = ""
         if self.varying:
             p = self.params
@@ -95,11 +104,10 @@ class SceneAnalysis:
     def to_json_dict(self) -> dict[str, Any]:
         """``stability.json``.  ``stable`` (top level, and in ``terminated_loop``) is
         the scene's own loop: true, false, or null when undetermined."""
-        scene = self.scene
         info = self.result.to_json_dict()
         info.update({
-            "scene": scene.name,
-            "scene_path": str(scene.path) if scene.path else None,
+            "scene": self.name,
+            "scene_path": self.path,
             "params": {k: float(v) for k, v in vars(self.params).items()
                        if k not in ("options", "delay_terms")},
             "fig5": {name: {"absolutely_stable": v.absolutely_stable,
@@ -135,7 +143,7 @@ class SceneAnalysis:
         """Fig. 5: Re h11, Re h22 and η of the three variants; returns the figure."""
         from mj_teleop.analysis._io import new_figure
 
-        c = self.scene.controller
+        c = self.params
         labels = {"with": f"with estimated force (smc, θ = {c.theta_m:g}/{c.theta_s:g})",
                   "without": "without (smc, θ = 0)", "pd": "PD, true forces (Fig. 7)"}
         styles = {"with": "-", "without": "--", "pd": ":"}  # η "with" = "without" if θ_m = θ_s
@@ -150,7 +158,7 @@ class SceneAnalysis:
                              min(max(finite.max(), 2.0), 10.0) + 0.1)
         axes[0].legend(fontsize=8)
         p = self.params  # the delays analysed (the channel's nominal ones unless it varies)
-        fig.suptitle(f"Llewellyn's conditions, {self.scene.name}: T1 = {p.T1:g} s, "
+        fig.suptitle(f"Llewellyn's conditions, {self.name}: T1 = {p.T1:g} s, "
                      f"T2 = {p.T2:g} s, K = {c.K_m:g}/{c.K_s:g}, B = {c.B_m:g}/{c.B_s:g}",
                      fontsize=10)
         fig.tight_layout()
@@ -160,35 +168,34 @@ class SceneAnalysis:
         """|Z_t| (30) in free motion (= |Z_tmin|, 32) and against the wall; returns the figure."""
         from mj_teleop.analysis._io import new_figure
 
-        res, wall = self.result, self.scene.wall
+        res, wall = self.result, self.loads
         fig = new_figure((7.5, 4.5)) if fig is None else fig
         ax = fig.subplots()
         ax.loglog(res.w, np.abs(z_tmin(res.h)), label="|Z_t|, free motion (Z_e = 0) = |Z_tmin|")
         ax.loglog(res.w, np.abs(self.z_t_wall),
-                  label=f"|Z_t|, wall (k = {wall.stiffness:g} N/m, b = {wall.damping:g} N·s/m, "
-                        f"M = {wall.mass:g} kg)" + ("" if wall.enabled else " [wall disabled]"))
+                  label=f"|Z_t|, wall (k = {wall.wall_stiffness:g} N/m, b = "
+                        f"{wall.wall_damping:g} N·s/m, M = {wall.wall_mass:g} kg)"
+                        + ("" if wall.wall_enabled else " [wall disabled]"))
         ax.loglog(res.w, np.abs(self.z_e_wall), ls="--", label="|Z_e|, wall at the joint")
         ax.set_xlabel("ω (rad/s)")
         ax.set_ylabel("|Z| (N·m·s/rad)")
         ax.grid(True, which="both", alpha=0.3)
         ax.legend(fontsize=8)
-        ax.set_title(f"Transmitted impedance (30), {self.scene.name}, {self.model}",
+        ax.set_title(f"Transmitted impedance (30), {self.name}, {self.model}",
                      fontsize=10)
         fig.tight_layout()
         return fig
 
 
-def analyze_scene(scene: Scene, w: np.ndarray, model: str | None = None,
-                  delay: str = "nominal") -> SceneAnalysis:
-    """Everything ``analyze`` reports for a scene over the ω grid ``w`` (rad/s).
+def analyze(params: TwoPortParams, loads: Loads, w: np.ndarray, model: str = "smc", *,
+            name: str = "loop", path: str | None = None, delay: str = "nominal",
+            varying: bool = False) -> SceneAnalysis:
+    """Everything ``analyze`` reports for a loop over the ω grid ``w`` (rad/s).
 
-    ``delay``: the constant delay that stands for the channel, one of
-    ``analysis.delays.DELAY_CHOICES`` (``analysis.delays.analysis_delays``; all three are T1, T2
-    over the paper's constant channel).
+    ``params`` hold the constant delays that stand for the channel (``delay`` says which,
+    ``analysis.delays.DELAY_CHOICES``; ``varying``: the channel is not two constant
+    delays); ``name``, ``path``: the scene's, for the titles and ``stability.json``.
     """
-    model = model or scene.controller.kind
-    delays = analysis_delays(scene, delay)
-    params = params_from_scene(scene, delays)
     variants = {
         # Fig. 5: "with" = the scene's θ, "without" = the same gains with θ = 0.
         "with": analyze_stability(params, w, "smc"),
@@ -198,12 +205,12 @@ def analyze_scene(scene: Scene, w: np.ndarray, model: str | None = None,
     # The main result is one of the variants unless the model is another one.
     same = {"smc": "with", "pd": "pd"}.get(model)
     res = variants[same] if same else analyze_stability(params, w, model)
-    z_e = scene_wall_impedance(1j * w, scene)
-    return SceneAnalysis(scene=scene, model=model, params=params, result=res,
-                         variants=variants, z_e_wall=z_e,
+    z_e = loads.wall_impedance(1j * w)
+    return SceneAnalysis(name=name, path=path, model=model, params=params, loads=loads,
+                         result=res, variants=variants, z_e_wall=z_e,
                          z_t_wall=transmitted_impedance(res.h, z_e),
-                         terminated=scene_terminated_loops(scene, model, delays),
-                         delay=delay, varying=channel_varies(scene))
+                         terminated=terminated_loops(params, loads, model),
+                         delay=delay, varying=varying)
 
 
 #: Memory of an analysis per frequency (bytes).  tracemalloc measures a peak of

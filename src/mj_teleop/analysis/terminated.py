@@ -31,6 +31,7 @@ from typing import Any
 
 from numpy.polynomial import Polynomial
 
+from mj_teleop.analysis.llewellyn import wall_impedance
 from mj_teleop.analysis.roots import (
     QuasiPolynomial,
     _strip_s,
@@ -42,11 +43,35 @@ from mj_teleop.analysis.twoport import (
     MODELS,
     TwoPortParams,
     _gamma,
-    params_from_scene,
     rational_hybrid,
 )
 from mj_teleop.errors import SceneError
-from mj_teleop.scene import Scene
+
+
+@dataclass(frozen=True)
+class Loads:
+    """What closes the two-port: the operator and the wall, as numbers.
+
+    ``hand``: the operator's impedance (K_h N·m/rad, B_h N·m·s/rad), None for a torque
+    source (Z_h = 0); ``held``: its held value (torque N·m, or intended angle rad);
+    the wall: ``wall_enabled``, first contact at the slave angle ``wall_angle`` (rad),
+    ``wall_mass`` (kg), ``wall_damping`` (N·s/m), ``wall_stiffness`` (N/m), met at the
+    lever ``link_length`` (m).  ``mj_teleop.scene.analysis.loads(scene)`` makes them.
+    """
+
+    hand: tuple[float, float] | None
+    held: float
+    wall_enabled: bool
+    wall_angle: float
+    wall_mass: float
+    wall_damping: float
+    wall_stiffness: float
+    link_length: float
+
+    def wall_impedance(self, s: Any) -> Any:
+        """The wall's Z_e(s) at the joint (``llewellyn.wall_impedance``)."""
+        return wall_impedance(s, self.wall_mass, self.wall_stiffness, self.wall_damping,
+                              self.link_length)
 
 
 def characteristic_quasi_polynomial(
@@ -190,16 +215,9 @@ def terminated_roots(params: TwoPortParams, model: str = "smc",
     return TerminatedLoop(label, model, n_rhp, m, rhp, tuple(roots))
 
 
-def _held_profile_value(scene: Scene) -> float:
-    """The operator's held value: what the profile settles to (its mean if periodic)."""
-    h = scene.human
-    if h.profile in ("constant", "step", "ramp"):
-        return h.value  # a ramp's release comes after the held contact
-    return h.offset  # sine, multisine, chirp: the mean; a trace: its offset is 0
-
-
-def wall_operating_point(scene: Scene, model: str | None = None,
-                         held: float | None = None) -> tuple[float, float, float, float, float]:
+def wall_operating_point(params: TwoPortParams, loads: Loads, model: str = "smc",
+                         held: float | None = None
+                         ) -> tuple[float, float, float, float, float]:
     """The wall linearised where the held push leaves the slave (a static solve).
 
     The plate slides along the tip's tangent at first contact, so a slave
@@ -213,7 +231,7 @@ def wall_operating_point(scene: Scene, model: str | None = None,
 
     Args:
       held: the operator's held value (torque, or intended angle); default
-        the profile's settled value.
+        ``loads.held``, the profile's settled value.
 
     Returns:
       (M_eff, b_eff, k_eff, lever, Δ0): ``z_e_poly`` for ``terminated_roots``
@@ -224,60 +242,55 @@ def wall_operating_point(scene: Scene, model: str | None = None,
     """
     from scipy.optimize import brentq
 
-    model = model or scene.controller.kind
-    w, c, ell = scene.wall, scene.controller, scene.plant.link_length
-    h = scene.human
-    held = _held_profile_value(scene) if held is None else held
+    c, ell = params, loads.link_length
+    held = loads.held if held is None else held
     g_s = 1.0 if model == "pd" else 1.0 - c.theta_s
     g_m = 1.0 if model == "pd" else 1.0 - c.theta_m
     h12_0 = c.K_m / c.K_s * g_s / g_m  # DC of h12 (tests: test_dc_limit_worked_by_hand)
     if model not in MODELS:  # from the rows: x_s = -h21(0) x_m - [h22/s](0) f_e
         from mj_teleop.analysis.generic import dc_gains
 
-        h12_0, h21_0, k22 = dc_gains(params_from_scene(scene), model, h.kind != "force")
-    k_j = ell**2 * w.stiffness
+        h12_0, h21_0, k22 = dc_gains(params, model, loads.hand is not None)
+    k_j = ell**2 * loads.wall_stiffness
 
     def f_e(d: float) -> float:
         return k_j * math.sin(d) * math.cos(d)
 
-    if h.kind == "force":
+    if loads.hand is None:
         fe0 = held / h12_0
         if not abs(2.0 * fe0) <= k_j:
             raise SceneError(f"human.value = {held:g}: the held push f_e = {fe0:g} N·m is "
                              f"more than the wall's lever can hold (ℓ²k/2 = {k_j / 2:g} N·m)")
         d0 = 0.5 * math.asin(2.0 * fe0 / k_j) if k_j > 0 else 0.0
     else:
+        K_h = loads.hand[0]
+
         def balance(d: float) -> float:
             if model in MODELS:
-                x_m = w.angle + d + g_s * f_e(d) / c.K_s
+                x_m = loads.wall_angle + d + g_s * f_e(d) / c.K_s
             else:
-                x_m = (w.angle + d + k22 * f_e(d)) / -h21_0
-            return h.K_h * (held - x_m) - h12_0 * f_e(d)
+                x_m = (loads.wall_angle + d + k22 * f_e(d)) / -h21_0
+            return K_h * (held - x_m) - h12_0 * f_e(d)
 
         if balance(0.0) <= 0.0:
             d0 = 0.0  # the intent does not reach the wall
         else:
             d0 = brentq(balance, 0.0, math.pi / 4)
     c2 = math.cos(d0) ** 2
-    return (w.mass * c2, w.damping * c2, w.stiffness * math.cos(2.0 * d0), ell, d0)
+    return (loads.wall_mass * c2, loads.wall_damping * c2,
+            loads.wall_stiffness * math.cos(2.0 * d0), ell, d0)
 
 
-def scene_terminated_loops(scene: Scene, model: str | None = None,
-                           delays: tuple[float, float] | None = None
-                           ) -> dict[str, TerminatedLoop]:
-    """``terminated_roots`` with the scene's operator, in contact with its wall
-    (if enabled; linearised at the held push, ``wall_operating_point``) and
-    free.  A ``force`` operator is a torque source (Z_h = 0); an
-    ``impedance`` one is Z_h = B_h + K_h/s.  ``delays``: (T1, T2) (s) instead
-    of the scene's."""
-    model = model or scene.controller.kind
-    params = params_from_scene(scene, delays)
-    h = scene.human
-    z_h = (h.K_h, h.B_h) if h.kind == "impedance" else None
+def terminated_loops(params: TwoPortParams, loads: Loads, model: str = "smc"
+                     ) -> dict[str, TerminatedLoop]:
+    """``terminated_roots`` with this operator, in contact with this wall (if enabled;
+    linearised at the held push, ``wall_operating_point``) and free.  A torque-source
+    operator is Z_h = 0; an impedance one Z_h = B_h + K_h/s."""
+    z_h = loads.hand
     out = {}
-    if scene.wall.enabled:
+    if loads.wall_enabled:
         try:
-            *z_e, d0 = wall_operating_point(scene, model)
+            *z_e, d0 = wall_operating_point(params, loads, model)
         except ArithmeticError as e:  # a rows-only model without a static position
             out["contact"] = TerminatedLoop("in contact", model, 0, 0, (), (), located=False,
                                             reason=str(e))

@@ -52,7 +52,6 @@ from numpy.polynomial import Polynomial
 
 from mj_teleop.analysis.models import check_theta, linear_model
 from mj_teleop.errors import SceneError
-from mj_teleop.scene import Scene
 
 #: The built-in models (``LINEAR_MODELS`` may hold more).
 MODELS = ("smc", "pd", "smc_boundary")
@@ -76,8 +75,8 @@ class TwoPortParams:
     (eqs. (34)-(35)); θ_m, θ_s (eqs. (14), (26)); delays T1, T2 (s, section 2.2);
     boundary-layer gains kappa = K_sw/φ (Remark 1, used by ``smc_boundary``).
 
-    No defaults here: the defaults are the scene's (``params_from_scene``,
-    e.g. ``params_from_scene(Scene())``), defined once in ``scene.py``.
+    No defaults here: the defaults are the scene's (``scene.blocks.twoport_params``,
+    e.g. ``twoport_params(Scene())``), defined once in ``scene/``.
     """
 
     m_m: float
@@ -111,23 +110,6 @@ class TwoPortParams:
 
     def replace(self, **changes: float) -> TwoPortParams:
         return dataclasses.replace(self, **changes)
-
-
-def params_from_scene(scene: Scene, delays: tuple[float, float] | None = None
-                      ) -> TwoPortParams:
-    """The two-port parameters of a scene (nominal defaults to the plant).
-
-    ``delays``: (T1, T2) in seconds instead of the scene's (``analysis.delays.analysis_delays``).
-    """
-    p, c, ch, nom = scene.plant, scene.controller, scene.channel, scene.nominal
-    T1, T2 = (ch.T1, ch.T2) if delays is None else delays
-    return TwoPortParams(
-        m_m=p.m_m, c_m=p.c_m, m_s=p.m_s, c_s=p.c_s,
-        mh_m=nom.m_m, ch_m=nom.c_m, mh_s=nom.m_s, ch_s=nom.c_s,
-        K_m=c.K_m, B_m=c.B_m, K_s=c.K_s, B_s=c.B_s, L_h=c.L_h, L_e=c.L_e,
-        theta_m=c.theta_m, theta_s=c.theta_s, T1=T1, T2=T2,
-        kappa_m=c.K1 / c.phi, kappa_s=c.K2 / c.phi, options=c.options,
-    )
 
 
 def nyquist_rate(dt: float) -> float:

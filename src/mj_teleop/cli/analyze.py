@@ -1,8 +1,8 @@
 """``mj-teleop analyze``: Llewellyn's criteria and transparency of a scene (section 4).
 
 The command's edge of ``mj_teleop.analysis`` (STYLE.md §2, §4, §12): parse
-the flags, check them, call ``analysis.analyze_scene`` (and
-``analysis.stability_map``), then ``save`` what they return:
+the flags, check them, call ``scene.analysis.analyze_scene`` (and
+``scene.analysis.stability_map``), then ``save`` what they return:
 ``hybrid.npz``, ``stability.json``, ``llewellyn.png``, ``transparency.png``
 (and ``map.npz``, ``map.png``), each through a temporary file and
 ``os.replace`` so that no partial file is ever left.
@@ -40,15 +40,14 @@ import numpy as np
 from mj_teleop.analysis import (
     LINEAR_MODELS,
     SceneAnalysis,
-    analyze_scene,
     check_analysis_size,
     frequency_grid,
-    stability_map,
 )
 from mj_teleop.analysis.delays import DELAY_CHOICES, MAX_QUANTILE
 from mj_teleop.controllers import get_spec
 from mj_teleop.errors import SceneError, renamed_parameters
-from mj_teleop.scene import check_map_axis, load_scene
+from mj_teleop.scene import load_scene
+from mj_teleop.scene.analysis import analyze_scene, check_map_axis, stability_map
 
 DEFAULT_BAND = (1e-3, 1e3)
 PAPER_BAND = (1e-3, 0.5)  # Fig. 6: 0 < ω ≤ 0.5 rad/s, from 1e-3 on a log grid

@@ -43,11 +43,23 @@ _plugins: dict[str, ControllerSpec] | None = None
 
 
 def register(spec: ControllerSpec) -> ControllerSpec:
-    """Make ``spec.kind`` usable in scenes in this process (returns ``spec``)."""
+    """Make ``spec.kind`` usable in scenes in this process, and its linear models
+    ``analysis`` models (returns ``spec``).
+
+    Raises:
+      TypeError: not a ``ControllerSpec``.
+      ValueError: the kind is built in, or one of its linear models' names is another
+        architecture's (the one registry of linear models: a name means one model).
+    """
     if not isinstance(spec, ControllerSpec):
         raise TypeError(f"register() takes a ControllerSpec, got {type(spec).__name__}")
     if spec.kind in BUILTIN:
         raise ValueError(f"controller kind {spec.kind!r} is built in and cannot be replaced")
+    for other in specs().values():
+        taken = sorted(set(spec.linear_models) & set(other.linear_models))
+        if taken and other.kind != spec.kind:
+            raise ValueError(f"controller kind {spec.kind!r}: linear model "
+                             f"{', '.join(map(repr, taken))} is already {other.kind!r}'s")
     _registered[spec.kind] = spec
     return spec
 

@@ -145,13 +145,14 @@ def _analyses(gs: GainSet, base: Scene, smc_scene: Scene, quick: bool, runs: Pat
     """Fig. 5 (``analyze_scene``'s variants; the scene's own loop is what the runs test, so
     its root search, undetermined for paper_table2, is not repeated here) and Llewellyn
     over θ on the paper band and the wide band: (analysis, paper band, wide band)."""
-    from mj_teleop.analysis import analyze_stability, frequency_grid, params_from_scene
+    from mj_teleop.analysis import analyze_stability, frequency_grid
+    from mj_teleop.scene.blocks import twoport_params
 
     thetas = theta_grid(quick)
     w_wide = frequency_grid(*WIDE_BAND, ANALYSIS_POINTS, dt=base.sim.dt)
     an = scene_analysis(smc_scene, w_wide)
     _save_analysis(an, runs / f"{gs.key}-analyze")
-    params = params_from_scene(smc_scene)
+    params = twoport_params(smc_scene)
     w_paper = frequency_grid(*PAPER_BAND, 400, dt=base.sim.dt)
     paper_band = {th: analyze_stability(params.replace(theta_m=th, theta_s=th), w_paper, "smc")
                   for th in thetas}
@@ -166,7 +167,7 @@ def _free_loop(gs: GainSet, base: Scene, tracking: Scene, ident: Any) -> str:
     ``gs.free_loop_roots`` says to locate its roots."""
     if not gs.free_loop_roots:
         return "not located (README: hundreds of roots near the axis; the runs answer)"
-    from mj_teleop.analysis import scene_terminated_loops
+    from mj_teleop.scene.analysis import scene_terminated_loops
 
     free_scene = base.replace(controller=tracking.controller,
                               wall=dataclasses.replace(base.wall, enabled=False))
@@ -174,22 +175,23 @@ def _free_loop(gs: GainSet, base: Scene, tracking: Scene, ident: Any) -> str:
 
 
 def scene_analysis(scene: Scene, w: np.ndarray) -> Any:
-    """Fig. 5's ``SceneAnalysis`` (``analysis.analyze_scene``'s variants: with the estimated
+    """Fig. 5's ``SceneAnalysis`` (``scene.analysis.analyze_scene``'s variants: with the estimated
     force, without it, pd, and Z_t against the wall) without the terminated-loop roots."""
     from mj_teleop.analysis import (
         SceneAnalysis,
         analyze_stability,
-        params_from_scene,
-        scene_wall_impedance,
         transmitted_impedance,
     )
+    from mj_teleop.scene.analysis import loads
+    from mj_teleop.scene.blocks import twoport_params
 
-    params = params_from_scene(scene)
+    params, ld = twoport_params(scene), loads(scene)
     variants = {"with": analyze_stability(params, w, "smc"),
                 "without": analyze_stability(params.replace(theta_m=0.0, theta_s=0.0), w, "smc"),
                 "pd": analyze_stability(params, w, "pd")}
-    z_e = scene_wall_impedance(1j * w, scene)
-    return SceneAnalysis(scene=scene, model="smc", params=params, result=variants["with"],
+    z_e = ld.wall_impedance(1j * w)
+    return SceneAnalysis(name=scene.name, path=str(scene.path) if scene.path else None,
+                         model="smc", params=params, loads=ld, result=variants["with"],
                          variants=variants, z_e_wall=z_e,
                          z_t_wall=transmitted_impedance(variants["with"].h, z_e), terminated={})
 

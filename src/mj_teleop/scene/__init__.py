@@ -7,7 +7,7 @@
     files.py     the files a scene reads: resolved, hashed, the human trace read
     write.py     to_dict, to_toml: the resolved scene that reproduces the run
     blocks.py    a scene turned into the blocks' own parameters (the one place)
-    mapkeys.py   the scene keys a stability map varies
+    analysis.py  a scene's section-4 analysis: its numbers, its map keys
 
 A scene is a file format, not a currency: the blocks (plant, observers,
 controllers, operator, channel, analysis) take their own numbers, which
@@ -17,7 +17,6 @@ controllers, operator, channel, analysis) take their own numbers, which
 from __future__ import annotations
 
 from mj_teleop.scene.files import file_sha256, load_trace, resolve_file
-from mj_teleop.scene.mapkeys import MAP_ALIASES, check_map_axis, map_keys, set_scene_value
 from mj_teleop.scene.read import (
     MAX_SCENE_BYTES,
     apply_override,
@@ -43,10 +42,9 @@ from mj_teleop.scene.validate import BOUNDS, LIMITS, SceneWarning, trajectory_by
 from mj_teleop.scene.write import to_dict, to_toml, toml_value
 
 __all__ = [
-    "BOUNDS", "HUMAN_KINDS", "LIMITS", "MAP_ALIASES", "MAX_SCENE_BYTES", "PROFILES", "SECTIONS",
+    "BOUNDS", "HUMAN_KINDS", "LIMITS", "MAX_SCENE_BYTES", "PROFILES", "SECTIONS",
     "ChannelConfig", "ControllerConfig", "HumanConfig", "NominalConfig", "PlantConfig", "Scene",
-    "SceneWarning", "SimConfig", "WallConfig", "apply_override", "check_map_axis",
-    "file_sha256", "from_dict", "load_scene", "load_trace", "map_keys", "read_toml",
-    "resolve_file", "resolve_scene_path", "set_scene_value", "to_dict", "to_toml",
-    "toml_value", "trajectory_bytes",
+    "SceneWarning", "SimConfig", "WallConfig", "apply_override", "file_sha256", "from_dict",
+    "load_scene", "load_trace", "read_toml", "resolve_file", "resolve_scene_path", "to_dict",
+    "to_toml", "toml_value", "trajectory_bytes",
 ]

@@ -39,8 +39,9 @@ if TYPE_CHECKING:
     from mj_teleop.analysis.twoport import TwoPortParams
     from mj_teleop.scene.schema import Scene
 
-__all__ = ["controller_params", "controllers_for", "link_params", "observer_params",
-           "operator_params", "plant_params", "twoport_params"]
+__all__ = ["controller_params", "controllers_for", "link_params", "numbers",
+           "observer_params", "operator_params", "plant_params", "twoport_from_numbers",
+           "twoport_params"]
 
 
 def plant_params(scene: Scene) -> PlantParams:
@@ -114,18 +115,51 @@ def link_params(scene: Scene) -> tuple[LinkParams, LinkParams]:
     return out[0], out[1]
 
 
+#: The scene keys the two-port's numbers come from (``numbers``).
+_TWOPORT_KEYS = (*(f"plant.{k}" for k in ("m_m", "c_m", "m_s", "c_s")),
+                 *(f"controller.{k}" for k in ("K_m", "B_m", "K_s", "B_s", "L_h", "L_e",
+                                                "theta_m", "theta_s", "K1", "K2", "phi")),
+                 "channel.T1", "channel.T2",
+                 *(f"controller.nominal.{k}" for k in ("m_m", "c_m", "m_s", "c_s")))
+
+
+def numbers(scene: Scene) -> dict[str, float | None]:
+    """The scene keys the two-port depends on, by key (``controller.nominal.*`` None when
+    the nominal arm is the plant's): what a stability map varies."""
+    out: dict[str, float | None] = {}
+    for key in _TWOPORT_KEYS:
+        sec, *rest = key.split(".")
+        obj = getattr(scene, sec)
+        if rest[0] == "nominal":
+            obj, rest = obj.nominal, rest[1:]
+        out[key] = None if obj is None else getattr(obj, rest[0])
+    return out
+
+
+def twoport_from_numbers(n: dict[str, float | None], options=None,
+                         delays: tuple[float, float] | None = None) -> TwoPortParams:
+    """``TwoPortParams`` from ``numbers``: a nominal value of None is the plant's; κ =
+    K_sw/φ; ``delays``: (T1, T2) s instead of the numbers'."""
+    from mj_teleop.analysis.twoport import TwoPortParams
+
+    def nominal(k: str) -> float:
+        v = n[f"controller.nominal.{k}"]
+        return n[f"plant.{k}"] if v is None else v
+
+    T1, T2 = (n["channel.T1"], n["channel.T2"]) if delays is None else delays
+    c = {k.split(".", 1)[1]: n[k] for k in n if k.startswith("controller.") and
+         not k.startswith("controller.nominal.")}
+    return TwoPortParams(
+        m_m=n["plant.m_m"], c_m=n["plant.c_m"], m_s=n["plant.m_s"], c_s=n["plant.c_s"],
+        mh_m=nominal("m_m"), ch_m=nominal("c_m"), mh_s=nominal("m_s"), ch_s=nominal("c_s"),
+        K_m=c["K_m"], B_m=c["B_m"], K_s=c["K_s"], B_s=c["B_s"], L_h=c["L_h"], L_e=c["L_e"],
+        theta_m=c["theta_m"], theta_s=c["theta_s"], T1=T1, T2=T2,
+        kappa_m=c["K1"] / c["phi"], kappa_s=c["K2"] / c["phi"], options=options,
+    )
+
+
 def twoport_params(scene: Scene, delays: tuple[float, float] | None = None) -> TwoPortParams:
     """The two-port's numbers (section 4): the true and nominal arms, the gains, the
     observers, θ, the delays (``delays``: (T1, T2) s instead of the scene's), κ = K_sw/φ
     and the kind's own keys."""
-    from mj_teleop.analysis.twoport import TwoPortParams
-
-    p, c, ch, nom = scene.plant, scene.controller, scene.channel, scene.nominal
-    T1, T2 = (ch.T1, ch.T2) if delays is None else delays
-    return TwoPortParams(
-        m_m=p.m_m, c_m=p.c_m, m_s=p.m_s, c_s=p.c_s,
-        mh_m=nom.m_m, ch_m=nom.c_m, mh_s=nom.m_s, ch_s=nom.c_s,
-        K_m=c.K_m, B_m=c.B_m, K_s=c.K_s, B_s=c.B_s, L_h=c.L_h, L_e=c.L_e,
-        theta_m=c.theta_m, theta_s=c.theta_s, T1=T1, T2=T2,
-        kappa_m=c.K1 / c.phi, kappa_s=c.K2 / c.phi, options=c.options,
-    )
+    return twoport_from_numbers(numbers(scene), scene.controller.options, delays)
