@@ -25,6 +25,7 @@ import numpy as np
 
 import mj_teleop as mt
 from mj_teleop.plant import Plant
+from mj_teleop.scene.blocks import plant_params
 from mj_teleop.simulate import human_command
 
 
@@ -58,7 +59,7 @@ def _ctrl_rows(plant: Plant, ctrl: np.ndarray) -> list[list[float]]:
 
 def time_floor(scene: mt.Scene, ctrl: np.ndarray) -> float:
     """Per-step cost of mj_step on the same model with the recorded controls."""
-    plant = Plant.from_scene(scene)
+    plant = Plant(plant_params(scene))
     m, d = plant.model, plant.data
     rows = _ctrl_rows(plant, ctrl)
     dctrl, step = d.ctrl, mujoco.mj_step
@@ -71,7 +72,7 @@ def time_floor(scene: mt.Scene, ctrl: np.ndarray) -> float:
 
 def replay_error(scene: mt.Scene, ctrl: np.ndarray, traj: mt.Trajectory) -> float:
     """Max |x_s| difference between the floor's replay and the run (untimed): same physics?"""
-    plant = Plant.from_scene(scene)
+    plant = Plant(plant_params(scene))
     m, d = plant.model, plant.data
     xs = np.empty(len(traj))
     for k, row in enumerate(_ctrl_rows(plant, ctrl)):

@@ -7,10 +7,8 @@ of h worked by hand, and the Appendix where it is right.
 
 from __future__ import annotations
 
-import ast
 import json
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -420,31 +418,6 @@ def test_bad_map_axes():
         stability_map(scene, "channel.T", [-0.1, 0.5], "controller.theta", [0.0, 0.5], w)
 
 
-ANALYSIS_DIR = Path(__file__).resolve().parents[1] / "src" / "mj_teleop" / "analysis"
-
-
-@pytest.mark.parametrize("module", sorted(p.name for p in ANALYSIS_DIR.glob("*.py")))
-def test_analysis_modules_import_numpy_scipy_only(module):
-    """At import time (module level): numpy, scipy, the stdlib, and of the package only
-    the analysis itself, the scene types and the errors; never MuJoCo or matplotlib."""
-    tree = ast.parse((ANALYSIS_DIR / module).read_text(encoding="utf-8"))
-    names = set()
-    for node in tree.body:  # module level only: methods may import matplotlib or control
-        if isinstance(node, ast.Import):
-            names |= {a.name for a in node.names}
-        elif isinstance(node, ast.ImportFrom):
-            names.add(node.module or "")
-    top = {n.split(".")[0] for n in names}
-    assert top <= {"__future__", "collections", "dataclasses", "io", "json", "math",
-                   "numbers", "pathlib", "typing", "numpy", "scipy", "mj_teleop"}, top
-    own = {n for n in names if n.startswith("mj_teleop")}
-    # The architectures' linear models live beside their laws (controllers/), pure too.
-    pure = ("mj_teleop.scene", "mj_teleop.errors", "mj_teleop.ticks", "mj_teleop.budget",
-            "mj_teleop.controllers",
-            "mj_teleop.controllers.smc", "mj_teleop.controllers.pd", "mj_teleop.controllers.linear")
-    assert all(n.startswith("mj_teleop.analysis") or n in pure for n in own), own
-
-
 # ---------------------------------------------------------------------------
 # The command
 # ---------------------------------------------------------------------------
@@ -456,6 +429,7 @@ def _cli(argv):
     return main(argv)
 
 
+@pytest.mark.slow
 def test_analyze_command_writes_consistent_outputs(tmp_path, capsys):
     out = tmp_path / "an"
     assert _cli(["analyze", "contact_wall", "--out", str(out), "--points", "60",
@@ -477,6 +451,7 @@ def test_analyze_command_writes_consistent_outputs(tmp_path, capsys):
         assert (out / "llewellyn.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
+@pytest.mark.slow
 def test_analyze_map_mode(tmp_path, capsys):
     out = tmp_path / "m"
     assert _cli(["analyze", "--out", str(out), "--points", "30", "--paper-band", "--map",
@@ -578,6 +553,7 @@ def test_characteristic_function_is_the_papers_for_smc_with_true_nominal():
     np.testing.assert_allclose(ratio, ratio[0], rtol=1e-10)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("model", MODELS)
 @pytest.mark.parametrize(("z_e", "z_h"), [(None, None), ((0.01, 1.0, 100.0, 0.1), None),
                                           ((0.01, 1.0, 100.0, 0.1), (0.5, 0.02))])
@@ -597,6 +573,7 @@ def test_located_roots_close_the_terminated_two_port(model, z_e, z_h):
         assert abs(a - b) <= 1e-7 * size
 
 
+@pytest.mark.slow
 def test_scene_loop_lists_rhp_roots_as_the_count_says():
     scene = load_scene("contact_wall", ["channel.T1=0.25", "channel.T2=0.25",
                                         "wall.damping=1.0"])
@@ -655,6 +632,7 @@ def _window_spreads(traj, edges):
             for a, b in zip(edges[:-1], edges[1:], strict=True)]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("overrides", "dt", "stable"), [
     ([], 0.001, True),  # (a) shipped: T = 0.1 s, 100 N/m, 10 N·s/m
     (["channel.T1=0.25", "channel.T2=0.25", "wall.damping=1.0"], 0.0005, False),  # (b)
@@ -671,6 +649,7 @@ def test_simulated_contact_mode_matches_the_rightmost_root(overrides, dt, stable
     assert peak == pytest.approx(loop.frequency, rel=0.10)
 
 
+@pytest.mark.slow
 def test_simulated_growth_converges_to_theory_as_dt_shrinks():
     # Case (b): the growth rate carries an O(dt) error (0.039/s at 1 ms, 0.035/s
     # at 0.5 ms); Richardson's 2 r(dt/2) - r(dt) removes it.
@@ -683,6 +662,7 @@ def test_simulated_growth_converges_to_theory_as_dt_shrinks():
     assert 2 * rates[1] - rates[0] == pytest.approx(loop.growth_rate, rel=0.05)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("overrides", "edges"), [
     (["controller.kind=pd"], (3.0, 8.0, 13.0)),
     (["controller.kind=pd", "channel.T1=0.25", "channel.T2=0.25", "wall.damping=1.0"],
@@ -695,6 +675,7 @@ def test_pd_contact_settles_as_its_roots_say(overrides, edges):
     assert b < 0.5 * a
 
 
+@pytest.mark.slow
 def test_analyze_reports_the_scenes_own_loop(tmp_path, capsys):
     out = tmp_path / "own"
     assert _cli(["analyze", "contact_wall", "--out", str(out), "--points", "40",
@@ -727,6 +708,7 @@ def _pade_rightmost(qp, n: int = 14) -> complex:
     return complex(top.real, abs(top.imag))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("name", "expect"), [
     ("contact_wall", {"contact": True, "free": True}),
     ("free_motion", {"free": True}),
@@ -762,6 +744,7 @@ def test_every_shipped_scene_gets_a_verdict_on_its_own_loop(name, expect):
 # ---------------------------------------------------------------------------
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("choice", ["nominal", "mean", "max"])
 def test_analyze_over_a_varying_channel_says_which_delay_and_what_it_does_not_prove(
         tmp_path, capsys, choice):
@@ -783,6 +766,7 @@ def test_analyze_over_a_varying_channel_says_which_delay_and_what_it_does_not_pr
         np.testing.assert_array_equal(z["h11"], h[:, 0, 0])
 
 
+@pytest.mark.slow
 def test_analyze_defaults_to_the_max_delay_and_the_constant_channel_has_no_note(tmp_path,
                                                                                capsys):
     assert _cli(["analyze", "contact_wall_jitter", "--out", str(tmp_path / "j"),

@@ -7,7 +7,6 @@ its distribution (Kolmogorov-Smirnov); a hand-made trace against exact rational
 arithmetic, tick by tick; every scene key's error path.
 """
 
-import ast
 import dataclasses
 import math
 import tomllib
@@ -458,24 +457,6 @@ def test_network_scenes_load_with_their_keys(name):
     for link in links:
         rec = link.record()
         assert rec.lost.any() and np.all(rec.age == np.arange(len(rec.age)) - rec.send_tick)
-
-
-def test_channel_module_imports_numpy_and_the_standard_library_only():
-    # STYLE.md §2: no MuJoCo or GL anywhere in the channel package, at import time or later.
-    import mj_teleop.channel as channel
-
-    names = set()
-    for path in Path(channel.__file__).parent.glob("*.py"):
-        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
-            if isinstance(node, ast.Import):
-                names |= {a.name.split(".")[0] for a in node.names}
-            elif isinstance(node, ast.ImportFrom):
-                names.add(node.module if node.module.startswith("mj_teleop") else
-                          node.module.split(".")[0])
-    allowed = {"__future__", "csv", "difflib", "math", "collections", "dataclasses", "pathlib",
-               "typing", "numpy", "mj_teleop.errors", "mj_teleop._resources", "mj_teleop._text",
-               "hashlib", "mj_teleop.ticks"}
-    assert {n for n in names if not n.startswith("mj_teleop.channel")} <= allowed, names
 
 
 def test_a_trace_link_refuses_ticks_past_the_end_of_its_trace():

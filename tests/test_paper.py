@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import io
 import re
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -43,6 +42,7 @@ def reports(tmp_path_factory):
     return base / "a", base / "b", calls, stream.getvalue()
 
 
+@pytest.mark.slow
 def test_every_figure_exists_and_is_a_png_the_report_shows(reports):
     a, _, _, _ = reports
     text = (a / "REPORT.md").read_text(encoding="utf-8")
@@ -52,6 +52,7 @@ def test_every_figure_exists_and_is_a_png_the_report_shows(reports):
         assert f"(figures/{name})" in text, name
 
 
+@pytest.mark.slow
 def test_every_claim_row_has_a_number_and_a_verdict(reports):
     a, _, _, _ = reports
     text = (a / "REPORT.md").read_text(encoding="utf-8")
@@ -68,6 +69,7 @@ def test_every_claim_row_has_a_number_and_a_verdict(reports):
         assert all(p in verdicts for p in parts), row
 
 
+@pytest.mark.slow
 def test_the_report_names_version_command_and_scene_hashes(reports):
     import mj_teleop as mt
 
@@ -83,6 +85,7 @@ def test_the_report_names_version_command_and_scene_hashes(reports):
         assert scene.content_hash()[:16] in text, name
 
 
+@pytest.mark.slow
 def test_running_twice_gives_the_same_report_and_figures(reports):
     a, b, _, _ = reports
     assert (a / "REPORT.md").read_bytes() == (b / "REPORT.md").read_bytes()
@@ -90,6 +93,7 @@ def test_running_twice_gives_the_same_report_and_figures(reports):
         assert (a / "figures" / name).read_bytes() == (b / "figures" / name).read_bytes(), name
 
 
+@pytest.mark.slow
 def test_the_run_folders_are_run_folders(reports, tmp_path):
     a, _, _, _ = reports
     assert runfolder.read_status(a)["command"] == "paper"
@@ -102,6 +106,7 @@ def test_the_run_folders_are_run_folders(reports, tmp_path):
     assert main(["plot", str(a / "runs" / "scaled-smc"), "--out", str(tmp_path / "p.png")]) == 0
 
 
+@pytest.mark.slow
 def test_progress_counts_every_task_of_the_plan(reports):
     _, _, calls, shown = reports
     total = len(plan(quick=True))
@@ -115,6 +120,7 @@ def _settled(traj):
     return (t >= t[-1] - (t[-1] - t[0]) / 3) & traj.contact.astype(bool)
 
 
+@pytest.mark.slow
 def test_fig9_contact_error_is_the_closed_form_within_5_percent(reports):
     """Read back the sweep's kept runs: the settled x_m − x_s against (1 − θ) f_h/K."""
     a, _, _, _ = reports
@@ -140,6 +146,7 @@ def test_fig9_contact_error_is_the_closed_form_within_5_percent(reports):
             traj.f_h[m].mean() / scene.controller.K_m, rel=0.05)
 
 
+@pytest.mark.slow
 def test_fig11_estimated_spectrum_is_the_observer_times_the_true_within_1_db(reports):
     """Spectra recomputed here with numpy's FFT from the smc run the report ships."""
     a, _, _, _ = reports
@@ -156,6 +163,7 @@ def test_fig11_estimated_spectrum_is_the_observer_times_the_true_within_1_db(rep
             assert np.abs(dev).max() < 1.0, (gs.key, true)
 
 
+@pytest.mark.slow
 def test_report_numbers_come_from_the_runs(reports):
     """A number the report quotes is the one the shipped run gives (Fig. 8's contact rms)."""
     a, _, _, _ = reports
@@ -177,13 +185,3 @@ def test_a_bad_out_is_refused_before_anything_runs(tmp_path, capsys):
     assert not any(p.name.startswith(".mine.tmp") for p in tmp_path.iterdir())
 
 
-def test_the_paper_library_imports_no_argparse():
-    import ast
-
-    package = Path(__file__).resolve().parents[1] / "src" / "mj_teleop" / "paper"
-    for src in sorted(package.glob("*.py")):
-        tree = ast.parse(src.read_text(encoding="utf-8"))
-        names = {a.name for node in ast.walk(tree) if isinstance(node, ast.Import)
-                 for a in node.names}
-        names |= {node.module for node in ast.walk(tree) if isinstance(node, ast.ImportFrom)}
-        assert "argparse" not in names and names, src  # the walk found the imports

@@ -16,6 +16,7 @@ import pytest
 from mj_teleop._resources import model_path
 from mj_teleop.plant import Plant
 from mj_teleop.scene import Scene, load_scene
+from mj_teleop.scene.blocks import plant_params
 
 # (object type, count attribute) of every kind of MJCF element MuJoCo names.
 OBJECTS = [
@@ -64,7 +65,7 @@ def damping_only(plant: Plant) -> None:
 @pytest.mark.parametrize("compiled", ["xml", "plant"])
 def test_every_mjcf_element_is_named(compiled):
     model = (mujoco.MjModel.from_xml_path(str(model_path())) if compiled == "xml"
-             else Plant.from_scene(load_scene("contact_wall")).model)
+             else Plant(plant_params(load_scene("contact_wall"))).model)
     seen = 0
     for obj, count in OBJECTS:
         names = [mujoco.mj_id2name(model, obj, i) for i in range(getattr(model, count))]
@@ -75,7 +76,7 @@ def test_every_mjcf_element_is_named(compiled):
 
 
 def test_plant_resolves_every_id():
-    p = Plant.from_scene(load_scene("contact_wall"))
+    p = Plant(plant_params(load_scene("contact_wall")))
     ids = [p.j_m, p.j_s, p.j_w, p.act_m, p.act_s, p.act_h, p.body_master, p.body_slave,
            p.body_wall, p.body_mount, p.tip_site_m, p.tip_site_s]
     assert min(ids) >= 0
@@ -96,8 +97,8 @@ def test_plant_resolves_every_id():
     (0.0009, 0.05, 0.05, 0.005),
 ])
 def test_inertia_about_each_joint_is_the_scenes_m(m_m, m_s, ell, wall_mass):
-    plant = Plant.from_scene(scene_with(plant={"m_m": m_m, "m_s": m_s, "link_length": ell},
-                             wall={"mass": wall_mass}))
+    plant = Plant(plant_params(scene_with(plant={"m_m": m_m, "m_s": m_s, "link_length": ell},
+                             wall={"mass": wall_mass})))
     for x_m, x_s in [(0.0, 0.0), (0.7, -0.4), (-2.0, 0.29)]:
         plant.set_state(x_m, x_s)
         M = plant.mass_matrix()
@@ -110,7 +111,7 @@ def test_inertia_about_each_joint_is_the_scenes_m(m_m, m_s, ell, wall_mass):
 
 @pytest.mark.parametrize("ell", [0.1, 0.15, 0.05])
 def test_tips_are_link_length_from_the_joints_at_the_joint_angle(ell):
-    plant = Plant.from_scene(scene_with(plant={"link_length": ell}))
+    plant = Plant(plant_params(scene_with(plant={"link_length": ell})))
     m = plant.model
     for x_m, x_s in [(0.0, 0.0), (0.5, 0.3), (-1.0, 1.2)]:
         plant.set_state(x_m, x_s)
@@ -124,7 +125,7 @@ def test_tips_are_link_length_from_the_joints_at_the_joint_angle(ell):
 
 def test_hinges_have_damping_c_and_nothing_else():
     scene = scene_with(plant={"c_m": 0.005, "c_s": 0.0})
-    plant = Plant.from_scene(scene)
+    plant = Plant(plant_params(scene))
     m = plant.model
     assert m.dof_damping[plant.dm] == 0.005 and m.dof_damping[plant.ds] == 0.0
     for j, dof in ((plant.j_m, plant.dm), (plant.j_s, plant.ds)):
@@ -137,13 +138,13 @@ def test_hinges_have_damping_c_and_nothing_else():
     plant.set_state(0.2, -0.1, v_m=0.7, v_s=-1.3)
     assert plant.data.qfrc_passive[plant.dm] == pytest.approx(-0.005 * 0.7, rel=1e-14)
     assert plant.data.qfrc_passive[plant.ds] == 0.0
-    plant = Plant.from_scene(scene_with(plant={"c_m": 0.0, "c_s": 0.003}))
+    plant = Plant(plant_params(scene_with(plant={"c_m": 0.0, "c_s": 0.003})))
     plant.set_state(0.0, 0.1, v_m=0.0, v_s=2.0)
     assert plant.data.qfrc_passive[plant.ds] == pytest.approx(-0.006, rel=1e-14)
 
 
 def test_gravity_exerts_no_torque_on_the_hinges():
-    plant = Plant.from_scene(load_scene("contact_wall"))
+    plant = Plant(plant_params(load_scene("contact_wall")))
     m = plant.model
     assert np.linalg.norm(m.opt.gravity) > 9.0  # gravity is on; the axes make it harmless
     for j in (plant.j_m, plant.j_s):
@@ -162,7 +163,7 @@ def test_gravity_exerts_no_torque_on_the_hinges():
 
 def static_push(stiffness: float, tau: float) -> tuple[Plant, float]:
     """Push the slave into the wall with a constant torque until it is at rest."""
-    plant = Plant.from_scene(scene_with(wall={"stiffness": stiffness}))
+    plant = Plant(plant_params(scene_with(wall={"stiffness": stiffness})))
     damping_only(plant)
     m, d = plant.model, plant.data
     a = plant.params.wall.angle
@@ -197,7 +198,7 @@ def test_wall_stiffness_is_physical(stiffness, tau):
 
 @pytest.mark.parametrize("angle, ell", [(0.3, 0.1), (0.6, 0.15), (0.1, 0.05)])
 def test_first_contact_is_at_the_wall_angle(angle, ell):
-    plant = Plant.from_scene(scene_with(wall={"angle": angle}, plant={"link_length": ell}))
+    plant = Plant(plant_params(scene_with(wall={"angle": angle}, plant={"link_length": ell})))
     damping_only(plant)
     m, d = plant.model, plant.data
     plant.set_state(0.0, angle - 0.01)
@@ -216,7 +217,7 @@ def test_first_contact_is_at_the_wall_angle(angle, ell):
 
 
 def test_disabled_wall_exerts_no_force():
-    plant = Plant.from_scene(scene_with(wall={"enabled": False}))
+    plant = Plant(plant_params(scene_with(wall={"enabled": False})))
     damping_only(plant)
     m, d = plant.model, plant.data
     a = plant.params.wall.angle
@@ -239,7 +240,7 @@ def test_master_step_is_implicit_euler_of_eq1_with_an_impedance_hand():
     K_h, B_h = 5.0, 0.3
     scene = scene_with(human={"kind": "impedance", "K_h": K_h, "B_h": B_h},
                        plant={"m_m": 0.0025, "c_m": 0.004})
-    plant = Plant.from_scene(scene)
+    plant = Plant(plant_params(scene))
     m, d = plant.model, plant.data
     dt, mm, cm = scene.sim.dt, scene.plant.m_m, scene.plant.c_m
     K_m, B_m = scene.controller.K_m, scene.controller.B_m
@@ -264,7 +265,7 @@ def test_master_step_is_implicit_euler_of_eq1_with_an_impedance_hand():
 
 def test_slave_step_in_contact_is_implicit_euler_of_eq2():
     scene = scene_with(plant={"m_s": 0.0012, "c_s": 0.003}, wall={"stiffness": 500.0})
-    plant = Plant.from_scene(scene)
+    plant = Plant(plant_params(scene))
     m, d = plant.model, plant.data
     dt, ms, cs = scene.sim.dt, scene.plant.m_s, scene.plant.c_s
     K_s, B_s = scene.controller.K_s, scene.controller.B_s
@@ -296,10 +297,10 @@ def test_slave_step_in_contact_is_implicit_euler_of_eq2():
 
 def test_a_disabled_wall_is_not_drawn(write_scene):
     """Nothing the slave could seem to meet: plate and mount are fully transparent."""
-    plant = Plant.from_scene(load_scene(write_scene("[wall]\nenabled = false\n")))
+    plant = Plant(plant_params(load_scene(write_scene("[wall]\nenabled = false\n"))))
     for name in ("wall_plate", "wall_mount_geom"):
         gid = mujoco.mj_name2id(plant.model, mujoco.mjtObj.mjOBJ_GEOM, name)
         assert plant.model.geom_rgba[gid, 3] == 0.0
-    shown = Plant.from_scene(load_scene(write_scene("[wall]\nenabled = true\n", "on.toml")))
+    shown = Plant(plant_params(load_scene(write_scene("[wall]\nenabled = true\n", "on.toml"))))
     gid = mujoco.mj_name2id(shown.model, mujoco.mjtObj.mjOBJ_GEOM, "wall_plate")
     assert shown.model.geom_rgba[gid, 3] > 0.0

@@ -21,6 +21,7 @@ import mujoco  # noqa: E402
 from mj_teleop import cli, render  # noqa: E402
 from mj_teleop.plant import Plant  # noqa: E402
 from mj_teleop.scene import load_scene  # noqa: E402
+from mj_teleop.scene.blocks import plant_params  # noqa: E402
 from mj_teleop.trajectory import Trajectory  # noqa: E402
 
 W, H, FPS = 320, 180, 30  # 16:9, the aspect the cameras are framed for
@@ -46,6 +47,7 @@ def frames(run_dir) -> list[np.ndarray]:
     return decode(run_dir / "run.mp4")
 
 
+@pytest.mark.slow
 def test_video_has_one_frame_per_1_over_fps_at_the_requested_size(run_dir, frames):
     traj = Trajectory.load(run_dir / "trajectory.npz")
     # Frames at k / fps for every k whose time is within the run (the last tick is t[-1]).
@@ -82,7 +84,7 @@ def test_slave_is_drawn_where_the_physics_puts_it(run_dir, frames):
     x_s = np.interp(times, traj["t"], traj["x_s"])
     k_a, k_b = 0, int(np.argmax(x_s))
     assert x_s[k_b] - x_s[k_a] > 0.2  # the tip moves ~2 cm: well clear of itself
-    plant = Plant.from_scene(scene)
+    plant = Plant(plant_params(scene))
     pixels = []
     for k in (k_a, k_b):
         x_m = np.interp(times[k], traj["t"], traj["x_m"])
@@ -277,7 +279,7 @@ def test_split_view_is_framed_on_the_arms_and_shows_the_slave_where_it_is(split)
     frame = _frame_at(fr, traj, t)
     x_m, x_s = (float(np.interp(t, traj["t"], traj[c])) for c in ("x_m", "x_s"))
     cfg = fr._scene_cfg
-    plant = Plant.from_scene(load_scene(Path(cfg.path)) if cfg.path else cfg)
+    plant = Plant(plant_params(load_scene(Path(cfg.path)) if cfg.path else cfg))
     plant.set_state(x_m, x_s)
     col, row = _pinhole(fr, plant.data.site_xpos[plant.tip_site_s].copy())
     assert _is_slave_orange(frame, col, row)
@@ -335,6 +337,7 @@ def test_caption_shows_each_directions_current_delay(split, monkeypatch):
     assert "delay m->s +0.123 s  s->m +0.000 s" in seen[0]
 
 
+@pytest.mark.slow
 def test_split_video_of_a_run_and_of_its_render_are_the_same_bytes(run_dir, tmp_path):
     a, b = tmp_path / "run" , tmp_path / "b.mp4"
     assert cli.main([*RUN, "--out", str(a), "--video", "--width", str(W), "--height",

@@ -17,7 +17,7 @@ import pytest
 from scipy import signal
 
 import mj_teleop as mt
-from mj_teleop.scene.blocks import link_params
+from mj_teleop.scene.blocks import link_params, plant_params
 from mj_teleop.trajectory import CHANNEL_COLUMNS, COLUMNS, PACKET_ARRAYS
 
 SCENES = sorted((Path(__file__).resolve().parents[1] / "scenes").glob("*.toml"))
@@ -139,6 +139,7 @@ def test_paper_table2_runs_its_full_duration_finite_and_bounded():
     assert late.max() < 1.25 * early.max()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("path", SCENES, ids=[p.stem for p in SCENES])
 def test_every_shipped_scene_runs_finite_and_bit_identically(path, tmp_path):
     scene = mt.load_scene(path)
@@ -290,7 +291,7 @@ def test_control_dt_holds_the_command_over_each_five_physics_steps(monkeypatch):
 
     scene = mt.load_scene("contact_wall", ["sim.duration=3.0", *FINE])
     assert scene.sim.substeps == 5 and scene.sim.n_steps == 3000 and scene.T1_ticks == 100
-    seen = _recording_mj_step(monkeypatch, Plant.from_scene(scene).ds)
+    seen = _recording_mj_step(monkeypatch, Plant(plant_params(scene)).ds)
     traj = mt.run(scene)
     assert len(seen) == 5 * len(traj) == 15000
     ctrl = np.array([c for c, _, _ in seen]).reshape(len(traj), 5, -1)

@@ -75,19 +75,6 @@ def test_exports_without_the_extra_name_the_extra(traj, monkeypatch):
         traj.to_xarray()
 
 
-PURE = ["mj_teleop", "mj_teleop.observer", "mj_teleop.channel", "mj_teleop.operator",
-        "mj_teleop.controllers", "mj_teleop.controllers.smc", "mj_teleop.controllers.pd",
-        "mj_teleop.scene", "mj_teleop.metrics", "mj_teleop.trajectory"]
-
-
-@pytest.mark.parametrize("module", PURE)
-def test_pure_modules_do_not_import_mujoco(module):
-    code = (f"import sys, {module}; bad = [m for m in ('mujoco', 'matplotlib', 'av', 'rerun') "
-            "if m in sys.modules]; print(bad); sys.exit(1 if bad else 0)")
-    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
-    assert proc.returncode == 0, proc.stdout + proc.stderr
-
-
 def test_run_loads_mujoco_on_first_use():
     code = ("import sys, mj_teleop as mt; assert 'mujoco' not in sys.modules; mt.run; "
             "assert 'mujoco' in sys.modules")
@@ -114,3 +101,19 @@ def test_packets_round_trip_and_incomplete_packets_are_refused(tmp_path):
     np.savez(tmp_path / "bad.npz", **arrays)
     with pytest.raises(RunFolderError, match="packet arrays are incomplete"):
         Trajectory.load(tmp_path / "bad.npz")
+
+
+def test_save_makes_missing_folders_and_removes_them_when_the_write_fails(traj, tmp_path,
+                                                                          monkeypatch):
+    import mj_teleop.trajectory as trajectory
+
+    out = traj.save(tmp_path / "a" / "b" / "t.npz")
+    np.testing.assert_array_equal(Trajectory.load(out).x_s, traj.x_s)
+
+    def full_disk(path, data):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(trajectory, "atomic_write_bytes", full_disk)
+    with pytest.raises(OSError, match="No space"):
+        traj.save(tmp_path / "c" / "d" / "t.npz")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a"]

@@ -37,6 +37,8 @@ from mj_teleop.files import atomic_output
 from mj_teleop.scene import Scene
 from mj_teleop.trajectory import COLUMNS, Trajectory
 
+__all__ = ["blueprint", "entity_paths", "link_mesh", "signal_path", "write_rrd"]
+
 TIMELINE = "sim_time"
 
 #: Which plot group each trajectory column is logged under.
@@ -154,8 +156,9 @@ def _log_world(rec, traj: Trajectory, scene: Scene, t: np.ndarray) -> None:
 
     from mj_teleop.plant import TIP_RADIUS, Plant
     from mj_teleop.render import ARROW_M_PER_N
+    from mj_teleop.scene.blocks import plant_params
 
-    plant = Plant.from_scene(scene)
+    plant = Plant(plant_params(scene))
     m = plant.model
     ell = scene.plant.link_length
     mesh = link_mesh(ell)

@@ -51,6 +51,10 @@ from typing import Any
 from mj_teleop import interrupts
 from mj_teleop.errors import OutputError, RunFolderError, SceneError, os_error_text
 
+__all__ = ["add_files", "capture_files", "check_output_path", "folder_lock", "load_run",
+           "make_parents", "output_errors", "OutputFolder", "planned_copies", "read_status",
+           "remove_made", "STATUS", "write_run", "write_status"]
+
 #: The marker of a folder this package wrote, and its description.
 STATUS = "status.json"
 TRAJECTORY, METRICS, SCENE = "trajectory.npz", "metrics.json", "scene.toml"
@@ -193,8 +197,8 @@ def write_status(folder: Path, command: str, status: str, message: str = "",
                  files: Sequence[str] | None = None, **extra: Any) -> None:
     """Write ``status.json`` (atomically); ``files`` defaults to what the folder holds;
     ``extra``: more fields (a sweep's ``sweep_toml_sha256``)."""
-    from mj_teleop import __version__
     from mj_teleop.files import atomic_write_text
+    from mj_teleop.versions import VERSION as __version__
     from mj_teleop.versions import versions
 
     folder = Path(folder)

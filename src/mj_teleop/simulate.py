@@ -65,6 +65,8 @@ from mj_teleop.plant import CTRL_LIMIT, Plant
 from mj_teleop.scene import LIMITS, Scene, blocks, to_toml
 from mj_teleop.trajectory import BOOL_COLUMNS, CHANNEL_COLUMNS, COLUMNS, Trajectory
 
+__all__ = ["human_command", "reference_run", "run", "run_or_diverged"]
+
 _LIMIT_OF = {c: LIMITS["x"] for c in ("x_m", "x_s", "x_m_T", "x_s_T", "wall_x")}
 _LIMIT_OF.update({c: LIMITS["v"] for c in ("v_m", "v_s", "v_m_T", "v_s_T")})
 _LIMIT_OF.update({c: LIMITS["torque"] for c in ("u_m", "u_s", "f_h", "f_h_hat", "f_e",
@@ -145,6 +147,8 @@ def run(scene: Scene, progress: Callable[[int, int], None] | None = None,
     Raises:
       DivergenceError: with ``.trajectory`` holding the run up to the bad tick.
     """
+    # Long: the fast path, inlined: a call in the tick loop costs; reference_run is the
+    # plain five steps and gives identical arrays.
     con_m, con_s = _arguments(scene, progress, controllers, "run")
     plant = Plant(blocks.plant_params(scene))
     n, dt, every = scene.sim.n_steps, scene.sim.tick, scene.sim.log_every
@@ -225,9 +229,9 @@ def run(scene: Scene, progress: Callable[[int, int], None] | None = None,
                 # 4. Physics: sim.substeps steps, the command held; 5. what was applied over
                 # them (their means), and the observers and controllers advance.
                 if env is None:
-                    u_m, u_s, f_h, f_c, v_m1, v_s1 = step(c_m, c_s, c_h)
+                    u_m, u_s, f_h, f_c, v_m1, v_s1 = step(c_m, c_s, c_h, None, v_m, v_s)
                 else:
-                    u_m, u_s, f_h, f_c, v_m1, v_s1 = step(c_m, c_s, c_h, env[k - k0])
+                    u_m, u_s, f_h, f_c, v_m1, v_s1 = step(c_m, c_s, c_h, env[k - k0], v_m, v_s)
                 f_e = f_c if env is None else f_c - env[k - k0]
                 update_h(v_m, v_m1, u_m)
                 update_e(v_s, v_s1, u_s)

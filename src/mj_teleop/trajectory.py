@@ -44,6 +44,7 @@ without them (by hand, or saved before they existed) has ``packets == {}``.
 
 from __future__ import annotations
 
+import contextlib
 import io
 import zipfile
 from collections.abc import Mapping
@@ -54,6 +55,9 @@ import numpy as np
 
 from mj_teleop.channel import DIRECTIONS
 from mj_teleop.files import atomic_write_bytes
+
+__all__ = ["BOOL_COLUMNS", "CHANNEL_COLUMNS", "COLUMNS", "PACKET_ARRAYS", "PACKET_FATES",
+           "Trajectory", "UNITS"]
 
 _D = tuple(DIRECTIONS.values())  # ("m2s", "s2m")
 #: The columns the channel's links give (computed from their records, not per tick).
@@ -121,11 +125,13 @@ class Trajectory:
 
     @property
     def dt(self) -> float:
+        """The spacing of the logged times (s), from the first two; 0 with fewer than two."""
         t = self.columns["t"]
         return float(t[1] - t[0]) if len(t) > 1 else 0.0
 
     def save(self, path: str | Path) -> Path:
-        """Write an ``.npz`` whose bytes depend only on the data (atomic: temp then rename)."""
+        """Write an ``.npz`` whose bytes depend only on the data (atomic: temp then rename);
+        missing parent folders are made, and removed again if the write fails."""
         path = Path(path)
         arrays = {c: np.ascontiguousarray(self.columns[c]) for c in COLUMNS}
         arrays.update({k: np.ascontiguousarray(self.packets[k]) for k in PACKET_ARRAYS
@@ -140,7 +146,15 @@ class Trajectory:
                 data = io.BytesIO()
                 np.lib.format.write_array(data, arr, allow_pickle=False)
                 zf.writestr(info, data.getvalue())
-        atomic_write_bytes(path, buf.getvalue())
+        made = [p for p in reversed(path.parents) if not p.exists()]
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            atomic_write_bytes(path, buf.getvalue())
+        except BaseException:
+            for folder in reversed(made):
+                with contextlib.suppress(OSError):
+                    folder.rmdir()
+            raise
         return path
 
     def to_pandas(self):
@@ -179,6 +193,7 @@ class Trajectory:
             this package, or a column is missing, not numeric, of the wrong
             length or not finite; or it has no ticks.
         """
+        # Long: one check a column, each with its own message.
         from mj_teleop._text import check_regular_file
         from mj_teleop.errors import RunFolderError, SceneError
 

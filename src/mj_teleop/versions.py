@@ -13,7 +13,10 @@ import functools
 import importlib.metadata
 import platform
 
-__all__ = ["PACKAGES", "describe", "versions"]
+__all__ = ["PACKAGES", "VERSION", "describe", "versions"]
+
+#: mj-teleop's own version (``mj_teleop.__version__``; pyproject.toml says the same).
+VERSION = "0.1.0"
 
 #: The packages named, in order (distribution names).
 PACKAGES: tuple[str, ...] = ("mj-teleop", "mujoco", "numpy", "scipy")

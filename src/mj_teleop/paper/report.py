@@ -93,7 +93,7 @@ def report_text(results: Sequence[SetResult], quick: bool, figures: dict[str, st
 
 def _header(quick: bool) -> list[str]:
     """The title, the version, the build and the command."""
-    from mj_teleop import __version__
+    from mj_teleop.versions import VERSION as __version__
     from mj_teleop.versions import describe
 
     return ["# The paper's experiments, redone in simulation", "",

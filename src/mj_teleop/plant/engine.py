@@ -63,14 +63,9 @@ class Plant:
     array and id they touch, because the closed loop calls them at every tick.
     """
 
-    @classmethod
-    def from_scene(cls, scene) -> Plant:
-        """``Plant(blocks.plant_params(scene))``: the scene's arms, wall and step."""
-        from mj_teleop.scene.blocks import plant_params
-
-        return cls(plant_params(scene))
-
     def __init__(self, params: PlantParams):
+        # Long: builds the model, then binds every id and array the tick touches, one lookup
+        # a line.
         self.params = params
         spec = mujoco.MjSpec.from_file(str(model_path()))
         ell = params.link_length
@@ -181,7 +176,8 @@ class Plant:
         b2, b2_h = self._b2, self.b2_h
         mj_step = mujoco.mj_step
 
-        def step(c_m: float, c_s: float, c_h: float, env: float | None = None
+        def step(c_m: float, c_s: float, c_h: float, env: float | None = None,
+                 v_m: float | None = None, v_s: float | None = None
                  ) -> tuple[float, float, float, float, float, float]:
             """Hold the commands over ``substeps`` physics steps; return the tick's applied
             torques (u_m, u_s, f_h: their means over the steps, each step's bias damping
@@ -190,13 +186,22 @@ class Plant:
 
             ``c_m``, ``c_s``: the motors' ctrl (K x_ref + B v_ref + τ_ff); ``c_h``: the
             hand's; ``env``: a torque on the slave besides the wall's (N·m, as
-            ``qfrc_applied``; None: none)."""
+            ``qfrc_applied``; None: none); ``v_m``, ``v_s``: the velocities now, as
+            ``state()`` just read them (None: read here; the loop passes them, saving a
+            read a tick)."""
             ctrl[am], ctrl[as_], ctrl[ah] = c_m, c_s, c_h
             if env is not None:
                 qfrc_app[ds] = env
-            v0 = qvel.tolist()
-            v_m, v_s = v0[dm], v0[ds]
+            if v_m is None or v_s is None:
+                v0 = qvel.tolist()
+                v_m, v_s = v0[dm], v0[ds]
             b2_m, b2_s = b2
+            if sub == 1:
+                mj_step(m, d)
+                v1, fa = qvel.tolist(), act_force.tolist()
+                v_m1, v_s1 = v1[dm], v1[ds]
+                return (fa[am] + b2_m * (v_m1 - v_m), fa[as_] + b2_s * (v_s1 - v_s),
+                        fa[ah] + b2_h * (v_m1 - v_m), -qfrc_con.item(ds), v_m1, v_s1)
             for j in range(sub):  # sums from the first step's values
                 mj_step(m, d)
                 v1, fa = qvel.tolist(), act_force.tolist()
@@ -209,8 +214,6 @@ class Plant:
                 else:
                     su_m, su_s, sf_h, sf_c = su_m + u_m, su_s + u_s, sf_h + f_h, sf_c + f_c
                 v_m, v_s = v1[dm], v1[ds]
-            if sub == 1:
-                return su_m, su_s, sf_h, sf_c, v_m, v_s
             return su_m / sub, su_s / sub, sf_h / sub, sf_c / sub, v_m, v_s
 
         return step

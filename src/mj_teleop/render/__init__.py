@@ -1,7 +1,7 @@
 """Offscreen video of a run: MuJoCo's OpenGL renderer, encoded to H.264 MP4 with PyAV.
 
 Playback, not simulation (STYLE.md §4): a finished ``Trajectory`` is put back
-into a ``Plant.from_scene(scene)`` frame by frame; frame k shows sim time k / fps.
+into a ``Plant(plant_params(scene))`` frame by frame; frame k shows sim time k / fps.
 
 What a frame shows: the master (blue) and the slave (orange) arms with their
 wall; a translucent ghost of each arm's delayed counterpart; the contact

@@ -1,7 +1,7 @@
 """The frames of a video: ``FrameRenderer`` composes the 3D view, its text and the panels.
 
 Playback, not simulation (STYLE.md §4): a finished ``Trajectory`` is put back
-into a ``Plant.from_scene(scene)`` frame by frame, at the states ``playback`` samples.
+into a ``Plant(plant_params(scene))`` frame by frame, at the states ``playback`` samples.
 The parts are drawn elsewhere: the 3D view (``view3d``), its camera in the
 split layout (``framing``), the labels and caption (``overlay``) and the
 panels with their cursor (``panels``).
@@ -22,6 +22,7 @@ from mj_teleop.render.playback import frame_states
 from mj_teleop.render.settings import check_video_settings, split_view_height
 from mj_teleop.render.view3d import SceneView
 from mj_teleop.scene import Scene
+from mj_teleop.scene.blocks import plant_params
 from mj_teleop.trajectory import Trajectory
 
 __all__ = ["FrameRenderer"]
@@ -46,7 +47,7 @@ class FrameRenderer:
     def __init__(self, scene: Scene, width: int = 1280, height: int = 720,
                  camera: str = "overview", caption: bool = True, layout: str = "3d",
                  traj: Trajectory | None = None):
-        self.plant = Plant.from_scene(scene)
+        self.plant = Plant(plant_params(scene))
         m = self.model = self.plant.model
         self.data = self.plant.data
         check_video_settings(width, height, 1.0, camera, m, layout)
@@ -82,6 +83,7 @@ class FrameRenderer:
         return self._panels.xlim
 
     def set_state(self, x_m: float, x_s: float, wall_x: float) -> None:
+        """Pose the arms (rad) and the wall plate (m) for the next frame (``SceneView``)."""
         self.scene_view.set_state(x_m, x_s, wall_x)
 
     def render(self, t: float, x_m: float, x_s: float, x_m_T: float, x_s_T: float,
@@ -125,6 +127,7 @@ class FrameRenderer:
             yield self.render(*state)
 
     def close(self) -> None:
+        """Free the GL context and its buffers (``SceneView.close``); safe to call twice."""
         self.scene_view.close()
 
     def __enter__(self) -> FrameRenderer:

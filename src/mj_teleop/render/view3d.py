@@ -1,6 +1,6 @@
 """The 3D view: one scene drawn offscreen by MuJoCo, with the ghosts and the force arrow.
 
-A ``Plant.from_scene(scene)`` is put into each frame's state and drawn with the calls
+A ``Plant(plant_params(scene))`` is put into each frame's state and drawn with the calls
 ``mujoco.Renderer`` makes (``mjv_updateScene``, ``mjr_render``,
 ``mjr_readPixels``) on the context of ``gl.gl_backend``, the frame buffer
 allocated once.  Over the model's own geoms (the master in blue, the slave in
@@ -84,6 +84,8 @@ class SceneView:
         self._mjv.flags[mujoco.mjtRndFlag.mjRND_HAZE] = 0
 
     def set_state(self, x_m: float, x_s: float, wall_x: float) -> None:
+        """Set the arms' angles (rad) and the wall plate's displacement (m) in ``data`` and
+        run ``mj_forward``, so that poses and ``project`` follow them."""
         d, p = self.data, self.plant
         d.qpos[p.qm], d.qpos[p.qs], d.qpos[p.qw] = x_m, x_s, wall_x
         mujoco.mj_forward(self.model, d)
@@ -155,6 +157,7 @@ class SceneView:
         g.category = int(mujoco.mjtCatBit.mjCAT_DECOR)
 
     def close(self) -> None:
+        """Free the MuJoCo render context and the GL context; a second call does nothing."""
         if self._con is not None:
             self._gl.make_current()
             self._con.free()
