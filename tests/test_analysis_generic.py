@@ -48,6 +48,7 @@ def _close(a: complex, roots: list[complex], rtol: float = 1e-6) -> bool:
 # -- against the closed form ----------------------------------------------------
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("model", MODELS)
 @pytest.mark.parametrize(("params", "z_e", "z_h"), [
     (CONTACT, None, None),
@@ -142,6 +143,7 @@ def test_a_fit_that_does_not_reproduce_its_rows_is_refused(linear_model_named):
     assert terminated_roots(CONTACT, "pd_filtered").stable is not None
 
 
+@pytest.mark.slow
 def test_wave_without_its_filter_is_neutral_and_undetermined():
     # The waves' reflection at each arm tends to -1 at high frequency: a delayed
     # term of full degree, root chains approaching the axis.  Not counted: None.
@@ -156,6 +158,7 @@ def test_wave_without_its_filter_is_neutral_and_undetermined():
 # -- against MuJoCo --------------------------------------------------------------
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("T", "stable"), [(0.1, True), (0.2, False)])
 def test_four_channel_contact_grows_or_decays_as_its_roots_say(T, stable):
     # contact_wall, push held, a 1 N·s/m wall: four_channel's contact mode decays at
@@ -176,6 +179,7 @@ def test_four_channel_contact_grows_or_decays_as_its_roots_say(T, stable):
     assert rate == pytest.approx(loop.growth_rate, abs=0.01)
 
 
+@pytest.mark.slow
 def test_filtered_wave_contact_decays_at_its_roots_rate():
     # wave, filter_cutoff 20 rad/s (retarded, so decided): contact_wall's held push
     # decays at -0.61/s, 3.16 rad/s predicted; simulated -0.52/s over 2-12 s (the
@@ -191,6 +195,7 @@ def test_filtered_wave_contact_decays_at_its_roots_rate():
     assert rate == pytest.approx(loop.growth_rate, rel=0.25)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("options", [["controller.local=pd"],
                                      ["controller.local=pd", "controller.force=observer"]])
 def test_wave_over_a_pd_loop_decays_at_its_roots_rate(options):
@@ -221,6 +226,7 @@ def _cli(argv):
     return main(argv)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("kind", "stable"), [("four_channel", True), ("wave", None)])
 def test_analyze_reports_a_rows_only_architecture(tmp_path, capsys, kind, stable):
     out = tmp_path / kind
@@ -254,6 +260,7 @@ def test_default_params_are_untouched_by_the_delay_symbols():
     assert twoport_params(Scene()).delay_terms is None
 
 
+@pytest.mark.slow
 def test_a_registered_model_gets_its_own_loop_from_its_rows(linear_model_named):
     # pd's rows under a new name have no closed form: the generic path gives pd's loop.
     from mj_teleop.analysis import terminated_roots

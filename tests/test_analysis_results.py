@@ -128,6 +128,7 @@ def test_stability_result_saves_what_it_holds(result, tmp_path):
     assert not list((tmp_path / "r").glob(".*"))  # no temporary file left
 
 
+@pytest.mark.slow
 def test_plots_draw_on_their_own_figure_not_pyplot(result):
     import matplotlib
     from matplotlib.figure import Figure
@@ -301,6 +302,7 @@ def test_analyze_says_an_architecture_has_no_linear_model(tmp_path, capsys):
         controllers.unregister("pd_no_model")
 
 
+@pytest.mark.slow
 def test_analyze_writes_null_when_the_own_loop_is_undetermined(tmp_path, monkeypatch):
     # paper_table2's loops are undetermined (test_analysis.py checks that, 40 s);
     # here the command's plumbing from such loops to stability.json, in 1 s.

@@ -28,6 +28,7 @@ IDEAL_4C = ["controller.kind=four_channel", "channel.T1=0", "channel.T2=0",
             "controller.C6=99", "controller.C2=100", "controller.C3=100"]
 
 
+@pytest.mark.slow
 def test_four_channel_with_ideal_forces_is_transparent_in_mujoco():
     scene = mt.load_scene("contact_wall", IDEAL_4C)
     # h11 = Z_m/100: the master feels 1/100 of its own arm, so a tiny torque moves it far.
@@ -46,6 +47,7 @@ def test_four_channel_with_ideal_forces_is_transparent_in_mujoco():
     assert np.abs(h_plain[:, 0, 0] / z_m).min() > 0.9
 
 
+@pytest.mark.slow
 def test_four_channel_with_delay_matches_its_linear_model(agrees_with_model):
     scene = mt.load_scene("contact_wall", ["controller.kind=four_channel"])
     assert scene.channel.T1 == 0.1
@@ -105,6 +107,7 @@ CONSTANT_CHANNEL = ["channel.model=constant", "channel.loss=0", "channel.ge_p=0"
                     "channel.packet_period=1"]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", SCENES)
 def test_wave_channel_is_passive_at_every_tick_under_a_constant_delay(name):
     for b, cutoff in ((0.05, 0.0), (0.45, 20.0), (5.0, 0.0)):
@@ -127,6 +130,7 @@ def test_the_same_channel_energy_goes_negative_for_delayed_pd_and_varying_delay_
     assert metrics.compute(simulate.run(jitter))["channel_energy_min"] < 0
 
 
+@pytest.mark.slow
 def test_wave_matches_its_linear_model_and_reflects_the_force_in_steady_contact(
         agrees_with_model):
     scene = mt.load_scene("contact_wall", ["controller.kind=wave", "controller.b=2",
@@ -183,6 +187,7 @@ def test_tdpa_has_no_linear_model_and_is_still_identified():
 # ---------------------------------------------------------------------------
 
 
+@pytest.mark.slow
 def test_compare_writes_the_table_and_figures_with_a_user_kind(tmp_path):
     import csv
 

@@ -283,6 +283,7 @@ def test_bad_input_exits_with_a_message_naming_it_and_writes_nothing(case, tmp_p
 # ---------------------------------------------------------------------------
 
 
+@pytest.mark.slow
 def test_a_new_run_replaces_the_whole_folder_of_an_earlier_one(tmp_path, capsys):
     out = tmp_path / "out"
     assert run_cli(["run", CONTACT, "--out", out, "-q", *SHORT, "--video", "--width", "160",
@@ -332,6 +333,7 @@ def test_a_second_writer_of_the_same_folder_is_refused(tmp_path, capsys):
     assert not (tmp_path / ".out.lock").exists()
 
 
+@pytest.mark.slow
 def test_a_trace_is_copied_into_the_run_folder_which_reproduces_the_run_anywhere(
         tmp_path, capsys, monkeypatch):
     src = tmp_path / "src"
@@ -505,6 +507,7 @@ def _wait_for(parent: Path, stage: str, proc: subprocess.Popen, timeout: float =
     raise AssertionError(f"stage {stage} not reached")
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("stage", STAGES)
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
 def test_an_interrupt_exits_130_or_143_in_one_line_leaving_the_folder_as_it_was(
@@ -567,6 +570,7 @@ def _fill_disk(disk: Path, leave: int = 0) -> None:
             return
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("argv", [
     ["run", CONTACT, "--out", "{disk}/n1/n2/r", "-q", "--set", "sim.duration=4"],
     ["compare", CONTACT, "--kinds", "smc,pd", "--set", "sim.duration=3",
@@ -618,6 +622,7 @@ def test_plot_of_a_read_only_run_folder_is_exit_2_and_plot_out_elsewhere_works(
     assert (tmp_path / "p.png").read_bytes()[:4] == b"\x89PNG"
 
 
+@pytest.mark.slow
 def test_an_unreachable_dask_scheduler_leaves_no_folder(tmp_path, capsys, monkeypatch):
     pytest.importorskip("distributed")
     monkeypatch.chdir(tmp_path)
@@ -643,6 +648,7 @@ def _channel_trace_scene(folder: Path) -> Path:
     return scenes / "contact_wall.toml"
 
 
+@pytest.mark.slow
 def test_a_channel_trace_is_copied_pinned_and_its_folder_plots_without_the_original(
         tmp_path, capsys, monkeypatch):
     monkeypatch.chdir(tmp_path)
@@ -667,6 +673,7 @@ def test_a_channel_trace_is_copied_pinned_and_its_folder_plots_without_the_origi
     assert not (tmp_path / "r3").exists()
 
 
+@pytest.mark.slow
 def test_a_relative_trace_of_a_relatively_loaded_scene_sweeps_and_resumes_by_content(
         tmp_path, capsys, monkeypatch):
     monkeypatch.chdir(tmp_path)
@@ -767,6 +774,7 @@ def test_tdpa_runs_over_a_users_kind_which_gets_its_own_packet():
     np.testing.assert_allclose(traj.x_s[:500], base.x_s[:500])  # free motion: the layer idles
 
 
+@pytest.mark.slow
 def test_compare_of_two_scenes_with_the_same_name_keeps_both(tmp_path, capsys):
     import shutil
 

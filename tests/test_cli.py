@@ -312,6 +312,7 @@ def test_help_exits_0(argv):
     assert code == 0 and "usage: mj-teleop" in stdout
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("argv", [["--help"], ["run", "--help"]])
 def test_console_script_help_exits_0(argv):
     exe = console_script("mj-teleop")

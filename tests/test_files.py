@@ -75,6 +75,7 @@ def test_a_bad_image_is_refused():
         encode_png(np.zeros((2, 2), dtype=np.uint8))
 
 
+@pytest.mark.slow
 def test_every_png_of_run_and_analyze_has_no_text_chunk(tmp_path):
     from mj_teleop.cli import main
 

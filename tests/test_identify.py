@@ -18,6 +18,7 @@ from mj_teleop.cli import main
 from mj_teleop.identify import identify, multisine_lines
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("kind, model", [("smc", "smc"), ("smc", "smc_boundary"), ("pd", "pd")])
 def test_identified_h11_h21_match_the_analysis(kind, model, agrees_with_model):
     scene = mt.load_scene("contact_wall", [f"controller.kind={kind}"])
@@ -33,6 +34,7 @@ def test_identified_h11_h21_match_the_analysis(kind, model, agrees_with_model):
     agrees_with_model(result)
 
 
+@pytest.mark.slow
 def test_identification_distinguishes_the_controllers():
     """The comparison can fail: smc measured against the pd model is far off."""
     scene = mt.load_scene("contact_wall", ["controller.kind=smc"])
@@ -41,6 +43,7 @@ def test_identification_distinguishes_the_controllers():
     assert np.abs(db[mask]).max() > 3.0  # h11 differs by 1/(1 - θ) = 2.5: ~8 dB
 
 
+@pytest.mark.slow
 def test_identify_command_writes_its_report(tmp_path):
     out = tmp_path / "id"
     code = main(["identify", "contact_wall", "--out", str(out), "--lines", "5",

@@ -224,6 +224,7 @@ def test_the_existing_metrics_are_unchanged_and_the_new_ones_come_last():
     assert list(m)[16:] == list(metrics.channel_metrics(_traj(t, t)))  # the channel's last
 
 
+@pytest.mark.slow
 def test_mujoco_contact_growth_matches_the_scenes_own_loop():
     # contact_wall with a held push, T = 0.25 s, 1 N·s/m wall, θ = 0: the contact mode
     # grows; the analysis of the scene's own loop (smc_boundary) predicts +0.087/s and

@@ -65,6 +65,7 @@ def run_dir(tmp_path_factory) -> Path:
     return out
 
 
+@pytest.mark.slow
 def test_rrd_verifies(run_dir, rerun_env):
     r = subprocess.run([RERUN, "rrd", "verify", str(run_dir / "run.rrd")], env=rerun_env,
                        capture_output=True, text=True, timeout=60)

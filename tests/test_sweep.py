@@ -101,6 +101,7 @@ def _check_against_separate_runs(out: Path, separate_runs, keep_runs: bool) -> N
                 assert (folder / name).read_bytes() == (run / name).read_bytes(), name
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("jobs", ["1", "2"])
 def test_a_3x3_grid_matches_nine_separate_runs(jobs, separate_runs, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
@@ -115,6 +116,7 @@ def test_a_3x3_grid_matches_nine_separate_runs(jobs, separate_runs, tmp_path, mo
     assert (out / "sweep.parquet").exists() and (out / "sweep.toml").exists()
 
 
+@pytest.mark.slow
 def test_a_3x3_grid_on_a_dask_cluster_matches_nine_separate_runs(dask_cluster, separate_runs,
                                                                    tmp_path, capsys):
     out = tmp_path / "sw"
@@ -127,6 +129,7 @@ def test_a_3x3_grid_on_a_dask_cluster_matches_nine_separate_runs(dask_cluster, s
     _check_against_separate_runs(out, separate_runs, keep_runs=False)
 
 
+@pytest.mark.slow
 def test_the_api_returns_the_table_and_exports(dask_cluster, tmp_path):
     distributed = pytest.importorskip("distributed")
     scene = mj_teleop.load_scene("contact_wall", BASE)
@@ -152,6 +155,7 @@ def test_the_api_returns_the_table_and_exports(dask_cluster, tmp_path):
         res.plot(x="channel.T1", y="f_e_peak")  # the other axis has two values
 
 
+@pytest.mark.slow
 def test_a_diverging_point_is_a_row_and_keeps_its_partial_run(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)  # MuJoCo writes MUJOCO_LOG.TXT on a bad acceleration
     # An observer that believes m̂_m = 1 kg·m² (555 x the arm) diverges (test_cli.py).

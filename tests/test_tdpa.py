@@ -89,6 +89,7 @@ def test_the_base_advances_with_the_torque_its_own_law_commanded():
         assert side.e_in - side.e_out == pytest.approx(-u * v_new * 1e-3, rel=1e-12)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("base", ["smc", "pd", "four_channel"])
 def test_tdpa_is_its_base_bit_for_bit_while_the_passivity_controller_is_idle(base):
     # The layer adds damping up to max(max_damping, B).  On Table 2's scene B = 450 is
@@ -104,6 +105,7 @@ def test_tdpa_is_its_base_bit_for_bit_while_the_passivity_controller_is_idle(bas
             np.testing.assert_array_equal(plain[name], layered[name], err_msg=name)
 
 
+@pytest.mark.slow
 def test_wave_loses_passivity_under_a_varying_delay_and_tdpa_bound_restores_it():
     # The acceptance of issue 11: with the delay varied as in the network issue (the
     # jitter scene: jitter, Gilbert-Elliott loss, a packet every 10 ticks), wave
@@ -123,6 +125,7 @@ def test_wave_loses_passivity_under_a_varying_delay_and_tdpa_bound_restores_it()
         assert (traj.s_m > 0).any() or (traj.s_s > 0).any()  # it acted
 
 
+@pytest.mark.slow
 def test_predict_mode_is_not_enough_for_wave_under_a_varying_delay():
     # What the README says of the predict rule: on waves over the jitter channel its
     # one-step prediction misses (the wave's command jumps with each packet) and the
@@ -137,6 +140,7 @@ SCENES = ["contact_wall", "contact_wall_jitter", "contact_wall_trace", "free_mot
           "paper_table2"]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("base", BASES)
 def test_bound_mode_is_passive_at_every_tick_on_every_base_and_channel(base):
     for name in SCENES:
@@ -147,6 +151,7 @@ def test_bound_mode_is_passive_at_every_tick_on_every_base_and_channel(base):
         assert e.min() >= -1e-9 * scale, (name, base, e.min(), scale)
 
 
+@pytest.mark.slow
 def test_four_channel_generates_energy_under_jitter_and_tdpa_removes_it():
     plain = simulate.run(mt.load_scene("contact_wall_jitter", ["controller.kind=four_channel",
                                                                "sim.duration=20"]))
@@ -228,6 +233,7 @@ def test_compare_refuses_a_bad_kinds_list_and_writes_nothing(tmp_path, capsys, k
     assert not out.exists()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("base", ["smc", "four_channel"])
 def test_predict_mode_is_passive_on_every_shipped_scene_for_a_smooth_base(base):
     # pd's case is tests/test_architectures.py's; wave under jitter is the exception above.

@@ -81,6 +81,7 @@ def test_a_kind_that_is_not_installed_is_refused_naming_the_kinds():
         mt.load_scene(SCENE)
 
 
+@pytest.mark.slow
 def test_the_cli_runs_and_renders_the_user_kind(plugin_path, tmp_path):
     env = dict(os.environ, PYTHONPATH=os.pathsep.join(
         [*plugin_path, os.environ.get("PYTHONPATH", "")]), MUJOCO_GL="egl")
@@ -92,6 +93,7 @@ def test_the_cli_runs_and_renders_the_user_kind(plugin_path, tmp_path):
     assert (out / "trajectory.npz").is_file() and (out / "run.mp4").stat().st_size > 0
 
 
+@pytest.mark.slow
 def test_analyze_says_it_has_no_linear_model_and_identify_still_measures_it(plugin_path,
                                                                              tmp_path):
     env = dict(os.environ, PYTHONPATH=os.pathsep.join(

@@ -100,6 +100,7 @@ def test_the_linear_model_without_delay_is_the_closed_form(opts):
 # ---------------------------------------------------------------------------
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("opts", [PD, MASTER_PD, OBSERVER, PD_OBSERVER],
                          ids=["pd", "master_pd", "observer", "pd_observer"])
 def test_each_option_matches_its_linear_model_in_mujoco(opts, agrees_with_model):
@@ -163,6 +164,7 @@ def _wave_energy(scene, traj) -> np.ndarray:
     return e
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", SCENES)
 def test_pd_channel_is_passive_at_every_tick_under_a_constant_delay(name):
     for opts in (PD, BOTH_PD):

@@ -95,6 +95,26 @@ def read_user_file(path: str | Path, where: str, limit: int, what: str = "the fi
         os.close(fd)
 
 
+def read_pinned_file(path: str | Path, where: str, limit: int, what: str, sha256: str,
+                     sha_key: str) -> bytes:
+    """``read_user_file``, and when ``sha256`` is given, the check that these are the bytes
+    it was pinned to (the key ``sha_key`` a run folder's scene.toml records).
+
+    Raises:
+      SceneError: as ``read_user_file``; or the file changed since it was pinned.
+    """
+    import hashlib
+
+    raw = read_user_file(path, where, limit, what)
+    if sha256:
+        got = hashlib.sha256(raw).hexdigest()
+        if got != sha256:
+            raise SceneError(f"{where}: {what} changed since the scene was written (its "
+                             f"SHA-256 is {got[:12]}..., {sha_key} is {excerpt(sha256, 20)});"
+                             f" restore it or clear {sha_key}")
+    return raw
+
+
 def excerpt(value: Any, limit: int = 60) -> str:
     """A short printable ``repr`` of a user's value, for error messages."""
     text = "".join(ch if ch.isprintable() else "?" for ch in repr(value))

@@ -132,6 +132,7 @@ class Comparison:
         return "\n".join(lines) + "\n"
 
     def to_csv(self) -> str:
+        """The rows as CSV text, a header then a line per (scene, kind); a missing value empty."""
         buf = io.StringIO()
         w = csv.writer(buf, lineterminator="\n")
         w.writerow(["scene", "kind", "status", *COLUMNS])

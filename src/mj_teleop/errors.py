@@ -12,6 +12,9 @@ from __future__ import annotations
 import errno as _errno
 from typing import Any
 
+__all__ = ["ArgumentError", "DependencyNotInstalled", "DivergenceError", "Interrupted",
+           "MjTeleopError", "os_error_text", "OutputError", "renamed_parameters",
+           "RenderError", "RunFolderError", "SceneError"]
 
 class MjTeleopError(Exception):
     """Base class of every error mj-teleop raises on purpose."""

@@ -41,6 +41,8 @@ from mj_teleop.operator import profile_values
 from mj_teleop.scene import Scene, trajectory_bytes
 from mj_teleop.scene.blocks import twoport_params
 
+__all__ = ["check_size", "Identification", "identify", "multisine_lines"]
+
 #: ``Identification.model`` of an architecture that has no linear model.
 NO_MODEL = "none"
 
@@ -86,6 +88,8 @@ class Identification:
         return mask, 20 * np.log10(np.abs(ratio)), np.degrees(np.angle(ratio))
 
     def summary(self, min_coherence: float = 0.99) -> dict:
+        """``identify.json``: the model, band and max |s|/φ (None if NaN), and for each h_ij
+        the lines above ``min_coherence`` with the max |error| there (dB, deg; None if none)."""
         out: dict = {"model": self.model, "lines": len(self.w),
                      "band": [float(self.w[0]), float(self.w[-1])],
                      "min_coherence": min_coherence,

@@ -107,6 +107,9 @@ from mj_teleop import channel
 from mj_teleop.channel import LOST, STALE, loss_bursts
 from mj_teleop.trajectory import Trajectory
 
+__all__ = ["channel_energy", "channel_energy_from_rows", "channel_energy_scale",
+           "channel_metrics", "compute", "DIRECTIONS", "oscillation_growth_rate",
+           "settled_window", "summary_table"]
 
 def _rms(x: np.ndarray) -> float | None:
     return float(np.sqrt(np.mean(np.square(x)))) if len(x) else None

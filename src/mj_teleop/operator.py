@@ -25,24 +25,25 @@ class OperatorParams:
     """The operator: ``kind`` "force" (the profile is f_h(t), N·m) or "impedance" (the
     profile is the intended angle x_d(t), rad, and f_h = K_h (x_d - x_m) - B_h ẋ_m), and
     the profile with its keys (the scene's ``[human]`` section lists them).  ``trace``:
-    the (t, value) arrays of a ``trace`` profile."""
+    the (t, value) arrays of a ``trace`` profile.  No defaults: a scene's ``[human]``
+    (``scene.schema.HumanConfig``) is where a default lives."""
 
-    kind: str = "force"
-    profile: str = "constant"
-    value: float = 0.0
-    t_start: float = 0.0
-    rise: float = 0.5
-    t_stop: float = -1.0
-    amplitude: float = 0.0
-    frequency: float = 0.1
-    offset: float = 0.0
-    phase: float = 0.0
-    frequencies: tuple[float, ...] = ()
-    f0: float = 0.01
-    f1: float = 1.0
-    t1: float = 10.0
-    K_h: float = 0.0
-    B_h: float = 0.0
+    kind: str
+    profile: str
+    value: float
+    t_start: float
+    rise: float
+    t_stop: float
+    amplitude: float
+    frequency: float
+    offset: float
+    phase: float
+    frequencies: tuple[float, ...]
+    f0: float
+    f1: float
+    t1: float
+    K_h: float
+    B_h: float
     trace: tuple[np.ndarray, np.ndarray] | None = field(default=None, compare=False,
                                                         repr=False)
 

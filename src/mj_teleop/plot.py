@@ -33,6 +33,9 @@ from mj_teleop.files import atomic_write_bytes
 from mj_teleop.scene import Scene
 from mj_teleop.trajectory import Trajectory
 
+__all__ = ["CONTACT_RGBA", "contact_spans", "decimate_minmax", "DPI", "PANELS", "PLOT_NAME",
+           "plot_run", "rgb_array", "write_plot"]
+
 #: Size and resolution of ``plot.png``: 7.5 x 9 in at 120 dpi is 900 x 1080 pixels.
 FIGSIZE = (7.5, 9.0)
 DPI = 120

@@ -10,6 +10,7 @@ from typing import TextIO
 
 from mj_teleop import interrupts
 
+__all__ = ["ProgressBar"]
 
 class ProgressBar:
     """``bar(done, total)`` redraws one ``\\r`` line; ``close()`` ends it.
@@ -82,6 +83,7 @@ class ProgressBar:
         return text + " " * 4  # wipe a longer previous line
 
     def close(self) -> None:
+        """End the line with a newline if one was drawn; a second call does nothing."""
         if self._shown:
             self.stream.write("\n")
             self.stream.flush()

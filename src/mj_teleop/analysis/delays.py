@@ -31,6 +31,9 @@ from scipy.special import erfinv, gammaincinv
 from mj_teleop.errors import SceneError
 from mj_teleop.ticks import TICK_TOL
 
+__all__ = ["channel_varies", "DELAY_CHOICES", "jitter_mean", "jitter_quantile",
+           "link_delay", "MAX_QUANTILE"]
+
 #: The delays ``analysis_delays`` can take.
 DELAY_CHOICES = ("nominal", "mean", "max")
 #: The quantile ``max`` takes of an unbounded jitter distribution (normal, gamma, pareto).

@@ -15,6 +15,8 @@ import numpy as np
 
 from mj_teleop.errors import DependencyNotInstalled
 
+__all__ = ["hybrid_frd", "INPUTS", "OUTPUTS"]
+
 #: Names of the two-port's signals, as the hybrid matrix (29) orders them.
 INPUTS = ("V_m", "F_e")
 OUTPUTS = ("F_h", "-V_s")

@@ -65,6 +65,9 @@ from mj_teleop.analysis.roots import (
 )
 from mj_teleop.analysis.twoport import Pole, TwoPortParams
 
+__all__ = ["dc_gains", "generic_characteristic_quasi_polynomial", "generic_hybrid_poles",
+           "MAX_POINTS", "retarded_or_raise"]
+
 #: The circles |s| = ρ (rad/s) the polynomials are sampled on.
 RADII = np.logspace(-6.0, 7.0, 14)
 #: A coefficient below this fraction of the largest term on every circle is zero.
@@ -165,6 +168,7 @@ def fit_quasi_polynomial(value: Callable[[np.ndarray, Any, Any], tuple[np.ndarra
       ArithmeticError: the degree in s exceeds what ``MAX_POINTS`` resolves, or the
         fit does not reproduce the function (``CHECK_TOL``).
     """
+    # Long: one algorithm (sample on circles, solve, check the fit) whose steps share every array.
     q1, q2 = degrees[0] + 1, degrees[1] + 1
     n_r = RADII.size
     P = 64

@@ -25,6 +25,9 @@ from mj_teleop.analysis.twoport import (
     hybrid_poles,
 )
 
+__all__ = ["analyze_stability", "fig5_axes", "llewellyn_eta", "StabilityResult", "TOL",
+           "transmitted_impedance", "wall_impedance", "z_tmin", "z_twidth"]
+
 #: Relative tolerance of the verdict: Re h ≥ -TOL·scale and η ≥ 1 - TOL.
 TOL = 1e-9
 
@@ -125,6 +128,7 @@ class StabilityResult:
 
     @property
     def band(self) -> tuple[float, float]:
+        """``(w_min, w_max)``, the first and last ω of the grid (rad/s)."""
         return float(self.w[0]), float(self.w[-1])
 
     def summary(self) -> str:
@@ -140,6 +144,8 @@ class StabilityResult:
         return f"NOT absolutely stable over {band}: " + "; ".join(self.reasons)
 
     def to_json_dict(self) -> dict[str, Any]:
+        """The verdict, the band, the minima, the poles and the reasons, as
+        ``stability.json`` stores them (no per-ω arrays; a non-finite min η as a string)."""
         return {
             "model": self.model,
             "absolutely_stable": self.absolutely_stable,

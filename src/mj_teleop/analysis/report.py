@@ -78,6 +78,8 @@ class SceneAnalysis:
         return combined_stable(self.terminated.values())
 
     def summary_lines(self) -> list[str]:
+        """Two lines: Llewellyn's verdict (noting a varying channel's stand-in delay) and
+        this scene's own terminated loops."""
         name = f"{self.name} ({self.model})"
         note = ""
         if self.varying:

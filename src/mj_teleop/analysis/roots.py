@@ -16,6 +16,8 @@ from typing import Any
 import numpy as np
 from numpy.polynomial import Polynomial
 
+__all__ = ["count_rhp_roots", "newton_root", "QuasiPolynomial", "rightmost_roots"]
+
 
 @dataclass(frozen=True)
 class QuasiPolynomial:

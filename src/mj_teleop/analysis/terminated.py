@@ -47,6 +47,9 @@ from mj_teleop.analysis.twoport import (
 )
 from mj_teleop.errors import SceneError
 
+__all__ = ["characteristic_quasi_polynomial", "combined_stable", "Loads",
+           "terminated_loops", "terminated_roots", "TerminatedLoop", "wall_operating_point"]
+
 
 @dataclass(frozen=True)
 class Loads:
@@ -146,6 +149,7 @@ class TerminatedLoop:
         return self.rightmost[0].imag if self.rightmost else math.nan
 
     def summary(self) -> str:
+        """One line: the label, stable / UNSTABLE / undetermined (why) and the rightmost root."""
         if not self.located and self.reason:
             return f"{self.label}: undetermined: {self.reason}; simulate to find out"
         if not self.located:
@@ -161,6 +165,8 @@ class TerminatedLoop:
         return text
 
     def to_json_dict(self) -> dict[str, Any]:
+        """The verdict, counts and roots for JSON (complex roots as ``[re, im]``); counts None
+        when not counted, growth rate and frequency None when not located."""
         located = self.located
         counted = not self.reason  # a reason: not even counted
         return {"label": self.label, "model": self.model, "stable": self.stable,

@@ -53,6 +53,10 @@ from numpy.polynomial import Polynomial
 from mj_teleop.analysis.models import check_theta, linear_model
 from mj_teleop.errors import SceneError
 
+__all__ = ["appendix_hybrid", "closed_form_hybrid", "frequency_grid", "hybrid_matrix",
+           "hybrid_poles", "MODELS", "nyquist_rate", "Pole", "rational_hybrid",
+           "RationalHybrid", "SOLVE_CHUNK", "TwoPortParams"]
+
 #: The built-in models (``LINEAR_MODELS`` may hold more).
 MODELS = ("smc", "pd", "smc_boundary")
 
@@ -109,6 +113,7 @@ class TwoPortParams:
     delay_terms: Any = None
 
     def replace(self, **changes: float) -> TwoPortParams:
+        """A copy with the named fields changed (``dataclasses.replace``; unvalidated)."""
         return dataclasses.replace(self, **changes)
 
 
@@ -324,6 +329,8 @@ class Pole:
     residue: complex | None
 
     def to_json_dict(self) -> dict[str, Any]:
+        """The pole for JSON: complex ``s`` and ``residue`` as ``[re, im]`` (residue None
+        if the pole is not simple)."""
         res = None if self.residue is None else [self.residue.real, self.residue.imag]
         return {"function": self.function, "s": [self.s.real, self.s.imag],
                 "order": self.order, "residue": res}

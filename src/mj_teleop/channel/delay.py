@@ -51,6 +51,7 @@ class ConstantDelay:
         self.T = int(T)
 
     def arrivals(self, send: np.ndarray) -> np.ndarray:
+        """The arrival ticks of packets sent at ticks ``send``: ``send + T``."""
         return send + self.T
 
 
@@ -84,6 +85,8 @@ class JitterDelay:
         return self._jitter.take(n)
 
     def arrivals(self, send: np.ndarray) -> np.ndarray:
+        """The arrival ticks of packets sent at ticks ``send``, each with the next jitter
+        drawn (``delay_ticks``: ``NEVER`` for an outlier past it)."""
         return send + self.T + delay_ticks(self.draw(len(send)), self.dt)
 
 
@@ -116,6 +119,8 @@ class TraceDelay:
         return np.searchsorted(self._row_ticks, x + TICK_TOL * np.maximum(1.0, x), side="right") - 1
 
     def arrivals(self, send: np.ndarray) -> np.ndarray:
+        """The arrival ticks of packets sent at (increasing) ticks ``send``, -1 for a packet
+        its row loses; ValueError for a send tick past the trace's ``horizon``."""
         i = self.rows(send)
         return np.where(self._lost[i], -1, send + self._ticks[i])
 

@@ -55,6 +55,7 @@ class LinkRecord:
 
     @property
     def lost(self) -> np.ndarray:
+        """Per packet: it never arrives (``packet_arrival`` = -1)."""
         return self.packet_arrival < 0
 
     @property
@@ -123,6 +124,8 @@ class ConstantLink:
 
     @property
     def send_tick(self) -> int:
+        """The tick what the receiver holds at the latest ``transmit`` was sent (-1: the
+        initial value)."""
         now = self._k - 1
         return now - self.T if now >= self.T else -1
 

@@ -22,6 +22,7 @@ class BernoulliLoss:
         self._u = Stream(rng.random)
 
     def lost(self, n: int) -> np.ndarray:
+        """Whether each of the next n packets is lost (a bool array), each with probability p."""
         return self._u.take(n) < self.p
 
 
@@ -75,6 +76,8 @@ class GilbertElliott:
         return out
 
     def lost(self, n: int) -> np.ndarray:
+        """Whether each of the next n packets is lost (a bool array): with probability h_bad
+        when sent in the bad state (``states``), h_good in the good one."""
         h = np.where(self.states(n), self.h_bad, self.h_good)
         return self._u.take(n) < h
 

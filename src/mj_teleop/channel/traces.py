@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mj_teleop._text import MAX_TRACE_BYTES, csv_rows, is_number, read_user_file, row_excerpt
+from mj_teleop._text import MAX_TRACE_BYTES, csv_rows, is_number, read_pinned_file, row_excerpt
 from mj_teleop.errors import SceneError
 
 __all__ = ["is_shipped_trace", "load_delay_trace", "trace_path"]
@@ -31,6 +31,8 @@ def trace_path(value: str, scene_path: Path | None) -> Path:
 
 
 def is_shipped_trace(value: str) -> bool:
+    """Whether ``channel.trace`` = ``value`` names a shipped trace: a bare name, non-empty,
+    with no folder and no suffix (``scenes/traces/<name>.csv``)."""
     return bool(value) and "/" not in value and "\\" not in value and not Path(value).suffix
 
 
@@ -45,16 +47,9 @@ def load_delay_trace(path: Path, where: str = "channel.trace", sha256: str = ""
     Raises:
       SceneError: naming ``where``, the file, the row and a short excerpt of it.
     """
-    import hashlib
-
     loc = f"{where} = {str(path)!r}"
-    raw = read_user_file(path, loc, MAX_TRACE_BYTES, "the trace")
-    if sha256:
-        got = hashlib.sha256(raw).hexdigest()
-        if got != sha256:
-            raise SceneError(f"{loc}: the trace changed since the scene was written (its "
-                             f"SHA-256 is {got[:12]}..., channel.trace_sha256 is "
-                             f"{sha256[:20]!r}); restore it or clear channel.trace_sha256")
+    raw = read_pinned_file(path, loc, MAX_TRACE_BYTES, "the trace", sha256,
+                           "channel.trace_sha256")
     ts: list[float] = []
     ds: list[float] = []
     for i, row in csv_rows(path, loc, raw):

@@ -30,6 +30,7 @@ __all__ = ["DEFAULT_SCENE", "EXIT_BAD_INPUT", "EXIT_DIVERGED", "EXIT_OK", "build
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The ``mj-teleop`` parser, one subcommand a module, each with its ``func`` set."""
     from mj_teleop.cli import analyze, compare, identify, paper, plot, render, run, sweep
 
     parser = argparse.ArgumentParser(

@@ -49,6 +49,8 @@ from mj_teleop.errors import SceneError, renamed_parameters
 from mj_teleop.scene import load_scene
 from mj_teleop.scene.analysis import analyze_scene, check_map_axis, stability_map
 
+__all__ = ["add_analyze_parser", "analyze_main", "FLAGS", "PAPER_BAND"]
+
 DEFAULT_BAND = (1e-3, 1e3)
 PAPER_BAND = (1e-3, 0.5)  # Fig. 6: 0 < ω ≤ 0.5 rad/s, from 1e-3 on a log grid
 DEFAULT_POINTS = 2000

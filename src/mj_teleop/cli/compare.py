@@ -7,10 +7,14 @@ from pathlib import Path
 
 from mj_teleop.errors import SceneError
 
+__all__ = ["add_compare_parser", "compare_main", "EXIT_OK"]
+
 EXIT_OK = 0
 
 
 def add_compare_parser(sub) -> None:
+    """Add ``compare`` (SCENE ..., ``--kinds``, ``--out``, ``--set``, ``--jobs``) to the CLI's
+    subparsers; it runs ``compare_main``."""
     from mj_teleop.compare import DEFAULT_KINDS
 
     p = sub.add_parser("compare", help="run several controller kinds on scenes; write a "
@@ -31,6 +35,9 @@ def add_compare_parser(sub) -> None:
 
 
 def compare_main(args: argparse.Namespace) -> int:
+    """Run ``mj-teleop compare``: every kind on every scene, the table and figures written
+    to ``--out``; returns 0.  Bad ``--kinds``, ``--jobs`` or ``--out``: SceneError, before
+    anything runs."""
     from mj_teleop import runfolder
     from mj_teleop.compare import compare, parse_kinds
 

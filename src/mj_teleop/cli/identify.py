@@ -11,11 +11,15 @@ from mj_teleop.errors import SceneError, renamed_parameters
 from mj_teleop.identify import check_size, identify, multisine_lines
 from mj_teleop.scene import load_scene
 
+__all__ = ["add_identify_parser", "FLAGS", "identify_main"]
+
 #: The library's parameter names as this command's flags.
 FLAGS = {"w_min": "--w-min", "w_max": "--w-max", "n_lines": "--lines", "periods": "--periods"}
 
 
 def add_identify_parser(sub: Any) -> None:
+    """Add ``identify`` (the scene flags, the multisine's band, lines, periods and amplitude,
+    ``--model``) to the CLI's subparsers; it runs ``identify_main``."""
     from mj_teleop.cli._common import add_scene_arguments
 
     p = sub.add_parser("identify", help="measure the hybrid matrix from MuJoCo runs and "

@@ -6,6 +6,8 @@ import argparse
 from pathlib import Path
 from typing import Any
 
+__all__ = ["add_paper_parser", "paper_main"]
+
 DEFAULT_OUT = Path("runs") / "paper"
 
 
@@ -26,6 +28,8 @@ def add_paper_parser(subparsers: Any) -> argparse.ArgumentParser:
 
 
 def paper_main(args: argparse.Namespace) -> int:
+    """Run ``mj-teleop paper``: redo the experiments into ``--out`` (replaced as a whole:
+    REPORT.md, ``figures/``, ``runs/``) and print each claim's verdicts; returns 0."""
     from mj_teleop.paper import write_paper
     from mj_teleop.progress import ProgressBar
 

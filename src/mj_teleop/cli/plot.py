@@ -8,6 +8,7 @@ from typing import Any
 
 from mj_teleop.plot import PLOT_NAME, write_plot
 
+__all__ = ["add_plot_parser", "plot_main"]
 
 def add_plot_parser(subparsers: Any) -> argparse.ArgumentParser:
     """Add ``plot`` to the CLI's subparsers; it runs ``plot_main``."""
@@ -25,6 +26,9 @@ def add_plot_parser(subparsers: Any) -> argparse.ArgumentParser:
 
 
 def plot_main(args: argparse.Namespace) -> int:
+    """Run ``mj-teleop plot``: draw a saved run's plot to ``--out`` (default
+    RUN_DIR/plot.png); returns 0.  An ``--out`` that is not a .png file in an existing
+    folder: SceneError, before anything is drawn."""
     import os
     import sys
 

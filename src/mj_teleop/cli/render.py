@@ -17,6 +17,8 @@ from pathlib import Path
 
 from mj_teleop.errors import SceneError
 
+__all__ = ["add_render_parser", "add_run_arguments", "DEFAULT", "plan", "write"]
+
 #: ``--video`` / ``--rrd`` given without a path: ``DIR/run.mp4`` / ``DIR/run.rrd``.
 DEFAULT = "<DIR>/run.*"
 VIDEO_NAME, RRD_NAME = "run.mp4", "run.rrd"

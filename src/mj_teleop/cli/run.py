@@ -11,10 +11,14 @@ from mj_teleop.cli import render
 from mj_teleop.cli._common import add_scene_arguments, output_dir, progress
 from mj_teleop.errors import DivergenceError
 
+__all__ = ["add_run_parser", "run_main"]
+
 EXIT_OK, EXIT_DIVERGED = 0, 3
 
 
 def add_run_parser(sub) -> None:
+    """Add ``run`` (the scene flags, ``-q``, ``--no-plot`` and the video/recording flags)
+    to the CLI's subparsers; it runs ``run_main``."""
     p_run = sub.add_parser("run", help="simulate a scene and write trajectory, metrics, scene")
     add_scene_arguments(p_run)
     p_run.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
@@ -25,6 +29,8 @@ def add_run_parser(sub) -> None:
 
 
 def run_main(args: argparse.Namespace) -> int:
+    """Run ``mj-teleop run``: simulate the scene into its run folder; returns 0, or 3 when
+    it diverged (the partial trajectory, the scene and the status are kept)."""
     from mj_teleop import metrics, runfolder, simulate
     from mj_teleop.scene import load_scene
 

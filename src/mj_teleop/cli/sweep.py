@@ -24,8 +24,12 @@ from typing import Any
 from mj_teleop.errors import Interrupted, SceneError
 from mj_teleop.sweep.grid import Axis, check_axes, parse_spec
 
+__all__ = ["add_sweep_parser", "parse_axes", "sweep_main"]
 
 def add_sweep_parser(subparsers) -> None:
+    """Add ``sweep`` (SCENE or SWEEP.toml, ``--grid``, ``--zip``, ``--set``, ``--jobs``,
+    ``--executor``, ``--out``, ``--keep-runs``, ``--resume``, ``-q``) to the CLI's subparsers;
+    it runs ``sweep_main``."""
     from mj_teleop.cli._common import DEFAULT_SCENE
 
     p = subparsers.add_parser(
@@ -99,6 +103,9 @@ def parse_axes(grid: Sequence[str] = (), zip_: Sequence[str] = ()) -> list[Axis]
 
 
 def sweep_main(args: argparse.Namespace) -> int:
+    """Run ``mj-teleop sweep``: every point checked (SceneError before anything runs), then
+    run and written to ``--out``; returns 0, or 128 + the signal number when interrupted
+    (the finished rows kept for ``--resume``)."""
     import importlib
 
     from mj_teleop.scene import load_scene

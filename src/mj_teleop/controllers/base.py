@@ -48,6 +48,9 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any, NamedTuple, Protocol
 
+__all__ = ["check_controllers", "Controller", "ControllerParams", "ControllerSpec",
+           "ImpedanceCommand", "sat", "SideParams", "StatePacket"]
+
 #: The master's flag is +1, the slave's -1: the sign with which each side's
 #: estimated force enters its law and its observer (eqs. (3), (2), (22), (26)).
 MASTER, SLAVE = +1.0, -1.0

@@ -76,6 +76,9 @@ if TYPE_CHECKING:
     from mj_teleop.analysis.twoport import TwoPortParams
 
 
+__all__ = ["FourChannelConfig", "make", "rows_four_channel", "SPEC"]
+
+
 @dataclass(frozen=True)
 class FourChannelConfig:
     """``four_channel``'s own ``[controller]`` keys (dimensionless; module docstring).
@@ -141,6 +144,8 @@ def _config(options) -> FourChannelConfig:
 
 
 def make(p: ControllerParams) -> tuple[FourChannelSide, FourChannelSide]:
+    """The (master, slave) ``FourChannelSide`` pair: each side's K, B from ``p``, the channel
+    gains C1-C6 from ``p.options`` (a ``FourChannelConfig``, or the defaults)."""
     o = _config(p.options)
     return (FourChannelSide(p.master.K, p.master.B, o.C4, o.C2, o.C6, master=True),
             FourChannelSide(p.slave.K, p.slave.B, o.C1, o.C3, o.C5, master=False))

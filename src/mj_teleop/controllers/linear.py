@@ -30,6 +30,9 @@ import numpy as np
 if TYPE_CHECKING:
     from mj_teleop.analysis.twoport import TwoPortParams
 
+__all__ = ["common_terms", "empty_rows", "master_arm_row", "master_observer_row", "Rows",
+           "RowsFunction", "slave_arm_row", "slave_observer_row"]
+
 #: What a model's rows function returns: (M, R, index of F_h, index of V_s).
 Rows = tuple[np.ndarray, np.ndarray, int, int]
 RowsFunction = Callable[[np.ndarray, "TwoPortParams"], Rows]

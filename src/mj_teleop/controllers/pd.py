@@ -26,6 +26,8 @@ if TYPE_CHECKING:
     from mj_teleop.analysis.twoport import TwoPortParams
 
 
+__all__ = ["make", "PDController", "rows_pd", "SPEC"]
+
 class PDController:
     """One side of the PD architecture: stiffness K, damping B toward the remote side."""
 
@@ -37,19 +39,24 @@ class PDController:
         self.s = 0.0
 
     def initial_packet(self, x: float, v: float) -> tuple:
+        """This side's state ``(x, v, 0)``, no force estimate yet (a ``StatePacket``'s fields)."""
         return (x, v, 0.0)  # a StatePacket's fields
 
     def send(self, x: float, v: float, f_hat: float) -> tuple:
+        """This side's ``(x, v, f_hat)``; the remote side uses only x, v (f_hat is logged)."""
         return (x, v, f_hat)  # a StatePacket's fields (a plain tuple: the hot path)
 
     def command(self, x: float, v: float, received: StatePacket, f_hat: float) -> tuple:
+        """PD toward the received state: ``(K, B, x^T, ẋ^T, 0)``, no force term."""
         return (self.K, self.B, received[0], received[1], 0.0)
 
     def update(self, v_new: float, u_applied: float, f_hat: float) -> None:
+        """Nothing: PD has no internal state (``s`` stays 0)."""
         pass
 
 
 def make(p: ControllerParams) -> tuple[PDController, PDController]:
+    """The (master, slave) ``PDController`` pair with each side's K, B from ``p``."""
     return PDController(p.master.K, p.master.B), PDController(p.slave.K, p.slave.B)
 
 

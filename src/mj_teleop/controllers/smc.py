@@ -71,6 +71,9 @@ if TYPE_CHECKING:
     from mj_teleop.analysis.twoport import TwoPortParams
 
 
+__all__ = ["check_theta", "make", "rows_smc", "rows_smc_boundary", "SlidingModeController",
+           "SPEC", "theta_problem"]
+
 def theta_problem(theta: float) -> str | None:
     """Why a θ of eqs. (14), (26) is not accepted, or None: it must lie in [0, 1).
 
@@ -117,9 +120,11 @@ class SlidingModeController:
         self._s_theta = self.side * (1.0 - theta)
 
     def initial_packet(self, x: float, v: float) -> tuple:
+        """This side's state ``(x, v, 0)``, no force estimate yet (a ``StatePacket``'s fields)."""
         return (x, v, 0.0)  # a StatePacket's fields
 
     def send(self, x: float, v: float, f_hat: float) -> tuple:
+        """This side's ``(x, v, f_hat)``: position, velocity and force estimate (Fig. 1)."""
         return (x, v, f_hat)  # a StatePacket's fields (a plain tuple: the hot path)
 
     def command(self, x: float, v: float, received: StatePacket, f_hat: float) -> tuple:
@@ -215,6 +220,8 @@ def rows_smc_boundary(s: np.ndarray, p: TwoPortParams) -> Rows:
 
 
 def make(p: ControllerParams) -> tuple[SlidingModeController, SlidingModeController]:
+    """The (master, slave) ``SlidingModeController`` pair: each side's K, B, θ, K_sw and
+    nominal m̂, ĉ from ``p``, the shared boundary layer φ and control tick dt."""
     m, s = p.master, p.slave
     return (SlidingModeController(m.K, m.B, m.theta, m.K_sw, p.phi, m.m_nom, m.c_nom, p.dt,
                                   side=MASTER),

@@ -69,6 +69,9 @@ if TYPE_CHECKING:
     from mj_teleop.controllers.base import Controller
 
 
+__all__ = ["make", "SPEC", "TDPAConfig", "TDPASide"]
+
+
 @dataclass(frozen=True)
 class TDPAConfig:
     """``tdpa``'s own ``[controller]`` keys.
@@ -153,12 +156,17 @@ class TDPASide:
         self._shed = 0.0   # (1 - g) A: the base's torque the step did not apply
 
     def initial_packet(self, x: float, v: float) -> tuple:
+        """The base's initial packet with ``e_in`` = 0 appended."""
         return tuple(self.base.initial_packet(x, v)) + (0.0,)
 
     def send(self, x: float, v: float, f_hat: float) -> tuple:
+        """The base's packet with this port's energy in so far, ``e_in`` (J), appended."""
         return tuple(self.base.send(x, v, f_hat)) + (self.e_in,)
 
     def command(self, x: float, v: float, received: tuple, f_hat: float) -> tuple:
+        """The base's command, its damping raised (to ``max_damping`` at most; in ``"bound"``
+        mode its drive also scaled) when the step's output would exceed the passivity
+        observer's W = E_in,remote^T - E_out."""
         n = self._n
         # The base receives its own Packet, as the interface promises (a user's kind reads
         # received.f_hat): the fields the other side's base sent, without e_in.
@@ -192,6 +200,8 @@ class TDPASide:
         return (g * K, b_tot, x_ref, 0.0, g * (tau_ff + B * v_ref))
 
     def update(self, v_new: float, u_applied: float, f_hat: float) -> None:
+        """Add the step's port energy to ``e_in`` or ``e_out``; advance the base with the
+        torque its own law commanded (module docstring)."""
         p = -u_applied * v_new * self.dt  # energy into the channel at this port over the step
         if p > 0.0:
             self.e_in += p
@@ -206,6 +216,9 @@ def _config(options) -> TDPAConfig:
 
 
 def make(p: ControllerParams) -> tuple[TDPASide, TDPASide]:
+    """The (master, slave) ``TDPASide`` pair wrapping ``base``'s own pair (made from ``p``
+    with ``base_options``), with ``max_damping`` and ``mode`` from ``p.options`` (a
+    ``TDPAConfig``, or the defaults)."""
     from mj_teleop.controllers import get_spec
 
     o = _config(p.options)

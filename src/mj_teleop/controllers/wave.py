@@ -150,6 +150,8 @@ if TYPE_CHECKING:
     from mj_teleop.analysis.twoport import TwoPortParams
 
 
+__all__ = ["make", "rows_wave", "SPEC", "WaveConfig", "WavePacket"]
+
 #: ``local``, ``master_local``: what sits between the joint and the channel's port.
 LOCALS = ("damper", "pd")
 #: ``force``: the force the slave encodes in its wave.
@@ -360,6 +362,9 @@ def _config(options) -> WaveConfig:
 
 
 def make(p: ControllerParams) -> tuple:
+    """The (master, slave) wave sides from ``p``: impedance b, filter cutoff and the
+    ``local``, ``master_local``, ``force`` options of ``p.options`` (a ``WaveConfig`` or the
+    defaults); a local PD side takes its K, B from ``p``."""
     o, dt = _config(p.options), p.dt
     b, cut = o.b, o.filter_cutoff
     master = (WavePDSide(p.master.K, p.master.B, b, dt, cut) if o.master_local == "pd"
@@ -380,6 +385,8 @@ def rows_wave(s: np.ndarray, p: TwoPortParams) -> Rows:
     ``force = "observer"``; inputs (V_m, F_e).  The PD parts are C = B + K/s
     (``common_terms``), the observer row eq. (35).
     """
+    # Long: one system of equations, a row a line as in the paper; split, it would no longer
+    # read as one.
     o = _config(p.options)
     c = common_terms(s, p)
     b, r2b = o.b, math.sqrt(2.0 * o.b)

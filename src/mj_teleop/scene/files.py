@@ -15,9 +15,8 @@ from mj_teleop._text import (
     MAX_TRACE_BYTES,
     check_regular_file,
     csv_rows,
-    excerpt,
     is_number,
-    read_user_file,
+    read_pinned_file,
     row_excerpt,
 )
 from mj_teleop.errors import SceneError
@@ -61,13 +60,8 @@ def load_trace(path: Path, source: str = "",
         (quoting at most a short printable excerpt of it).
     """
     where = f"{source}: human.file = {str(path)!r}" if source else f"human.file = {str(path)!r}"
-    raw = read_user_file(path, where, MAX_TRACE_BYTES, "the trace")
-    if sha256:
-        got = hashlib.sha256(raw).hexdigest()
-        if got != sha256:
-            raise SceneError(f"{where}: the trace changed since the scene was written "
-                             f"(its SHA-256 is {got[:12]}..., human.file_sha256 is "
-                             f"{excerpt(sha256, 20)}); restore it or clear human.file_sha256")
+    raw = read_pinned_file(path, where, MAX_TRACE_BYTES, "the trace", sha256,
+                           "human.file_sha256")
     ts, vs = [], []
     for i, row in csv_rows(path, where, raw):
         if len(row) < 2:

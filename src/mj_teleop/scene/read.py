@@ -89,6 +89,9 @@ def resolve_scene_path(path: str | Path) -> Path:
     return p
 
 def apply_override(data: dict[str, Any], item: str, source: str) -> None:
+    """Set ``section.key=value`` (a ``--set``) in ``data``, in place, unvalidated; a value
+    that is not TOML is taken as a string.  Raises SceneError, naming ``source``, for an
+    item without ``=`` or a dot, or a section that is not a table."""
     key, sep, raw = item.partition("=")
     key = key.strip()
     if not sep or "." not in key:

@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from mj_teleop.errors import SceneError
+from mj_teleop.plant.params import WallParams
 from mj_teleop.ticks import to_ticks
 
 __all__ = ["HUMAN_KINDS", "PROFILES", "SECTIONS", "ChannelConfig", "ControllerConfig",
@@ -185,19 +186,15 @@ class HumanConfig:
     B_h: float = 0.0
 
 @dataclass(frozen=True)
-class WallConfig:
-    """``[wall]``: the compliant wall the slave's tip meets.
+class WallConfig(WallParams):
+    """``[wall]``: the compliant wall the slave's tip meets; its keys and their defaults
+    are the plant's ``WallParams`` (one home).
 
     angle: slave joint angle (rad) at first contact; stiffness (N/m) and
     damping (N·s/m) at the contact point, physical: they are the spring and
     damper of the wall plate's mount; mass (kg): the plate's own mass.
     """
 
-    enabled: bool = True
-    angle: float = 0.3
-    stiffness: float = 100.0
-    damping: float = 1.0
-    mass: float = 0.01
 
 @dataclass(frozen=True)
 class Scene:
@@ -226,10 +223,12 @@ class Scene:
     # Ticks, computed once (STYLE.md §3).
     @property
     def T1_ticks(self) -> int:
+        """The master→slave delay T1 in control ticks (a whole number, validated)."""
         return to_ticks(self.channel.T1, self.sim.tick)
 
     @property
     def T2_ticks(self) -> int:
+        """The slave→master delay T2 in control ticks (a whole number, validated)."""
         return to_ticks(self.channel.T2, self.sim.tick)
 
     @property

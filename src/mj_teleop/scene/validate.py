@@ -122,6 +122,13 @@ def typed_section(obj: Any, cls: type, sec: str, src: str) -> Any:
     return dataclasses.replace(obj, **changes) if changes else obj
 
 def validate(scene: Scene, src: str) -> None:
+    """Check a typed scene against ``BOUNDS``, whole ticks, the memory budget, the channel,
+    the controller kind, θ, the operator and the wall (``Scene.__post_init__`` calls it).
+
+    Raises:
+      SceneError: naming ``src``, the field, the value and what is accepted.
+    """
+    # Long: a list of independent checks, each naming its field, read top to bottom.
     def bad(where: str, value: Any, accepted: str) -> SceneError:
         return SceneError(f"{src}: {where} = {excerpt(value)}: {accepted}")
 
@@ -254,6 +261,7 @@ def _hint(value: str, choices: Sequence[str]) -> str:
     return f"; did you mean {close[0]!r}?" if close else ""
 
 def _validate_human(scene: Scene, src: str, bad: Callable[..., SceneError]) -> None:
+    # Long: a list of independent checks, each naming its field, read top to bottom.
     s, h = scene.sim, scene.human
     tick, tname = s.tick, s.tick_key
     nyquist = 0.5 / tick  # the profile is sampled at the control tick
@@ -331,6 +339,8 @@ def _profile_peak(h: HumanConfig, trace: tuple[np.ndarray, np.ndarray] | None) -
 
 
 def unknown_kind(kind: str, kinds: Mapping[str, Any], src: str) -> SceneError:
+    """The SceneError (returned, not raised) for a ``controller.kind`` not in ``kinds``:
+    the valid kinds, the closest one and where more come from."""
     close = difflib.get_close_matches(kind, list(kinds), n=1)
     hint = f"; did you mean {close[0]!r}?" if close else ""
     return SceneError(f"{src}: controller.kind = {excerpt(kind)}: must be one of "

@@ -12,6 +12,10 @@ __all__ = ["coerce", "coerce_pair"]
 
 
 def coerce(raw: Any, kind: type, src: str, where: str) -> Any:
+    """``raw`` as a ``kind`` (bool, int, float, str, or tuple: a list of numbers as floats);
+    a whole number becomes a float where a number goes, nothing else is converted.  Raises
+    SceneError naming ``src``, ``where`` and the value otherwise (a bool as a number, a
+    non-finite float)."""
     if kind is bool:
         if isinstance(raw, bool):
             return raw

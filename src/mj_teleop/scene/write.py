@@ -85,6 +85,8 @@ def to_toml(scene: Scene, captured: Mapping[str, tuple[str, str]] | None = None)
     return "\n".join(lines)
 
 def toml_value(v: Any) -> str:
+    """``v`` (bool, int, float, str, or a list or tuple of them) as a TOML value that reads
+    back exactly; raises TypeError for anything else."""
     if isinstance(v, bool):
         return "true" if v else "false"
     if isinstance(v, int):

@@ -25,6 +25,8 @@ class InProcessExecutor(cf.Executor):
     """Runs each call at ``submit``, in this process (``--jobs 1``)."""
 
     def submit(self, fn, /, *args, **kwargs):  # type: ignore[override]
+        """Call ``fn(*args, **kwargs)`` now; return a done Future with its result or its
+        exception (a KeyboardInterrupt is raised, not delivered)."""
         f: cf.Future = cf.Future()
         try:
             f.set_result(fn(*args, **kwargs))

@@ -167,6 +167,8 @@ class Point:
 
     @property
     def overrides(self) -> list[str]:
+        """The point's values as ``--set`` strings, ``key=value`` (a string as it is, any
+        other value as TOML)."""
         return [f"{k}={_override_text(v)}" for k, v in self.values]
 
 

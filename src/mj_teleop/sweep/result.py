@@ -46,9 +46,12 @@ class SweepResult:
         return self.to_pandas()
 
     def to_pandas(self) -> Any:
+        """The rows as a pandas DataFrame, one dtype a column (``table.dataframe``); raises
+        DependencyNotInstalled without pandas."""
         return dataframe(self.columns, self.rows)
 
     def counts(self) -> dict[str, int]:
+        """How many rows have each status: ``{"ok": n, "diverged": n, "error": n}``."""
         return {s: sum(r["status"] == s for r in self.rows) for s in STATUSES}
 
     def to_xarray(self) -> Any:
