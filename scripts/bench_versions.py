@@ -22,11 +22,15 @@ import subprocess
 import sys
 from pathlib import Path
 
-RATIO = re.compile(r"^(\S+), \d+ steps.*?ratio\s+([0-9.]+)x", re.S | re.M)
+RATIO = re.compile(r"^(\S+), \d+ steps.*?closed loop \(mj_teleop.run\)\s+([0-9.]+) us/step"
+                   r".*?floor: mj_step with the run's controls\s+([0-9.]+) us/step"
+                   r".*?ratio\s+([0-9.]+)x", re.S | re.M)
+FIELDS = ("loop", "floor", "ratio")
 
 
-def bench_once(tree: Path, args: argparse.Namespace) -> dict[str, float]:
-    """``{scene: ratio}`` from one run of ``tree``'s ``scripts/bench.py``."""
+def bench_once(tree: Path, args: argparse.Namespace) -> dict[str, dict[str, float]]:
+    """``{scene: {"loop": us, "floor": us, "ratio": r}}`` from one run of ``tree``'s
+    ``scripts/bench.py``."""
     env = {**os.environ, "PYTHONPATH": str(tree / "src")}
     cmd = [sys.executable, str(tree / "scripts" / "bench.py"), "--scene", *args.scene,
            "--duration", str(args.duration), "--repeat", str(args.repeat)]
@@ -38,7 +42,7 @@ def bench_once(tree: Path, args: argparse.Namespace) -> dict[str, float]:
     for block in blocks:
         m = RATIO.search(block)
         if m:
-            out[m.group(1)] = float(m.group(2))
+            out[m.group(1)] = dict(zip(FIELDS, map(float, m.groups()[1:]), strict=True))
     return out
 
 
@@ -52,20 +56,22 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=3)
     args = ap.parse_args()
     trees = {"before": args.before.resolve(), "after": args.after.resolve()}
-    best: dict[str, dict[str, float]] = {"before": {}, "after": {}}
+    best: dict[str, dict[tuple[str, str], float]] = {"before": {}, "after": {}}
     for k in range(args.rounds):
         order = ["before", "after"] if k % 2 == 0 else ["after", "before"]
         for name in order:
-            for scene, ratio in bench_once(trees[name], args).items():
-                best[name][scene] = min(ratio, best[name].get(scene, float("inf")))
-        print(f"round {k + 1}/{args.rounds}: " + "; ".join(
-            f"{n} {', '.join(f'{s} {r:.3f}' for s, r in best[n].items())}" for n in best),
-            flush=True)
-    print(f"best of {args.rounds} rounds x {args.repeat} repeats, ratio to the replay floor:")
+            for scene, got in bench_once(trees[name], args).items():
+                for field, value in got.items():
+                    key = (scene, field)
+                    best[name][key] = min(value, best[name].get(key, float("inf")))
+        print(f"round {k + 1}/{args.rounds} done", flush=True)
+    print(f"best of {args.rounds} rounds x {args.repeat} repeats (us/step; the floor is the "
+          "same MuJoCo code in both trees, so its after/before is the machine's noise):")
     for scene in args.scene:
-        b, a = best["before"][scene], best["after"][scene]
-        print(f"  {scene:24s} before {b:6.3f}  after {a:6.3f}  after/before {a / b:6.3f}")
-
+        for field in FIELDS:
+            b, a = best["before"][scene, field], best["after"][scene, field]
+            print(f"  {scene:22s} {field:6s} before {b:7.3f}  after {a:7.3f}  "
+                  f"after/before {a / b:6.3f}")
 
 if __name__ == "__main__":
     main()

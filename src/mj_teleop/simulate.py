@@ -156,7 +156,7 @@ def run(scene: Scene, progress: Callable[[int, int], None] | None = None,
     env_all = _check_env_torque(env_torque, n)
     obs_h, obs_e = make_observers(blocks.observer_params(scene))
     state, step, set_impedance = plant.state, plant.step, plant.set_impedance
-    x_m, v_m, x_s, v_s, _ = state()
+    x_m, v_m, x_s, v_s, wall_x = state()
     init_m, init_s = con_m.initial_packet(x_m, v_m), con_s.initial_packet(x_s, v_s)
     link_s, link_m = make_channel(blocks.link_params(scene), init_m, init_s)
     tx_s, tx_m = link_s.transmit, link_m.transmit
@@ -189,8 +189,8 @@ def run(scene: Scene, progress: Callable[[int, int], None] | None = None,
             rows: list[tuple] = []
             append = rows.append
             for k in range(k0, k1):
-                # 1. Read the arms (as Python floats: cheaper arithmetic than numpy scalars).
-                x_m, v_m, x_s, v_s, wall_x = state()
+                # 1. The arms' state (as Python floats: cheaper arithmetic than numpy
+                # scalars): read before the first tick, then what the last step read.
                 work += u_m * (x_m - x_pm) + u_s * (x_s - x_ps)
                 x_pm, x_ps = x_m, x_s
                 # Every row is checked at the chunk's end, to the tick; rows not kept
@@ -229,9 +229,11 @@ def run(scene: Scene, progress: Callable[[int, int], None] | None = None,
                 # 4. Physics: sim.substeps steps, the command held; 5. what was applied over
                 # them (their means), and the observers and controllers advance.
                 if env is None:
-                    u_m, u_s, f_h, f_c, v_m1, v_s1 = step(c_m, c_s, c_h, None, v_m, v_s)
+                    u_m, u_s, f_h, f_c, x_m1, v_m1, x_s1, v_s1, wall_x1 = step(
+                        c_m, c_s, c_h, None, v_m, v_s)
                 else:
-                    u_m, u_s, f_h, f_c, v_m1, v_s1 = step(c_m, c_s, c_h, env[k - k0], v_m, v_s)
+                    u_m, u_s, f_h, f_c, x_m1, v_m1, x_s1, v_s1, wall_x1 = step(
+                        c_m, c_s, c_h, env[k - k0], v_m, v_s)
                 f_e = f_c if env is None else f_c - env[k - k0]
                 update_h(v_m, v_m1, u_m)
                 update_e(v_s, v_s1, u_s)
@@ -241,6 +243,7 @@ def run(scene: Scene, progress: Callable[[int, int], None] | None = None,
                     append((x_m, x_s, v_m, v_s, rm[ix_m], rs[ix_s], rm[iv_m], rs[iv_s], u_m,
                             u_s, f_h, fh_hat, f_e, fe_hat, rm[if_m], rs[if_s], s_m, s_s, wall_x,
                             f_c != 0.0, -work))
+                x_m, v_m, x_s, v_s, wall_x = x_m1, v_m1, x_s1, v_s1, wall_x1
             log.extend(rows, k0)
             if warned:
                 log.diverged_warning(warned[0], k1)
@@ -403,7 +406,7 @@ def reference_run(scene: Scene, controllers: tuple | None = None) -> Trajectory:
             ctrl.append(K * x_ref + B * v_ref + tau_ff)
         # 4. The human's hand, then physics: sim.substeps steps, the command held; 5. the
         # torques applied over the tick (their means), the velocities at its end.
-        u_m, u_s, f_h, f_e, v_m1, v_s1 = plant.step(ctrl[0], ctrl[1], human[k])
+        u_m, u_s, f_h, f_e, _, v_m1, _, v_s1, _ = plant.step(ctrl[0], ctrl[1], human[k])
         observer_h.update(v_m, v_m1, u_m)
         observer_e.update(v_s, v_s1, u_s)
         master.update(v_m1, u_m, f_h_hat)

@@ -170,19 +170,22 @@ class Plant:
 
     def _bind_step(self, sub: int) -> Callable[..., tuple[float, ...]]:
         m, d = self.model, self.data
-        ctrl, qvel, act_force = d.ctrl, d.qvel, d.actuator_force
+        ctrl, qpos, qvel, act_force = d.ctrl, d.qpos, d.qvel, d.actuator_force
         qfrc_con, qfrc_app = d.qfrc_constraint, d.qfrc_applied
         am, as_, ah, dm, ds = self.act_m, self.act_s, self.act_h, self.dm, self.ds
+        qm, qs, qw = self.qm, self.qs, self.qw
         b2, b2_h = self._b2, self.b2_h
         mj_step = mujoco.mj_step
 
         def step(c_m: float, c_s: float, c_h: float, env: float | None = None,
                  v_m: float | None = None, v_s: float | None = None
-                 ) -> tuple[float, float, float, float, float, float]:
+                 ) -> tuple[float, float, float, float, float, float, float, float, float]:
             """Hold the commands over ``substeps`` physics steps; return the tick's applied
             torques (u_m, u_s, f_h: their means over the steps, each step's bias damping
             at its new velocity), the contact torque on the slave f_c (the mean of
-            -qfrc_constraint, positive opposing +x) and the final velocities.
+            -qfrc_constraint, positive opposing +x), then the state after the tick as
+            ``state()`` would read it: ``(u_m, u_s, f_h, f_c, x_m, v_m, x_s, v_s, wall_x)``
+            (the loop carries it into the next tick instead of calling ``state()``).
 
             ``c_m``, ``c_s``: the motors' ctrl (K x_ref + B v_ref + τ_ff); ``c_h``: the
             hand's; ``env``: a torque on the slave besides the wall's (N·m, as
@@ -200,8 +203,10 @@ class Plant:
                 mj_step(m, d)
                 v1, fa = qvel.tolist(), act_force.tolist()
                 v_m1, v_s1 = v1[dm], v1[ds]
+                q = qpos.tolist()
                 return (fa[am] + b2_m * (v_m1 - v_m), fa[as_] + b2_s * (v_s1 - v_s),
-                        fa[ah] + b2_h * (v_m1 - v_m), -qfrc_con.item(ds), v_m1, v_s1)
+                        fa[ah] + b2_h * (v_m1 - v_m), -qfrc_con.item(ds),
+                        q[qm], v_m1, q[qs], v_s1, q[qw])
             for j in range(sub):  # sums from the first step's values
                 mj_step(m, d)
                 v1, fa = qvel.tolist(), act_force.tolist()
@@ -214,7 +219,9 @@ class Plant:
                 else:
                     su_m, su_s, sf_h, sf_c = su_m + u_m, su_s + u_s, sf_h + f_h, sf_c + f_c
                 v_m, v_s = v1[dm], v1[ds]
-            return su_m / sub, su_s / sub, sf_h / sub, sf_c / sub, v_m, v_s
+            q = qpos.tolist()
+            return (su_m / sub, su_s / sub, sf_h / sub, sf_c / sub,
+                    q[qm], v_m, q[qs], v_s, q[qw])
 
         return step
 
