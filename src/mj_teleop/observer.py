@@ -25,7 +25,21 @@ acceleration-free form, the discrete counterpart of (7), is
 
 Given the torque actually applied over step k, f̂ is therefore exactly the
 ZOH first-order low-pass of the true torque (a test checks this against
-MuJoCo's contact force).  Pure Python: no MuJoCo, no I/O.
+MuJoCo's contact force).
+
+Arms with many joints (issue 19): ``MomentumObserver``, the generalized-momentum
+observer (De Luca and Mattone 2003), r = K_O (p - ∫(τ + Cᵀq̇ - g - D q̇ + r) dt),
+p = M(q) q̇, which for one joint of constant m is eqs. (5)-(7).  Its discrete form
+here is the same ZOH low-pass per joint, of the torque the model implies over step k,
+
+    f̂_{k+1} = α f̂_k + (1 - α) side (M_k (v_{k+1} - v_k)/dt + h_k + D v_{k+1} - u_k),
+
+with M_k and h_k = C(q_k, v_k) v_k + g(q_k) the inertia and bias torques at the
+step's start (MuJoCo's ``mj_fullM`` and ``qfrc_bias`` after ``mj_step``), D the joint
+damping taken at the new velocity as in the one-joint case.  (M_k Δv = Δp - ΔM v:
+the momentum form, without the acceleration.)  For n = 1 it is ``ForceObserver``'s
+recursion expanded (the z form above; a test compares them to 1e-12).  No MuJoCo, no I/O: the caller
+passes M_k and h_k.
 """
 
 from __future__ import annotations
@@ -33,7 +47,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-__all__ = ["ForceObserver", "ObserverParams"]
+import numpy as np
+
+__all__ = ["ForceObserver", "MomentumObserver", "ObserverParams"]
 
 
 @dataclass(frozen=True)
@@ -98,3 +114,40 @@ class ForceObserver:
         # Eq. (5): f̂ = z + P, with P = side·β m v (eq. (6) integrated).
         self.f_hat = f = z + self._sb * v_new
         return f
+
+
+class MomentumObserver:
+    """The generalized-momentum disturbance observer for n joints (module docstring).
+
+    Args:
+      c: each joint's viscous coefficient (N·m·s/rad), shape (n,).
+      L: the observer gain (1/s), one for all joints or one a joint.
+      dt: sample time (s).
+      side: +1 for a torque on the master (the human's), -1 for the environment's on the
+        slave (the sign convention of eq. (2), as ``ForceObserver``).
+
+    ``f_hat`` (n,) starts at 0.
+    """
+
+    def __init__(self, c: np.ndarray, L: float | np.ndarray, dt: float, side: float = 1.0):
+        c = np.asarray(c, dtype=float)
+        L = np.broadcast_to(np.asarray(L, dtype=float), c.shape)
+        if c.ndim != 1 or not np.all(L > 0) or dt <= 0:
+            raise ValueError(f"need c of shape (n,), L > 0, dt > 0; got c={c}, L={L}, dt={dt}")
+        self.c, self.L, self.dt, self.side = c, L, dt, float(side)
+        self.alpha = np.exp(-L * dt)
+        self.f_hat = np.zeros_like(c)
+
+    def update(self, M: np.ndarray, h: np.ndarray, v_old: np.ndarray, v_new: np.ndarray,
+               u: np.ndarray) -> np.ndarray:
+        """Advance over one step; return f̂ (n,) at the step's end.
+
+        Args:
+          M: the inertia matrix at the step's start (n, n).
+          h: the bias torques there, Coriolis/centrifugal and gravity (n,).
+          v_old, v_new: the joint velocities at the step's start and end (n,).
+          u: the torques actually applied over the step (n,).
+        """
+        implied = M @ ((v_new - v_old) / self.dt) + h + self.c * v_new - u
+        self.f_hat = self.alpha * self.f_hat + (1.0 - self.alpha) * (self.side * implied)
+        return self.f_hat
