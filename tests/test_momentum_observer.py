@@ -9,10 +9,8 @@ import mujoco
 import numpy as np
 import pytest
 
-from mj_teleop._resources import models_dir
 from mj_teleop.observer import ForceObserver, MomentumObserver
-
-PLANAR2 = models_dir() / "planar2.xml"
+from mj_teleop.plant.arms import contact_torque, planar2_spec
 
 
 def test_one_joint_of_constant_inertia_is_the_papers_observer():
@@ -40,8 +38,8 @@ def _press(gravity: bool, L: float = 40.0):
     beyond the wall, 3 s at 1 kHz: its second link meets the plate at 0.1 s and presses.
     Returns the observer's estimates, MuJoCo's contact torque on the slave's joints
     (-qfrc_constraint of each step: positive opposing +q, as f_e in eq. (2)) and
-    J^T f from ``mj_contactForce`` at each contact tick."""
-    spec = mujoco.MjSpec.from_file(str(PLANAR2))
+    the plate's J^T f from ``mj_contactForce`` (``plant.arms.contact_torque``)."""
+    spec = planar2_spec()
     if not gravity:
         spec.option.gravity = [0.0, 0.0, 0.0]
     m = spec.compile()
@@ -49,7 +47,7 @@ def _press(gravity: bool, L: float = 40.0):
     dofs = [_joint(m, "slave_shoulder"), _joint(m, "slave_elbow")]
     acts = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, n)
             for n in ("slave_shoulder_motor", "slave_elbow_motor")]
-    link2 = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "slave_link2")
+    wall = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "wall_plate")
     d.qpos[dofs] = [0.6, 0.6]
     mujoco.mj_forward(m, d)
     q_d, K, B = np.array([0.1, 0.2]), np.array([20.0, 10.0]), np.array([2.0, 1.0])
@@ -57,8 +55,6 @@ def _press(gravity: bool, L: float = 40.0):
     obs = MomentumObserver(damping, L, m.opt.timestep, side=-1.0)
     M_full = np.zeros((m.nv, m.nv))
     est, f_e, jtf = [], [], []
-    jacp = np.zeros((3, m.nv))
-    force = np.zeros(6)
     for _ in range(3000):
         q, v = d.qpos[dofs].copy(), d.qvel[dofs].copy()
         d.ctrl[acts] = d.qfrc_bias[dofs] + K * (q_d - q) - B * v
@@ -70,14 +66,7 @@ def _press(gravity: bool, L: float = 40.0):
         u = d.qfrc_actuator[dofs].copy()
         est.append(obs.update(M, d.qfrc_bias[dofs], v, d.qvel[dofs], u).copy())
         f_e.append(-d.qfrc_constraint[dofs])
-        tau = np.zeros(2)
-        for i in range(d.ncon):
-            con = d.contact[i]
-            mujoco.mj_contactForce(m, d, i, force)
-            f_world = con.frame.reshape(3, 3).T @ force[:3]  # on geom2, the plate
-            mujoco.mj_jac(m, d, jacp, None, con.pos, link2)
-            tau += jacp[:, dofs].T @ (-f_world)  # the plate's push on the link
-        jtf.append(tau)
+        jtf.append(contact_torque(m, d, wall, dofs))
     return np.array(est), np.array(f_e), np.array(jtf), L, m.opt.timestep
 
 
