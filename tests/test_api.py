@@ -160,3 +160,27 @@ def test_a_function_over_sixty_lines_says_why():
     body = "\n".join(f"    x{i} = {i}" for i in range(LONG + 1))
     assert long_functions_without_a_reason(f"def f():\n    'doc'\n{body}\n") == [("f", 1, 61)]
     assert not long_functions_without_a_reason(f"def f():\n    # Long: why.\n{body}\n")
+
+
+def test_what_the_readme_calls_stable_exists():
+    # Each `Name` (`method`, ...) of the README's "What is stable" paragraph: the name in
+    # mj_teleop (or mj_teleop.analysis, mj_teleop.identify) and each method on it.
+    import mj_teleop.analysis as analysis
+    import mj_teleop.identify as identify
+
+    text = (ROOT / "README.md").read_text(encoding="utf-8")
+    start = text.index("**What is stable.**")
+    para = text[start:text.index("\n\n", start)].replace("\n", " ")
+    homes = (mt, analysis, identify)
+    found = 0
+    listed = r"`(?:\w+\.)*(\w+)` \((?:with )?((?:`\w+`,? ?(?:and )?)+)\)"
+    for name, methods in re.findall(listed, para):
+        owner = next((getattr(h, name) for h in homes if hasattr(h, name)), None)
+        assert owner is not None, name
+        for method in re.findall(r"`(\w+)`", methods):
+            assert hasattr(owner, method), f"README: {name}.{method} does not exist"
+            found += 1
+    assert found == 23, found  # every method the paragraph names was checked
+    for name in re.findall(r"`(\w+)`", para):
+        if name[0].isupper():  # the classes and errors it names
+            assert any(hasattr(h, name) for h in homes), name
