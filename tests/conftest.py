@@ -30,6 +30,19 @@ def console_script(name: str) -> str | None:
     return str(beside) if beside.is_file() else shutil.which(name)
 
 
+def zoh_lowpass(f: np.ndarray, L: float, dt: float) -> np.ndarray:
+    """Eq. (34), L/(s+L), discretised by scipy with a zero-order hold, f̂(0) = 0, along
+    the first axis (a joint a column).
+
+    The filter's output at t_k depends on inputs up to t_{k-1}: it is the
+    estimate available at tick k.
+    """
+    from scipy import signal
+
+    num, den, _ = signal.cont2discrete(([L], [1.0, L]), dt, method="zoh")
+    return signal.lfilter(num.ravel(), den, f, axis=0)
+
+
 def assert_names_its_build(status: dict) -> None:
     """A folder's ``status.json`` names the versions and platform that made it."""
     import platform

@@ -3,12 +3,12 @@ gravity, against the table's contact torque that MuJoCo's contact produces."""
 
 from __future__ import annotations
 
-import math
 import sys
 
 import mujoco
 import numpy as np
 import pytest
+from conftest import zoh_lowpass
 
 from mj_teleop.errors import DependencyNotInstalled
 from mj_teleop.observer import MomentumObserver
@@ -73,13 +73,6 @@ def _press():
     return np.array(est), np.array(total), np.array(tab), m.opt.timestep
 
 
-def _low_pass(f, dt):
-    alpha, out = math.exp(-L * dt), np.zeros_like(f)
-    for k in range(1, len(f)):
-        out[k] = alpha * out[k - 1] + (1 - alpha) * f[k - 1]
-    return out
-
-
 def test_the_table_is_the_only_constraint_on_the_followers_arm_joints(press):
     _, total, tab, _ = press
     arm = slice(0, len(ARM))
@@ -97,13 +90,13 @@ def test_the_table_is_the_only_constraint_on_the_followers_arm_joints(press):
 def test_each_arm_joints_estimate_is_the_low_pass_of_the_tables_torque(press):
     est, total, tab, dt = press
     arm = slice(0, len(ARM))
-    want = _low_pass(tab, dt)[1:, arm]
+    want = zoh_lowpass(tab, L, dt)[1:, arm]
     peak = np.abs(tab[:, arm]).max(axis=0)
     err = np.abs(est[:-1, arm] - want).max(axis=0)
     # Exact to rounding on every joint (the issue's bound is 1 % of each joint's peak).
     assert np.all(err <= 1e-9 * peak.max()), (err, peak)
     # On the fingers it also holds their own contacts and limits: the whole constraint.
-    np.testing.assert_allclose(est[:-1], _low_pass(total, dt)[1:], rtol=0,
+    np.testing.assert_allclose(est[:-1], zoh_lowpass(total, L, dt)[1:], rtol=0,
                                atol=1e-9 * np.abs(total).max())
 
 

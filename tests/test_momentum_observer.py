@@ -3,11 +3,10 @@ against MuJoCo's contact torque on a two-link arm with gravity (``models/planar2
 
 from __future__ import annotations
 
-import math
-
 import mujoco
 import numpy as np
 import pytest
+from conftest import zoh_lowpass
 
 from mj_teleop.observer import ForceObserver, MomentumObserver
 from mj_teleop.plant.arms import contact_torque, planar2_spec
@@ -78,10 +77,7 @@ def test_each_joints_estimate_is_the_low_pass_of_the_walls_torque(gravity):
     peak = np.abs(f_e).max(axis=0)
     assert np.all(peak > 1.0)  # both joints feel the wall (N·m), with gravity or not
     # The ZOH low-pass L/(s + L) of MuJoCo's own contact torque, joint by joint.
-    alpha = math.exp(-L * dt)
-    want = np.zeros_like(f_e)
-    for k in range(1, len(f_e)):
-        want[k] = alpha * want[k - 1] + (1 - alpha) * f_e[k - 1]
+    want = zoh_lowpass(f_e, L, dt)
     # est[k] is f̂ after step k, which has seen f_e[0..k]: shift by one to align.
     err = np.abs(est[:-1] - want[1:]).max(axis=0)
     # Exact to rounding (4e-16 of peak measured; the bound is 1 % of peak).

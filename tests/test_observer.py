@@ -10,19 +10,9 @@ import math
 
 import numpy as np
 import pytest
-from scipy import signal
+from conftest import zoh_lowpass
 
 from mj_teleop.observer import ForceObserver
-
-
-def zoh_lowpass(f: np.ndarray, L: float, dt: float) -> np.ndarray:
-    """Eq. (34), L/(s+L), discretised by scipy with a zero-order hold, f̂(0) = 0.
-
-    The filter's output at t_k depends on inputs up to t_{k-1}: it is the
-    estimate available at tick k.
-    """
-    num, den, _ = signal.cont2discrete(([L], [1.0, L]), dt, method="zoh")
-    return signal.lfilter(num.ravel(), den, f)
 
 
 def simulate_plant(m, c, dt, u_fn, f, sign, m_obs=None, c_obs=None, L=12.0):

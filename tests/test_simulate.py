@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import zoh_lowpass
 from scipy import signal
 
 import mj_teleop as mt
@@ -21,11 +22,6 @@ from mj_teleop.scene.blocks import link_params, plant_params
 from mj_teleop.trajectory import CHANNEL_COLUMNS, COLUMNS, PACKET_ARRAYS
 
 SCENES = sorted((Path(__file__).resolve().parents[1] / "scenes").glob("*.toml"))
-
-
-def zoh_lowpass(f: np.ndarray, L: float, dt: float) -> np.ndarray:
-    num, den, _ = signal.cont2discrete(([L], [1.0, L]), dt, method="zoh")
-    return signal.lfilter(num.ravel(), den, f)
 
 
 def run(name: str, *overrides: str) -> mt.Trajectory:
