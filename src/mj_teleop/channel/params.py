@@ -51,21 +51,23 @@ class LinkParams:
     ``model``, ``distribution``, ``jitter``, ``shape``, ``loss``, ``ge_*``,
     ``packet_period``: as the ``[channel]`` keys (module docstring); ``trace``: the
     delay trace's (send times, delays) arrays for ``model = "trace"``; ``seed`` and
-    ``direction`` (``TO_SLAVE``, ``TO_MASTER``) pick its random streams.
+    ``direction`` (``TO_SLAVE``, ``TO_MASTER``) pick its random streams.  The keys have
+    no defaults here: a scene's ``[channel]`` (``scene.schema.ChannelConfig``) is where a
+    default lives.
     """
 
     T: int
     dt: float
-    model: str = "constant"
-    distribution: str = "uniform"
-    jitter: float = 0.0
-    shape: float = 2.0
-    loss: float = 0.0
-    ge_p: float = 0.0
-    ge_r: float = 1.0
-    ge_loss_good: float = 0.0
-    ge_loss_bad: float = 1.0
-    packet_period: int = 1
+    model: str
+    distribution: str
+    jitter: float
+    shape: float
+    loss: float
+    ge_p: float
+    ge_r: float
+    ge_loss_good: float
+    ge_loss_bad: float
+    packet_period: int
     trace: tuple[np.ndarray, np.ndarray] | None = field(default=None, compare=False,
                                                         repr=False)
     seed: int = 0
