@@ -9,7 +9,7 @@ import pytest
 from conftest import zoh_lowpass
 
 from mj_teleop.observer import ForceObserver, MomentumObserver
-from mj_teleop.plant.arms import contact_torque, planar2_spec
+from mj_teleop.plant.arms import arm_dofs, contact_torque, planar2_spec
 
 
 def test_one_joint_of_constant_inertia_is_the_papers_observer():
@@ -28,10 +28,6 @@ def test_one_joint_of_constant_inertia_is_the_papers_observer():
         np.testing.assert_allclose(b, a, rtol=0, atol=1e-12 * np.max(np.abs(a)))
 
 
-def _joint(m, name):
-    return int(m.jnt_dofadr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, name)])
-
-
 def _press(gravity: bool, L: float = 40.0):
     """The slave of planar2 driven by gravity compensation and a joint PD toward a pose
     beyond the wall, 3 s at 1 kHz: its second link meets the plate at 0.1 s and presses.
@@ -43,7 +39,7 @@ def _press(gravity: bool, L: float = 40.0):
         spec.option.gravity = [0.0, 0.0, 0.0]
     m = spec.compile()
     d = mujoco.MjData(m)
-    dofs = [_joint(m, "slave_shoulder"), _joint(m, "slave_elbow")]
+    dofs = arm_dofs(m, ["slave_shoulder", "slave_elbow"])
     acts = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, n)
             for n in ("slave_shoulder_motor", "slave_elbow_motor")]
     wall = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "wall_plate")
