@@ -947,3 +947,35 @@ def test_a_signal_a_callback_swallowed_still_keeps_the_folder_from_being_replace
         assert interrupts.pending() == signal.SIGTERM
     assert list(tmp_path.iterdir()) == []
     assert interrupts.pending() is None
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_a_signal_a_library_turned_into_its_own_error_still_exits_as_interrupted(
+        sig, tmp_path, capsys, monkeypatch):
+    # A signal inside matplotlib's Agg renderer came out as "ValueError: Invalid bounding
+    # box" (seen in CI: SIGINT while a video's panels were drawn): exit 128 + signal,
+    # one line, and the folder of an earlier run is left as it was.
+    from mj_teleop.cli import run as cli_run
+    from mj_teleop.errors import Interrupted
+
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "notes.txt").write_text("mine")
+
+    def drawing(args):
+        try:
+            os.kill(os.getpid(), sig)  # the handler raises here, in the main thread
+            time.sleep(5)
+        except (KeyboardInterrupt, Interrupted):
+            raise ValueError("Invalid bounding box") from None  # what the C++ made of it
+        raise AssertionError("the signal did not arrive")
+
+    monkeypatch.setattr(cli_run, "run_main", drawing)
+    assert main(["run", "contact_wall", "--out", str(out), "-q"]) == 128 + sig
+    err = capsys.readouterr().err
+    assert "interrupted" in err and "Traceback" not in err and "bounding box" not in err
+    assert sorted(p.name for p in out.iterdir()) == ["notes.txt"]
+    # Without a signal, a library's error is still a traceback (a bug, not a refusal).
+    monkeypatch.setattr(cli_run, "run_main", lambda args: int("x"))
+    with pytest.raises(ValueError, match="invalid literal"):
+        main(["run", "contact_wall", "-q"])

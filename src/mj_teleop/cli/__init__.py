@@ -59,7 +59,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         warnings.simplefilter("default")
         warnings.showwarning = _show_warning
         try:
-            code = int(args.func(args) or 0)
+            try:
+                code = int(args.func(args) or 0)
+            except Exception:
+                # A signal raised inside a library's C code can come out as that
+                # library's error (matplotlib's Agg renderer makes it "ValueError:
+                # Invalid bounding box"): the remembered signal is what happened.
+                interrupts.raise_if_pending()
+                raise
             interrupts.raise_if_pending()  # a signal that a callback swallowed
             return code
         except SceneError as exc:
