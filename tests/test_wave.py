@@ -20,7 +20,8 @@ from mj_teleop.errors import SceneError
 from mj_teleop.identify import identify
 from mj_teleop.scene.blocks import controller_params, twoport_params
 
-SCENES = sorted(p.stem for p in scenes_dir().glob("*.toml"))
+#: The single-link scenes (the arms with many joints have their own tests: test_jointed).
+SCENES = sorted(p.stem for p in scenes_dir().glob("*.toml") if "[arms]" not in p.read_text())
 #: The scene's own T1, T2 as a constant delay: no jitter, no loss, a packet every tick.
 CONSTANT_CHANNEL = ["channel.model=constant", "channel.loss=0", "channel.ge_p=0",
                     "channel.packet_period=1"]

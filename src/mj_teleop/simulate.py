@@ -114,6 +114,8 @@ def _arguments(scene: Any, progress: Any, controllers: Any, where: str) -> tuple
     if progress is not None and not callable(progress):
         raise ArgumentError(f"{where}: progress = {excerpt(progress)}: expected a callable "
                             "progress(done, total), or None")
+    if controllers == ():  # a jointed run checks its own
+        return ()
     if controllers is None:
         return check_controllers(blocks.controllers_for(scene),
                                  f"controller.kind = {scene.controller.kind!r}: its make")
@@ -149,6 +151,8 @@ def run(scene: Scene, progress: Callable[[int, int], None] | None = None,
     """
     # Long: the fast path, inlined: a call in the tick loop costs; reference_run is the
     # plain five steps and gives identical arrays.
+    if isinstance(scene, Scene) and scene.arms.jointed:  # arms with many joints (issue 19)
+        return _run_jointed(scene, progress, controllers, env_torque, "run")
     con_m, con_s = _arguments(scene, progress, controllers, "run")
     plant = Plant(blocks.plant_params(scene))
     n, dt, every = scene.sim.n_steps, scene.sim.tick, scene.sim.log_every
@@ -251,6 +255,17 @@ def run(scene: Scene, progress: Callable[[int, int], None] | None = None,
             if progress is not None:
                 progress(k1, n)
     return log.trajectory(complete=True, ticks=n)
+
+
+def _run_jointed(scene: Scene, progress: Any, controllers: Any, env_torque: Any,
+                 where: str) -> Trajectory:
+    """A scene of arms with many joints: ``simulate_jointed``'s loop, its arguments
+    checked here first."""
+    from mj_teleop.simulate_jointed import check_arguments, run_jointed
+
+    check_arguments(env_torque, where)
+    _arguments(scene, progress, (), where)
+    return run_jointed(scene, progress, controllers)
 
 
 def run_or_diverged(scene: Scene) -> tuple[Trajectory, DivergenceError | None]:
@@ -369,11 +384,13 @@ class _Log:
 def reference_run(scene: Scene, controllers: tuple | None = None) -> Trajectory:
     """The same closed loop as ``run``, written to be read: the README's five steps, plainly.
 
-    No chunking, no cached lookups, no inline channel, no divergence checks: each
-    step one statement, MuJoCo's half of it the plant's (``state``,
-    ``set_impedance`` at every tick, ``step``), as in ``run``.  ``run`` must give
-    identical arrays (``tests/test_simulate.py``).
+    No chunking, no cached lookups, no inline channel, no divergence checks: each step one
+    statement, MuJoCo's half of it the plant's (``state``, ``set_impedance`` at every
+    tick, ``step``), as in ``run``, which must give identical arrays (test_simulate.py).
     """
+    # Long: the five steps written out, one statement each, to be read beside run's.
+    if isinstance(scene, Scene) and scene.arms.jointed:  # its one loop is plain already
+        return _run_jointed(scene, None, controllers, None, "reference_run")
     master, slave = _arguments(scene, None, controllers, "reference_run")
     plant = Plant(blocks.plant_params(scene))
     n, dt = scene.sim.n_steps, scene.sim.tick

@@ -56,7 +56,8 @@ import numpy as np
 from mj_teleop.channel import DIRECTIONS
 from mj_teleop.files import atomic_write_bytes
 
-__all__ = ["BOOL_COLUMNS", "CHANNEL_COLUMNS", "COLUMNS", "PACKET_ARRAYS", "PACKET_FATES",
+__all__ = ["ARM_COLUMNS", "AXES", "BOOL_COLUMNS", "CHANNEL_COLUMNS", "COLUMNS", "JOINT_COLUMNS",
+           "PACKET_ARRAYS", "PACKET_FATES",
            "Trajectory", "UNITS"]
 
 _D = tuple(DIRECTIONS.values())  # ("m2s", "s2m")
@@ -68,6 +69,20 @@ COLUMNS: tuple[str, ...] = (
     "f_h", "f_h_hat", "f_e", "f_e_hat", "f_h_hat_T", "f_e_hat_T", "s_m", "s_s", "wall_x",
     "contact", "channel_energy", *CHANNEL_COLUMNS,
 )
+#: The columns with one entry a joint: (ticks,) on the single-link pair, (ticks, n) on
+#: arms with many joints (issue 19), whose u_m, u_s are the laws' torques.
+JOINT_COLUMNS: tuple[str, ...] = (
+    "x_m", "x_s", "v_m", "v_s", "x_m_T", "x_s_T", "v_m_T", "v_s_T", "u_m", "u_s",
+    "f_h", "f_h_hat", "f_e", "f_e_hat", "f_h_hat_T", "f_e_hat_T", "s_m", "s_s",
+)
+#: What a run of arms with many joints adds, in file order: the tips (m, world, (ticks, 3)),
+#: the operator's force at the master's tip and the slave's force on the wall (N, world,
+#: (ticks, 3)), and each motor's compensation torque h (N·m, (ticks, n)).
+ARM_COLUMNS: tuple[str, ...] = ("tip_m", "tip_s", "f_tip_h", "f_tip_e", "h_m", "h_s")
+#: The columns with one entry a joint on arms with many joints (the exports' ``joint``).
+_PER_JOINT: tuple[str, ...] = (*JOINT_COLUMNS, "h_m", "h_s")
+#: The Cartesian columns' axes (world frame; the exports' ``axis``).
+AXES: tuple[str, ...] = ("x", "y", "z")
 #: The boolean columns.
 BOOL_COLUMNS: tuple[str, ...] = ("contact", *(f"fresh_{d}" for d in _D))
 #: The per-packet arrays (``Trajectory.packets``), per direction.
@@ -83,6 +98,7 @@ UNITS: dict[str, str] = {
     "f_e_hat": "N*m", "f_h_hat_T": "N*m", "f_e_hat_T": "N*m",
     "s_m": "N*m*s", "s_s": "N*m*s", "wall_x": "m", "contact": "1", "channel_energy": "J",
     "delay_m2s": "s", "delay_s2m": "s", "fresh_m2s": "1", "fresh_s2m": "1",
+    "tip_m": "m", "tip_s": "m", "f_tip_h": "N", "f_tip_e": "N", "h_m": "N*m", "h_s": "N*m",
 }
 
 # A fixed timestamp makes the zip bytes depend on the data only.
@@ -103,10 +119,9 @@ class Trajectory:
         missing = [c for c in COLUMNS if c not in self.columns]
         if missing:
             raise ValueError(f"trajectory is missing columns: {', '.join(missing)}")
-        n = len(self.columns["t"])
-        for name, col in self.columns.items():
-            if col.ndim != 1 or len(col) != n:
-                raise ValueError(f"column {name!r} has shape {col.shape}, expected ({n},)")
+        problem = _shape_problem(self.columns)
+        if problem:
+            raise ValueError(problem)
         if self.packets and set(self.packets) != set(PACKET_ARRAYS):
             raise ValueError(f"packets must hold {', '.join(PACKET_ARRAYS)}, "
                              f"got {', '.join(sorted(self.packets))}")
@@ -124,6 +139,12 @@ class Trajectory:
         return len(self.columns["t"])
 
     @property
+    def joints(self) -> int:
+        """The paired joints: 1 for the single-link pair, n for arms with many joints."""
+        x = self.columns["x_m"]
+        return 1 if x.ndim == 1 else x.shape[1]
+
+    @property
     def dt(self) -> float:
         """The spacing of the logged times (s), from the first two; 0 with fewer than two."""
         t = self.columns["t"]
@@ -134,6 +155,8 @@ class Trajectory:
         missing parent folders are made, and removed again if the write fails."""
         path = Path(path)
         arrays = {c: np.ascontiguousarray(self.columns[c]) for c in COLUMNS}
+        arrays.update({c: np.ascontiguousarray(self.columns[c]) for c in ARM_COLUMNS
+                       if c in self.columns})
         arrays.update({k: np.ascontiguousarray(self.packets[k]) for k in PACKET_ARRAYS
                        if k in self.packets})
         arrays["scene_toml"] = np.array(self.scene_toml)
@@ -163,11 +186,40 @@ class Trajectory:
         ``df.attrs["units"]`` maps each column to its unit, ``df.attrs["complete"]``
         says whether the run finished, ``df.attrs["scene_toml"]`` is the scene.
         Needs the ``[export]`` extra.
+
+        Arms with many joints (per-joint columns (ticks, n)): long format, one row a
+        tick and a joint, indexed by the ``MultiIndex`` (``t``, ``joint``), joint
+        0 .. n-1.  The per-joint columns (``JOINT_COLUMNS``, ``h_m``, ``h_s``) give joint
+        i's value on its row; a column of the tick (``wall_x``, ``contact``, the
+        channel's) is repeated on each joint's row, and a Cartesian one (``tip_m``,
+        ``tip_s``, ``f_tip_h``, ``f_tip_e``) is three columns ``<name>_x``, ``_y``,
+        ``_z``, repeated the same way; so ``df.xs(i, level="joint")`` is joint i's
+        table with every column.
         """
         pd = _optional("pandas")
-        df = pd.DataFrame({c: self.columns[c] for c in COLUMNS if c != "t"},
-                          index=pd.Index(self.columns["t"], name="t"))
-        df.attrs.update(units=dict(UNITS), complete=self.complete, scene_toml=self.scene_toml)
+        attrs = {"complete": self.complete, "scene_toml": self.scene_toml}
+        if self.columns["x_m"].ndim != 2:
+            df = pd.DataFrame({c: self.columns[c] for c in COLUMNS if c != "t"},
+                              index=pd.Index(self.columns["t"], name="t"))
+            df.attrs.update(units=dict(UNITS), **attrs)
+            return df
+        ticks, joints = self.columns["x_m"].shape
+        index = pd.MultiIndex.from_arrays(
+            [np.repeat(self.columns["t"], joints), np.tile(np.arange(joints), ticks)],
+            names=["t", "joint"])
+        data, units = {}, {"t": UNITS["t"], "joint": "1"}
+        for c in self._export_names():
+            col = self.columns[c]
+            if c in _PER_JOINT:
+                data[c], units[c] = col.reshape(-1), UNITS[c]
+            elif col.ndim == 2:  # Cartesian
+                for a, axis in enumerate(AXES):
+                    data[f"{c}_{axis}"] = np.repeat(col[:, a], joints)
+                    units[f"{c}_{axis}"] = UNITS[c]
+            else:
+                data[c], units[c] = np.repeat(col, joints), UNITS[c]
+        df = pd.DataFrame(data, index=index)
+        df.attrs.update(units=units, **attrs)
         return df
 
     def to_xarray(self):
@@ -175,14 +227,36 @@ class Trajectory:
 
         Each variable's ``attrs["units"]`` is its unit; the dataset's attrs
         hold ``complete`` and ``scene_toml``.  Needs the ``[export]`` extra.
+
+        Arms with many joints: the per-joint columns (``JOINT_COLUMNS``, ``h_m``, ``h_s``)
+        are on (``t``, ``joint``), joint 0 .. n-1, the Cartesian ones (``tip_m``,
+        ``tip_s``, ``f_tip_h``, ``f_tip_e``) on (``t``, ``axis``), axis ``x``, ``y``,
+        ``z`` (the world frame), the rest on ``t``.
         """
         xr = _optional("xarray")
         t = self.columns["t"]
+        coords = {"t": ("t", t, {"units": UNITS["t"]})}
+        if self.columns["x_m"].ndim == 2:
+            coords["joint"] = ("joint", np.arange(self.columns["x_m"].shape[1]))
+            coords["axis"] = ("axis", list(AXES))
+
+        def dims(c: str) -> tuple[str, ...]:
+            if self.columns[c].ndim == 1:
+                return ("t",)
+            return ("t", "joint") if c in _PER_JOINT else ("t", "axis")
+
         ds = xr.Dataset(
-            {c: ("t", self.columns[c], {"units": UNITS[c]}) for c in COLUMNS if c != "t"},
-            coords={"t": ("t", t, {"units": UNITS["t"]})},
+            {c: (dims(c), self.columns[c], {"units": UNITS[c]}) for c in self._export_names()},
+            coords=coords,
             attrs={"complete": int(self.complete), "scene_toml": self.scene_toml})
         return ds
+
+    def _export_names(self) -> list[str]:
+        """The columns the exports hold, in file order: ``COLUMNS`` but ``t``, then for
+        arms with many joints the ``ARM_COLUMNS`` the trajectory has."""
+        arms = self.columns["x_m"].ndim == 2
+        return [*(c for c in COLUMNS if c != "t"),
+                *(c for c in ARM_COLUMNS if arms and c in self.columns)]
 
     @classmethod
     def load(cls, path: str | Path) -> Trajectory:
@@ -218,6 +292,7 @@ class Trajectory:
                     except ValueError:  # an object array: never unpickled
                         raise RunFolderError(f"{path}: column {c} is not numeric "
                                              "(it holds Python objects)") from None
+                cols.update({c: z[c] for c in ARM_COLUMNS if c in names})
                 packets = {k: z[k] for k in PACKET_ARRAYS if k in names}
                 scene_toml = str(z["scene_toml"]) if "scene_toml" in names else ""
                 complete = bool(z["complete"]) if "complete" in names else True
@@ -230,23 +305,28 @@ class Trajectory:
             raise RunFolderError(f"{path}: not a readable trajectory file (truncated, or not "
                                  f"an .npz written by mj-teleop: {kind})") from None
         n = None
-        for c in COLUMNS:
+        for c in cols:
             col = cols[c]
             want = np.bool_ if c in BOOL_COLUMNS else np.floating
-            if col.ndim != 1 or not np.issubdtype(col.dtype, want):
+            wide = c in JOINT_COLUMNS or c in ARM_COLUMNS
+            if col.ndim not in ((1, 2) if wide else (1,)) or not np.issubdtype(col.dtype, want):
                 kind = "booleans" if c in BOOL_COLUMNS else "floating-point numbers"
+                rows = "one row or one a joint" if wide else "one row"
                 raise RunFolderError(f"{path}: column {c} has dtype {col.dtype} and shape "
-                                     f"{col.shape}; expected one row of {kind}")
+                                     f"{col.shape}; expected {rows} of {kind}")
             if n is None:
                 n = len(col)
             elif len(col) != n:
                 raise RunFolderError(f"{path}: column {c} has {len(col)} ticks, t has {n}")
             if c not in BOOL_COLUMNS and not np.all(np.isfinite(col)):
-                k = int(np.flatnonzero(~np.isfinite(col))[0])
+                k = int(np.flatnonzero(~np.isfinite(col).reshape(len(col), -1).all(axis=1))[0])
                 raise RunFolderError(f"{path}: column {c} is not finite at tick {k} "
                                      f"({col[k]!r}); a run never writes non-finite values")
         if not n:
             raise RunFolderError(f"{path}: the trajectory has no ticks")
+        problem = _shape_problem(cols)
+        if problem:
+            raise RunFolderError(f"{path}: {problem}")
         t = cols["t"]
         if n > 1 and not np.all(np.diff(t) > 0):
             raise RunFolderError(f"{path}: column t does not increase")
@@ -263,6 +343,26 @@ class Trajectory:
                 raise RunFolderError(f"{path}: packet_send_{d} and packet_fate_{d} differ "
                                      "in length")
         return cls(columns=cols, scene_toml=scene_toml, complete=complete, packets=packets)
+
+
+def _shape_problem(columns: Mapping[str, np.ndarray]) -> str | None:
+    """Why the columns' shapes do not fit together, or None: every column has t's ticks;
+    the per-joint ones are all (ticks,) or all (ticks, n); the arms' extra columns, when
+    there, are (ticks, 3) or (ticks, n)."""
+    n = len(columns["t"])
+    wide = columns["x_m"].shape[1:] if columns["x_m"].ndim == 2 else ()
+    for name, col in columns.items():
+        if name in JOINT_COLUMNS:
+            want = (n, *wide)
+        elif name in ("h_m", "h_s"):
+            want = (n, *(wide or (1,)))
+        elif name in ARM_COLUMNS:
+            want = (n, 3)
+        else:
+            want = (n,)
+        if col.shape != want:
+            return f"column {name!r} has shape {col.shape}, expected {want}"
+    return None
 
 
 def _optional(module: str):

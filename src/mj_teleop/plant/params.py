@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-__all__ = ["PlantParams", "WallParams"]
+__all__ = ["ARM_MODELS", "ArmModel", "ArmsParams", "PlantParams", "WallParams"]
 
 
 @dataclass(frozen=True)
@@ -49,3 +49,106 @@ class PlantParams:
     K_s: float = 0.0
     B_s: float = 0.0
     hand: tuple[float, float] | None = None
+
+
+@dataclass(frozen=True)
+class ArmModel:
+    """What the testbed knows of a shipped pair of arms with many joints (issue 19), as
+    plain numbers: which joints of master and slave pair one to one, and where things are.
+
+    ``master_joints``/``slave_joints``: joint names, paired in order.  ``master_signs``:
+    the master's joint coordinate is ``sign * q`` of its joint (OpenArm's leader is the
+    left arm, the mirror image of the right: the same coordinates mirror the pose).
+    ``master_tip``/``slave_tip``: the tool point, a site or else a body's origin (the
+    operator pushes there; the tips are logged); ``slave_body``: a body of the slave arm
+    (its whole tree, from below the world, is what touches the wall).  ``q0``: the start
+    of both arms, in the
+    slave's coordinates.  ``wall_position``: the centre of the wall plate's face at
+    rest (m, world); ``wall_normal``: its normal, pointing away from the slave;
+    ``wall_half_size``: the plate's half width and height (m); ``push``: the direction of
+    the operator's force at the master's tip (world).
+    """
+
+    name: str
+    master_joints: tuple[str, ...]
+    slave_joints: tuple[str, ...]
+    master_signs: tuple[float, ...]
+    master_tip: str
+    slave_tip: str
+    slave_body: str
+    q0: tuple[float, ...]
+    wall_position: tuple[float, float, float]
+    wall_normal: tuple[float, float, float]
+    wall_half_size: float
+    push: tuple[float, float, float]
+    extra: str = ""
+
+    @property
+    def n(self) -> int:
+        """The number of paired joints."""
+        return len(self.slave_joints)
+
+
+def _openarm_joints(side: str) -> tuple[str, ...]:
+    return tuple(f"openarm_{side}_joint{i}" for i in range(1, 8))
+
+
+#: The shipped pairs: ``models/planar2.xml`` and the OpenArm of ``openarm-mujoco``.
+ARM_MODELS: dict[str, ArmModel] = {
+    "planar2": ArmModel(
+        name="planar2",
+        master_joints=("master_shoulder", "master_elbow"),
+        slave_joints=("slave_shoulder", "slave_elbow"),
+        master_signs=(1.0, 1.0), master_tip="master_tip", slave_tip="slave_tip",
+        slave_body="slave_link2",
+        q0=(0.6, 0.6), wall_position=(0.46, 0.0, 0.1), wall_normal=(1.0, 0.0, 0.0),
+        wall_half_size=0.3, push=(1.0, 0.0, 0.0)),
+    "openarm": ArmModel(
+        name="openarm",
+        master_joints=_openarm_joints("left"), slave_joints=_openarm_joints("right"),
+        # The mirror of the right arm's coordinates (checked: every link's position
+        # mirrors across y = 0 at the same coordinates, tests/test_arm_loop.py).
+        master_signs=(-1.0, -1.0, -1.0, 1.0, -1.0, -1.0, -1.0),
+        master_tip="openarm_left_ee_base_link", slave_tip="openarm_right_ee_base_link",
+        slave_body="openarm_right_ee_base_link",
+        q0=(0.3, 0.4, 0.0, 1.0, 0.0, 0.3, 0.0),
+        wall_position=(0.2653, -0.2846, -0.37), wall_normal=(0.0, 0.0, -1.0),
+        wall_half_size=0.15, push=(0.0, 0.0, -1.0), extra="openarm"),
+}
+
+
+@dataclass(frozen=True)
+class ArmsParams:
+    """A pair of arms with many joints (``ARM_MODELS[model]``) and what they meet.
+
+    ``gravity``: on (the arms in a vertical plane for planar2) or off; ``compensate``:
+    each motor adds MuJoCo's bias torque (gravity, Coriolis, centrifugal; ``qfrc_bias``
+    at the tick's start) to the law's torque, so each joint sees eqs. (1)-(2) (``False``:
+    the law alone).  ``q0``: the start (the model's when empty).  The wall: a plate on a
+    spring along ``wall_normal`` at ``wall_position`` (the model's when empty), with
+    ``wall``'s stiffness (N/m), damping (N·s/m) and mass, touched by any link of the
+    slave, with Coulomb ``wall_friction`` (0: frictionless).  ``push``: the unit
+    direction of the operator's force at the master's tip.  ``K_m`` ... ``B_s``: each
+    joint's first impedance in the motors' bias.
+    """
+
+    model: str
+    gravity: bool
+    compensate: bool
+    q0: tuple[float, ...]
+    wall: WallParams
+    wall_position: tuple[float, float, float]
+    wall_normal: tuple[float, float, float]
+    wall_friction: float
+    push: tuple[float, float, float]
+    dt: float
+    substeps: int = 1
+    K_m: tuple[float, ...] = ()
+    B_m: tuple[float, ...] = ()
+    K_s: tuple[float, ...] = ()
+    B_s: tuple[float, ...] = ()
+
+    @property
+    def arms(self) -> ArmModel:
+        """The shipped model's table entry."""
+        return ARM_MODELS[self.model]

@@ -6,6 +6,8 @@ functions make them from a validated scene.  A test, a script or a real rig
 builds the parameters directly and never needs a scene file.
 
     plant_params(scene)       -> plant.PlantParams          (MuJoCo's arms, wall, step)
+    arms_params(scene)        -> plant.ArmsParams           (arms with many joints)
+    joint_controller_params(scene, m_nom, c_nom) -> one ControllerParams a joint
     observer_params(scene)    -> (ObserverParams, ObserverParams)   eqs. (5)-(7)
     controller_params(scene)  -> controllers.ControllerParams       eqs. (14)-(28), ...
     controllers_for(scene)    -> the (master, slave) pair of the scene's kind
@@ -21,6 +23,8 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
+import numpy as np
+
 from mj_teleop.channel import (
     TO_MASTER,
     TO_SLAVE,
@@ -33,15 +37,15 @@ from mj_teleop.controllers import Controller, ControllerParams, SideParams, make
 from mj_teleop.controllers.base import MASTER, SLAVE
 from mj_teleop.observer import ObserverParams
 from mj_teleop.operator import OperatorParams
-from mj_teleop.plant.params import PlantParams, WallParams
+from mj_teleop.plant.params import ARM_MODELS, ArmsParams, PlantParams, WallParams
 
 if TYPE_CHECKING:
     from mj_teleop.analysis.twoport import TwoPortParams
     from mj_teleop.scene.schema import Scene
 
-__all__ = ["controller_params", "controllers_for", "link_params", "numbers",
-           "observer_params", "operator_params", "plant_params", "twoport_from_numbers",
-           "twoport_params"]
+__all__ = ["arms_params", "controller_params", "controllers_for", "joint_controller_params",
+           "joint_gains", "link_params", "numbers", "observer_params", "operator_params",
+           "plant_params", "twoport_from_numbers", "twoport_params"]
 
 
 def plant_params(scene: Scene) -> PlantParams:
@@ -53,6 +57,45 @@ def plant_params(scene: Scene) -> PlantParams:
                         damping=w.damping, mass=w.mass),
         dt=s.dt, substeps=s.substeps, K_m=c.K_m, B_m=c.B_m, K_s=c.K_s, B_s=c.B_s,
         hand=(h.K_h, h.B_h) if h.kind == "impedance" else None)
+
+
+def arms_params(scene: Scene) -> ArmsParams:
+    """The jointed arms of ``[arms]`` (issue 19), the wall and the step; the motors' first
+    impedance is each joint's gain (``joint_gains``)."""
+    a, w, s = scene.arms, scene.wall, scene.sim
+    model = ARM_MODELS[a.model]
+    gains = joint_gains(scene)
+    return ArmsParams(
+        model=a.model, gravity=a.gravity, compensate=a.compensate, q0=a.q0 or model.q0,
+        wall=WallParams(enabled=w.enabled, angle=w.angle, stiffness=w.stiffness,
+                        damping=w.damping, mass=w.mass),
+        wall_position=tuple(a.wall_position or model.wall_position),
+        wall_normal=tuple(a.wall_normal or model.wall_normal),
+        wall_friction=a.wall_friction, push=tuple(a.push or model.push),
+        dt=s.dt, substeps=s.substeps, **gains)
+
+
+def joint_gains(scene: Scene) -> dict[str, tuple[float, ...]]:
+    """Each joint's K_m, B_m, K_s, B_s: ``[arms]``'s list, or ``[controller]``'s value on
+    every joint."""
+    n = ARM_MODELS[scene.arms.model].n
+    return {k: tuple(getattr(scene.arms, k)) or (getattr(scene.controller, k),) * n
+            for k in ("K_m", "B_m", "K_s", "B_s")}
+
+
+def joint_controller_params(scene: Scene, m_nom: tuple[np.ndarray, np.ndarray],
+                            c_nom: tuple[np.ndarray, np.ndarray]) -> list[ControllerParams]:
+    """Joint i's ``ControllerParams``: its gains (``joint_gains``), the shared L, θ, K_sw,
+    φ, and its nominal inertia and damping (master's, slave's: ``m_nom``, ``c_nom``; the
+    scene's ``arms.m_nom`` on both sides when given)."""
+    c, gains = scene.controller, joint_gains(scene)
+    m_m, m_s = (scene.arms.m_nom, scene.arms.m_nom) if scene.arms.m_nom else m_nom
+    return [ControllerParams(
+        master=SideParams(K=gains["K_m"][i], B=gains["B_m"][i], L=c.L_h, theta=c.theta_m,
+                          K_sw=c.K1, m_nom=float(m_m[i]), c_nom=float(c_nom[0][i])),
+        slave=SideParams(K=gains["K_s"][i], B=gains["B_s"][i], L=c.L_e, theta=c.theta_s,
+                         K_sw=c.K2, m_nom=float(m_s[i]), c_nom=float(c_nom[1][i])),
+        phi=c.phi, dt=scene.sim.tick, options=c.options) for i in range(len(gains["K_m"]))]
 
 
 def observer_params(scene: Scene) -> tuple[ObserverParams, ObserverParams]:

@@ -20,8 +20,9 @@ from mj_teleop.errors import SceneError
 from mj_teleop.plant.params import WallParams
 from mj_teleop.ticks import to_ticks
 
-__all__ = ["HUMAN_KINDS", "PROFILES", "SECTIONS", "ChannelConfig", "ControllerConfig",
-           "HumanConfig", "NominalConfig", "PlantConfig", "Scene", "SimConfig", "WallConfig"]
+__all__ = ["ARM_KINDS", "HUMAN_KINDS", "PROFILES", "SECTIONS", "ArmsConfig", "ChannelConfig",
+           "ControllerConfig", "HumanConfig", "NominalConfig", "PlantConfig", "Scene",
+           "SimConfig", "WallConfig"]
 
 
 @dataclass(frozen=True)
@@ -197,6 +198,48 @@ class WallConfig(WallParams):
 
 
 @dataclass(frozen=True)
+class ArmsConfig:
+    """``[arms]``: which arms master and slave are (issue 19).
+
+    ``model = "single"`` (the default) is the paper's pair of single-link arms of
+    ``[plant]``, met at ``wall.angle``: every other key here is then unused.
+    ``"planar2"`` (``models/planar2.xml``, two links) and ``"openarm"`` (the OpenArm
+    leader and follower, ``pip install 'mj-teleop[openarm]'``) pair their joints one
+    to one and run the controller per joint:
+
+    gravity: on (planar2 in a vertical plane) or off (a horizontal plane);
+    compensate: each motor adds MuJoCo's gravity, Coriolis and centrifugal torque to
+    the law's (so each joint is eqs. (1)-(2)); q0: both arms' start (rad, one a joint;
+    empty: the model's); K_m, B_m, K_s, B_s: per-joint gains (empty: ``[controller]``'s
+    value on every joint); m_nom: each joint's nominal inertia (kg·m², empty: the
+    diagonal of M(q0)); the joints' damping is the model's.  The wall is a plate on
+    ``[wall]``'s spring and damper (N/m, N·s/m) any slave link can touch:
+    wall_position (m, the face's centre), wall_normal (away from the slave; empty:
+    the model's), wall_friction (Coulomb, 0: frictionless).  The operator's
+    ``[human]`` profile is a force (N) at the master's tip along ``push``.
+    """
+
+    model: str = "single"
+    gravity: bool = True
+    compensate: bool = True
+    q0: tuple[float, ...] = ()
+    K_m: tuple[float, ...] = ()
+    B_m: tuple[float, ...] = ()
+    K_s: tuple[float, ...] = ()
+    B_s: tuple[float, ...] = ()
+    m_nom: tuple[float, ...] = ()
+    wall_position: tuple[float, ...] = ()
+    wall_normal: tuple[float, ...] = ()
+    wall_friction: float = 0.0
+    push: tuple[float, ...] = ()
+
+    @property
+    def jointed(self) -> bool:
+        """True for arms with many joints (not the single-link pair)."""
+        return self.model != "single"
+
+
+@dataclass(frozen=True)
 class Scene:
     """A fully resolved scene. ``path`` is where it was read from (or None)."""
 
@@ -206,6 +249,7 @@ class Scene:
     controller: ControllerConfig = field(default_factory=ControllerConfig)
     human: HumanConfig = field(default_factory=HumanConfig)
     wall: WallConfig = field(default_factory=WallConfig)
+    arms: ArmsConfig = field(default_factory=ArmsConfig)
     path: Path | None = field(default=None, compare=False)
     name: str = field(default="scene", compare=False)
 
@@ -266,7 +310,8 @@ class Scene:
 
         Raises:
           SceneError: as ``load_scene`` would for the same values; also a name that is not
-            a section (``sim``, ``plant``, ``channel``, ``controller``, ``human``, ``wall``).
+            a section (``sim``, ``plant``, ``channel``, ``controller``, ``human``, ``wall``,
+            ``arms``).
         """
         unknown = [k for k in changes if k not in SECTIONS and k not in ("path", "name")]
         if unknown:
@@ -319,8 +364,12 @@ SECTIONS: dict[str, type] = {
     "controller": ControllerConfig,
     "human": HumanConfig,
     "wall": WallConfig,
+    "arms": ArmsConfig,
 }
 
 HUMAN_KINDS = ("force", "impedance")
+
+#: ``arms.model``: the single-link pair, or a shipped pair with many joints.
+ARM_KINDS = ("single", "planar2", "openarm")
 
 PROFILES = ("constant", "step", "ramp", "sine", "multisine", "chirp", "trace")

@@ -37,8 +37,10 @@ from mj_teleop.controllers.smc import theta_problem
 from mj_teleop.errors import SceneError
 from mj_teleop.scene.files import load_trace
 from mj_teleop.scene.schema import (
+    ARM_KINDS,
     HUMAN_KINDS,
     PROFILES,
+    ArmsConfig,
     HumanConfig,
     NominalConfig,
     Scene,
@@ -200,10 +202,63 @@ def validate(scene: Scene, src: str) -> None:
         if problem:
             raise bad(f"controller.{key}", getattr(c, key), problem)
     _validate_human(scene, src, bad)
+    if scene.arms.jointed or scene.arms != ArmsConfig():
+        _validate_arms(scene, bad)
+        return
     if w.angle <= 0 and w.enabled:
         raise bad("wall.angle", w.angle, "must be > 0 rad (the arms start at 0, clear of the wall)")
     if w.angle >= math.pi / 2:
         raise bad("wall.angle", w.angle, "must be < pi/2 rad")
+
+def _validate_arms(scene: Scene, bad: Callable[..., SceneError]) -> None:
+    """``[arms]``: a known model; the per-joint lists one value a joint (or empty), finite
+    and in bounds; the directions non-zero; an operator that is a force."""
+    from mj_teleop.plant.params import ARM_MODELS
+
+    a = scene.arms
+    if a.model not in ARM_KINDS:
+        raise bad("arms.model", a.model, f"must be one of {', '.join(ARM_KINDS)}"
+                  + _hint(a.model, ARM_KINDS))
+    if not a.jointed:
+        changed = [f.name for f in dataclasses.fields(a)
+                   if getattr(a, f.name) != getattr(ArmsConfig(), f.name)]
+        value = getattr(a, changed[0])
+        raise bad(f"arms.{changed[0]}", list(value) if isinstance(value, tuple) else value,
+                  "applies to arms with many joints only; set arms.model to "
+                  f"{' or '.join(repr(k) for k in ARM_KINDS[1:])} (arms.model = 'single' is "
+                  "the single-link pair of [plant])")
+    model = ARM_MODELS[a.model]
+    n = model.n
+    joints = ", ".join(model.slave_joints)
+    for key, (lo, hi, unit) in (("q0", (-math.pi, math.pi, "rad")),
+                                ("K_m", BOUNDS["controller.K_m"]),
+                                ("B_m", BOUNDS["controller.B_m"]),
+                                ("K_s", BOUNDS["controller.K_s"]),
+                                ("B_s", BOUNDS["controller.B_s"]),
+                                ("m_nom", BOUNDS["plant.m_m"])):
+        value = getattr(a, key)
+        if value and len(value) != n:
+            raise bad(f"arms.{key}", list(value),
+                      f"must be {n} values, one for each joint of {a.model} ({joints}), "
+                      "or empty")
+        for v in value:
+            if not (math.isfinite(v) and lo <= v <= hi):
+                raise bad(f"arms.{key}", list(value),
+                          f"each value must be from {lo:g} to {hi:g} {unit}")
+    for key in ("wall_position", "wall_normal", "push"):
+        value = getattr(a, key)
+        if value and (len(value) != 3 or not all(math.isfinite(v) and abs(v) <= 10.0
+                                                  for v in value)):
+            raise bad(f"arms.{key}", list(value),
+                      "must be [x, y, z], three finite numbers of at most 10 (m), or empty")
+        if value and key != "wall_position" and not any(value):
+            raise bad(f"arms.{key}", list(value), "must be a non-zero direction")
+    if not 0.0 <= a.wall_friction <= 10.0:
+        raise bad("arms.wall_friction", a.wall_friction, "must be from 0 to 10")
+    if scene.human.kind != "force":
+        raise bad("human.kind", scene.human.kind,
+                  "must be 'force' with arms with many joints (the profile is a force in N "
+                  "at the master's tip, along arms.push)")
 
 _PROBABILITIES = ("loss", "ge_p", "ge_r", "ge_loss_good", "ge_loss_bad")
 

@@ -24,6 +24,8 @@ def to_dict(scene: Scene, captured: Mapping[str, tuple[str, str]] | None = None
     captured = captured or {}
     out: dict[str, Any] = {}
     for sec in SECTIONS:
+        if sec == "arms" and not scene.arms.jointed:
+            continue  # the single-link pair: the file (and its bytes) as before [arms]
         d = dataclasses.asdict(getattr(scene, sec))
         if sec == "controller":
             if d.get("nominal") is None:
@@ -43,6 +45,8 @@ def to_dict(scene: Scene, captured: Mapping[str, tuple[str, str]] | None = None
             d = {k: list(v) if isinstance(v, tuple) else v for k, v in d.items()}
             if not d["trace_sha256"]:
                 d.pop("trace_sha256")
+        if sec == "arms":
+            d = {k: list(v) if isinstance(v, tuple) else v for k, v in d.items()}
         out[sec] = d
     return out
 

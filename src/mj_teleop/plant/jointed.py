@@ -1,0 +1,458 @@
+"""The plant with many joints (issue 19): a master and a slave arm from MJCF, the wall
+plate any slave link can touch, and MuJoCo's half of every control tick, per joint.
+
+``ArmPlant(params)`` (``ArmsParams``) builds the pair of ``params.model``
+(``plant.arms``: planar2 or OpenArm), and, with MuJoCo's spec editing:
+
+* each paired joint's motor a general actuator with gain 1 and an affine bias
+  -K q - B q̇ on its joint, so a joint's impedance is integrated implicitly as in
+  the one-joint ``Plant`` (``engine``), and the torque applied over a step is
+  ``actuator_force + b2 (v' - v)`` there too;
+* the wall: a box plate on a slide joint along the wall's normal with a spring
+  (N/m) and a damper (N·s/m), weightless (``gravcomp``), which collides with every
+  geom of the slave and nothing else, its contact as stiff as the step allows; its
+  contact force on the slave, ``Jᵀ f`` at
+  each contact point (``arms.contact_torque``), is the slave's f_e, eq. (2);
+* OpenArm's grippers fixed (their joints, actuators and mimic constraint removed:
+  the fingers become part of the hand).
+
+A tick is ``begin`` (``mj_step1``: the inertia M(q) and the bias torques h(q, q̇) =
+``qfrc_bias`` at the tick's start, for the compensation and the observers), then
+``finish`` (the motors' ctrl and the operator's force, ``mj_step2``, and any further
+sub-steps with the command held).  The master's coordinates are ``sign * q``
+(``ArmModel.master_signs``): the plant turns them, its torques and its M and h into
+the master joints' own and back, so everything above sees mirrored arms alike.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from mj_teleop.plant.arms import arm_dofs, contact_torque, openarm_spec, planar2_spec
+from mj_teleop.plant.params import ArmsParams
+
+__all__ = ["PLATE_HALF_THICKNESS", "SLAVE_GROUP", "ArmPlant", "OperatingPoint"]
+
+#: The wall plate's half thickness along its normal (m).
+PLATE_HALF_THICKNESS = 0.005
+#: The collision bit the plate and the slave's geoms share (and nothing else).
+SLAVE_GROUP = 4
+#: Central-difference step (rad) of the geometric stiffness.
+_DQ = 1e-6
+
+
+def _spec(params: ArmsParams) -> mujoco.MjSpec:
+    if params.model == "planar2":
+        spec = planar2_spec()
+        spec.delete(spec.pair("slave_wall"))
+        spec.delete(spec.body("wall"))
+        return spec
+    spec = openarm_spec()
+    for side in ("left", "right"):
+        spec.delete(spec.equality(f"openarm_{side}_ee_finger_joint_mimic"))
+    for act in list(spec.actuators):
+        if "finger" in act.name:
+            spec.delete(act)
+    for joint in list(spec.joints):
+        if "finger_joint" in joint.name:
+            spec.delete(joint)
+    return spec
+
+
+def _subtree_geoms(spec: mujoco.MjSpec, body: mujoco.MjsBody) -> list:
+    out = list(body.geoms)
+    for child in body.bodies:
+        out += _subtree_geoms(spec, child)
+    return out
+
+
+def _frame_quat(normal: np.ndarray) -> list[float]:
+    """A quaternion turning local +x onto ``normal`` (unit)."""
+    quat = np.zeros(4)
+    mujoco.mju_quatZ2Vec(quat, normal)  # local +z onto the normal
+    # then local +x onto local +z: a quarter turn about local -y
+    half = math.sqrt(0.5)
+    out = np.zeros(4)
+    mujoco.mju_mulQuat(out, quat, np.array([half, 0.0, -half, 0.0]))
+    return out.tolist()
+
+
+@dataclass(frozen=True)
+class OperatingPoint:
+    """What the linearised loop needs from MuJoCo at a rest configuration (SI units):
+    each arm's inertia (n, n, the master's in its coordinates), the contact's normal
+    Jacobian J_n (n,; None: no contact) and the held forces' geometric stiffness
+    K_gm, K_gs (n, n; -∂τ/∂q of the operator's torque, ∂f_e/∂q of the wall's)."""
+
+    M_m: np.ndarray
+    M_s: np.ndarray
+    J_n: np.ndarray | None
+    K_gm: np.ndarray
+    K_gs: np.ndarray | None
+
+
+def _slice_or(idx: np.ndarray):
+    """``idx`` as a slice when it is consecutive (a cheaper read), else itself; either
+    way, indexing with it and then a slice or ``np.ix_``-free 2-D read stays valid."""
+    if idx.size and np.array_equal(idx, np.arange(idx[0], idx[0] + idx.size)):
+        return slice(int(idx[0]), int(idx[0]) + idx.size)
+    return idx
+
+
+class ArmPlant:
+    """A pair of jointed arms and the wall in MuJoCo, ids resolved once.
+
+    Attributes:
+      params: the ``ArmsParams``; arms: its ``ArmModel``; n: the paired joints.
+      model, data: the ``mujoco.MjModel`` / ``MjData``.
+      dofs_m, dofs_s: the paired joints' dof addresses (master, slave).
+      signs: the master's coordinate signs (n,).
+      damping_m, damping_s: the joints' viscous coefficients (N·m·s/rad), as built.
+      wall_geom: the plate's geom id.
+    """
+
+    def __init__(self, params: ArmsParams):
+        # Long: builds the model (the arms, the motors' biases, the wall), then binds
+        # every id the tick touches.
+        self.params = params
+        self.arms = arms = params.arms
+        self.n = arms.n
+        spec = _spec(params)
+        spec.option.timestep = params.dt
+        spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+        # Elliptic friction cones: a contact's rows are its force in the contact frame.
+        spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
+        spec.option.gravity = [0.0, 0.0, -9.81] if params.gravity else [0.0, 0.0, 0.0]
+        # Each paired joint's motor: gain 1, the impedance as its affine bias.
+        joints = (*arms.master_joints, *arms.slave_joints)
+        by_joint = {a.target: a for a in spec.actuators}
+        for j in joints:
+            act = by_joint[j]
+            act.trntype = mujoco.mjtTrn.mjTRN_JOINT
+            act.gaintype = mujoco.mjtGain.mjGAIN_FIXED
+            act.gainprm[:3] = [1.0, 0.0, 0.0]
+            act.biastype = mujoco.mjtBias.mjBIAS_AFFINE
+            act.biasprm[:3] = [0.0, 0.0, 0.0]
+            act.gear[:] = [1.0, 0, 0, 0, 0, 0]
+            act.ctrllimited = 0
+            act.forcelimited = 0
+        # The wall: a weightless plate on a spring along its normal, facing the slave.
+        w = params.wall
+        normal = np.asarray(params.wall_normal, dtype=float)
+        normal = normal / np.linalg.norm(normal)
+        mount = spec.worldbody.add_body(
+            name="wall_mount",
+            pos=(np.asarray(params.wall_position) + PLATE_HALF_THICKNESS * normal).tolist(),
+            quat=_frame_quat(normal))
+        plate = mount.add_body(name="wall", gravcomp=1.0)
+        plate.add_joint(name="wall_slide", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[1, 0, 0],
+                        stiffness=w.stiffness, damping=w.damping)
+        plate.add_geom(name="wall_plate", type=mujoco.mjtGeom.mjGEOM_BOX,
+                       size=[PLATE_HALF_THICKNESS, arms.wall_half_size, arms.wall_half_size],
+                       mass=w.mass, rgba=[0.45, 0.70, 0.45, 1.0 if w.enabled else 0.0],
+                       contype=0, conaffinity=SLAVE_GROUP if w.enabled else 0,
+                       condim=3 if params.wall_friction > 0 else 1,
+                       friction=[params.wall_friction, 0.005, 0.0001],
+                       # as stiff as the step allows (time constant 2 dt), as in Plant:
+                       # the wall's compliance is its spring, not the contact's softness;
+                       # its priority makes these the contact's parameters (not a mix with
+                       # the arm geom's defaults: MuJoCo averages them otherwise)
+                       solref=[2.0 * params.dt * params.substeps, 1.0], priority=1)
+        slave_root = spec.body(arms.slave_body)
+        while slave_root.parent.name != "world":
+            slave_root = slave_root.parent
+        geoms = _subtree_geoms(spec, slave_root)
+        colliding = [g for g in geoms if g.contype or g.conaffinity] or geoms
+        for g in colliding:  # the slave's collision geoms (all, when it has none: planar2)
+            g.contype = int(g.contype) | SLAVE_GROUP
+        self.model = m = spec.compile()
+        self.data = d = mujoco.MjData(m)
+        m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_AUTORESET)
+
+        def jid(name: str) -> int:
+            return mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, name)
+
+        self.dofs_m = np.array(arm_dofs(m, list(arms.master_joints)))
+        self.dofs_s = np.array(arm_dofs(m, list(arms.slave_joints)))
+        self.q_m = np.array([m.jnt_qposadr[jid(j)] for j in arms.master_joints])
+        self.q_s = np.array([m.jnt_qposadr[jid(j)] for j in arms.slave_joints])
+        self.signs = np.asarray(arms.master_signs, dtype=float)
+        act_of = {int(m.actuator_trnid[a, 0]): a for a in range(m.nu)}
+        self.act_m = np.array([act_of[jid(j)] for j in arms.master_joints])
+        self.act_s = np.array([act_of[jid(j)] for j in arms.slave_joints])
+        self.wall_geom = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "wall_plate")
+        self.wall_q = int(m.jnt_qposadr[jid("wall_slide")])
+        self.tip_m, self.tip_s = self._tip(arms.master_tip), self._tip(arms.slave_tip)
+        self.wall_normal = normal
+        self.damping_m = m.dof_damping[self.dofs_m].copy()
+        self.damping_s = m.dof_damping[self.dofs_s].copy()
+        q0 = np.asarray(params.q0 or arms.q0, dtype=float)
+        d.qpos[self.q_m] = self.signs * q0
+        d.qpos[self.q_s] = q0
+        self._bias = m.actuator_biasprm
+        self.set_impedance(+1.0, np.asarray(params.K_m or [0.0] * self.n),
+                           np.asarray(params.B_m or [0.0] * self.n))
+        self.set_impedance(-1.0, np.asarray(params.K_s or [0.0] * self.n),
+                           np.asarray(params.B_s or [0.0] * self.n))
+        mujoco.mj_forward(m, d)
+        self._M = np.zeros((m.nv, m.nv))
+        self._jac = np.zeros((3, m.nv))
+        self._ix_m = np.ix_(self.dofs_m, self.dofs_m)
+        self._ix_s = np.ix_(self.dofs_s, self.dofs_s)
+        # Fast reads: a slice where the dofs (qpos addresses) run in order, else the list.
+        self._dm, self._ds = _slice_or(self.dofs_m), _slice_or(self.dofs_s)
+        self._qm, self._qs = _slice_or(self.q_m), _slice_or(self.q_s)
+        self._mirrored = bool(np.any(self.signs != 1.0))
+        self._Mm = (self._dm, self._dm) if isinstance(self._dm, slice) else self._ix_m
+        self._Ms = (self._ds, self._ds) if isinstance(self._ds, slice) else self._ix_s
+        self._dense = not mujoco.mj_isSparse(m)
+        self._ss = np.outer(self.signs, self.signs)
+        self._zero_n, self._zero3 = np.zeros(self.n), np.zeros(3)
+        self._b2_m = self._bias[self.act_m, 2].copy()
+        self._b2_s = self._bias[self.act_s, 2].copy()
+
+    # -- MuJoCo's half of the control tick ------------------------------------------
+
+    def set_impedance(self, side: float, K: np.ndarray, B: np.ndarray) -> None:
+        """Each joint's impedance (N·m/rad, N·m·s/rad, arrays (n,)) in its motor's affine
+        bias; ``side`` +1 the master's, -1 the slave's."""
+        act = self.act_m if side > 0 else self.act_s
+        self._bias[act, 1] = -K
+        self._bias[act, 2] = -B
+        if side > 0:
+            self._b2_m = self._bias[act, 2].copy()
+        else:
+            self._b2_s = self._bias[act, 2].copy()
+
+    def begin(self) -> tuple[np.ndarray, ...]:
+        """The tick's start (``mj_step1``): ``(x_m, v_m, x_s, v_s, wall_x, M_m, M_s, h_m,
+        h_s)``, the joint coordinates and velocities (n,), the plate's displacement (m),
+        each arm's inertia matrix (n, n, the armature on its diagonal) and bias torques
+        (n,), the master's in its own coordinates."""
+        m, d = self.model, self.data
+        mujoco.mj_step1(m, d)
+        M = self._M
+        mujoco.mj_fullM(m, d, M)
+        q, v, h = d.qpos, d.qvel, d.qfrc_bias
+        qm, dm, qs, ds = self._qm, self._dm, self._qs, self._ds
+        M_m, M_s = M[self._Mm], M[self._Ms]  # the loop uses them within the tick
+        if self._mirrored:
+            s = self.signs
+            return (s * q[qm], s * v[dm], q[qs].copy(), v[ds].copy(), float(q[self.wall_q]),
+                    self._ss * M_m, M_s, s * h[dm], h[ds].copy())
+        return (q[qm].copy(), v[dm].copy(), q[qs].copy(), v[ds].copy(), float(q[self.wall_q]),
+                M_m, M_s, h[dm].copy(), h[ds].copy())
+
+    def operator_torque(self, force: np.ndarray) -> np.ndarray:
+        """Jᵀ f (n,, master coordinates): the joint torques of a force ``force`` (N, world)
+        at the master's tip, at the configuration ``begin`` read."""
+        body, point = self.tip_m
+        mujoco.mj_jac(self.model, self.data, self._jac, None, point(), body)
+        tau = self._jac[:, self._dm].T @ force
+        return self.signs * tau if self._mirrored else tau
+
+    def finish(self, c_m: np.ndarray, c_s: np.ndarray, f_h: np.ndarray,
+               v_m: np.ndarray, v_s: np.ndarray) -> tuple[np.ndarray, ...]:
+        """Hold the motors' ctrl ``c_m``, ``c_s`` (master coordinates for the master) and
+        the operator's joint torques ``f_h`` over the tick's sub-steps; return ``(u_m,
+        u_s, f_e, f_wall)``: the torques the motors applied (their means, each step's
+        bias damping at its new velocity), the wall's contact torque on the slave
+        (Jᵀ f, positive opposing +q as in eq. (2)), and the force (N, world) the slave
+        pushes the wall with; ``v_m``, ``v_s``: the velocities ``begin`` read."""
+        m, d = self.model, self.data
+        mirrored, s = self._mirrored, self.signs
+        d.ctrl[self.act_m] = s * c_m if mirrored else c_m
+        d.ctrl[self.act_s] = c_s
+        d.qfrc_applied[self._dm] = s * f_h if mirrored else f_h
+        v0_m = s * v_m if mirrored else v_m
+        b2_m, b2_s, dm, ds = self._b2_m, self._b2_s, self._dm, self._ds
+        am, as_ = self.act_m, self.act_s
+        sub = self.params.substeps
+        mujoco.mj_step2(m, d)
+        qvel, force = d.qvel, d.actuator_force
+        v1_m, v1_s = qvel[dm].copy(), qvel[ds].copy()
+        u_m = force[am] + b2_m * (v1_m - v0_m)
+        u_s = force[as_] + b2_s * (v1_s - v_s)
+        f_e, f_wall = self._wall_contact()
+        if sub > 1:  # sums from the first step's values; the means over the steps
+            for _ in range(sub - 1):
+                v0_m, v0_s = v1_m, v1_s
+                mujoco.mj_step(m, d)
+                v1_m, v1_s = qvel[dm].copy(), qvel[ds].copy()
+                u_m = u_m + (force[am] + b2_m * (v1_m - v0_m))
+                u_s = u_s + (force[as_] + b2_s * (v1_s - v0_s))
+                f_e_j, f_wall_j = self._wall_contact()
+                f_e, f_wall = f_e + f_e_j, f_wall + f_wall_j
+            u_m, u_s, f_e, f_wall = u_m / sub, u_s / sub, f_e / sub, f_wall / sub
+        return (s * u_m if mirrored else u_m), u_s, f_e, f_wall
+
+    def velocities(self) -> tuple[np.ndarray, np.ndarray]:
+        """The joints' velocities now (after ``finish``: the step's end), master's in its
+        coordinates."""
+        v = self.data.qvel
+        return (self.signs * v[self._dm] if self._mirrored else v[self._dm].copy()), \
+            v[self._ds].copy()
+
+    def _wall_contact(self) -> tuple[np.ndarray, np.ndarray]:
+        """The plate's contacts over the step just taken: the wall's torque on the slave,
+        f_e (n,, positive opposing +q: -Jᵀ f, the contact rows of ``qfrc_constraint``),
+        and the total force the slave exerts on the plate (N, world; each contact's
+        force in its frame, the elliptic cone's rows ``mj_contactForce`` reads)."""
+        d = self.data
+        if not d.ncon:
+            return self._zero_n, self._zero3
+        if not self._dense:  # a sparse constraint Jacobian: each contact's Jᵀ f
+            m = self.model
+            tau = contact_torque(m, d, self.wall_geom, list(self.dofs_s))
+            return -tau, self._plate_force()
+        con = d.contact
+        geom = con.geom
+        hit = np.flatnonzero((geom[:, 0] == self.wall_geom) | (geom[:, 1] == self.wall_geom))
+        if not hit.size:
+            return self._zero_n, self._zero3
+        J = d.efc_J.reshape(d.nefc, self.model.nv)
+        tau = np.zeros(self.n)
+        f = np.zeros(3)
+        adr, dim, frame = con.efc_address, con.dim, con.frame
+        force = d.efc_force
+        for i in hit:
+            a = adr[i]
+            if a < 0:  # excluded or beyond the margin: no constraint rows
+                continue
+            rows = slice(a, a + dim[i])
+            fc = force[rows]
+            tau += J[rows, self._ds].T @ fc
+            k = min(int(dim[i]), 3)
+            f_world = frame[i].reshape(3, 3)[:k].T @ fc[:k]  # on geom2
+            f += f_world if geom[i, 1] == self.wall_geom else -f_world
+        return -tau, f
+
+    def _plate_force(self) -> np.ndarray:
+        """The total force on the plate from its contacts (N, world), ``mj_contactForce``."""
+        m, d = self.model, self.data
+        f, wrench = np.zeros(3), np.zeros(6)
+        for i in range(d.ncon):
+            con = d.contact[i]
+            if self.wall_geom not in (con.geom1, con.geom2):
+                continue
+            mujoco.mj_contactForce(m, d, i, wrench)
+            f_world = con.frame.reshape(3, 3).T @ wrench[:3]  # geom1's force on geom2
+            f += f_world if con.geom2 == self.wall_geom else -f_world
+        return f
+
+    def tips(self, out_m: np.ndarray | None = None, out_s: np.ndarray | None = None
+             ) -> tuple[np.ndarray, np.ndarray]:
+        """World positions of the master's and slave's tips (the last ``begin``'s pose),
+        copied (into ``out_m``, ``out_s`` when given)."""
+        if out_m is None or out_s is None:
+            return self.tip_m[1]().copy(), self.tip_s[1]().copy()
+        out_m[:] = self.tip_m[1]()
+        out_s[:] = self.tip_s[1]()
+        return out_m, out_s
+
+    def _tip(self, name: str):
+        """``(body id, the tip's world position now)`` of a site, or else a body's origin."""
+        m, d = self.model, self.data
+        site = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, name)
+        if site >= 0:
+            return int(m.site_bodyid[site]), lambda: d.site_xpos[site]
+        body = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, name)
+        return body, lambda: d.xpos[body]
+
+    # -- the linearisation's numbers (``jointed_analysis``) ------------------------
+
+    def operating_point(self, x_m: np.ndarray, x_s: np.ndarray, wall_x: float,
+                        f_tip_h: np.ndarray, f_tip_e: np.ndarray | None) -> OperatingPoint:
+        """Each arm's inertia, the contact's normal Jacobian and the geometric stiffness
+        of the forces held (the operator's ``f_tip_h`` at the master's tip, the slave's
+        ``f_tip_e`` on the wall, None: no contact) with the arms at rest at ``x_m``,
+        ``x_s`` (master coordinates for the master) and the plate at ``wall_x``.
+
+        The contact is the plate's contacts' force-weighted mean point; a held force's
+        joint torque Jᵀ(q) f is differentiated by central differences (``_DQ``) with
+        its point fixed in its link."""
+        m, d = self.model, self.data
+        s = self.signs
+        d.qpos[self.q_m] = s * x_m
+        d.qpos[self.q_s] = x_s
+        d.qpos[self.wall_q] = wall_x
+        d.qvel[:] = 0.0
+        mujoco.mj_forward(m, d)
+        M = np.zeros((m.nv, m.nv))
+        mujoco.mj_fullM(m, d, M)
+        M_m = s[:, None] * M[self._ix_m] * s[None, :]
+        body_m, point_m = self.tip_m
+        local_m = d.xmat[body_m].reshape(3, 3).T @ (point_m() - d.xpos[body_m])
+        K_gm = self._geometric_stiffness(body_m, local_m, np.asarray(f_tip_h), self.q_m,
+                                         self.dofs_m, s)
+        J_n = K_gs = None
+        contact = self._contact_point() if f_tip_e is not None else None
+        if contact is not None:
+            point, body = contact
+            local = d.xmat[body].reshape(3, 3).T @ (point - d.xpos[body])
+            J_n = self.wall_normal @ self._point_jacobian(body, local, self.dofs_s)
+            # f_e = -Jᵀ F with F = -f_tip_e the wall's force on the slave: K_gs = ∂f_e/∂q.
+            K_gs = self._geometric_stiffness(body, local, -np.asarray(f_tip_e), self.q_s,
+                                             self.dofs_s, np.ones(self.n))
+        return OperatingPoint(M_m=M_m, M_s=M[self._ix_s].copy(), J_n=J_n, K_gm=K_gm,
+                              K_gs=K_gs)
+
+    def _contact_point(self) -> tuple[np.ndarray, int] | None:
+        """The force-weighted mean of the plate's contact points and the slave's body there."""
+        m, d = self.model, self.data
+        points, weights, body = [], [], -1
+        wrench = np.zeros(6)
+        for i in range(d.ncon):
+            con = d.contact[i]
+            if self.wall_geom not in (con.geom1, con.geom2):
+                continue
+            mujoco.mj_contactForce(m, d, i, wrench)
+            other = con.geom1 if con.geom2 == self.wall_geom else con.geom2
+            points.append(con.pos.copy())
+            weights.append(abs(wrench[0]) + 1e-300)
+            body = int(m.geom_bodyid[other])
+        if not points:
+            return None
+        w = np.asarray(weights)
+        return (np.asarray(points) * w[:, None]).sum(axis=0) / w.sum(), body
+
+    def _point_jacobian(self, body: int, local: np.ndarray, dofs: np.ndarray) -> np.ndarray:
+        """The translational Jacobian (3, n) of the point fixed at ``local`` in ``body``."""
+        m, d = self.model, self.data
+        jac = np.zeros((3, m.nv))
+        point = d.xpos[body] + d.xmat[body].reshape(3, 3) @ local
+        mujoco.mj_jac(m, d, jac, None, point, body)
+        return jac[:, dofs]
+
+    def _geometric_stiffness(self, body: int, local: np.ndarray, force: np.ndarray,
+                             qadr: np.ndarray, dofs: np.ndarray, signs: np.ndarray
+                             ) -> np.ndarray:
+        """-∂(Jᵀ f)/∂q̃ in the arm's coordinates q̃ = signs q: the force held, the point
+        fixed in its link."""
+        m, d = self.model, self.data
+        n = len(dofs)
+        K = np.zeros((n, n))
+        q0 = d.qpos.copy()
+        for j in range(n):
+            cols = []
+            for h in (+_DQ, -_DQ):
+                d.qpos[:] = q0
+                d.qpos[qadr[j]] += signs[j] * h
+                mujoco.mj_kinematics(m, d)
+                mujoco.mj_comPos(m, d)
+                cols.append(signs * (self._point_jacobian(body, local, dofs).T @ force))
+            K[:, j] = -(cols[0] - cols[1]) / (2 * _DQ)
+        d.qpos[:] = q0
+        mujoco.mj_forward(m, d)
+        return K
+
+    @staticmethod
+    def capture_warnings():
+        """As ``Plant.capture_warnings``."""
+        from mj_teleop.plant.engine import Plant
+
+        return Plant.capture_warnings()

@@ -1,0 +1,245 @@
+"""One closed-loop run of arms with many joints (issue 19): Fig. 1 per joint.
+
+The tick is ``simulate``'s five steps, on vectors (one entry a paired joint):
+
+1. ``ArmPlant.begin``: the joints' x_k, v_k, the arms' inertia M(q_k) and bias
+   torques h(q_k, q̇_k) (gravity, Coriolis, centrifugal: ``qfrc_bias``);
+2. each side sends one packet holding every joint's (``JointwiseController``);
+   the channel (any network model of ``[channel]``) delivers what has arrived;
+3. each joint's law gives its impedance command; the motor gets
+   ``K x_ref + B v_ref + τ_ff`` plus h_k when ``arms.compensate`` (so joint i is
+   eqs. (1)-(2) with its nominal m_i, c_i), K and B in its bias (implicit);
+4. the operator's force at the master's tip (the ``[human]`` profile, N, along
+   ``arms.push``) as the joint torques Jᵀ f; MuJoCo steps (``ArmPlant.finish``);
+5. the momentum observers (``observer.MomentumObserver``: for one joint of
+   constant inertia, eqs. (5)-(7) exactly) and the laws advance; the tick is kept.
+
+Logged per joint (shape (ticks, n)): the columns of ``trajectory.JOINT_COLUMNS``,
+with u_m, u_s the law's torques (the compensation is ``h_m``, ``h_s``), f_h the
+operator's Jᵀ f, f_e the wall's contact torque Jᵀ f (``mj_contactForce`` at each
+contact point), and the Cartesian ``ARM_COLUMNS``: both tips and the forces at
+them.  A run stops at the first non-finite or out-of-bound value, or a MuJoCo
+warning, as the one-joint loop does.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from collections.abc import Callable
+
+import numpy as np
+
+from mj_teleop.channel import make_channel
+from mj_teleop.controllers import specs
+from mj_teleop.controllers.base import MASTER, SLAVE
+from mj_teleop.controllers.jointwise import make_jointwise
+from mj_teleop.controllers.vector import VECTOR_KINDS, make_vector
+from mj_teleop.errors import ArgumentError, DivergenceError
+from mj_teleop.interrupts import raise_if_pending
+from mj_teleop.observer import MomentumObserver
+from mj_teleop.operator import hand_commands
+from mj_teleop.plant import CTRL_LIMIT
+from mj_teleop.plant.jointed import ArmPlant
+from mj_teleop.scene import LIMITS, Scene, blocks, to_toml
+from mj_teleop.trajectory import ARM_COLUMNS, COLUMNS, JOINT_COLUMNS, Trajectory
+
+__all__ = ["jointed_controllers", "run_jointed"]
+
+_CHUNK = 1000  # ticks between progress calls and signal checks
+_BOUNDS = {"x": LIMITS["x"], "v": LIMITS["v"], "u": LIMITS["torque"]}
+
+
+def jointed_controllers(scene: Scene, plant: ArmPlant, vector: bool = True) -> tuple:
+    """The scene's ``controller.kind`` on every paired joint: joint i's gains and its
+    nominal m_i (the diagonal of each arm's M at the start, or ``arms.m_nom``) and c_i
+    (the joint's damping); smc and pd as laws over arrays (``controllers.vector``)
+    unless ``vector`` is False, any other kind one scalar law a joint."""
+    x_m, v_m, x_s, v_s, _, M_m, M_s, _, _ = plant.begin()
+    params = blocks.joint_controller_params(
+        scene, (np.diag(M_m).copy(), np.diag(M_s).copy()), (plant.damping_m, plant.damping_s))
+    if vector and scene.controller.kind in VECTOR_KINDS:
+        return make_vector(scene.controller.kind, params)
+    return make_jointwise(specs()[scene.controller.kind].make, params)
+
+
+def run_jointed(scene: Scene, progress: Callable[[int, int], None] | None = None,
+                controllers: tuple | None = None) -> Trajectory:
+    """Simulate the scene's arms with many joints for ``scene.sim.duration`` seconds.
+
+    ``controllers``: optional (master, slave) laws over arrays (a
+    ``JointwiseController`` pair, ``controllers.vector``'s, a user's with their methods
+    and a ``Packet`` with x, v, f_hat), instead of the scene's kind on every joint.
+
+    Raises:
+      DivergenceError: with ``.trajectory`` holding the run up to the bad tick.
+    """
+    # Long: the five steps of the tick, on vectors, each a few lines; the log beside them.
+    plant = ArmPlant(blocks.arms_params(scene))
+    con_m, con_s = controllers if controllers is not None else jointed_controllers(scene, plant)
+    n, dt, every = scene.sim.n_steps, scene.sim.tick, scene.sim.log_every
+    force = hand_commands(blocks.operator_params(scene), np.arange(n) * dt, seed=scene.sim.seed)
+    push = np.asarray(plant.params.push, dtype=float)
+    push = push / np.linalg.norm(push)
+    c = scene.controller
+    obs_h = MomentumObserver(plant.damping_m, c.L_h, dt, side=MASTER)
+    obs_e = MomentumObserver(plant.damping_s, c.L_e, dt, side=SLAVE)
+    zero = np.zeros(plant.n)
+    compensate = plant.params.compensate
+    x_m, v_m, x_s, v_s, *_ = plant.begin()
+    link_s, link_m = make_channel(blocks.link_params(scene), con_m.initial_packet(x_m, v_m),
+                                  con_s.initial_packet(x_s, v_s))
+    fields = con_m.Packet._fields
+    ix, iv, i_f = fields.index("x"), fields.index("v"), fields.index("f_hat")
+    log = _Log(scene, plant.n, (link_s, link_m))
+    cols = log.cols
+    begin, finish, velocities, tips = plant.begin, plant.finish, plant.velocities, plant.tips
+    operator_torque, set_impedance = plant.operator_torque, plant.set_impedance
+    tx_s, tx_m = link_s.transmit, link_m.transmit
+    update_h, update_e = obs_h.update, obs_e.update
+    x_lim, v_lim, u_lim = _BOUNDS["x"], _BOUNDS["v"], _BOUNDS["u"]
+    gK_m = gB_m = gK_s = gB_s = None  # the gains now in the motors' biases
+    work, u_m, u_s = 0.0, zero, zero
+    x_pm, x_ps = x_m, x_s
+    with plant.capture_warnings() as warned:
+        for k in range(n):
+            # 1. The arms now, their inertia and bias torques.
+            x_m, v_m, x_s, v_s, wall_x, M_m, M_s, h_m, h_s = begin()
+            work += float(u_m @ (x_m - x_pm) + u_s @ (x_s - x_ps))
+            x_pm, x_ps = x_m, x_s
+            if not (abs(x_m).max() < x_lim and abs(x_s).max() < x_lim
+                    and abs(v_m).max() < v_lim and abs(v_s).max() < v_lim):
+                log.diverged(k, _first_bad({"x_m": x_m, "x_s": x_s}, x_lim)
+                             or _first_bad({"v_m": v_m, "v_s": v_s}, v_lim))
+            fh_hat, fe_hat = obs_h.f_hat, obs_e.f_hat
+            s_m, s_s = con_m.s, con_s.s
+            # 2. The channel: one packet a side holds every joint's.
+            rm = tx_s(con_m.send(x_m, v_m, fh_hat))
+            rs = tx_m(con_s.send(x_s, v_s, fe_hat))
+            # 3. Each joint's impedance command, plus the compensation.
+            K_m, B_m, xr_m, vr_m, ff_m = con_m.command(x_m, v_m, rs, fh_hat)
+            K_s, B_s, xr_s, vr_s, ff_s = con_s.command(x_s, v_s, rm, fe_hat)
+            if K_m is not gK_m or B_m is not gB_m:  # laws over arrays keep theirs
+                if gK_m is None or not (np.array_equal(gK_m, K_m)
+                                        and np.array_equal(gB_m, B_m)):
+                    set_impedance(MASTER, K_m, B_m)
+                gK_m, gB_m = K_m, B_m
+            if K_s is not gK_s or B_s is not gB_s:
+                if gK_s is None or not (np.array_equal(gK_s, K_s)
+                                        and np.array_equal(gB_s, B_s)):
+                    set_impedance(SLAVE, K_s, B_s)
+                gK_s, gB_s = K_s, B_s
+            g_m, g_s = (h_m, h_s) if compensate else (zero, zero)
+            c_m = K_m * xr_m + B_m * vr_m + ff_m + g_m
+            c_s = K_s * xr_s + B_s * vr_s + ff_s + g_s
+            if not (abs(c_m).max() < CTRL_LIMIT and abs(c_s).max() < CTRL_LIMIT):
+                log.diverged(k, _first_bad({"ctrl of the master's motors": c_m,
+                                            "ctrl of the slave's motors": c_s}, CTRL_LIMIT))
+            # 4. The operator's force at the master's tip; physics.
+            f_tip_h = force[k] * push
+            f_h = operator_torque(f_tip_h)
+            if k % every == 0:  # the tips where the tick starts, before the step moves them
+                r = k // every
+                tips(cols["tip_m"][r], cols["tip_s"][r])
+            ua_m, ua_s, f_e, f_tip_e = finish(c_m, c_s, f_h, v_m, v_s)
+            # 5. Observers (on the motors' whole torque) and laws (on the law's torque).
+            v_m1, v_s1 = velocities()
+            update_h(M_m, h_m, v_m, v_m1, ua_m)
+            update_e(M_s, h_s, v_s, v_s1, ua_s)
+            u_m, u_s = ua_m - g_m, ua_s - g_s
+            con_m.update(v_m1, u_m, fh_hat)
+            con_s.update(v_s1, u_s, fe_hat)
+            if not (abs(u_m).max() < u_lim and abs(u_s).max() < u_lim
+                    and abs(fh_hat).max() < u_lim and abs(fe_hat).max() < u_lim):
+                log.diverged(k, _first_bad({"u_m": u_m, "u_s": u_s, "f_h_hat": fh_hat,
+                                            "f_e_hat": fe_hat}, u_lim))
+            if k % every == 0:
+                cols["x_m"][r], cols["x_s"][r], cols["v_m"][r], cols["v_s"][r] = (
+                    x_m, x_s, v_m, v_s)
+                cols["x_m_T"][r], cols["x_s_T"][r] = rm[ix], rs[ix]
+                cols["v_m_T"][r], cols["v_s_T"][r] = rm[iv], rs[iv]
+                cols["f_h_hat_T"][r], cols["f_e_hat_T"][r] = rm[i_f], rs[i_f]
+                cols["u_m"][r], cols["u_s"][r], cols["f_h"][r], cols["f_e"][r] = (
+                    u_m, u_s, f_h, f_e)
+                cols["f_h_hat"][r], cols["f_e_hat"][r] = fh_hat, fe_hat
+                cols["s_m"][r], cols["s_s"][r] = s_m, s_s
+                cols["wall_x"][r], cols["channel_energy"][r] = wall_x, -work
+                cols["contact"][r] = f_e.any()
+                cols["f_tip_h"][r], cols["f_tip_e"][r] = f_tip_h, f_tip_e
+                cols["h_m"][r], cols["h_s"][r] = g_m, g_s
+                log.n = r + 1
+            if warned:
+                log.diverged_warning(warned[0], k + 1)
+            if (k + 1) % _CHUNK == 0 or k + 1 == n:
+                raise_if_pending()
+                if progress is not None:
+                    progress(k + 1, n)
+    return log.trajectory(complete=True, ticks=n)
+
+
+def _first_bad(values: dict[str, np.ndarray], bound: float) -> tuple[str, float]:
+    """The first entry that is not finite or not within ``bound``, named ``name[j]``."""
+    for name, v in values.items():
+        ok = np.isfinite(v) & (np.abs(v) < bound)
+        if not ok.all():
+            j = int(np.flatnonzero(~ok)[0])
+            return f"{name}[{j}]", float(v[j])
+    raise AssertionError("no bad value")  # pragma: no cover
+
+
+class _Log:
+    """The kept ticks in preallocated columns: per-joint ones (rows, n), Cartesian ones
+    (rows, 3); ``n`` rows written so far."""
+
+    def __init__(self, scene: Scene, n_joints: int, links: tuple):
+        self.scene, self.n_joints, self.links = scene, n_joints, links
+        self.every = scene.sim.log_every
+        rows = scene.sim.n_logged
+        self.cols: dict[str, np.ndarray] = {}
+        for name in (*COLUMNS[1:], *ARM_COLUMNS):
+            if name.startswith(("delay_", "fresh_")):
+                continue
+            if name == "contact":
+                self.cols[name] = np.zeros(rows, dtype=bool)
+            elif name in ("wall_x", "channel_energy"):
+                self.cols[name] = np.zeros(rows)
+            elif name in JOINT_COLUMNS or name in ("h_m", "h_s"):
+                self.cols[name] = np.zeros((rows, n_joints))
+            else:
+                self.cols[name] = np.zeros((rows, 3))
+        self.n = 0
+
+    def diverged(self, k: int, bad: tuple[str, float]) -> None:
+        """Stop at tick ``k``: keep the rows before it."""
+        self.n = min(self.n, -(-k // self.every))
+        raise DivergenceError(k * self.scene.sim.tick, bad[0], bad[1],
+                              self.trajectory(complete=False, ticks=k))
+
+    def diverged_warning(self, message: str, k_end: int) -> None:
+        """MuJoCo warned: stop at the tick it names."""
+        dt = self.scene.sim.tick
+        match = re.search(r"Time = ([0-9.eE+-]+)", message)
+        k = int(math.floor(float(match.group(1)) / dt + 1e-6)) if match else k_end
+        k = max(0, min(k, k_end))
+        self.n = min(self.n, -(-k // self.every))
+        raise DivergenceError(k * dt, f"MuJoCo warning: {message.strip()}", math.nan,
+                              self.trajectory(complete=False, ticks=k))
+
+    def trajectory(self, complete: bool, ticks: int) -> Trajectory:
+        """The rows so far as a ``Trajectory``, with the channel's columns and packets."""
+        from mj_teleop.simulate import channel_columns
+
+        n, dt = self.n, self.scene.sim.tick
+        cols = {"t": (np.arange(n) * self.every) * dt}
+        cols.update({name: col[:n].copy() for name, col in self.cols.items()})
+        chan, packets = channel_columns(self.links, ticks, self.every, dt)
+        cols.update({c: v[:n] for c, v in chan.items()})
+        return Trajectory(columns=cols, scene_toml=to_toml(self.scene), complete=complete,
+                          packets=packets)
+
+
+def check_arguments(env_torque, where: str) -> None:
+    """What the one-joint ``run`` takes that a jointed run does not."""
+    if env_torque is not None:
+        raise ArgumentError(f"{where}: env_torque applies to the single-link pair "
+                            "(arms.model = 'single'); a jointed run has no extra torque input")

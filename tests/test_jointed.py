@@ -1,0 +1,180 @@
+"""Arms with many joints in the loop (issue 19): the observers per joint against MuJoCo's
+contact torque, steady contact against its closed form, free motion with delay, every
+architecture per joint, one packet for all joints, and the scene's [arms] at the door."""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+import pytest
+from conftest import zoh_lowpass
+
+import mj_teleop as mt
+from mj_teleop.errors import SceneError
+from mj_teleop.plant.jointed import ArmPlant
+from mj_teleop.scene import blocks, to_toml
+
+SCENES = {"planar2": "planar2_wall", "openarm": "openarm_table"}
+
+
+def _scene(arms: str, *overrides: str) -> mt.Scene:
+    return mt.load_scene(SCENES[arms]).with_overrides(list(overrides))
+
+
+@pytest.fixture(scope="module")
+def pressed():
+    """Each shipped jointed scene run to its release (the operator still pushing)."""
+    return {arms: (s := _scene(arms, f"sim.duration={d}"), mt.run(s))
+            for arms, d in (("planar2", 5.0), ("openarm", 3.0))}
+
+
+@pytest.mark.parametrize("arms", ["planar2", "openarm"])
+def test_each_joints_estimates_are_the_low_pass_of_the_torques_mujoco_applied(pressed, arms):
+    # The momentum observer in the loop: on every joint, f_e_hat is L/(s+L) of the wall's
+    # Jᵀ f (mj_contactForce at each contact point) and f_h_hat of the operator's Jᵀ f,
+    # with gravity on and the inertia coupling the joints.
+    scene, traj = pressed[arms]
+    dt = scene.sim.tick
+    assert traj.joints == len(scene.arms.q0 or blocks.arms_params(scene).arms.q0)
+    assert traj.contact.any() and traj.f_h.any()
+    for est, true, L in ((traj.f_e_hat, traj.f_e, scene.controller.L_e),
+                         (traj.f_h_hat, traj.f_h, scene.controller.L_h)):
+        peak = np.abs(true).max()
+        err = np.abs(est - zoh_lowpass(true, L, dt)).max(axis=0)
+        # The issue's bound is 1 % of peak; measured: 1e-16 to 6e-16 of peak.
+        assert np.all(err <= 1e-12 * peak), (err, peak)
+    # Most joints feel the contact: it is the arm's, not one joint's.
+    assert (np.abs(traj.f_e).max(axis=0) > 0.01 * np.abs(traj.f_e).max()).sum() >= 2
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("kind", ["pd", "smc"])
+def test_steady_contact_balances_the_operators_push_through_the_coupling(kind):
+    # A constant push held on planar2 until the arms rest against the wall. The closed
+    # form at rest (v = 0, estimates converged, gravity compensated): the slave's law
+    # torques balance the wall's Jᵀ f (eq. (2): u_s = f_e), the master's balance the
+    # operator's Jᵀ f_h (eq. (1): u_m = -f_h), and the coupling passes the push across:
+    # for pd u_m = -u_s by (14)/(26) with equal gains; for smc the sliding variables decay
+    # to 0 in the boundary layer, so K (x_m - x_s) = (1 - θ) f̂ on both sides and again
+    # f_e = f_h.  The plate's spring holds the force the slave pushes it with: k x_wall.
+    scene = _scene("planar2", f"controller.kind=\"{kind}\"", "human.t_stop=-1.0",
+                   "sim.duration=12.0")
+    traj = mt.run(scene)
+    # Nearly at rest: a slow mode along the frictionless wall is still decaying (the
+    # velocity's envelope halves in about 3 s), and its damping torque c v is 1e-4 N·m.
+    end = traj.t > traj.t[-1] - 0.5
+    assert np.abs(traj.v_s[end]).max() < 5e-3 and np.abs(traj.v_m[end]).max() < 5e-3
+    f_e, f_h = traj.f_e[-1], traj.f_h[-1]
+    scale = np.abs(f_h).max()
+    assert scale > 1.0  # N·m: a real load on both joints
+    np.testing.assert_allclose(traj.u_s[-1], f_e, rtol=0, atol=0.02 * scale)
+    np.testing.assert_allclose(-traj.u_m[-1], f_h, rtol=0, atol=0.02 * scale)
+    np.testing.assert_allclose(f_e, f_h, rtol=0, atol=0.02 * scale)
+    normal = np.asarray(scene.arms.wall_normal) / np.linalg.norm(scene.arms.wall_normal)
+    spring = scene.wall.stiffness * traj.wall_x[-1]
+    assert abs(traj.f_tip_e[-1] @ normal - spring) <= 0.02 * spring, (traj.f_tip_e[-1], spring)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("kind", ["pd", "smc"])
+def test_free_motion_the_slave_follows_the_master_one_delay_behind(kind):
+    # No wall; the operator swings the master's tip back and forth (10 N at 0.2 Hz). Each of the
+    # slave's joints follows the master's joint delayed by T1, to a small fraction of the
+    # motion (measured: 0.10-0.55 % of each joint's swing, pd and smc).
+    scene = _scene("planar2", f"controller.kind=\"{kind}\"", "wall.enabled=false",
+                   'human.profile="sine"', "human.amplitude=10.0", "human.frequency=0.2",
+                   "sim.duration=8.0")
+    traj = mt.run(scene)
+    T = scene.T1_ticks
+    x_m, x_s = traj.x_m, traj.x_s
+    motion = (x_m.max(axis=0) - x_m.min(axis=0))
+    assert np.all(motion > 0.1), motion  # rad: both joints swing
+    lag = np.abs(x_s[T:] - x_m[:-T]).max(axis=0)
+    assert np.all(lag < 0.02 * motion), (lag, motion)
+    assert not traj.contact.any()
+
+
+@pytest.mark.parametrize("kind", ["smc", "pd", "four_channel", "wave", "tdpa"])
+def test_every_architecture_runs_per_joint_with_one_packet_for_all_joints(kind):
+    # Each per-port law runs on every joint; the channel carries one packet a tick
+    # holding every joint (a lost packet loses all joints at once).
+    scene = _scene("planar2", f"controller.kind=\"{kind}\"", "sim.duration=1.0",
+                   'channel.model="jitter"', "channel.jitter=0.01", "channel.loss=0.2")
+    traj = mt.run(scene)
+    n = scene.sim.n_steps
+    assert len(traj.packets["packet_send_m2s"]) == n
+    lost = traj.packets["packet_fate_m2s"] == 1
+    assert 0.1 < lost.mean() < 0.3
+    # What the slave holds at tick k is the master's state sent delay_m2s ago, every joint.
+    age = np.rint(traj.delay_m2s / scene.sim.tick).astype(int)
+    k = np.arange(n)
+    sent = k - age
+    ok = sent >= 0
+    np.testing.assert_array_equal(traj.x_m_T[ok], traj.x_m[sent[ok]])
+
+
+def test_the_leaders_coordinates_mirror_the_followers_pose():
+    # OpenArm's leader is the left arm: ArmModel.master_signs make equal coordinates
+    # mirror images across y = 0, every link (what a user pairing them expects).
+    plant = ArmPlant(blocks.arms_params(_scene("openarm")))
+    m, d = plant.model, plant.data
+    rng = np.random.default_rng(0)
+    q = rng.uniform(-0.3, 0.3, plant.n) + np.array([0, 0, 0, 1.0, 0, 0, 0])
+    d.qpos[plant.q_m] = plant.signs * q
+    d.qpos[plant.q_s] = q
+    mujoco.mj_forward(m, d)
+    for i in range(1, 7):
+        left = d.body(f"openarm_left_link{i}").xpos
+        right = d.body(f"openarm_right_link{i}").xpos
+        np.testing.assert_allclose(left, right * [1, -1, 1], atol=1e-3)
+
+
+def test_a_single_link_scene_writes_no_arms_section():
+    # The single-link pair is today's scene, file and bytes: [arms] is not written.
+    scene = mt.load_scene("contact_wall")
+    assert "[arms]" not in to_toml(scene)
+    assert "[arms]" in to_toml(_scene("planar2"))
+    assert mt.load_scene("planar2_wall").arms.model == "planar2"
+
+
+@pytest.mark.parametrize("overrides, match", [
+    (["arms.model=\"planar3\""], r"arms\.model = 'planar3': must be one of single, planar2, "
+                                 r"openarm; did you mean 'planar2'"),
+    (["arms.q0=[0.1, 0.2]"], r"arms\.q0 = \[0\.1, 0\.2\]: applies to arms with many joints"),
+    (["arms.model=\"planar2\"", "arms.q0=[0.1]"],
+     r"arms\.q0 = \[0\.1\]: must be 2 values, one for each joint of planar2 "
+     r"\(slave_shoulder, slave_elbow\)"),
+    (["arms.model=\"planar2\"", "arms.K_s=[1.0, -2.0]"], r"arms\.K_s = .*from 0 to"),
+    (["arms.model=\"planar2\"", "arms.push=[0.0, 0.0, 0.0]"], r"arms\.push .*non-zero"),
+    (["arms.model=\"planar2\"", "arms.wall_normal=[1.0, 0.0]"],
+     r"arms\.wall_normal = \[1\.0, 0\.0\]: must be \[x, y, z\]"),
+    (["arms.model=\"planar2\"", "arms.wall_friction=-1.0"], r"arms\.wall_friction"),
+    (["arms.model=\"planar2\"", 'human.kind="impedance"', "human.K_h=1.0"],
+     r"human\.kind = 'impedance': must be 'force' with arms with many joints"),
+])
+def test_arms_keys_are_checked_at_load_naming_the_field(overrides, match):
+    with pytest.raises(SceneError, match=match) as info:
+        mt.load_scene("contact_wall").with_overrides(overrides)
+    assert "contact_wall.toml" in str(info.value)
+
+
+def test_a_jointed_run_refuses_the_single_link_extra_torque():
+    scene = _scene("planar2", "sim.duration=0.01", "human.t_start=0.0")
+    with pytest.raises(mt.errors.ArgumentError, match="env_torque applies to the single-link"):
+        mt.run(scene, env_torque=np.zeros(scene.sim.n_steps))
+
+
+@pytest.mark.parametrize("arms, kind", [("planar2", "smc"), ("planar2", "pd"),
+                                        ("openarm", "smc")])
+def test_the_laws_over_arrays_are_the_scalar_laws_joint_by_joint(arms, kind):
+    # controllers.vector's smc and pd (what run uses) against one scalar law a joint
+    # (controllers.jointwise over smc.py, pd.py): identical arrays, every column.
+    from mj_teleop.simulate_jointed import jointed_controllers, run_jointed
+
+    scene = _scene(arms, f'controller.kind="{kind}"', "sim.duration=3.0", "human.t_start=0.0")
+    fast = mt.run(scene)
+    plain = run_jointed(scene, controllers=jointed_controllers(
+        scene, ArmPlant(blocks.arms_params(scene)), vector=False))
+    assert fast.contact.any()
+    for name, col in fast.columns.items():
+        np.testing.assert_array_equal(col, plain.columns[name], err_msg=name)
