@@ -121,6 +121,18 @@ def excerpt(value: Any, limit: int = 60) -> str:
     return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
+def refuse_jointed(scene: Any, what: str, why: str, instead: str) -> None:
+    """Refuse a scene of arms with many joints (``arms.model`` other than ``single``) for
+    ``what`` (a command, a flag), which takes the single-link pair only (``why``): a
+    ``SceneError`` naming the scene file, the field, its value, what is accepted and
+    ``instead`` (what does take the scene).  A single-link scene (or None) passes."""
+    arms = getattr(scene, "arms", None)
+    if arms is None or not arms.jointed:
+        return
+    raise SceneError(f"{scene.path or scene.name}: arms.model = {excerpt(arms.model)}: {what} "
+                     f"supports arms.model = 'single' only ({why}); {instead}")
+
+
 def row_excerpt(row: list[str], limit: int = 40) -> str:
     """A CSV row as it was written, made printable and cut at ``limit`` characters."""
     text = "".join(c if c.isprintable() else "?" for c in ",".join(row))

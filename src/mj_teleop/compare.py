@@ -23,6 +23,10 @@ The table's columns (``metrics.py`` defines each):
 
 A run that diverges is a row with ``status = "diverged"`` and its metrics over
 the ticks before the divergence.
+
+A scene of arms with many joints (``arms.model``) runs each kind on every joint;
+its columns are the same metrics over the norm across the joints (``metrics.py``,
+"Arms with many joints"), and its figure draws a line a joint.
 """
 
 from __future__ import annotations
@@ -166,8 +170,9 @@ class Comparison:
                 for a, b in spans:
                     ax.axvspan(a, b, color=CONTACT_RGBA, lw=0)
                 for col, label in lines:
-                    td, yd = decimate_minmax(t, cols[col], 400)
-                    ax.plot(td, yd, lw=0.9, label=label)
+                    for y, text in _joint_lines(cols[col], label):
+                        td, yd = decimate_minmax(t, y, 400)
+                        ax.plot(td, yd, lw=0.9, label=text)
                 ax.grid(True, lw=0.4, alpha=0.5)
                 ax.tick_params(labelsize=7)
                 if j == 0:
@@ -200,6 +205,14 @@ class Comparison:
             atomic_write_bytes(path, png_bytes(self.figure(label)))
             written.append(path)
         return written
+
+
+def _joint_lines(y: Any, label: str) -> list[tuple[Any, str]]:
+    """A column as the figure's lines: itself, or for arms with many joints one line a
+    joint, labelled ``<label> j<i>``."""
+    if y.ndim == 1:
+        return [(y, label)]
+    return [(y[:, i], f"{label} j{i}") for i in range(y.shape[1])]
 
 
 def _fmt(v: Any) -> str:

@@ -271,7 +271,15 @@ def identify(scene: Scene, model: str | None = None, w_min: float = 0.05, w_max:
       w_min, w_max: band (rad/s). n_lines: about how many lines.
       periods: analysed periods (segments) after one settling period.
       amplitude: torque per line (N·m).
+
+    Raises:
+      SceneError: a scene of arms with many joints (``arms.model`` other than
+        ``single``): the experiments drive the single-link pair's joints.
     """
+    from mj_teleop._text import refuse_jointed
+
+    refuse_jointed(scene, "identify", "its experiments drive the single-link pair",
+                   "mj_teleop.run runs it")
     dt = scene.sim.tick
     period, k = multisine_lines(w_min, w_max, n_lines, dt, scene.sim.tick_key)
     check_size(scene, period, periods, len(k))

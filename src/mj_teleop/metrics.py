@@ -94,6 +94,43 @@ approximation of the work of a torque that varies between them.)
 ``channel_energy_generated`` is the largest deficit.  Source: the passivity
 observer of Hannaford & Ryu (2002), E_obs(k) = Σ f v Δt over both ports.
 
+Arms with many joints (``arms.model`` other than ``single``; the per-joint columns
+are (ticks, n), ``trajectory.JOINT_COLUMNS``).  Each port's work is summed over
+its joints (E_k above with u·Δx the dot product over the joints).  The metrics
+of the single-link pair that generalise keep their names, each taken over the
+Euclidean norm across the joints, |e_k| = sqrt(Σ_i e_k,i²), so they reduce to
+the single-link definitions for n = 1 and a comparison or a sweep reads them
+alike:
+
+    pos_err_rms_free, pos_err_rms_contact, f_h_est_err_rms, f_e_est_err_rms,
+    force_reflection_err_rms      sqrt(mean_k |e_k|²) over the same ticks, e.g.
+                                  e = x_m - x_s (rad), e = f_h - f_e (N·m)
+    contact_fraction              as above
+    f_e_peak                      max_k |f_e,k| (N·m)
+
+Then joint by joint, i = 0 .. n-1 in the model's order (``arms.model``'s joints):
+
+    pos_err_rms_j<i>              rms(x_m,i - x_s,i) over the run (rad)
+    pos_err_final_j<i>            the last tick's x_m,i - x_s,i (rad)
+    f_h_est_err_rms_j<i>, f_e_est_err_rms_j<i>   rms(f_h,i - f̂_h,i), rms(f_e,i - f̂_e,i)
+    f_e_peak_j<i>                 max |f_e,i| (N·m)
+    x_s_max_j<i>                  max x_s,i (rad)
+    f_h_final_j<i>, f_e_final_j<i>   the last tick's f_h,i, f_e,i (N·m)
+
+and at the tips (N, world frame; ``f_tip_e`` is the slave's contact force on the
+wall, ``f_tip_h`` the operator's force at the master's tip):
+
+    f_tip_e_peak, f_tip_e_final   max and last |f_tip_e| (N)
+    f_tip_h_peak, f_tip_h_final   max and last |f_tip_h| (N)
+
+The tips' distance is not a metric: the two arms stand on different bases.
+``x_s_max``, ``pos_err_final``, ``f_h_final`` and ``f_e_final`` are per joint
+only.  ``contact_growth_rate_j<i>`` is joint i's rate (as above, on x_s,i);
+``contact_growth_rate`` is the largest of them (the least damped joint: a mode
+of the coupled arms grows at one rate in every joint it moves), and
+``contact_settles`` is true when every joint's oscillation decays.  The channel
+metrics and the energy are as above.
+
 Pure numpy.
 """
 
@@ -116,10 +153,13 @@ def _rms(x: np.ndarray) -> float | None:
 
 
 def compute(traj: Trajectory) -> dict[str, float | bool | None]:
-    """The metrics of a run (see the module docstring for definitions)."""
+    """The metrics of a run (see the module docstring for definitions; a run of arms
+    with many joints has the keys of "Arms with many joints" there)."""
+    jointed = traj["x_m"].ndim == 2  # (ticks, n): arms with many joints
     out: dict[str, float | bool | None] = {
-        k: (v + 0.0 if v is not None else None) for k, v in _compute(traj).items()}
-    out.update(_settling(traj))
+        k: (v + 0.0 if v is not None else None)
+        for k, v in (_compute_joints(traj) if jointed else _compute(traj)).items()}
+    out.update(_settling_joints(traj) if jointed else _settling(traj))
     out.update(_energy(traj))
     out.update(channel_metrics(traj))
     return out
@@ -139,14 +179,23 @@ def channel_energy_from_rows(traj: Trajectory) -> np.ndarray:
     x_m, x_s = traj["x_m"], traj["x_s"]
     if len(x_m) == 0:
         return np.zeros(0)
-    work = traj["u_m"][:-1] * np.diff(x_m) + traj["u_s"][:-1] * np.diff(x_s)
+    if x_m.ndim == 2:  # arms with many joints: each port's work is the sum over its joints
+        work = (np.sum(traj["u_m"][:-1] * np.diff(x_m, axis=0), axis=1)
+                + np.sum(traj["u_s"][:-1] * np.diff(x_s, axis=0), axis=1))
+    else:
+        work = traj["u_m"][:-1] * np.diff(x_m) + traj["u_s"][:-1] * np.diff(x_s)
     return np.concatenate(([0.0], -np.cumsum(work)))
 
 
 def channel_energy_scale(traj: Trajectory) -> float:
-    """Σ |work| at both ports (J): the scale a margin near 0 is judged against."""
+    """Σ |work| at both ports (J): the scale a margin near 0 is judged against (with many
+    joints, each tick's work at a port is summed over its joints first)."""
     if len(traj) < 2:
         return 0.0
+    if traj["x_m"].ndim == 2:
+        return float(sum(np.sum(np.abs(np.sum(traj[u][:-1] * np.diff(traj[x], axis=0),
+                                              axis=1)))
+                         for u, x in (("u_m", "x_m"), ("u_s", "x_s"))))
     return float(np.sum(np.abs(traj["u_m"][:-1] * np.diff(traj["x_m"])))
                  + np.sum(np.abs(traj["u_s"][:-1] * np.diff(traj["x_s"]))))
 
@@ -178,6 +227,46 @@ def _compute(traj: Trajectory) -> dict[str, float | None]:
         "f_h_final": float(traj["f_h"][-1]) if n else None,
         "f_e_final": float(traj["f_e"][-1]) if n else None,
     }
+
+
+def _norm_rms(x: np.ndarray) -> float | None:
+    """rms over the ticks of the Euclidean norm over the joints: sqrt(mean_k |x_k|²)."""
+    return float(np.sqrt(np.mean(np.sum(np.square(x), axis=1)))) if len(x) else None
+
+
+def _compute_joints(traj: Trajectory) -> dict[str, float | None]:
+    """The metrics of a run of arms with many joints (module docstring, "Arms with many
+    joints"): the single-link pair's, over the norm across joints, then joint by joint,
+    then the forces at the tips."""
+    c = traj["contact"].astype(bool)
+    err = traj["x_m"] - traj["x_s"]
+    f_h, f_e = traj["f_h"], traj["f_e"]
+    e_h, e_e = f_h - traj["f_h_hat"], f_e - traj["f_e_hat"]
+    n = len(traj)
+    out: dict[str, float | None] = {
+        "pos_err_rms_free": _norm_rms(err[~c]),
+        "pos_err_rms_contact": _norm_rms(err[c]),
+        "f_h_est_err_rms": _norm_rms(e_h),
+        "f_e_est_err_rms": _norm_rms(e_e),
+        "force_reflection_err_rms": _norm_rms((f_h - f_e)[c]),
+        "contact_fraction": float(np.mean(c)) if n else 0.0,
+        "f_e_peak": float(np.max(np.linalg.norm(f_e, axis=1))) if n else 0.0,
+    }
+    per_joint = (("pos_err_rms", lambda i: _rms(err[:, i])),
+                 ("pos_err_final", lambda i: float(err[-1, i]) if n else None),
+                 ("f_h_est_err_rms", lambda i: _rms(e_h[:, i])),
+                 ("f_e_est_err_rms", lambda i: _rms(e_e[:, i])),
+                 ("f_e_peak", lambda i: float(np.max(np.abs(f_e[:, i]))) if n else 0.0),
+                 ("x_s_max", lambda i: float(np.max(traj["x_s"][:, i])) if n else 0.0),
+                 ("f_h_final", lambda i: float(f_h[-1, i]) if n else None),
+                 ("f_e_final", lambda i: float(f_e[-1, i]) if n else None))
+    for key, value in per_joint:
+        out.update({f"{key}_j{i}": value(i) for i in range(err.shape[1])})
+    for col in ("f_tip_e", "f_tip_h"):
+        size = np.linalg.norm(traj[col], axis=1) if col in traj.columns else np.zeros(0)
+        out[f"{col}_peak"] = float(np.max(size)) if len(size) else None
+        out[f"{col}_final"] = float(size[-1]) if len(size) else None
+    return out
 
 
 def summary_table(metrics: dict[str, float | None]) -> str:
@@ -259,6 +348,28 @@ def _settling(traj: Trajectory) -> dict[str, float | bool | None]:
     rate = oscillation_growth_rate(t[w], traj["x_s"][w])
     return {"contact_growth_rate": rate,
             "contact_settles": True if rate is None else bool(rate < 0)}
+
+
+def _settling_joints(traj: Trajectory) -> dict[str, float | bool | None]:
+    """``contact_growth_rate`` and ``contact_settles`` of a run of arms with many joints:
+    each joint's (``contact_growth_rate_j<i>``), and over the arm the fastest-growing
+    joint's rate, which settles when every joint does (module docstring)."""
+    joints = traj["x_s"].shape[1]
+    rates: list[float | None] = [None] * joints
+    n = len(traj)
+    in_contact = False
+    if n >= 3:
+        t = traj["t"]
+        w = settled_window(t)
+        in_contact = bool(np.mean(traj["contact"][w].astype(bool)) >= 0.5)
+        if in_contact:
+            rates = [oscillation_growth_rate(t[w], traj["x_s"][w, i]) for i in range(joints)]
+    fitted = [r for r in rates if r is not None]
+    out: dict[str, float | bool | None] = {
+        "contact_growth_rate": max(fitted) if fitted else None,
+        "contact_settles": (all(r < 0 for r in fitted) if in_contact else None)}
+    out.update({f"contact_growth_rate_j{i}": r for i, r in enumerate(rates)})
+    return out
 
 
 #: The channel's directions, as the trajectory names them (master→slave, slave→master).

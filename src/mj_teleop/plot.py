@@ -9,6 +9,15 @@ panel each, sharing the time axis, with the contact interval(s) shaded:
     (c) f̂_h against f_h                            the master observer, eqs. (5)-(7)
     (d) f̂_e against f_e                            the slave observer
 
+A run of arms with many joints (``traj.joints`` > 1: the per-joint columns are
+(ticks, n)) has the same four panels with one line per joint, the colour
+naming the joint (``JOINT_COLOURS``, "joint i" in the figure's legend) and the
+line style the signal (each panel's legend), and a fifth panel:
+
+    (e) |f_tip_h| and |f_tip_e|                    the forces at the tips (N): the
+                                                   operator's at the master's, the
+                                                   wall's on the slave
+
 ``plot_run`` draws on a ``matplotlib.figure.Figure`` (its own, or the
 caller's) through the Agg canvas: no pyplot, no global backend switch
 (STYLE.md §14).  ``write_plot`` writes the PNG atomically, with the PNG's
@@ -33,8 +42,8 @@ from mj_teleop.files import atomic_write_bytes
 from mj_teleop.scene import Scene
 from mj_teleop.trajectory import Trajectory
 
-__all__ = ["CONTACT_RGBA", "contact_spans", "decimate_minmax", "DPI", "PANELS", "PLOT_NAME",
-           "plot_run", "rgb_array", "write_plot"]
+__all__ = ["CONTACT_RGBA", "contact_spans", "decimate_minmax", "DPI", "JOINT_COLOURS",
+           "JOINT_PANELS", "PANELS", "PLOT_NAME", "plot_run", "rgb_array", "write_plot"]
 
 #: Size and resolution of ``plot.png``: 7.5 x 9 in at 120 dpi is 900 x 1080 pixels.
 FIGSIZE = (7.5, 9.0)
@@ -58,6 +67,30 @@ PANELS: tuple[tuple[str, str, tuple[tuple[str, str, str, str], ...]], ...] = (
     ("environment force estimation", "torque (N·m)", (
         ("f_e", r"$f_e$", SLAVE, "-"), ("f_e_hat", r"$\hat f_e$", "black", "--"))),
 )
+
+#: A run of arms with many joints: the figure's size (one panel more) and each joint's
+#: colour (joint i: ``JOINT_COLOURS[i % len]``; the signal is the line style).
+JOINT_FIGSIZE = (7.5, 10.8)
+JOINT_COLOURS = ("#1b9e77", "#7570b3", "#d95f02", "#e7298a", "#66a61e", "#e6ab02",
+                 "#a6761d", "#666666")
+#: Its panels: ``PANELS`` with a style for each signal, then the forces at the tips
+#: (columns of |·| over the three axes, ``TIP_COLUMNS``).
+JOINT_PANELS: tuple[tuple[str, str, tuple[tuple[str, str, str, str], ...]], ...] = (
+    ("position tracking", "angle (rad)", (
+        ("x_m", r"$x_m$", "0.2", "-"), ("x_s", r"$x_s$", "0.2", "--"),
+        ("x_m_T", r"$x_m^T$", "0.2", ":"), ("x_s_T", r"$x_s^T$", "0.2", "-."))),
+    ("force reflection", "torque (N·m)", (
+        ("f_h", r"$f_h$", "0.2", "-"), ("f_e", r"$f_e$", "0.2", "--"))),
+    ("human force estimation", "torque (N·m)", (
+        ("f_h", r"$f_h$", "0.2", "-"), ("f_h_hat", r"$\hat f_h$", "0.2", ":"))),
+    ("environment force estimation", "torque (N·m)", (
+        ("f_e", r"$f_e$", "0.2", "--"), ("f_e_hat", r"$\hat f_e$", "0.2", ":"))),
+    ("forces at the tips", "force (N)", (
+        ("f_tip_h", r"$|f_{tip,h}|$ (operator, master)", MASTER, "-"),
+        ("f_tip_e", r"$|f_{tip,e}|$ (wall, slave)", SLAVE, "-"))),
+)
+#: The Cartesian columns a panel of ``JOINT_PANELS`` draws as their magnitude.
+TIP_COLUMNS = ("f_tip_h", "f_tip_e")
 
 
 def decimate_minmax(t: np.ndarray, y: np.ndarray, bins: int) -> tuple[np.ndarray, np.ndarray]:
@@ -108,7 +141,8 @@ def _title(scene: Scene, name: str | None = None) -> str:
 
 def plot_run(traj: Trajectory, scene: Scene, fig: Any = None, *, ncols: int = 1,
              fontsize: float = 9.0, title: bool = True, name: str | None = None) -> Any:
-    """Draw the four panels of a run on ``fig`` (a new ``Figure`` if None) and return it.
+    """Draw the four panels of a run on ``fig`` (a new ``Figure`` if None) and return it;
+    a run of arms with many joints: a line a joint, and the tips' forces (module docstring).
 
     Args:
       traj: the run.
@@ -126,50 +160,36 @@ def plot_run(traj: Trajectory, scene: Scene, fig: Any = None, *, ncols: int = 1,
     """
     from matplotlib.figure import Figure
 
+    joints = traj["x_m"].shape[1] if traj["x_m"].ndim == 2 else 0  # 0: the single-link pair
+    panels = _panels(traj, joints)
     if fig is None:
-        fig = Figure(figsize=FIGSIZE, dpi=DPI)
+        fig = Figure(figsize=JOINT_FIGSIZE if joints else FIGSIZE, dpi=DPI)
     fig.clear()
-    nrows = -(-len(PANELS) // ncols)
+    nrows = -(-len(panels) // ncols)
     axes = np.atleast_1d(fig.subplots(nrows, ncols, sharex=True, squeeze=False)).ravel()
+    for ax in axes[len(panels):]:  # a grid with a slot to spare
+        ax.remove()
+    axes = axes[:len(panels)]
     t = traj["t"]
     width_px = fig.get_figwidth() * fig.dpi / ncols
     bins = max(16, int(width_px))
     spans = contact_spans(t, traj["contact"]) if len(t) else []
+    series = {col: _series(traj, col, joints) for _, _, lines in panels for col, *_ in lines}
     # A panel whose lines are flat to within MIN_SPAN of the run's scale for that unit (f_e and
     # its estimate in free motion: 0 and 1e-17 noise) is drawn flat, not blown up to the noise.
     scale: dict[str, float] = {}
-    for _, unit, lines in PANELS:
+    for _, unit, lines in panels:
         for col, *_ in lines:
-            peak = float(np.max(np.abs(traj[col]))) if len(t) else 0.0
-            scale[unit] = max(scale.get(unit, 0.0), peak)
-    for ax, (panel, ylabel, lines) in zip(axes, PANELS, strict=True):
-        for a, b in spans:
-            ax.axvspan(a, b, color=CONTACT_RGBA, lw=0)
-        lo, hi = math.inf, -math.inf
-        for col, label, colour, style in lines:
-            td, yd = decimate_minmax(t, traj[col], bins)
-            ax.plot(td, yd, style, color=colour, lw=1.0, label=label)
-            if len(yd):
-                lo, hi = min(lo, float(yd.min())), max(hi, float(yd.max()))
-        floor = MIN_SPAN * (scale[ylabel] or 1.0)
-        if hi - lo < floor:
-            mid = 0.5 * (lo + hi) if hi >= lo else 0.0
-            ax.set_ylim(mid - floor, mid + floor)
-        ax.ticklabel_format(axis="y", useOffset=False)
-        # A text, not set_title: a title re-measures the axes' ticks to keep clear of them.
-        ax.text(0.0, 1.0 + 0.25 * fontsize / 72 / (fig.get_figheight() / nrows), panel,
-                transform=ax.transAxes, fontsize=fontsize, ha="left", va="bottom")
-        ax.set_ylabel(ylabel, fontsize=fontsize)
-        ax.tick_params(labelsize=fontsize * 0.9)
-        ax.grid(True, lw=0.4, alpha=0.5)
-        ax.legend(fontsize=fontsize * 0.85, loc="lower right", bbox_to_anchor=(1.0, 1.0),
-                  ncols=len(lines), frameon=False, handlelength=1.6, columnspacing=1.0,
-                  borderaxespad=0.0, borderpad=0.1)
-        ax.margins(x=0)
+            for _, y in series[col]:
+                peak = float(np.max(np.abs(y))) if len(t) else 0.0
+                scale[unit] = max(scale.get(unit, 0.0), peak)
+    for ax, panel in zip(axes, panels, strict=True):
+        _draw_panel(ax, panel, t, series, spans, bins, scale, fontsize, nrows)
     if len(t) > 1:
         axes[0].set_xlim(float(t[0]), float(t[-1]))
     for ax in axes[-ncols:]:
         ax.set_xlabel("t (s)", fontsize=fontsize)
+        ax.xaxis.set_tick_params(labelbottom=True)
     if spans:
         axes[-1].annotate("shaded: in contact", xy=(1.0, 0.0), xycoords="axes fraction",
                           xytext=(0, -2.6 * fontsize), textcoords="offset points",
@@ -178,17 +198,94 @@ def plot_run(traj: Trajectory, scene: Scene, fig: Any = None, *, ncols: int = 1,
     if title:
         fig.suptitle(_title(scene, name), fontsize=fontsize * 1.1,
                      y=1.0 - 0.35 * fontsize / 72 / fig.get_figheight(), va="top")
-    _fixed_layout(fig, fontsize, ncols, title)
+    if joints:
+        _joint_legend(fig, joints, fontsize, title)
+    _fixed_layout(fig, fontsize, ncols, title, len(panels), joints > 0)
     return fig
 
 
-def _fixed_layout(fig: Any, fontsize: float, ncols: int, title: bool) -> None:
-    """Margins from the font size, in inches (a layout engine costs more than the drawing)."""
+def _panels(traj: Trajectory, joints: int) -> tuple:
+    """``PANELS``, or for arms with many joints ``JOINT_PANELS`` (without the tips' panel
+    when the trajectory has no tip forces)."""
+    if not joints:
+        return PANELS
+    if all(c in traj.columns for c in TIP_COLUMNS):
+        return JOINT_PANELS
+    return JOINT_PANELS[:-1]
+
+
+def _series(traj: Trajectory, col: str, joints: int) -> list[tuple[int | None, np.ndarray]]:
+    """What one line spec of a panel draws: ``[(None, column)]`` for the single-link pair or
+    a Cartesian column's magnitude, ``[(i, joint i's column), ...]`` for one a joint."""
+    if col in TIP_COLUMNS:
+        return [(None, np.linalg.norm(traj[col], axis=1))]
+    if not joints:
+        return [(None, traj[col])]
+    return [(i, traj[col][:, i]) for i in range(joints)]
+
+
+def _draw_panel(ax: Any, panel: tuple, t: np.ndarray, series: dict, spans: list,
+                bins: int, scale: dict[str, float], fontsize: float, nrows: int) -> None:
+    """One panel: the contact shading, the lines (decimated), the limits, text and legend."""
+    title, ylabel, lines = panel
+    fig = ax.figure
+    for a, b in spans:
+        ax.axvspan(a, b, color=CONTACT_RGBA, lw=0)
+    lo, hi = math.inf, -math.inf
+    handles = []
+    for col, label, colour, style in lines:
+        for joint, y in series[col]:
+            td, yd = decimate_minmax(t, y, bins)
+            if joint is None:
+                ax.plot(td, yd, style, color=colour, lw=1.0, label=label)
+            else:
+                ax.plot(td, yd, style, color=JOINT_COLOURS[joint % len(JOINT_COLOURS)], lw=1.0)
+            if len(yd):
+                lo, hi = min(lo, float(yd.min())), max(hi, float(yd.max()))
+        if series[col][0][0] is not None:  # one line a joint: the legend shows the style
+            from matplotlib.lines import Line2D
+
+            handles.append(Line2D([], [], linestyle=style, color=colour, lw=1.0, label=label))
+    floor = MIN_SPAN * (scale[ylabel] or 1.0)
+    if hi - lo < floor:
+        mid = 0.5 * (lo + hi) if hi >= lo else 0.0
+        ax.set_ylim(mid - floor, mid + floor)
+    ax.ticklabel_format(axis="y", useOffset=False)
+    # A text, not set_title: a title re-measures the axes' ticks to keep clear of them.
+    ax.text(0.0, 1.0 + 0.25 * fontsize / 72 / (fig.get_figheight() / nrows), title,
+            transform=ax.transAxes, fontsize=fontsize, ha="left", va="bottom")
+    ax.set_ylabel(ylabel, fontsize=fontsize)
+    ax.tick_params(labelsize=fontsize * 0.9)
+    ax.grid(True, lw=0.4, alpha=0.5)
+    ax.legend(**({"handles": handles} if handles else {}),
+              fontsize=fontsize * 0.85, loc="lower right", bbox_to_anchor=(1.0, 1.0),
+              ncols=len(lines), frameon=False, handlelength=1.6, columnspacing=1.0,
+              borderaxespad=0.0, borderpad=0.1)
+    ax.margins(x=0)
+
+
+def _joint_legend(fig: Any, joints: int, fontsize: float, title: bool) -> None:
+    """The joints' colours, "joint 0", "joint 1", ..., under the title."""
+    from matplotlib.lines import Line2D
+
+    em = fontsize / 72.0 / fig.get_figheight()
+    handles = [Line2D([], [], color=JOINT_COLOURS[i % len(JOINT_COLOURS)], lw=2.0,
+                      label=f"joint {i}") for i in range(joints)]
+    fig.legend(handles=handles, loc="upper center", ncols=joints, frameon=False,
+               fontsize=fontsize * 0.9, bbox_to_anchor=(0.5, 1.0 - (2.0 if title else 0.3) * em),
+               handlelength=1.6, columnspacing=1.2, borderaxespad=0.0, borderpad=0.1)
+
+
+def _fixed_layout(fig: Any, fontsize: float, ncols: int, title: bool,
+                  panels: int = len(PANELS), joint_legend: bool = False) -> None:
+    """Margins from the font size, in inches (a layout engine costs more than the drawing);
+    ``joint_legend``: room for the joints' legend under the title."""
     w, h = fig.get_figwidth(), fig.get_figheight()
     em = fontsize / 72.0
+    top = (4.0 if title else 2.4) + (2.0 if joint_legend else 0.0)
     fig.subplots_adjust(left=5.6 * em / w, right=1.0 - 1.2 * em / w,
-                        bottom=3.6 * em / h, top=1.0 - (4.0 if title else 2.4) * em / h,
-                        hspace=3.4 * em / (h / (-(-len(PANELS) // ncols))),
+                        bottom=3.6 * em / h, top=1.0 - top * em / h,
+                        hspace=3.4 * em / (h / (-(-panels // ncols))),
                         wspace=(7.0 * em / (w / ncols)) if ncols > 1 else 0.2)
 
 

@@ -33,6 +33,7 @@ from pathlib import Path
 
 import numpy as np
 
+from mj_teleop._text import refuse_jointed
 from mj_teleop.files import atomic_output
 from mj_teleop.scene import Scene
 from mj_teleop.trajectory import COLUMNS, Trajectory
@@ -86,9 +87,15 @@ def write_rrd(traj: Trajectory, scene: Scene, path: str | Path,
       traj: the run.
       scene: the scene that made it (for the model's geometry and the caption).
       video: an MP4 of the same run (``render.write_video``) to embed, or None.
+
+    Raises:
+      SceneError: a scene of arms with many joints (the recording's world is the
+        single-link pair).
     """
     import rerun as rr
 
+    refuse_jointed(scene, "write_rrd", "its world draws the single-link pair",
+                   "plot.write_plot draws the run")
     path = Path(path)
     with atomic_output(path, suffix=".rrd") as tmp:
         rec = rr.RecordingStream("mj_teleop", recording_id=f"{scene.name}",

@@ -37,6 +37,7 @@ from typing import Any
 
 import numpy as np
 
+from mj_teleop._text import refuse_jointed
 from mj_teleop.analysis import (
     LINEAR_MODELS,
     SceneAnalysis,
@@ -130,6 +131,9 @@ def analyze_main(args: argparse.Namespace) -> int:
     from mj_teleop.runfolder import OutputFolder, write_status
 
     scene = load_scene(args.scene, args.overrides)
+    refuse_jointed(scene, "`mj-teleop analyze`",
+                   "its linear model, section 4, is the single-link pair's",
+                   "`mj-teleop run` runs it")
     folder = OutputFolder(output_dir(args, scene.name, "-analyze"), "analyze")
     model = args.model or next(iter(get_spec(scene.controller.kind).linear_models),
                                scene.controller.kind)

@@ -6,6 +6,7 @@ import argparse
 import math
 from typing import Any
 
+from mj_teleop._text import refuse_jointed
 from mj_teleop.analysis import LINEAR_MODELS
 from mj_teleop.errors import SceneError, renamed_parameters
 from mj_teleop.identify import check_size, identify, multisine_lines
@@ -48,6 +49,9 @@ def identify_main(args: argparse.Namespace) -> int:
     if not (math.isfinite(args.amplitude) and args.amplitude > 0):
         raise SceneError(f"--amplitude = {args.amplitude}: must be finite and > 0 N*m")
     scene = load_scene(args.scene, args.overrides)
+    refuse_jointed(scene, "`mj-teleop identify`",
+                   "its experiments and its linear model are the single-link pair's",
+                   "`mj-teleop run` runs it")
     with renamed_parameters(FLAGS):  # validate first
         period, k = multisine_lines(args.w_min, args.w_max, args.lines, scene.sim.tick)
         check_size(scene, period, args.periods, len(k))

@@ -15,6 +15,7 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
+from mj_teleop._text import refuse_jointed
 from mj_teleop.errors import SceneError
 
 __all__ = ["add_render_parser", "add_run_arguments", "DEFAULT", "plan", "write"]
@@ -77,15 +78,23 @@ class Plan:
         return write(self, traj, scene, folder)
 
 
-def plan(args: argparse.Namespace, out: Path, scene=None) -> Plan:
+def plan(args: argparse.Namespace, out: Path, scene=None, command: str = "run") -> Plan:
     """Resolve and check the output flags against folder ``out`` (which may not exist yet).
+
+    ``command``: the subcommand the flags were given to, for messages.
 
     Raises:
       SceneError: unwritable path, unknown camera, size above the offscreen
-        buffer or odd, fps <= 0.  RenderError: no working GL backend.
+        buffer or odd, fps <= 0, a video or recording of a scene of arms with many
+        joints.  RenderError: no working GL backend.
     """
     video = _resolve(args.video, out, VIDEO_NAME, "--video")
     rrd = _resolve(args.rrd, out, RRD_NAME, "--rrd")
+    flags = [f for f, v in (("--video", video), ("--rrd", rrd)) if v is not None]
+    if flags:
+        refuse_jointed(scene, f"`mj-teleop {command} {' '.join(flags)}`",
+                       "the video and the recording draw the single-link pair",
+                       "`mj-teleop run` without " + " and ".join(flags) + " runs it")
     if video is not None and rrd is not None and video.resolve() == rrd.resolve():
         raise SceneError(f"--video and --rrd are the same file: {video}")
     p = Plan(video, rrd, args.width, args.height, args.fps, args.camera,
@@ -189,9 +198,12 @@ def _cmd_render(args: argparse.Namespace) -> int:
 
     run_dir: Path = args.run_dir
     scene, traj = runfolder.load_run(run_dir)
+    refuse_jointed(scene, "`mj-teleop render`",
+                   "the video and the recording draw the single-link pair",
+                   "`mj-teleop plot RUN_DIR` draws its plot")
     if args.video is None and args.rrd is None:
         args.video = args.rrd = DEFAULT
-    p = plan(args, run_dir, scene)
+    p = plan(args, run_dir, scene, "render")
     if not traj.complete:
         print(f"mj-teleop: note: {run_dir / runfolder.TRAJECTORY} is a diverged run; "
               "rendering the part that was kept", file=sys.stderr)

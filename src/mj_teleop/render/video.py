@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from mj_teleop._text import refuse_jointed
 from mj_teleop.files import atomic_output
 from mj_teleop.render.frames import FrameRenderer
 from mj_teleop.render.playback import fps_fraction, frame_times
@@ -38,10 +39,13 @@ def write_video(traj: Trajectory, scene: Scene, path: str | Path,
     Rendering (this thread, plus Mesa's) and encoding (a worker thread, libx264's
     own threads) overlap through a short queue of frame copies.
 
-    Returns the path.  Raises ``RenderError`` if GL is unavailable.
+    Returns the path.  Raises ``RenderError`` if GL is unavailable, ``SceneError`` for
+    a scene of arms with many joints (the frames draw the single-link pair).
     """
     import av
 
+    refuse_jointed(scene, "write_video", "its frames draw the single-link pair",
+                   "plot.write_plot draws the run")
     path = Path(path)
     if len(traj) > 1:
         check_fps(settings.fps, float(traj.t[1] - traj.t[0]))

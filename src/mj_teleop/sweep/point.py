@@ -28,6 +28,7 @@ __all__ = [
     "metric_names",
     "point_row",
     "run_point",
+    "scene_joints",
     "write_point_run",
 ]
 
@@ -36,13 +37,31 @@ STATUSES = ("ok", "diverged", "error")
 INFO_COLUMNS = ("status", "error", "diverged_at", "wall_time", "hash")
 
 
-def metric_names() -> list[str]:
-    """The keys of ``metrics.json``, in order (a row of a failed point has them empty)."""
-    from mj_teleop import metrics
-    from mj_teleop.trajectory import COLUMNS, Trajectory
+def metric_names(joints: Sequence[int] = (1,)) -> list[str]:
+    """The keys of ``metrics.json``, in order (a row of a failed point has them empty).
 
-    cols = {c: np.zeros(3) for c in COLUMNS}
-    return list(metrics.compute(Trajectory(columns=cols)))
+    ``joints``: the points' numbers of paired joints (``scene_joints``); with arms of
+    many joints the keys are those of each, in order, each key once.
+    """
+    from mj_teleop import metrics
+    from mj_teleop.trajectory import ARM_COLUMNS, COLUMNS, JOINT_COLUMNS, Trajectory
+
+    names: dict[str, None] = {}
+    for n in joints:
+        cols = {c: np.zeros((3, n) if n > 1 and c in JOINT_COLUMNS else 3) for c in COLUMNS}
+        if n > 1:
+            cols.update({c: np.zeros((3, n if c in ("h_m", "h_s") else 3)) for c in ARM_COLUMNS})
+        names.update(dict.fromkeys(metrics.compute(Trajectory(columns=cols))))
+    return list(names)
+
+
+def scene_joints(scene: Scene) -> int:
+    """The scene's paired joints: 1 for the single-link pair, n for ``arms.model``'s arms."""
+    if not scene.arms.jointed:
+        return 1
+    from mj_teleop.plant.params import ARM_MODELS
+
+    return ARM_MODELS[scene.arms.model].n
 
 
 def run_point(scene: Scene, keep_trajectory: bool = False) -> dict[str, Any]:

@@ -29,7 +29,14 @@ from mj_teleop.scene import Scene
 from mj_teleop.sweep.executors import InProcessExecutor
 from mj_teleop.sweep.folder import check_sweep_folder
 from mj_teleop.sweep.grid import Axis, Point, axes_from_grid, expand
-from mj_teleop.sweep.point import INFO_COLUMNS, metric_names, point_row, run_point, write_point_run
+from mj_teleop.sweep.point import (
+    INFO_COLUMNS,
+    metric_names,
+    point_row,
+    run_point,
+    scene_joints,
+    write_point_run,
+)
 from mj_teleop.sweep.result import SweepResult
 from mj_teleop.sweep.table import csv_text, read_finished, write_tables
 
@@ -64,7 +71,7 @@ def sweep(scene: Scene, grid: Mapping[str, Any] | Sequence[Axis], *,
     _check_arguments(scene, executor, progress, write_every)
     axes = axes_from_grid(grid, zip)
     points = expand(scene, axes)  # validates every point before anything runs
-    names = metric_names()
+    names = metric_names(list(dict.fromkeys(scene_joints(p.scene) for p in points)))
     columns = ("point", *[k for a in axes for k in a.keys], *names, *INFO_COLUMNS)
     out_dir = Path(out) if out is not None else None
     if keep_runs and out_dir is None:

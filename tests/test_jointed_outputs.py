@@ -1,0 +1,332 @@
+"""What a run of arms with many joints (``[arms] model = "planar2"``) writes and exports:
+``mj-teleop run``'s folder, the trajectory's round trip and its xarray/pandas views, the
+per-joint metrics recomputed from the columns with numpy, the plot's lines, ``sweep``
+and ``compare`` on such a scene, and the commands that refuse it (exit 2, nothing
+written).
+
+One CLI run (1 s) is shared.  The plate is moved to 0.36 m (the shipped 0.46 m is met
+after 3.3 s) and the push starts at once, so the slave is in contact for most of it
+and the contact metrics are numbers, not nulls.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import json
+import math
+
+import numpy as np
+import pytest
+from conftest import SCENES_DIR
+
+from mj_teleop import metrics
+from mj_teleop.cli import main
+from mj_teleop.errors import SceneError
+from mj_teleop.scene import load_scene
+from mj_teleop.trajectory import ARM_COLUMNS, COLUMNS, JOINT_COLUMNS, UNITS, Trajectory
+
+SCENE = str(SCENES_DIR / "planar2_wall.toml")
+JOINTS = 2  # planar2: shoulder, elbow
+SHORT = ["sim.duration=1.0", "arms.wall_position=[0.36, 0.0, 0.1]", "human.t_start=0.0"]
+CARTESIAN = ("tip_m", "tip_s", "f_tip_h", "f_tip_e")
+
+
+def run_cli(argv: list[str]) -> tuple[int, str, str]:
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        code = main(argv)
+    return code, out.getvalue(), err.getvalue()
+
+
+def overrides(items: list[str]) -> list[str]:
+    return [a for s in items for a in ("--set", s)]
+
+
+@pytest.fixture(scope="module")
+def jointed_run(tmp_path_factory):
+    """``mj-teleop run planar2_wall`` for 1 s: (exit code, folder, stdout, stderr)."""
+    out = tmp_path_factory.mktemp("jointed") / "run"
+    code, stdout, stderr = run_cli(["run", SCENE, "--out", str(out), "-q", *overrides(SHORT)])
+    return code, out, stdout, stderr
+
+
+@pytest.fixture(scope="module")
+def traj(jointed_run) -> Trajectory:
+    code, out, _, stderr = jointed_run
+    assert code == 0, stderr
+    return Trajectory.load(out / "trajectory.npz")
+
+
+def test_run_writes_the_trajectory_the_metrics_and_the_plot(jointed_run):
+    code, out, stdout, stderr = jointed_run
+    assert code == 0, stderr
+    assert sorted(p.name for p in out.iterdir()) == ["metrics.json", "plot.png", "scene.toml",
+                                                    "status.json", "trajectory.npz"]
+    status = json.loads((out / "status.json").read_text(encoding="utf-8"))
+    assert status["status"] == "ok" and status["command"] == "run"
+    png = (out / "plot.png").read_bytes()
+    assert png[:8] == b"\x89PNG\r\n\x1a\n"
+    width, height = int.from_bytes(png[16:20], "big"), int.from_bytes(png[20:24], "big")
+    assert (width, height) == (900, 1296)  # 7.5 x 10.8 in at 120 dpi: five panels
+    assert "pos_err_rms_j1" in stdout and "f_tip_e_peak" in stdout
+    assert load_scene(out / "scene.toml").arms.model == "planar2"
+
+
+def test_the_npz_holds_the_two_dimensional_columns_and_load_round_trips_them(jointed_run,
+                                                                             traj, tmp_path):
+    _, out, _, _ = jointed_run
+    n = 1000
+    assert len(traj) == n and traj.joints == JOINTS and traj.complete
+    with np.load(out / "trajectory.npz", allow_pickle=False) as z:  # an independent reader
+        for c in (*COLUMNS, *ARM_COLUMNS):
+            want = ((n, JOINTS) if c in JOINT_COLUMNS or c in ("h_m", "h_s")
+                    else (n, 3) if c in CARTESIAN else (n,))
+            assert z[c].shape == want, c
+            assert traj[c].dtype == z[c].dtype
+            np.testing.assert_array_equal(traj[c], z[c], err_msg=c)
+    again = traj.save(tmp_path / "again.npz")
+    assert again.read_bytes() == (out / "trajectory.npz").read_bytes()
+    back = Trajectory.load(again)
+    for c in (*COLUMNS, *ARM_COLUMNS):
+        np.testing.assert_array_equal(back[c], traj[c], err_msg=c)
+
+
+def test_the_slave_meets_the_wall_in_the_shared_run(traj):
+    assert 0.5 < np.mean(traj.contact) < 1.0
+    assert np.linalg.norm(traj.f_tip_e, axis=1).max() > 1.0  # N
+    # The operator's force is the ramp along arms.push = +x: 5 N after 0.5 s.
+    np.testing.assert_allclose(traj.f_tip_h[-1], [5.0, 0.0, 0.0], rtol=0, atol=1e-12)
+
+
+def rms(x: np.ndarray) -> float:
+    return math.sqrt(sum(float(v) ** 2 for v in x) / len(x))
+
+
+def test_per_joint_metrics_are_the_columns_recomputed(jointed_run, traj):
+    _, out, _, _ = jointed_run
+    m = json.loads((out / "metrics.json").read_text(encoding="utf-8"))
+    assert m == metrics.compute(traj)  # the file is compute's (JSON keeps a float exactly)
+    c = traj.contact
+    err = traj.x_m - traj.x_s
+    for i in range(JOINTS):
+        assert m[f"pos_err_rms_j{i}"] == pytest.approx(rms(err[:, i]), rel=1e-12)
+        assert m[f"pos_err_final_j{i}"] == err[-1, i]
+        assert m[f"f_h_est_err_rms_j{i}"] == pytest.approx(
+            rms(traj.f_h[:, i] - traj.f_h_hat[:, i]), rel=1e-12)
+        assert m[f"f_e_est_err_rms_j{i}"] == pytest.approx(
+            rms(traj.f_e[:, i] - traj.f_e_hat[:, i]), rel=1e-12)
+        assert m[f"f_e_peak_j{i}"] == max(abs(float(v)) for v in traj.f_e[:, i])
+        assert m[f"x_s_max_j{i}"] == max(float(v) for v in traj.x_s[:, i])
+        assert m[f"f_h_final_j{i}"] == traj.f_h[-1, i]
+        assert m[f"f_e_final_j{i}"] == traj.f_e[-1, i]
+    # Over the norm across the joints: sqrt(mean_k |e_k|^2) = sqrt(sum_i rms_i^2).
+    for key, e, mask in (("pos_err_rms_free", err, ~c), ("pos_err_rms_contact", err, c),
+                         ("f_e_est_err_rms", traj.f_e - traj.f_e_hat, np.ones_like(c)),
+                         ("force_reflection_err_rms", traj.f_h - traj.f_e, c)):
+        want = math.sqrt(sum(rms(e[mask, i]) ** 2 for i in range(JOINTS)))
+        assert m[key] == pytest.approx(want, rel=1e-12), key
+    assert m["contact_fraction"] == pytest.approx(np.count_nonzero(c) / len(c), rel=1e-15)
+    assert m["f_e_peak"] == pytest.approx(max(math.hypot(*row) for row in traj.f_e), rel=1e-15)
+    for col in ("f_tip_e", "f_tip_h"):
+        size = [math.sqrt(sum(float(v) ** 2 for v in row)) for row in traj[col]]
+        assert m[f"{col}_peak"] == pytest.approx(max(size), rel=1e-15)
+        assert m[f"{col}_final"] == pytest.approx(size[-1], rel=1e-15)
+    assert m["f_tip_h_final"] == pytest.approx(5.0, rel=1e-15)
+    # The channel energy: minus the work of the law's torques, summed over the joints.
+    work = sum(float(traj.u_m[k] @ (traj.x_m[k + 1] - traj.x_m[k])
+                     + traj.u_s[k] @ (traj.x_s[k + 1] - traj.x_s[k])) for k in range(len(c) - 1))
+    assert m["channel_energy_final"] == pytest.approx(-work, rel=1e-9)
+    assert metrics.channel_energy_from_rows(traj)[-1] == pytest.approx(-work, rel=1e-12)
+    rates = [m[f"contact_growth_rate_j{i}"] for i in range(JOINTS)]
+    fitted = [r for r in rates if r is not None]
+    assert m["contact_growth_rate"] == (max(fitted) if fitted else None)
+    assert m["contact_settles"] == all(r < 0 for r in fitted)
+    for gone in ("x_s_max", "pos_err_final", "f_h_final", "f_e_final"):  # per joint only
+        assert gone not in m
+
+
+def test_a_joint_column_of_its_own_gives_that_joints_single_link_numbers(traj):
+    # Joint 1 as a single-link trajectory: the per-joint metrics are its own metrics.
+    cols = {c: (traj[c][:, 1] if c in JOINT_COLUMNS else traj[c]) for c in COLUMNS}
+    single = metrics.compute(Trajectory(columns=cols))
+    jointed = metrics.compute(traj)
+    assert jointed["pos_err_final_j1"] == single["pos_err_final"]
+    assert jointed["f_e_peak_j1"] == single["f_e_peak"]
+    assert jointed["x_s_max_j1"] == single["x_s_max"]
+    assert jointed["f_e_est_err_rms_j1"] == single["f_e_est_err_rms"]
+    assert jointed["contact_growth_rate_j1"] == single["contact_growth_rate"]
+    assert jointed["contact_fraction"] == single["contact_fraction"]
+
+
+def test_the_summary_table_prints_every_jointed_metric_once(traj):
+    m = metrics.compute(traj)
+    lines = metrics.summary_table(m).splitlines()
+    assert [line.split()[0] for line in lines] == list(m)
+
+
+def test_to_xarray_puts_the_joint_columns_on_a_joint_dimension(traj):
+    pytest.importorskip("xarray")
+    ds = traj.to_xarray()
+    assert dict(ds.sizes) == {"t": len(traj), "joint": JOINTS, "axis": 3}
+    np.testing.assert_array_equal(ds["joint"].to_numpy(), np.arange(JOINTS))
+    assert list(ds["axis"].to_numpy()) == ["x", "y", "z"]
+    for c in (*COLUMNS[1:], *ARM_COLUMNS):
+        want = (("t", "joint") if c in JOINT_COLUMNS or c in ("h_m", "h_s")
+                else ("t", "axis") if c in CARTESIAN else ("t",))
+        assert ds[c].dims == want, c
+        np.testing.assert_array_equal(ds[c].to_numpy(), traj[c], err_msg=c)
+        assert ds[c].attrs["units"] == UNITS[c]
+    np.testing.assert_array_equal(ds["x_s"].sel(joint=1).to_numpy(), traj.x_s[:, 1])
+    np.testing.assert_array_equal(ds["f_tip_e"].sel(axis="z").to_numpy(), traj.f_tip_e[:, 2])
+
+
+def test_to_pandas_is_long_on_t_and_joint(traj):
+    pytest.importorskip("pandas")
+    df = traj.to_pandas()
+    assert list(df.index.names) == ["t", "joint"] and len(df) == JOINTS * len(traj)
+    for i in range(JOINTS):
+        one = df.xs(i, level="joint")
+        np.testing.assert_array_equal(one.index.to_numpy(), traj.t)
+        for c in (*JOINT_COLUMNS, "h_m", "h_s"):
+            np.testing.assert_array_equal(one[c].to_numpy(), traj[c][:, i], err_msg=c)
+        for c in ("wall_x", "contact", "channel_energy", "delay_m2s"):
+            np.testing.assert_array_equal(one[c].to_numpy(), traj[c], err_msg=c)
+        for c in CARTESIAN:
+            for a, axis in enumerate("xyz"):
+                np.testing.assert_array_equal(one[f"{c}_{axis}"].to_numpy(), traj[c][:, a])
+    assert df.attrs["units"]["f_tip_e_x"] == "N" and df.attrs["units"]["x_m"] == "rad"
+    assert df.attrs["scene_toml"] == traj.scene_toml
+
+
+def test_the_plot_draws_a_line_a_joint_and_the_tip_forces(jointed_run, traj):
+    from mj_teleop.plot import JOINT_COLOURS, decimate_minmax, plot_run
+
+    _, out, _, _ = jointed_run
+    fig = plot_run(traj, load_scene(out / "scene.toml"))
+    axes = fig.axes
+    assert len(axes) == 5
+    assert [len(ax.lines) for ax in axes] == [4 * JOINTS, 2 * JOINTS, 2 * JOINTS, 2 * JOINTS, 2]
+    bins = int(fig.get_figwidth() * fig.dpi)
+    for k, (col, i) in enumerate((c, i) for c in ("x_m", "x_s", "x_m_T", "x_s_T")
+                                 for i in range(JOINTS)):
+        line = axes[0].lines[k]
+        np.testing.assert_array_equal(line.get_ydata(), decimate_minmax(traj.t, traj[col][:, i],
+                                                                        bins)[1])
+        assert line.get_color() == JOINT_COLOURS[i]
+    f_tip_e = np.linalg.norm(traj.f_tip_e, axis=1)
+    assert axes[4].lines[1].get_ydata().max() == f_tip_e.max()
+    assert axes[4].get_ylabel() == "force (N)"
+    assert [t.get_text() for t in fig.legends[0].get_texts()] == ["joint 0", "joint 1"]
+
+
+def test_plot_redraws_a_jointed_run_folder(jointed_run, tmp_path):
+    _, out, _, _ = jointed_run
+    code, _, stderr = run_cli(["plot", str(out), "--out", str(tmp_path / "again.png")])
+    assert code == 0, stderr
+    assert (tmp_path / "again.png").read_bytes() == (out / "plot.png").read_bytes()
+
+
+def short_scene_args(seconds: float = 0.3) -> list[str]:
+    return overrides([f"sim.duration={seconds}", *SHORT[1:]])
+
+
+def test_sweep_runs_a_jointed_scene_and_tabulates_its_joint_metrics(tmp_path):
+    out = tmp_path / "sw"
+    code, _, stderr = run_cli(["sweep", SCENE, "--grid", "controller.K_m=20,40", "--jobs", "1",
+                               "--out", str(out), "-q", *short_scene_args()])
+    assert code == 0, stderr
+    import csv
+
+    with open(out / "sweep.csv", encoding="utf-8") as f:
+        rows = list(csv.DictReader(f))
+    assert [r["status"] for r in rows] == ["ok", "ok"]
+    for r, k in zip(rows, ("20", "40"), strict=True):
+        scene = load_scene(SCENE, ["sim.duration=0.3", *SHORT[1:], f"controller.K_m={k}"])
+        from mj_teleop import simulate
+
+        m = metrics.compute(simulate.run(scene))
+        for key in ("pos_err_rms_j0", "f_e_peak_j1", "f_tip_e_peak", "pos_err_rms_free"):
+            assert float(r[key]) == m[key], key
+
+
+def test_metric_names_of_mixed_points_hold_each_key_once():
+    from mj_teleop.sweep import metric_names
+
+    single, jointed = metric_names(), metric_names([JOINTS])
+    assert "pos_err_rms_j1" in jointed and "x_s_max" not in jointed
+    both = metric_names([1, JOINTS])
+    assert len(both) == len(set(both)) and set(both) == set(single) | set(jointed)
+
+
+def test_compare_runs_each_kind_on_every_joint(tmp_path):
+    out = tmp_path / "cmp"
+    code, stdout, stderr = run_cli(["compare", SCENE, "--kinds", "smc,pd", "--out", str(out),
+                                    *short_scene_args()])
+    assert code == 0, stderr
+    assert sorted(p.name for p in out.iterdir()) == ["compare.csv", "compare.md",
+                                                    "compare_planar2_wall.png", "status.json"]
+    from mj_teleop.compare import compare
+
+    result = compare([SCENE], ["smc", "pd"], ["sim.duration=0.3", *SHORT[1:]])
+    assert [r["status"] for r in result.rows] == ["ok", "ok"]
+    assert all(isinstance(r["pos_err_rms_free"], float) for r in result.rows)
+    fig = result.figure("planar2_wall")
+    assert len(fig.axes[0].lines) == 2 * JOINTS  # x_m, x_s: a line a joint
+    assert [ln.get_label() for ln in fig.axes[0].lines] == ["x_m j0", "x_m j1", "x_s j0",
+                                                            "x_s j1"]
+
+
+REFUSED = {
+    "analyze": ["analyze", SCENE],
+    "identify": ["identify", SCENE],
+    "run --video": ["run", SCENE, "--video", *overrides(SHORT)],
+    "run --rrd": ["run", SCENE, "--rrd", *overrides(SHORT)],
+    "run --video --rrd": ["run", SCENE, "--video", "--rrd", *overrides(SHORT)],
+}
+
+
+@pytest.mark.parametrize("name", list(REFUSED))
+def test_a_command_of_the_single_link_pair_refuses_a_jointed_scene(name, tmp_path):
+    out = tmp_path / "out"
+    code, stdout, stderr = run_cli([*REFUSED[name], "--out", str(out)])
+    assert code == 2
+    assert stderr.count("\n") == 1 and stdout == ""
+    assert stderr.startswith(f"mj-teleop: error: {SCENE}: arms.model = 'planar2': ")
+    assert "supports arms.model = 'single' only" in stderr and "`mj-teleop run`" in stderr
+    assert not out.exists() and list(tmp_path.iterdir()) == []  # nothing written, no temp
+
+
+def test_analyze_names_the_file_whose_model_was_set_on_the_command_line(tmp_path):
+    code, _, stderr = run_cli(["analyze", "contact_wall", "--set", "arms.model=planar2",
+                               "--out", str(tmp_path / "a")])
+    assert code == 2
+    assert "contact_wall.toml: arms.model = 'planar2': `mj-teleop analyze` supports" in stderr
+    assert not (tmp_path / "a").exists()
+
+
+@pytest.mark.parametrize("flags", [[], ["--video"], ["--rrd"]])
+def test_render_refuses_a_jointed_run_folder_and_leaves_it_as_it_was(jointed_run, flags):
+    _, out, _, _ = jointed_run
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+    code, _, stderr = run_cli(["render", str(out), *flags])
+    assert code == 2
+    assert stderr.count("\n") == 1
+    assert f"{out / 'scene.toml'}: arms.model = 'planar2': `mj-teleop render` supports " \
+           "arms.model = 'single' only" in stderr
+    assert "`mj-teleop plot RUN_DIR`" in stderr
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before
+
+
+def test_the_library_writers_of_the_single_link_pair_refuse_a_jointed_scene(traj, tmp_path):
+    from mj_teleop import identify, recording
+    from mj_teleop.render import write_video
+
+    scene = load_scene(SCENE, SHORT)
+    with pytest.raises(SceneError, match=r"arms\.model = 'planar2': write_video supports"):
+        write_video(traj, scene, tmp_path / "v.mp4")
+    with pytest.raises(SceneError, match=r"arms\.model = 'planar2': write_rrd supports"):
+        recording.write_rrd(traj, scene, tmp_path / "r.rrd")
+    with pytest.raises(SceneError, match=r"arms\.model = 'planar2': identify supports"):
+        identify.identify(scene)
+    assert list(tmp_path.iterdir()) == []
