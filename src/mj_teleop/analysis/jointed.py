@@ -1,0 +1,191 @@
+"""Section 4's own-loop roots for arms with many joints (issue 19): the 2n-joint loop,
+linearised at a configuration, as one quasi-polynomial.
+
+With the bias torques compensated (gravity, Coriolis: exact at rest), each arm
+about a configuration q* at rest is
+
+    M s V + D V = U + F_h - F_e,
+
+M the arm's inertia at q* (the armature on its diagonal), D its joint damping.
+The wall in contact adds, on the slave, the plate's impedance at the contact
+point along its normal, z_w(s) = m_p s + b + k/s (the plate's mass, damper and
+spring; the contact itself as stiff as the step), through the contact's normal
+Jacobian J_n (1 x n): F_e = J_nᵀ z_w J_n V_s.  A static force held while the
+arm moves (the operator's push f at the master's tip, the wall's at the contact
+point) turns with the arm: its joint torque Jᵀ(q) f varies as -K_g (q - q*), the
+geometric stiffness K_g (n x n, measured by the plant), which enters as K_g/s.
+The momentum observers see the true M, so F̂ = L/(s+L) of the external torque
+exactly (``observer.MomentumObserver``).
+
+Each joint i runs the scalar law of its kind with its own gains and nominal
+Ẑ_i = m̂_i s + ĉ_i, exactly as ``controllers.jointwise`` runs it:
+
+* ``pd`` (Fig. 7): U_m = C_m (e2 V_s - V_m), U_s = C_s (e1 V_m - V_s);
+* ``smc`` with the boundary layer linear (κ = K_sw/φ, the ``smc_boundary`` model):
+  eqs. (22), (26) for U, (16)-(17), (27) for the sliding variables S;
+
+with C = B + K/s and e1 = e^{-sT1}, e2 = e^{-sT2}.  The unknowns stack joint by
+joint; every row is cleared of its 1/s, so det A(s) is a quasi-polynomial in s
+with delays a T1 + b T2 (a, b ≤ n), fitted and checked by ``generic``'s
+``fit_quasi_polynomial`` and searched by ``roots.rightmost_roots``.  A root in
+the open right half-plane means the loop grows there; the rightmost root's real
+part is the rate at which its oscillation grows or decays.
+
+Pure numpy.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from mj_teleop.analysis.generic import fit_quasi_polynomial
+from mj_teleop.analysis.roots import QuasiPolynomial, _strip_s, rightmost_roots
+
+__all__ = ["JOINTED_KINDS", "JointedLoop", "jointed_quasi_polynomial", "jointed_roots"]
+
+#: The architectures whose n-joint loop this module writes.
+JOINTED_KINDS = ("pd", "smc")
+
+
+@dataclass(frozen=True)
+class JointedLoop:
+    """The numbers of the linearised n-joint loop (module docstring), SI units.
+
+    ``M_m``, ``M_s``, ``D_m``, ``D_s``, ``K_gm``, ``K_gs``: (n, n).  ``J_n``: (n,) the
+    contact's normal Jacobian, or None in free motion; ``wall``: the plate's (m_p, b,
+    k).  Gains per joint (n,): K, B each side, and for smc θ, κ = K_sw/φ, the nominal
+    m̂, ĉ, the observer gains L_h, L_e.  T1, T2: the delays (s).
+    """
+
+    kind: str
+    M_m: np.ndarray
+    M_s: np.ndarray
+    D_m: np.ndarray
+    D_s: np.ndarray
+    K_m: np.ndarray
+    B_m: np.ndarray
+    K_s: np.ndarray
+    B_s: np.ndarray
+    T1: float
+    T2: float
+    K_gm: np.ndarray | None = None
+    K_gs: np.ndarray | None = None
+    J_n: np.ndarray | None = None
+    wall: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    theta_m: float = 0.0
+    theta_s: float = 0.0
+    kappa_m: float = 0.0
+    kappa_s: float = 0.0
+    m_nom_m: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    m_nom_s: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    c_nom_m: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    c_nom_s: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    L_h: float = 1.0
+    L_e: float = 1.0
+
+    @property
+    def n(self) -> int:
+        """The paired joints."""
+        return self.M_s.shape[0]
+
+
+def _matrix(loop: JointedLoop):
+    """(s (N,), z1, z2) -> A (N, k n, k n): the loop's rows, each times s (module
+    docstring); unknowns [V_m, U_m, V_s, U_s] (pd) or with S_m, F̂_h, S_s, F̂_e (smc)."""
+    # Long: a system of rows, one block statement an equation, read against its number.
+    n = loop.n
+    eye = np.eye(n)
+    zero = np.zeros((n, n))
+    K_gm = loop.K_gm if loop.K_gm is not None else zero
+    K_gs = loop.K_gs if loop.K_gs is not None else zero
+    if loop.J_n is not None:
+        m_p, b, k = loop.wall
+        JJ = np.outer(loop.J_n, loop.J_n)
+    else:
+        m_p = b = k = 0.0
+        JJ = zero
+    smc = loop.kind == "smc"
+    blocks = 8 if smc else 4
+    VM, UM, VS, US, SM, FHH, SS, FEH = range(8)
+
+    def matrix(s: np.ndarray, z1, z2) -> np.ndarray:
+        s = np.asarray(s, dtype=complex)
+        N = s.size
+        z1 = np.broadcast_to(np.asarray(z1, dtype=complex), (N,))
+        z2 = np.broadcast_to(np.asarray(z2, dtype=complex), (N,))
+        S = s[:, None, None]
+        A = np.zeros((N, blocks * n, blocks * n), dtype=complex)
+
+        def put(row: int, col: int, value) -> None:
+            A[:, row * n:(row + 1) * n, col * n:(col + 1) * n] += value
+
+        # s x (1): (M s + D + K_g/s) V_m - U_m = 0 (the push held: F_h's variation -K_gm q)
+        put(VM, VM, loop.M_m * S**2 + loop.D_m * S + K_gm)
+        put(VM, UM, -eye * S)
+        # s x (2): (M s + D + K_g/s) V_s - U_s + F_e = 0, F_e = J_nᵀ z_w J_n V_s
+        put(VS, VS, loop.M_s * S**2 + loop.D_s * S + K_gs + JJ * (m_p * S**2 + b * S + k))
+        put(VS, US, -eye * S)
+        Cm_s = np.diag(loop.B_m) * S + np.diag(loop.K_m)  # s C_m
+        Cs_s = np.diag(loop.B_s) * S + np.diag(loop.K_s)
+        e1 = z1[:, None, None] * eye
+        e2 = z2[:, None, None] * eye
+        # s x (22)/(26), pd's and smc's: U_m = C_m (e2 V_s - V_m) [- θ F̂_h - κ S_m]
+        put(UM, UM, eye * S)
+        put(UM, VM, Cm_s)
+        put(UM, VS, -Cm_s * e2)
+        put(US, US, eye * S)
+        put(US, VS, Cs_s)
+        put(US, VM, -Cs_s * e1)
+        if smc:
+            put(UM, FHH, loop.theta_m * eye * S)
+            put(UM, SM, loop.kappa_m * eye * S)
+            put(US, FEH, -loop.theta_s * eye * S)
+            put(US, SS, loop.kappa_s * eye * S)
+            Zm_s = np.diag(loop.m_nom_m) * S**2 + np.diag(loop.c_nom_m) * S  # s Ẑ_m
+            Zs_s = np.diag(loop.m_nom_s) * S**2 + np.diag(loop.c_nom_s) * S
+            # s x (16)-(17): s S_m = Ẑ_m V_m - C_m (e2 V_s - V_m) - (1 - θ_m) F̂_h
+            put(SM, SM, eye * S**2)
+            put(SM, VM, -Zm_s - Cm_s)
+            put(SM, VS, Cm_s * e2)
+            put(SM, FHH, (1.0 - loop.theta_m) * eye * S)
+            # s x (27): s S_s = Ẑ_s V_s - C_s (e1 V_m - V_s) + (1 - θ_s) F̂_e
+            put(SS, SS, eye * S**2)
+            put(SS, VS, -Zs_s - Cs_s)
+            put(SS, VM, Cs_s * e1)
+            put(SS, FEH, -(1.0 - loop.theta_s) * eye * S)
+            # s x observers: (s + L) F̂_h = L F_h = -L K_gm/s V_m; (s + L) F̂_e = L F_e
+            put(FHH, FHH, eye * S * (S + loop.L_h))
+            put(FHH, VM, loop.L_h * K_gm)
+            put(FEH, FEH, eye * S * (S + loop.L_e))
+            put(FEH, VS, -loop.L_e * (K_gs + JJ * (m_p * S**2 + b * S + k)))
+        return A
+
+    return matrix
+
+
+def jointed_quasi_polynomial(loop: JointedLoop) -> QuasiPolynomial:
+    """det of the loop's rows (``_matrix``) as a quasi-polynomial, the powers of s common
+    to every term removed.
+
+    Raises:
+      ValueError: a kind other than ``JOINTED_KINDS``.
+      ArithmeticError: the fit fails its check (``generic``).
+    """
+    if loop.kind not in JOINTED_KINDS:
+        raise ValueError(f"the n-joint loop is written for {', '.join(JOINTED_KINDS)}, "
+                         f"not {loop.kind!r}")
+    matrix = _matrix(loop)
+
+    def value(s, z1, z2):
+        return np.linalg.slogdet(matrix(s, z1, z2))
+
+    qp = fit_quasi_polynomial(value, (loop.n, loop.n), loop.T1, loop.T2,
+                              f"the {loop.n}-joint {loop.kind} loop")
+    return _strip_s(qp)[0]
+
+
+def jointed_roots(loop: JointedLoop, n_levels: int = 3) -> list[complex]:
+    """The loop's rightmost roots (Im ≥ 0, by decreasing real part; s = 0 not listed)."""
+    return rightmost_roots(jointed_quasi_polynomial(loop), n_levels=n_levels)

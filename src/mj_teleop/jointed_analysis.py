@@ -1,0 +1,99 @@
+"""The n-joint loop linearised where a run is (issue 19): MuJoCo's numbers for
+``analysis.jointed``.
+
+``linearised_loop(scene, traj, k)`` puts a fresh ``ArmPlant`` at the run's
+state at kept tick ``k`` and reads there what the linear loop needs
+(``ArmPlant.operating_point``: each arm's inertia, the contact's normal
+Jacobian, the geometric stiffness of the forces held at that tick), with the
+plate's mass, damper and spring and the gains and nominal arm the run's
+controllers used.
+
+``jointed_verdict`` says what the linearisation can say: the rightmost roots and
+whether the loop grows, or why it gives no verdict (a kind it does not model, the
+nominal inertia not the arm's, the run not at rest at that tick).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from mj_teleop.analysis.jointed import JOINTED_KINDS, JointedLoop, jointed_roots
+from mj_teleop.plant.jointed import ArmPlant
+from mj_teleop.scene import Scene, blocks
+from mj_teleop.trajectory import Trajectory
+
+__all__ = ["SLOW_MODE", "JointedVerdict", "jointed_verdict", "linearised_loop"]
+
+
+def linearised_loop(scene: Scene, traj: Trajectory, k: int) -> JointedLoop:
+    """The scene's n-joint loop linearised at the run's kept tick ``k`` (module docstring)."""
+    plant = ArmPlant(blocks.arms_params(scene))
+    start = plant.begin()
+    m_nom = (np.diag(start[5]).copy(), np.diag(start[6]).copy())
+    op = plant.operating_point(traj.x_m[k], traj.x_s[k], traj.wall_x[k], traj.f_tip_h[k],
+                               traj.f_tip_e[k] if traj.contact[k] else None)
+    M_m, M_s, J_n, K_gm, K_gs = op.M_m, op.M_s, op.J_n, op.K_gm, op.K_gs
+    c, gains, w = scene.controller, blocks.joint_gains(scene), scene.wall
+    nom_m, nom_s = (scene.arms.m_nom, scene.arms.m_nom) if scene.arms.m_nom else m_nom
+    return JointedLoop(
+        kind=c.kind, M_m=M_m, M_s=M_s, D_m=np.diag(plant.damping_m),
+        D_s=np.diag(plant.damping_s), K_m=np.asarray(gains["K_m"]),
+        B_m=np.asarray(gains["B_m"]), K_s=np.asarray(gains["K_s"]),
+        B_s=np.asarray(gains["B_s"]), T1=scene.channel.T1, T2=scene.channel.T2,
+        K_gm=K_gm, K_gs=K_gs, J_n=J_n, wall=(w.mass, w.damping, w.stiffness),
+        theta_m=c.theta_m, theta_s=c.theta_s, kappa_m=c.K1 / c.phi, kappa_s=c.K2 / c.phi,
+        m_nom_m=np.asarray(nom_m, dtype=float), m_nom_s=np.asarray(nom_s, dtype=float),
+        c_nom_m=plant.damping_m.copy(), c_nom_s=plant.damping_s.copy(),
+        L_h=c.L_h, L_e=c.L_e)
+
+
+#: A real root this close to 0 (1/s) is the slow slide of the slave along a frictionless
+#: wall (and the master with it): its sign is below what the linearisation resolves.
+SLOW_MODE = 0.02
+
+
+@dataclass(frozen=True)
+class JointedVerdict:
+    """What the linearised loop says at one tick.
+
+    ``roots``: its rightmost roots (Im ≥ 0, 1/s + rad/s·j); ``oscillation``: the rightmost
+    one with Im > 1 rad/s, whose real part is the rate its oscillation grows (> 0) or
+    decays at; ``grows``: True, False, or None with ``reason`` (no verdict).  A real
+    root within ``SLOW_MODE`` of 0 is the slide along the wall: listed, not judged.
+    """
+
+    roots: tuple[complex, ...]
+    grows: bool | None
+    oscillation: complex | None = None
+    reason: str = ""
+
+
+def jointed_verdict(scene: Scene, traj: Trajectory, k: int) -> JointedVerdict:
+    """The linearised loop's verdict at kept tick ``k``, or no verdict and why: a kind
+    it does not model; the channel not constant; the arms not at rest there (the
+    linearisation is about a rest point); a real root right of ``SLOW_MODE``; the
+    determinant past what the fit resolves (many joints: its degree in s is about 16 n
+    for smc)."""
+    c = scene.controller
+    if c.kind not in JOINTED_KINDS:
+        return JointedVerdict((), None, reason=f"controller.kind = {c.kind!r}: the n-joint "
+                              f"loop is written for {', '.join(JOINTED_KINDS)}")
+    if not np.all(np.asarray(scene.channel.model) == "constant"):
+        return JointedVerdict((), None, reason="the channel is not constant: no fixed delays")
+    speed = max(np.abs(traj.v_m[k]).max(), np.abs(traj.v_s[k]).max())
+    if speed > 0.05:
+        return JointedVerdict((), None, reason=f"the arms move at {speed:.3g} rad/s there: "
+                              "not a rest point to linearise about")
+    try:
+        roots = tuple(jointed_roots(linearised_loop(scene, traj, k), n_levels=4))
+    except ArithmeticError as exc:
+        return JointedVerdict((), None, reason=str(exc))
+    waves = [r for r in roots if r.imag > 1.0]
+    real = [r for r in roots if r.imag <= 1.0 and r.real > SLOW_MODE]
+    if real:
+        return JointedVerdict(roots, True, waves[0] if waves else None)
+    if not waves:
+        return JointedVerdict(roots, None, reason="no oscillatory root located")
+    return JointedVerdict(roots, waves[0].real > 0, waves[0])

@@ -1,0 +1,138 @@
+"""The n-joint loop's own-loop roots (issue 19, ``analysis.jointed``): for one joint they
+are section 4's closed form; for two they are what a plain simulation of the same linear
+equations does; and on planar2 in contact they say what MuJoCo's run does."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import mj_teleop as mt
+from mj_teleop.analysis.jointed import JointedLoop, jointed_roots
+from mj_teleop.analysis.terminated import terminated_roots
+from mj_teleop.jointed_analysis import SLOW_MODE, jointed_verdict, linearised_loop
+from mj_teleop.metrics import oscillation_growth_rate
+from mj_teleop.scene import blocks
+
+
+def _one_joint(scene: mt.Scene, wall: bool) -> JointedLoop:
+    p, w, ell = blocks.twoport_params(scene), scene.wall, scene.plant.link_length
+
+    def a(x):
+        return np.array([x])
+
+    return JointedLoop(
+        kind=scene.controller.kind, M_m=np.array([[p.m_m]]), M_s=np.array([[p.m_s]]),
+        D_m=np.array([[p.c_m]]), D_s=np.array([[p.c_s]]), K_m=a(p.K_m), B_m=a(p.B_m),
+        K_s=a(p.K_s), B_s=a(p.B_s), T1=p.T1, T2=p.T2, J_n=a(ell) if wall else None,
+        wall=(w.mass, w.damping, w.stiffness), theta_m=p.theta_m, theta_s=p.theta_s,
+        kappa_m=p.kappa_m, kappa_s=p.kappa_s, m_nom_m=a(p.mh_m), m_nom_s=a(p.mh_s),
+        c_nom_m=a(p.ch_m), c_nom_s=a(p.ch_s), L_h=p.L_h, L_e=p.L_e)
+
+
+@pytest.mark.parametrize("kind, model", [("pd", "pd"), ("smc", "smc_boundary")])
+@pytest.mark.parametrize("wall", [False, True], ids=["free", "contact"])
+def test_one_joint_is_section_4s_closed_form(kind, model, wall):
+    # n = 1, the true arm as the nominal (the momentum observer is then eqs. (5)-(7)):
+    # the determinant's roots are the closed form's (terminated.characteristic_...).
+    scene = mt.load_scene("contact_wall").with_overrides([f'controller.kind="{kind}"'])
+    w, ell = scene.wall, scene.plant.link_length
+    ref = terminated_roots(blocks.twoport_params(scene), model,
+                           (w.mass, w.damping, w.stiffness, ell) if wall else None, None)
+    ours = jointed_roots(_one_joint(scene, wall))
+    np.testing.assert_allclose(ours[:len(ref.rightmost)], ref.rightmost, rtol=1e-7)
+
+
+@pytest.mark.slow
+def test_two_joints_roots_are_what_the_linear_equations_do():
+    # The 2-joint pd loop linearised against planar2's wall (M full, the wall through
+    # J_n, geometric stiffness), simulated plainly (explicit Euler at 0.1 ms, the delay
+    # in steps) from a kick: its slowest-decaying oscillation has the rightmost
+    # oscillatory root's frequency and rate.
+    scene = mt.load_scene("planar2_wall").with_overrides(
+        ['controller.kind="pd"', "human.t_stop=-1.0", 'human.profile="step"',
+         "sim.duration=8.0"])
+    traj = mt.run(scene)
+    lp = linearised_loop(scene, traj, len(traj) - 1)
+    roots = [r for r in jointed_roots(lp, n_levels=4) if r.imag > 1.0]
+    n, dt = lp.n, 1e-4
+    T = int(round(lp.T1 / dt))
+    JJ = np.outer(lp.J_n, lp.J_n)
+    m_p, b, k = lp.wall
+    M_s = lp.M_s + m_p * JJ
+    K_m, B_m, K_s, B_s = (np.diag(getattr(lp, a)) for a in ("K_m", "B_m", "K_s", "B_s"))
+    steps = int(10.0 / dt)
+    q = np.zeros((steps + 1, 2, n))
+    v = np.zeros((steps + 1, 2, n))
+    v[0, 1] = [0.05, -0.05]
+    inv_m, inv_s = np.linalg.inv(lp.M_m), np.linalg.inv(M_s)
+    for i in range(steps):
+        j = max(i - T, 0)
+        u_m = K_m @ (q[j, 1] - q[i, 0]) + B_m @ (v[j, 1] - v[i, 0])
+        u_s = K_s @ (q[j, 0] - q[i, 1]) + B_s @ (v[j, 0] - v[i, 1])
+        v[i + 1, 0] = v[i, 0] + dt * inv_m @ (u_m - lp.D_m @ v[i, 0] - lp.K_gm @ q[i, 0])
+        v[i + 1, 1] = v[i, 1] + dt * inv_s @ (u_s - lp.D_s @ v[i, 1]
+                                              - JJ @ (b * v[i, 1] + k * q[i, 1])
+                                              - lp.K_gs @ q[i, 1])
+        q[i + 1] = q[i] + dt * v[i + 1]
+    t = np.arange(steps + 1) * dt
+    late = t > 6.0
+    y = v[late, 1, 1]
+    freq = np.fft.rfftfreq(y.size, dt)[1:] * 2 * np.pi
+    peak = freq[np.argmax(np.abs(np.fft.rfft(y - y.mean()))[1:])]
+    nearest = min(roots, key=lambda r: abs(r.imag - peak))
+    assert abs(nearest.imag - peak) < 0.03 * peak, (nearest, peak)
+    # the plain simulation's rate: measured -0.407 1/s against the root's -0.416
+    assert abs(oscillation_growth_rate(t[late], y) - nearest.real) < 0.05, nearest
+
+
+#: (overrides, MuJoCo settles or grows): planar2_wall's smc (L = 12) and variants.
+CASES = {
+    "smc L=12 (shipped)": ([], False),
+    "smc L=40": (["controller.L_h=40.0", "controller.L_e=40.0"], True),
+    "smc T=0.05": (["channel.T1=0.05", "channel.T2=0.05"], False),
+    "pd": (['controller.kind="pd"'], False),
+}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("case", list(CASES))
+def test_on_planar2_against_the_wall_the_roots_say_what_mujoco_does(case):
+    # A push held against the wall; the loop linearised at 7 s (at rest but for the
+    # contact oscillation), against MuJoCo's run from 7 to 14 s: the verdict (settles or
+    # grows) is MuJoCo's, and the root at MuJoCo's frequency has its frequency within
+    # 3 % and its rate within 0.15 1/s or 15 % (measured: 0.03 to 0.15 1/s, 12 % at
+    # T = 0.05; the one-joint analysis does better, 0.005 1/s on contact_wall).
+    overrides, grows = CASES[case]
+    scene = mt.load_scene("planar2_wall").with_overrides(
+        ["human.t_stop=-1.0", 'human.profile="step"', "sim.duration=14.0", *overrides])
+    traj = mt.run(scene)
+    k = int(np.searchsorted(traj.t, 7.0))
+    verdict = jointed_verdict(scene, traj, k)
+    assert verdict.grows is grows, verdict
+    window = traj.t >= 7.0
+    j = int(np.argmax(np.abs(traj.v_s[window]).max(axis=0)))
+    y = traj.v_s[window, j]
+    freq = np.fft.rfftfreq(y.size, traj.dt)[1:] * 2 * np.pi
+    peak = freq[np.argmax(np.abs(np.fft.rfft(y - y.mean()))[1:])]
+    rate = oscillation_growth_rate(traj.t[window], y)
+    assert (rate > 0) is grows
+    waves = [r for r in jointed_roots(linearised_loop(scene, traj, k), n_levels=8)
+             if r.imag > 1.0]
+    nearest = min(waves, key=lambda r: abs(r.imag - peak))
+    assert abs(nearest.imag - peak) < 0.03 * peak, (nearest, peak)
+    assert abs(nearest.real - rate) < max(0.15, 0.15 * abs(rate)), (nearest, rate)
+    assert all(abs(r.real) < SLOW_MODE for r in verdict.roots if r.imag <= 1.0)
+
+
+def test_no_verdict_where_the_linearisation_does_not_hold():
+    scene = mt.load_scene("planar2_wall").with_overrides(["sim.duration=1.0",
+                                                          'controller.kind="wave"'])
+    traj = mt.run(scene)
+    assert jointed_verdict(scene, traj, len(traj) - 1).reason.startswith(
+        "controller.kind = 'wave'")
+    jitter = mt.load_scene("planar2_wall_jitter").with_overrides(["sim.duration=1.0"])
+    assert "not constant" in jointed_verdict(jitter, mt.run(jitter), 10).reason
+    moving = mt.load_scene("planar2_wall").with_overrides(["sim.duration=1.0"])
+    traj = mt.run(moving)
+    assert "not a rest point" in jointed_verdict(moving, traj, len(traj) - 1).reason
