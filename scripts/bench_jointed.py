@@ -1,0 +1,240 @@
+"""Cost of one n-joint closed-loop tick against MuJoCo stepping the same arms, in one run.
+
+    python scripts/bench_jointed.py [--arms planar2 openarm] [--duration S] [--repeat 5]
+                                    [--no-profile] [--top 15]
+
+The jointed twin of ``bench.py`` (issue 19).  The floor is the same compiled
+``ArmPlant`` model stepped with ``mj_step`` at the run's *own* controls: each
+tick's motor ctrl is rebuilt from the trajectory, so the floor's slave meets the
+plate, and integrates the same bias, as the run's does.  The motor input is
+``c = K x_ref + B v_ref + tau_ff + h``; with the impedance implicit in the
+motor's affine bias the torque it applies over a step is ``c - K x - B v'``
+(v' the velocity after the step), and the law's torque is that less h, so
+
+    c = u + h + K x + B v'      (u, h, x, v the columns u_s/h_s/x_s/v_s, and _m)
+
+per joint, K, B each joint's gains (``blocks.joint_gains``).  The master's ctrl
+is ``signs * c_m`` and the operator's torque ``signs * f_h`` goes through
+``qfrc_applied``, as ``ArmPlant.finish`` does.  Only the controller layer
+(channel, observers, laws, M and Jacobians read back, contact torques, logging)
+is missing from the floor.  An untimed replay checks that it is the same physics:
+the fraction of ticks the slave touches the plate (the run's ``contact`` column)
+and the largest |x_s| difference.
+
+The loop is ``mj_teleop.run`` whole (its ``ArmPlant`` build and the trajectory's
+columns included, as ``bench.py`` times it) and, from its progress calls (every
+1000 ticks), its ticks alone.  The loop and the floor are timed alternately,
+``--repeat`` times each, arms after arms; the best of each is reported.  Then one
+run of each is profiled (cProfile, by tottime and by cumtime): where the tick's
+time goes (cProfile's own cost per call inflates the many small calls).
+"""
+
+from __future__ import annotations
+
+import argparse
+import cProfile
+import io
+import pstats
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+import mj_teleop as mt
+from mj_teleop.plant.arms import contact_torque
+from mj_teleop.plant.jointed import ArmPlant
+from mj_teleop.scene.blocks import arms_params, joint_gains
+
+ROOT = Path(__file__).resolve().parents[1]
+#: Each arms' scene, and its default duration (s).
+SCENES = {"planar2": "planar2_wall", "openarm": "openarm_table"}
+DURATIONS = {"planar2": 10.0, "openarm": 5.0}
+#: The openarm scene from planar2_wall's when scenes/openarm_table.toml is absent.
+OPENARM_OVERRIDES = ['arms.model="openarm"', "arms.push=[0.0, 0.0, -1.0]",
+                     "arms.wall_position=[]", "arms.wall_normal=[]", "sim.dt=0.002",
+                     "controller.K_m=20.0", "controller.K_s=20.0", "controller.B_m=4.0",
+                     "controller.B_s=4.0"]
+
+
+def load(arms: str, duration: float) -> mt.Scene:
+    name = SCENES[arms]
+    if (ROOT / "scenes" / f"{name}.toml").exists():
+        return mt.load_scene(ROOT / "scenes" / f"{name}.toml", [f"sim.duration={duration}"])
+    scene = mt.load_scene(ROOT / "scenes" / "planar2_wall.toml")
+    return scene.with_overrides([*OPENARM_OVERRIDES, f"sim.duration={duration}"])
+
+
+@dataclass
+class Controls:
+    """What the run put into MuJoCo each tick, in ``d.ctrl`` / ``d.qfrc_applied`` order."""
+
+    ctrl: np.ndarray      # (ticks, nu)
+    applied: np.ndarray   # (ticks, nv)
+    gains: dict[str, np.ndarray]
+
+
+def recorded_controls(scene: mt.Scene, traj: mt.Trajectory, plant: ArmPlant) -> Controls:
+    """Each tick's motor ctrl, ``c = u + h + K x + B v'``, and the operator's joint torques."""
+    if scene.sim.log_every != 1:
+        raise SystemExit("bench_jointed: needs every tick logged (sim.log_every = 1)")
+    g = {k: np.asarray(v, dtype=float) for k, v in joint_gains(scene).items()}
+
+    def motor(side: str) -> np.ndarray:
+        x, v = traj[f"x_{side}"], traj[f"v_{side}"]
+        v_next = np.vstack([v[1:], v[-1:]])  # the velocity after the step (last: as before)
+        return traj[f"u_{side}"] + traj[f"h_{side}"] + g[f"K_{side}"] * x + g[f"B_{side}"] * v_next
+
+    m = plant.model
+    ctrl = np.zeros((len(traj), m.nu))
+    ctrl[:, plant.act_m] = plant.signs * motor("m")
+    ctrl[:, plant.act_s] = motor("s")
+    applied = np.zeros((len(traj), m.nv))
+    applied[:, plant.dofs_m] = plant.signs * traj["f_h"]
+    return Controls(ctrl, applied, g)
+
+
+def floor_plant(scene: mt.Scene, controls: Controls) -> ArmPlant:
+    """A fresh plant of the scene, the motors' impedance set as the loop sets it."""
+    plant = ArmPlant(arms_params(scene))
+    g = controls.gains
+    plant.set_impedance(+1.0, g["K_m"], g["B_m"])
+    plant.set_impedance(-1.0, g["K_s"], g["B_s"])
+    return plant
+
+
+def time_floor(scene: mt.Scene, controls: Controls) -> tuple[float, np.ndarray]:
+    """Per-tick cost of mj_step (``substeps`` a tick) on the same model, the recorded
+    controls held; and the final qpos (to check the untimed replay is this run)."""
+    plant = floor_plant(scene, controls)
+    m, d = plant.model, plant.data
+    dctrl, dapplied, step = d.ctrl, d.qfrc_applied, mujoco.mj_step
+    sub = range(scene.sim.substeps)
+    rows = zip(controls.ctrl, controls.applied, strict=True)
+    t0 = time.perf_counter()
+    for c, a in rows:
+        dctrl[:] = c
+        dapplied[:] = a
+        for _ in sub:
+            step(m, d)
+    return (time.perf_counter() - t0) / len(controls.ctrl), d.qpos.copy()
+
+
+def replay(scene: mt.Scene, controls: Controls) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The floor again, untimed: the slave's x each tick, whether it touched the plate
+    (the run's ``contact``: a nonzero contact torque), and the final qpos."""
+    plant = floor_plant(scene, controls)
+    m, d = plant.model, plant.data
+    n = len(controls.ctrl)
+    xs, touch = np.empty((n, plant.n)), np.zeros(n, dtype=bool)
+    dofs = list(plant.dofs_s)
+    for k in range(n):
+        xs[k] = d.qpos[plant.q_s]
+        d.ctrl[:] = controls.ctrl[k]
+        d.qfrc_applied[:] = controls.applied[k]
+        for _ in range(scene.sim.substeps):
+            mujoco.mj_step(m, d)
+            touch[k] |= bool(contact_torque(m, d, plant.wall_geom, dofs).any())
+    return xs, touch, d.qpos.copy()
+
+
+def time_loop(scene: mt.Scene) -> tuple[float, float, mt.Trajectory]:
+    """Per-tick cost of ``mj_teleop.run`` whole, and of its ticks alone (between its
+    first and last progress calls)."""
+    stamps: list[tuple[int, float]] = []
+
+    def progress(done: int, total: int) -> None:
+        stamps.append((done, time.perf_counter()))
+
+    t0 = time.perf_counter()
+    traj = mt.run(scene, progress=progress)
+    whole = (time.perf_counter() - t0) / scene.sim.n_steps
+    ticks = [s for s in stamps if s[0] > 0]
+    if len(ticks) >= 2 and ticks[-1][0] > ticks[0][0]:
+        (k0, t_a), (k1, t_b) = ticks[0], ticks[-1]
+        alone = (t_b - t_a) / (k1 - k0)
+    else:
+        alone = float("nan")
+    return whole, alone, traj
+
+
+@dataclass
+class Case:
+    arms: str
+    scene: mt.Scene
+    controls: Controls
+    contact_loop: float
+    contact_floor: float
+    x_err: float
+    same_final: bool
+    loops: list[float] = field(default_factory=list)
+    ticks: list[float] = field(default_factory=list)
+    floors: list[float] = field(default_factory=list)
+
+
+def prepare(arms: str, duration: float) -> Case:
+    scene = load(arms, duration)
+    _, _, traj = time_loop(scene)
+    controls = recorded_controls(scene, traj, ArmPlant(arms_params(scene)))
+    xs, touch, q_end = replay(scene, controls)
+    _, q_floor = time_floor(scene, controls)
+    return Case(arms, scene, controls, float(np.mean(traj["contact"])), float(np.mean(touch)),
+                float(np.max(np.abs(xs - traj["x_s"]))), bool(np.array_equal(q_end, q_floor)))
+
+
+def profile(case: Case, top: int) -> str:
+    """cProfile of one run: the ``top`` functions by tottime, then the project's and
+    MuJoCo's by cumtime (which phase of the tick holds them)."""
+    prof = cProfile.Profile()
+    prof.enable()
+    mt.run(case.scene)
+    prof.disable()
+    out = io.StringIO()
+    stats = pstats.Stats(prof, stream=out)
+    stats.sort_stats("tottime").print_stats(top)
+    stats.sort_stats("cumulative").print_stats(r"mj_teleop|mujoco", top)
+    return out.getvalue()
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--arms", nargs="+", choices=sorted(SCENES), default=["planar2", "openarm"])
+    ap.add_argument("--duration", type=float, default=None,
+                    help="s (default: 10 for planar2, 5 for openarm)")
+    ap.add_argument("--repeat", type=int, default=5)
+    ap.add_argument("--top", type=int, default=15, help="profile rows (by tottime)")
+    ap.add_argument("--no-profile", action="store_true")
+    args = ap.parse_args()
+    cases = [prepare(a, args.duration or DURATIONS[a]) for a in args.arms]
+    for _ in range(args.repeat):  # interleaved: loop, floor, arms after arms
+        for case in cases:
+            whole, alone, _ = time_loop(case.scene)
+            case.loops.append(whole)
+            case.ticks.append(alone)
+            case.floors.append(time_floor(case.scene, case.controls)[0])
+    print(f"best of {args.repeat}, interleaved; us per control tick")
+    print(f"{'arms':8} {'scene':14} {'ticks':>6} {'loop':>8} {'loop':>8} {'floor':>7} "
+          f"{'ratio':>6} {'ratio':>6}  {'contact':>11}  {'max|dx_s|':>9}")
+    print(f"{'':8} {'':14} {'':>6} {'(run)':>8} {'(ticks)':>8} {'':>7} {'(run)':>6} "
+          f"{'(tick)':>6}  {'loop/floor':>11}  {'rad':>9}")
+    for c in cases:
+        loop, alone, floor = min(c.loops), min(c.ticks), min(c.floors)
+        print(f"{c.arms:8} {c.scene.name:14} {c.scene.sim.n_steps:6d} {loop * 1e6:8.1f} "
+              f"{alone * 1e6:8.1f} {floor * 1e6:7.1f} {loop / floor:6.2f} {alone / floor:6.2f}"
+              f"  {c.contact_loop:5.3f}/{c.contact_floor:5.3f}  {c.x_err:9.2g}")
+    for c in cases:
+        if not c.same_final:
+            print(f"  ({c.arms}: the timed floor ended elsewhere than its untimed replay)")
+    print("loop (run): mj_teleop.run whole, plant build and trajectory columns included;"
+          " (ticks): its ticks alone, between its progress calls; ratios to the floor")
+    if args.no_profile:
+        return
+    for c in cases:
+        print(f"\n== profile: {c.arms} ({c.scene.name}, {c.scene.sim.n_steps} ticks), "
+              f"top {args.top} by tottime, then by cumtime ==")
+        print(profile(c, args.top))
+
+
+if __name__ == "__main__":
+    main()
