@@ -30,7 +30,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from mj_teleop.channel import make_channel
+from mj_teleop.channel import ConstantLink, make_channel
 from mj_teleop.controllers import specs
 from mj_teleop.controllers.base import MASTER, SLAVE
 from mj_teleop.controllers.jointwise import make_jointwise
@@ -76,6 +76,9 @@ def run_jointed(scene: Scene, progress: Callable[[int, int], None] | None = None
     """
     # Long: the five steps of the tick, on vectors, each a few lines; the log beside them.
     plant = ArmPlant(blocks.arms_params(scene))
+    if controllers is None and scene.controller.kind in VECTOR_KINDS \
+            and scene.sim.substeps == 1:
+        return _run_stacked(scene, plant, progress)
     con_m, con_s = controllers if controllers is not None else jointed_controllers(scene, plant)
     n, dt, every = scene.sim.n_steps, scene.sim.tick, scene.sim.log_every
     force = hand_commands(blocks.operator_params(scene), np.arange(n) * dt, seed=scene.sim.seed)
@@ -105,7 +108,8 @@ def run_jointed(scene: Scene, progress: Callable[[int, int], None] | None = None
         for k in range(n):
             # 1. The arms now, their inertia and bias torques.
             x_m, v_m, x_s, v_s, wall_x, M_m, M_s, h_m, h_s = begin()
-            work += float(u_m @ (x_m - x_pm) + u_s @ (x_s - x_ps))
+            # both ports' work over the tick before: one dot over [master; slave]
+            work += float(np.concatenate((u_m, u_s)) @ np.concatenate((x_m - x_pm, x_s - x_ps)))
             x_pm, x_ps = x_m, x_s
             if not (abs(x_m).max() < x_lim and abs(x_s).max() < x_lim
                     and abs(v_m).max() < v_lim and abs(v_s).max() < v_lim):
@@ -175,6 +179,201 @@ def run_jointed(scene: Scene, progress: Callable[[int, int], None] | None = None
                 if progress is not None:
                     progress(k + 1, n)
     return log.trajectory(complete=True, ticks=n)
+
+
+def _run_stacked(scene: Scene, plant: ArmPlant,
+                 progress: Callable[[int, int], None] | None) -> Trajectory:
+    """``run_jointed``'s loop for smc and pd over arrays, both arms stacked ([master;
+    slave], 2n) so each step is a few array operations for both: the same numbers as
+    ``run_jointed`` with ``controllers.vector``'s laws, array for array
+    (``tests/test_jointed.py``), each expression in the same order."""
+    # Long: the fast path, inlined as simulate.run's is; run_jointed is its reference.
+    con_m, con_s = jointed_controllers(scene, plant)
+    nj = plant.n
+    n, dt, every = scene.sim.n_steps, scene.sim.tick, scene.sim.log_every
+    force = hand_commands(blocks.operator_params(scene), np.arange(n) * dt, seed=scene.sim.seed)
+    push = np.asarray(plant.params.push, dtype=float)
+    push = push / np.linalg.norm(push)
+    c = scene.controller
+    obs = [MomentumObserver(plant.damping_m, c.L_h, dt, side=MASTER),
+           MomentumObserver(plant.damping_s, c.L_e, dt, side=SLAVE)]
+    # The observers' and laws' constants, stacked as their own expressions group them.
+    alpha = np.concatenate([o.alpha for o in obs])
+    one_alpha = 1.0 - alpha
+    side = np.concatenate([np.full(nj, o.side) for o in obs])
+    damp = np.concatenate([o.c for o in obs])
+    smc = scene.controller.kind == "smc"
+    K = np.concatenate([con_m.K, con_s.K])
+    B = np.concatenate([con_m.B, con_s.B])
+    if smc:
+        ff_theta = np.concatenate([con_m._ff_theta, con_s._ff_theta])
+        s_theta = np.concatenate([con_m._s_theta, con_s._s_theta])
+        K_sw = np.concatenate([con_m.K_sw, con_s.K_sw])
+        m_nom = np.concatenate([con_m.m_nom, con_s.m_nom])
+        c_nom = np.concatenate([con_m.c_nom, con_s.c_nom])
+        phi = con_m.phi
+        z = np.concatenate([con_m.z, con_s.z])
+    s2 = np.zeros(2 * nj)
+    tau = np.zeros(2 * nj)
+    f_hat = np.zeros(2 * nj)
+    compensate = plant.params.compensate
+    plant.set_impedance(MASTER, con_m.K, con_m.B)
+    plant.set_impedance(SLAVE, con_s.K, con_s.B)
+    x, v, *_ = plant.begin_stacked()
+    link_s, link_m = make_channel(blocks.link_params(scene), con_m.initial_packet(x[:nj], v[:nj]),
+                                  con_s.initial_packet(x[nj:], v[nj:]))
+    inline = isinstance(link_s, ConstantLink) and isinstance(link_m, ConstantLink)
+    if inline:
+        (push_s, pop_s), (push_m, pop_m) = link_s.fifo(), link_m.fifo()
+    tx_s, tx_m = link_s.transmit, link_m.transmit
+    log = _Log(scene, nj, (link_s, link_m))
+    cols = log.cols
+    begin, finish, tips = plant.begin_stacked, plant.finish_stacked, plant.tips
+    operator_torque = plant.operator_torque
+    x_lim, v_lim, u_lim = _BOUNDS["x"], _BOUNDS["v"], _BOUNDS["u"]
+    low = min(x_lim, v_lim, u_lim)  # a row within it is within every bound
+    concat, maximum, minimum = np.concatenate, np.maximum, np.minimum
+    # Each kept tick is one row of one buffer (a single copy a tick), split into columns
+    # at the end: the layout's pieces in order, each (name, width).
+    layout = _stacked_layout(nj)
+    buf = np.zeros((scene.sim.n_logged, sum(w for _, w in layout)))
+    wall_col, energy_col = cols["wall_x"], cols["channel_energy"]
+    zero2 = np.zeros(2 * nj)
+    work, u = 0.0, zero2
+    x_p = x
+    checked = 0  # rows checked so far
+
+    def check(k: int) -> None:  # the tick's values, one by one, as run_jointed checks them
+        bad = (_first_bad({"x_m": x[:nj], "x_s": x[nj:]}, x_lim)
+               or _first_bad({"v_m": v[:nj], "v_s": v[nj:]}, v_lim)
+               or _first_bad({"u_m": u[:nj], "u_s": u[nj:], "f_h_hat": f_used[:nj],
+                              "f_e_hat": f_used[nj:]}, u_lim))
+        if bad:
+            log.n = min(log.n, -(-k // every))
+            _unstack(buf, layout, cols, log.n)
+            log.diverged(k, bad)
+
+    with plant.capture_warnings() as warned:
+        for k in range(n):
+            # 1. Both arms now, their inertia and bias torques.
+            x, v, wall_x, M_m, M_s, h = begin()
+            work += float(u @ (x - x_p))  # both ports' work, one dot (as run_jointed's)
+            x_p = x
+            fh_hat, fe_hat = f_hat[:nj], f_hat[nj:]
+            s_now = s2
+            # 2. The channel: one packet a side, (x, v, f_hat) of every joint.
+            if inline:
+                push_s((x[:nj], v[:nj], fh_hat))
+                push_m((x[nj:], v[nj:], fe_hat))
+                rm, rs = pop_s(), pop_m()
+            else:
+                rm = tx_s((x[:nj], v[:nj], fh_hat))
+                rs = tx_m((x[nj:], v[nj:], fe_hat))
+            # 3. Each joint's command: the master's toward what it received, the slave's too.
+            x_T, v_T = concat((rs[0], rm[0])), concat((rs[1], rm[1]))
+            if smc:  # eqs. (22), (26): tau_ff = -side θ f̂ - K_sw sat(s/φ)
+                tau = ff_theta * f_hat - K_sw * minimum(maximum(s2 / phi, -1.0), 1.0)
+            g = h if compensate else zero2
+            ctrl = K * x_T + B * v_T + tau + g
+            if not all(-CTRL_LIMIT < c < CTRL_LIMIT for c in ctrl.tolist()):
+                f_used, u = f_hat, zero2
+                check(k)  # a bad state first, as run_jointed reports it
+                log.n = min(log.n, -(-k // every))
+                _unstack(buf, layout, cols, log.n)
+                log.diverged(k, _first_bad({"ctrl of the master's motors": ctrl[:nj],
+                                            "ctrl of the slave's motors": ctrl[nj:]},
+                                           CTRL_LIMIT))
+            # 4. The operator's force at the master's tip; physics.
+            f_tip_h = force[k] * push
+            f_h = operator_torque(f_tip_h)
+            kept = k % every == 0
+            if kept:
+                r = k // every
+                tips(cols["tip_m"][r], cols["tip_s"][r])
+            ua, v1, f_e, f_tip_e = finish(ctrl, f_h, v)
+            # 5. Observers (the motors' whole torque), laws (the law's torque).
+            acc = (v1 - v) / dt
+            implied = concat((M_m @ acc[:nj], M_s @ acc[nj:])) + h + damp * v1 - ua
+            f_used = f_hat
+            f_hat = alpha * f_hat + one_alpha * (side * implied)
+            u = ua - g
+            if smc:  # discrete (25), (27)
+                z = z + dt * (c_nom * v1 - (u - tau) - s_theta * f_used)
+                s2 = z + m_nom * v1
+            if kept:
+                row = concat((x, v, rm[0], rs[0], rm[1], rs[1], rm[2], rs[2], u, f_h, f_e,
+                              f_used, s_now, g, f_tip_h, f_tip_e))
+                buf[r] = row
+                wall_col[r], energy_col[r] = wall_x, -work
+                log.n = r + 1
+            else:  # a tick not kept is checked now; kept rows at the chunk's end
+                check(k)
+            if warned:
+                check(k)
+                _unstack(buf, layout, cols, log.n)
+                log.diverged_warning(warned[0], k + 1)
+            if (k + 1) % _CHUNK == 0 or k + 1 == n:
+                chunk = buf[checked:log.n]
+                if chunk.size and not abs(chunk).max() < low:  # the first row past a bound
+                    _check_rows(chunk, checked, layout, buf, cols, log)
+                checked = log.n
+                raise_if_pending()
+                if progress is not None:
+                    progress(k + 1, n)
+    _unstack(buf, layout, cols, log.n)
+    return log.trajectory(complete=True, ticks=n)
+
+
+def _check_rows(chunk: np.ndarray, first: int, layout: list[tuple[str, int]],
+                buf: np.ndarray, cols: dict[str, np.ndarray], log: _Log) -> None:
+    """Kept rows ``first``, ... of ``_run_stacked``: stop at the first with a value
+    non-finite or past its bound (x, v, the torques and estimates), as ``run_jointed``'s
+    per-tick checks would, naming it the same way; the rows before it are kept."""
+    nj = dict(layout)["x"] // 2
+    bounds = {"x": _BOUNDS["x"], "v": _BOUNDS["v"], "u": _BOUNDS["u"], "f_hat": _BOUNDS["u"]}
+    at, spans = 0, {}
+    for name, width in layout:
+        spans[name] = slice(at, at + width)
+        at += width
+    for i, row in enumerate(chunk):
+        for name, lim in bounds.items():
+            v = row[spans[name]]
+            if not (np.isfinite(v).all() and np.abs(v).max() < lim):
+                labels = {"x": ("x_m", "x_s"), "v": ("v_m", "v_s"), "u": ("u_m", "u_s"),
+                          "f_hat": ("f_h_hat", "f_e_hat")}[name]
+                bad = _first_bad({labels[0]: v[:nj], labels[1]: v[nj:]}, lim)
+                log.n = first + i
+                _unstack(buf, layout, cols, log.n)
+                log.diverged((first + i) * log.every, bad)
+
+
+def _stacked_layout(nj: int) -> list[tuple[str, int]]:
+    """``_run_stacked``'s row: (column or stacked pair, width), in order."""
+    return [("x", 2 * nj), ("v", 2 * nj), ("x_m_T", nj), ("x_s_T", nj), ("v_m_T", nj),
+            ("v_s_T", nj), ("f_h_hat_T", nj), ("f_e_hat_T", nj), ("u", 2 * nj),
+            ("f_h", nj), ("f_e", nj), ("f_hat", 2 * nj), ("s", 2 * nj), ("h", 2 * nj),
+            ("f_tip_h", 3), ("f_tip_e", 3)]
+
+
+#: The stacked pieces' columns: [master; slave].
+_PAIRS = {"x": ("x_m", "x_s"), "v": ("v_m", "v_s"), "u": ("u_m", "u_s"),
+          "f_hat": ("f_h_hat", "f_e_hat"), "s": ("s_m", "s_s"), "h": ("h_m", "h_s")}
+
+
+def _unstack(buf: np.ndarray, layout: list[tuple[str, int]], cols: dict[str, np.ndarray],
+             rows: int) -> None:
+    """The buffer's first ``rows`` rows into the log's columns (and ``contact`` from f_e)."""
+    at = 0
+    for name, width in layout:
+        block = buf[:rows, at:at + width]
+        at += width
+        if name in _PAIRS:
+            half = width // 2
+            cols[_PAIRS[name][0]][:rows] = block[:, :half]
+            cols[_PAIRS[name][1]][:rows] = block[:, half:]
+        else:
+            cols[name][:rows] = block
+    cols["contact"][:rows] = cols["f_e"][:rows].any(axis=1)
 
 
 def _first_bad(values: dict[str, np.ndarray], bound: float) -> tuple[str, float]:

@@ -26,6 +26,9 @@ the master joints' own and back, so everything above sees mirrored arms alike.
 
 from __future__ import annotations
 
+import copy
+import dataclasses
+import functools
 import math
 from dataclasses import dataclass
 
@@ -103,6 +106,68 @@ def _slice_or(idx: np.ndarray):
     return idx
 
 
+@functools.lru_cache(maxsize=8)
+def _model(params: ArmsParams) -> mujoco.MjModel:
+    """The compiled model of ``params`` (its arms, motors, wall, options), built once
+    per process; ``_compiled`` hands out copies (a run changes its biases)."""
+    # Long: the model's edits with MjSpec, one a few lines, in the order MuJoCo needs.
+    arms = params.arms
+    spec = _spec(params)
+    spec.option.timestep = params.dt
+    spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    # Elliptic friction cones: a contact's rows are its force in the contact frame.
+    spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
+    spec.option.gravity = [0.0, 0.0, -9.81] if params.gravity else [0.0, 0.0, 0.0]
+    # Each paired joint's motor: gain 1, the impedance as its affine bias.
+    joints = (*arms.master_joints, *arms.slave_joints)
+    by_joint = {a.target: a for a in spec.actuators}
+    for j in joints:
+        act = by_joint[j]
+        act.trntype = mujoco.mjtTrn.mjTRN_JOINT
+        act.gaintype = mujoco.mjtGain.mjGAIN_FIXED
+        act.gainprm[:3] = [1.0, 0.0, 0.0]
+        act.biastype = mujoco.mjtBias.mjBIAS_AFFINE
+        act.biasprm[:3] = [0.0, 0.0, 0.0]
+        act.gear[:] = [1.0, 0, 0, 0, 0, 0]
+        act.ctrllimited = 0
+        act.forcelimited = 0
+    # The wall: a weightless plate on a spring along its normal, facing the slave.
+    w = params.wall
+    normal = np.asarray(params.wall_normal, dtype=float)
+    normal = normal / np.linalg.norm(normal)
+    mount = spec.worldbody.add_body(
+        name="wall_mount",
+        pos=(np.asarray(params.wall_position) + PLATE_HALF_THICKNESS * normal).tolist(),
+        quat=_frame_quat(normal))
+    plate = mount.add_body(name="wall", gravcomp=1.0)
+    plate.add_joint(name="wall_slide", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[1, 0, 0],
+                    stiffness=w.stiffness, damping=w.damping)
+    plate.add_geom(name="wall_plate", type=mujoco.mjtGeom.mjGEOM_BOX,
+                   size=[PLATE_HALF_THICKNESS, arms.wall_half_size, arms.wall_half_size],
+                   mass=w.mass, rgba=[0.45, 0.70, 0.45, 1.0 if w.enabled else 0.0],
+                   contype=0, conaffinity=SLAVE_GROUP if w.enabled else 0,
+                   condim=3 if params.wall_friction > 0 else 1,
+                   friction=[params.wall_friction, 0.005, 0.0001],
+                   # as stiff as the step allows (time constant 2 dt), as in Plant:
+                   # the wall's compliance is its spring, not the contact's softness;
+                   # its priority makes these the contact's parameters (not a mix with
+                   # the arm geom's defaults: MuJoCo averages them otherwise)
+                   solref=[2.0 * params.dt * params.substeps, 1.0], priority=1)
+    slave_root = spec.body(arms.slave_body)
+    while slave_root.parent.name != "world":
+        slave_root = slave_root.parent
+    geoms = _subtree_geoms(spec, slave_root)
+    colliding = [g for g in geoms if g.contype or g.conaffinity] or geoms
+    for g in colliding:  # the slave's collision geoms (all, when it has none: planar2)
+        g.contype = int(g.contype) | SLAVE_GROUP
+    return spec.compile()
+
+
+def _compiled(params: ArmsParams) -> mujoco.MjModel:
+    """A fresh copy of ``_model(params)`` (compiling OpenArm takes 0.3 s, a copy 0.05 s)."""
+    return copy.copy(_model(params))
+
+
 class ArmPlant:
     """A pair of jointed arms and the wall in MuJoCo, ids resolved once.
 
@@ -121,55 +186,8 @@ class ArmPlant:
         self.params = params
         self.arms = arms = params.arms
         self.n = arms.n
-        spec = _spec(params)
-        spec.option.timestep = params.dt
-        spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
-        # Elliptic friction cones: a contact's rows are its force in the contact frame.
-        spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
-        spec.option.gravity = [0.0, 0.0, -9.81] if params.gravity else [0.0, 0.0, 0.0]
-        # Each paired joint's motor: gain 1, the impedance as its affine bias.
-        joints = (*arms.master_joints, *arms.slave_joints)
-        by_joint = {a.target: a for a in spec.actuators}
-        for j in joints:
-            act = by_joint[j]
-            act.trntype = mujoco.mjtTrn.mjTRN_JOINT
-            act.gaintype = mujoco.mjtGain.mjGAIN_FIXED
-            act.gainprm[:3] = [1.0, 0.0, 0.0]
-            act.biastype = mujoco.mjtBias.mjBIAS_AFFINE
-            act.biasprm[:3] = [0.0, 0.0, 0.0]
-            act.gear[:] = [1.0, 0, 0, 0, 0, 0]
-            act.ctrllimited = 0
-            act.forcelimited = 0
-        # The wall: a weightless plate on a spring along its normal, facing the slave.
-        w = params.wall
-        normal = np.asarray(params.wall_normal, dtype=float)
-        normal = normal / np.linalg.norm(normal)
-        mount = spec.worldbody.add_body(
-            name="wall_mount",
-            pos=(np.asarray(params.wall_position) + PLATE_HALF_THICKNESS * normal).tolist(),
-            quat=_frame_quat(normal))
-        plate = mount.add_body(name="wall", gravcomp=1.0)
-        plate.add_joint(name="wall_slide", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[1, 0, 0],
-                        stiffness=w.stiffness, damping=w.damping)
-        plate.add_geom(name="wall_plate", type=mujoco.mjtGeom.mjGEOM_BOX,
-                       size=[PLATE_HALF_THICKNESS, arms.wall_half_size, arms.wall_half_size],
-                       mass=w.mass, rgba=[0.45, 0.70, 0.45, 1.0 if w.enabled else 0.0],
-                       contype=0, conaffinity=SLAVE_GROUP if w.enabled else 0,
-                       condim=3 if params.wall_friction > 0 else 1,
-                       friction=[params.wall_friction, 0.005, 0.0001],
-                       # as stiff as the step allows (time constant 2 dt), as in Plant:
-                       # the wall's compliance is its spring, not the contact's softness;
-                       # its priority makes these the contact's parameters (not a mix with
-                       # the arm geom's defaults: MuJoCo averages them otherwise)
-                       solref=[2.0 * params.dt * params.substeps, 1.0], priority=1)
-        slave_root = spec.body(arms.slave_body)
-        while slave_root.parent.name != "world":
-            slave_root = slave_root.parent
-        geoms = _subtree_geoms(spec, slave_root)
-        colliding = [g for g in geoms if g.contype or g.conaffinity] or geoms
-        for g in colliding:  # the slave's collision geoms (all, when it has none: planar2)
-            g.contype = int(g.contype) | SLAVE_GROUP
-        self.model = m = spec.compile()
+        self.model = m = _compiled(dataclasses.replace(
+            params, q0=(), K_m=(), B_m=(), K_s=(), B_s=()))
         self.data = d = mujoco.MjData(m)
         m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_AUTORESET)
 
@@ -187,7 +205,8 @@ class ArmPlant:
         self.wall_geom = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "wall_plate")
         self.wall_q = int(m.jnt_qposadr[jid("wall_slide")])
         self.tip_m, self.tip_s = self._tip(arms.master_tip), self._tip(arms.slave_tip)
-        self.wall_normal = normal
+        normal = np.asarray(params.wall_normal, dtype=float)
+        self.wall_normal = normal / np.linalg.norm(normal)
         self.damping_m = m.dof_damping[self.dofs_m].copy()
         self.damping_s = m.dof_damping[self.dofs_s].copy()
         q0 = np.asarray(params.q0 or arms.q0, dtype=float)
@@ -210,6 +229,10 @@ class ArmPlant:
         self._Mm = (self._dm, self._dm) if isinstance(self._dm, slice) else self._ix_m
         self._Ms = (self._ds, self._ds) if isinstance(self._ds, slice) else self._ix_s
         self._dense = not mujoco.mj_isSparse(m)
+        self._q2 = np.concatenate([self.q_m, self.q_s])
+        self._d2 = np.concatenate([self.dofs_m, self.dofs_s])
+        self._act2 = np.concatenate([self.act_m, self.act_s])
+        self._S2 = np.concatenate([self.signs, np.ones(self.n)])
         self._ss = np.outer(self.signs, self.signs)
         self._zero_n, self._zero3 = np.zeros(self.n), np.zeros(3)
         self._b2_m = self._bias[self.act_m, 2].copy()
@@ -227,6 +250,8 @@ class ArmPlant:
             self._b2_m = self._bias[act, 2].copy()
         else:
             self._b2_s = self._bias[act, 2].copy()
+        if hasattr(self, "_b2_s") and hasattr(self, "_b2_m"):
+            self._b2_2 = np.concatenate([self._b2_m, self._b2_s])
 
     def begin(self) -> tuple[np.ndarray, ...]:
         """The tick's start (``mj_step1``): ``(x_m, v_m, x_s, v_s, wall_x, M_m, M_s, h_m,
@@ -290,6 +315,42 @@ class ArmPlant:
             u_m, u_s, f_e, f_wall = u_m / sub, u_s / sub, f_e / sub, f_wall / sub
         return (s * u_m if mirrored else u_m), u_s, f_e, f_wall
 
+    # -- the same tick on both arms stacked ([master; slave], 2n): the fast loop's ------
+
+    def begin_stacked(self) -> tuple:
+        """``begin`` with both arms in one vector each: ``(x, v, wall_x, M_m, M_s, h)``,
+        x = [x_m; x_s] (2n,) and so v and h; the same numbers as ``begin``'s."""
+        m, d = self.model, self.data
+        mujoco.mj_step1(m, d)
+        M = self._M
+        mujoco.mj_fullM(m, d, M)
+        q2, d2 = self._q2, self._d2
+        if self._mirrored:
+            S2 = self._S2
+            return (S2 * d.qpos[q2], S2 * d.qvel[d2], float(d.qpos[self.wall_q]),
+                    self._ss * M[self._Mm], M[self._Ms], S2 * d.qfrc_bias[d2])
+        return (d.qpos[q2], d.qvel[d2], float(d.qpos[self.wall_q]), M[self._Mm],
+                M[self._Ms], d.qfrc_bias[d2])
+
+    def finish_stacked(self, c: np.ndarray, f_h: np.ndarray, v: np.ndarray) -> tuple:
+        """``finish`` on stacked vectors, one sub-step: ctrl ``c`` = [c_m; c_s], the
+        operator's torques ``f_h`` (n,), the velocities ``begin_stacked`` read; returns
+        ``(u, v_new, f_e, f_wall)``, u and v_new stacked: ``finish``'s numbers."""
+        m, d = self.model, self.data
+        mirrored = self._mirrored
+        d.ctrl[self._act2] = self._S2 * c if mirrored else c
+        d.qfrc_applied[self._dm] = self.signs * f_h if mirrored else f_h
+        mujoco.mj_step2(m, d)
+        if mirrored:
+            S2 = self._S2
+            v1 = S2 * d.qvel[self._d2]
+            u = S2 * d.actuator_force[self._act2] + self._b2_2 * (v1 - v)
+        else:
+            v1 = d.qvel[self._d2]
+            u = d.actuator_force[self._act2] + self._b2_2 * (v1 - v)
+        f_e, f_wall = self._wall_contact()
+        return u, v1, f_e, f_wall
+
     def velocities(self) -> tuple[np.ndarray, np.ndarray]:
         """The joints' velocities now (after ``finish``: the step's end), master's in its
         coordinates."""
@@ -314,21 +375,25 @@ class ArmPlant:
         hit = np.flatnonzero((geom[:, 0] == self.wall_geom) | (geom[:, 1] == self.wall_geom))
         if not hit.size:
             return self._zero_n, self._zero3
+        adr, dim = con.efc_address[hit], con.dim[hit]
+        active = adr >= 0  # excluded or beyond the margin: no constraint rows
+        if not active.all():
+            hit, adr, dim = hit[active], adr[active], dim[active]
+            if not hit.size:
+                return self._zero_n, self._zero3
+        k = int(dim[0])
+        if not (dim == k).all():  # mixed dimensions (another geom's condim): one by one
+            tau = contact_torque(self.model, d, self.wall_geom, list(self.dofs_s))
+            return -tau, self._plate_force()
+        rows = (adr[:, None] + np.arange(k)).ravel()
         J = d.efc_J.reshape(d.nefc, self.model.nv)
-        tau = np.zeros(self.n)
-        f = np.zeros(3)
-        adr, dim, frame = con.efc_address, con.dim, con.frame
-        force = d.efc_force
-        for i in hit:
-            a = adr[i]
-            if a < 0:  # excluded or beyond the margin: no constraint rows
-                continue
-            rows = slice(a, a + dim[i])
-            fc = force[rows]
-            tau += J[rows, self._ds].T @ fc
-            k = min(int(dim[i]), 3)
-            f_world = frame[i].reshape(3, 3)[:k].T @ fc[:k]  # on geom2
-            f += f_world if geom[i, 1] == self.wall_geom else -f_world
+        fc = d.efc_force[rows]
+        tau = J[rows][:, self._ds].T @ fc
+        # each contact's force in the world, on geom2; the plate's share signed
+        kk = min(k, 3)
+        frames = con.frame[hit].reshape(-1, 3, 3)[:, :kk]
+        sign = np.where(geom[hit, 1] == self.wall_geom, 1.0, -1.0)
+        f = np.einsum("hkj,hk->j", frames, fc.reshape(-1, k)[:, :kk] * sign[:, None])
         return -tau, f
 
     def _plate_force(self) -> np.ndarray:
