@@ -15,11 +15,13 @@ import contextlib
 import io
 import json
 import math
+import re
 
 import numpy as np
 import pytest
 from conftest import SCENES_DIR
 
+import mj_teleop as mt
 from mj_teleop import metrics
 from mj_teleop.cli import main
 from mj_teleop.errors import SceneError
@@ -278,7 +280,6 @@ def test_compare_runs_each_kind_on_every_joint(tmp_path):
 
 
 REFUSED = {
-    "analyze": ["analyze", SCENE],
     "identify": ["identify", SCENE],
     "run --video": ["run", SCENE, "--video", *overrides(SHORT)],
     "run --rrd": ["run", SCENE, "--rrd", *overrides(SHORT)],
@@ -297,12 +298,41 @@ def test_a_command_of_the_single_link_pair_refuses_a_jointed_scene(name, tmp_pat
     assert not out.exists() and list(tmp_path.iterdir()) == []  # nothing written, no temp
 
 
-def test_analyze_names_the_file_whose_model_was_set_on_the_command_line(tmp_path):
-    code, _, stderr = run_cli(["analyze", "contact_wall", "--set", "arms.model=planar2",
-                               "--out", str(tmp_path / "a")])
-    assert code == 2
-    assert "contact_wall.toml: arms.model = 'planar2': `mj-teleop analyze` supports" in stderr
+def test_analyze_of_jointed_arms_writes_the_linearised_loops_verdict(tmp_path):
+    # analyze runs the scene and linearises where the push is held (its end, or --at);
+    # stability.json holds what jointed_analysis says there.
+    from mj_teleop.jointed_analysis import analysis_tick, jointed_verdict
+
+    code, stdout, _ = run_cli(["analyze", SCENE, "--at", "9.0", "--out", str(tmp_path / "a")])
+    assert code == 0
+    result = json.loads((tmp_path / "a" / "stability.json").read_text())
+    scene = mt.load_scene(SCENE)
+    traj = mt.run(scene)
+    k = analysis_tick(scene, traj, 9.0)
+    assert result["at"] == traj.t[k] == 9.0
+    assert analysis_tick(scene, traj) == len(traj) - 1  # the push never released: the end
+    verdict = jointed_verdict(scene, traj, k)
+    assert result["grows"] is verdict.grows is False and result["contact"] is True
+    assert result["oscillation"] == [verdict.oscillation.real, verdict.oscillation.imag]
+    assert "settles" in stdout and f"{verdict.oscillation.real:+.3g} 1/s" in stdout
+
+
+@pytest.mark.parametrize("flags, match", [
+    (["--map"], r"--map: not for arms with many joints"),
+    (["--model", "pd"], r"--model: not for arms with many joints"),
+    (["--at", "12.0"], r"--at = 12\.0: must be a time of the run, from 0 to below "
+                       r"sim\.duration = 12 s"),
+])
+def test_analyze_refuses_what_jointed_arms_cannot_take(flags, match, tmp_path):
+    code, _, stderr = run_cli(["analyze", SCENE, *flags, "--out", str(tmp_path / "a")])
+    assert code == 2 and re.search(match, stderr), stderr
     assert not (tmp_path / "a").exists()
+
+
+def test_analyze_at_is_for_jointed_arms_only(tmp_path):
+    code, _, stderr = run_cli(["analyze", "contact_wall", "--at", "1.0",
+                               "--out", str(tmp_path / "a")])
+    assert code == 2 and "--at = 1.0: applies to arms with many joints only" in stderr
 
 
 @pytest.mark.parametrize("flags", [[], ["--video"], ["--rrd"]])

@@ -24,7 +24,8 @@ from mj_teleop.plant.jointed import ArmPlant
 from mj_teleop.scene import Scene, blocks
 from mj_teleop.trajectory import Trajectory
 
-__all__ = ["SLOW_MODE", "JointedVerdict", "jointed_verdict", "linearised_loop"]
+__all__ = ["SLOW_MODE", "JointedVerdict", "analysis_tick", "jointed_verdict",
+           "linearised_loop"]
 
 
 def linearised_loop(scene: Scene, traj: Trajectory, k: int) -> JointedLoop:
@@ -70,6 +71,17 @@ class JointedVerdict:
     reason: str = ""
 
 
+def analysis_tick(scene: Scene, traj: Trajectory, at: float | None = None) -> int:
+    """The kept tick to linearise at: the one at (or just before) ``at`` s; by default
+    the tick before the operator's release (a step or ramp with ``t_stop`` in the run),
+    else the run's last."""
+    h = scene.human
+    if at is None:
+        release = h.profile in ("step", "ramp") and 0 < h.t_stop < scene.sim.duration
+        at = h.t_stop - 2 * scene.sim.tick if release else float(traj.t[-1])
+    return max(0, int(np.searchsorted(traj.t, at, side="right")) - 1)
+
+
 def jointed_verdict(scene: Scene, traj: Trajectory, k: int) -> JointedVerdict:
     """The linearised loop's verdict at kept tick ``k``, or no verdict and why: a kind
     it does not model; the channel not constant; the arms not at rest there (the
@@ -86,10 +98,16 @@ def jointed_verdict(scene: Scene, traj: Trajectory, k: int) -> JointedVerdict:
     if speed > 0.05:
         return JointedVerdict((), None, reason=f"the arms move at {speed:.3g} rad/s there: "
                               "not a rest point to linearise about")
+    loop = linearised_loop(scene, traj, k)
     try:
-        roots = tuple(jointed_roots(linearised_loop(scene, traj, k), n_levels=4))
-    except ArithmeticError as exc:
-        return JointedVerdict((), None, reason=str(exc))
+        with np.errstate(all="ignore"):  # the fit's overflow is its own check's business
+            roots = tuple(jointed_roots(loop, n_levels=4))
+    except ArithmeticError:
+        degree = (16 if c.kind == "smc" else 8) * loop.n
+        return JointedVerdict((), None, reason=(
+            f"the {loop.n}-joint {c.kind} loop's determinant is of degree about {degree} in "
+            "s, past what its quasi-polynomial fit resolves in double precision (it does "
+            "for 2 joints)"))
     waves = [r for r in roots if r.imag > 1.0]
     real = [r for r in roots if r.imag <= 1.0 and r.real > SLOW_MODE]
     if real:

@@ -37,7 +37,6 @@ from typing import Any
 
 import numpy as np
 
-from mj_teleop._text import refuse_jointed
 from mj_teleop.analysis import (
     LINEAR_MODELS,
     SceneAnalysis,
@@ -100,6 +99,9 @@ def add_analyze_parser(subparsers: Any) -> argparse.ArgumentParser:
                    metavar=("A", "B"), help=f"default {y_range[0]:g} {y_range[1]:g}")
     p.add_argument("--map-points", type=int, default=n, metavar="N",
                    help=f"grid points per map axis (default {n})")
+    p.add_argument("--at", type=float, default=None, metavar="T",
+                   help="arms with many joints: the time (s) of the run to linearise at "
+                        "(default: just before the operator's release, or the run's end)")
     p.set_defaults(func=analyze_main)
     return p
 
@@ -125,15 +127,68 @@ def _map_axis(args: argparse.Namespace, axis: str) -> tuple[str, np.ndarray]:
     return key, values
 
 
+def _analyze_jointed(args: argparse.Namespace, scene: Any) -> int:
+    """``analyze`` of arms with many joints: run the scene, linearise the n-joint loop
+    where it rests (``--at``), write ``stability.json`` with the verdict or why none."""
+    import json
+
+    from mj_teleop.cli._common import output_dir
+    from mj_teleop.files import atomic_write_text
+    from mj_teleop.jointed_analysis import analysis_tick, jointed_verdict
+    from mj_teleop.runfolder import OutputFolder, write_status
+    from mj_teleop.simulate import run_or_diverged
+
+    if args.map or args.model is not None:
+        flag = "--map" if args.map else "--model"
+        raise SceneError(f"{flag}: not for arms with many joints (arms.model = "
+                         f"{scene.arms.model!r}): their analysis is the own-loop roots of "
+                         "the linearised loop of the scene's controller.kind")
+    if args.at is not None and not 0.0 <= args.at < scene.sim.duration:
+        raise SceneError(f"--at = {args.at!r}: must be a time of the run, from 0 to below "
+                         f"sim.duration = {scene.sim.duration:g} s")
+    folder = OutputFolder(output_dir(args, scene.name, "-analyze"), "analyze")
+    traj, diverged = run_or_diverged(scene)
+    if diverged is not None:
+        verdict, at = None, None
+        result = {"arms": scene.arms.model, "kind": scene.controller.kind, "grows": True,
+                  "reason": f"the run diverged: {diverged}", "at": None, "roots": []}
+    else:
+        k = analysis_tick(scene, traj, args.at)
+        at = float(traj.t[k])
+        verdict = jointed_verdict(scene, traj, k)
+        result = {"arms": scene.arms.model, "kind": scene.controller.kind, "at": at,
+                  "contact": bool(traj.contact[k]), "grows": verdict.grows,
+                  "reason": verdict.reason,
+                  "oscillation": (None if verdict.oscillation is None else
+                                  [verdict.oscillation.real, verdict.oscillation.imag]),
+                  "roots": [[r.real, r.imag] for r in verdict.roots]}
+    with folder as tmp:
+        atomic_write_text(tmp / "stability.json", json.dumps(result, indent=2) + "\n")
+        write_status(tmp, "analyze", "ok")
+    where = ("" if at is None else
+             f" at t = {at:g} s ({'in' if result['contact'] else 'no'} contact)")
+    word = {True: "grows", False: "settles", None: "no verdict"}[result["grows"]]
+    print(f"{scene.arms.model} {scene.controller.kind}, the linearised loop{where}: {word}"
+          + (f" ({result['reason']})" if result["reason"] else ""))
+    if verdict is not None and verdict.oscillation is not None:
+        r = verdict.oscillation
+        print(f"  rightmost oscillation: {r.real:+.3g} 1/s at {r.imag:.4g} rad/s")
+    print(f"wrote {folder.out}/stability.json")
+    return 0
+
+
 def analyze_main(args: argparse.Namespace) -> int:
     """Run ``mj-teleop analyze``; every input is checked before anything is computed."""
     from mj_teleop.cli._common import output_dir
     from mj_teleop.runfolder import OutputFolder, write_status
 
     scene = load_scene(args.scene, args.overrides)
-    refuse_jointed(scene, "`mj-teleop analyze`",
-                   "its linear model, section 4, is the single-link pair's",
-                   "`mj-teleop run` runs it")
+    if scene.arms.jointed:
+        return _analyze_jointed(args, scene)
+    if args.at is not None:
+        raise SceneError(f"--at = {args.at!r}: applies to arms with many joints only "
+                         "(arms.model other than 'single'); the single-link analysis has "
+                         "no operating point to choose")
     folder = OutputFolder(output_dir(args, scene.name, "-analyze"), "analyze")
     model = args.model or next(iter(get_spec(scene.controller.kind).linear_models),
                                scene.controller.kind)
