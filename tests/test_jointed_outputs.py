@@ -281,7 +281,6 @@ def test_compare_runs_each_kind_on_every_joint(tmp_path):
 
 REFUSED = {
     "identify": ["identify", SCENE],
-    "run --video": ["run", SCENE, "--video", *overrides(SHORT)],
     "run --rrd": ["run", SCENE, "--rrd", *overrides(SHORT)],
     "run --video --rrd": ["run", SCENE, "--video", "--rrd", *overrides(SHORT)],
 }
@@ -335,17 +334,69 @@ def test_analyze_at_is_for_jointed_arms_only(tmp_path):
     assert code == 2 and "--at = 1.0: applies to arms with many joints only" in stderr
 
 
-@pytest.mark.parametrize("flags", [[], ["--video"], ["--rrd"]])
-def test_render_refuses_a_jointed_run_folder_and_leaves_it_as_it_was(jointed_run, flags):
+def test_render_refuses_a_recording_of_a_jointed_run_and_leaves_it_as_it_was(jointed_run):
     _, out, _, _ = jointed_run
     before = {p.name: p.read_bytes() for p in out.iterdir()}
-    code, _, stderr = run_cli(["render", str(out), *flags])
+    code, _, stderr = run_cli(["render", str(out), "--rrd"])
     assert code == 2
     assert stderr.count("\n") == 1
-    assert f"{out / 'scene.toml'}: arms.model = 'planar2': `mj-teleop render` supports " \
-           "arms.model = 'single' only" in stderr
-    assert "`mj-teleop plot RUN_DIR`" in stderr
+    assert f"{out / 'scene.toml'}: arms.model = 'planar2': `mj-teleop render --rrd` " \
+           "supports arms.model = 'single' only" in stderr
     assert {p.name: p.read_bytes() for p in out.iterdir()} == before
+
+
+def _frames(path) -> list[np.ndarray]:
+    import av
+
+    with av.open(str(path)) as c:
+        return [f.to_ndarray(format="rgb24") for f in c.decode(video=0)]
+
+
+def test_a_jointed_video_draws_the_arms_moving_and_is_the_same_bytes_twice(tmp_path):
+    # 2 s at 10 frames a second: 20 frames (t = 0 ... 1.9 s, the last tick 1.999 s) of
+    # the whole arms, the same bytes when made twice.  Drawn (before the lossy encoding),
+    # the arms pushed move (frames differ outside the time's corner); the arms left alone
+    # do not (every frame the first there).
+    from mj_teleop.render.jointed import JointedView
+
+    pushed = ["sim.duration=2.0", "human.t_start=0.0", "arms.wall_position=[0.36, 0.0, 0.1]"]
+    still = ["sim.duration=2.0", "human.value=0.0"]
+    paths = {}
+    for name in ("a", "b"):
+        out = tmp_path / name
+        code, _, stderr = run_cli(["run", SCENE, "--video", "--width", "320", "--height",
+                                   "180", "--fps", "10", "-q", "--out", str(out),
+                                   *overrides(pushed)])
+        assert code == 0, stderr
+        paths[name] = out / "run.mp4"
+    assert paths["a"].read_bytes() == paths["b"].read_bytes()
+    frames = _frames(paths["a"])
+    assert len(frames) == 20 and frames[0].shape == (180, 320, 3)
+
+    def drawn(items):
+        scene = load_scene(SCENE, items)
+        traj = mt.run(scene)
+        with JointedView(scene, 320, 180, traj) as view:
+            out = [f.astype(int) for f in view.frames(traj, 10.0)]
+        for f in out:
+            f[:30, :120] = 0  # the time's corner
+        return out
+
+    resting, moving = drawn(still), drawn(pushed)
+    assert all(np.array_equal(f, resting[0]) for f in resting)
+    assert np.abs(moving[-1] - moving[0]).max() > 50
+
+
+@pytest.mark.parametrize("flags, match", [
+    (["--video-layout", "split"], r"a video of arms with many joints is the 3D view only"),
+    (["--camera", "top"], r"--camera top: a video of arms with many joints uses"),
+])
+def test_a_jointed_video_refuses_what_it_does_not_draw(flags, match, tmp_path):
+    out = tmp_path / "v"
+    code, _, stderr = run_cli(["run", SCENE, "--video", *flags, "--out", str(out),
+                               *overrides(SHORT)])
+    assert code == 2 and re.search(match, stderr), stderr
+    assert not out.exists()
 
 
 def test_the_library_writers_of_the_single_link_pair_refuse_a_jointed_scene(traj, tmp_path):
@@ -353,8 +404,9 @@ def test_the_library_writers_of_the_single_link_pair_refuse_a_jointed_scene(traj
     from mj_teleop.render import write_video
 
     scene = load_scene(SCENE, SHORT)
-    with pytest.raises(SceneError, match=r"arms\.model = 'planar2': write_video supports"):
-        write_video(traj, scene, tmp_path / "v.mp4")
+    with pytest.raises(SceneError, match=r"the 3D view only; --video-layout split"):
+        write_video(traj, scene, tmp_path / "v.mp4")  # VideoSettings' default layout
+    assert not (tmp_path / "v.mp4").exists()
     with pytest.raises(SceneError, match=r"arms\.model = 'planar2': write_rrd supports"):
         recording.write_rrd(traj, scene, tmp_path / "r.rrd")
     with pytest.raises(SceneError, match=r"arms\.model = 'planar2': identify supports"):

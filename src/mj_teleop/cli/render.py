@@ -90,11 +90,10 @@ def plan(args: argparse.Namespace, out: Path, scene=None, command: str = "run") 
     """
     video = _resolve(args.video, out, VIDEO_NAME, "--video")
     rrd = _resolve(args.rrd, out, RRD_NAME, "--rrd")
-    flags = [f for f, v in (("--video", video), ("--rrd", rrd)) if v is not None]
-    if flags:
-        refuse_jointed(scene, f"`mj-teleop {command} {' '.join(flags)}`",
-                       "the video and the recording draw the single-link pair",
-                       "`mj-teleop run` without " + " and ".join(flags) + " runs it")
+    if rrd is not None:
+        refuse_jointed(scene, f"`mj-teleop {command} --rrd`",
+                       "the recording draws the single-link pair",
+                       f"`mj-teleop {command}` without --rrd (--video draws the arms)")
     if video is not None and rrd is not None and video.resolve() == rrd.resolve():
         raise SceneError(f"--video and --rrd are the same file: {video}")
     p = Plan(video, rrd, args.width, args.height, args.fps, args.camera,
@@ -103,9 +102,15 @@ def plan(args: argparse.Namespace, out: Path, scene=None, command: str = "run") 
     if video is not None:
         from mj_teleop import render
 
-        if p.layout is None:
-            p = dataclasses.replace(p, layout=render.DEFAULT_LAYOUT)
+        jointed = scene is not None and scene.arms.jointed
+        if p.layout is None:  # arms with many joints: the 3D view
+            p = dataclasses.replace(p, layout="3d" if jointed else render.DEFAULT_LAYOUT)
         render.check_video_settings(p.width, p.height, p.fps, p.camera, layout=p.layout)
+        if jointed:
+            from mj_teleop.render.video import check_jointed_settings
+
+            check_jointed_settings(scene, render.VideoSettings(p.width, p.height, p.fps,
+                                                               p.camera, p.layout))
         if scene is not None:
             render.check_fps(p.fps, scene.sim.tick * scene.sim.log_every)
         render.gl_backend()
@@ -198,11 +203,10 @@ def _cmd_render(args: argparse.Namespace) -> int:
 
     run_dir: Path = args.run_dir
     scene, traj = runfolder.load_run(run_dir)
-    refuse_jointed(scene, "`mj-teleop render`",
-                   "the video and the recording draw the single-link pair",
-                   "`mj-teleop plot RUN_DIR` draws its plot")
     if args.video is None and args.rrd is None:
-        args.video = args.rrd = DEFAULT
+        args.video = DEFAULT
+        if not scene.arms.jointed:  # a jointed run has a video, not a recording
+            args.rrd = DEFAULT
     p = plan(args, run_dir, scene, "render")
     if not traj.complete:
         print(f"mj-teleop: note: {run_dir / runfolder.TRAJECTORY} is a diverged run; "

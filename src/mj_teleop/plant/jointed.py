@@ -455,7 +455,7 @@ class ArmPlant:
         K_gm = self._geometric_stiffness(body_m, local_m, np.asarray(f_tip_h), self.q_m,
                                          self.dofs_m, s)
         J_n = K_gs = None
-        contact = self._contact_point() if f_tip_e is not None else None
+        contact = self.contact_point() if f_tip_e is not None else None
         if contact is not None:
             point, body = contact
             local = d.xmat[body].reshape(3, 3).T @ (point - d.xpos[body])
@@ -466,8 +466,9 @@ class ArmPlant:
         return OperatingPoint(M_m=M_m, M_s=M[self._ix_s].copy(), J_n=J_n, K_gm=K_gm,
                               K_gs=K_gs)
 
-    def _contact_point(self) -> tuple[np.ndarray, int] | None:
-        """The force-weighted mean of the plate's contact points and the slave's body there."""
+    def contact_point(self) -> tuple[np.ndarray, int] | None:
+        """The force-weighted mean of the plate's contact points (world, m) and the slave's
+        body there, at the pose last put in ``data`` (None: no contact)."""
         m, d = self.model, self.data
         points, weights, body = [], [], -1
         wrench = np.zeros(6)

@@ -16,7 +16,6 @@ from pathlib import Path
 
 import numpy as np
 
-from mj_teleop._text import refuse_jointed
 from mj_teleop.files import atomic_output
 from mj_teleop.render.frames import FrameRenderer
 from mj_teleop.render.playback import fps_fraction, frame_times
@@ -24,7 +23,7 @@ from mj_teleop.render.settings import VideoSettings, check_fps
 from mj_teleop.scene import Scene
 from mj_teleop.trajectory import Trajectory
 
-__all__ = ["X264_OPTIONS", "X264_THREADS", "write_video"]
+__all__ = ["X264_OPTIONS", "X264_THREADS", "check_jointed_settings", "write_video"]
 
 #: libx264 settings: speed over size (the scene is simple), fixed threads for determinism.
 X264_OPTIONS = {"preset": "superfast", "crf": "20"}
@@ -39,34 +38,62 @@ def write_video(traj: Trajectory, scene: Scene, path: str | Path,
     Rendering (this thread, plus Mesa's) and encoding (a worker thread, libx264's
     own threads) overlap through a short queue of frame copies.
 
-    Returns the path.  Raises ``RenderError`` if GL is unavailable, ``SceneError`` for
-    a scene of arms with many joints (the frames draw the single-link pair).
+    A scene of arms with many joints draws both whole arms in 3D (``render.jointed``:
+    the 3D layout only).  Returns the path.  Raises ``RenderError`` if GL is
+    unavailable, ``SceneError`` for settings a jointed video does not take.
     """
-    import av
-
-    refuse_jointed(scene, "write_video", "its frames draw the single-link pair",
-                   "plot.write_plot draws the run")
     path = Path(path)
     if len(traj) > 1:
         check_fps(settings.fps, float(traj.t[1] - traj.t[0]))
     times = frame_times(traj, settings.fps)
     total = len(times)
-    rate = fps_fraction(settings.fps)
+    if scene.arms.jointed:  # both whole arms in 3D (render.jointed)
+        check_jointed_settings(scene, settings)
+        from mj_teleop.render.jointed import JointedView
+
+        with atomic_output(path, suffix=".mp4") as tmp, \
+                JointedView(scene, settings.width, settings.height, traj) as view:
+            _encode(tmp, settings, view.frames(traj, settings.fps), total, progress)
+        return path
     with atomic_output(path, suffix=".mp4") as tmp:
         with FrameRenderer(scene, settings.width, settings.height, settings.camera,
                            layout=settings.layout, traj=traj) as fr:
-            container = av.open(str(tmp), mode="w", format="mp4")
-            try:
-                stream = container.add_stream("libx264", rate=rate)
-                stream.width, stream.height = settings.width, settings.height
-                stream.pix_fmt = "yuv420p"
-                stream.time_base = Fraction(rate.denominator, rate.numerator)
-                stream.options = dict(X264_OPTIONS)
-                stream.codec_context.thread_count = X264_THREADS
-                _encode_all(container, stream, fr.frames(traj, settings.fps), total, progress)
-            finally:
-                container.close()
+            _encode(tmp, settings, fr.frames(traj, settings.fps), total, progress)
     return path
+
+
+def check_jointed_settings(scene: Scene, settings: VideoSettings) -> None:
+    """A video of arms with many joints is the 3D view through its framed camera: the
+    split layout and the single-link model's named cameras are refused (``SceneError``)."""
+    from mj_teleop.errors import SceneError
+
+    where = f"{scene.path or scene.name}: arms.model = {scene.arms.model!r}"
+    if settings.layout != "3d":
+        raise SceneError(f"{where}: a video of arms with many joints is the 3D view only; "
+                         f"--video-layout {settings.layout} draws the single-link pair "
+                         "(use --video-layout 3d)")
+    if settings.camera != "overview":
+        raise SceneError(f"{where}: --camera {settings.camera}: a video of arms with many "
+                         "joints uses its own framed camera, 'overview' (the default)")
+
+
+def _encode(tmp: Path, settings: VideoSettings, frames: Iterator[np.ndarray], total: int,
+            progress: Callable[[int, int], None] | None) -> None:
+    """``frames`` to an H.264 MP4 at ``tmp``: libx264, yuv420p, fixed threads."""
+    import av
+
+    rate = fps_fraction(settings.fps)
+    container = av.open(str(tmp), mode="w", format="mp4")
+    try:
+        stream = container.add_stream("libx264", rate=rate)
+        stream.width, stream.height = settings.width, settings.height
+        stream.pix_fmt = "yuv420p"
+        stream.time_base = Fraction(rate.denominator, rate.numerator)
+        stream.options = dict(X264_OPTIONS)
+        stream.codec_context.thread_count = X264_THREADS
+        _encode_all(container, stream, frames, total, progress)
+    finally:
+        container.close()
 
 
 _DONE = object()
