@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import mj_teleop as mt
-from mj_teleop.analysis.jointed import JointedLoop, jointed_roots
+from mj_teleop.analysis.jointed import JointedLoop, jointed_roots, sampled_roots
 from mj_teleop.analysis.terminated import terminated_roots
 from mj_teleop.jointed_analysis import SLOW_MODE, jointed_verdict, linearised_loop
 from mj_teleop.metrics import oscillation_growth_rate
@@ -86,42 +86,59 @@ def test_two_joints_roots_are_what_the_linear_equations_do():
     assert abs(oscillation_growth_rate(t[late], y) - nearest.real) < 0.05, nearest
 
 
-#: (overrides, MuJoCo settles or grows): planar2_wall's smc (L = 12) and variants.
+@pytest.mark.parametrize("kind", ["pd", "smc"])
+def test_the_sampled_loop_tends_to_the_continuous_one_as_the_tick_shrinks(kind):
+    # The control tick's own map (sampled_map) against section 4's closed form for one
+    # joint in contact: its root nearest the rightmost continuous one is off by O(dt)
+    # (measured 0.29 1/s at 1 ms and 0.058 at 0.2 ms: five times the tick, five times
+    # the error, for pd and smc alike).
+    scene = mt.load_scene("contact_wall").with_overrides([f'controller.kind="{kind}"'])
+    loop = _one_joint(scene, True)
+    ref = next(r for r in jointed_roots(loop) if r.imag > 1.0)
+    err = []
+    for dt in (1e-3, 2e-4):
+        roots = [r for r in sampled_roots(loop, dt, 12) if r.imag > 1.0]
+        err.append(min(abs(r - ref) for r in roots))
+    assert err[1] < 0.1 and 4.0 < err[0] / err[1] < 6.0, err
+
+
+#: (overrides, MuJoCo settles or grows, the time to linearise at): planar2_wall's smc
+#: (L = 12) and variants; the growing one early, while its swing is still small.
 CASES = {
-    "smc L=12 (shipped)": ([], False),
-    "smc L=40": (["controller.L_h=40.0", "controller.L_e=40.0"], True),
-    "smc T=0.05": (["channel.T1=0.05", "channel.T2=0.05"], False),
-    "pd": (['controller.kind="pd"'], False),
+    "smc L=12 (shipped)": ([], False, 7.0),
+    "smc T=0.05": (["channel.T1=0.05", "channel.T2=0.05"], False, 7.0),
+    "pd": (['controller.kind="pd"'], False, 7.0),
+    "pd T=0.2": (['controller.kind="pd"', "channel.T1=0.2", "channel.T2=0.2"], True, 5.0),
+    "pd 8000 N/m": (['controller.kind="pd"', "wall.stiffness=8000.0"], False, 7.0),
 }
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("case", list(CASES))
 def test_on_planar2_against_the_wall_the_roots_say_what_mujoco_does(case):
-    # A push held against the wall; the loop linearised at 7 s (at rest but for the
-    # contact oscillation), against MuJoCo's run from 7 to 14 s: the verdict (settles or
-    # grows) is MuJoCo's, and the root at MuJoCo's frequency has its frequency within
-    # 3 % and its rate within 0.15 1/s or 15 % (measured: 0.03 to 0.15 1/s, 12 % at
-    # T = 0.05; the one-joint analysis does better, 0.005 1/s on contact_wall).
-    overrides, grows = CASES[case]
+    # A push held against the wall; the sampled loop linearised at 7 s (5 s), against
+    # MuJoCo's run from there to 14 s: the verdict (settles or grows) is MuJoCo's, and the root at
+    # MuJoCo's frequency has its frequency within 3 % and its rate within 0.05 1/s
+    # (measured: 0.002 to 0.026 1/s; the one-joint analysis: 0.005 on contact_wall).
+    overrides, grows, at = CASES[case]
     scene = mt.load_scene("planar2_wall").with_overrides(
         ["human.t_stop=-1.0", 'human.profile="step"', "sim.duration=14.0", *overrides])
     traj = mt.run(scene)
-    k = int(np.searchsorted(traj.t, 7.0))
+    k = int(np.searchsorted(traj.t, at))
     verdict = jointed_verdict(scene, traj, k)
     assert verdict.grows is grows, verdict
-    window = traj.t >= 7.0
+    window = traj.t >= at
     j = int(np.argmax(np.abs(traj.v_s[window]).max(axis=0)))
     y = traj.v_s[window, j]
     freq = np.fft.rfftfreq(y.size, traj.dt)[1:] * 2 * np.pi
     peak = freq[np.argmax(np.abs(np.fft.rfft(y - y.mean()))[1:])]
     rate = oscillation_growth_rate(traj.t[window], y)
     assert (rate > 0) is grows
-    waves = [r for r in jointed_roots(linearised_loop(scene, traj, k), n_levels=8)
+    waves = [r for r in sampled_roots(linearised_loop(scene, traj, k), scene.sim.tick, 16)
              if r.imag > 1.0]
     nearest = min(waves, key=lambda r: abs(r.imag - peak))
     assert abs(nearest.imag - peak) < 0.03 * peak, (nearest, peak)
-    assert abs(nearest.real - rate) < max(0.15, 0.15 * abs(rate)), (nearest, rate)
+    assert abs(nearest.real - rate) < 0.05, (nearest, rate)
     assert all(abs(r.real) < SLOW_MODE for r in verdict.roots if r.imag <= 1.0)
 
 
@@ -136,3 +153,25 @@ def test_no_verdict_where_the_linearisation_does_not_hold():
     moving = mt.load_scene("planar2_wall").with_overrides(["sim.duration=1.0"])
     traj = mt.run(moving)
     assert "not a rest point" in jointed_verdict(moving, traj, len(traj) - 1).reason
+
+
+@pytest.mark.slow
+def test_no_verdict_where_the_sliding_mode_leaves_its_boundary_layer():
+    # L = 40: the contact oscillation grows until sat(s/phi) saturates (by 14 s |s| is
+    # up to 4.7 phi, a limit cycle): the linear gain kappa no longer describes the law.
+    scene = mt.load_scene("planar2_wall").with_overrides(
+        ["controller.L_h=40.0", "controller.L_e=40.0", "sim.duration=14.0"])
+    traj = mt.run(scene)
+    verdict = jointed_verdict(scene, traj, len(traj) - 1)
+    assert verdict.grows is None and "out of the boundary layer" in verdict.reason
+
+
+@pytest.mark.slow
+def test_no_verdict_on_a_contact_patch():
+    # OpenArm's hand rests on the table on several points 4 cm apart (after 30 s the
+    # arms are at rest): a patch holds the hand's tilt, which the one-point contact of
+    # the linearised loop does not, so no verdict (its slow real roots would be wrong).
+    scene = mt.load_scene("openarm_table").with_overrides(["sim.duration=30.0"])
+    traj = mt.run(scene)
+    verdict = jointed_verdict(scene, traj, len(traj) - 1)
+    assert verdict.grows is None and verdict.reason.startswith("the contact is a patch")

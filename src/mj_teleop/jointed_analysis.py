@@ -19,13 +19,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mj_teleop.analysis.jointed import JOINTED_KINDS, JointedLoop, jointed_roots
+from mj_teleop.analysis.jointed import JOINTED_KINDS, JointedLoop, sampled_roots
 from mj_teleop.plant.jointed import ArmPlant
 from mj_teleop.scene import Scene, blocks
 from mj_teleop.trajectory import Trajectory
 
-__all__ = ["SLOW_MODE", "JointedVerdict", "analysis_tick", "jointed_verdict",
-           "linearised_loop"]
+__all__ = ["PATCH", "REST_DRIFT", "REST_SWING", "REST_WINDOW", "SLOW_MODE", "JointedVerdict",
+           "analysis_tick", "jointed_verdict", "linearised_loop"]
 
 
 def linearised_loop(scene: Scene, traj: Trajectory, k: int) -> JointedLoop:
@@ -50,6 +50,15 @@ def linearised_loop(scene: Scene, traj: Trajectory, k: int) -> JointedLoop:
         L_h=c.L_h, L_e=c.L_e)
 
 
+#: A rest point: over the two ``REST_WINDOW``-second windows before the tick, each
+#: joint's mean angle moves at most ``REST_DRIFT`` (rad/s; an oscillation averages out),
+#: and its velocity swings at most ``REST_SWING`` (rad/s: the oscillation the roots
+#: describe, small enough to be linear).
+REST_WINDOW = 1.0
+REST_DRIFT = 0.01
+REST_SWING = 1.0
+#: Contact points farther than this (m) from their mean are a patch, not a point.
+PATCH = 0.005
 #: A real root this close to 0 (1/s) is the slow slide of the slave along a frictionless
 #: wall (and the master with it): its sign is below what the linearisation resolves.
 SLOW_MODE = 0.02
@@ -83,35 +92,51 @@ def analysis_tick(scene: Scene, traj: Trajectory, at: float | None = None) -> in
 
 
 def jointed_verdict(scene: Scene, traj: Trajectory, k: int) -> JointedVerdict:
-    """The linearised loop's verdict at kept tick ``k``, or no verdict and why: a kind
-    it does not model; the channel not constant; the arms not at rest there (the
-    linearisation is about a rest point); a real root right of ``SLOW_MODE``; the
-    determinant past what the fit resolves (many joints: its degree in s is about 16 n
-    for smc)."""
+    """The linearised loop's verdict at kept tick ``k``, or no verdict and why: a kind it
+    does not model; the channel not constant; the arms not at rest there (the
+    linearisation is about a rest point); smc's sliding variables out of the boundary
+    layer over the second before (sat is not linear there).  The roots are those of
+    the sampled loop (``analysis.jointed.sampled_roots``: the control tick's own map,
+    as MuJoCo integrates it); a real root right of ``SLOW_MODE`` grows."""
     c = scene.controller
     if c.kind not in JOINTED_KINDS:
         return JointedVerdict((), None, reason=f"controller.kind = {c.kind!r}: the n-joint "
                               f"loop is written for {', '.join(JOINTED_KINDS)}")
     if not np.all(np.asarray(scene.channel.model) == "constant"):
         return JointedVerdict((), None, reason="the channel is not constant: no fixed delays")
-    speed = max(np.abs(traj.v_m[k]).max(), np.abs(traj.v_s[k]).max())
-    if speed > 0.05:
-        return JointedVerdict((), None, reason=f"the arms move at {speed:.3g} rad/s there: "
-                              "not a rest point to linearise about")
-    loop = linearised_loop(scene, traj, k)
-    try:
-        with np.errstate(all="ignore"):  # the fit's overflow is its own check's business
-            roots = tuple(jointed_roots(loop, n_levels=4))
-    except ArithmeticError:
-        degree = (16 if c.kind == "smc" else 8) * loop.n
+    t, w = traj.t, REST_WINDOW
+    last = (t > t[k] - w) & (t <= t[k])
+    prior = (t > t[k] - 2 * w) & (t <= t[k] - w)
+    x = np.concatenate([traj.x_m, traj.x_s], axis=1)
+    v = np.concatenate([traj.v_m[last], traj.v_s[last]], axis=1)
+    drift = (float(np.abs(x[last].mean(axis=0) - x[prior].mean(axis=0)).max()) / w
+             if prior.any() else np.inf)
+    swing = float(np.abs(v).max())
+    if drift > REST_DRIFT or swing > REST_SWING:
         return JointedVerdict((), None, reason=(
-            f"the {loop.n}-joint {c.kind} loop's determinant is of degree about {degree} in "
-            "s, past what its quasi-polynomial fit resolves in double precision (it does "
-            "for 2 joints)"))
+            f"the arms drift at {drift:.3g} rad/s (their mean angles over the {w:g} s "
+            f"windows before) and swing up to {swing:.3g} rad/s there: not a rest point to "
+            f"linearise about (at most {REST_DRIFT:g} and {REST_SWING:g})"))
+    if c.kind == "smc":
+        before = (traj.t > traj.t[k] - 1.0) & (traj.t <= traj.t[k])
+        layer = max(np.abs(traj.s_m[before]).max(), np.abs(traj.s_s[before]).max()) / c.phi
+        if layer >= 1.0:
+            return JointedVerdict((), None, reason=(
+                f"the sliding variables reach {layer:.3g} phi in the second before: out of "
+                "the boundary layer, sat(s/phi) is not the linear gain kappa there"))
+    plant = ArmPlant(blocks.arms_params(scene))
+    spread = plant.operating_point(traj.x_m[k], traj.x_s[k], traj.wall_x[k], traj.f_tip_h[k],
+                                   traj.f_tip_e[k] if traj.contact[k] else None).contact_spread
+    if spread > PATCH:
+        return JointedVerdict((), None, reason=(
+            f"the contact is a patch (its points up to {100 * spread:.3g} cm from their mean): "
+            "the linearised loop models one point, free to roll and slide, and a patch is "
+            "not (it holds the link's tilt)"))
+    roots = tuple(sampled_roots(linearised_loop(scene, traj, k), scene.sim.tick, 8))
     waves = [r for r in roots if r.imag > 1.0]
     real = [r for r in roots if r.imag <= 1.0 and r.real > SLOW_MODE]
     if real:
         return JointedVerdict(roots, True, waves[0] if waves else None)
     if not waves:
         return JointedVerdict(roots, None, reason="no oscillatory root located")
-    return JointedVerdict(roots, waves[0].real > 0, waves[0])
+    return JointedVerdict(roots, bool(waves[0].real > 0), waves[0])

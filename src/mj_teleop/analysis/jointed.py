@@ -43,7 +43,8 @@ import numpy as np
 from mj_teleop.analysis.generic import fit_quasi_polynomial
 from mj_teleop.analysis.roots import QuasiPolynomial, _strip_s, rightmost_roots
 
-__all__ = ["JOINTED_KINDS", "JointedLoop", "jointed_quasi_polynomial", "jointed_roots"]
+__all__ = ["JOINTED_KINDS", "JointedLoop", "jointed_quasi_polynomial", "jointed_roots",
+           "sampled_map", "sampled_roots"]
 
 #: The architectures whose n-joint loop this module writes.
 JOINTED_KINDS = ("pd", "smc")
@@ -189,3 +190,106 @@ def jointed_quasi_polynomial(loop: JointedLoop) -> QuasiPolynomial:
 def jointed_roots(loop: JointedLoop, n_levels: int = 3) -> list[complex]:
     """The loop's rightmost roots (Im ≥ 0, by decreasing real part; s = 0 not listed)."""
     return rightmost_roots(jointed_quasi_polynomial(loop), n_levels=n_levels)
+
+
+# ---------------------------------------------------------------------------
+# The sampled loop: what the control tick does, as one linear map
+# ---------------------------------------------------------------------------
+
+
+def sampled_map(loop: JointedLoop, dt: float) -> tuple[np.ndarray, int]:
+    """The loop's one-tick map X_{k+1} = A X_k at the control tick ``dt`` (s), as
+    ``simulate_jointed`` runs it and MuJoCo's ``implicitfast`` integrates it (the
+    contact held rigid, so the plate moves with the contact point):
+
+        (M + m_p J_nᵀJ_n + dt (B + D + b J_nᵀJ_n)) v' = (M + m_p J_nᵀJ_n) v
+                                                      + dt (c - K q - K_g q - k J_nᵀJ_n q)
+        q' = q + dt v',   u = c - K q - B v'   (the law's torque applied over the step)
+        f̂' = α f̂ + (1 - α) side (M (v' - v)/dt + D v' - u),   α = e^{-L dt}
+        c = K x^T + B v^T + τ,  τ = -side θ f̂ - κ s  (smc; 0 for pd),  s = z + m̂ v
+        z' = z + dt (ĉ v' - (u - τ) - side (1 - θ) f̂)
+
+    with x^T, v^T what each side received: the other side's x, v sent T1 (T2) ticks
+    before, held in a shift register (the packet's f̂ is logged, not used by pd or smc).
+    The state stacks q, v, f̂, z of both arms ([master; slave], 2n each) and the two
+    registers (T ticks x 2n each).  Returns (A, its dimension).  The delays must be
+    whole ticks of at least one.
+    """
+    # Long: one tick's equations, one statement each, read against the docstring.
+    n = loop.n
+    T1, T2 = int(round(loop.T1 / dt)), int(round(loop.T2 / dt))
+    if T1 < 1 or T2 < 1:
+        raise ValueError(f"the sampled loop needs delays of at least one tick, got {T1}, {T2}")
+    zero = np.zeros((n, n))
+    JJ = np.outer(loop.J_n, loop.J_n) if loop.J_n is not None else zero
+    m_p, b_w, k_w = loop.wall if loop.J_n is not None else (0.0, 0.0, 0.0)
+    M = [loop.M_m, loop.M_s]
+    M_eff = [loop.M_m, loop.M_s + m_p * JJ]
+    K_g = [loop.K_gm if loop.K_gm is not None else zero,
+           (loop.K_gs if loop.K_gs is not None else zero) + k_w * JJ]
+    D = [loop.D_m, loop.D_s]
+    Kp = [np.diag(loop.K_m), np.diag(loop.K_s)]
+    Bd = [np.diag(loop.B_m), np.diag(loop.B_s)]
+    damp_w = [zero, b_w * JJ]
+    lhs = [np.linalg.inv(M_eff[i] + dt * (Bd[i] + D[i] + damp_w[i])) for i in range(2)]
+    smc = loop.kind == "smc"
+    sides = (1.0, -1.0)
+    theta = (loop.theta_m, loop.theta_s)
+    kappa = (loop.kappa_m, loop.kappa_s)
+    L = (loop.L_h, loop.L_e)
+    m_nom = (loop.m_nom_m, loop.m_nom_s) if smc else (np.zeros(n), np.zeros(n))
+    c_nom = (loop.c_nom_m, loop.c_nom_s) if smc else (np.zeros(n), np.zeros(n))
+    size = 8 * n + 2 * n * (T1 + T2)
+
+    def split(X: np.ndarray):
+        q = X[:2 * n].reshape(2, n)
+        v = X[2 * n:4 * n].reshape(2, n)
+        f = X[4 * n:6 * n].reshape(2, n)
+        z = X[6 * n:8 * n].reshape(2, n)
+        reg_m = X[8 * n:8 * n + 2 * n * T1].reshape(T1, 2, n)
+        reg_s = X[8 * n + 2 * n * T1:].reshape(T2, 2, n)
+        return q, v, f, z, (reg_m, reg_s)
+
+    def step(X: np.ndarray) -> np.ndarray:
+        q, v, f, z, regs = split(X)
+        out = np.zeros_like(X)
+        q1, v1, f1, z1, regs1 = split(out)
+        for i in range(2):
+            other = regs[1 - i][-1]  # the other side's packet sent T ticks ago
+            x_T, v_T = other[0], other[1]
+            s = z[i] + m_nom[i] * v[i]
+            tau = (-sides[i] * theta[i] * f[i] - kappa[i] * s) if smc else np.zeros(n)
+            c = Kp[i] @ x_T + Bd[i] @ v_T + tau
+            v1[i] = lhs[i] @ (M_eff[i] @ v[i] + dt * (c - Kp[i] @ q[i] - K_g[i] @ q[i]))
+            q1[i] = q[i] + dt * v1[i]
+            u = c - Kp[i] @ q[i] - Bd[i] @ v1[i]
+            alpha = np.exp(-L[i] * dt)
+            implied = M[i] @ ((v1[i] - v[i]) / dt) + D[i] @ v1[i] - u
+            f1[i] = alpha * f[i] + (1.0 - alpha) * sides[i] * implied
+            if smc:
+                z1[i] = z[i] + dt * (c_nom[i] * v1[i] - (u - tau)
+                                     - sides[i] * (1.0 - theta[i]) * f[i])
+            reg, reg1 = regs[i], regs1[i]
+            reg1[1:] = reg[:-1]
+            reg1[0] = (q[i], v[i])
+        return out
+
+    A = np.empty((size, size))
+    e = np.zeros(size)
+    for j in range(size):
+        e[j] = 1.0
+        A[:, j] = step(e)
+        e[j] = 0.0
+    return A, size
+
+
+def sampled_roots(loop: JointedLoop, dt: float, count: int = 12) -> list[complex]:
+    """The sampled loop's rightmost roots: s = ln(λ)/dt of the eigenvalues λ of
+    ``sampled_map`` (all of them, LAPACK; Im ≥ 0, by decreasing real part; λ = 1, the
+    arms' drift, is s = 0); the ``count`` rightmost."""
+    A, _ = sampled_map(loop, dt)
+    lam = np.linalg.eigvals(A)
+    lam = lam[lam != 0]  # a state the tick forgets (a register's end): no root
+    s = np.log(lam.astype(complex)) / dt
+    s = s[s.imag >= -1e-9]
+    return sorted(s, key=lambda r: -r.real)[:count]

@@ -96,6 +96,8 @@ class OperatingPoint:
     J_n: np.ndarray | None
     K_gm: np.ndarray
     K_gs: np.ndarray | None
+    #: How far (m) the contact's points lie from their mean: 0 for one point.
+    contact_spread: float = 0.0
 
 
 def _slice_or(idx: np.ndarray):
@@ -464,7 +466,17 @@ class ArmPlant:
             K_gs = self._geometric_stiffness(body, local, -np.asarray(f_tip_e), self.q_s,
                                              self.dofs_s, np.ones(self.n))
         return OperatingPoint(M_m=M_m, M_s=M[self._ix_s].copy(), J_n=J_n, K_gm=K_gm,
-                              K_gs=K_gs)
+                              K_gs=K_gs, contact_spread=self._contact_spread())
+
+    def _contact_spread(self) -> float:
+        """How far the plate's contact points lie from their mean (m), at the pose now."""
+        d = self.data
+        points = [d.contact[i].pos.copy() for i in range(d.ncon)
+                  if self.wall_geom in (d.contact[i].geom1, d.contact[i].geom2)]
+        if len(points) < 2:
+            return 0.0
+        p = np.asarray(points)
+        return float(np.linalg.norm(p - p.mean(axis=0), axis=1).max())
 
     def contact_point(self) -> tuple[np.ndarray, int] | None:
         """The force-weighted mean of the plate's contact points (world, m) and the slave's
