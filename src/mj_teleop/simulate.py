@@ -65,7 +65,8 @@ from mj_teleop.plant import CTRL_LIMIT, Plant
 from mj_teleop.scene import LIMITS, Scene, blocks, to_toml
 from mj_teleop.trajectory import BOOL_COLUMNS, CHANNEL_COLUMNS, COLUMNS, Trajectory
 
-__all__ = ["human_command", "reference_run", "run", "run_or_diverged"]
+__all__ = ["RunLog", "channel_columns", "human_command", "reference_run", "run",
+           "run_or_diverged", "warning_tick"]
 
 _LIMIT_OF = {c: LIMITS["x"] for c in ("x_m", "x_s", "x_m_T", "x_s_T", "wall_x")}
 _LIMIT_OF.update({c: LIMITS["v"] for c in ("v_m", "v_s", "v_m_T", "v_s_T")})
@@ -278,6 +279,15 @@ def run_or_diverged(scene: Scene) -> tuple[Trajectory, DivergenceError | None]:
         return exc.trajectory, exc
 
 
+def warning_tick(message: str, dt: float, k_end: int) -> int:
+    """The control tick a MuJoCo warning names ("Time = t": the tick the physics time
+    falls in, a physics step's end when sub-stepping), within 0 ... ``k_end``; ``k_end``
+    when it names none."""
+    match = re.search(r"Time = ([0-9.eE+-]+)", message)
+    k = int(math.floor(float(match.group(1)) / dt + 1e-6)) if match else k_end
+    return max(0, min(k, k_end))
+
+
 def channel_columns(links: tuple, ticks: int, every: int, dt: float
                     ) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
     """The channel's columns at the kept ticks 0, every, ... < ticks, and the packets.
@@ -314,7 +324,37 @@ def _first_bad_state(x_m: float, x_s: float, v_m: float, v_s: float) -> tuple[st
     raise AssertionError("no bad state")  # pragma: no cover
 
 
-class _Log:
+class RunLog:
+    """A run's kept rows and how it stops: ``n`` rows so far, every ``every``-th tick of
+    ``scene``; a subclass gives ``trajectory(complete, ticks)``.  ``diverged`` and
+    ``diverged_warning`` raise ``DivergenceError`` carrying the rows before the tick."""
+
+    scene: Scene
+    every: int
+    n: int
+
+    def trajectory(self, complete: bool, ticks: int) -> Trajectory:  # pragma: no cover
+        """The rows so far as a ``Trajectory``."""
+        raise NotImplementedError
+
+    def diverged(self, k: int, bad: tuple[str, float]) -> None:
+        """Stop at tick ``k``: keep the logged rows before it."""
+        keep = -(-k // self.every)  # rows of ticks < k
+        self.n = min(self.n, keep)
+        name, value = bad
+        raise DivergenceError(k * self.scene.sim.tick, name, value,
+                              self.trajectory(complete=False, ticks=k))
+
+    def diverged_warning(self, message: str, k_end: int) -> None:
+        """MuJoCo warned (with every signal still in bounds): stop at the tick it names."""
+        dt = self.scene.sim.tick
+        k = warning_tick(message, dt, k_end)
+        self.n = min(self.n, -(-k // self.every))
+        raise DivergenceError(k * dt, f"MuJoCo warning: {message.strip()}", math.nan,
+                              self.trajectory(complete=False, ticks=k))
+
+
+class _Log(RunLog):
     """The run's columns, preallocated; rows arrive a chunk at a time and are checked."""
 
     def __init__(self, scene: Scene, n: int, links: tuple):
@@ -342,25 +382,6 @@ class _Log:
 
     def _tick(self, row: int) -> int:
         return row * self.every
-
-    def diverged(self, k: int, bad: tuple[str, float]) -> None:
-        """Stop at tick ``k``: keep the logged rows before it."""
-        keep = -(-k // self.every)  # rows of ticks < k
-        self.n = min(self.n, keep)
-        name, value = bad
-        raise DivergenceError(k * self.scene.sim.tick, name, value,
-                              self.trajectory(complete=False, ticks=k))
-
-    def diverged_warning(self, message: str, k_end: int) -> None:
-        """MuJoCo warned (with every signal still in bounds): stop at the tick it names."""
-        dt = self.scene.sim.tick
-        match = re.search(r"Time = ([0-9.eE+-]+)", message)
-        # the control tick the physics time falls in (a physics step's end, when S > 1)
-        k = int(math.floor(float(match.group(1)) / dt + 1e-6)) if match else k_end
-        k = max(0, min(k, k_end))
-        self.n = min(self.n, -(-k // self.every))
-        raise DivergenceError(k * dt, f"MuJoCo warning: {message.strip()}", math.nan,
-                              self.trajectory(complete=False, ticks=k))
 
     def trajectory(self, complete: bool, ticks: int) -> Trajectory:
         """The rows so far; ``ticks``: the ticks run (the channel's record covers them)."""

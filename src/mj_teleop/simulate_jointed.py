@@ -24,8 +24,6 @@ warning, as the one-joint loop does.
 
 from __future__ import annotations
 
-import math
-import re
 from collections.abc import Callable
 
 import numpy as np
@@ -35,13 +33,14 @@ from mj_teleop.controllers import specs
 from mj_teleop.controllers.base import MASTER, SLAVE
 from mj_teleop.controllers.jointwise import make_jointwise
 from mj_teleop.controllers.vector import VECTOR_KINDS, make_vector
-from mj_teleop.errors import ArgumentError, DivergenceError
+from mj_teleop.errors import ArgumentError
 from mj_teleop.interrupts import raise_if_pending
 from mj_teleop.observer import MomentumObserver
 from mj_teleop.operator import hand_commands
 from mj_teleop.plant import CTRL_LIMIT
 from mj_teleop.plant.jointed import ArmPlant
 from mj_teleop.scene import LIMITS, Scene, blocks, to_toml
+from mj_teleop.simulate import RunLog, channel_columns
 from mj_teleop.trajectory import ARM_COLUMNS, COLUMNS, JOINT_COLUMNS, Trajectory
 
 __all__ = ["jointed_controllers", "run_jointed"]
@@ -386,7 +385,7 @@ def _first_bad(values: dict[str, np.ndarray], bound: float) -> tuple[str, float]
     raise AssertionError("no bad value")  # pragma: no cover
 
 
-class _Log:
+class _Log(RunLog):
     """The kept ticks in preallocated columns: per-joint ones (rows, n), Cartesian ones
     (rows, 3); ``n`` rows written so far."""
 
@@ -408,26 +407,8 @@ class _Log:
                 self.cols[name] = np.zeros((rows, 3))
         self.n = 0
 
-    def diverged(self, k: int, bad: tuple[str, float]) -> None:
-        """Stop at tick ``k``: keep the rows before it."""
-        self.n = min(self.n, -(-k // self.every))
-        raise DivergenceError(k * self.scene.sim.tick, bad[0], bad[1],
-                              self.trajectory(complete=False, ticks=k))
-
-    def diverged_warning(self, message: str, k_end: int) -> None:
-        """MuJoCo warned: stop at the tick it names."""
-        dt = self.scene.sim.tick
-        match = re.search(r"Time = ([0-9.eE+-]+)", message)
-        k = int(math.floor(float(match.group(1)) / dt + 1e-6)) if match else k_end
-        k = max(0, min(k, k_end))
-        self.n = min(self.n, -(-k // self.every))
-        raise DivergenceError(k * dt, f"MuJoCo warning: {message.strip()}", math.nan,
-                              self.trajectory(complete=False, ticks=k))
-
     def trajectory(self, complete: bool, ticks: int) -> Trajectory:
         """The rows so far as a ``Trajectory``, with the channel's columns and packets."""
-        from mj_teleop.simulate import channel_columns
-
         n, dt = self.n, self.scene.sim.tick
         cols = {"t": (np.arange(n) * self.every) * dt}
         cols.update({name: col[:n].copy() for name, col in self.cols.items()})

@@ -25,23 +25,28 @@ from mj_teleop.controllers.smc import theta_problem
 __all__ = ["VECTOR_KINDS", "VectorPD", "VectorSMC", "make_vector"]
 
 
-class VectorPD:
-    """``pd.PDController`` on n joints: K, B (n,) toward the received state."""
+class _StateSender:
+    """What smc and pd send over arrays: ``StatePacket``'s (x, v, f_hat) of every joint."""
 
     Packet = StatePacket
-
-    def __init__(self, K: np.ndarray, B: np.ndarray):
-        self.K, self.B = np.asarray(K, dtype=float), np.asarray(B, dtype=float)
-        self.s = np.zeros(self.K.shape)
-        self._zero = np.zeros(self.K.shape)
+    K: np.ndarray
 
     def initial_packet(self, x: np.ndarray, v: np.ndarray) -> tuple:
         """``(x, v, 0)``: no force estimate yet."""
         return (x, v, np.zeros(self.K.shape))
 
     def send(self, x: np.ndarray, v: np.ndarray, f_hat: np.ndarray) -> tuple:
-        """``(x, v, f_hat)``, every joint's."""
+        """``(x, v, f_hat)``, every joint's (Fig. 1)."""
         return (x, v, f_hat)
+
+
+class VectorPD(_StateSender):
+    """``pd.PDController`` on n joints: K, B (n,) toward the received state."""
+
+    def __init__(self, K: np.ndarray, B: np.ndarray):
+        self.K, self.B = np.asarray(K, dtype=float), np.asarray(B, dtype=float)
+        self.s = np.zeros(self.K.shape)
+        self._zero = np.zeros(self.K.shape)
 
     def command(self, x: np.ndarray, v: np.ndarray, received: tuple, f_hat: np.ndarray
                 ) -> tuple:
@@ -52,7 +57,7 @@ class VectorPD:
         """Nothing: PD has no internal state."""
 
 
-class VectorSMC:
+class VectorSMC(_StateSender):
     """``smc.SlidingModeController`` on n joints (its docstring): K, B, θ, K_sw, m̂, ĉ
     arrays (n,), φ and dt shared, ``side`` the side's flag."""
 
@@ -71,16 +76,6 @@ class VectorSMC:
         self.tau_ff = np.zeros(self.K.shape)
         self._ff_theta = -self.side * self.theta
         self._s_theta = self.side * (1.0 - self.theta)
-
-    Packet = StatePacket
-
-    def initial_packet(self, x: np.ndarray, v: np.ndarray) -> tuple:
-        """``(x, v, 0)``: no force estimate yet."""
-        return (x, v, np.zeros(self.K.shape))
-
-    def send(self, x: np.ndarray, v: np.ndarray, f_hat: np.ndarray) -> tuple:
-        """``(x, v, f_hat)``, every joint's (Fig. 1)."""
-        return (x, v, f_hat)
 
     def command(self, x: np.ndarray, v: np.ndarray, received: tuple, f_hat: np.ndarray
                 ) -> tuple:

@@ -17,10 +17,10 @@ from collections.abc import Iterator
 import mujoco
 import numpy as np
 
-from mj_teleop.errors import RenderError
 from mj_teleop.plant.jointed import ArmPlant
 from mj_teleop.render.gl import gl_backend
 from mj_teleop.render.playback import frame_times
+from mj_teleop.render.view3d import add_arrow, free_contexts
 from mj_teleop.scene import Scene, blocks
 from mj_teleop.trajectory import Trajectory
 
@@ -131,27 +131,10 @@ class JointedView:
             yield self.draw(traj, int(k))
 
     def _arrow(self, start: np.ndarray, force: np.ndarray, rgba: tuple) -> None:
-        size = float(np.linalg.norm(force))
-        if size <= 0.0:
-            return
-        s = self._mjv
-        if s.ngeom >= s.maxgeom:  # pragma: no cover - maxgeom leaves room for 16
-            raise RenderError("renderer scene is full")
-        g = s.geoms[s.ngeom]
-        s.ngeom += 1
-        mujoco.mjv_initGeom(g, int(mujoco.mjtGeom.mjGEOM_ARROW), np.zeros(3), np.zeros(3),
-                            np.eye(3).ravel(), np.array(rgba, dtype=np.float32))
-        end = np.asarray(start) + ARROW_M_PER_N * force
-        mujoco.mjv_connector(g, int(mujoco.mjtGeom.mjGEOM_ARROW), ARROW_WIDTH,
-                             np.asarray(start, dtype=float), end)
-        g.category = int(mujoco.mjtCatBit.mjCAT_DECOR)
+        if float(np.linalg.norm(force)) > 0.0:
+            add_arrow(self._mjv, start, np.asarray(start) + ARROW_M_PER_N * force,
+                      ARROW_WIDTH, rgba)
 
     def close(self) -> None:
         """Free the MuJoCo render context and the GL context; a second call does nothing."""
-        if self._con is not None:
-            self._gl.make_current()
-            self._con.free()
-            self._con = None
-        if self._gl is not None:
-            self._gl.free()
-            self._gl = None
+        self._gl, self._con = free_contexts(self._gl, self._con)

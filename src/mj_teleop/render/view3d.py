@@ -32,6 +32,8 @@ __all__ = [
     "MASTER_RGBA",
     "SLAVE_RGBA",
     "SceneView",
+    "add_arrow",
+    "free_contexts",
 ]
 
 #: Contact-force arrow length per newton (m/N): 3 N (0.3 N·m on a 0.1 m link) -> 6 cm.
@@ -150,18 +152,33 @@ class SceneView:
         back = -self.wall_normal
         start = tip + TIP_RADIUS * back
         end = start + ARROW_M_PER_N * force * back
-        g = self._add_geom()
-        mujoco.mjv_initGeom(g, int(mujoco.mjtGeom.mjGEOM_ARROW), np.zeros(3), np.zeros(3),
-                            np.eye(3).ravel(), np.array(ARROW_RGBA, dtype=np.float32))
-        mujoco.mjv_connector(g, int(mujoco.mjtGeom.mjGEOM_ARROW), ARROW_WIDTH, start, end)
-        g.category = int(mujoco.mjtCatBit.mjCAT_DECOR)
+        add_arrow(self._mjv, start, end, ARROW_WIDTH, ARROW_RGBA)
 
     def close(self) -> None:
         """Free the MuJoCo render context and the GL context; a second call does nothing."""
-        if self._con is not None:
-            self._gl.make_current()
-            self._con.free()
-            self._con = None
-        if self._gl is not None:
-            self._gl.free()
-            self._gl = None
+        self._gl, self._con = free_contexts(self._gl, self._con)
+
+
+def add_arrow(mjv: mujoco.MjvScene, start: np.ndarray, end: np.ndarray, width: float,
+              rgba: tuple) -> None:
+    """A decoration arrow from ``start`` to ``end`` (world, m) in ``mjv``'s geoms."""
+    if mjv.ngeom >= mjv.maxgeom:  # pragma: no cover - maxgeom leaves room for 16
+        raise RenderError("renderer scene is full")
+    g = mjv.geoms[mjv.ngeom]
+    mjv.ngeom += 1
+    mujoco.mjv_initGeom(g, int(mujoco.mjtGeom.mjGEOM_ARROW), np.zeros(3), np.zeros(3),
+                        np.eye(3).ravel(), np.array(rgba, dtype=np.float32))
+    mujoco.mjv_connector(g, int(mujoco.mjtGeom.mjGEOM_ARROW), width,
+                         np.asarray(start, dtype=float), np.asarray(end, dtype=float))
+    g.category = int(mujoco.mjtCatBit.mjCAT_DECOR)
+
+
+def free_contexts(gl, con) -> tuple[None, None]:
+    """Free a MuJoCo render context and its GL context (either may be None already);
+    returns (None, None) to store back."""
+    if con is not None:
+        gl.make_current()
+        con.free()
+    if gl is not None:
+        gl.free()
+    return None, None
