@@ -215,6 +215,8 @@ class ArmPlant:
         d.qpos[self.q_m] = self.signs * q0
         d.qpos[self.q_s] = q0
         self._bias = m.actuator_biasprm
+        # the velocity coefficients now in the motors' biases (set_impedance keeps them)
+        self._b2_m, self._b2_s = np.zeros(self.n), np.zeros(self.n)
         self.set_impedance(+1.0, np.asarray(params.K_m or [0.0] * self.n),
                            np.asarray(params.B_m or [0.0] * self.n))
         self.set_impedance(-1.0, np.asarray(params.K_s or [0.0] * self.n),
@@ -237,8 +239,6 @@ class ArmPlant:
         self._S2 = np.concatenate([self.signs, np.ones(self.n)])
         self._ss = np.outer(self.signs, self.signs)
         self._zero_n, self._zero3 = np.zeros(self.n), np.zeros(3)
-        self._b2_m = self._bias[self.act_m, 2].copy()
-        self._b2_s = self._bias[self.act_s, 2].copy()
 
     # -- MuJoCo's half of the control tick ------------------------------------------
 
@@ -252,8 +252,7 @@ class ArmPlant:
             self._b2_m = self._bias[act, 2].copy()
         else:
             self._b2_s = self._bias[act, 2].copy()
-        if hasattr(self, "_b2_s") and hasattr(self, "_b2_m"):
-            self._b2_2 = np.concatenate([self._b2_m, self._b2_s])
+        self._b2_2 = np.concatenate([self._b2_m, self._b2_s])
 
     def begin(self) -> tuple[np.ndarray, ...]:
         """The tick's start (``mj_step1``): ``(x_m, v_m, x_s, v_s, wall_x, M_m, M_s, h_m,
