@@ -178,3 +178,15 @@ def test_the_laws_over_arrays_are_the_scalar_laws_joint_by_joint(arms, kind):
     assert fast.contact.any()
     for name, col in fast.columns.items():
         np.testing.assert_array_equal(col, plain.columns[name], err_msg=name)
+
+
+def test_without_openarm_mujoco_a_run_names_the_scene_the_field_and_the_extra(monkeypatch):
+    import sys
+
+    monkeypatch.setitem(sys.modules, "openarm_mujoco", None)
+    scene = _scene("openarm", "sim.duration=1.0")
+    with pytest.raises(mt.errors.DependencyNotInstalled,
+                       match=r"openarm_table\.toml: arms\.model = 'openarm': the OpenArm "
+                             r"model needs the openarm-mujoco package: "
+                             r"pip install 'mj-teleop\[openarm\]'"):
+        mt.run(scene)

@@ -20,8 +20,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from mj_teleop.analysis.jointed import JOINTED_KINDS, JointedLoop, sampled_roots
-from mj_teleop.plant.jointed import ArmPlant
 from mj_teleop.scene import Scene, blocks
+from mj_teleop.simulate_jointed import arm_plant
 from mj_teleop.trajectory import Trajectory
 
 __all__ = ["PATCH", "REST_DRIFT", "REST_SWING", "REST_WINDOW", "SLOW_MODE", "JointedVerdict",
@@ -30,7 +30,7 @@ __all__ = ["PATCH", "REST_DRIFT", "REST_SWING", "REST_WINDOW", "SLOW_MODE", "Joi
 
 def linearised_loop(scene: Scene, traj: Trajectory, k: int) -> JointedLoop:
     """The scene's n-joint loop linearised at the run's kept tick ``k`` (module docstring)."""
-    plant = ArmPlant(blocks.arms_params(scene))
+    plant = arm_plant(scene)
     start = plant.begin()
     m_nom = (np.diag(start[5]).copy(), np.diag(start[6]).copy())
     op = plant.operating_point(traj.x_m[k], traj.x_s[k], traj.wall_x[k], traj.f_tip_h[k],
@@ -124,7 +124,7 @@ def jointed_verdict(scene: Scene, traj: Trajectory, k: int) -> JointedVerdict:
             return JointedVerdict((), None, reason=(
                 f"the sliding variables reach {layer:.3g} phi in the second before: out of "
                 "the boundary layer, sat(s/phi) is not the linear gain kappa there"))
-    plant = ArmPlant(blocks.arms_params(scene))
+    plant = arm_plant(scene)
     spread = plant.operating_point(traj.x_m[k], traj.x_s[k], traj.wall_x[k], traj.f_tip_h[k],
                                    traj.f_tip_e[k] if traj.contact[k] else None).contact_spread
     if spread > PATCH:

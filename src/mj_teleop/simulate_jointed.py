@@ -33,7 +33,7 @@ from mj_teleop.controllers import specs
 from mj_teleop.controllers.base import MASTER, SLAVE
 from mj_teleop.controllers.jointwise import make_jointwise
 from mj_teleop.controllers.vector import VECTOR_KINDS, make_vector
-from mj_teleop.errors import ArgumentError
+from mj_teleop.errors import ArgumentError, DependencyNotInstalled
 from mj_teleop.interrupts import raise_if_pending
 from mj_teleop.observer import MomentumObserver
 from mj_teleop.operator import hand_commands
@@ -43,10 +43,20 @@ from mj_teleop.scene import LIMITS, Scene, blocks, to_toml
 from mj_teleop.simulate import RunLog, channel_columns
 from mj_teleop.trajectory import ARM_COLUMNS, COLUMNS, JOINT_COLUMNS, Trajectory
 
-__all__ = ["jointed_controllers", "run_jointed"]
+__all__ = ["arm_plant", "check_arguments", "jointed_controllers", "run_jointed"]
 
 _CHUNK = 1000  # ticks between progress calls and signal checks
 _BOUNDS = {"x": LIMITS["x"], "v": LIMITS["v"], "u": LIMITS["torque"]}
+
+
+def arm_plant(scene: Scene) -> ArmPlant:
+    """The scene's ``ArmPlant``; a model whose package is missing is refused naming the
+    scene file, ``arms.model`` and what installs it (``DependencyNotInstalled``)."""
+    try:
+        return ArmPlant(blocks.arms_params(scene))
+    except DependencyNotInstalled as exc:
+        raise DependencyNotInstalled(f"{scene.path or scene.name}: arms.model = "
+                                     f"{scene.arms.model!r}: {exc}") from None
 
 
 def jointed_controllers(scene: Scene, plant: ArmPlant, vector: bool = True) -> tuple:
@@ -74,7 +84,7 @@ def run_jointed(scene: Scene, progress: Callable[[int, int], None] | None = None
       DivergenceError: with ``.trajectory`` holding the run up to the bad tick.
     """
     # Long: the five steps of the tick, on vectors, each a few lines; the log beside them.
-    plant = ArmPlant(blocks.arms_params(scene))
+    plant = arm_plant(scene)
     if controllers is None and scene.controller.kind in VECTOR_KINDS \
             and scene.sim.substeps == 1:
         return _run_stacked(scene, plant, progress)

@@ -25,8 +25,8 @@ import numpy as np
 from mj_teleop._resources import models_dir
 from mj_teleop.errors import DependencyNotInstalled
 
-__all__ = ["OPENARM_EXTRA", "add_table", "arm_dofs", "contact_torque", "openarm_spec",
-           "planar2_spec", "torque_motors"]
+__all__ = ["OPENARM_EXTRA", "add_table", "arm_dofs", "contact_torque", "openarm_package",
+           "openarm_spec", "planar2_spec", "torque_motors"]
 
 #: What installs the OpenArm model.
 OPENARM_EXTRA = "pip install 'mj-teleop[openarm]'"
@@ -58,16 +58,26 @@ def openarm_spec(friction: bool = False) -> mujoco.MjSpec:
       DependencyNotInstalled: ``openarm-mujoco`` is missing (the message says how to
         install it).
     """
-    try:
-        from openarm_mujoco import v2
-    except ImportError:
-        raise DependencyNotInstalled(
-            f"the OpenArm model needs the openarm-mujoco package: {OPENARM_EXTRA}") from None
+    v2 = openarm_package()
     spec = torque_motors(mujoco.MjSpec.from_file(str(v2.openarm_bimanual_xml())))
     if not friction:
         for joint in spec.joints:
             joint.frictionloss = 0.0
     return spec
+
+
+def openarm_package():
+    """``openarm_mujoco.v2``, the package holding the OpenArm MJCF and meshes.
+
+    Raises:
+      DependencyNotInstalled: it is missing (the message says how to install it).
+    """
+    try:
+        from openarm_mujoco import v2
+    except ImportError:
+        raise DependencyNotInstalled(
+            f"the OpenArm model needs the openarm-mujoco package: {OPENARM_EXTRA}") from None
+    return v2
 
 
 def add_table(spec: mujoco.MjSpec, pos: tuple[float, float, float],

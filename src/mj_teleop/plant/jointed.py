@@ -35,7 +35,13 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from mj_teleop.plant.arms import arm_dofs, contact_torque, openarm_spec, planar2_spec
+from mj_teleop.plant.arms import (
+    arm_dofs,
+    contact_torque,
+    openarm_package,
+    openarm_spec,
+    planar2_spec,
+)
 from mj_teleop.plant.params import ArmsParams
 
 __all__ = ["PLATE_HALF_THICKNESS", "SLAVE_GROUP", "ArmPlant", "OperatingPoint"]
@@ -188,6 +194,8 @@ class ArmPlant:
         self.params = params
         self.arms = arms = params.arms
         self.n = arms.n
+        if arms.extra == "openarm":  # the package, even when its model is compiled already
+            openarm_package()
         self.model = m = _compiled(dataclasses.replace(
             params, q0=(), K_m=(), B_m=(), K_s=(), B_s=()))
         self.data = d = mujoco.MjData(m)

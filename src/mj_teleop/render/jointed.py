@@ -17,11 +17,10 @@ from collections.abc import Iterator
 import mujoco
 import numpy as np
 
-from mj_teleop.plant.jointed import ArmPlant
 from mj_teleop.render.gl import gl_backend
 from mj_teleop.render.playback import frame_times
 from mj_teleop.render.view3d import add_arrow, free_contexts
-from mj_teleop.scene import Scene, blocks
+from mj_teleop.scene import Scene
 from mj_teleop.trajectory import Trajectory
 
 __all__ = ["ARROW_M_PER_N", "HAND_RGBA", "WALL_RGBA", "JointedView", "frame_ticks"]
@@ -51,7 +50,9 @@ class JointedView:
 
     def __init__(self, scene: Scene, width: int, height: int, traj: Trajectory):
         _, ctx_cls = gl_backend()
-        self.plant = ArmPlant(blocks.arms_params(scene))
+        from mj_teleop.simulate_jointed import arm_plant
+
+        self.plant = arm_plant(scene)
         m = self.model = self.plant.model
         self.data = self.plant.data
         # A brighter headlight than the models' own light (which grazes the plate).
