@@ -30,6 +30,11 @@ __all__ = ["PATCH", "REST_DRIFT", "REST_SWING", "REST_WINDOW", "SLOW_MODE", "Joi
 
 def linearised_loop(scene: Scene, traj: Trajectory, k: int) -> JointedLoop:
     """The scene's n-joint loop linearised at the run's kept tick ``k`` (module docstring)."""
+    return _linearised(scene, traj, k)[0]
+
+
+def _linearised(scene: Scene, traj: Trajectory, k: int) -> tuple[JointedLoop, float]:
+    """``linearised_loop`` and the contact's spread (m) there, from one reading of MuJoCo."""
     plant = arm_plant(scene)
     start = plant.begin()
     m_nom = (np.diag(start[5]).copy(), np.diag(start[6]).copy())
@@ -47,7 +52,7 @@ def linearised_loop(scene: Scene, traj: Trajectory, k: int) -> JointedLoop:
         theta_m=c.theta_m, theta_s=c.theta_s, kappa_m=c.K1 / c.phi, kappa_s=c.K2 / c.phi,
         m_nom_m=np.asarray(nom_m, dtype=float), m_nom_s=np.asarray(nom_s, dtype=float),
         c_nom_m=plant.damping_m.copy(), c_nom_s=plant.damping_s.copy(),
-        L_h=c.L_h, L_e=c.L_e)
+        L_h=c.L_h, L_e=c.L_e), op.contact_spread
 
 
 #: A rest point: over the two ``REST_WINDOW``-second windows before the tick, each
@@ -124,15 +129,13 @@ def jointed_verdict(scene: Scene, traj: Trajectory, k: int) -> JointedVerdict:
             return JointedVerdict((), None, reason=(
                 f"the sliding variables reach {layer:.3g} phi in the second before: out of "
                 "the boundary layer, sat(s/phi) is not the linear gain kappa there"))
-    plant = arm_plant(scene)
-    spread = plant.operating_point(traj.x_m[k], traj.x_s[k], traj.wall_x[k], traj.f_tip_h[k],
-                                   traj.f_tip_e[k] if traj.contact[k] else None).contact_spread
+    loop, spread = _linearised(scene, traj, k)
     if spread > PATCH:
         return JointedVerdict((), None, reason=(
             f"the contact is a patch (its points up to {100 * spread:.3g} cm from their mean): "
             "the linearised loop models one point, free to roll and slide, and a patch is "
             "not (it holds the link's tilt)"))
-    roots = tuple(sampled_roots(linearised_loop(scene, traj, k), scene.sim.tick, 8))
+    roots = tuple(sampled_roots(loop, scene.sim.tick, 8))
     waves = [r for r in roots if r.imag > 1.0]
     real = [r for r in roots if r.imag <= 1.0 and r.real > SLOW_MODE]
     if real:

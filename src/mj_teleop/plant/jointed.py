@@ -223,8 +223,9 @@ class ArmPlant:
         d.qpos[self.q_m] = self.signs * q0
         d.qpos[self.q_s] = q0
         self._bias = m.actuator_biasprm
-        # the velocity coefficients now in the motors' biases (set_impedance keeps them)
-        self._b2_m, self._b2_s = np.zeros(self.n), np.zeros(self.n)
+        # the velocity coefficients now in the motors' biases, [master; slave]
+        # (set_impedance keeps them)
+        self._b2_2 = np.zeros(2 * self.n)
         self.set_impedance(+1.0, np.asarray(params.K_m or [0.0] * self.n),
                            np.asarray(params.B_m or [0.0] * self.n))
         self.set_impedance(-1.0, np.asarray(params.K_s or [0.0] * self.n),
@@ -236,7 +237,6 @@ class ArmPlant:
         self._ix_s = np.ix_(self.dofs_s, self.dofs_s)
         # Fast reads: a slice where the dofs (qpos addresses) run in order, else the list.
         self._dm, self._ds = _slice_or(self.dofs_m), _slice_or(self.dofs_s)
-        self._qm, self._qs = _slice_or(self.q_m), _slice_or(self.q_s)
         self._mirrored = bool(np.any(self.signs != 1.0))
         self._Mm = (self._dm, self._dm) if isinstance(self._dm, slice) else self._ix_m
         self._Ms = (self._ds, self._ds) if isinstance(self._ds, slice) else self._ix_s
@@ -256,30 +256,16 @@ class ArmPlant:
         act = self.act_m if side > 0 else self.act_s
         self._bias[act, 1] = -K
         self._bias[act, 2] = -B
-        if side > 0:
-            self._b2_m = self._bias[act, 2].copy()
-        else:
-            self._b2_s = self._bias[act, 2].copy()
-        self._b2_2 = np.concatenate([self._b2_m, self._b2_s])
+        self._b2_2[slice(0, self.n) if side > 0 else slice(self.n, None)] = self._bias[act, 2]
 
     def begin(self) -> tuple[np.ndarray, ...]:
         """The tick's start (``mj_step1``): ``(x_m, v_m, x_s, v_s, wall_x, M_m, M_s, h_m,
         h_s)``, the joint coordinates and velocities (n,), the plate's displacement (m),
         each arm's inertia matrix (n, n, the armature on its diagonal) and bias torques
-        (n,), the master's in its own coordinates."""
-        m, d = self.model, self.data
-        mujoco.mj_step1(m, d)
-        M = self._M
-        mujoco.mj_fullM(m, d, M)
-        q, v, h = d.qpos, d.qvel, d.qfrc_bias
-        qm, dm, qs, ds = self._qm, self._dm, self._qs, self._ds
-        M_m, M_s = M[self._Mm], M[self._Ms]  # the loop uses them within the tick
-        if self._mirrored:
-            s = self.signs
-            return (s * q[qm], s * v[dm], q[qs].copy(), v[ds].copy(), float(q[self.wall_q]),
-                    self._ss * M_m, M_s, s * h[dm], h[ds].copy())
-        return (q[qm].copy(), v[dm].copy(), q[qs].copy(), v[ds].copy(), float(q[self.wall_q]),
-                M_m, M_s, h[dm].copy(), h[ds].copy())
+        (n,), the master's in its own coordinates: ``begin_stacked``'s, split."""
+        n = self.n
+        x, v, wall_x, M_m, M_s, h = self.begin_stacked()
+        return x[:n], v[:n], x[n:], v[n:], wall_x, M_m, M_s, h[:n], h[n:]
 
     def operator_torque(self, force: np.ndarray) -> np.ndarray:
         """Jᵀ f (n,, master coordinates): the joint torques of a force ``force`` (N, world)
@@ -296,39 +282,18 @@ class ArmPlant:
         u_s, f_e, f_wall)``: the torques the motors applied (their means, each step's
         bias damping at its new velocity), the wall's contact torque on the slave
         (Jᵀ f, positive opposing +q as in eq. (2)), and the force (N, world) the slave
-        pushes the wall with; ``v_m``, ``v_s``: the velocities ``begin`` read."""
-        m, d = self.model, self.data
-        mirrored, s = self._mirrored, self.signs
-        d.ctrl[self.act_m] = s * c_m if mirrored else c_m
-        d.ctrl[self.act_s] = c_s
-        d.qfrc_applied[self._dm] = s * f_h if mirrored else f_h
-        v0_m = s * v_m if mirrored else v_m
-        b2_m, b2_s, dm, ds = self._b2_m, self._b2_s, self._dm, self._ds
-        am, as_ = self.act_m, self.act_s
-        sub = self.params.substeps
-        mujoco.mj_step2(m, d)
-        qvel, force = d.qvel, d.actuator_force
-        v1_m, v1_s = qvel[dm].copy(), qvel[ds].copy()
-        u_m = force[am] + b2_m * (v1_m - v0_m)
-        u_s = force[as_] + b2_s * (v1_s - v_s)
-        f_e, f_wall = self._wall_contact()
-        if sub > 1:  # sums from the first step's values; the means over the steps
-            for _ in range(sub - 1):
-                v0_m, v0_s = v1_m, v1_s
-                mujoco.mj_step(m, d)
-                v1_m, v1_s = qvel[dm].copy(), qvel[ds].copy()
-                u_m = u_m + (force[am] + b2_m * (v1_m - v0_m))
-                u_s = u_s + (force[as_] + b2_s * (v1_s - v0_s))
-                f_e_j, f_wall_j = self._wall_contact()
-                f_e, f_wall = f_e + f_e_j, f_wall + f_wall_j
-            u_m, u_s, f_e, f_wall = u_m / sub, u_s / sub, f_e / sub, f_wall / sub
-        return (s * u_m if mirrored else u_m), u_s, f_e, f_wall
+        pushes the wall with; ``v_m``, ``v_s``: the velocities ``begin`` read
+        (``finish_stacked``'s, split)."""
+        u, _, f_e, f_wall = self.finish_stacked(np.concatenate((c_m, c_s)), f_h,
+                                                np.concatenate((v_m, v_s)))
+        return u[:self.n], u[self.n:], f_e, f_wall
 
-    # -- the same tick on both arms stacked ([master; slave], 2n): the fast loop's ------
+    # -- the tick on both arms stacked ([master; slave], 2n): one home, both loops' -----
 
     def begin_stacked(self) -> tuple:
         """``begin`` with both arms in one vector each: ``(x, v, wall_x, M_m, M_s, h)``,
-        x = [x_m; x_s] (2n,) and so v and h; the same numbers as ``begin``'s."""
+        x = [x_m; x_s] (2n,) and so v and h, each a fresh array (M_m, M_s views of the
+        inertia ``begin`` rewrites at the next tick)."""
         m, d = self.model, self.data
         mujoco.mj_step1(m, d)
         M = self._M
@@ -342,30 +307,38 @@ class ArmPlant:
                 M[self._Ms], d.qfrc_bias[d2])
 
     def finish_stacked(self, c: np.ndarray, f_h: np.ndarray, v: np.ndarray) -> tuple:
-        """``finish`` on stacked vectors, one sub-step: ctrl ``c`` = [c_m; c_s], the
-        operator's torques ``f_h`` (n,), the velocities ``begin_stacked`` read; returns
-        ``(u, v_new, f_e, f_wall)``, u and v_new stacked: ``finish``'s numbers."""
+        """``finish`` on stacked vectors: ctrl ``c`` = [c_m; c_s] and the operator's
+        torques ``f_h`` (n,) held over the tick's sub-steps, ``v`` the velocities
+        ``begin_stacked`` read; returns ``(u, v_new, f_e, f_wall)``, u (the means over the
+        steps) and v_new stacked."""
         m, d = self.model, self.data
-        mirrored = self._mirrored
-        d.ctrl[self._act2] = self._S2 * c if mirrored else c
+        mirrored, S2, act2, d2, b2 = self._mirrored, self._S2, self._act2, self._d2, self._b2_2
+        d.ctrl[act2] = S2 * c if mirrored else c
         d.qfrc_applied[self._dm] = self.signs * f_h if mirrored else f_h
-        mujoco.mj_step2(m, d)
-        if mirrored:
-            S2 = self._S2
-            v1 = S2 * d.qvel[self._d2]
-            u = S2 * d.actuator_force[self._act2] + self._b2_2 * (v1 - v)
-        else:
-            v1 = d.qvel[self._d2]
-            u = d.actuator_force[self._act2] + self._b2_2 * (v1 - v)
-        f_e, f_wall = self._wall_contact()
+        sub = self.params.substeps
+        for j in range(sub):  # sums from the first step's values
+            if j == 0:
+                mujoco.mj_step2(m, d)
+            else:
+                mujoco.mj_step(m, d)
+            v1 = S2 * d.qvel[d2] if mirrored else d.qvel[d2]
+            force = S2 * d.actuator_force[act2] if mirrored else d.actuator_force[act2]
+            u_j = force + b2 * (v1 - v)
+            f_e_j, f_wall_j = self._wall_contact()
+            if j == 0:
+                u, f_e, f_wall = u_j, f_e_j, f_wall_j
+            else:
+                u, f_e, f_wall = u + u_j, f_e + f_e_j, f_wall + f_wall_j
+            v = v1
+        if sub > 1:
+            u, f_e, f_wall = u / sub, f_e / sub, f_wall / sub
         return u, v1, f_e, f_wall
 
     def velocities(self) -> tuple[np.ndarray, np.ndarray]:
         """The joints' velocities now (after ``finish``: the step's end), master's in its
         coordinates."""
-        v = self.data.qvel
-        return (self.signs * v[self._dm] if self._mirrored else v[self._dm].copy()), \
-            v[self._ds].copy()
+        v = self._S2 * self.data.qvel[self._d2] if self._mirrored else self.data.qvel[self._d2]
+        return v[:self.n], v[self.n:]
 
     def _wall_contact(self) -> tuple[np.ndarray, np.ndarray]:
         """The plate's contacts over the step just taken: the wall's torque on the slave,
@@ -439,6 +412,16 @@ class ArmPlant:
 
     # -- the linearisation's numbers (``jointed_analysis``) ------------------------
 
+    def set_pose(self, x_m: np.ndarray, x_s: np.ndarray, wall_x: float) -> None:
+        """Put the arms at rest at ``x_m`` (master coordinates), ``x_s`` and the plate at
+        ``wall_x`` (m), and run ``mj_forward`` (for playback and the linearisation)."""
+        d = self.data
+        d.qpos[self.q_m] = self.signs * x_m
+        d.qpos[self.q_s] = x_s
+        d.qpos[self.wall_q] = wall_x
+        d.qvel[:] = 0.0
+        mujoco.mj_forward(self.model, d)
+
     def operating_point(self, x_m: np.ndarray, x_s: np.ndarray, wall_x: float,
                         f_tip_h: np.ndarray, f_tip_e: np.ndarray | None) -> OperatingPoint:
         """Each arm's inertia, the contact's normal Jacobian and the geometric stiffness
@@ -451,11 +434,7 @@ class ArmPlant:
         its point fixed in its link."""
         m, d = self.model, self.data
         s = self.signs
-        d.qpos[self.q_m] = s * x_m
-        d.qpos[self.q_s] = x_s
-        d.qpos[self.wall_q] = wall_x
-        d.qvel[:] = 0.0
-        mujoco.mj_forward(m, d)
+        self.set_pose(x_m, x_s, wall_x)
         M = np.zeros((m.nv, m.nv))
         mujoco.mj_fullM(m, d, M)
         M_m = s[:, None] * M[self._ix_m] * s[None, :]

@@ -101,11 +101,7 @@ class JointedView:
         return cam
 
     def _pose(self, traj: Trajectory, k: int) -> None:
-        p, d = self.plant, self.data
-        d.qpos[p.q_m] = p.signs * traj["x_m"][k]
-        d.qpos[p.q_s] = traj["x_s"][k]
-        d.qpos[p.wall_q] = traj["wall_x"][k]
-        mujoco.mj_forward(self.model, d)
+        self.plant.set_pose(traj["x_m"][k], traj["x_s"][k], float(traj["wall_x"][k]))
 
     def draw(self, traj: Trajectory, k: int) -> np.ndarray:
         """Kept tick ``k``: the arms, the plate, the two force arrows and the time."""
