@@ -58,6 +58,19 @@ def assert_names_its_build(status: dict) -> None:
     assert set(v) == {"mj-teleop", "mujoco", "numpy", "scipy", "python", "platform"}
 
 
+def run_cli(argv: list[str]) -> tuple[int, str, str]:
+    """``mj-teleop ARGV`` in this process: (exit code, stdout, stderr)."""
+    import contextlib
+    import io
+
+    from mj_teleop.cli import main
+
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        code = main(argv)
+    return code, out.getvalue(), err.getvalue()
+
+
 def pytest_generate_tests(metafunc: pytest.Metafunc) -> None:
     if "shipped_scene" in metafunc.fixturenames:
         paths = sorted(SCENES_DIR.glob("*.toml"))

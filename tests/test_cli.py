@@ -2,15 +2,13 @@
 
 from __future__ import annotations
 
-import contextlib
-import io
 import json
 import math
 import subprocess
 
 import numpy as np
 import pytest
-from conftest import assert_names_its_build, console_script
+from conftest import assert_names_its_build, console_script, run_cli
 
 from mj_teleop.cli import main
 from mj_teleop.scene import load_scene
@@ -19,13 +17,6 @@ from mj_teleop.trajectory import COLUMNS, Trajectory
 DURATION, DT = 3.0, 0.001  # long enough for the slave to reach the wall in contact_wall
 METRICS = ("pos_err_rms_free", "pos_err_rms_contact", "f_h_est_err_rms", "f_e_est_err_rms",
            "force_reflection_err_rms", "contact_fraction")
-
-
-def run_cli(argv: list[str]) -> tuple[int, str, str]:
-    out, err = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        code = main(argv)
-    return code, out.getvalue(), err.getvalue()
 
 
 @pytest.fixture(scope="module")

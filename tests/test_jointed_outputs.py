@@ -11,19 +11,16 @@ and the contact metrics are numbers, not nulls.
 
 from __future__ import annotations
 
-import contextlib
-import io
 import json
 import math
 import re
 
 import numpy as np
 import pytest
-from conftest import SCENES_DIR
+from conftest import SCENES_DIR, run_cli
 
 import mj_teleop as mt
 from mj_teleop import metrics
-from mj_teleop.cli import main
 from mj_teleop.errors import SceneError
 from mj_teleop.scene import load_scene
 from mj_teleop.trajectory import ARM_COLUMNS, COLUMNS, JOINT_COLUMNS, UNITS, Trajectory
@@ -32,13 +29,6 @@ SCENE = str(SCENES_DIR / "planar2_wall.toml")
 JOINTS = 2  # planar2: shoulder, elbow
 SHORT = ["sim.duration=1.0", "arms.wall_position=[0.36, 0.0, 0.1]", "human.t_start=0.0"]
 CARTESIAN = ("tip_m", "tip_s", "f_tip_h", "f_tip_e")
-
-
-def run_cli(argv: list[str]) -> tuple[int, str, str]:
-    out, err = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        code = main(argv)
-    return code, out.getvalue(), err.getvalue()
 
 
 def overrides(items: list[str]) -> list[str]:
