@@ -49,6 +49,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from mj_teleop.sums import matvec
+
 __all__ = ["ForceObserver", "MomentumObserver", "ObserverParams"]
 
 
@@ -148,6 +150,6 @@ class MomentumObserver:
           v_old, v_new: the joint velocities at the step's start and end (n,).
           u: the torques actually applied over the step (n,).
         """
-        implied = M @ ((v_new - v_old) / self.dt) + h + self.c * v_new - u
+        implied = matvec(M, (v_new - v_old) / self.dt) + h + self.c * v_new - u
         self.f_hat = self.alpha * self.f_hat + (1.0 - self.alpha) * (self.side * implied)
         return self.f_hat

@@ -41,6 +41,7 @@ from mj_teleop.plant import CTRL_LIMIT
 from mj_teleop.plant.jointed import ArmPlant
 from mj_teleop.scene import LIMITS, Scene, blocks, to_toml
 from mj_teleop.simulate import RunLog, channel_columns
+from mj_teleop.sums import dot, matvec
 from mj_teleop.trajectory import ARM_COLUMNS, COLUMNS, JOINT_COLUMNS, Trajectory
 
 __all__ = ["arm_plant", "check_arguments", "jointed_controllers", "run_jointed"]
@@ -118,7 +119,7 @@ def run_jointed(scene: Scene, progress: Callable[[int, int], None] | None = None
             # 1. The arms now, their inertia and bias torques.
             x_m, v_m, x_s, v_s, wall_x, M_m, M_s, h_m, h_s = begin()
             # both ports' work over the tick before: one dot over [master; slave]
-            work += float(np.concatenate((u_m, u_s)) @ np.concatenate((x_m - x_pm, x_s - x_ps)))
+            work += dot(np.concatenate((u_m, u_s)), np.concatenate((x_m - x_pm, x_s - x_ps)))
             x_pm, x_ps = x_m, x_s
             if not (abs(x_m).max() < x_lim and abs(x_s).max() < x_lim
                     and abs(v_m).max() < v_lim and abs(v_s).max() < v_lim):
@@ -266,7 +267,7 @@ def _run_stacked(scene: Scene, plant: ArmPlant,
         for k in range(n):
             # 1. Both arms now, their inertia and bias torques.
             x, v, wall_x, M_m, M_s, h = begin()
-            work += float(u @ (x - x_p))  # both ports' work, one dot (as run_jointed's)
+            work += dot(u, x - x_p)  # both ports' work, one dot (as run_jointed's)
             x_p = x
             fh_hat, fe_hat = f_hat[:nj], f_hat[nj:]
             s_now = s2
@@ -302,7 +303,7 @@ def _run_stacked(scene: Scene, plant: ArmPlant,
             ua, v1, f_e, f_tip_e = finish(ctrl, f_h, v)
             # 5. Observers (the motors' whole torque), laws (the law's torque).
             acc = (v1 - v) / dt
-            implied = concat((M_m @ acc[:nj], M_s @ acc[nj:])) + h + damp * v1 - ua
+            implied = concat((matvec(M_m, acc[:nj]), matvec(M_s, acc[nj:]))) + h + damp * v1 - ua
             f_used = f_hat
             f_hat = alpha * f_hat + one_alpha * (side * implied)
             u = ua - g

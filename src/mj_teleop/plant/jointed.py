@@ -43,6 +43,7 @@ from mj_teleop.plant.arms import (
     planar2_spec,
 )
 from mj_teleop.plant.params import ArmsParams
+from mj_teleop.sums import weighted_rows
 
 __all__ = ["PLATE_HALF_THICKNESS", "SLAVE_GROUP", "ArmPlant", "OperatingPoint"]
 
@@ -272,7 +273,7 @@ class ArmPlant:
         at the master's tip, at the configuration ``begin`` read."""
         body, point = self.tip_m
         mujoco.mj_jac(self.model, self.data, self._jac, None, point(), body)
-        tau = self._jac[:, self._dm].T @ force
+        tau = weighted_rows(self._jac[:, self._dm], force)
         return self.signs * tau if self._mirrored else tau
 
     def finish(self, c_m: np.ndarray, c_s: np.ndarray, f_h: np.ndarray,
@@ -370,12 +371,13 @@ class ArmPlant:
         rows = (adr[:, None] + np.arange(k)).ravel()
         J = d.efc_J.reshape(d.nefc, self.model.nv)
         fc = d.efc_force[rows]
-        tau = J[rows][:, self._ds].T @ fc
+        tau = weighted_rows(J[rows][:, self._ds], fc)
         # each contact's force in the world, on geom2; the plate's share signed
         kk = min(k, 3)
         frames = con.frame[hit].reshape(-1, 3, 3)[:, :kk]
         sign = np.where(geom[hit, 1] == self.wall_geom, 1.0, -1.0)
-        f = np.einsum("hkj,hk->j", frames, fc.reshape(-1, k)[:, :kk] * sign[:, None])
+        weights = (fc.reshape(-1, k)[:, :kk] * sign[:, None]).ravel()
+        f = weighted_rows(frames.reshape(-1, 3), weights)
         return -tau, f
 
     def _plate_force(self) -> np.ndarray:
