@@ -97,7 +97,7 @@ def recorded_controls(scene: mt.Scene, traj: mt.Trajectory, plant: ArmPlant) -> 
 
 def floor_plant(scene: mt.Scene, controls: Controls) -> ArmPlant:
     """A fresh plant of the scene, the motors' impedance set as the loop sets it."""
-    plant = ArmPlant(arms_params(scene))
+    plant = ArmPlant(arms_params(scene), visuals=False)  # the run's own model
     g = controls.gains
     plant.set_impedance(+1.0, g["K_m"], g["B_m"])
     plant.set_impedance(-1.0, g["K_s"], g["B_s"])
@@ -176,7 +176,7 @@ class Case:
 def prepare(arms: str, duration: float) -> Case:
     scene = load(arms, duration)
     _, _, traj = time_loop(scene)
-    controls = recorded_controls(scene, traj, ArmPlant(arms_params(scene)))
+    controls = recorded_controls(scene, traj, ArmPlant(arms_params(scene), visuals=False))
     xs, touch, q_end = replay(scene, controls)
     _, q_floor = time_floor(scene, controls)
     return Case(arms, scene, controls, float(np.mean(traj["contact"])), float(np.mean(touch)),

@@ -190,3 +190,34 @@ def test_without_openarm_mujoco_a_run_names_the_scene_the_field_and_the_extra(mo
                              r"model needs the openarm-mujoco package: "
                              r"pip install 'mj-teleop\[openarm\]'"):
         mt.run(scene)
+
+
+@pytest.mark.parametrize("arms", ["planar2", "openarm"])
+def test_a_runs_model_without_the_drawn_meshes_has_the_same_physics(arms):
+    # A run's ArmPlant drops the meshes only drawn (visuals=False): the same bodies,
+    # masses and inertias, and, stepped with the same controls, the same states and
+    # contact forces bit for bit.
+    params = blocks.arms_params(_scene(arms))
+    full, bare = ArmPlant(params), ArmPlant(params, visuals=False)
+    if arms == "openarm":
+        assert bare.model.nmeshvert < 0.2 * full.model.nmeshvert
+    for name in ("body_mass", "body_inertia", "body_ipos", "dof_damping", "jnt_range"):
+        np.testing.assert_array_equal(getattr(full.model, name), getattr(bare.model, name))
+    rng = np.random.default_rng(3)
+    n = full.n
+    for plant in (full, bare):
+        plant.set_impedance(+1.0, np.full(n, 20.0), np.full(n, 2.0))
+        plant.set_impedance(-1.0, np.full(n, 20.0), np.full(n, 2.0))
+    x0 = full.begin_stacked()[0].copy()
+    touched = 0
+    for _ in range(600):
+        # the slave pulled toward the wall's side, the master driven at random
+        c = np.concatenate([x0[:n], x0[n:] - 0.3]) * 20.0 + rng.normal(0, 1.0, 2 * n)
+        f_h = rng.normal(0, 1.0, n)
+        out = [plant.finish_stacked(c, f_h, plant.begin_stacked()[1])
+               for plant in (full, bare)]
+        for a, b in zip(*out, strict=True):
+            np.testing.assert_array_equal(a, b)
+        np.testing.assert_array_equal(full.data.qpos, bare.data.qpos)
+        touched += bool(out[0][2].any())
+    assert touched  # the comparison covers the wall's contact too

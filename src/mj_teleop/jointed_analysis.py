@@ -35,7 +35,7 @@ def linearised_loop(scene: Scene, traj: Trajectory, k: int) -> JointedLoop:
 
 def _linearised(scene: Scene, traj: Trajectory, k: int) -> tuple[JointedLoop, float]:
     """``linearised_loop`` and the contact's spread (m) there, from one reading of MuJoCo."""
-    plant = arm_plant(scene)
+    plant = arm_plant(scene, visuals=False)
     start = plant.begin()
     m_nom = (np.diag(start[5]).copy(), np.diag(start[6]).copy())
     op = plant.operating_point(traj.x_m[k], traj.x_s[k], traj.wall_x[k], traj.f_tip_h[k],

@@ -26,6 +26,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
+import mujoco
 import numpy as np
 
 from mj_teleop.channel import ConstantLink, make_channel
@@ -41,7 +42,7 @@ from mj_teleop.plant import CTRL_LIMIT
 from mj_teleop.plant.jointed import ArmPlant
 from mj_teleop.scene import LIMITS, Scene, blocks, to_toml
 from mj_teleop.simulate import RunLog, channel_columns
-from mj_teleop.sums import dot, matvec
+from mj_teleop.sums import dot
 from mj_teleop.trajectory import ARM_COLUMNS, COLUMNS, JOINT_COLUMNS, Trajectory
 
 __all__ = ["arm_plant", "check_arguments", "jointed_controllers", "run_jointed"]
@@ -50,11 +51,12 @@ _CHUNK = 1000  # ticks between progress calls and signal checks
 _BOUNDS = {"x": LIMITS["x"], "v": LIMITS["v"], "u": LIMITS["torque"]}
 
 
-def arm_plant(scene: Scene) -> ArmPlant:
-    """The scene's ``ArmPlant``; a model whose package is missing is refused naming the
-    scene file, ``arms.model`` and what installs it (``DependencyNotInstalled``)."""
+def arm_plant(scene: Scene, visuals: bool = True) -> ArmPlant:
+    """The scene's ``ArmPlant`` (``visuals``: with the meshes only drawn); a model whose
+    package is missing is refused naming the scene file, ``arms.model`` and what installs
+    it (``DependencyNotInstalled``)."""
     try:
-        return ArmPlant(blocks.arms_params(scene))
+        return ArmPlant(blocks.arms_params(scene), visuals)
     except DependencyNotInstalled as exc:
         raise DependencyNotInstalled(f"{scene.path or scene.name}: arms.model = "
                                      f"{scene.arms.model!r}: {exc}") from None
@@ -85,10 +87,10 @@ def run_jointed(scene: Scene, progress: Callable[[int, int], None] | None = None
       DivergenceError: with ``.trajectory`` holding the run up to the bad tick.
     """
     # Long: the five steps of the tick, on vectors, each a few lines; the log beside them.
-    plant = arm_plant(scene)
+    plant = arm_plant(scene, visuals=False)
     if controllers is None and scene.controller.kind in VECTOR_KINDS \
             and scene.sim.substeps == 1:
-        return _run_stacked(scene, plant, progress)
+        return _run_compiled(scene, plant, progress)
     con_m, con_s = controllers if controllers is not None else jointed_controllers(scene, plant)
     n, dt, every = scene.sim.n_steps, scene.sim.tick, scene.sim.log_every
     force = hand_commands(blocks.operator_params(scene), np.arange(n) * dt, seed=scene.sim.seed)
@@ -191,15 +193,18 @@ def run_jointed(scene: Scene, progress: Callable[[int, int], None] | None = None
     return log.trajectory(complete=True, ticks=n)
 
 
-def _run_stacked(scene: Scene, plant: ArmPlant,
-                 progress: Callable[[int, int], None] | None) -> Trajectory:
-    """``run_jointed``'s loop for smc and pd over arrays, both arms stacked ([master;
-    slave], 2n) so each step is a few array operations for both: the same numbers as
-    ``run_jointed`` with ``controllers.vector``'s laws, array for array
-    (``tests/test_jointed.py``), each expression in the same order."""
-    # Long: the fast path, inlined as simulate.run's is; run_jointed is its reference.
+def _run_compiled(scene: Scene, plant: ArmPlant,
+                  progress: Callable[[int, int], None] | None) -> Trajectory:
+    """``run_jointed``'s loop for smc and pd with both arms stacked ([master; slave],
+    2n), its arithmetic in ``compiled_tick``'s four compiled calls a tick: the same
+    numbers as ``run_jointed`` with ``controllers.vector``'s laws, array for array
+    (``tests/test_jointed.py``).  MuJoCo's calls, the channel and the log stay here."""
+    # Long: the fast path, its set-up (every array the compiled calls write) and the
+    # tick, inlined as simulate.run's is; run_jointed is its reference.
+    from mj_teleop import compiled_tick as ct
+
     con_m, con_s = jointed_controllers(scene, plant)
-    nj = plant.n
+    nj, n2 = plant.n, 2 * plant.n
     n, dt, every = scene.sim.n_steps, scene.sim.tick, scene.sim.log_every
     force = hand_commands(blocks.operator_params(scene), np.arange(n) * dt, seed=scene.sim.seed)
     push = np.asarray(plant.params.push, dtype=float)
@@ -207,162 +212,139 @@ def _run_stacked(scene: Scene, plant: ArmPlant,
     c = scene.controller
     obs = [MomentumObserver(plant.damping_m, c.L_h, dt, side=MASTER),
            MomentumObserver(plant.damping_s, c.L_e, dt, side=SLAVE)]
-    # The observers' and laws' constants, stacked as their own expressions group them.
     alpha = np.concatenate([o.alpha for o in obs])
     one_alpha = 1.0 - alpha
     side = np.concatenate([np.full(nj, o.side) for o in obs])
     damp = np.concatenate([o.c for o in obs])
-    smc = scene.controller.kind == "smc"
+    smc = c.kind == "smc"
     K = np.concatenate([con_m.K, con_s.K])
     B = np.concatenate([con_m.B, con_s.B])
+    zero2 = np.zeros(n2)
     if smc:
         ff_theta = np.concatenate([con_m._ff_theta, con_s._ff_theta])
         s_theta = np.concatenate([con_m._s_theta, con_s._s_theta])
         K_sw = np.concatenate([con_m.K_sw, con_s.K_sw])
         m_nom = np.concatenate([con_m.m_nom, con_s.m_nom])
         c_nom = np.concatenate([con_m.c_nom, con_s.c_nom])
-        phi = con_m.phi
-        z = np.concatenate([con_m.z, con_s.z])
-    s2 = np.zeros(2 * nj)
-    tau = np.zeros(2 * nj)
-    f_hat = np.zeros(2 * nj)
-    compensate = plant.params.compensate
+        phi, z = con_m.phi, np.concatenate([con_m.z, con_s.z])
+    else:
+        ff_theta = s_theta = K_sw = m_nom = c_nom = z = zero2.copy()
+        phi = 1.0
+    compensate = bool(plant.params.compensate)
     plant.set_impedance(MASTER, con_m.K, con_m.B)
     plant.set_impedance(SLAVE, con_s.K, con_s.B)
-    x, v, *_ = plant.begin_stacked()
-    link_s, link_m = make_channel(blocks.link_params(scene), con_m.initial_packet(x[:nj], v[:nj]),
-                                  con_s.initial_packet(x[nj:], v[nj:]))
+    x0, v0, *_ = plant.begin_stacked()
+    # The packets travel as the tick they were sent at (-1: the initial one); their
+    # fields are rows of ``hist``, a ring as deep as the constant channel's delay.
+    link_s, link_m = make_channel(blocks.link_params(scene), -1, -1)
     inline = isinstance(link_s, ConstantLink) and isinstance(link_m, ConstantLink)
+    depth = max(link_s.T, link_m.T) + 1 if inline else n
+    hist = np.zeros((depth, 3, n2))
+    init = np.zeros((3, n2))
+    init[0], init[1] = x0, v0
     if inline:
         (push_s, pop_s), (push_m, pop_m) = link_s.fifo(), link_m.fifo()
     tx_s, tx_m = link_s.transmit, link_m.transmit
     log = _Log(scene, nj, (link_s, link_m))
     cols = log.cols
-    begin, finish, tips = plant.begin_stacked, plant.finish_stacked, plant.tips
-    operator_torque = plant.operator_torque
-    x_lim, v_lim, u_lim = _BOUNDS["x"], _BOUNDS["v"], _BOUNDS["u"]
-    low = min(x_lim, v_lim, u_lim)  # a row within it is within every bound
-    concat, maximum, minimum = np.concatenate, np.maximum, np.minimum
-    # Each kept tick is one row of one buffer (a single copy a tick), split into columns
-    # at the end: the layout's pieces in order, each (name, width).
-    layout = _stacked_layout(nj)
+    layout = [(name, ct.row_width(name, nj)) for name in ct.ROW_NAMES]
     buf = np.zeros((scene.sim.n_logged, sum(w for _, w in layout)))
     wall_col, energy_col = cols["wall_x"], cols["channel_energy"]
-    zero2 = np.zeros(2 * nj)
-    work, u = 0.0, zero2
-    x_p = x
-    checked = 0  # rows checked so far
+    # MuJoCo's arrays, bound once (views that live as long as the data).
+    m, d = plant.model, plant.data
+    qpos, qvel, qfrc_bias, d_ctrl = d.qpos, d.qvel, d.qfrc_bias, d.ctrl
+    d_applied, actuator_force = d.qfrc_applied, d.actuator_force
+    M_full, jac = np.zeros((m.nv, m.nv)), np.zeros((3, m.nv))
+    body_m, tip_m, tip_s = plant.tip_m[0], plant.tip_m[1](), plant.tip_s[1]()
+    q2, d2, act2 = plant._q2, plant._d2, plant._act2
+    dm, ds, S2, signs = plant.dofs_m, plant.dofs_s, plant._S2, plant.signs
+    b2, wall_q, wall_geom, dense = plant._b2_2, plant.wall_q, plant.wall_geom, plant._dense
+    step1, step2, full_m, mj_jac = (mujoco.mj_step1, mujoco.mj_step2, mujoco.mj_fullM,
+                                    mujoco.mj_jac)
+    read_state, command, advance, wall_contact = (ct.read_state, ct.command, ct.advance,
+                                                  ct.wall_contact)
+    x_lim, v_lim, u_lim = _BOUNDS["x"], _BOUNDS["v"], _BOUNDS["u"]
+    # The tick's state, written in place by the compiled calls.
+    x, v, h, x_p, u, f_hat, f_used = (np.zeros(n2) for _ in range(7))
+    x_p[:] = x0
+    tau, s2, ctrl = zero2.copy(), zero2.copy(), np.zeros(n2)
+    M_m, M_s = np.zeros((nj, nj)), np.zeros((nj, nj))
+    work = np.zeros(2)  # the ports' work so far, the plate's displacement now
+    f_h, f_e, f_tip_h, f_wall, tips = (np.zeros(nj), np.zeros(nj), np.zeros(3),
+                                       np.zeros(3), np.zeros(6))
+    no_row = np.zeros(0)
 
-    def check(k: int) -> None:  # the tick's values, one by one, as run_jointed checks them
-        bad = (_first_bad({"x_m": x[:nj], "x_s": x[nj:]}, x_lim)
-               or _first_bad({"v_m": v[:nj], "v_s": v[nj:]}, v_lim)
-               or _first_bad({"u_m": u[:nj], "u_s": u[nj:], "f_h_hat": f_used[:nj],
-                              "f_e_hat": f_used[nj:]}, u_lim))
-        if bad:
-            log.n = min(log.n, -(-k // every))
-            _unstack(buf, layout, cols, log.n)
-            log.diverged(k, bad)
+    def stop(k: int, code: int) -> None:  # as run_jointed names the tick's first bad value
+        log.n = min(log.n, -(-k // every))
+        _unstack(buf, layout, cols, log.n)
+        if code == 1:
+            bad = (_first_bad({"x_m": x[:nj], "x_s": x[nj:]}, x_lim)
+                   or _first_bad({"v_m": v[:nj], "v_s": v[nj:]}, v_lim))
+        elif code == 2:
+            bad = _first_bad({"ctrl of the master's motors": ctrl[:nj],
+                              "ctrl of the slave's motors": ctrl[nj:]}, CTRL_LIMIT)
+        else:
+            bad = _first_bad({"u_m": u[:nj], "u_s": u[nj:], "f_h_hat": f_used[:nj],
+                              "f_e_hat": f_used[nj:]}, u_lim)
+        log.diverged(k, bad)
 
     with plant.capture_warnings() as warned:
         for k in range(n):
-            # 1. Both arms now, their inertia and bias torques.
-            x, v, wall_x, M_m, M_s, h = begin()
-            work += dot(u, x - x_p)  # both ports' work, one dot (as run_jointed's)
-            x_p = x
-            fh_hat, fe_hat = f_hat[:nj], f_hat[nj:]
-            s_now = s2
-            # 2. The channel: one packet a side, (x, v, f_hat) of every joint.
+            # 1. Both arms now, their inertia and bias torques; the packets sent.
+            step1(m, d)
+            full_m(m, d, M_full)
+            code = read_state(k, qpos, qvel, qfrc_bias, M_full, q2, d2, dm, ds, S2, signs,
+                              wall_q, x, v, h, M_m, M_s, x_p, u, work, f_hat, hist,
+                              x_lim, v_lim)
+            if code:
+                stop(k, code)
+            # 2. The channel: which tick's packet each side holds now.
             if inline:
-                push_s((x[:nj], v[:nj], fh_hat))
-                push_m((x[nj:], v[nj:], fe_hat))
-                rm, rs = pop_s(), pop_m()
+                push_s(k)
+                push_m(k)
+                i_rm, i_rs = pop_s(), pop_m()
             else:
-                rm = tx_s((x[:nj], v[:nj], fh_hat))
-                rs = tx_m((x[nj:], v[nj:], fe_hat))
-            # 3. Each joint's command: the master's toward what it received, the slave's too.
-            x_T, v_T = concat((rs[0], rm[0])), concat((rs[1], rm[1]))
-            if smc:  # eqs. (22), (26): tau_ff = -side θ f̂ - K_sw sat(s/φ)
-                tau = ff_theta * f_hat - K_sw * minimum(maximum(s2 / phi, -1.0), 1.0)
-            g = h if compensate else zero2
-            ctrl = K * x_T + B * v_T + tau + g
-            if not all(-CTRL_LIMIT < c < CTRL_LIMIT for c in ctrl.tolist()):
-                f_used, u = f_hat, zero2
-                check(k)  # a bad state first, as run_jointed reports it
-                log.n = min(log.n, -(-k // every))
-                _unstack(buf, layout, cols, log.n)
-                log.diverged(k, _first_bad({"ctrl of the master's motors": ctrl[:nj],
-                                            "ctrl of the slave's motors": ctrl[nj:]},
-                                           CTRL_LIMIT))
-            # 4. The operator's force at the master's tip; physics.
-            f_tip_h = force[k] * push
-            f_h = operator_torque(f_tip_h)
+                i_rm, i_rs = tx_s(k), tx_m(k)
+            # 3.-4. Each joint's command; the operator's force at the master's tip.
+            mj_jac(m, d, jac, None, tip_m, body_m)
+            code = command(i_rm, i_rs, force[k], hist, init, f_hat, s2, tau, K, B, ff_theta,
+                           K_sw, phi, smc, h, compensate, ctrl, CTRL_LIMIT, jac, dm, push,
+                           signs, S2, act2, d_ctrl, d_applied, f_h, f_tip_h, tip_m, tip_s,
+                           tips)
+            if code:
+                stop(k, code)
+            step2(m, d)
+            # 5. The wall's contact, observers, laws; the kept row.
+            if d.ncon:
+                con = d.contact
+                if not dense or wall_contact(con.geom, con.efc_address, con.dim, con.frame,
+                                             d.efc_J.reshape(d.nefc, m.nv), d.efc_force,
+                                             wall_geom, ds, f_e, f_wall):
+                    f_e[:], f_wall[:] = plant._wall_contact()
+            else:
+                f_e[:] = 0.0
+                f_wall[:] = 0.0
             kept = k % every == 0
+            r = k // every if kept else -1
+            code = advance(r, qvel, actuator_force, d2, act2, S2, b2, v, f_e, f_wall, M_m,
+                           M_s, h, damp, dt, alpha, one_alpha, side, f_hat, f_used, u,
+                           compensate, smc, tau, z, s2, c_nom, m_nom, s_theta, u_lim, x,
+                           i_rm, i_rs, hist, init, f_h, f_tip_h, tips,
+                           buf[r] if kept else no_row)
+            if code:
+                stop(k, code)
             if kept:
-                r = k // every
-                tips(cols["tip_m"][r], cols["tip_s"][r])
-            ua, v1, f_e, f_tip_e = finish(ctrl, f_h, v)
-            # 5. Observers (the motors' whole torque), laws (the law's torque).
-            acc = (v1 - v) / dt
-            implied = concat((matvec(M_m, acc[:nj]), matvec(M_s, acc[nj:]))) + h + damp * v1 - ua
-            f_used = f_hat
-            f_hat = alpha * f_hat + one_alpha * (side * implied)
-            u = ua - g
-            if smc:  # discrete (25), (27)
-                z = z + dt * (c_nom * v1 - (u - tau) - s_theta * f_used)
-                s2 = z + m_nom * v1
-            if kept:
-                row = concat((x, v, rm[0], rs[0], rm[1], rs[1], rm[2], rs[2], u, f_h, f_e,
-                              f_used, s_now, g, f_tip_h, f_tip_e))
-                buf[r] = row
-                wall_col[r], energy_col[r] = wall_x, -work
+                wall_col[r], energy_col[r] = work[1], -work[0]
                 log.n = r + 1
-            else:  # a tick not kept is checked now; kept rows at the chunk's end
-                check(k)
             if warned:
-                check(k)
                 _unstack(buf, layout, cols, log.n)
                 log.diverged_warning(warned[0], k + 1)
             if (k + 1) % _CHUNK == 0 or k + 1 == n:
-                chunk = buf[checked:log.n]
-                if chunk.size and not abs(chunk).max() < low:  # the first row past a bound
-                    _check_rows(chunk, checked, layout, buf, cols, log)
-                checked = log.n
                 raise_if_pending()
                 if progress is not None:
                     progress(k + 1, n)
     _unstack(buf, layout, cols, log.n)
     return log.trajectory(complete=True, ticks=n)
-
-
-def _check_rows(chunk: np.ndarray, first: int, layout: list[tuple[str, int]],
-                buf: np.ndarray, cols: dict[str, np.ndarray], log: _Log) -> None:
-    """Kept rows ``first``, ... of ``_run_stacked``: stop at the first with a value
-    non-finite or past its bound (x, v, the torques and estimates), as ``run_jointed``'s
-    per-tick checks would, naming it the same way; the rows before it are kept."""
-    nj = dict(layout)["x"] // 2
-    bounds = {"x": _BOUNDS["x"], "v": _BOUNDS["v"], "u": _BOUNDS["u"], "f_hat": _BOUNDS["u"]}
-    at, spans = 0, {}
-    for name, width in layout:
-        spans[name] = slice(at, at + width)
-        at += width
-    for i, row in enumerate(chunk):
-        for name, lim in bounds.items():
-            v = row[spans[name]]
-            if not (np.isfinite(v).all() and np.abs(v).max() < lim):
-                labels = {"x": ("x_m", "x_s"), "v": ("v_m", "v_s"), "u": ("u_m", "u_s"),
-                          "f_hat": ("f_h_hat", "f_e_hat")}[name]
-                bad = _first_bad({labels[0]: v[:nj], labels[1]: v[nj:]}, lim)
-                log.n = first + i
-                _unstack(buf, layout, cols, log.n)
-                log.diverged((first + i) * log.every, bad)
-
-
-def _stacked_layout(nj: int) -> list[tuple[str, int]]:
-    """``_run_stacked``'s row: (column or stacked pair, width), in order."""
-    return [("x", 2 * nj), ("v", 2 * nj), ("x_m_T", nj), ("x_s_T", nj), ("v_m_T", nj),
-            ("v_s_T", nj), ("f_h_hat_T", nj), ("f_e_hat_T", nj), ("u", 2 * nj),
-            ("f_h", nj), ("f_e", nj), ("f_hat", 2 * nj), ("s", 2 * nj), ("h", 2 * nj),
-            ("f_tip_h", 3), ("f_tip_e", 3)]
 
 
 #: The stacked pieces' columns: [master; slave].
@@ -386,14 +368,16 @@ def _unstack(buf: np.ndarray, layout: list[tuple[str, int]], cols: dict[str, np.
     cols["contact"][:rows] = cols["f_e"][:rows].any(axis=1)
 
 
-def _first_bad(values: dict[str, np.ndarray], bound: float) -> tuple[str, float]:
-    """The first entry that is not finite or not within ``bound``, named ``name[j]``."""
+def _first_bad(values: dict[str, np.ndarray], bound: float) -> tuple[str, float] | None:
+    """The first entry that is not finite or not within ``bound``, named ``name[j]``
+    (None: every entry is; so ``_first_bad(a) or _first_bad(b)`` names the first of
+    either)."""
     for name, v in values.items():
         ok = np.isfinite(v) & (np.abs(v) < bound)
         if not ok.all():
             j = int(np.flatnonzero(~ok)[0])
             return f"{name}[{j}]", float(v[j])
-    raise AssertionError("no bad value")  # pragma: no cover
+    return None
 
 
 class _Log(RunLog):

@@ -116,9 +116,10 @@ def _slice_or(idx: np.ndarray):
 
 
 @functools.lru_cache(maxsize=8)
-def _model(params: ArmsParams) -> mujoco.MjModel:
+def _model(params: ArmsParams, visuals: bool = True) -> mujoco.MjModel:
     """The compiled model of ``params`` (its arms, motors, wall, options), built once
-    per process; ``_compiled`` hands out copies (a run changes its biases)."""
+    per process; ``_compiled`` hands out copies (a run changes its biases).
+    ``visuals=False``: without the meshes only drawn (``_drop_visual_meshes``)."""
     # Long: the model's edits with MjSpec, one a few lines, in the order MuJoCo needs.
     arms = params.arms
     spec = _spec(params)
@@ -169,16 +170,43 @@ def _model(params: ArmsParams) -> mujoco.MjModel:
     colliding = [g for g in geoms if g.contype or g.conaffinity] or geoms
     for g in colliding:  # the slave's collision geoms (all, when it has none: planar2)
         g.contype = int(g.contype) | SLAVE_GROUP
+    if not visuals:
+        _drop_visual_meshes(spec)
     return spec.compile()
 
 
-def _compiled(params: ArmsParams) -> mujoco.MjModel:
-    """A fresh copy of ``_model(params)`` (compiling OpenArm takes 0.3 s, a copy 0.05 s)."""
-    return copy.copy(_model(params))
+def _drop_visual_meshes(spec: mujoco.MjSpec) -> None:
+    """Delete the geoms that are meshes only drawn (no collision bits, in a body whose
+    inertia is its own ``<inertial>``, so they weigh nothing) and the meshes only they
+    use: OpenArm's visual meshes are 108k of its 128k vertices, 40 of its 48 MB, and a
+    model copy (``_compiled``) takes 55-80 ms with them, 1.2 without.  The physics is
+    the same, bit for bit (``tests/test_jointed.py``)."""
+    kept = set()
+    drawn = []
+    for geom in spec.geoms:
+        body = geom.parent
+        if (geom.type == mujoco.mjtGeom.mjGEOM_MESH and not geom.contype
+                and not geom.conaffinity and body.explicitinertial):
+            drawn.append(geom)
+        elif geom.type == mujoco.mjtGeom.mjGEOM_MESH:
+            kept.add(geom.meshname)
+    unused = {g.meshname for g in drawn} - kept
+    for geom in drawn:
+        spec.delete(geom)
+    for mesh in list(spec.meshes):
+        if mesh.name in unused:
+            spec.delete(mesh)
+
+
+def _compiled(params: ArmsParams, visuals: bool = True) -> mujoco.MjModel:
+    """A fresh copy of ``_model(params, visuals)`` (compiling OpenArm takes 0.3 s, a copy
+    0.05 s with its visual meshes, 0.001 s without)."""
+    return copy.copy(_model(params, visuals))
 
 
 class ArmPlant:
-    """A pair of jointed arms and the wall in MuJoCo, ids resolved once.
+    """A pair of jointed arms and the wall in MuJoCo, ids resolved once; ``visuals``:
+    with the meshes only drawn (a video's), or without (a run's: the same physics).
 
     Attributes:
       params: the ``ArmsParams``; arms: its ``ArmModel``; n: the paired joints.
@@ -189,7 +217,7 @@ class ArmPlant:
       wall_geom: the plate's geom id.
     """
 
-    def __init__(self, params: ArmsParams):
+    def __init__(self, params: ArmsParams, visuals: bool = True):
         # Long: builds the model (the arms, the motors' biases, the wall), then binds
         # every id the tick touches.
         self.params = params
@@ -198,7 +226,7 @@ class ArmPlant:
         if arms.extra == "openarm":  # the package, even when its model is compiled already
             openarm_package()
         self.model = m = _compiled(dataclasses.replace(
-            params, q0=(), K_m=(), B_m=(), K_s=(), B_s=()))
+            params, q0=(), K_m=(), B_m=(), K_s=(), B_s=()), visuals)
         self.data = d = mujoco.MjData(m)
         m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_AUTORESET)
 

@@ -1,0 +1,274 @@
+"""The stacked tick's arithmetic, compiled (numba): ``simulate_jointed``'s fast path.
+
+``run_jointed`` is the reference loop of arms with many joints: numpy arrays, one
+law object a side, ``ArmPlant``'s methods.  Its per-tick cost is some fifty small
+array operations, each a microsecond or two, three to six times MuJoCo's own step on
+these arms.  The functions here do that arithmetic for smc and pd on both arms
+stacked ([master; slave], 2n) in four compiled calls a tick, each writing into
+arrays the loop owns:
+
+* ``read_state``: eq. (1)-(2)'s x, ẋ, the inertia and bias torques from MuJoCo's
+  arrays after ``mj_step1``, the ports' work over the tick before, and the bounds;
+* ``command``: eqs. (22)/(26) (smc) or PD toward the received packet, the motors'
+  ctrl and the operator's joint torques Jᵀ f at the master's tip;
+* ``wall_contact``: the plate's contact torque on the slave, Jᵀ f over its contact
+  rows, and its force in the world (``ArmPlant._wall_contact``'s dense case);
+* ``advance``: the torque the motors applied (``ArmPlant.finish_stacked``), the
+  momentum observers (``observer.MomentumObserver``), the discrete (25)/(27)
+  (smc), the bounds, and the kept row.
+
+Each expression is the reference's, in its order: products rounded one by one, sums
+left to right as ``mj_teleop.sums`` defines them, no fused multiply-add (numba does
+not contract without ``fastmath``), so a run gives the reference's arrays bit for bit
+(``tests/test_jointed.py``).  Pure arithmetic on arrays: no MuJoCo, no I/O; numba
+caches the compiled code beside this file (``cache=True``), or in its user cache
+when that folder is read-only.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+__all__ = ["ROW_NAMES", "advance", "command", "read_state", "row_width", "wall_contact"]
+
+#: The kept row's pieces, in order, each (name, width in units of n joints or fixed):
+#: x, v, u, f_hat, s, h stacked [master; slave] (2n); the received packets' fields per
+#: side (n); f_h, f_e (n); the tip forces (3); and the tips (3).
+ROW_NAMES = ("x", "v", "x_m_T", "x_s_T", "v_m_T", "v_s_T", "f_h_hat_T", "f_e_hat_T",
+             "u", "f_h", "f_e", "f_hat", "s", "h", "f_tip_h", "f_tip_e", "tip_m", "tip_s")
+_WIDTH = {"x": 2, "v": 2, "u": 2, "f_hat": 2, "s": 2, "h": 2, "f_h": 1, "f_e": 1,
+          "x_m_T": 1, "x_s_T": 1, "v_m_T": 1, "v_s_T": 1, "f_h_hat_T": 1, "f_e_hat_T": 1}
+
+
+def row_width(name: str, n: int) -> int:
+    """How many entries ``name`` takes in the kept row of arms with ``n`` joints."""
+    return _WIDTH[name] * n if name in _WIDTH else 3
+
+
+@njit(cache=True)
+def read_state(k, qpos, qvel, qfrc_bias, M_full, q2, d2, dm, ds, S2, signs, wall_q,
+               x, v, h, M_m, M_s, x_p, u, work, f_hat, hist, x_lim, v_lim):
+    """After ``mj_step1``: x, v, h (2n, the master's in its coordinates), each arm's
+    inertia M_m, M_s (n, n) from the full matrix, the plate's displacement (returned
+    in ``work[1]``), and ``work[0]`` += u · (x - x_p) (u, x_p the tick before's, then
+    x_p = x); the packets of tick ``k``, (x, v, f_hat) of both sides, into row
+    ``k % len(hist)`` of ``hist``.  Returns 0, or 1 when an x or v is non-finite or past
+    its bound."""
+    n2 = x.size
+    nj = n2 // 2
+    for i in range(n2):
+        x[i] = S2[i] * qpos[q2[i]]
+        v[i] = S2[i] * qvel[d2[i]]
+        h[i] = S2[i] * qfrc_bias[d2[i]]
+    for i in range(nj):
+        for j in range(nj):
+            M_m[i, j] = (signs[i] * signs[j]) * M_full[dm[i], dm[j]]
+            M_s[i, j] = M_full[ds[i], ds[j]]
+    s = u[0] * (x[0] - x_p[0])
+    for i in range(1, n2):
+        s = s + u[i] * (x[i] - x_p[i])
+    work[0] = work[0] + s
+    work[1] = qpos[wall_q]
+    at = k % hist.shape[0]
+    for i in range(n2):
+        x_p[i] = x[i]
+        hist[at, 0, i] = x[i]
+        hist[at, 1, i] = v[i]
+        hist[at, 2, i] = f_hat[i]
+    for i in range(n2):
+        if not abs(x[i]) < x_lim:
+            return 1
+    for i in range(n2):
+        if not abs(v[i]) < v_lim:
+            return 1
+    return 0
+
+
+@njit(cache=True)
+def _slot(i, hist):
+    """The row of ``hist`` holding the packet sent at tick ``i`` (-1: the initial one)."""
+    return i % hist.shape[0] if i >= 0 else -1
+
+
+@njit(cache=True)
+def _clip_unit(q):
+    """``np.minimum(np.maximum(q, -1.0), 1.0)``, NaN kept."""
+    if q != q:
+        return q
+    if q < -1.0:
+        return -1.0
+    if q > 1.0:
+        return 1.0
+    return q
+
+
+@njit(cache=True)
+def command(i_rm, i_rs, force_k, hist, init, f_hat, s2, tau, K, B, ff_theta, K_sw, phi,
+            smc, h, compensate, ctrl, ctrl_limit, jac, dm, push, signs, S2, act2, d_ctrl,
+            d_applied, f_h, f_tip_h, tip_m, tip_s, tips):
+    """The motors' ctrl toward the received packets (index ``i_rm`` of the master's
+    history for the slave, ``i_rs`` of the slave's for the master; -1: the initial
+    packet), smc's tau_ff (eq. (22)/(26)), the operator's force ``force_k`` along
+    ``push`` and its joint torques (``jac`` the master tip's Jacobian); written into
+    ``d_ctrl``, ``d_applied`` and ``ctrl``, ``f_h``, ``f_tip_h``, ``tips`` (the tips
+    now).  Returns 0, or 2 when a ctrl is non-finite or past ``ctrl_limit``."""
+    n2 = ctrl.size
+    nj = n2 // 2
+    i_rm, i_rs = _slot(i_rm, hist), _slot(i_rs, hist)
+    for i in range(n2):
+        # the master (i < n) holds the slave's packet, the slave the master's
+        if i < nj:
+            src = hist[i_rs, :, nj + i] if i_rs >= 0 else init[:, nj + i]
+        else:
+            src = hist[i_rm, :, i - nj] if i_rm >= 0 else init[:, i - nj]
+        if smc:
+            tau[i] = ff_theta[i] * f_hat[i] - K_sw[i] * _clip_unit(s2[i] / phi)
+        g = h[i] if compensate else 0.0
+        ctrl[i] = K[i] * src[0] + B[i] * src[1] + tau[i] + g
+    for i in range(n2):
+        if not (-ctrl_limit < ctrl[i] < ctrl_limit):
+            return 2
+    for i in range(n2):
+        d_ctrl[act2[i]] = S2[i] * ctrl[i]
+    for a in range(3):
+        f_tip_h[a] = force_k * push[a]
+    for j in range(nj):
+        t = jac[0, dm[j]] * f_tip_h[0]
+        t = t + jac[1, dm[j]] * f_tip_h[1]
+        t = t + jac[2, dm[j]] * f_tip_h[2]
+        f_h[j] = signs[j] * t
+        d_applied[dm[j]] = signs[j] * f_h[j]
+    for a in range(3):
+        tips[a] = tip_m[a]
+        tips[3 + a] = tip_s[a]
+    return 0
+
+
+@njit(cache=True)
+def wall_contact(geom, efc_address, dim, frame, efc_J, efc_force, wall_geom, ds, f_e,
+                 f_wall):
+    """The plate's contacts (MuJoCo's ``contact`` arrays, a dense ``efc_J``): f_e =
+    -Jᵀ f on the slave's dofs ``ds`` over their rows, and the force f_wall (world) the
+    slave exerts on the plate, each sum left to right.  Returns 0, or 1 when the
+    contacts' dimensions differ (the caller then asks ``ArmPlant``)."""
+    nj = f_e.size
+    for j in range(nj):
+        f_e[j] = 0.0
+    for a in range(3):
+        f_wall[a] = 0.0
+    k = -1
+    first = True
+    for c in range(geom.shape[0]):
+        if not (geom[c, 0] == wall_geom or geom[c, 1] == wall_geom) or efc_address[c] < 0:
+            continue
+        if k < 0:
+            k = dim[c]
+        elif dim[c] != k:
+            return 1
+    if k < 0:
+        return 0
+    kk = min(k, 3)
+    for c in range(geom.shape[0]):
+        if not (geom[c, 0] == wall_geom or geom[c, 1] == wall_geom) or efc_address[c] < 0:
+            continue
+        sign = 1.0 if geom[c, 1] == wall_geom else -1.0
+        for r in range(k):
+            row = efc_address[c] + r
+            fc = efc_force[row]
+            for j in range(nj):
+                term = efc_J[row, ds[j]] * fc
+                f_e[j] = term if first else f_e[j] + term
+            if r < kk:
+                w = fc * sign
+                for a in range(3):
+                    term = frame[c, 3 * r + a] * w
+                    f_wall[a] = term if first else f_wall[a] + term
+            first = False
+    for j in range(nj):
+        f_e[j] = -f_e[j]
+    return 0
+
+
+@njit(cache=True)
+def advance(r, qvel, actuator_force, d2, act2, S2, b2, v, f_e, f_wall, M_m, M_s, h,
+            damp, dt, alpha, one_alpha, side, f_hat, f_used, u, compensate, smc, tau, z,
+            s2, c_nom, m_nom, s_theta, u_lim, x, i_rm, i_rs, hist, init, f_h, f_tip_h,
+            tips, row):
+    """After ``mj_step2``: the motors' applied torque ua = force + b2 (v' - v), the
+    observers' f_hat (eqs. (5)-(7) per joint: the momentum observer), u = ua - g, smc's
+    z and s (discrete (25), (27)), the packet sent this tick into ``hist`` is already
+    there; the kept row ``r`` (-1: none) of ``ROW_NAMES``.  Returns 0, or 3 when a u or
+    the f_hat used is non-finite or past ``u_lim`` (the row is then not written)."""
+    n2 = v.size
+    nj = n2 // 2
+    i_rm, i_rs = _slot(i_rm, hist), _slot(i_rs, hist)
+    v1 = np.empty(n2)
+    ua = np.empty(n2)
+    acc = np.empty(n2)
+    for i in range(n2):
+        v1[i] = S2[i] * qvel[d2[i]]
+        ua[i] = S2[i] * actuator_force[act2[i]] + b2[i] * (v1[i] - v[i])
+        acc[i] = (v1[i] - v[i]) / dt
+    s_now = s2.copy()
+    for i in range(n2):
+        base = 0 if i < nj else nj
+        M = M_m if i < nj else M_s
+        row_i = i - base
+        mv = M[row_i, 0] * acc[base]
+        for j in range(1, nj):
+            mv = mv + M[row_i, j] * acc[base + j]
+        implied = mv + h[i] + damp[i] * v1[i] - ua[i]
+        f_used[i] = f_hat[i]
+        f_hat[i] = alpha[i] * f_hat[i] + one_alpha[i] * (side[i] * implied)
+        g = h[i] if compensate else 0.0
+        u[i] = ua[i] - g
+        if smc:
+            z[i] = z[i] + dt * (c_nom[i] * v1[i] - (u[i] - tau[i]) - s_theta[i] * f_used[i])
+            s2[i] = z[i] + m_nom[i] * v1[i]
+    for i in range(n2):
+        if not abs(u[i]) < u_lim:
+            return 3
+    for i in range(n2):
+        if not abs(f_used[i]) < u_lim:
+            return 3
+    if r < 0:
+        return 0
+    at = 0
+    for i in range(n2):
+        row[at + i] = x[i]
+    at += n2
+    for i in range(n2):
+        row[at + i] = v[i]
+    at += n2
+    for field in range(3):  # x_m_T, x_s_T, then v, then f_hat: what each side received
+        for j in range(nj):
+            row[at + j] = hist[i_rm, field, j] if i_rm >= 0 else init[field, j]
+        at += nj
+        for j in range(nj):
+            row[at + j] = hist[i_rs, field, nj + j] if i_rs >= 0 else init[field, nj + j]
+        at += nj
+    for i in range(n2):
+        row[at + i] = u[i]
+    at += n2
+    for j in range(nj):
+        row[at + j] = f_h[j]
+    at += nj
+    for j in range(nj):
+        row[at + j] = f_e[j]
+    at += nj
+    for i in range(n2):
+        row[at + i] = f_used[i]
+    at += n2
+    for i in range(n2):
+        row[at + i] = s_now[i]
+    at += n2
+    for i in range(n2):
+        row[at + i] = h[i] if compensate else 0.0
+    at += n2
+    for a in range(3):
+        row[at + a] = f_tip_h[a]
+        row[at + 3 + a] = f_wall[a]
+        row[at + 6 + a] = tips[a]
+        row[at + 9 + a] = tips[3 + a]
+    return 0

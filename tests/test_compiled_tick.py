@@ -1,0 +1,73 @@
+"""The compiled tick of arms with many joints (``compiled_tick``, ``run``'s path for smc
+and pd) against the reference loop (``run_jointed`` with one scalar law a joint):
+identical arrays over every channel and option the fast path takes, and the same stop,
+at the same tick with the same rows, when a value leaves its bound."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import mj_teleop as mt
+from mj_teleop import simulate_jointed
+from mj_teleop.plant.jointed import ArmPlant
+from mj_teleop.scene import blocks
+
+
+def _reference(scene: mt.Scene) -> mt.Trajectory:
+    laws = simulate_jointed.jointed_controllers(scene, ArmPlant(blocks.arms_params(scene)),
+                                                vector=False)
+    return simulate_jointed.run_jointed(scene, controllers=laws)
+
+
+def _same(fast: mt.Trajectory, plain: mt.Trajectory) -> None:
+    assert fast.columns.keys() == plain.columns.keys()
+    for name, col in fast.columns.items():
+        np.testing.assert_array_equal(col, plain.columns[name], err_msg=name)
+    for name, col in fast.packets.items():
+        np.testing.assert_array_equal(col, plain.packets[name], err_msg=name)
+
+
+@pytest.mark.parametrize("name, overrides", [
+    # over the jittery, lossy network: the channel objects, not the inline FIFO
+    ("planar2_wall_jitter", ["sim.duration=4.0"]),
+    # no delay (a ring one deep), every third tick kept, the law alone (no compensation)
+    ("planar2_wall", ["channel.T1=0.0", "channel.T2=0.0", "sim.log_every=3",
+                      "arms.compensate=false", "sim.duration=4.0", 'controller.kind="pd"']),
+    # unequal delays, gravity off
+    ("planar2_wall", ["channel.T1=0.03", "channel.T2=0.11", "arms.gravity=false",
+                      "sim.duration=4.0"]),
+])
+def test_the_compiled_tick_is_the_reference_loop(name, overrides):
+    scene = mt.load_scene(name).with_overrides(overrides)
+    fast = mt.run(scene)
+    assert fast.contact.any()
+    _same(fast, _reference(scene))
+
+
+@pytest.mark.parametrize("bound, value, signal", [
+    # x past its bound (the slave's shoulder, pushed 1e-6 rad up by the master's first
+    # move), v while x is not, u, and the motors' ctrl (gravity's torque and K x_ref)
+    ("x", 0.6000005, "x_s"), ("v", 0.05, "v_"), ("u", 0.5, "u_"),
+    ("ctrl", 27.2, "ctrl of the master"),
+])
+def test_a_value_past_its_bound_stops_both_loops_alike(monkeypatch, bound, value, signal):
+    # The bounds are the loops' own (LIMITS, mjMAXVAL); lowered here so that an ordinary
+    # run crosses them: both loops stop at the same tick, name the same value and keep
+    # the same rows before it.
+    if bound == "ctrl":
+        monkeypatch.setattr(simulate_jointed, "CTRL_LIMIT", value)
+    else:
+        monkeypatch.setitem(simulate_jointed._BOUNDS, bound, value)
+    scene = mt.load_scene("planar2_wall").with_overrides(["sim.duration=3.0",
+                                                          "sim.log_every=2"])
+    with pytest.raises(mt.errors.DivergenceError) as fast:
+        mt.run(scene)
+    with pytest.raises(mt.errors.DivergenceError) as plain:
+        _reference(scene)
+    f, p = fast.value, plain.value
+    assert f.signal.startswith(signal), f.signal
+    assert (f.time, f.signal, f.value) == (p.time, p.signal, p.value)
+    assert 0 < f.time < 3.0
+    assert len(f.trajectory) == len(p.trajectory) == -(-round(f.time / scene.sim.tick) // 2)
+    _same(f.trajectory, p.trajectory)
