@@ -269,24 +269,6 @@ def test_compare_runs_each_kind_on_every_joint(tmp_path):
                                                             "x_s j1"]
 
 
-REFUSED = {
-    "identify": ["identify", SCENE],
-    "run --rrd": ["run", SCENE, "--rrd", *overrides(SHORT)],
-    "run --video --rrd": ["run", SCENE, "--video", "--rrd", *overrides(SHORT)],
-}
-
-
-@pytest.mark.parametrize("name", list(REFUSED))
-def test_a_command_of_the_single_link_pair_refuses_a_jointed_scene(name, tmp_path):
-    out = tmp_path / "out"
-    code, stdout, stderr = run_cli([*REFUSED[name], "--out", str(out)])
-    assert code == 2
-    assert stderr.count("\n") == 1 and stdout == ""
-    assert stderr.startswith(f"mj-teleop: error: {SCENE}: arms.model = 'planar2': ")
-    assert "supports arms.model = 'single' only" in stderr and "`mj-teleop run`" in stderr
-    assert not out.exists() and list(tmp_path.iterdir()) == []  # nothing written, no temp
-
-
 def test_analyze_of_jointed_arms_writes_the_linearised_loops_verdict(tmp_path):
     # analyze runs the scene and linearises where the push is held (its end, or --at);
     # stability.json holds what jointed_analysis says there.
@@ -324,15 +306,23 @@ def test_analyze_at_is_for_jointed_arms_only(tmp_path):
     assert code == 2 and "--at = 1.0: applies to arms with many joints only" in stderr
 
 
-def test_render_refuses_a_recording_of_a_jointed_run_and_leaves_it_as_it_was(jointed_run):
-    _, out, _, _ = jointed_run
-    before = {p.name: p.read_bytes() for p in out.iterdir()}
-    code, _, stderr = run_cli(["render", str(out), "--rrd"])
-    assert code == 2
-    assert stderr.count("\n") == 1
-    assert f"{out / 'scene.toml'}: arms.model = 'planar2': `mj-teleop render --rrd` " \
-           "supports arms.model = 'single' only" in stderr
-    assert {p.name: p.read_bytes() for p in out.iterdir()} == before
+def test_render_adds_a_recording_to_a_jointed_run_and_leaves_the_rest_as_it_was(jointed_run,
+                                                                                tmp_path):
+    # (what the recording holds: tests/test_jointed_rerun.py)
+    import shutil
+
+    _, shared, _, _ = jointed_run
+    out = tmp_path / "run"
+    shutil.copytree(shared, out)
+    before = {p.name: p.read_bytes() for p in out.iterdir() if p.name != "status.json"}
+    code, stdout, stderr = run_cli(["render", str(out), "--rrd"])
+    assert code == 0, stderr
+    assert stdout == f"wrote {out / 'run.rrd'}\n"
+    after = {p.name: p.read_bytes() for p in out.iterdir() if p.name != "status.json"}
+    assert after.pop("run.rrd")[:4] == b"RRF2"
+    assert after == before
+    status = json.loads((out / "status.json").read_text(encoding="utf-8"))
+    assert "run.rrd" in status["files"]
 
 
 def _frames(path) -> list[np.ndarray]:
@@ -390,15 +380,10 @@ def test_a_jointed_video_refuses_what_it_does_not_draw(flags, match, tmp_path):
 
 
 def test_the_library_writers_of_the_single_link_pair_refuse_a_jointed_scene(traj, tmp_path):
-    from mj_teleop import identify, recording
     from mj_teleop.render import write_video
 
     scene = load_scene(SCENE, SHORT)
     with pytest.raises(SceneError, match=r"the 3D view only; --video-layout split"):
         write_video(traj, scene, tmp_path / "v.mp4")  # VideoSettings' default layout
     assert not (tmp_path / "v.mp4").exists()
-    with pytest.raises(SceneError, match=r"arms\.model = 'planar2': write_rrd supports"):
-        recording.write_rrd(traj, scene, tmp_path / "r.rrd")
-    with pytest.raises(SceneError, match=r"arms\.model = 'planar2': identify supports"):
-        identify.identify(scene)
     assert list(tmp_path.iterdir()) == []

@@ -21,6 +21,10 @@ Entities:
     scene                      the resolved scene TOML (a text document)
     video                      the MP4, if one was made, in step with sim_time
 
+A scene of arms with many joints (``arms.model`` other than ``single``) is
+recorded by ``recording_jointed`` in the same file: its entities (every joint's
+series, the whole arms' bodies and geoms, the force arrows) are listed there.
+
 Nothing is sent anywhere: the stream's only sink is the file (no viewer is
 spawned, no port is opened).  Rerun's usage analytics live in its viewer,
 which this never starts.  The file is written under a temporary name in the
@@ -33,7 +37,6 @@ from pathlib import Path
 
 import numpy as np
 
-from mj_teleop._text import refuse_jointed
 from mj_teleop.files import atomic_output
 from mj_teleop.scene import Scene
 from mj_teleop.trajectory import COLUMNS, Trajectory
@@ -68,8 +71,14 @@ def signal_path(column: str) -> str:
     return f"signals/{GROUPS[column]}/{column}"
 
 
-def entity_paths(video: bool = False) -> list[str]:
-    """Every entity path a recording holds (the tests read these back from the file)."""
+def entity_paths(video: bool = False, scene: Scene | None = None) -> list[str]:
+    """Every entity path a recording holds (the tests read these back from the file):
+    the single-link pair's, or with a ``scene`` of arms with many joints, theirs
+    (``recording_jointed.jointed_entity_paths``)."""
+    if scene is not None and scene.arms.jointed:
+        from mj_teleop.recording_jointed import jointed_entity_paths
+
+        return jointed_entity_paths(scene, video)
     paths = [signal_path(c) for c in COLUMNS if c != "t"]  # ENERGY_PATH among them
     paths += ["world/master", "world/master/link", "world/master/ghost",
               "world/slave", "world/slave/link", "world/slave/ghost",
@@ -88,22 +97,29 @@ def write_rrd(traj: Trajectory, scene: Scene, path: str | Path,
       scene: the scene that made it (for the model's geometry and the caption).
       video: an MP4 of the same run (``render.write_video``) to embed, or None.
 
-    Raises:
-      SceneError: a scene of arms with many joints (the recording's world is the
-        single-link pair).
+    A scene of arms with many joints is recorded by ``recording_jointed`` (its
+    world is played back through the scene's ``ArmPlant`` before the file is opened).
     """
     import rerun as rr
 
-    refuse_jointed(scene, "write_rrd", "its world draws the single-link pair",
-                   "plot.write_plot draws the run")
     path = Path(path)
+    jointed = scene.arms.jointed
+    if jointed:
+        from mj_teleop import recording_jointed
+
+        poses = recording_jointed.world_poses(traj, scene)
     with atomic_output(path, suffix=".rrd") as tmp:
         rec = rr.RecordingStream("mj_teleop", recording_id=f"{scene.name}",
                                  send_properties=False)
-        rec.save(str(tmp), default_blueprint=blueprint(video is not None))
+        rec.save(str(tmp), default_blueprint=(recording_jointed.blueprint(video is not None)
+                                              if jointed else blueprint(video is not None)))
         t = np.asarray(traj["t"], dtype=np.float64)
-        _log_signals(rec, traj, t)
-        _log_world(rec, traj, scene, t)
+        if jointed:
+            recording_jointed.log_signals(rec, traj, t)
+            recording_jointed.log_world(rec, traj, poses, t)
+        else:
+            _log_signals(rec, traj, t)
+            _log_world(rec, traj, scene, t)
         rec.log("scene", rr.TextDocument(_scene_text(traj, scene),
                                          media_type=rr.MediaType.MARKDOWN), static=True)
         if video is not None:

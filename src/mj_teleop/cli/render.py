@@ -15,7 +15,6 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
-from mj_teleop._text import refuse_jointed
 from mj_teleop.errors import SceneError
 
 __all__ = ["add_render_parser", "add_run_arguments", "DEFAULT", "plan", "write"]
@@ -78,22 +77,16 @@ class Plan:
         return write(self, traj, scene, folder)
 
 
-def plan(args: argparse.Namespace, out: Path, scene=None, command: str = "run") -> Plan:
+def plan(args: argparse.Namespace, out: Path, scene=None) -> Plan:
     """Resolve and check the output flags against folder ``out`` (which may not exist yet).
-
-    ``command``: the subcommand the flags were given to, for messages.
 
     Raises:
       SceneError: unwritable path, unknown camera, size above the offscreen
-        buffer or odd, fps <= 0, a video or recording of a scene of arms with many
-        joints.  RenderError: no working GL backend.
+        buffer or odd, fps <= 0, a video layout or camera a scene of arms with many
+        joints does not draw.  RenderError: no working GL backend.
     """
     video = _resolve(args.video, out, VIDEO_NAME, "--video")
     rrd = _resolve(args.rrd, out, RRD_NAME, "--rrd")
-    if rrd is not None:
-        refuse_jointed(scene, f"`mj-teleop {command} --rrd`",
-                       "the recording draws the single-link pair",
-                       f"`mj-teleop {command}` without --rrd (--video draws the arms)")
     if video is not None and rrd is not None and video.resolve() == rrd.resolve():
         raise SceneError(f"--video and --rrd are the same file: {video}")
     p = Plan(video, rrd, args.width, args.height, args.fps, args.camera,
@@ -204,10 +197,8 @@ def _cmd_render(args: argparse.Namespace) -> int:
     run_dir: Path = args.run_dir
     scene, traj = runfolder.load_run(run_dir)
     if args.video is None and args.rrd is None:
-        args.video = DEFAULT
-        if not scene.arms.jointed:  # a jointed run has a video, not a recording
-            args.rrd = DEFAULT
-    p = plan(args, run_dir, scene, "render")
+        args.video = args.rrd = DEFAULT
+    p = plan(args, run_dir, scene)
     if not traj.complete:
         print(f"mj-teleop: note: {run_dir / runfolder.TRAJECTORY} is a diverged run; "
               "rendering the part that was kept", file=sys.stderr)

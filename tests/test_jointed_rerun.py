@@ -1,0 +1,330 @@
+"""The rerun recording of arms with many joints (recording_jointed.py): the file verifies,
+holds every entity it lists, every joint's signal exactly, and the arms where MuJoCo puts
+them.
+
+Read back with rerun's own chunk reader (``rerun.chunk.RrdReader``) and CLI (``rerun rrd
+verify``, run with its analytics off in a private config folder).  The checks against
+something independent: each body's logged pose is MuJoCo's ``xpos``/``xquat`` with a
+fresh plant put at the tick's pose; the geoms and colours are those ``mjv_updateScene``
+gives the video; the wall's arrow starts on the plate's face, which slides by wall_x
+along the wall's normal.  One CLI run of planar2_wall (0.5 s, the plate moved to meet the
+slave at once, as in test_jointed_outputs.py) is shared.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+from collections import defaultdict
+from pathlib import Path
+
+import mujoco
+import numpy as np
+import pytest
+from conftest import SCENES_DIR, console_script, run_cli
+
+from mj_teleop import recording
+from mj_teleop import recording_jointed as rj
+from mj_teleop.scene import load_scene
+from mj_teleop.trajectory import AXES, Trajectory
+
+pytest.importorskip("rerun")
+RERUN = console_script("rerun")
+SCENE = str(SCENES_DIR / "planar2_wall.toml")
+SHORT = ["sim.duration=0.5", "arms.wall_position=[0.36, 0.0, 0.1]", "human.t_start=0.0"]
+TIMELINE = recording.TIMELINE
+
+
+def overrides(items: list[str]) -> list[str]:
+    return [a for s in items for a in ("--set", s)]
+
+
+@pytest.fixture(scope="module")
+def rerun_env(tmp_path_factory) -> dict[str, str]:
+    """An environment whose rerun config has analytics disabled (XDG folders in a temp dir)."""
+    root = tmp_path_factory.mktemp("rerun_home")
+    cfg = root / "config" / "rerun"
+    cfg.mkdir(parents=True)
+    (cfg / "analytics.json").write_text(json.dumps({
+        "analytics_enabled": False, "analytics_id": "0" * 32, "metadata": {},
+        "config_file_path": str(cfg / "analytics.json"),
+        "data_dir_path": str(root / "data" / "rerun" / "analytics")}))
+    return {**os.environ, "XDG_CONFIG_HOME": str(root / "config"),
+            "XDG_DATA_HOME": str(root / "data")}
+
+
+@pytest.fixture(scope="module")
+def run_dir(tmp_path_factory) -> Path:
+    """``mj-teleop run planar2_wall --rrd`` for 0.5 s."""
+    out = tmp_path_factory.mktemp("jointed_rrd") / "run"
+    code, _, stderr = run_cli(["run", SCENE, "--rrd", "--no-plot", "-q", "--out", str(out),
+                               *overrides(SHORT)])
+    assert code == 0, stderr
+    return out
+
+
+@pytest.fixture(scope="module")
+def scene():
+    return load_scene(SCENE, SHORT)
+
+
+@pytest.fixture(scope="module")
+def traj(run_dir) -> Trajectory:
+    return Trajectory.load(run_dir / "trajectory.npz")
+
+
+class Recording:
+    """The recording store of an .rrd: entity -> component -> [(times ns | None, column)]."""
+
+    def __init__(self, path: Path):
+        from rerun.chunk import RrdReader
+
+        self.data: dict[str, dict[str, list]] = defaultdict(lambda: defaultdict(list))
+        for chunk in RrdReader(path).stream().to_chunks():
+            rb = chunk.to_record_batch()
+            names = rb.schema.names
+            times = (rb.column(TIMELINE).to_numpy().astype("timedelta64[ns]").astype(np.int64)
+                     if TIMELINE in names else None)
+            for name in names:
+                if name not in ("rerun.controls.RowId", TIMELINE):
+                    self.data[chunk.entity_path][name].append((times, rb.column(name)))
+
+    def entities(self) -> set[str]:
+        return set(self.data)
+
+    def rows(self, entity: str, component: str) -> tuple[np.ndarray | None, list]:
+        """Every row of a component, in time order: (times ns or None if static, values)."""
+        parts = self.data["/" + entity][component]
+        assert parts, (entity, component)
+        if parts[0][0] is None:
+            assert len(parts) == 1 and len(parts[0][1]) == 1, (entity, component)
+            return None, parts[0][1].to_pylist()
+        times = np.concatenate([p[0] for p in parts])
+        values = [v for p in parts for v in p[1].to_pylist()]
+        order = np.argsort(times, kind="stable")
+        return times[order], [values[i] for i in order]
+
+    def series(self, entity: str) -> tuple[np.ndarray, np.ndarray]:
+        times, values = self.rows(entity, "Scalars:scalars")
+        assert all(len(v) == 1 for v in values)
+        return times, np.array([v[0] for v in values], dtype=np.float64)
+
+    def exact(self) -> dict:
+        """Everything but the row ids (rerun's own), for comparing two files exactly."""
+        return {(e, c): [(None if t is None else t.tolist(), v.to_pylist()) for t, v in parts]
+                for e, comps in self.data.items() for c, parts in comps.items()}
+
+
+@pytest.fixture(scope="module")
+def rec(run_dir) -> Recording:
+    return Recording(run_dir / "run.rrd")
+
+
+def test_run_rrd_writes_the_recording_of_a_jointed_scene(run_dir):
+    assert sorted(p.name for p in run_dir.iterdir()) == ["metrics.json", "run.rrd",
+                                                        "scene.toml", "status.json",
+                                                        "trajectory.npz"]
+    status = json.loads((run_dir / "status.json").read_text(encoding="utf-8"))
+    assert "run.rrd" in status["files"]
+
+
+@pytest.mark.skipif(RERUN is None, reason="the rerun CLI (rerun-sdk) is not installed")
+def test_the_recording_verifies(run_dir, rerun_env):
+    r = subprocess.run([RERUN, "rrd", "verify", str(run_dir / "run.rrd")], env=rerun_env,
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0, r.stderr
+
+
+def test_the_file_holds_exactly_the_listed_entities(rec, scene):
+    want = recording.entity_paths(scene=scene)
+    assert len(want) == len(set(want))
+    assert rec.entities() == {"/" + p for p in want}
+    # 2 joints x 20 per-joint columns, 4 Cartesian columns x 3 axes, 7 one-a-tick ones
+    assert sum(p.startswith("signals/") for p in want) == 2 * 20 + 4 * 3 + 7
+    assert recording.entity_paths() == recording.entity_paths(
+        scene=load_scene("contact_wall"))  # the single-link pair's list, unchanged
+
+
+def test_every_signal_reads_back_as_its_column_at_every_tick(rec, traj):
+    ns = np.round(traj.t * 1e9).astype(np.int64)
+    for c in rj.PER_JOINT:
+        for i in range(traj.joints):
+            times, values = rec.series(rj.joint_path(c, i))
+            np.testing.assert_array_equal(times, ns)
+            np.testing.assert_array_equal(values, traj[c][:, i], err_msg=f"{c} j{i}")
+    for c in rj.CARTESIAN:
+        for a, axis in enumerate(AXES):
+            np.testing.assert_array_equal(rec.series(rj.axis_path(c, axis))[1], traj[c][:, a])
+    for c in ("wall_x", "contact", "channel_energy", "delay_m2s", "fresh_s2m"):
+        np.testing.assert_array_equal(rec.series(recording.signal_path(c))[1],
+                                      np.asarray(traj[c], dtype=np.float64), err_msg=c)
+    assert rj.joint_path("f_e_hat", 1) == "signals/force/f_e_hat/j1"
+    _, names = rec.rows("signals/force/f_e_hat/j1", "SeriesLines:names")
+    assert names == [["f_e_hat j1"]]
+
+
+def _pose(rec: Recording, entity: str, k: int) -> tuple[np.ndarray, np.ndarray]:
+    """The logged translation and rotation (x, y, z, w) of ``entity`` at tick k (or static)."""
+    out = []
+    for component in ("Transform3D:translation", "Transform3D:quaternion"):
+        times, values = rec.rows(entity, component)
+        out.append(np.asarray(values[0 if times is None else k][0], dtype=np.float32))
+    return out[0], out[1]
+
+
+def _mujoco_at(scene, traj: Trajectory, k: int):
+    """A fresh plant put at tick k's joints and plate (MuJoCo's own forward kinematics)."""
+    from mj_teleop.simulate_jointed import arm_plant
+
+    plant = arm_plant(scene)
+    plant.set_pose(traj.x_m[k], traj.x_s[k], float(traj.wall_x[k]))
+    return plant
+
+
+@pytest.mark.parametrize("frac", [0.0, 0.6, 1.0])
+def test_each_bodys_logged_pose_is_mujocos_at_that_tick(rec, scene, traj, frac):
+    k = int(frac * (len(traj) - 1))
+    plant = _mujoco_at(scene, traj, k)
+    m, d = plant.model, plant.data
+    moved = 0
+    for b in range(1, m.nbody):
+        translation, xyzw = _pose(rec, rj.body_path(m, b), k)
+        np.testing.assert_array_equal(translation, d.xpos[b].astype(np.float32), err_msg=b)
+        np.testing.assert_array_equal(xyzw, d.xquat[b][[1, 2, 3, 0]].astype(np.float32))
+        moved += m.body_weldid[b] != 0
+    assert moved == 5  # four links and the plate
+    # ... and the slave's tip, which the run logged from MuJoCo's site, is there too.
+    np.testing.assert_allclose(plant.tips()[1], traj.tip_s[k], rtol=0, atol=1e-12)
+
+
+def test_the_plate_slides_by_wall_x_along_the_normal(rec, scene, traj):
+    normal = np.asarray(scene.arms.wall_normal, dtype=float)
+    normal /= np.linalg.norm(normal)
+    assert np.ptp(traj.wall_x) > 1e-4  # the slave pushes the plate
+    mount, _ = _pose(rec, "world/bodies/wall_mount", 0)
+    for k in (0, len(traj) // 2, len(traj) - 1):
+        plate, _ = _pose(rec, "world/bodies/wall", k)
+        np.testing.assert_allclose(plate - mount, traj.wall_x[k] * normal, rtol=0, atol=1e-6)
+
+
+def _quat_matrix(xyzw: np.ndarray) -> np.ndarray:
+    out = np.zeros(9)
+    mujoco.mju_quat2Mat(out, np.asarray(xyzw, dtype=float)[[3, 0, 1, 2]])
+    return out.reshape(3, 3)
+
+
+def _check_geoms_are_what_the_video_draws(rec: Recording, scene, traj: Trajectory) -> int:
+    """The logged geoms are the geoms ``mjv_updateScene`` draws (default options), in its
+    colours, and each, placed by its body's logged pose and its own, sits where MuJoCo
+    puts it (``geom_xpos``); returns how many."""
+    k = len(traj) - 1
+    plant = _mujoco_at(scene, traj, k)
+    m, d = plant.model, plant.data
+    mjv = mujoco.MjvScene(m, maxgeom=m.ngeom + 16)
+    mujoco.mjv_updateScene(m, d, mujoco.MjvOption(), None, mujoco.MjvCamera(),
+                           int(mujoco.mjtCatBit.mjCAT_ALL.value), mjv)
+    drawn = {int(g.objid): np.round(255 * np.asarray(g.rgba, dtype=float)).astype(int)
+             for g in mjv.geoms[:mjv.ngeom] if g.objtype == mujoco.mjtObj.mjOBJ_GEOM}
+    assert sorted(drawn) == rj.drawn_geoms(m)
+    shapes = ("Mesh3D:albedo_factor", "Boxes3D:colors", "Capsules3D:colors")
+    for g, rgba in drawn.items():
+        entity = rj.geom_path(m, g)
+        found = [c for c in shapes if c in rec.data["/" + entity]]
+        assert len(found) == 1, entity
+        colour = rec.rows(entity, found[0])[1][0]
+        packed = colour if isinstance(colour, int) else colour[0]
+        assert [(packed >> s) & 0xFF for s in (24, 16, 8, 0)] == list(rgba), entity
+        body = int(m.geom_bodyid[g])
+        pos_b, q_b = _pose(rec, rj.body_path(m, body), k)
+        pos_g, q_g = _pose(rec, entity, 0)
+        world = pos_b + _quat_matrix(q_b) @ pos_g
+        np.testing.assert_allclose(world, d.geom_xpos[g], rtol=0, atol=1e-6, err_msg=entity)
+        np.testing.assert_allclose(_quat_matrix(q_b) @ _quat_matrix(q_g),
+                                   d.geom_xmat[g].reshape(3, 3), rtol=0, atol=1e-6)
+    return len(drawn)
+
+
+def test_the_geoms_are_the_videos_and_sit_where_mujoco_puts_them(rec, scene, traj):
+    assert _check_geoms_are_what_the_video_draws(rec, scene, traj) == 5  # 4 links, the plate
+
+
+def test_the_force_arrows_are_the_tip_forces(rec, traj):
+    from mj_teleop.render.jointed import ARROW_M_PER_N
+
+    times, vectors = rec.rows("world/operator_force", "Arrows3D:vectors")
+    assert len(times) == len(traj)
+    f32 = np.float32
+    np.testing.assert_array_equal(np.array([v[0] for v in vectors], dtype=f32),
+                                  (ARROW_M_PER_N * traj.f_tip_h).astype(f32))
+    origins = rec.rows("world/operator_force", "Arrows3D:origins")[1]
+    np.testing.assert_array_equal(np.array([o[0] for o in origins], dtype=f32),
+                                  traj.tip_m.astype(f32))
+    vectors = np.array([v[0] for v in rec.rows("world/contact_force", "Arrows3D:vectors")[1]])
+    origins = np.array([o[0] for o in rec.rows("world/contact_force", "Arrows3D:origins")[1]])
+    c = traj.contact
+    assert 0.3 < c.mean() < 1.0
+    np.testing.assert_array_equal(vectors[c], (-ARROW_M_PER_N * traj.f_tip_e[c]).astype(f32))
+    assert not vectors[~c].any()
+
+
+def test_the_wall_arrow_starts_on_the_plates_face(rec, scene, traj):
+    normal = np.asarray(scene.arms.wall_normal, dtype=float)
+    normal /= np.linalg.norm(normal)
+    face = np.asarray(scene.arms.wall_position, dtype=float)
+    origins = np.array([o[0] for o in rec.rows("world/contact_force", "Arrows3D:origins")[1]])
+    c = traj.contact
+    # the contact point is midway through the (sub-millimetre) penetration
+    depth = (origins[c] - face) @ normal - traj.wall_x[c]
+    assert np.abs(depth).max() < 1e-3
+    # out of contact it is the slave's tip
+    np.testing.assert_allclose(origins[~c], traj.tip_s[~c], rtol=0, atol=1e-6)
+
+
+def test_a_recording_is_the_same_twice_and_written_atomically(scene, traj, tmp_path,
+                                                              monkeypatch):
+    a = recording.write_rrd(traj, scene, tmp_path / "a.rrd")
+    b = recording.write_rrd(traj, scene, tmp_path / "b.rrd")
+    assert Recording(a).exact() == Recording(b).exact()
+
+    def broken(*args):
+        raise RuntimeError("half way")
+
+    monkeypatch.setattr(rj, "log_world", broken)
+    with pytest.raises(RuntimeError, match="half way"):
+        recording.write_rrd(traj, scene, tmp_path / "c.rrd")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a.rrd", "b.rrd"]  # no temp left
+
+
+def test_render_of_the_saved_run_writes_the_same_recording(run_dir, tmp_path):
+    out = tmp_path / "r.rrd"
+    code, stdout, stderr = run_cli(["render", str(run_dir), "--rrd", str(out)])
+    assert code == 0, stderr
+    assert f"wrote {out}" in stdout
+    again, first = Recording(out).exact(), Recording(run_dir / "run.rrd").exact()
+    # the caption names the scene file: scene.toml in the folder, planar2_wall.toml first
+    assert again.pop(("/scene", "TextDocument:text")) != first.pop(("/scene",
+                                                                  "TextDocument:text"))
+    assert again == first
+
+
+@pytest.mark.slow
+def test_an_openarm_recording_holds_both_arms_where_mujoco_puts_them(tmp_path):
+    pytest.importorskip("openarm_mujoco.v2")
+    items = ["sim.duration=0.2", "human.t_start=0.0", "human.rise=0.05"]
+    out = tmp_path / "oa"
+    code, _, stderr = run_cli(["run", "openarm_table", "--rrd", "--no-plot", "-q",
+                               "--out", str(out), *overrides(items)])
+    assert code == 0, stderr
+    scene = load_scene("openarm_table", items)
+    traj = Trajectory.load(out / "trajectory.npz")
+    rec = Recording(out / "run.rrd")
+    assert rec.entities() == {"/" + p for p in recording.entity_paths(scene=scene)}
+    np.testing.assert_array_equal(rec.series("signals/position/x_s/j6")[1], traj.x_s[:, 6])
+    k = len(traj) - 1
+    plant = _mujoco_at(scene, traj, k)
+    m, d = plant.model, plant.data
+    for b in range(1, m.nbody):
+        translation, _ = _pose(rec, rj.body_path(m, b), k)
+        np.testing.assert_array_equal(translation, d.xpos[b].astype(np.float32))
+    assert _check_geoms_are_what_the_video_draws(rec, scene, traj) == 59  # 58 meshes, plate
