@@ -367,6 +367,30 @@ def test_a_jointed_video_draws_the_arms_moving_and_is_the_same_bytes_twice(tmp_p
     assert np.abs(moving[-1] - moving[0]).max() > 50
 
 
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["planar2_wall", "openarm_table"])
+def test_a_jointed_frame_larger_than_the_models_offscreen_buffer_is_drawn_whole(name):
+    # The video's default 1280 x 720 is larger than the 640 x 480 offscreen buffer the
+    # shipped models have: drawn at it, the frame is the 640 x 360 one, pixel for pixel
+    # to antialiasing (each 2 x 2 block's mean), not a 640 x 480 corner and garbage.
+    from mj_teleop.render.jointed import JointedView
+
+    scene = load_scene(name, ["sim.duration=1.0"])
+    traj = mt.run(scene)
+    k = len(traj) - 1
+    frames = []
+    for w, h in ((1280, 720), (640, 360)):
+        with JointedView(scene, w, h, traj) as view:
+            frame = view.draw(traj, k).astype(float)
+        frame[:40 * h // 360, :160 * w // 640] = 0  # the time's corner (its font's size)
+        frames.append(frame)
+    big, small = frames
+    halved = big.reshape(360, 2, 640, 2, 3).mean(axis=(1, 3))
+    assert (small > 30).any(axis=2).mean() > 0.01  # the arms are drawn
+    # measured: 0.07 (planar2), 0.17 (OpenArm) of 255; a corner and garbage: 4.8
+    assert np.abs(halved - small).mean() < 0.5, np.abs(halved - small).mean()
+
+
 @pytest.mark.parametrize("flags, match", [
     (["--video-layout", "split"], r"a video of arms with many joints is the 3D view only"),
     (["--camera", "top"], r"--camera top: a video of arms with many joints uses"),
