@@ -62,6 +62,16 @@ TRAJECTORY, METRICS, SCENE = "trajectory.npz", "metrics.json", "scene.toml"
 #: SHA-256): the human trace, the channel's delay trace (one per direction if they differ).
 TRACE_COPY = "human_trace.csv"
 CHANNEL_TRACE_COPY = "channel_trace{}.csv"
+#: The folder of a run's copy of a user's MJCF pair (``arms.model = "mjcf"``): each MJCF
+#: file with every file it reads (includes, meshes, textures), laid out as they lie
+#: relative to each other; under ``master/`` and ``slave/`` when the arms are two files.
+ARMS_COPY = "arms"
+#: A user's model reading more bytes than this (its MJCF files and every file they read)
+#: is not copied: scene.toml names its files where they are, each MJCF pinned by its
+#: SHA-256, and ``arms/FILES.sha256`` lists every file it reads with its SHA-256 (the
+#: format ``sha256sum -c`` checks).
+MAX_ARMS_COPY_BYTES = 64 << 20
+ARMS_MANIFEST = "FILES.sha256"
 _SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
 
@@ -360,8 +370,10 @@ def write_run(folder: Path, scene: Any, traj: Any,
     (computed here otherwise).  The status is ``write_status``'s, written last.
 
     Every file the scene reads (``Scene.outside_files``: a human trace, the
-    channel's delay traces) is copied in and ``scene.toml`` names the copy with
-    its SHA-256 (``capture_files``), so the folder reproduces the run from any
+    channel's delay traces, a user's MJCF pair with its meshes) is copied in and
+    ``scene.toml`` names the copy with its SHA-256 (``capture_files``; an MJCF pair
+    larger than ``MAX_ARMS_COPY_BYTES`` is named where it is, pinned, and listed in
+    ``arms/FILES.sha256``), so the folder reproduces the run from any
     working directory, whatever happens to the originals.  The trajectory
     carries the same scene text, which is what ``load_run`` checks the folder's
     ``scene.toml`` against.
@@ -390,15 +402,19 @@ def write_run(folder: Path, scene: Any, traj: Any,
 def planned_copies(scene: Any) -> dict[str, tuple[str, str, Path]]:
     """Where ``capture_files`` copies each file the scene reads: ``{key: (copy's name,
     sha256, the file)}`` (``human_trace.csv``; ``channel_trace.csv``, or one a direction
-    when the directions read different files)."""
+    when the directions read different files; a user's MJCF pair and what it reads under
+    ``arms/``, ``_arms_copies``; an empty name: not copied)."""
     from mj_teleop.scene import file_sha256
 
     files = scene.outside_files()
     channel = {p for k, p in files.items() if k.startswith("channel.trace.")}
+    arms = _arms_copies({k: p for k, p in files.items() if k.startswith("arms.")})
     out = {}
     for key, path in files.items():
         if key == "human.file":
             name = TRACE_COPY
+        elif key in arms:
+            name = arms[key]
         else:
             name = CHANNEL_TRACE_COPY.format("" if len(channel) <= 1
                                              else "_" + key.rsplit(".", 1)[1])
@@ -406,20 +422,56 @@ def planned_copies(scene: Any) -> dict[str, tuple[str, str, Path]]:
     return out
 
 
+def _arms_copies(files: dict[str, Path]) -> dict[str, str]:
+    """The copies' names of a user's MJCF pair's files (``Scene.outside_files``'
+    ``arms.file``, ``arms.file:<asset>``, ...): ``arms/`` (``arms/master/``, ``arms/slave/``
+    for two different files) and each file's path below the folder that holds the MJCF and
+    all it reads; every name empty when they are more than ``MAX_ARMS_COPY_BYTES``."""
+    xml = {k: p for k, p in files.items() if ":" not in k}
+    if sum(os.path.getsize(p) for p in set(files.values())) > MAX_ARMS_COPY_BYTES:
+        return dict.fromkeys(files, "")
+    out = {}
+    for key in xml:
+        group = {k: p for k, p in files.items() if k == key or k.startswith(f"{key}:")}
+        root = os.path.commonpath([os.path.dirname(p) for p in group.values()])
+        side = "" if len(set(xml.values())) == 1 else key.split(".")[1].split("_")[0] + "/"
+        for k, p in group.items():
+            out[k] = f"{ARMS_COPY}/{side}{Path(os.path.relpath(p, root)).as_posix()}"
+    return out
+
+
 def capture_files(folder: Path, scene: Any) -> tuple[dict[str, tuple[str, str]], list[str]]:
     """Copy every file the scene reads into ``folder``; return ``to_toml``'s ``captured``
-    (``{key: (copy's name, sha256)}``) and the names written."""
+    (``{key: (copy's name, sha256)}``) and the names written (a user's MJCF pair: the
+    folder ``arms``, and when it is too large to copy, its files where they are and
+    ``arms/FILES.sha256``)."""
     from mj_teleop._text import MAX_TRACE_BYTES, read_user_file
-    from mj_teleop.files import atomic_write_bytes
+    from mj_teleop.files import atomic_write_bytes, atomic_write_text
 
     captured: dict[str, tuple[str, str]] = {}
     names: list[str] = []
+    written: set[str] = set()
+    manifest: dict[str, str] = {}
     for key, (name, sha, path) in planned_copies(scene).items():
-        if name not in names:
+        if not name:  # a model too large to copy: named where it is, pinned
+            manifest[str(path)] = sha
+            captured[key] = (str(path), sha)
+            continue
+        if name not in written:
+            (folder / name).parent.mkdir(parents=True, exist_ok=True)
             atomic_write_bytes(folder / name,
                                read_user_file(path, f"{key} = {str(path)!r}", MAX_TRACE_BYTES))
-            names.append(name)
+            written.add(name)
+            top = name.split("/")[0]
+            if top not in names:
+                names.append(top)
         captured[key] = (name, sha)
+    if manifest:
+        (folder / ARMS_COPY).mkdir(exist_ok=True)
+        atomic_write_text(folder / ARMS_COPY / ARMS_MANIFEST,
+                          "".join(f"{sha}  {p}\n" for p, sha in manifest.items()))
+        if ARMS_COPY not in names:
+            names.append(ARMS_COPY)
     return captured, names
 
 

@@ -10,6 +10,13 @@ torque motors (``torque_motors``), and its joints' dry friction (``frictionloss`
 kept, it is a constraint torque like the contact's, and an observer estimates it as
 part of f_e.  ``add_table`` puts a box in the follower's workspace.
 
+``mjcf_arms`` resolves a user's own pair (``arms.model = "mjcf"``: one MJCF holding
+both arms, or the master's and the slave's, attached under the prefixes ``master/``
+and ``slave/``) into an ``ArmModel``: the joints named (or every hinge and slide under
+a prefix), each checked to be one; the tips; the slave's subtree; every file the
+model reads and their SHA-256.  ``mjcf_spec`` builds that pair and ``mjcf_motors``
+gives each paired joint a motor of its own.
+
 ``contact_torque``: the joint torques that the contacts with one geom (the wall,
 the table) exert on an arm, Jᵀ f summed over those contacts, from
 ``mj_contactForce`` at each contact's point: MuJoCo's ``qfrc_constraint`` also
@@ -19,13 +26,23 @@ environment's.
 
 from __future__ import annotations
 
+import difflib
+import functools
+import hashlib
+import os
+import xml.etree.ElementTree as ET
+from collections.abc import Sequence
+from pathlib import Path
+
 import mujoco
 import numpy as np
 
 from mj_teleop._resources import models_dir
 from mj_teleop.errors import DependencyNotInstalled
+from mj_teleop.plant.params import ArmModel
 
-__all__ = ["OPENARM_EXTRA", "add_table", "arm_dofs", "contact_torque", "openarm_package",
+__all__ = ["MJCF_PREFIXES", "OPENARM_EXTRA", "RESERVED", "MjcfError", "add_table", "arm_dofs",
+           "contact_torque", "mjcf_arms", "mjcf_motors", "mjcf_spec", "openarm_package",
            "openarm_spec", "planar2_spec", "torque_motors"]
 
 #: What installs the OpenArm model.
@@ -117,3 +134,321 @@ def contact_torque(model: mujoco.MjModel, data: mujoco.MjData, geom: int,
         mujoco.mj_jac(model, data, jacp, jacr, con.pos, int(model.geom_bodyid[other]))
         tau += sign * (jacp[:, dofs].T @ f + jacr[:, dofs].T @ t)
     return tau
+
+
+# -- a user's pair from MJCF (arms.model = "mjcf") --------------------------------------
+
+#: The prefixes of the master's and the slave's names when each arm is a file of its own.
+MJCF_PREFIXES = ("master/", "slave/")
+#: The names ``jointed._model`` gives what it adds (the wall): a user's model must not hold them.
+RESERVED = {"body": ("wall_mount", "wall"), "joint": ("wall_slide",), "geom": ("wall_plate",)}
+_OBJ = {"body": mujoco.mjtObj.mjOBJ_BODY, "joint": mujoco.mjtObj.mjOBJ_JOINT,
+        "geom": mujoco.mjtObj.mjOBJ_GEOM}
+_ONE_DOF = (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE))
+
+
+class MjcfError(ValueError):
+    """A user's pair that cannot be used: ``key`` is the ``[arms]`` key at fault
+    (``master_joints``), ``value`` its value, ``accepted`` what is wrong and what would do."""
+
+    def __init__(self, key: str, value: object, accepted: str):
+        super().__init__(f"{key} = {value!r}: {accepted}")
+        self.key, self.value, self.accepted = key, value, accepted
+
+
+def mjcf_spec(files: Sequence[str], offsets: Sequence[Sequence[float]] = ()) -> mujoco.MjSpec:
+    """A user's pair as one spec: the one file holding both arms, or ``(master's,
+    slave's)`` attached to the world under ``MJCF_PREFIXES`` with their bases at
+    ``offsets`` (m; default the origin).  With two files the options (``<option>``) are
+    the master file's.  Raises ``ValueError`` (MuJoCo's message) for a file it cannot
+    parse."""
+    if len(files) == 1:
+        return mujoco.MjSpec.from_file(str(files[0]))
+    spec = mujoco.MjSpec()
+    for i, (prefix, path) in enumerate(zip(MJCF_PREFIXES, files, strict=True)):
+        child = mujoco.MjSpec.from_file(str(path))
+        if i == 0:
+            spec.option = child.option  # the master's options; the slave's then agree
+        else:
+            child.option = spec.option
+        frame = spec.worldbody.add_frame(name=f"{prefix[:-1]}_attachment",
+                                         pos=list(offsets[i]) if offsets else [0.0, 0.0, 0.0])
+        spec.attach(child, prefix=prefix, frame=frame)
+    return spec
+
+
+def mjcf_motors(spec: mujoco.MjSpec, joints: Sequence[str]) -> mujoco.MjSpec:
+    """Each of ``joints`` gets one actuator of its own, the last of ``spec``'s, in order
+    (``jointed._model`` makes them the impedance motors): the file's actuators on the
+    joint are removed, the first one's name kept (else ``<joint>_motor``).  Returns
+    ``spec``, edited in place."""
+    on_joint = (mujoco.mjtTrn.mjTRN_JOINT, mujoco.mjtTrn.mjTRN_JOINTINPARENT)
+    names: dict[str, str] = {}
+    for act in list(spec.actuators):
+        if act.trntype in on_joint and act.target in joints:
+            names.setdefault(act.target, act.name)
+            spec.delete(act)
+    taken = {a.name for a in spec.actuators}
+    for j in joints:
+        name = names.get(j) or f"{j}_motor"
+        while name in taken:
+            name += "_"
+        taken.add(name)
+        spec.add_actuator(name=name, target=j, trntype=mujoco.mjtTrn.mjTRN_JOINT,
+                          dyntype=mujoco.mjtDyn.mjDYN_NONE)
+    return spec
+
+
+def mjcf_arms(files: Sequence[tuple[str, str]], offsets: Sequence[Sequence[float]],
+              master_joints: str | Sequence[str], slave_joints: str | Sequence[str],
+              master_tip: str, slave_tip: str, master_signs: Sequence[float],
+              wall_position: Sequence[float], wall_normal: Sequence[float],
+              wall_half_size: float, push: Sequence[float]) -> ArmModel:
+    """A user's pair resolved: ``files`` is ``(("file", path),)`` or ``(("master_file",
+    path), ("slave_file", path))`` (absolute paths); joints a list of names or a prefix
+    (every hinge and slide joint whose name starts with it, in model order; with two
+    files the names are each file's own, and an empty prefix is all of them); tips a
+    site or else a body.  ``q0`` is the slave joints' ``qpos0``.
+
+    Raises:
+      MjcfError: naming the key, the value and what is wrong: a file MuJoCo cannot load
+        (its message), a name it holds that the wall takes (``RESERVED``), a joint not
+        found (the nearest names and the model's hinge and slide joints), a ball or
+        free joint, a joint twice or on both sides, a count mismatch (both lists), a
+        tip not found or not moved by its arm's joints, the master's joints inside the
+        slave's subtree or the slave's joints in no one arm.
+    """
+    paths = tuple(str(p) for _, p in files)
+    assets = tuple(_model_files(key, path) for key, path in files)
+    digest = hashlib.sha256()
+    for path in (*paths, *(a for group in assets for a in group)):
+        digest.update(f"{_file_sha256(path)} {os.path.basename(path)}\n".encode())
+    sha = digest.hexdigest()
+    m = _pair_model(tuple(files), tuple(tuple(o) for o in offsets), sha)
+    two = len(files) == 2
+    prefixes = MJCF_PREFIXES if two else ("", "")
+    sides = [_joints(m, key, value, prefix, two)
+             for key, value, prefix in (("master_joints", master_joints, prefixes[0]),
+                                        ("slave_joints", slave_joints, prefixes[1]))]
+    (mj, master_shown), (sj, slave_shown) = sides
+    both = set(mj) & set(sj)
+    if both:
+        raise MjcfError("slave_joints", slave_shown,
+                        f"{sorted(both)[0]!r} is also in master_joints; a joint is paired "
+                        "on one side only")
+    if len(mj) != len(sj):
+        raise MjcfError("slave_joints", slave_shown,
+                        f"{len(sj)} joint{'s' * (len(sj) != 1)} ({', '.join(sj)}), but "
+                        f"master_joints has {len(mj)} ({', '.join(mj)}); master and slave "
+                        "joints pair one to one")
+    n = len(sj)
+    if master_signs and (len(master_signs) != n or any(s not in (1.0, -1.0)
+                                                      for s in master_signs)):
+        raise MjcfError("master_signs", list(master_signs),
+                        f"must be {n} values, each 1 or -1 (one a joint of master_joints: "
+                        f"{', '.join(mj)}), or empty (all 1)")
+    tips = [_tip(m, key, name, prefix, joints)
+            for key, name, prefix, joints in (("master_tip", master_tip, prefixes[0], mj),
+                                              ("slave_tip", slave_tip, prefixes[1], sj))]
+    slave_root = _one_arm(m, "slave_joints", sj, mj, slave_shown)
+    _one_arm(m, "master_joints", mj, sj, master_shown)
+    jid = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, j) for j in sj]
+    return ArmModel(
+        name="mjcf", master_joints=mj, slave_joints=sj,
+        master_signs=tuple(float(s) for s in master_signs) or (1.0,) * n,
+        master_tip=tips[0][0], slave_tip=tips[1][0], slave_body=tips[1][1],
+        q0=tuple(float(m.qpos0[m.jnt_qposadr[j]]) for j in jid),
+        wall_position=tuple(wall_position), wall_normal=tuple(wall_normal),
+        wall_half_size=float(wall_half_size), push=tuple(push), files=paths,
+        offsets=tuple(tuple(float(x) for x in o) for o in offsets), assets=assets,
+        sha256=sha, slave_root=slave_root)
+
+
+@functools.lru_cache(maxsize=8)
+def _pair_model(files: tuple[tuple[str, str], ...], offsets: tuple, sha: str) -> mujoco.MjModel:
+    """The pair compiled as its files give it (``sha``: of every file it reads, the cache's
+    key), its names checked against ``RESERVED``."""
+    for key, path in files:  # parse each alone first: an error names its file
+        try:
+            mujoco.MjSpec.from_file(path)
+        except ValueError as exc:
+            raise MjcfError(key, path, f"MuJoCo cannot load it: {_one_line(exc)}") from None
+    try:
+        m = mjcf_spec([p for _, p in files], offsets).compile()
+    except ValueError as exc:
+        raise MjcfError(files[0][0], files[0][1],
+                        f"MuJoCo cannot compile it: {_one_line(exc)}") from None
+    for kind, names in RESERVED.items():
+        for name in names:
+            if mujoco.mj_name2id(m, _OBJ[kind], name) >= 0:
+                taken = "; ".join(f"{k} {', '.join(map(repr, v))}" for k, v in RESERVED.items())
+                raise MjcfError(files[0][0], files[0][1],
+                                f"the model has a {kind} named {name!r}, a name the testbed "
+                                f"gives its wall plate ({taken}); rename it, or remove the "
+                                "model's own wall")
+    return m
+
+
+def _one_line(exc: Exception) -> str:
+    return "; ".join(line.strip() for line in str(exc).splitlines() if line.strip())
+
+
+def _joints(m: mujoco.MjModel, key: str, value: str | Sequence[str], prefix: str,
+            two: bool) -> tuple[tuple[str, ...], object]:
+    """The joints ``value`` names (``prefix`` + each name: the model's full names) and the
+    value as shown in messages."""
+    one_dof = [m.joint(j).name for j in range(m.njnt) if m.jnt_type[j] in _ONE_DOF
+               and m.joint(j).name.startswith(prefix)]
+    own = [j[len(prefix):] for j in one_dof]
+    listed = ", ".join(own) or "none"
+    where, model = ("its file's", "its file") if two else ("the model's", "the model")
+    if isinstance(value, str):
+        if not value and not two:
+            raise MjcfError(key, value, "required with arms.file (which joints are this "
+                            "arm's): a list of joint names, or a prefix of their names; "
+                            f"{where} hinge and slide joints: {listed}")
+        found = tuple(prefix + j for j in own if j.startswith(value))
+        if not found:
+            raise MjcfError(key, value, f"no hinge or slide joint's name starts with "
+                            f"{value!r}; {where} hinge and slide joints: {listed}")
+        return found, value
+    shown = list(value)
+    if not value:
+        raise MjcfError(key, shown, "an empty list: name the arm's joints (or give a "
+                        f"prefix of their names); {where} hinge and slide joints: {listed}")
+    for i, name in enumerate(value):
+        if name in value[:i]:
+            raise MjcfError(key, shown, f"{name!r} is named twice; each joint pairs once")
+        j = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, prefix + name)
+        if j < 0:
+            close = difflib.get_close_matches(name, own, n=1)
+            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            raise MjcfError(key, shown, f"no joint {name!r} in {model}{hint}; {where} hinge "
+                            f"and slide joints: {listed}")
+        if m.jnt_type[j] not in _ONE_DOF:
+            kind = mujoco.mjtJoint(m.jnt_type[j]).name.removeprefix("mjJNT_").lower()
+            raise MjcfError(key, shown, f"{name!r} is a {kind} joint; each paired joint must "
+                            f"be a hinge or a slide (one dof); {where} hinge and slide "
+                            f"joints: {listed}")
+    return tuple(prefix + name for name in value), shown
+
+
+def _ancestors(m: mujoco.MjModel, body: int) -> list[int]:
+    """``body`` and the bodies above it, up to the world (0)."""
+    out = [body]
+    while body:
+        body = int(m.body_parentid[body])
+        out.append(body)
+    return out
+
+
+def _tip(m: mujoco.MjModel, key: str, name: str, prefix: str,
+         joints: tuple[str, ...]) -> tuple[str, str]:
+    """The tip's full name and its body's, checked: a site or a body, moved by ``joints``."""
+    site = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, prefix + name) if name else -1
+    body = (int(m.site_bodyid[site]) if site >= 0
+            else mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, prefix + name) if name else -1)
+    if body < 0:
+        names = [m.site(i).name for i in range(m.nsite)] + [m.body(i).name
+                                                           for i in range(1, m.nbody)]
+        own = [x[len(prefix):] for x in names if x and x.startswith(prefix)]
+        close = difflib.get_close_matches(name, own, n=3)
+        hint = f"; the nearest: {', '.join(close)}" if close else ""
+        raise MjcfError(key, name, "must name a site or a body of the arm (where the "
+                        f"operator pushes, and what is logged){hint}")
+    above = set(_ancestors(m, body))
+    if not any(int(m.jnt_bodyid[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, j)]) in above
+               for j in joints):
+        side = key.split("_")[0]
+        raise MjcfError(key, name, f"is on body {m.body(body).name!r}, which none of the "
+                        f"{side}'s joints ({', '.join(joints)}) moves")
+    return prefix + name, m.body(body).name
+
+
+def _one_arm(m: mujoco.MjModel, key: str, joints: tuple[str, ...], others: tuple[str, ...],
+             shown: object) -> str:
+    """The body whose subtree holds ``joints`` (their common ancestor), checked to hold
+    none of ``others`` (the other arm's) and to have a name."""
+    bodies = [int(m.jnt_bodyid[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, j)])
+              for j in joints]
+    common = set(_ancestors(m, bodies[0]))
+    for b in bodies[1:]:
+        common &= set(_ancestors(m, b))
+    root = max(common, key=lambda b: len(_ancestors(m, b)))
+    if root == 0:
+        raise MjcfError(key, shown, "these joints are not one arm: no body but the world holds "
+                        "them all")
+    for j in others:
+        if root in _ancestors(m, int(m.jnt_bodyid[mujoco.mj_name2id(
+                m, mujoco.mjtObj.mjOBJ_JOINT, j)])):
+            raise MjcfError(key, shown, f"their arm (the subtree of body "
+                            f"{m.body(root).name!r}) also holds {j!r} of the other side; "
+                            "master and slave must be separate arms")
+    if not m.body(root).name:
+        raise MjcfError(key, shown, f"the body holding them all (body {root}) has no name; "
+                        "name it in the MJCF (the testbed finds the arm's geoms below it)")
+    return m.body(root).name
+
+
+def _model_files(key: str, path: str) -> tuple[str, ...]:
+    """Every file the MJCF at ``path`` reads besides itself, absolute: its includes, and the
+    meshes, textures, height fields and skins its spec names (those that exist)."""
+    try:
+        spec = mujoco.MjSpec.from_file(path)
+    except ValueError as exc:
+        raise MjcfError(key, path, f"MuJoCo cannot load it: {_one_line(exc)}") from None
+    base = Path(spec.modelfiledir or Path(path).parent)
+    out: list[str] = []
+
+    def add(file: str, folder: str) -> None:
+        if not file:
+            return
+        f = Path(os.path.basename(file) if spec.strippath else file)
+        if not f.is_absolute():
+            d = Path(folder)
+            f = (d if d.is_absolute() else base / d) / f
+        full = os.path.abspath(f)
+        if full not in out and os.path.isfile(full):
+            out.append(full)
+
+    for inc in _includes(Path(path), Path(path).parent, set()):
+        add(str(inc), "")
+    for mesh in spec.meshes:
+        add(mesh.file, spec.meshdir)
+    for tex in spec.textures:
+        for f in (tex.file, *tex.cubefiles):
+            add(f, spec.texturedir)
+    for item in (*spec.hfields, *spec.skins):
+        add(item.file, spec.meshdir)
+    return tuple(out)
+
+
+def _includes(path: Path, root: Path, seen: set[Path]) -> list[Path]:
+    """The files ``<include file=...>`` brings in, at any depth (relative to the main
+    file's folder ``root``, as MuJoCo resolves them)."""
+    out = []
+    try:
+        tree = ET.parse(path)
+    except (ET.ParseError, OSError):
+        return out
+    for inc in tree.iter("include"):
+        f = Path(inc.get("file", ""))
+        f = f if f.is_absolute() else root / f
+        if f.is_file() and f not in seen:
+            seen.add(f)
+            out += [f, *_includes(f, root, seen)]
+    return out
+
+
+def _file_sha256(path: str) -> str:
+    st = os.stat(path)
+    return _sha256_of(path, st.st_size, st.st_mtime_ns)
+
+
+@functools.lru_cache(maxsize=256)
+def _sha256_of(path: str, size: int, mtime_ns: int) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for chunk in iter(lambda: f.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()

@@ -2,7 +2,7 @@
 plate any slave link can touch, and MuJoCo's half of every control tick, per joint.
 
 ``ArmPlant(params)`` (``ArmsParams``) builds the pair of ``params.model``
-(``plant.arms``: planar2 or OpenArm), and, with MuJoCo's spec editing:
+(``plant.arms``: planar2, OpenArm, or a user's MJCF), and, with MuJoCo's spec editing:
 
 * each paired joint's motor a general actuator with gain 1 and an affine bias
   -K q - B q̇ on its joint, so a joint's impedance is integrated implicitly as in
@@ -38,6 +38,8 @@ import numpy as np
 from mj_teleop.plant.arms import (
     arm_dofs,
     contact_torque,
+    mjcf_motors,
+    mjcf_spec,
     openarm_package,
     openarm_spec,
     planar2_spec,
@@ -56,6 +58,10 @@ _DQ = 1e-6
 
 
 def _spec(params: ArmsParams) -> mujoco.MjSpec:
+    if params.model == "mjcf":  # a user's pair: its files, a motor on every paired joint
+        arms = params.arms
+        return mjcf_motors(mjcf_spec(arms.files, arms.offsets),
+                           (*arms.master_joints, *arms.slave_joints))
     if params.model == "planar2":
         spec = planar2_spec()
         spec.delete(spec.pair("slave_wall"))
@@ -163,8 +169,8 @@ def _model(params: ArmsParams, visuals: bool = True) -> mujoco.MjModel:
                    # its priority makes these the contact's parameters (not a mix with
                    # the arm geom's defaults: MuJoCo averages them otherwise)
                    solref=[2.0 * params.dt * params.substeps, 1.0], priority=1)
-    slave_root = spec.body(arms.slave_body)
-    while slave_root.parent.name != "world":
+    slave_root = spec.body(arms.slave_root or arms.slave_body)
+    while not arms.slave_root and slave_root.parent.name != "world":
         slave_root = slave_root.parent
     geoms = _subtree_geoms(spec, slave_root)
     colliding = [g for g in geoms if g.contype or g.conaffinity] or geoms

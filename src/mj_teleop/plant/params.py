@@ -9,7 +9,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-__all__ = ["ARM_MODELS", "ArmModel", "ArmsParams", "PlantParams", "WallParams"]
+__all__ = ["ARM_MODELS", "MJCF_WALL_HALF_SIZE", "ArmModel", "ArmsParams", "PlantParams",
+           "WallParams"]
 
 
 @dataclass(frozen=True)
@@ -53,8 +54,9 @@ class PlantParams:
 
 @dataclass(frozen=True)
 class ArmModel:
-    """What the testbed knows of a shipped pair of arms with many joints (issue 19), as
-    plain numbers: which joints of master and slave pair one to one, and where things are.
+    """What the testbed knows of a pair of arms with many joints (issue 19: shipped, or a
+    user's MJCF), as plain numbers: which joints of master and slave pair one to one, and
+    where things are.
 
     ``master_joints``/``slave_joints``: joint names, paired in order.  ``master_signs``:
     the master's joint coordinate is ``sign * q`` of its joint (OpenArm's leader is the
@@ -82,6 +84,18 @@ class ArmModel:
     wall_half_size: float
     push: tuple[float, float, float]
     extra: str = ""
+    #: A user's pair (``arms.model = "mjcf"``, ``plant.arms.mjcf_arms``): its MJCF files,
+    #: one holding both arms or ``(master's, slave's)`` attached under the prefixes
+    #: ``master/`` and ``slave/`` with the bases at ``offsets`` (m, world); ``assets``:
+    #: each file's other files it reads (includes, meshes, textures, height fields,
+    #: skins); ``sha256``: of all of them, so an edited file is another model;
+    #: ``slave_root``: the body whose subtree is the slave arm (empty: the tree below the
+    #: world holding ``slave_body``).
+    files: tuple[str, ...] = ()
+    offsets: tuple[tuple[float, float, float], ...] = ()
+    assets: tuple[tuple[str, ...], ...] = ()
+    sha256: str = ""
+    slave_root: str = ""
 
     @property
     def n(self) -> int:
@@ -92,6 +106,10 @@ class ArmModel:
 def _openarm_joints(side: str) -> tuple[str, ...]:
     return tuple(f"openarm_{side}_joint{i}" for i in range(1, 8))
 
+
+#: The wall plate's half width and height (m) for a user's pair (``arms.model = "mjcf"``)
+#: unless ``arms.wall_half_size`` gives one.
+MJCF_WALL_HALF_SIZE = 0.3
 
 #: The shipped pairs: ``models/planar2.xml`` and the OpenArm of ``openarm-mujoco``.
 ARM_MODELS: dict[str, ArmModel] = {
@@ -119,7 +137,8 @@ ARM_MODELS: dict[str, ArmModel] = {
 
 @dataclass(frozen=True)
 class ArmsParams:
-    """A pair of arms with many joints (``ARM_MODELS[model]``) and what they meet.
+    """A pair of arms with many joints (``ARM_MODELS[model]``, or for ``model = "mjcf"``
+    a user's pair resolved into ``mjcf``) and what they meet.
 
     ``gravity``: on (the arms in a vertical plane for planar2) or off; ``compensate``:
     each motor adds MuJoCo's bias torque (gravity, Coriolis, centrifugal; ``qfrc_bias``
@@ -147,8 +166,9 @@ class ArmsParams:
     B_m: tuple[float, ...] = ()
     K_s: tuple[float, ...] = ()
     B_s: tuple[float, ...] = ()
+    mjcf: ArmModel | None = None
 
     @property
     def arms(self) -> ArmModel:
-        """The shipped model's table entry."""
-        return ARM_MODELS[self.model]
+        """The pair: a user's (``mjcf``), or the shipped model's table entry."""
+        return self.mjcf if self.mjcf is not None else ARM_MODELS[self.model]

@@ -99,8 +99,11 @@ class JointedView:
         radius = 0.5 * float(np.linalg.norm(hi - lo)) + 0.1
         fovy = float(m.vis.global_.fovy)
         cam.distance = 0.8 * radius / np.sin(np.radians(0.5 * fovy))
-        # planar2 from -y (its arms' plane); OpenArm from the front, the arms side by side
-        cam.azimuth = 90.0 if self.plant.params.model == "planar2" else 180.0
+        # planar2 from -y (its arms' plane); OpenArm from the front, the arms side by side;
+        # a user's pair across the horizontal direction the arms spread least along
+        model = self.plant.params.model
+        cam.azimuth = (90.0 if model == "planar2" else 180.0 if model == "openarm"
+                       else _thin_azimuth(pts))
         cam.elevation = -15.0
         return cam
 
@@ -139,3 +142,14 @@ class JointedView:
     def close(self) -> None:
         """Free the MuJoCo render context and the GL context; a second call does nothing."""
         self._gl, self._con = free_contexts(self._gl, self._con)
+
+
+def _thin_azimuth(points: np.ndarray) -> float:
+    """The free camera's azimuth (degrees, in [90, 270)) looking along the horizontal
+    direction the ``points`` (world, m) spread least along: a planar pair is seen across
+    its plane, arms side by side from the front (planar2's 90 and OpenArm's 180)."""
+    xy = points[:, :2] - points[:, :2].mean(axis=0)
+    _, vecs = np.linalg.eigh(xy.T @ xy)
+    az = float(np.degrees(np.arctan2(vecs[1, 0], vecs[0, 0]))) % 360.0
+    return az if 90.0 <= az < 270.0 else (az + 180.0) % 360.0
+

@@ -6,6 +6,7 @@ functions make them from a validated scene.  A test, a script or a real rig
 builds the parameters directly and never needs a scene file.
 
     plant_params(scene)       -> plant.PlantParams          (MuJoCo's arms, wall, step)
+    arm_model(scene)          -> plant.ArmModel             (the pair; a user's MJCF resolved)
     arms_params(scene)        -> plant.ArmsParams           (arms with many joints)
     joint_controller_params(scene, m_nom, c_nom) -> one ControllerParams a joint
     observer_params(scene)    -> (ObserverParams, ObserverParams)   eqs. (5)-(7)
@@ -16,7 +17,9 @@ builds the parameters directly and never needs a scene file.
     twoport_params(scene)     -> analysis.TwoPortParams            section 4
 
 Pure: numpy and the blocks' modules; the only I/O is reading the trace files
-the scene names (the scene checked them at load).
+the scene names (the scene checked them at load), and for a user's MJCF
+(``arms.model = "mjcf"``) ``arm_model``'s, which hands the files to the plant
+(``plant.arms.mjcf_arms``: MuJoCo, imported for such a scene only).
 """
 
 from __future__ import annotations
@@ -25,6 +28,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from mj_teleop._text import excerpt
 from mj_teleop.channel import (
     TO_MASTER,
     TO_SLAVE,
@@ -35,17 +39,26 @@ from mj_teleop.channel import (
 )
 from mj_teleop.controllers import Controller, ControllerParams, SideParams, make_controllers
 from mj_teleop.controllers.base import MASTER, SLAVE
+from mj_teleop.errors import SceneError
 from mj_teleop.observer import ObserverParams
 from mj_teleop.operator import OperatorParams
-from mj_teleop.plant.params import ARM_MODELS, ArmsParams, PlantParams, WallParams
+from mj_teleop.plant.params import (
+    ARM_MODELS,
+    MJCF_WALL_HALF_SIZE,
+    ArmModel,
+    ArmsParams,
+    PlantParams,
+    WallParams,
+)
 
 if TYPE_CHECKING:
     from mj_teleop.analysis.twoport import TwoPortParams
     from mj_teleop.scene.schema import Scene
 
-__all__ = ["arms_params", "controller_params", "controllers_for", "joint_controller_params",
-           "joint_gains", "link_params", "numbers", "observer_params", "operator_params",
-           "plant_params", "twoport_from_numbers", "twoport_params"]
+__all__ = ["arm_model", "arms_params", "controller_params", "controllers_for",
+           "joint_controller_params", "joint_gains", "link_params", "numbers",
+           "observer_params", "operator_params", "plant_params", "twoport_from_numbers",
+           "twoport_params"]
 
 
 def plant_params(scene: Scene) -> PlantParams:
@@ -59,12 +72,48 @@ def plant_params(scene: Scene) -> PlantParams:
         hand=(h.K_h, h.B_h) if h.kind == "impedance" else None)
 
 
+def arm_model(scene: Scene) -> ArmModel:
+    """The scene's pair: the shipped model's entry, or for ``arms.model = "mjcf"`` the
+    user's files resolved (``plant.arms.mjcf_arms``), each read once per version.
+
+    Raises:
+      SceneError: naming the scene file, the ``arms.`` key, the value and what is wrong
+        (a file missing or changed since its ``*_sha256``, or what ``mjcf_arms`` refuses).
+    """
+    a = scene.arms
+    if a.model != "mjcf":
+        return ARM_MODELS[a.model]
+    from mj_teleop.plant.arms import MjcfError, mjcf_arms
+    from mj_teleop.scene.files import file_sha256, resolve_file
+
+    src = str(scene.path) if scene.path else "<scene>"
+    files = []
+    for key in a.file_keys:
+        path = resolve_file(getattr(a, key), scene.path)
+        sha, pinned = file_sha256(path, f"{src}: arms.{key}"), getattr(a, f"{key}_sha256")
+        if pinned and sha != pinned:
+            raise SceneError(f"{src}: arms.{key} = {str(path)!r}: the file changed since the "
+                             f"scene was written (its SHA-256 is {sha[:12]}..., "
+                             f"arms.{key}_sha256 is {excerpt(pinned, 20)}); restore it or "
+                             f"clear arms.{key}_sha256")
+        files.append((key, str(path)))
+    offsets = ((a.master_pos or (0.0, 0.0, 0.0), a.slave_pos or (0.0, 0.0, 0.0))
+               if len(files) == 2 else ())
+    try:
+        return mjcf_arms(files, offsets, a.master_joints, a.slave_joints, a.master_tip,
+                         a.slave_tip, a.master_signs, a.wall_position, a.wall_normal,
+                         a.wall_half_size or MJCF_WALL_HALF_SIZE, a.push)
+    except MjcfError as exc:
+        raise SceneError(f"{src}: arms.{exc.key} = {excerpt(exc.value, 200)}: "
+                         f"{exc.accepted}") from None
+
+
 def arms_params(scene: Scene) -> ArmsParams:
     """The jointed arms of ``[arms]`` (issue 19), the wall and the step; the motors' first
     impedance is each joint's gain (``joint_gains``)."""
     a, w, s = scene.arms, scene.wall, scene.sim
-    model = ARM_MODELS[a.model]
-    gains = joint_gains(scene)
+    model = arm_model(scene)
+    gains = joint_gains(scene, model.n)
     return ArmsParams(
         model=a.model, gravity=a.gravity, compensate=a.compensate, q0=a.q0 or model.q0,
         wall=WallParams(enabled=w.enabled, angle=w.angle, stiffness=w.stiffness,
@@ -72,13 +121,13 @@ def arms_params(scene: Scene) -> ArmsParams:
         wall_position=tuple(a.wall_position or model.wall_position),
         wall_normal=tuple(a.wall_normal or model.wall_normal),
         wall_friction=a.wall_friction, push=tuple(a.push or model.push),
-        dt=s.dt, substeps=s.substeps, **gains)
+        dt=s.dt, substeps=s.substeps, mjcf=model if a.model == "mjcf" else None, **gains)
 
 
-def joint_gains(scene: Scene) -> dict[str, tuple[float, ...]]:
+def joint_gains(scene: Scene, n: int | None = None) -> dict[str, tuple[float, ...]]:
     """Each joint's K_m, B_m, K_s, B_s: ``[arms]``'s list, or ``[controller]``'s value on
-    every joint."""
-    n = ARM_MODELS[scene.arms.model].n
+    every joint (``n``: the pair's joints, when known)."""
+    n = arm_model(scene).n if n is None else n
     return {k: tuple(getattr(scene.arms, k)) or (getattr(scene.controller, k),) * n
             for k in ("K_m", "B_m", "K_s", "B_s")}
 

@@ -172,6 +172,9 @@ def _build(cls: type, table: Mapping[str, Any], src: str, sec: str,
                 k: coerce(raw[k], float, src, f"{where}.{k}") if k in raw else getattr(plant, k)
                 for k in nfields})
             continue
+        if "coerce" in f.metadata:  # a key of its own kind (arms.master_joints)
+            kwargs[key] = f.metadata["coerce"](raw, src, where)
+            continue
         default = f.default
         if sec == "channel" and key not in ("T1", "T2"):  # one value, or a pair per direction
             kwargs[key] = coerce_pair(raw, default, src, where)

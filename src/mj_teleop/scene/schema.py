@@ -16,13 +16,14 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from mj_teleop._text import excerpt
 from mj_teleop.errors import SceneError
 from mj_teleop.plant.params import WallParams
 from mj_teleop.ticks import to_ticks
 
-__all__ = ["ARM_KINDS", "HUMAN_KINDS", "PROFILES", "SECTIONS", "ArmsConfig", "ChannelConfig",
-           "ControllerConfig", "HumanConfig", "NominalConfig", "PlantConfig", "Scene",
-           "SimConfig", "WallConfig"]
+__all__ = ["ARM_KINDS", "HUMAN_KINDS", "MJCF_KEYS", "PROFILES", "SECTIONS", "ArmsConfig",
+           "ChannelConfig", "ControllerConfig", "HumanConfig", "NominalConfig", "PlantConfig",
+           "Scene", "SimConfig", "WallConfig", "coerce_joints"]
 
 
 @dataclass(frozen=True)
@@ -197,6 +198,17 @@ class WallConfig(WallParams):
     """
 
 
+def coerce_joints(raw: Any, src: str, where: str) -> str | tuple[str, ...]:
+    """``arms.master_joints``, ``arms.slave_joints``: a prefix (a string) or a list of joint
+    names (a tuple); a SceneError naming ``src``, ``where`` and the value otherwise."""
+    if isinstance(raw, str):
+        return raw
+    if isinstance(raw, (list, tuple)) and all(isinstance(v, str) and v for v in raw):
+        return tuple(raw)
+    raise SceneError(f"{src}: {where} = {excerpt(raw)}: expected a list of joint names "
+                     "(non-empty strings), or one string, a prefix of their names")
+
+
 @dataclass(frozen=True)
 class ArmsConfig:
     """``[arms]``: which arms master and slave are (issue 19).
@@ -217,6 +229,17 @@ class ArmsConfig:
     wall_position (m, the face's centre), wall_normal (away from the slave; empty:
     the model's), wall_friction (Coulomb, 0: frictionless).  The operator's
     ``[human]`` profile is a force (N) at the master's tip along ``push``.
+
+    ``"mjcf"``: a user's own pair (``MJCF_KEYS``, ``plant.arms.mjcf_arms``): ``file``, one
+    MJCF holding both arms, or ``master_file`` and ``slave_file``, one each (attached
+    under the prefixes ``master/`` and ``slave/``, bases at ``master_pos``,
+    ``slave_pos``, m), each path relative to the scene file and, when its ``*_sha256``
+    is given, pinned to those bytes; ``master_joints``, ``slave_joints``: the joints
+    paired in order, a list of names or a prefix of their names (with two files each
+    file's own names, and all its hinges and slides when empty); ``master_tip``,
+    ``slave_tip``: a site or body; ``master_signs`` (1 or -1 a joint, empty: all 1);
+    ``wall_half_size`` (m, 0: ``MJCF_WALL_HALF_SIZE``).  ``wall_position``,
+    ``wall_normal`` and ``push`` have no default for such a pair: they are required.
     """
 
     model: str = "single"
@@ -232,11 +255,42 @@ class ArmsConfig:
     wall_normal: tuple[float, ...] = ()
     wall_friction: float = 0.0
     push: tuple[float, ...] = ()
+    file: str = ""
+    file_sha256: str = ""
+    master_file: str = ""
+    master_file_sha256: str = ""
+    slave_file: str = ""
+    slave_file_sha256: str = ""
+    master_pos: tuple[float, ...] = ()
+    slave_pos: tuple[float, ...] = ()
+    master_joints: str | tuple[str, ...] = field(default="",
+                                                 metadata={"coerce": coerce_joints})
+    slave_joints: str | tuple[str, ...] = field(default="", metadata={"coerce": coerce_joints})
+    master_tip: str = ""
+    slave_tip: str = ""
+    master_signs: tuple[float, ...] = ()
+    wall_half_size: float = 0.0
 
     @property
     def jointed(self) -> bool:
         """True for arms with many joints (not the single-link pair)."""
         return self.model != "single"
+
+    @property
+    def file_keys(self) -> tuple[str, ...]:
+        """The keys naming a user's MJCF (``arms.model = "mjcf"``): ``("file",)``, or
+        ``("master_file", "slave_file")``; none for the other models."""
+        if self.model != "mjcf":
+            return ()
+        return ("file",) if self.file or not (self.master_file or self.slave_file) else (
+            "master_file", "slave_file")
+
+
+#: ``[arms]`` keys that a user's MJCF pair (``arms.model = "mjcf"``) takes and no other
+#: model does.
+MJCF_KEYS = ("file", "file_sha256", "master_file", "master_file_sha256", "slave_file",
+             "slave_file_sha256", "master_pos", "slave_pos", "master_joints", "slave_joints",
+             "master_tip", "slave_tip", "master_signs", "wall_half_size")
 
 
 @dataclass(frozen=True)
@@ -262,6 +316,14 @@ class Scene:
         src = str(self.path) if self.path else "<scene>"
         for sec, cls in SECTIONS.items():
             object.__setattr__(self, sec, typed_section(getattr(self, sec), cls, sec, src))
+        if self.arms.file_keys:  # a user's MJCF: resolved against the scene file, once
+            from mj_teleop.scene.files import resolve_file
+
+            a = self.arms
+            paths = {k: str(resolve_file(getattr(a, k), self.path))
+                     for k in ("file", "master_file", "slave_file") if getattr(a, k)}
+            if any(getattr(a, k) != v for k, v in paths.items()):
+                object.__setattr__(self, "arms", dataclasses.replace(a, **paths))
         validate(self, src)
 
     # Ticks, computed once (STYLE.md §3).
@@ -292,8 +354,12 @@ class Scene:
 
     def outside_files(self) -> dict[str, Path]:
         """The files beyond the scene file that a run reads, resolved: ``human.file`` (a
-        trace profile) and ``channel.trace.m2s`` / ``.s2m`` (a direction whose model is
-        ``trace``; a shipped trace included)."""
+        trace profile), ``channel.trace.m2s`` / ``.s2m`` (a direction whose model is
+        ``trace``; a shipped trace included), and a user's MJCF, ``arms.file`` or
+        ``arms.master_file`` and ``arms.slave_file``, with each file it reads as
+        ``arms.<key>:<its path relative to the MJCF's folder>``."""
+        import os
+
         from mj_teleop.channel import DIRECTIONS, link_value, trace_path
 
         out = {}
@@ -303,6 +369,16 @@ class Scene:
             if link_value(self.channel, "model", d) == "trace":
                 out[f"channel.trace.{name}"] = trace_path(link_value(self.channel, "trace", d),
                                                           self.path)
+        if self.arms.file_keys:
+            from mj_teleop.scene.blocks import arm_model
+
+            model = arm_model(self)
+            for key, path, assets in zip(self.arms.file_keys, model.files, model.assets,
+                                         strict=True):
+                out[f"arms.{key}"] = Path(path)
+                for asset in assets:
+                    rel = os.path.relpath(asset, os.path.dirname(path))
+                    out[f"arms.{key}:{rel}"] = Path(asset)
         return out
 
     def replace(self, **changes: Any) -> Scene:
@@ -344,7 +420,9 @@ class Scene:
         source = str(self.path) if self.path else "<scene>"
         overrides = list(overrides)
         keys = {item.partition("=")[0].strip() for item in overrides}
-        for key, sha in (("human.file", "file_sha256"), ("channel.trace", "trace_sha256")):
+        for key, sha in (("human.file", "file_sha256"), ("channel.trace", "trace_sha256"),
+                         *((f"arms.{k}", f"{k}_sha256")
+                           for k in ("file", "master_file", "slave_file"))):
             sec = key.split(".")[0]
             if key in keys and f"{sec}.{sha}" not in keys:
                 data[sec].pop(sha, None)
@@ -369,7 +447,7 @@ SECTIONS: dict[str, type] = {
 
 HUMAN_KINDS = ("force", "impedance")
 
-#: ``arms.model``: the single-link pair, or a shipped pair with many joints.
-ARM_KINDS = ("single", "planar2", "openarm")
+#: ``arms.model``: the single-link pair, a shipped pair with many joints, or a user's MJCF.
+ARM_KINDS = ("single", "planar2", "openarm", "mjcf")
 
 PROFILES = ("constant", "step", "ramp", "sine", "multisine", "chirp", "trace")

@@ -35,10 +35,12 @@ from mj_teleop.channel import (
 )
 from mj_teleop.controllers.smc import theta_problem
 from mj_teleop.errors import SceneError
+from mj_teleop.plant.params import MJCF_WALL_HALF_SIZE
 from mj_teleop.scene.files import load_trace
 from mj_teleop.scene.schema import (
     ARM_KINDS,
     HUMAN_KINDS,
+    MJCF_KEYS,
     PROFILES,
     ArmsConfig,
     HumanConfig,
@@ -113,6 +115,8 @@ def typed_section(obj: Any, cls: type, sec: str, src: str) -> Any:
                 value = typed_section(value, NominalConfig, where, src)
         elif sec == "channel" and f.name not in ("T1", "T2"):
             value = coerce_pair(value, f.default, src, where)
+        elif "coerce" in f.metadata:  # a key of its own kind (arms.master_joints)
+            value = f.metadata["coerce"](value, src, where)
         else:
             kind = (float if f.default is None or f.default is dataclasses.MISSING
                     else type(f.default))
@@ -211,23 +215,34 @@ def validate(scene: Scene, src: str) -> None:
         raise bad("wall.angle", w.angle, "must be < pi/2 rad")
 
 def _validate_arms(scene: Scene, bad: Callable[..., SceneError]) -> None:
-    """``[arms]``: a known model; the per-joint lists one value a joint (or empty), finite
-    and in bounds; the directions non-zero; an operator that is a force."""
-    from mj_teleop.plant.params import ARM_MODELS
+    """``[arms]``: a known model; a user's MJCF pair resolved (``_validate_mjcf``); the
+    per-joint lists one value a joint (or empty), finite and in bounds; the directions
+    non-zero; an operator that is a force."""
+    from mj_teleop.scene.blocks import arm_model
 
     a = scene.arms
     if a.model not in ARM_KINDS:
-        raise bad("arms.model", a.model, f"must be one of {', '.join(ARM_KINDS)}"
-                  + _hint(a.model, ARM_KINDS))
+        raise bad("arms.model", a.model, f"must be one of {', '.join(ARM_KINDS[:-1])}"
+                  + _hint(a.model, ARM_KINDS) + f" (or {ARM_KINDS[-1]!r}, a user's own pair "
+                  "from MJCF: arms.file, or arms.master_file and arms.slave_file)")
+    changed = [f.name for f in dataclasses.fields(a)
+               if getattr(a, f.name) != getattr(ArmsConfig(), f.name)]
     if not a.jointed:
-        changed = [f.name for f in dataclasses.fields(a)
-                   if getattr(a, f.name) != getattr(ArmsConfig(), f.name)]
         value = getattr(a, changed[0])
         raise bad(f"arms.{changed[0]}", list(value) if isinstance(value, tuple) else value,
                   "applies to arms with many joints only; set arms.model to "
                   f"{' or '.join(repr(k) for k in ARM_KINDS[1:])} (arms.model = 'single' is "
                   "the single-link pair of [plant])")
-    model = ARM_MODELS[a.model]
+    mjcf_only = [k for k in changed if k in MJCF_KEYS]
+    if a.model != "mjcf" and mjcf_only:
+        value = getattr(a, mjcf_only[0])
+        raise bad(f"arms.{mjcf_only[0]}", list(value) if isinstance(value, tuple) else value,
+                  f"applies to a user's MJCF only (arms.model = 'mjcf'); arms.model = "
+                  f"{a.model!r} is a shipped pair")
+    _check_vectors(a, bad)
+    if a.model == "mjcf":
+        _validate_mjcf(scene, bad)
+    model = arm_model(scene)
     n = model.n
     joints = ", ".join(model.slave_joints)
     for key, (lo, hi, unit) in (("q0", (-math.pi, math.pi, "rad")),
@@ -245,20 +260,80 @@ def _validate_arms(scene: Scene, bad: Callable[..., SceneError]) -> None:
             if not (math.isfinite(v) and lo <= v <= hi):
                 raise bad(f"arms.{key}", list(value),
                           f"each value must be from {lo:g} to {hi:g} {unit}")
-    for key in ("wall_position", "wall_normal", "push"):
-        value = getattr(a, key)
-        if value and (len(value) != 3 or not all(math.isfinite(v) and abs(v) <= 10.0
-                                                  for v in value)):
-            raise bad(f"arms.{key}", list(value),
-                      "must be [x, y, z], three finite numbers of at most 10 (m), or empty")
-        if value and key != "wall_position" and not any(value):
-            raise bad(f"arms.{key}", list(value), "must be a non-zero direction")
     if not 0.0 <= a.wall_friction <= 10.0:
         raise bad("arms.wall_friction", a.wall_friction, "must be from 0 to 10")
     if scene.human.kind != "force":
         raise bad("human.kind", scene.human.kind,
                   "must be 'force' with arms with many joints (the profile is a force in N "
                   "at the master's tip, along arms.push)")
+
+def _check_vectors(a: ArmsConfig, bad: Callable[..., SceneError]) -> None:
+    """``[arms]``'s points and directions: [x, y, z] or empty, a direction non-zero."""
+    for key in ("wall_position", "wall_normal", "push", "master_pos", "slave_pos"):
+        value = getattr(a, key)
+        if value and (len(value) != 3 or not all(math.isfinite(v) and abs(v) <= 10.0
+                                                  for v in value)):
+            raise bad(f"arms.{key}", list(value),
+                      "must be [x, y, z], three finite numbers of at most 10 (m), or empty")
+        if value and key in ("wall_normal", "push") and not any(value):
+            raise bad(f"arms.{key}", list(value), "must be a non-zero direction")
+
+
+#: What each key a user's MJCF pair must give is (``_validate_mjcf``).
+_MJCF_REQUIRED = {
+    "wall_position": "[x, y, z] (m, world), the centre of the wall plate's face",
+    "wall_normal": "[x, y, z], the plate's normal, pointing away from the slave",
+    "push": "[x, y, z], the direction of the operator's force at the master's tip",
+    "master_tip": "a site or body of the master (where the operator pushes)",
+    "slave_tip": "a site or body of the slave (its tool point, logged)",
+}
+
+
+def _validate_mjcf(scene: Scene, bad: Callable[..., SceneError]) -> None:
+    """A user's pair (``arms.model = "mjcf"``): its file or files, readable, and every key
+    it has no default for; what the files hold is resolved by ``blocks.arm_model``."""
+    from mj_teleop.scene.files import file_sha256, resolve_file
+
+    a = scene.arms
+    two = a.master_file or a.slave_file
+    if a.file and two:
+        key = "master_file" if a.master_file else "slave_file"
+        raise bad(f"arms.{key}", getattr(a, key),
+                  "give either arms.file (one MJCF holding both arms) or arms.master_file "
+                  f"and arms.slave_file (one each), not both (arms.file = {a.file!r})")
+    if not a.file and not two:
+        raise bad("arms.file", a.file,
+                  "arms.model = 'mjcf' needs arms.file (one MJCF holding both arms, a path "
+                  "relative to the scene file), or arms.master_file and arms.slave_file")
+    for key in ("master_file", "slave_file"):
+        if two and not getattr(a, key):
+            other = "slave_file" if key == "master_file" else "master_file"
+            raise bad(f"arms.{key}", "", f"required with arms.{other}: the MJCF of the "
+                      f"{key.split('_')[0]} arm (the same file as arms.{other} for two alike)")
+    src = str(scene.path) if scene.path else "<scene>"
+    for key in a.file_keys:  # a missing file is said before what else is missing
+        file_sha256(resolve_file(getattr(a, key), scene.path), f"{src}: arms.{key}")
+    for key in ("master_pos", "slave_pos"):
+        if getattr(a, key) and not two:
+            raise bad(f"arms.{key}", list(getattr(a, key)),
+                      "applies to two files (arms.master_file, arms.slave_file): place "
+                      "arms.file's arms in the file itself")
+    for key, what in _MJCF_REQUIRED.items():
+        if not getattr(a, key):
+            value = getattr(a, key)
+            raise bad(f"arms.{key}", list(value) if isinstance(value, tuple) else value,
+                      f"required with arms.model = 'mjcf' (a user's pair has no default): "
+                      f"{what}")
+    if not 0.0 <= a.wall_half_size <= 10.0:
+        raise bad("arms.wall_half_size", a.wall_half_size,
+                  "must be from 0 to 10 m (the plate's half width; 0: "
+                  f"{MJCF_WALL_HALF_SIZE} m)")
+    for key in ("file_sha256", "master_file_sha256", "slave_file_sha256"):
+        value = getattr(a, key)
+        if value and not getattr(a, key.removesuffix("_sha256")):
+            raise bad(f"arms.{key}", value, f"pins arms.{key.removesuffix('_sha256')}, "
+                      "which is not given")
+
 
 _PROBABILITIES = ("loss", "ge_p", "ge_r", "ge_loss_good", "ge_loss_bad")
 

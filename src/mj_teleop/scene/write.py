@@ -6,7 +6,7 @@ import dataclasses
 from collections.abc import Mapping
 from typing import Any
 
-from mj_teleop.scene.schema import SECTIONS, Scene
+from mj_teleop.scene.schema import MJCF_KEYS, SECTIONS, Scene
 
 __all__ = ["to_dict", "to_toml", "toml_value"]
 
@@ -46,9 +46,30 @@ def to_dict(scene: Scene, captured: Mapping[str, tuple[str, str]] | None = None
             if not d["trace_sha256"]:
                 d.pop("trace_sha256")
         if sec == "arms":
-            d = {k: list(v) if isinstance(v, tuple) else v for k, v in d.items()}
+            d = _arms(d, scene.arms.model, captured)
         out[sec] = d
     return out
+
+def _arms(d: dict[str, Any], model: str, captured: Mapping[str, tuple[str, str]]
+          ) -> dict[str, Any]:
+    """``[arms]``: a shipped pair's keys as before ``MJCF_KEYS`` were; a user's MJCF pair
+    with its file keys first, each file's captured copy (if any) in place of it, and no
+    key of the file form not used (nor an empty SHA-256)."""
+    if model != "mjcf":
+        return {k: list(v) if isinstance(v, tuple) else v for k, v in d.items()
+                if k not in MJCF_KEYS}
+    for key in ("file", "master_file", "slave_file"):
+        if f"arms.{key}" in captured:
+            d[key], d[f"{key}_sha256"] = captured[f"arms.{key}"]
+    used = ("file",) if d["file"] else ("master_file", "slave_file", "master_pos",
+                                        "slave_pos")
+    unused = {k for k in ("file", "master_file", "slave_file", "master_pos", "slave_pos")
+              if k not in used}
+    unused |= {f"{k}_sha256" for k in ("file", "master_file", "slave_file")
+               if k in unused or not d[f"{k}_sha256"]}
+    first = ["model", *(k for k in MJCF_KEYS if k not in unused)]
+    order = [*first, *(k for k in d if k not in first and k not in unused)]
+    return {k: list(d[k]) if isinstance(d[k], tuple) else d[k] for k in order}
 
 def _channel_traces(scene: Scene, captured: Mapping[str, tuple[str, str]]
                     ) -> tuple[Any, Any]:

@@ -59,9 +59,9 @@ def scene_joints(scene: Scene) -> int:
     """The scene's paired joints: 1 for the single-link pair, n for ``arms.model``'s arms."""
     if not scene.arms.jointed:
         return 1
-    from mj_teleop.plant.params import ARM_MODELS
+    from mj_teleop.scene.blocks import arm_model
 
-    return ARM_MODELS[scene.arms.model].n
+    return arm_model(scene).n
 
 
 def run_point(scene: Scene, keep_trajectory: bool = False) -> dict[str, Any]:
