@@ -37,6 +37,9 @@ def _same(fast: mt.Trajectory, plain: mt.Trajectory) -> None:
     # unequal delays, gravity off
     ("planar2_wall", ["channel.T1=0.03", "channel.T2=0.11", "arms.gravity=false",
                       "sim.duration=4.0"]),
+    # the operator an impedance along the push
+    ("planar2_wall", ['human.kind="impedance"', "human.K_h=200.0", "human.B_h=10.0",
+                      "human.value=0.12", "sim.duration=3.0"]),
 ])
 def test_the_compiled_tick_is_the_reference_loop(name, overrides):
     scene = mt.load_scene(name).with_overrides(overrides)

@@ -149,8 +149,6 @@ def test_a_single_link_scene_writes_no_arms_section():
     (["arms.model=\"planar2\"", "arms.wall_normal=[1.0, 0.0]"],
      r"arms\.wall_normal = \[1\.0, 0\.0\]: must be \[x, y, z\]"),
     (["arms.model=\"planar2\"", "arms.wall_friction=-1.0"], r"arms\.wall_friction"),
-    (["arms.model=\"planar2\"", 'human.kind="impedance"', "human.K_h=1.0"],
-     r"human\.kind = 'impedance': must be 'force' with arms with many joints"),
 ])
 def test_arms_keys_are_checked_at_load_naming_the_field(overrides, match):
     with pytest.raises(SceneError, match=match) as info:
@@ -221,3 +219,49 @@ def test_a_runs_model_without_the_drawn_meshes_has_the_same_physics(arms):
         np.testing.assert_array_equal(full.data.qpos, bare.data.qpos)
         touched += bool(out[0][2].any())
     assert touched  # the comparison covers the wall's contact too
+
+
+@pytest.fixture(scope="module")
+def hand_pressed():
+    """planar2_wall with the operator an impedance along the push (200 N/m toward 12 cm
+    past the master tip's start), held until the arms rest against the wall."""
+    scene = _scene("planar2", 'human.kind="impedance"', "human.K_h=200.0", "human.B_h=10.0",
+                   "human.value=0.12", 'controller.kind="pd"', "sim.duration=12.0")
+    return scene, mt.run(scene)
+
+
+def test_an_impedance_operator_pulls_the_tip_toward_its_target(hand_pressed):
+    # The logged hand force against the law recomputed from the logged joints: MuJoCo's
+    # tip and Jacobian at each kept pose, ṗ = J q̇, f = (K_h (x_d - (p - p0)·n) - B_h ṗ·n) n.
+    scene, traj = hand_pressed
+    plant = ArmPlant(blocks.arms_params(scene))
+    n = np.asarray(scene.arms.push) / np.linalg.norm(scene.arms.push)
+    x_d = mt.operator.profile_values(blocks.operator_params(scene), traj.t)
+    jac = np.zeros((3, plant.model.nv))
+    body, point = plant.tip_m
+    p0 = traj.tip_m[0]
+    for k in np.linspace(0, len(traj) - 1, 40).astype(int):
+        plant.set_pose(traj.x_m[k], traj.x_s[k], traj.wall_x[k])
+        np.testing.assert_array_equal(point(), traj.tip_m[k])
+        mujoco.mj_jac(plant.model, plant.data, jac, None, point(), body)
+        vel = jac[:, plant.dofs_m] @ traj.v_m[k]
+        want = (scene.human.K_h * (x_d[k] - (point() - p0) @ n) - scene.human.B_h * vel @ n) * n
+        np.testing.assert_allclose(traj.f_tip_h[k], want, rtol=0, atol=1e-12 * 30.0)
+    assert traj.contact.any()
+
+
+def test_an_impedance_operator_held_on_the_wall_balances_it_through_the_coupling(hand_pressed):
+    # At rest against the wall: the hand's spring holds K_h (x_d - (p - p0)·n), the slave's
+    # law torques balance the wall's Jᵀ f and the two arms' joint torques each other (the
+    # closed form of the force push's steady contact, with this force).
+    scene, traj = hand_pressed
+    end = traj.t > traj.t[-1] - 0.5
+    assert np.abs(traj.v_m[end]).max() < 1e-3 and np.abs(traj.v_s[end]).max() < 1e-3
+    n = np.asarray(scene.arms.push) / np.linalg.norm(scene.arms.push)
+    spring = scene.human.K_h * (scene.human.value - (traj.tip_m[-1] - traj.tip_m[0]) @ n)
+    assert spring > 1.0  # N: the target is past the wall, the hand still pulls
+    assert abs(traj.f_tip_h[-1] @ n - spring) <= 0.01 * spring
+    f_e, f_h = traj.f_e[-1], traj.f_h[-1]
+    scale = np.abs(f_h).max()
+    np.testing.assert_allclose(traj.u_s[-1], f_e, rtol=0, atol=0.02 * scale)
+    np.testing.assert_allclose(f_e, f_h, rtol=0, atol=0.02 * scale)

@@ -106,11 +106,13 @@ def _clip_unit(q):
 @njit(cache=True)
 def command(i_rm, i_rs, force_k, hist, init, f_hat, s2, tau, K, B, ff_theta, K_sw, phi,
             smc, h, compensate, ctrl, ctrl_limit, jac, dm, push, signs, S2, act2, d_ctrl,
-            d_applied, f_h, f_tip_h, tip_m, tip_s, tips):
+            d_applied, f_h, f_tip_h, tip_m, tip_s, tips, impedance, K_h, B_h, p0, qvel):
     """The motors' ctrl toward the received packets (index ``i_rm`` of the master's
     history for the slave, ``i_rs`` of the slave's for the master; -1: the initial
     packet), smc's tau_ff (eq. (22)/(26)), the operator's force ``force_k`` along
-    ``push`` and its joint torques (``jac`` the master tip's Jacobian); written into
+    ``push`` (``impedance``: (K_h (force_k - (p - p0)·push) - B_h (J q̇)·push) push
+    at the tip p, ``ArmPlant.hand_force``) and its joint torques (``jac`` the master tip's Jacobian,
+    ``qvel`` MuJoCo's); written into
     ``d_ctrl``, ``d_applied`` and ``ctrl``, ``f_h``, ``f_tip_h``, ``tips`` (the tips
     now).  Returns 0, or 2 when a ctrl is non-finite or past ``ctrl_limit``."""
     n2 = ctrl.size
@@ -131,8 +133,22 @@ def command(i_rm, i_rs, force_k, hist, init, f_hat, s2, tau, K, B, ff_theta, K_s
             return 2
     for i in range(n2):
         d_ctrl[act2[i]] = S2[i] * ctrl[i]
-    for a in range(3):
-        f_tip_h[a] = force_k * push[a]
+    if impedance:  # along push: (K_h (x_d - (p - p0)·push) - B_h (J q̇)·push) push
+        vel = 0.0
+        disp = 0.0
+        for a in range(3):
+            va = jac[a, dm[0]] * qvel[dm[0]]
+            for j in range(1, nj):
+                va = va + jac[a, dm[j]] * qvel[dm[j]]
+            vel = va * push[a] if a == 0 else vel + va * push[a]
+            da = (tip_m[a] - p0[a]) * push[a]
+            disp = da if a == 0 else disp + da
+        mag = K_h * (force_k - disp) - B_h * vel
+        for a in range(3):
+            f_tip_h[a] = mag * push[a]
+    else:
+        for a in range(3):
+            f_tip_h[a] = force_k * push[a]
     for j in range(nj):
         t = jac[0, dm[j]] * f_tip_h[0]
         t = t + jac[1, dm[j]] * f_tip_h[1]
@@ -232,8 +248,18 @@ def advance(r, qvel, actuator_force, d2, act2, S2, b2, v, f_e, f_wall, M_m, M_s,
     for i in range(n2):
         if not abs(f_used[i]) < u_lim:
             return 3
-    if r < 0:
-        return 0
+    if r >= 0:
+        _write_row(row, x, v, u, f_h, f_e, f_used, s_now, h, compensate, f_tip_h, f_wall,
+                   tips, i_rm, i_rs, hist, init)
+    return 0
+
+
+@njit(cache=True)
+def _write_row(row, x, v, u, f_h, f_e, f_used, s_now, h, compensate, f_tip_h, f_wall,
+               tips, i_rm, i_rs, hist, init):
+    """The kept row, in ``ROW_NAMES``' order (``advance``'s)."""
+    n2 = x.size
+    nj = n2 // 2
     at = 0
     for i in range(n2):
         row[at + i] = x[i]
@@ -271,4 +297,3 @@ def advance(r, qvel, actuator_force, d2, act2, S2, b2, v, f_e, f_wall, M_m, M_s,
         row[at + 3 + a] = f_wall[a]
         row[at + 6 + a] = tips[a]
         row[at + 9 + a] = tips[3 + a]
-    return 0

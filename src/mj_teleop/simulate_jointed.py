@@ -37,7 +37,7 @@ from mj_teleop.controllers.vector import VECTOR_KINDS, make_vector
 from mj_teleop.errors import ArgumentError, DependencyNotInstalled
 from mj_teleop.interrupts import raise_if_pending
 from mj_teleop.observer import MomentumObserver
-from mj_teleop.operator import hand_commands
+from mj_teleop.operator import hand_commands, profile_values
 from mj_teleop.plant import CTRL_LIMIT
 from mj_teleop.plant.jointed import ArmPlant
 from mj_teleop.scene import LIMITS, Scene, blocks, to_toml
@@ -93,9 +93,7 @@ def run_jointed(scene: Scene, progress: Callable[[int, int], None] | None = None
         return _run_compiled(scene, plant, progress)
     con_m, con_s = controllers if controllers is not None else jointed_controllers(scene, plant)
     n, dt, every = scene.sim.n_steps, scene.sim.tick, scene.sim.log_every
-    force = hand_commands(blocks.operator_params(scene), np.arange(n) * dt, seed=scene.sim.seed)
-    push = np.asarray(plant.params.push, dtype=float)
-    push = push / np.linalg.norm(push)
+    force, push, hand = _operator(scene, plant)
     c = scene.controller
     obs_h = MomentumObserver(plant.damping_m, c.L_h, dt, side=MASTER)
     obs_e = MomentumObserver(plant.damping_s, c.L_e, dt, side=SLAVE)
@@ -152,7 +150,8 @@ def run_jointed(scene: Scene, progress: Callable[[int, int], None] | None = None
                 log.diverged(k, _first_bad({"ctrl of the master's motors": c_m,
                                             "ctrl of the slave's motors": c_s}, CTRL_LIMIT))
             # 4. The operator's force at the master's tip; physics.
-            f_tip_h = force[k] * push
+            f_tip_h = (force[k] * push if hand is None
+                       else plant.hand_force(*hand, force[k], push))
             f_h = operator_torque(f_tip_h)
             if k % every == 0:  # the tips where the tick starts, before the step moves them
                 r = k // every
@@ -193,6 +192,22 @@ def run_jointed(scene: Scene, progress: Callable[[int, int], None] | None = None
     return log.trajectory(complete=True, ticks=n)
 
 
+def _operator(scene: Scene, plant: ArmPlant) -> tuple:
+    """``(profile, push, hand)``: the ``[human]`` profile at every tick, the unit push
+    direction, and for an impedance operator ``(K_h, B_h, p0)`` (N/m, N·s/m, the master
+    tip where the run starts, m), the profile its target x_d (m along ``push`` from p0;
+    ``ArmPlant.hand_force``), else None (the profile is the force in N along ``push``)."""
+    op = blocks.operator_params(scene)
+    t = np.arange(scene.sim.n_steps) * scene.sim.tick
+    push = np.asarray(plant.params.push, dtype=float)
+    push = push / np.linalg.norm(push)
+    if op.kind != "impedance":
+        return hand_commands(op, t, seed=scene.sim.seed), push, None
+    values = profile_values(op, t, seed=scene.sim.seed, trace=op.trace)
+    plant.begin()  # the pose at the start
+    return values, push, (op.K_h, op.B_h, plant.tips()[0])
+
+
 def _run_compiled(scene: Scene, plant: ArmPlant,
                   progress: Callable[[int, int], None] | None) -> Trajectory:
     """``run_jointed``'s loop for smc and pd with both arms stacked ([master; slave],
@@ -206,9 +221,9 @@ def _run_compiled(scene: Scene, plant: ArmPlant,
     con_m, con_s = jointed_controllers(scene, plant)
     nj, n2 = plant.n, 2 * plant.n
     n, dt, every = scene.sim.n_steps, scene.sim.tick, scene.sim.log_every
-    force = hand_commands(blocks.operator_params(scene), np.arange(n) * dt, seed=scene.sim.seed)
-    push = np.asarray(plant.params.push, dtype=float)
-    push = push / np.linalg.norm(push)
+    force, push, hand = _operator(scene, plant)
+    impedance = hand is not None
+    K_h, B_h, p0 = hand if impedance else (0.0, 0.0, np.zeros(3))
     c = scene.controller
     obs = [MomentumObserver(plant.damping_m, c.L_h, dt, side=MASTER),
            MomentumObserver(plant.damping_s, c.L_e, dt, side=SLAVE)]
@@ -310,7 +325,7 @@ def _run_compiled(scene: Scene, plant: ArmPlant,
             code = command(i_rm, i_rs, force[k], hist, init, f_hat, s2, tau, K, B, ff_theta,
                            K_sw, phi, smc, h, compensate, ctrl, CTRL_LIMIT, jac, dm, push,
                            signs, S2, act2, d_ctrl, d_applied, f_h, f_tip_h, tip_m, tip_s,
-                           tips)
+                           tips, impedance, K_h, B_h, p0, qvel)
             if code:
                 stop(k, code)
             step2(m, d)

@@ -45,7 +45,7 @@ from mj_teleop.plant.arms import (
     planar2_spec,
 )
 from mj_teleop.plant.params import ArmsParams
-from mj_teleop.sums import weighted_rows
+from mj_teleop.sums import dot, matvec, weighted_rows
 
 __all__ = ["PLATE_HALF_THICKNESS", "SLAVE_GROUP", "ArmPlant", "OperatingPoint"]
 
@@ -309,6 +309,17 @@ class ArmPlant:
         mujoco.mj_jac(self.model, self.data, self._jac, None, point(), body)
         tau = weighted_rows(self._jac[:, self._dm], force)
         return self.signs * tau if self._mirrored else tau
+
+    def hand_force(self, K_h: float, B_h: float, p0: np.ndarray, x_d: float,
+                   push: np.ndarray) -> np.ndarray:
+        """The operator as an impedance along ``push`` (unit) at the master's tip (N,
+        world): (K_h (x_d - (p - p0)·push) - B_h ṗ·push) push, p the tip and ṗ = J q̇ its
+        velocity at the configuration ``begin`` read (K_h N/m, B_h N·s/m, ``x_d`` m from
+        the start ``p0``); held over the tick (explicit)."""
+        body, point = self.tip_m
+        mujoco.mj_jac(self.model, self.data, self._jac, None, point(), body)
+        vel = dot(matvec(self._jac[:, self._dm], self.data.qvel[self._dm]), push)
+        return (K_h * (x_d - dot(point() - p0, push)) - B_h * vel) * push
 
     def finish(self, c_m: np.ndarray, c_s: np.ndarray, f_h: np.ndarray,
                v_m: np.ndarray, v_s: np.ndarray) -> tuple[np.ndarray, ...]:

@@ -154,6 +154,9 @@ class HumanConfig:
     ``kind = "force"``: the profile is the torque f_h(t) (N·m) on the master.
     ``kind = "impedance"``: the profile is the intended angle x_d(t) (rad) and
     f_h = K_h (x_d - x_m) - B_h ẋ_m.
+    With arms with many joints (``[arms]``) both act at the master's tip along
+    ``arms.push`` (n): a force (N), or an impedance f = (K_h (x_d - (p - p(0))·n) -
+    B_h ṗ·n) n (K_h N/m, B_h N·s/m, x_d in m), the tip p free across n as with a force.
 
     Profiles and their keys (unused keys keep their defaults):
       constant:  value

@@ -217,7 +217,7 @@ def validate(scene: Scene, src: str) -> None:
 def _validate_arms(scene: Scene, bad: Callable[..., SceneError]) -> None:
     """``[arms]``: a known model; a user's MJCF pair resolved (``_validate_mjcf``); the
     per-joint lists one value a joint (or empty), finite and in bounds; the directions
-    non-zero; an operator that is a force."""
+    non-zero."""
     from mj_teleop.scene.blocks import arm_model
 
     a = scene.arms
@@ -262,10 +262,6 @@ def _validate_arms(scene: Scene, bad: Callable[..., SceneError]) -> None:
                           f"each value must be from {lo:g} to {hi:g} {unit}")
     if not 0.0 <= a.wall_friction <= 10.0:
         raise bad("arms.wall_friction", a.wall_friction, "must be from 0 to 10")
-    if scene.human.kind != "force":
-        raise bad("human.kind", scene.human.kind,
-                  "must be 'force' with arms with many joints (the profile is a force in N "
-                  "at the master's tip, along arms.push)")
 
 def _check_vectors(a: ArmsConfig, bad: Callable[..., SceneError]) -> None:
     """``[arms]``'s points and directions: [x, y, z] or empty, a direction non-zero."""
@@ -402,7 +398,8 @@ def _validate_human(scene: Scene, src: str, bad: Callable[..., SceneError]) -> N
         hint = f"; did you mean {close[0]!r}?" if close else ""
         raise bad("human.profile", h.profile, f"must be one of {', '.join(PROFILES)}{hint}")
     if h.kind == "impedance" and h.K_h == 0:
-        raise bad("human.K_h", h.K_h, "an impedance operator needs K_h > 0 (N·m/rad)")
+        raise bad("human.K_h", h.K_h, "an impedance operator needs K_h > 0 (N·m/rad; N/m "
+                  "at the master's tip with arms with many joints)")
 
     def below_nyquist(key: str, f: float) -> None:
         if f >= nyquist:
