@@ -26,7 +26,7 @@ import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from scipy import signal
@@ -41,7 +41,11 @@ from mj_teleop.operator import profile_values
 from mj_teleop.scene import Scene, trajectory_bytes
 from mj_teleop.scene.blocks import twoport_params
 
-__all__ = ["check_size", "Identification", "identify", "multisine_lines"]
+if TYPE_CHECKING:
+    from mj_teleop.identify_jointed import JointedIdentification
+
+__all__ = ["check_size", "hybrid_from_responses", "Identification", "identify", "line_spectra",
+           "multisine_lines"]
 
 #: ``Identification.model`` of an architecture that has no linear model.
 NO_MODEL = "none"
@@ -248,6 +252,38 @@ def check_size(scene: Scene, period: float, periods: int, lines: int) -> None:
             "lower periods or n_lines")
 
 
+def line_spectra(x: np.ndarray, ys, n_per: int, dt: float, k: np.ndarray
+                 ) -> tuple[list[np.ndarray], np.ndarray]:
+    """H1 estimates S_xy/S_xx of each ``y`` over the applied torque ``x`` at the lines ``k``
+    (harmonic numbers of the period, ``n_per`` ticks of ``dt``), and their coherence
+    (N, len(ys)): the first period dropped (settling), each later one a segment of
+    scipy's Welch estimators (boxcar window, no overlap: the lines are exact bins)."""
+    x = x[n_per:]
+    kw = dict(fs=1 / dt, window="boxcar", nperseg=n_per, noverlap=0, detrend=False)
+    _, pxx = signal.welch(x, **kw)
+    out, coh = [], []
+    for y in ys:
+        _, pxy = signal.csd(x, y[n_per:], **kw)
+        with np.errstate(invalid="ignore", divide="ignore"):  # unexcited bins are 0/0
+            _, c = signal.coherence(x, y[n_per:], **kw)
+        out.append(pxy[k] / pxx[k])  # H1 estimate of y/x at the lines
+        coh.append(c[k])
+    return out, np.column_stack(coh)
+
+
+def hybrid_from_responses(vm_a: np.ndarray, vs_a: np.ndarray, vm_b: np.ndarray,
+                          vs_b: np.ndarray) -> np.ndarray:
+    """h (N, 2, 2) of eq. (29) from the two experiments' velocity responses: V_m, V_s per
+    unit F_h in A (F_e = 0) and per unit F_e in B (F_h = 0), the module docstring's
+    algebra."""
+    h = np.empty((len(vm_a), 2, 2), dtype=complex)
+    h[:, 0, 0] = 1 / vm_a
+    h[:, 1, 0] = -vs_a / vm_a
+    h[:, 0, 1] = -h[:, 0, 0] * vm_b
+    h[:, 1, 1] = -(vs_b + h[:, 1, 0] * vm_b)
+    return h
+
+
 def experiment_scene(scene: Scene, period: float, periods: int, human: dict) -> Scene:
     """The scene with the wall off, the run long enough and the given human section."""
     return scene.replace(
@@ -258,7 +294,8 @@ def experiment_scene(scene: Scene, period: float, periods: int, human: dict) -> 
 
 
 def identify(scene: Scene, model: str | None = None, w_min: float = 0.05, w_max: float = 5.0,
-             n_lines: int = 20, periods: int = 3, amplitude: float = 0.005) -> Identification:
+             n_lines: int = 20, periods: int = 3, amplitude: float = 0.005
+             ) -> Identification | JointedIdentification:
     """Run experiments A and B and estimate h(jω) at the multisine's lines.
 
     Args:
@@ -272,14 +309,15 @@ def identify(scene: Scene, model: str | None = None, w_min: float = 0.05, w_max:
       periods: analysed periods (segments) after one settling period.
       amplitude: torque per line (N·m).
 
-    Raises:
-      SceneError: a scene of arms with many joints (``arms.model`` other than
-        ``single``): the experiments drive the single-link pair's joints.
+    Returns:
+      An ``Identification``; for a scene of arms with many joints (``arms.model`` other
+      than ``single``) a ``JointedIdentification``, one ``Identification`` a paired
+      joint (``identify_jointed.identify_joints``, with the same arguments).
     """
-    from mj_teleop._text import refuse_jointed
+    if scene.arms.jointed:
+        from mj_teleop.identify_jointed import identify_joints
 
-    refuse_jointed(scene, "identify", "its experiments drive the single-link pair",
-                   "mj_teleop.run runs it")
+        return identify_joints(scene, model, w_min, w_max, n_lines, periods, amplitude)
     dt = scene.sim.tick
     period, k = multisine_lines(w_min, w_max, n_lines, dt, scene.sim.tick_key)
     check_size(scene, period, periods, len(k))
@@ -298,26 +336,9 @@ def identify(scene: Scene, model: str | None = None, w_min: float = 0.05, w_max:
     env = profile_values(sc_a.human, t, seed=scene.sim.seed)
     tr_b = simulate.run(sc_b, env_torque=env)
 
-    def spectra(x, ys):
-        x = x[n_per:]
-        kw = dict(fs=1 / dt, window="boxcar", nperseg=n_per, noverlap=0, detrend=False)
-        _, pxx = signal.welch(x, **kw)
-        out, coh = [], []
-        for y in ys:
-            _, pxy = signal.csd(x, y[n_per:], **kw)
-            with np.errstate(invalid="ignore", divide="ignore"):  # unexcited bins are 0/0
-                _, c = signal.coherence(x, y[n_per:], **kw)
-            out.append(pxy[k] / pxx[k])  # H1 estimate of y/x at the lines
-            coh.append(c[k])
-        return out, np.column_stack(coh)
-
-    (vm_a, vs_a), coh_a = spectra(tr_a.f_h, (tr_a.v_m, tr_a.v_s))
-    (vm_b, vs_b), coh_b = spectra(tr_b.f_e, (tr_b.v_m, tr_b.v_s))
-    h = np.empty((len(k), 2, 2), dtype=complex)
-    h[:, 0, 0] = 1 / vm_a
-    h[:, 1, 0] = -vs_a / vm_a
-    h[:, 0, 1] = -h[:, 0, 0] * vm_b
-    h[:, 1, 1] = -(vs_b + h[:, 1, 0] * vm_b)
+    (vm_a, vs_a), coh_a = line_spectra(tr_a.f_h, (tr_a.v_m, tr_a.v_s), n_per, dt, k)
+    (vm_b, vs_b), coh_b = line_spectra(tr_b.f_e, (tr_b.v_m, tr_b.v_s), n_per, dt, k)
+    h = hybrid_from_responses(vm_a, vs_a, vm_b, vs_b)
 
     w = 2 * np.pi * freqs_hz
     if model is None:

@@ -44,7 +44,7 @@ from mj_teleop.analysis.generic import fit_quasi_polynomial
 from mj_teleop.analysis.roots import QuasiPolynomial, _strip_s, rightmost_roots
 
 __all__ = ["JOINTED_KINDS", "JointedLoop", "jointed_quasi_polynomial", "jointed_roots",
-           "sampled_map", "sampled_roots"]
+           "sampled_input", "sampled_map", "sampled_roots"]
 
 #: The architectures whose n-joint loop this module writes.
 JOINTED_KINDS = ("pd", "smc")
@@ -198,7 +198,36 @@ def jointed_roots(loop: JointedLoop, n_levels: int = 3) -> list[complex]:
 
 
 def sampled_map(loop: JointedLoop, dt: float) -> tuple[np.ndarray, int]:
-    """The loop's one-tick map X_{k+1} = A X_k at the control tick ``dt`` (s), as
+    """The loop's one-tick map X_{k+1} = A X_k (``_sampled_step``'s), and its dimension."""
+    step, size = _sampled_step(loop, dt)
+    A = np.empty((size, size))
+    e = np.zeros(size)
+    for j in range(size):
+        e[j] = 1.0
+        A[:, j] = step(e)
+        e[j] = 0.0
+    return A, size
+
+
+def sampled_input(loop: JointedLoop, dt: float) -> np.ndarray:
+    """The map's input matrix B (size, 2n): X_{k+1} = A X_k + B f_k for joint torques f
+    = [the master's f_h; the slave's f_e] held over the tick (f_h adding to the master's
+    joints, f_e opposing the slave's, eqs. (1)-(2)), as an operator or an environment
+    torque enters ``_sampled_step``'s step."""
+    step, size = _sampled_step(loop, dt)
+    n = loop.n
+    B = np.empty((size, 2 * n))
+    zero, f = np.zeros(size), np.zeros((2, n))
+    for j in range(2 * n):
+        f.flat[j] = 1.0
+        B[:, j] = step(zero, f)
+        f.flat[j] = 0.0
+    return B
+
+
+def _sampled_step(loop: JointedLoop, dt: float):
+    """``(step, size)``: the loop's one tick, ``step(X, f=None)`` -> X', at the control
+    tick ``dt`` (s), as
     ``simulate_jointed`` runs it and MuJoCo's ``implicitfast`` integrates it (the
     contact held rigid, so the plate moves with the contact point):
 
@@ -212,8 +241,9 @@ def sampled_map(loop: JointedLoop, dt: float) -> tuple[np.ndarray, int]:
     with x^T, v^T what each side received: the other side's x, v sent T1 (T2) ticks
     before, held in a shift register (the packet's f̂ is logged, not used by pd or smc).
     The state stacks q, v, f̂, z of both arms ([master; slave], 2n each) and the two
-    registers (T ticks x 2n each).  Returns (A, its dimension).  The delays must be
-    whole ticks of at least one.
+    registers (T ticks x 2n each).  ``f`` (2, n): joint torques from outside the loop
+    (the operator's on the master, the environment's on the slave) held over the step,
+    in v' as dt side f.  The delays must be whole ticks of at least one.
     """
     # Long: one tick's equations, one statement each, read against the docstring.
     n = loop.n
@@ -250,7 +280,7 @@ def sampled_map(loop: JointedLoop, dt: float) -> tuple[np.ndarray, int]:
         reg_s = X[8 * n + 2 * n * T1:].reshape(T2, 2, n)
         return q, v, f, z, (reg_m, reg_s)
 
-    def step(X: np.ndarray) -> np.ndarray:
+    def step(X: np.ndarray, f_in: np.ndarray | None = None) -> np.ndarray:
         q, v, f, z, regs = split(X)
         out = np.zeros_like(X)
         q1, v1, f1, z1, regs1 = split(out)
@@ -260,7 +290,10 @@ def sampled_map(loop: JointedLoop, dt: float) -> tuple[np.ndarray, int]:
             s = z[i] + m_nom[i] * v[i]
             tau = (-sides[i] * theta[i] * f[i] - kappa[i] * s) if smc else np.zeros(n)
             c = Kp[i] @ x_T + Bd[i] @ v_T + tau
-            v1[i] = lhs[i] @ (M_eff[i] @ v[i] + dt * (c - Kp[i] @ q[i] - K_g[i] @ q[i]))
+            rhs = c - Kp[i] @ q[i] - K_g[i] @ q[i]
+            if f_in is not None:
+                rhs = rhs + sides[i] * f_in[i]
+            v1[i] = lhs[i] @ (M_eff[i] @ v[i] + dt * rhs)
             q1[i] = q[i] + dt * v1[i]
             u = c - Kp[i] @ q[i] - Bd[i] @ v1[i]
             alpha = np.exp(-L[i] * dt)
@@ -274,13 +307,7 @@ def sampled_map(loop: JointedLoop, dt: float) -> tuple[np.ndarray, int]:
             reg1[0] = (q[i], v[i])
         return out
 
-    A = np.empty((size, size))
-    e = np.zeros(size)
-    for j in range(size):
-        e[j] = 1.0
-        A[:, j] = step(e)
-        e[j] = 0.0
-    return A, size
+    return step, size
 
 
 def sampled_roots(loop: JointedLoop, dt: float, count: int = 12) -> list[complex]:

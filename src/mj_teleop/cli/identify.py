@@ -6,7 +6,8 @@ import argparse
 import math
 from typing import Any
 
-from mj_teleop._text import refuse_jointed
+import numpy as np
+
 from mj_teleop.analysis import LINEAR_MODELS
 from mj_teleop.errors import SceneError, renamed_parameters
 from mj_teleop.identify import check_size, identify, multisine_lines
@@ -49,9 +50,6 @@ def identify_main(args: argparse.Namespace) -> int:
     if not (math.isfinite(args.amplitude) and args.amplitude > 0):
         raise SceneError(f"--amplitude = {args.amplitude}: must be finite and > 0 N*m")
     scene = load_scene(args.scene, args.overrides)
-    refuse_jointed(scene, "`mj-teleop identify`",
-                   "its experiments and its linear model are the single-link pair's",
-                   "`mj-teleop run` runs it")
     with renamed_parameters(FLAGS):  # validate first
         period, k = multisine_lines(args.w_min, args.w_max, args.lines, scene.sim.tick)
         check_size(scene, period, args.periods, len(k))
@@ -60,20 +58,53 @@ def identify_main(args: argparse.Namespace) -> int:
                       args.amplitude)
     summary = result.summary()
     with folder as tmp:
-        result.save(tmp)
+        paths = result.save(tmp)
         write_status(tmp, "identify", "ok")
     out = folder.out
+    if scene.arms.jointed:
+        _print_joints(scene, result, summary, [p.name for p in paths], out)
+        return 0
     sliding = (f"; max |s|/phi = {result.max_sliding:.3g}"
                if math.isfinite(result.max_sliding) else "")  # smc's sliding variable only
     print(f"mj-teleop identify {scene.name}: {scene.controller.kind} vs the '{result.model}' "
           f"model, {len(result.w)} lines over {result.w[0]:.3g}-{result.w[-1]:.3g} rad/s"
           f"{sliding}")
+    _print_entries(summary, "  ")
+    print(f"wrote {out}/identify.npz, identify.json, identify.png")
+    return 0
+
+
+def _print_entries(summary: dict, indent: str, sampled: dict | None = None) -> None:
+    """Each h_ij's lines and max errors (and, given ``sampled``, the max relative error
+    against the sampled n-joint loop)."""
     for key in ("h11", "h21", "h12", "h22"):
         e = summary[key]
         if e["lines_used"]:
-            print(f"  {key}: {e['lines_used']:2d} lines with coherence > 0.99, "
-                  f"max error {e['max_abs_db_error']:.3f} dB, {e['max_abs_deg_error']:.2f} deg")
+            extra = ("" if sampled is None or sampled[key] is None
+                     else f"; {sampled[key]:.2g} of the n-joint loop's")
+            print(f"{indent}{key}: {e['lines_used']:2d} lines with coherence > 0.99, "
+                  f"max error {e['max_abs_db_error']:.3f} dB, {e['max_abs_deg_error']:.2f} deg"
+                  f"{extra}")
         else:
-            print(f"  {key}: no line with coherence > 0.99")
-    print(f"wrote {out}/identify.npz, identify.json, identify.png")
-    return 0
+            print(f"{indent}{key}: no line with coherence > 0.99")
+
+
+def _print_joints(scene: Any, result: Any, summary: dict, names: list[str], out: Any) -> None:
+    """``identify_main``'s report of a scene of arms with many joints, joint by joint."""
+    growth = summary["free_loop_growth"]
+    print(f"mj-teleop identify {scene.name}: {scene.controller.kind} vs the '{result.model}' "
+          f"model on each of {len(result.joints)} joints, {len(result.w)} lines over "
+          f"{result.w[0]:.3g}-{result.w[-1]:.3g} rad/s"
+          + ("" if growth is None else f"; the sampled free loop's rightmost root "
+             f"{growth:+.3g} 1/s"))
+    if growth is not None and growth > 0:
+        print("  the free loop grows: what was measured is not its frequency response")
+    for joint in summary["joints"]:
+        sliding = (f", max |s|/phi = {joint['max_sliding_over_phi']:.3g}"
+                   if joint["max_sliding_over_phi"] is not None else "")
+        cross = max(joint["cross_coupling"].values())
+        print(f"  joint {joint['joint']} ({joint['name']}){sliding}; the other joints' "
+              f"velocity up to {cross:.3g} of its own")
+        _print_entries(joint, "    ", joint["max_rel_error_sampled"]
+                       if np.isfinite(result.h_sampled).all() else None)
+    print(f"wrote {out}/{', '.join(names)}")

@@ -1,0 +1,470 @@
+"""``identify`` per joint for arms with many joints (issue 19): each paired joint's hybrid
+matrix (29) measured in MuJoCo, against its one-joint model and the n-joint loop's.
+
+With the bias torques compensated, joint i is eqs. (1)-(2) with its nominal m_i, c_i
+but for the off-diagonal inertia: ``identify_joints`` measures each joint as
+``identify`` measures the single-link pair.  For each paired joint i, with the wall's
+contact off (``WallParams.enabled``) and gravity and compensation as the scene says:
+
+A_i. the multisine as the operator's torque on master joint i (``ArmPlant.finish``'s
+     f_h, that joint's entry only), no environment torque;
+B_i. the same multisine as an environment torque on slave joint i (positive opposing
+     +q, as f_e of eq. (2): ``qfrc_applied`` of the slave's dof, which ``finish``
+     leaves alone), no operator torque;
+
+the other joints run in the loop, driven by nothing.  ``identify.line_spectra`` and
+``identify.hybrid_from_responses`` turn joint i's velocities into h_i at the lines,
+as for one joint.  The comparisons:
+
+* ``h_model``: the one-joint two-port (``analysis.hybrid_matrix``) with joint i's
+  M_ii at the start, damping, gains and nominal arm (``joint_twoport``): exact if the
+  arm's inertia were diagonal;
+* ``h_coupled``: the n-joint linear loop of ``analysis.jointed`` (the full M at the
+  start, every joint's law and observer) driven at joint i (``coupled_responses``):
+  what the loop does with the off-diagonal inertia, for ``pd`` and ``smc`` inside its
+  boundary layer;
+* ``h_sampled``: the same loop as the control tick runs it (``sampled_responses``,
+  ``analysis.jointed.sampled_map``'s map with the torque's input): the coupling and the
+  tick, what MuJoCo's loop is once linearised.
+
+Also measured: how far the other joints move (``cross_coupling``), and reported, the
+sampled free loop's rightmost root (``free_growth``): a free loop that grows (planar2_wall
+as shipped does) has no frequency response, whatever the spectra say.
+
+The experiment's tick (``joint_experiment``) is ``run_jointed``'s five steps with the
+scene's own controllers (``jointed_controllers``), channel (``make_channel``) and
+momentum observers; fed a run's f_h it gives that run's velocities bit for bit
+(``tests/test_identify_jointed.py``).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from mj_teleop.analysis import TwoPortParams, hybrid_matrix
+from mj_teleop.analysis.jointed import (
+    JOINTED_KINDS,
+    JointedLoop,
+    _matrix,
+    sampled_input,
+    sampled_map,
+    sampled_roots,
+)
+from mj_teleop.channel import make_channel
+from mj_teleop.controllers import get_spec
+from mj_teleop.controllers.base import MASTER, SLAVE
+from mj_teleop.errors import DivergenceError
+from mj_teleop.identify import (
+    NO_MODEL,
+    Identification,
+    check_size,
+    experiment_scene,
+    hybrid_from_responses,
+    line_spectra,
+    multisine_lines,
+)
+from mj_teleop.observer import MomentumObserver
+from mj_teleop.operator import profile_values
+from mj_teleop.scene import LIMITS, Scene, blocks
+from mj_teleop.simulate_jointed import arm_plant, jointed_controllers
+
+__all__ = ["JointedIdentification", "coupled_responses", "free_growth", "free_loop",
+           "identify_joints",
+           "joint_experiment", "joint_twoport", "sampled_responses"]
+
+
+@dataclass(frozen=True)
+class JointedIdentification:
+    """``identify`` of a scene of arms with many joints: one ``Identification`` a paired
+    joint (its ``h_model`` the one-joint two-port's), the n-joint loop's h_i and what
+    couples the joints (frozen).
+
+    Attributes:
+      joints: joint i's ``Identification`` (experiments A_i, B_i).
+      names: the paired joints' names (the slave's).
+      h_coupled: complex (n, N, 2, 2): the continuous n-joint loop's h_i
+        (``coupled_responses``: the one-joint model plus the off-diagonal inertia).
+      h_sampled: the same for the sampled n-joint loop (``sampled_responses``: the
+        control tick as MuJoCo integrates it, linearised at the start).
+      response_a, response_b: complex (n, N, 2, n): ``[i, k, side, j]`` the velocity of
+        joint j of the master (side 0) or slave (side 1) per unit torque on joint i at
+        line k, measured in A_i (the operator's torque) and B_i (the environment's).
+      sampled_a, sampled_b: the same from the sampled n-joint loop.
+      growth: the sampled free loop's rightmost root's real part (1/s; its drift at s = 0
+        left out): > 0, the loop identified grows and h is not its frequency response.
+      scene_name: for titles.
+
+    The n-joint arrays are NaN for a kind ``analysis.jointed`` does not write.
+    """
+
+    joints: tuple[Identification, ...]
+    names: tuple[str, ...]
+    h_coupled: np.ndarray
+    h_sampled: np.ndarray
+    response_a: np.ndarray
+    response_b: np.ndarray
+    sampled_a: np.ndarray
+    sampled_b: np.ndarray
+    growth: float = math.nan
+    scene_name: str = "scene"
+
+    @property
+    def w(self) -> np.ndarray:
+        """The lines (rad/s), every joint's."""
+        return self.joints[0].w
+
+    @property
+    def model(self) -> str:
+        """The one-joint model compared with."""
+        return self.joints[0].model
+
+    def relative_errors(self, i: int, against: str = "model",
+                        min_coherence: float = 0.99) -> tuple[np.ndarray, np.ndarray]:
+        """(mask (N, 2, 2), |h_meas - h_ref| / |h_ref| (N, 2, 2)) of joint i, h_ref the
+        one-joint model (``against="model"``), the continuous n-joint loop's
+        (``"coupled"``) or the sampled one's (``"sampled"``); the mask is
+        ``Identification.errors``': the lines coherent enough for that entry."""
+        ident = self.joints[i]
+        ref = {"model": ident.h_model, "coupled": self.h_coupled[i],
+               "sampled": self.h_sampled[i]}[against]
+        mask = np.stack([np.stack([ident.errors(r, c, min_coherence)[0] for c in (0, 1)],
+                                  axis=-1) for r in (0, 1)], axis=-2)
+        mask &= np.isfinite(ref)
+        with np.errstate(invalid="ignore"):
+            return mask, np.abs(ident.h_measured - ref) / np.abs(ref)
+
+    def cross_coupling(self, i: int, which: str = "measured") -> dict[str, float]:
+        """The largest velocity response of another joint relative to joint i's own, over
+        the lines and the joints j ≠ i: ``max |V_j| / |V_i|`` for the master's and the
+        slave's velocities in A_i and B_i (``which="sampled"``: the sampled loop's)."""
+        out = {}
+        for exp, resp in (("A", self.response_a if which == "measured" else self.sampled_a),
+                          ("B", self.response_b if which == "measured" else self.sampled_b)):
+            for side, name in ((0, "master"), (1, "slave")):
+                r = np.abs(resp[i, :, side, :])
+                other = np.delete(r, i, axis=1) / r[:, i:i + 1]
+                out[f"{exp}_{name}"] = float(other.max()) if other.size else 0.0
+        return out
+
+    def summary(self, min_coherence: float = 0.99) -> dict:
+        """``identify.json``: the growth, and each joint's ``Identification.summary`` with
+        the max relative error of each h_ij against the three models (over the lines
+        above ``min_coherence``; None if none) and the cross-coupling."""
+        joints = []
+        for i, (name, ident) in enumerate(zip(self.names, self.joints, strict=True)):
+            entry = {"joint": i, "name": name, **ident.summary(min_coherence)}
+            for against in ("model", "coupled", "sampled"):
+                mask, rel = self.relative_errors(i, against, min_coherence)
+                entry[f"max_rel_error_{against}"] = {
+                    f"h{r + 1}{c + 1}": (float(rel[mask[:, r, c], r, c].max())
+                                         if mask[:, r, c].any() else None)
+                    for r, c in ((0, 0), (1, 0), (0, 1), (1, 1))}
+            entry["cross_coupling"] = self.cross_coupling(i)
+            if np.isfinite(self.sampled_a[i]).all():
+                entry["cross_coupling_sampled"] = self.cross_coupling(i, "sampled")
+            joints.append(entry)
+        return {"model": self.model, "lines": len(self.w),
+                "band": [float(self.w[0]), float(self.w[-1])],
+                "free_loop_growth": self.growth if math.isfinite(self.growth) else None,
+                "joints": joints}
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        """``identify.npz``: the joints' arrays stacked on a leading joint axis."""
+        stack = {key: np.stack([getattr(j, key) for j in self.joints])
+                 for key in ("h_measured", "h_model", "coherence_a", "coherence_b")}
+        return {"w": self.w, "joints": np.asarray(self.names), **stack,
+                "h_coupled": self.h_coupled, "h_sampled": self.h_sampled,
+                "response_a": self.response_a, "response_b": self.response_b,
+                "sampled_a": self.sampled_a, "sampled_b": self.sampled_b}
+
+    def save(self, folder: str | Path) -> list[Path]:
+        """Write identify.npz, identify.json and identify_<joint>.png (``plot``, one a
+        joint) into ``folder``, each atomically; return their paths."""
+        from mj_teleop.analysis._io import output_folder
+        from mj_teleop.files import atomic_write_bytes, atomic_write_text, npz_bytes, png_bytes
+
+        out = output_folder(folder)
+        paths = [out / "identify.npz", out / "identify.json"]
+        atomic_write_bytes(paths[0], npz_bytes(self.arrays()))
+        atomic_write_text(paths[1], json.dumps(self.summary(), indent=2) + "\n")
+        for i, name in enumerate(self.names):
+            paths.append(out / f"identify_{name}.png")
+            atomic_write_bytes(paths[-1], png_bytes(self.plot(i), dpi=90))
+        return paths
+
+    def plot(self, i: int, fig: Any = None) -> Any:
+        """Joint i's ``Identification.plot``, with the sampled n-joint loop's h_i
+        (crosses) over it; returns the figure."""
+        ident = self.joints[i]
+        fig = ident.plot(fig)
+        if not np.isfinite(self.h_sampled[i]).all():
+            return fig
+        axes = np.asarray(fig.axes[:12]).reshape(3, 4)
+        for col, (r, c) in enumerate(((0, 0), (1, 0), (0, 1), (1, 1))):
+            hs = self.h_sampled[i, :, r, c]
+            axes[0, col].loglog(self.w, np.abs(hs), "x", ms=6, label="n-joint loop, sampled")
+            # on the branch the measured phase was put on (``Identification.plot``)
+            meas = axes[1, col].lines[-1].get_ydata()
+            axes[1, col].semilogx(self.w, meas + np.degrees(np.angle(hs / ident.h_measured[
+                :, r, c])), "x", ms=6)
+        axes[0, 0].legend()
+        return fig
+
+
+def joint_twoport(scene: Scene, params: Any, M_m: np.ndarray, M_s: np.ndarray,
+                  c_m: np.ndarray, c_s: np.ndarray, i: int) -> TwoPortParams:
+    """Joint i as section 4's one-joint two-port: the arms M_ii (the diagonal at the
+    start) and their damping c_i, the nominal arm, gains, θ, κ = K_sw/φ of its
+    ``ControllerParams`` (``params``, ``blocks.joint_controller_params``), the delays.
+
+    The momentum observers see the true M; the two-port's observers see the nominal arm,
+    so with ``arms.m_nom`` unlike M_ii the observer rows differ too."""
+    m, s = params.master, params.slave
+    return TwoPortParams(
+        m_m=float(M_m[i, i]), c_m=float(c_m[i]), m_s=float(M_s[i, i]), c_s=float(c_s[i]),
+        mh_m=m.m_nom, ch_m=m.c_nom, mh_s=s.m_nom, ch_s=s.c_nom,
+        K_m=m.K, B_m=m.B, K_s=s.K, B_s=s.B, L_h=m.L, L_e=s.L,
+        theta_m=m.theta, theta_s=s.theta, T1=scene.channel.T1, T2=scene.channel.T2,
+        kappa_m=m.K_sw / params.phi, kappa_s=s.K_sw / params.phi,
+        options=scene.controller.options)
+
+
+def free_loop(scene: Scene, params: list, M_m: np.ndarray, M_s: np.ndarray,
+              c_m: np.ndarray, c_s: np.ndarray) -> JointedLoop:
+    """The n-joint loop in free motion about the start (no wall, no held force): the
+    full M, the joints' damping and the laws' numbers ``params`` (one a joint)."""
+    c = scene.controller
+
+    def side(name: str, key: str) -> np.ndarray:
+        return np.array([getattr(getattr(p, name), key) for p in params])
+
+    return JointedLoop(
+        kind=c.kind, M_m=M_m, M_s=M_s, D_m=np.diag(c_m), D_s=np.diag(c_s),
+        K_m=side("master", "K"), B_m=side("master", "B"), K_s=side("slave", "K"),
+        B_s=side("slave", "B"), T1=scene.channel.T1, T2=scene.channel.T2,
+        theta_m=c.theta_m, theta_s=c.theta_s, kappa_m=c.K1 / c.phi, kappa_s=c.K2 / c.phi,
+        m_nom_m=side("master", "m_nom"), m_nom_s=side("slave", "m_nom"),
+        c_nom_m=side("master", "c_nom"), c_nom_s=side("slave", "c_nom"),
+        L_h=c.L_h, L_e=c.L_e)
+
+
+def coupled_responses(loop: JointedLoop, w: np.ndarray, i: int) -> tuple[np.ndarray, ...]:
+    """``(vm_a, vs_a, vm_b, vs_b)``, each complex (N, n): every joint's velocity per unit
+    torque on joint i at ω = ``w``, in the n-joint loop (``analysis.jointed``'s rows):
+    A, the operator's torque on master joint i (row (1): + F_h, and its observer's
+    L F_h); B, an environment torque on slave joint i (row (2): - F_e, and L F_e).
+    Each row there is times s, so is its right-hand side."""
+    if loop.kind not in JOINTED_KINDS:
+        raise ValueError(f"the n-joint loop is written for {', '.join(JOINTED_KINDS)}, "
+                         f"not {loop.kind!r}")
+    n, s = loop.n, 1j * np.asarray(w, dtype=float)
+    A = _matrix(loop)(s, np.exp(-s * loop.T1), np.exp(-s * loop.T2))
+    VM, VS, FHH, FEH = 0, 2, 5, 7  # the blocks of the unknowns (``_matrix``)
+    rhs = np.zeros((s.size, A.shape[1], 2), dtype=complex)
+    rhs[:, VM * n + i, 0] = s
+    rhs[:, VS * n + i, 1] = -s
+    if loop.kind == "smc":
+        rhs[:, FHH * n + i, 0] = loop.L_h * s
+        rhs[:, FEH * n + i, 1] = loop.L_e * s
+    X = np.linalg.solve(A, rhs)
+    vm, vs = X[:, VM * n:(VM + 1) * n, :], X[:, VS * n:(VS + 1) * n, :]
+    return vm[..., 0], vs[..., 0], vm[..., 1], vs[..., 1]
+
+
+def sampled_responses(loop: JointedLoop, dt: float, w: np.ndarray) -> np.ndarray:
+    """(N, 2n, 2n) complex: ``[k, out, in]`` the velocity ``out`` ([v_m; v_s], at a tick's
+    start) per unit torque ``in`` ([master joints' f_h; slave joints' f_e], held over the
+    tick, as ``joint_experiment`` applies it) at z = e^{jω dt}, ω = ``w``: C (zI - A)^{-1} B
+    for the sampled loop's map A and its torques' input B (``analysis.jointed``'s
+    ``sampled_map``, ``sampled_input``: its state q, v, f̂, z of both arms and the delays'
+    registers).
+
+    Raises:
+      ValueError: a loop in contact (``J_n`` given), or delays under one tick."""
+    if loop.J_n is not None:
+        raise ValueError("sampled_responses is written for the free loop (J_n None)")
+    A, size = sampled_map(loop, dt)
+    b = sampled_input(loop, dt)
+    n = loop.n
+    eye = np.eye(size)
+    return np.stack([np.linalg.solve(np.exp(1j * wk * dt) * eye - A, b)[2 * n:4 * n]
+                     for wk in np.asarray(w, dtype=float)])
+
+
+def free_growth(loop: JointedLoop, dt: float) -> float:
+    """The sampled loop's rightmost root's real part (1/s, ``analysis.jointed.
+    sampled_roots``), its drift (s = 0: the arms' common position) left out."""
+    return max((r.real for r in sampled_roots(loop, dt, 8) if abs(r) > 1e-6),
+               default=math.nan)
+
+
+def joint_experiment(scene: Scene, f_h: np.ndarray | None = None,
+                     f_e: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, float]:
+    """Run the scene's loop with joint torques in place of the operator's force: ``f_h``
+    (ticks, n) on the master's joints (its coordinates, as ``run_jointed``'s f_h column),
+    ``f_e`` (ticks, n) on the slave's (positive opposing +q, eq. (2)), None: none.
+
+    The tick is ``run_jointed``'s (module docstring) with the scene's controllers, channel
+    and momentum observers.  Returns ``(v_m, v_s, s_max)``: the joints' velocities at
+    each tick's start (ticks, n), and max |s| of the laws' sliding variables.
+
+    Raises:
+      DivergenceError: a velocity non-finite or past its bound, or a MuJoCo warning.
+    """
+    # Long: run_jointed's five steps, each a few lines, and what is kept of them.
+    plant = arm_plant(scene)
+    con_m, con_s = jointed_controllers(scene, plant)
+    n, dt, nj = scene.sim.n_steps, scene.sim.tick, plant.n
+    zero = np.zeros((n, nj))
+    f_h = zero if f_h is None else np.asarray(f_h, dtype=float)
+    f_e = zero if f_e is None else np.asarray(f_e, dtype=float)
+    c = scene.controller
+    obs_h = MomentumObserver(plant.damping_m, c.L_h, dt, side=MASTER)
+    obs_e = MomentumObserver(plant.damping_s, c.L_e, dt, side=SLAVE)
+    compensate, applied = plant.params.compensate, plant.data.qfrc_applied
+    x_m, v_m, x_s, v_s, *_ = plant.begin()
+    link_s, link_m = make_channel(blocks.link_params(scene), con_m.initial_packet(x_m, v_m),
+                                  con_s.initial_packet(x_s, v_s))
+    vel_m, vel_s = np.empty((n, nj)), np.empty((n, nj))
+    gains: dict[float, tuple] = {}  # the (K, B) now in each side's motors
+    none = np.zeros(nj)
+    s_max = 0.0
+    with plant.capture_warnings() as warned:
+        for k in range(n):
+            # 1. The arms now; 2. the channel; 3. the commands, plus the compensation.
+            x_m, v_m, x_s, v_s, _, M_m, M_s, h_m, h_s = plant.begin()
+            vel_m[k], vel_s[k] = v_m, v_s
+            fh_hat, fe_hat = obs_h.f_hat, obs_e.f_hat
+            s_max = max(s_max, float(np.abs(con_m.s).max()), float(np.abs(con_s.s).max()))
+            rm = link_s.transmit(con_m.send(x_m, v_m, fh_hat))
+            rs = link_m.transmit(con_s.send(x_s, v_s, fe_hat))
+            cmd_m = con_m.command(x_m, v_m, rs, fh_hat)
+            cmd_s = con_s.command(x_s, v_s, rm, fe_hat)
+            for side, (K, B, *_) in ((MASTER, cmd_m), (SLAVE, cmd_s)):
+                if side not in gains or not (np.array_equal(gains[side][0], K)
+                                             and np.array_equal(gains[side][1], B)):
+                    plant.set_impedance(side, K, B)
+                    gains[side] = (K, B)
+            g_m, g_s = (h_m, h_s) if compensate else (none, none)
+            K, B, xr, vr, ff = cmd_m
+            c_m = K * xr + B * vr + ff + g_m
+            K, B, xr, vr, ff = cmd_s
+            c_s = K * xr + B * vr + ff + g_s
+            # 4. The torques on the joints; physics (finish writes the master's entries).
+            applied[plant.dofs_s] = -f_e[k]
+            ua_m, ua_s, _, _ = plant.finish(c_m, c_s, f_h[k], v_m, v_s)
+            # 5. Observers (the motors' whole torque), laws (the law's torque).
+            v_m1, v_s1 = plant.velocities()
+            obs_h.update(M_m, h_m, v_m, v_m1, ua_m)
+            obs_e.update(M_s, h_s, v_s, v_s1, ua_s)
+            con_m.update(v_m1, ua_m - g_m, fh_hat)
+            con_s.update(v_s1, ua_s - g_s, fe_hat)
+            if warned:
+                raise DivergenceError((k + 1) * dt, f"MuJoCo warning: {warned[0].strip()}",
+                                      math.nan)
+    for name, v in (("v_m", vel_m), ("v_s", vel_s)):
+        bad = ~(np.abs(v) < LIMITS["v"])  # NaN too
+        if bad.any():
+            k, j = np.argwhere(bad)[0]
+            raise DivergenceError(k * dt, f"{name}[{j}]", float(v[k, j]))
+    return vel_m, vel_s, s_max
+
+
+def identify_joints(scene: Scene, model: str | None = None, w_min: float = 0.05,
+                    w_max: float = 5.0, n_lines: int = 20, periods: int = 3,
+                    amplitude: float = 0.005) -> JointedIdentification:
+    """Experiments A_i and B_i on every paired joint i, h_i at the multisine's lines, and
+    the models (module docstring); arguments as ``identify``'s (``model``: the one-joint
+    model, default the architecture's ``identify_model``).
+
+    Raises:
+      SceneError: a band, lines or size ``identify`` refuses.
+      DivergenceError: an experiment blew up (``joint_experiment``).
+    """
+    dt = scene.sim.tick
+    period, k = multisine_lines(w_min, w_max, n_lines, dt, scene.sim.tick_key)
+    check_size(scene, period, periods, len(k))
+    freqs_hz = k / period
+    n_per = int(round(period / dt))
+    w = 2 * np.pi * freqs_hz
+    # The operator's multisine (its phases from sim.seed), as identify's; the run's
+    # [human] is not applied (the torque is), so it is a zero force.
+    human = experiment_scene(scene, period, periods,
+                             dict(profile="multisine", frequencies=tuple(freqs_hz),
+                                  amplitude=amplitude, offset=0.0)).human
+    sc = experiment_scene(scene, period, periods, dict(profile="constant", value=0.0))
+    torque = profile_values(human, np.arange(sc.sim.n_steps) * dt, seed=scene.sim.seed)
+    plant = arm_plant(sc)
+    start = plant.begin()
+    M_m, M_s = start[5].copy(), start[6].copy()
+    c_m, c_s = plant.damping_m, plant.damping_s
+    params = blocks.joint_controller_params(sc, (np.diag(M_m).copy(), np.diag(M_s).copy()),
+                                            (c_m, c_s))
+    if model is None:
+        model = get_spec(scene.controller.kind).identify_model or NO_MODEL
+    loop = (free_loop(sc, params, M_m, M_s, c_m, c_s)
+            if scene.controller.kind in JOINTED_KINDS else None)
+    nj, N = plant.n, len(k)
+    resp_a, resp_b = np.empty((2, nj, N, 2, nj), dtype=complex)
+    h_coupled, h_sampled, samp_a, samp_b, growth = _n_joint_models(
+        loop, nj, dt, w, min(scene.T1_ticks, scene.T2_ticks) >= 1)
+    joints = []
+    for i in range(nj):
+        tau = np.zeros((sc.sim.n_steps, nj))
+        tau[:, i] = torque
+        coh, sliding = [], 0.0
+        for resp, kw in ((resp_a, {"f_h": tau}), (resp_b, {"f_e": tau})):
+            v_m, v_s, s_max = joint_experiment(sc, **kw)
+            sliding = max(sliding, s_max)
+            h1, c = line_spectra(torque, [*v_m.T, *v_s.T], n_per, dt, k)
+            resp[i] = np.stack(h1, axis=-1).reshape(N, 2, nj)
+            coh.append(c[:, [i, nj + i]])  # (F, V_m,i), (F, V_s,i)
+        h = hybrid_from_responses(resp_a[i, :, 0, i], resp_a[i, :, 1, i],
+                                  resp_b[i, :, 0, i], resp_b[i, :, 1, i])
+        tp = joint_twoport(sc, params[i], M_m, M_s, c_m, c_s, i)
+        h_model = (np.full((N, 2, 2), np.nan + 0j) if model == NO_MODEL
+                   else hybrid_matrix(1j * w, tp, model))
+        name = plant.arms.slave_joints[i]
+        joints.append(Identification(
+            w=w, h_measured=h, h_model=h_model, coherence_a=coh[0], coherence_b=coh[1],
+            model=model,
+            max_sliding=sliding / scene.controller.phi if scene.controller.kind == "smc"
+            else math.nan,
+            params=tp, scene_name=f"{scene.name}, joint {i} ({name})"))
+    return JointedIdentification(
+        joints=tuple(joints), names=tuple(plant.arms.slave_joints), h_coupled=h_coupled,
+        h_sampled=h_sampled, response_a=resp_a, response_b=resp_b, sampled_a=samp_a,
+        sampled_b=samp_b, growth=float(growth), scene_name=scene.name)
+
+
+def _n_joint_models(loop: JointedLoop | None, nj: int, dt: float, w: np.ndarray,
+                    sampled: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray,
+                                            float]:
+    """``(h_coupled, h_sampled, sampled_a, sampled_b, growth)`` of
+    ``JointedIdentification`` for the free loop ``loop`` of ``nj`` joints (None: a kind
+    without one, every array NaN); ``sampled``: the delays are whole ticks of at least
+    one (``sampled_map``'s), else the sampled arrays are NaN too."""
+    N = len(w)
+    h_coupled = np.full((nj, N, 2, 2), np.nan + 0j)
+    h_sampled = h_coupled.copy()
+    samp_a, samp_b = np.full((2, nj, N, 2, nj), np.nan + 0j)
+    growth = math.nan
+    if loop is None:
+        return h_coupled, h_sampled, samp_a, samp_b, growth
+    if sampled:
+        R = sampled_responses(loop, dt, w)  # (N, [v_m; v_s], [f_h; f_e])
+        samp_a[:] = R[:, :, :nj].reshape(N, 2, nj, nj).transpose(3, 0, 1, 2)
+        samp_b[:] = R[:, :, nj:].reshape(N, 2, nj, nj).transpose(3, 0, 1, 2)
+        growth = free_growth(loop, dt)
+    for i in range(nj):
+        vm_a, vs_a, vm_b, vs_b = coupled_responses(loop, w, i)
+        h_coupled[i] = hybrid_from_responses(vm_a[:, i], vs_a[:, i], vm_b[:, i], vs_b[:, i])
+        h_sampled[i] = hybrid_from_responses(samp_a[i, :, 0, i], samp_a[i, :, 1, i],
+                                             samp_b[i, :, 0, i], samp_b[i, :, 1, i])
+    return h_coupled, h_sampled, samp_a, samp_b, growth
