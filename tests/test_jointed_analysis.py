@@ -110,6 +110,11 @@ CASES = {
     "pd": (['controller.kind="pd"'], False, 7.0),
     "pd T=0.2": (['controller.kind="pd"', "channel.T1=0.2", "channel.T2=0.2"], True, 5.0),
     "pd 8000 N/m": (['controller.kind="pd"', "wall.stiffness=8000.0"], False, 7.0),
+    # with friction the sticking contact holds the slave's sliding (JointedLoop.G): the
+    # rate within 0.014 and 0.023 1/s (a free point's loop: 1.4 and 0.26 off)
+    "pd mu=1": (['controller.kind="pd"', "arms.wall_friction=1.0"], False, 7.0),
+    "pd T=0.2 mu=1": (['controller.kind="pd"', "channel.T1=0.2", "channel.T2=0.2",
+                       "arms.wall_friction=1.0"], False, 5.0),
 }
 
 
@@ -167,11 +172,53 @@ def test_no_verdict_where_the_sliding_mode_leaves_its_boundary_layer():
 
 
 @pytest.mark.slow
-def test_no_verdict_on_a_contact_patch():
-    # OpenArm's hand rests on the table on several points 4 cm apart (after 30 s the
-    # arms are at rest): a patch holds the hand's tilt, which the one-point contact of
-    # the linearised loop does not, so no verdict (its slow real roots would be wrong).
-    scene = mt.load_scene("openarm_table").with_overrides(["sim.duration=30.0"])
-    traj = mt.run(scene)
-    verdict = jointed_verdict(scene, traj, len(traj) - 1)
-    assert verdict.grows is None and verdict.reason.startswith("the contact is a patch")
+def test_openarms_hand_on_the_table_is_a_patch_held_by_friction_or_sliding():
+    # After 30 s OpenArm's hand rests on the table on points 4 cm apart.  smc: each
+    # point's friction within 0.86 of mu f_n, so the patch holds the hand (its tilt on
+    # the rigid plate, each point's sliding: 5 independent rows) and the linearised loop
+    # gives a verdict: it settles, as MuJoCo's arms do (the last 10 s's motion, its
+    # slow creep taken off, shrinks).  pd: a point's friction is at mu f_n, sliding: no
+    # verdict, and MuJoCo's hand does slide along the table.
+    from mj_teleop.jointed_analysis import _linearised
+
+    smc = mt.load_scene("openarm_table").with_overrides(["sim.duration=30.0"])
+    traj = mt.run(smc)
+    k = len(traj) - 1
+    loop, op = _linearised(smc, traj, k)
+    assert op.contact_spread > 0.02 and loop.G.shape == (5, 7) and op.slip < 0.9
+    verdict = jointed_verdict(smc, traj, k)
+    assert verdict.grows is False, verdict
+    last = traj.t >= traj.t[-1] - 10.0
+    t, y = traj.t[last], traj.x_s[last]
+    rest = y - np.stack([np.polyval(np.polyfit(t, y[:, j], 3), t) for j in range(7)], axis=1)
+    early, late = rest[t < t[0] + 3.0], rest[t > t[-1] - 3.0]
+    assert np.ptp(late, axis=0).max() < 0.5 * np.ptp(early, axis=0).max()
+    pd = smc.with_overrides(['controller.kind="pd"'])
+    traj = mt.run(pd)
+    verdict = jointed_verdict(pd, traj, len(traj) - 1)
+    assert verdict.grows is None and "may slide" in verdict.reason
+    end = traj.t >= traj.t[-1] - 5.0
+    normal = np.asarray(pd.arms.wall_normal or (0.0, 0.0, -1.0), dtype=float)
+    moved = traj.tip_s[end][-1] - traj.tip_s[end][0]
+    assert np.linalg.norm(moved - (moved @ normal) * normal) > 1e-3  # m, along the table
+
+
+def test_the_plates_friction_and_stiffness_are_the_contacts_on_every_model():
+    # The plate's priority is above every geom's of the arms (OpenArm's are 1), so
+    # MuJoCo's contact takes arms.wall_friction and the plate's solref, not a mix.
+    for name, duration in (("planar2_wall", 5.0), ("openarm_table", 3.0)):
+        scene = mt.load_scene(name).with_overrides(["arms.wall_friction=0.3",
+                                                    f"sim.duration={duration}"])
+        traj = mt.run(scene)
+        from mj_teleop.simulate_jointed import arm_plant
+
+        plant = arm_plant(scene)
+        k = int(np.flatnonzero(traj.contact)[-1])
+        plant.set_pose(traj.x_m[k], traj.x_s[k], traj.wall_x[k])
+        d, m = plant.data, plant.model
+        cons = [d.contact[i] for i in range(d.ncon)
+                if plant.wall_geom in (d.contact[i].geom1, d.contact[i].geom2)]
+        assert cons, name
+        for con in cons:
+            assert con.friction[0] == con.friction[1] == 0.3, (name, con.friction)
+            np.testing.assert_array_equal(con.solref, m.geom_solref[plant.wall_geom])

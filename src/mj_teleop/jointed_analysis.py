@@ -16,15 +16,17 @@ nominal inertia not the arm's, the run not at rest at that tick).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
-from mj_teleop.analysis.jointed import JOINTED_KINDS, JointedLoop, sampled_roots
+from mj_teleop.analysis.jointed import JOINTED_KINDS, JointedLoop, sampled_map, sampled_roots
 from mj_teleop.scene import Scene, blocks
 from mj_teleop.simulate_jointed import arm_plant
 from mj_teleop.trajectory import Trajectory
 
-__all__ = ["PATCH", "REST_DRIFT", "REST_SWING", "REST_WINDOW", "SLOW_MODE", "JointedVerdict",
+__all__ = ["REST_DRIFT", "REST_SWING", "REST_WINDOW", "SLIDE", "SLIP", "SLOW_MODE",
+           "JointedVerdict",
            "analysis_tick", "jointed_verdict", "linearised_loop"]
 
 
@@ -33,13 +35,14 @@ def linearised_loop(scene: Scene, traj: Trajectory, k: int) -> JointedLoop:
     return _linearised(scene, traj, k)[0]
 
 
-def _linearised(scene: Scene, traj: Trajectory, k: int) -> tuple[JointedLoop, float]:
-    """``linearised_loop`` and the contact's spread (m) there, from one reading of MuJoCo."""
+def _linearised(scene: Scene, traj: Trajectory, k: int) -> tuple[JointedLoop, Any]:
+    """``linearised_loop`` and the ``OperatingPoint`` it was read from (one reading)."""
     plant = arm_plant(scene, visuals=False)
     start = plant.begin()
     m_nom = (np.diag(start[5]).copy(), np.diag(start[6]).copy())
+    torques = (traj.u_m[k] + traj.h_m[k], traj.u_s[k] + traj.h_s[k], traj.f_h[k])
     op = plant.operating_point(traj.x_m[k], traj.x_s[k], traj.wall_x[k], traj.f_tip_h[k],
-                               traj.f_tip_e[k] if traj.contact[k] else None)
+                               traj.f_tip_e[k] if traj.contact[k] else None, torques)
     M_m, M_s, J_n, K_gm, K_gs = op.M_m, op.M_s, op.J_n, op.K_gm, op.K_gs
     c, gains, w = scene.controller, blocks.joint_gains(scene), scene.wall
     nom_m, nom_s = (scene.arms.m_nom, scene.arms.m_nom) if scene.arms.m_nom else m_nom
@@ -52,7 +55,7 @@ def _linearised(scene: Scene, traj: Trajectory, k: int) -> tuple[JointedLoop, fl
         theta_m=c.theta_m, theta_s=c.theta_s, kappa_m=c.K1 / c.phi, kappa_s=c.K2 / c.phi,
         m_nom_m=np.asarray(nom_m, dtype=float), m_nom_s=np.asarray(nom_s, dtype=float),
         c_nom_m=plant.damping_m.copy(), c_nom_s=plant.damping_s.copy(),
-        L_h=c.L_h, L_e=c.L_e), op.contact_spread
+        L_h=c.L_h, L_e=c.L_e, G=op.constraint), op
 
 
 #: A rest point: over the two ``REST_WINDOW``-second windows before the tick, each
@@ -62,8 +65,12 @@ def _linearised(scene: Scene, traj: Trajectory, k: int) -> tuple[JointedLoop, fl
 REST_WINDOW = 1.0
 REST_DRIFT = 0.01
 REST_SWING = 1.0
-#: Contact points farther than this (m) from their mean are a patch, not a point.
-PATCH = 0.005
+#: A real root's motion is a slide when the slave's contact point moves along the plate's
+#: normal by less than this fraction of its motion (|J_n q_s| / (|J_n| |q_s|)).
+SLIDE = 0.1
+#: A contact point whose friction force is past this fraction of μ f_n may slide: the
+#: linearisation, which holds it, gives no verdict.
+SLIP = 0.9
 #: A real root this close to 0 (1/s) is the slow slide of the slave along a frictionless
 #: wall (and the master with it): its sign is below what the linearisation resolves.
 SLOW_MODE = 0.02
@@ -129,13 +136,24 @@ def jointed_verdict(scene: Scene, traj: Trajectory, k: int) -> JointedVerdict:
             return JointedVerdict((), None, reason=(
                 f"the sliding variables reach {layer:.3g} phi in the second before: out of "
                 "the boundary layer, sat(s/phi) is not the linear gain kappa there"))
-    loop, spread = _linearised(scene, traj, k)
-    if spread > PATCH:
+    loop, op = _linearised(scene, traj, k)
+    if op.slip > SLIP:
         return JointedVerdict((), None, reason=(
-            f"the contact is a patch (its points up to {100 * spread:.3g} cm from their mean): "
-            "the linearised loop models one point, free to roll and slide, and a patch is "
-            "not (it holds the link's tilt)"))
-    roots = tuple(sampled_roots(loop, scene.sim.tick, 8))
+            f"a contact point's friction is at {op.slip:.3g} of mu f_n (more than {SLIP:g}): "
+            "it may slide, and the linearisation holds it"))
+    held = 0 if loop.G is None else loop.G.shape[0]
+    # each held motion is one more root at s = 0 (its position kept): one is listed
+    roots = sampled_roots(loop, scene.sim.tick, 8 + held)
+    zeros = [r for r in roots if abs(r) < 1e-6]
+    roots = tuple([r for r in roots if abs(r) >= 1e-6] + zeros[:1])
+    roots = tuple(sorted(roots, key=lambda r: -r.real)[:8])
+    slides = [r for r in roots if r.imag <= 1.0 and r.real > SLOW_MODE
+              and _is_slide(loop, scene.sim.tick, r)]
+    if slides:
+        return JointedVerdict(roots, None, reason=(
+            f"the slave slides along the plate: a real root at {slides[0].real:.3g} 1/s "
+            f"moves it within {SLIDE:g} of tangent to the plate, a motion the contact's "
+            "geometry (how the hand rolls and slides, not the linearisation) decides"))
     waves = [r for r in roots if r.imag > 1.0]
     real = [r for r in roots if r.imag <= 1.0 and r.real > SLOW_MODE]
     if real:
@@ -143,3 +161,17 @@ def jointed_verdict(scene: Scene, traj: Trajectory, k: int) -> JointedVerdict:
     if not waves:
         return JointedVerdict(roots, None, reason="no oscillatory root located")
     return JointedVerdict(roots, bool(waves[0].real > 0), waves[0])
+
+
+def _is_slide(loop: JointedLoop, dt: float, root: complex) -> bool:
+    """Whether the sampled map's mode of ``root`` moves the slave along the plate
+    (``SLIDE``): its eigenvector's slave joints q_s barely load the contact's normal."""
+    if loop.J_n is None:
+        return False
+    A, _ = sampled_map(loop, dt)
+    lam, vecs = np.linalg.eig(A)
+    j = int(np.argmin(np.abs(lam - np.exp(root * dt))))
+    n = loop.n
+    q_s = np.real(vecs[n:2 * n, j])
+    scale = float(np.linalg.norm(loop.J_n) * np.linalg.norm(q_s))
+    return scale > 0 and abs(float(loop.J_n @ q_s)) < SLIDE * scale

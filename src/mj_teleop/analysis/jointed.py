@@ -31,6 +31,13 @@ with delays a T1 + b T2 (a, b ≤ n), fitted and checked by ``generic``'s
 the open right half-plane means the loop grows there; the rightmost root's real
 part is the rate at which its oscillation grows or decays.
 
+``sampled_map`` is the same loop at the control tick, as MuJoCo steps it.  There a
+contact may also hold some of the slave's motions (``JointedLoop.G``, from the
+plant): a patch of points on the rigid plate cannot tilt on it, and with friction a
+sticking point cannot slide; the slave's velocity after a step is then the one the
+step gives within the allowed motions, v' = N (Nᵀ A N)⁻¹ Nᵀ r (N a basis of them,
+A v' = r the step's equation): the contact's reaction is what keeps the rest at 0.
+
 Pure numpy.
 """
 
@@ -85,6 +92,9 @@ class JointedLoop:
     c_nom_s: np.ndarray = field(default_factory=lambda: np.zeros(0))
     L_h: float = 1.0
     L_e: float = 1.0
+    #: Orthonormal rows (m, n) of the slave's motions the contact forbids (G q̇_s = 0: a
+    #: patch that cannot tilt on the rigid plate, sticking friction), None: none.
+    G: np.ndarray | None = None
 
     @property
     def n(self) -> int:
@@ -171,12 +181,17 @@ def jointed_quasi_polynomial(loop: JointedLoop) -> QuasiPolynomial:
     to every term removed.
 
     Raises:
-      ValueError: a kind other than ``JOINTED_KINDS``.
+      ValueError: a kind other than ``JOINTED_KINDS``, or a contact that forbids motions
+        (``G``: a patch, sticking friction), which only the sampled map models.
       ArithmeticError: the fit fails its check (``generic``).
     """
     if loop.kind not in JOINTED_KINDS:
         raise ValueError(f"the n-joint loop is written for {', '.join(JOINTED_KINDS)}, "
                          f"not {loop.kind!r}")
+    if loop.G is not None:
+        raise ValueError("the continuous loop is written for one frictionless contact "
+                         "point; a contact holding the slave's motions (G) is modelled by "
+                         "sampled_map / sampled_roots")
     matrix = _matrix(loop)
 
     def value(s, z1, z2):
@@ -262,6 +277,10 @@ def _sampled_step(loop: JointedLoop, dt: float):
     Bd = [np.diag(loop.B_m), np.diag(loop.B_s)]
     damp_w = [zero, b_w * JJ]
     lhs = [np.linalg.inv(M_eff[i] + dt * (Bd[i] + D[i] + damp_w[i])) for i in range(2)]
+    if loop.G is not None:  # v' within the contact's allowed motions: N (Nᵀ A N)⁻¹ Nᵀ
+        N = _null_space(loop.G, n)
+        A_s = M_eff[1] + dt * (Bd[1] + D[1] + damp_w[1])
+        lhs[1] = N @ np.linalg.inv(N.T @ A_s @ N) @ N.T
     smc = loop.kind == "smc"
     sides = (1.0, -1.0)
     theta = (loop.theta_m, loop.theta_s)
@@ -308,6 +327,12 @@ def _sampled_step(loop: JointedLoop, dt: float):
         return out
 
     return step, size
+
+
+def _null_space(G: np.ndarray, n: int) -> np.ndarray:
+    """An orthonormal basis (n, n - m) of the motions orthogonal to G's (orthonormal) rows."""
+    _, _, vt = np.linalg.svd(np.vstack([G, np.zeros((max(0, n - G.shape[0]), n))]))
+    return vt[G.shape[0]:].T
 
 
 def sampled_roots(loop: JointedLoop, dt: float, count: int = 12) -> list[complex]:

@@ -111,6 +111,14 @@ class OperatingPoint:
     K_gs: np.ndarray | None
     #: How far (m) the contact's points lie from their mean: 0 for one point.
     contact_spread: float = 0.0
+    #: The slave's motions the contact forbids, as orthonormal rows G (m, n), G q̇ = 0:
+    #: a patch's points moving apart along the normal (the plate is rigid: the link
+    #: cannot tilt on it), and with friction each sticking point's sliding; None: none
+    #: (one frictionless point, free to roll and slide).
+    constraint: np.ndarray | None = None
+    #: The largest |f_t| / (μ f_n) over the contact's points (0: frictionless): near 1 a
+    #: point is about to slide, and sticking is not what it does.
+    slip: float = 0.0
 
 
 def _slice_or(idx: np.ndarray):
@@ -166,9 +174,11 @@ def _model(params: ArmsParams, visuals: bool = True) -> mujoco.MjModel:
                    friction=[params.wall_friction, 0.005, 0.0001],
                    # as stiff as the step allows (time constant 2 dt), as in Plant:
                    # the wall's compliance is its spring, not the contact's softness;
-                   # its priority makes these the contact's parameters (not a mix with
-                   # the arm geom's defaults: MuJoCo averages them otherwise)
-                   solref=[2.0 * params.dt * params.substeps, 1.0], priority=1)
+                   # its priority, above every geom's of the arms (OpenArm's are 1),
+                   # makes these the contact's parameters and friction (MuJoCo mixes
+                   # them otherwise: the arm's friction 1 won over wall_friction)
+                   solref=[2.0 * params.dt * params.substeps, 1.0],
+                   priority=1 + max((int(g.priority) for g in spec.geoms), default=0))
     slave_root = spec.body(arms.slave_root or arms.slave_body)
     while not arms.slave_root and slave_root.parent.name != "world":
         slave_root = slave_root.parent
@@ -459,18 +469,29 @@ class ArmPlant:
 
     # -- the linearisation's numbers (``jointed_analysis``) ------------------------
 
-    def set_pose(self, x_m: np.ndarray, x_s: np.ndarray, wall_x: float) -> None:
+    def set_pose(self, x_m: np.ndarray, x_s: np.ndarray, wall_x: float,
+                 torques: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None) -> None:
         """Put the arms at rest at ``x_m`` (master coordinates), ``x_s`` and the plate at
-        ``wall_x`` (m), and run ``mj_forward`` (for playback and the linearisation)."""
+        ``wall_x`` (m), and run ``mj_forward`` (for playback and the linearisation);
+        ``torques``: ``(τ_m, τ_s, f_h)``, what the motors apply at rest (the law's torque
+        plus the compensation, master coordinates for the master) and the operator's joint
+        torques, so the contact's forces are the run's (else no motor torque)."""
         d = self.data
         d.qpos[self.q_m] = self.signs * x_m
         d.qpos[self.q_s] = x_s
         d.qpos[self.wall_q] = wall_x
         d.qvel[:] = 0.0
+        if torques is not None:  # at rest a motor applies ctrl - K q (its bias)
+            tau_m, tau_s, f_h = (np.asarray(t, dtype=float) for t in torques)
+            bias = self.model.actuator_biasprm
+            d.ctrl[self.act_m] = self.signs * tau_m - bias[self.act_m, 1] * d.qpos[self.q_m]
+            d.ctrl[self.act_s] = tau_s - bias[self.act_s, 1] * d.qpos[self.q_s]
+            d.qfrc_applied[self._dm] = self.signs * f_h
         mujoco.mj_forward(self.model, d)
 
     def operating_point(self, x_m: np.ndarray, x_s: np.ndarray, wall_x: float,
-                        f_tip_h: np.ndarray, f_tip_e: np.ndarray | None) -> OperatingPoint:
+                        f_tip_h: np.ndarray, f_tip_e: np.ndarray | None,
+                        torques: tuple | None = None) -> OperatingPoint:
         """Each arm's inertia, the contact's normal Jacobian and the geometric stiffness
         of the forces held (the operator's ``f_tip_h`` at the master's tip, the slave's
         ``f_tip_e`` on the wall, None: no contact) with the arms at rest at ``x_m``,
@@ -478,10 +499,11 @@ class ArmPlant:
 
         The contact is the plate's contacts' force-weighted mean point; a held force's
         joint torque Jᵀ(q) f is differentiated by central differences (``_DQ``) with
-        its point fixed in its link."""
+        its point fixed in its link.  ``torques``: the motors' and the operator's at that
+        tick (``set_pose``), for the contact's forces point by point (its friction)."""
         m, d = self.model, self.data
         s = self.signs
-        self.set_pose(x_m, x_s, wall_x)
+        self.set_pose(x_m, x_s, wall_x, torques)
         M = np.zeros((m.nv, m.nv))
         mujoco.mj_fullM(m, d, M)
         M_m = s[:, None] * M[self._ix_m] * s[None, :]
@@ -489,23 +511,78 @@ class ArmPlant:
         local_m = d.xmat[body_m].reshape(3, 3).T @ (point_m() - d.xpos[body_m])
         K_gm = self._geometric_stiffness(body_m, local_m, np.asarray(f_tip_h), self.q_m,
                                          self.dofs_m, s)
-        J_n = K_gs = None
+        J_n = K_gs = G = None
+        slip = 0.0
         contact = self.contact_point() if f_tip_e is not None else None
         if contact is not None:
             point, body = contact
             local = d.xmat[body].reshape(3, 3).T @ (point - d.xpos[body])
             J_n = self.wall_normal @ self._point_jacobian(body, local, self.dofs_s)
-            # f_e = -Jᵀ F with F = -f_tip_e the wall's force on the slave: K_gs = ∂f_e/∂q.
-            K_gs = self._geometric_stiffness(body, local, -np.asarray(f_tip_e), self.q_s,
-                                             self.dofs_s, np.ones(self.n))
+            points = self._contact_points()
+            if len(points) == 1:
+                # f_e = -Jᵀ F with F = -f_tip_e the wall's force on the slave: K_gs = ∂f_e/∂q.
+                K_gs = self._geometric_stiffness(body, local, -np.asarray(f_tip_e), self.q_s,
+                                                 self.dofs_s, np.ones(self.n))
+            else:  # each point's force held at its own point
+                K_gs = sum(self._geometric_stiffness(b, lp, f, self.q_s, self.dofs_s,
+                                                     np.ones(self.n))
+                           for b, lp, _, f in points)
+            G, slip = self._contact_constraint(points, J_n)
         return OperatingPoint(M_m=M_m, M_s=M[self._ix_s].copy(), J_n=J_n, K_gm=K_gm,
-                              K_gs=K_gs, contact_spread=self._contact_spread())
+                              K_gs=K_gs, contact_spread=self._contact_spread(),
+                              constraint=G, slip=slip)
+
+    def _contact_points(self) -> list[tuple[int, np.ndarray, np.ndarray, np.ndarray]]:
+        """The plate's loaded contacts at the pose now, each ``(body, local point, frame,
+        force)``: the slave's body, the point in it, the contact frame's rows (normal
+        first) and the force (N, world) the plate exerts on the slave there
+        (``mj_contactForce``).  A contact within the margin that carries no normal force
+        (below 1e-6 of the largest) holds nothing and is left out."""
+        m, d = self.model, self.data
+        out, normal = [], []
+        wrench = np.zeros(6)
+        for i in range(d.ncon):
+            con = d.contact[i]
+            if self.wall_geom not in (con.geom1, con.geom2):
+                continue
+            mujoco.mj_contactForce(m, d, i, wrench)
+            normal.append(abs(wrench[0]))
+            frame = con.frame.reshape(3, 3)
+            on_geom2 = frame.T @ wrench[:3]  # geom1's force on geom2, world
+            on_slave = on_geom2 if con.geom1 == self.wall_geom else -on_geom2
+            other = con.geom1 if con.geom2 == self.wall_geom else con.geom2
+            body = int(m.geom_bodyid[other])
+            local = d.xmat[body].reshape(3, 3).T @ (con.pos - d.xpos[body])
+            out.append((body, local, frame.copy(), on_slave))
+        top = max(normal, default=0.0)
+        return [p for p, f_n in zip(out, normal, strict=True) if f_n > 1e-6 * top]
+
+    def _contact_constraint(self, points: list, J_n: np.ndarray
+                            ) -> tuple[np.ndarray | None, float]:
+        """``OperatingPoint.constraint`` and ``.slip`` of the contact's ``points``."""
+        rows, slip = [], 0.0
+        mu = self.params.wall_friction
+        for body, local, frame, force in points:
+            J = self._point_jacobian(body, local, self.dofs_s)
+            if len(points) > 1:  # the rigid plate: every point moves with it along n
+                rows.append(self.wall_normal @ J - J_n)
+            if mu > 0:
+                f_n = abs(float(frame[0] @ force))
+                f_t = float(np.linalg.norm(frame[1:] @ force))
+                slip = max(slip, f_t / (mu * f_n) if f_n > 0 else np.inf)
+                rows += [frame[1] @ J, frame[2] @ J]
+        if not rows:
+            return None, slip
+        _, sv, vt = np.linalg.svd(np.asarray(rows))
+        rank = int((sv > 1e-9 * sv[0]).sum()) if sv.size and sv[0] > 0 else 0
+        return (vt[:rank].copy() if rank else None), slip
 
     def _contact_spread(self) -> float:
-        """How far the plate's contact points lie from their mean (m), at the pose now."""
+        """How far the plate's loaded contact points (``_contact_points``) lie from their
+        mean (m), at the pose now."""
         d = self.data
-        points = [d.contact[i].pos.copy() for i in range(d.ncon)
-                  if self.wall_geom in (d.contact[i].geom1, d.contact[i].geom2)]
+        points = [d.xpos[b] + d.xmat[b].reshape(3, 3) @ lp
+                  for b, lp, _, _ in self._contact_points()]
         if len(points) < 2:
             return 0.0
         p = np.asarray(points)
