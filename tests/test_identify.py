@@ -90,3 +90,14 @@ def test_the_nyquist_messages_name_the_control_tick_when_it_is_set(tmp_path, cap
                  "--out", str(out)]) == 2
     assert "above what sim.control_dt resolves" in capsys.readouterr().err
     assert not out.exists()
+
+
+@pytest.mark.slow
+def test_a_scene_that_keeps_every_other_tick_is_identified_as_one_that_keeps_all():
+    # The experiments keep every tick whatever sim.log_every says: their spectra are at
+    # the tick's rate (kept at every other tick, h22 was 56 dB off).
+    scene = mt.load_scene("contact_wall")
+    kw = dict(n_lines=6, periods=2)
+    every = identify(scene, **kw)
+    other = identify(scene.with_overrides(["sim.log_every=2"]), **kw)
+    np.testing.assert_array_equal(other.h_measured, every.h_measured)

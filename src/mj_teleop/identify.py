@@ -285,10 +285,12 @@ def hybrid_from_responses(vm_a: np.ndarray, vs_a: np.ndarray, vm_b: np.ndarray,
 
 
 def experiment_scene(scene: Scene, period: float, periods: int, human: dict) -> Scene:
-    """The scene with the wall off, the run long enough and the given human section."""
+    """The scene with the wall off, the run long enough, every tick kept (the spectra are
+    at the tick's rate) and the given human section."""
     return scene.replace(
         wall=dataclasses.replace(scene.wall, enabled=False),
-        sim=dataclasses.replace(scene.sim, duration=round((periods + 1) * period, 9)),
+        sim=dataclasses.replace(scene.sim, duration=round((periods + 1) * period, 9),
+                                log_every=1),
         human=dataclasses.replace(scene.human, kind="force", **human),
     )
 
