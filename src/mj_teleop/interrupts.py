@@ -24,7 +24,7 @@ from collections.abc import Iterator
 
 from mj_teleop.errors import Interrupted
 
-__all__ = ["handling", "pending", "raise_if_pending"]
+__all__ = ["consume", "handling", "pending", "raise_if_pending"]
 
 _pending: list[int] = []  # the signals received while ``handling`` is active, oldest first
 
@@ -32,6 +32,14 @@ _pending: list[int] = []  # the signals received while ``handling`` is active, o
 def pending() -> int | None:
     """The first signal received and not yet handled by the command, or None."""
     return _pending[0] if _pending else None
+
+
+def consume() -> int | None:
+    """Forget the remembered signals and return the first (None: none): for a command
+    that ends its work at a signal and then writes what it did (``mj-teleop serve``)."""
+    first = pending()
+    _pending.clear()
+    return first
 
 
 def raise_if_pending() -> None:

@@ -31,7 +31,7 @@ __all__ = ["DEFAULT_SCENE", "EXIT_BAD_INPUT", "EXIT_DIVERGED", "EXIT_OK", "build
 
 def build_parser() -> argparse.ArgumentParser:
     """The ``mj-teleop`` parser, one subcommand a module, each with its ``func`` set."""
-    from mj_teleop.cli import analyze, compare, identify, paper, plot, render, run, sweep
+    from mj_teleop.cli import analyze, compare, identify, paper, plot, render, run, serve, sweep
 
     parser = argparse.ArgumentParser(
         prog="mj-teleop",
@@ -45,6 +45,7 @@ def build_parser() -> argparse.ArgumentParser:
     sweep.add_sweep_parser(sub)
     paper.add_paper_parser(sub)
     compare.add_compare_parser(sub)
+    serve.add_serve_parser(sub)
     return parser
 
 

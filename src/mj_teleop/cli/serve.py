@@ -1,0 +1,142 @@
+"""``mj-teleop serve``: one side of a scene in real time against a peer over UDP."""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+import numpy as np
+
+from mj_teleop.cli._common import add_scene_arguments, output_dir
+
+__all__ = ["add_serve_parser", "serve_main"]
+
+EXIT_OK, EXIT_DIVERGED = 0, 3
+#: The telemetry file of a served run folder (per tick and per packet, npz).
+TELEMETRY = "telemetry.npz"
+
+
+def add_serve_parser(sub) -> None:
+    """Add ``serve`` to the CLI's subparsers; it runs ``serve_main``."""
+    p = sub.add_parser("serve", help="run one side in real time against a peer over UDP")
+    add_scene_arguments(p)
+    p.add_argument("--side", required=True, choices=("master", "slave"),
+                   help="the side simulated here (the peer is the other)")
+    p.add_argument("--listen", required=True, metavar="HOST:PORT",
+                   help="the address this side receives on")
+    p.add_argument("--peer", required=True, metavar="HOST:PORT",
+                   help="the address of the peer's side")
+    p.add_argument("--duration", type=float, default=None, metavar="S",
+                   help="seconds to run (default sim.duration)")
+    p.add_argument("--timeout", type=float, default=None, metavar="S",
+                   help="silence before the side holds safe (default 0.25 s)")
+    p.add_argument("--offset", type=float, default=None, metavar="S",
+                   help="this side's clock minus the peer's, when known (0 for two "
+                        "processes on one machine); default: estimated from round trips")
+    p.add_argument("--modelled-channel", action="store_true",
+                   help="put the scene's [channel] model in front of the socket")
+    p.add_argument("--wait", type=float, default=10.0, metavar="S",
+                   help="seconds to wait for the peer's first packet before tick 0 "
+                        "(default 10)")
+    p.add_argument("--no-plot", action="store_true", help="do not draw DIR/plot.png")
+    p.add_argument("--rt-priority", type=int, default=None, metavar="N",
+                   help="run under SCHED_FIFO at priority N (1-99; Linux, root or "
+                        "CAP_SYS_NICE): the OS then wakes the loop on time")
+    p.set_defaults(func=serve_main)
+
+
+def serve_main(args: argparse.Namespace) -> int:
+    """Run ``mj-teleop serve``: the side against its peer, then its run folder (the
+    trajectory, metrics with the telemetry's, telemetry.npz, scene, plot, status);
+    SIGINT/SIGTERM end the run and the folder is written all the same (exit 130/143)."""
+    # Long: flags to the peer, the run, then each file of the folder in turn.
+    from mj_teleop import interrupts, metrics, runfolder
+    from mj_teleop.bridge import Peer, parse_address
+    from mj_teleop.bridge.peer import PeerError
+    from mj_teleop.bridge.telemetry import deadline
+    from mj_teleop.errors import ArgumentError
+    from mj_teleop.files import atomic_write_bytes, npz_bytes
+    from mj_teleop.scene import load_scene
+    from mj_teleop.serve import TIMEOUT, PeerLink, run_side, wait_for_peer
+
+    scene = load_scene(args.scene, args.overrides)
+    if scene.arms.jointed:
+        raise ArgumentError(f"{scene.path or scene.name}: arms.model = {scene.arms.model!r}: "
+                            "serve runs the single-link pair only, for now (arms.model = "
+                            "'single')")
+    try:
+        listen = parse_address(args.listen, "--listen")
+        peer_at = parse_address(args.peer, "--peer")
+    except ValueError as exc:
+        raise ArgumentError(str(exc)) from None
+    if not args.wait >= 0:
+        raise ArgumentError(f"--wait = {args.wait!r}: must be >= 0 s")
+    if args.duration is not None and not args.duration > 0:
+        raise ArgumentError(f"--duration = {args.duration!r}: must be > 0 s")
+    if args.duration is not None:  # the folder's scene says how long it ran
+        scene = scene.with_overrides([f"sim.duration={args.duration!r}"])
+    if args.rt_priority is not None:
+        _realtime(args.rt_priority)
+    out = output_dir(args, scene.name, "_serve")
+    folder = runfolder.OutputFolder(out, "serve")
+    direction = "m2s" if args.side == "slave" else "s2m"
+    n = 1 if not scene.arms.jointed else None
+    # at most 64 datagrams a tick: a flood (3 µs each from a stranger) costs 0.2 ms, not 3
+    with Peer(listen, peer_at, joints=n or 1, master=args.side == "master",
+              max_datagrams=64) as peer:
+        if not wait_for_peer(peer, args.wait):
+            raise PeerError(f"--peer {args.peer}: no packet from it in --wait = {args.wait} s "
+                            f"(listening on {args.listen}); start the peer, or wait longer")
+        link = PeerLink(peer, direction, offset=args.offset)
+        result = run_side(scene, args.side, link,
+                          timeout=TIMEOUT if args.timeout is None else args.timeout)
+        stats = peer.stats.as_dict()
+    signal = interrupts.consume()
+    traj, tick = result.trajectory, scene.sim.tick
+    with folder as tmp:
+        m = metrics.compute(traj)
+        tele = result.telemetry.summary()
+        slack = result.ticks["slack"]
+        m.update(tele)
+        m.update(deadline(tick - slack, tick, percentiles=(0.1, 1, 50)))
+        m.update({(k if k.startswith("dropped_") else f"peer_{k}"): v
+                  for k, v in stats.items() if k != "last_send_error"})
+        m["hold_ticks"] = int(np.count_nonzero(result.ticks["hold"]))
+        runfolder.write_run(tmp, scene, traj, m)
+        arrays = {f"tick_{k}": v for k, v in result.ticks.items()}
+        arrays.update(result.telemetry.arrays())
+        atomic_write_bytes(tmp / TELEMETRY, npz_bytes(arrays))
+        if not args.no_plot and len(traj):
+            from mj_teleop.plot import PLOT_NAME, write_plot
+
+            write_plot(traj, scene, tmp / PLOT_NAME, name=out.name)
+        status = "ok" if not result.stopped else "interrupted"
+        runfolder.write_status(tmp, "serve", status, result.stopped)
+    print(f"mj-teleop serve {scene.name}: the {args.side} side, {len(traj)} ticks"
+          + (f" (stopped by {result.stopped})" if result.stopped else ""))
+    print(json.dumps({k: m.get(k) for k in (
+        f"packets_{direction}", f"delay_p50_{direction}", f"delay_p99_{direction}",
+        "deadline_missed", "slack_p0.1", "hold_ticks")}))
+    print(f"wrote {out}")
+    if signal is not None:
+        return 130 if signal == 2 else 143
+    return EXIT_OK if traj.complete else EXIT_DIVERGED
+
+
+def _realtime(priority: int) -> None:
+    """This process under SCHED_FIFO at ``priority``; ``ArgumentError`` naming the flag
+    and what the system said when it cannot."""
+    import os
+
+    from mj_teleop.errors import ArgumentError, os_error_text
+
+    if not 1 <= priority <= 99:
+        raise ArgumentError(f"--rt-priority = {priority}: must be from 1 to 99")
+    if not hasattr(os, "sched_setscheduler"):
+        raise ArgumentError("--rt-priority: this platform has no SCHED_FIFO")
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+    except OSError as exc:
+        raise ArgumentError(f"--rt-priority = {priority}: cannot run under SCHED_FIFO: "
+                            f"{os_error_text(exc)} (it needs root or CAP_SYS_NICE)") from None
+

@@ -1,0 +1,303 @@
+"""One side of the loop in real time against a peer (issue 20): ``mj-teleop serve``.
+
+``run_side(scene, side, link)`` simulates one side of Fig. 1, its arm in MuJoCo with
+its observer and its law exactly as ``simulate.reference_run`` runs them, while the
+other side's packets come through ``link`` instead of the modelled channel: a
+``PeerLink`` (the UDP bridge, ``mj_teleop.bridge.Peer``, paced by the monotonic clock
+at the control tick) or a ``ReplayLink`` (the packets a real run held, tick by tick,
+for the offline replay that a served run must equal).  A tick:
+
+1. the arm's state from MuJoCo; this side's packet (x, v, f̂) goes to the peer;
+2. the link delivers the newest packet the peer has sent that has arrived (the
+   initial one, the other arm at rest where the scene starts, before the first);
+   with ``modelled`` the scene's own channel model is put in front of it;
+3. this side's law commands its motor toward what it holds; silent for more than
+   ``timeout`` s, the side holds safe: no stiffness, the damping kept, toward the
+   stale target (``hold`` column);
+4. the operator (the master side: ``[human]``'s profile) and MuJoCo step;
+5. the observer and the law advance; the tick is kept; then the loop sleeps to the
+   next tick's deadline, counting a miss (never absorbing it).
+
+The trajectory has the usual columns.  This side's are its own; the other side's
+are what this side knows of it: its x, v, f̂ as held (so ``x_m`` = ``x_m_T`` on the
+slave side), its u, f and s unknown here (0).  Per tick it adds the held packet's
+``held_seq``, how long it has been held (``held_age``, s), ``hold``, the loop's time
+(``loop_time``, s: from the tick's start to its sleep) and the deadline's slack
+(``slack``, s).  Per packet, the arrivals (sequence, the peer's send time, the local
+arrival, the echo of this side's packet: the clock offset's round trips,
+``bridge.telemetry``).
+
+Pure numpy and the loop's blocks; the socket is ``bridge``'s.
+"""
+
+from __future__ import annotations
+
+import gc
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from mj_teleop.channel import make_link
+from mj_teleop.controllers.base import MASTER, SLAVE
+from mj_teleop.errors import ArgumentError, Interrupted
+from mj_teleop.interrupts import raise_if_pending
+from mj_teleop.plant import Plant
+from mj_teleop.scene import Scene, blocks, to_toml
+from mj_teleop.simulate import human_command, make_observers
+from mj_teleop.trajectory import BOOL_COLUMNS, COLUMNS, Trajectory
+
+__all__ = ["SIDES", "TIMEOUT", "PeerLink", "ReplayLink", "SideRun", "replay", "run_side",
+           "wait_for_peer"]
+
+SIDES = ("master", "slave")
+#: Silence (s) after which a side holds safe (module docstring, step 3).
+TIMEOUT = 0.25
+#: The per-tick columns ``SideRun.ticks`` holds: the held packet's seq (-1: the initial
+#: one) and values, how long it has been held (s), whether it is newer than the tick
+#: before's, the safe hold, the loop's own time and the deadline's slack (s).
+TICK_COLUMNS = ("held_seq", "held_x", "held_v", "held_f_hat", "held_age", "fresh", "hold",
+                "loop_time", "slack")
+
+
+class PeerLink:
+    """The UDP bridge as a link: ``exchange(packet)`` sends this side's packet and
+    returns the newest of the peer's that has arrived (``bridge.Peer``'s ``latest``),
+    its seq and how long it has been held; ``telemetry`` (``bridge.Telemetry`` of the
+    direction received) records every arrival and tick."""
+
+    def __init__(self, peer: Any, direction: str, offset: float | None = None):
+        from mj_teleop.bridge import Telemetry
+
+        self.peer = peer
+        self.telemetry = Telemetry(direction, offset=offset)
+
+    def exchange(self, packet: tuple) -> tuple[tuple | None, int, float]:
+        """Send ``packet`` (x, v, f̂); return ``(state or None, seq, held for s)``."""
+        peer = self.peer
+        peer.send(*packet)
+        self.telemetry.add(peer.poll().arrivals)
+        got = peer.latest()
+        self.telemetry.tick(peer.clock(), got)
+        if got is None:
+            return None, -1, math.inf
+        return tuple(got.packet.state), got.packet.seq, got.age
+
+
+class ReplayLink:
+    """A real run's held packets replayed: tick k gets ``states[k]`` with ``seqs[k]``
+    (-1: none yet) held for ``ages[k]`` s; what this side sends is kept in ``sent``."""
+
+    def __init__(self, states: list[tuple | None], seqs: np.ndarray, ages: np.ndarray):
+        self.states, self.seqs, self.ages = states, seqs, ages
+        self.sent: list[tuple] = []
+        self.telemetry = None
+        self._k = 0
+
+    def exchange(self, packet: tuple) -> tuple[tuple | None, int, float]:
+        """The next tick's held packet (``PeerLink.exchange``'s answer)."""
+        self.sent.append(packet)
+        k = self._k
+        self._k += 1
+        return self.states[k], int(self.seqs[k]), float(self.ages[k])
+
+
+@dataclass(frozen=True)
+class SideRun:
+    """A served side: the ``trajectory``, the per-tick telemetry ``ticks`` (arrays of
+    ``TICK_COLUMNS``), the ``arrivals`` (n, ``ARRIVAL_COLUMNS``), and the reason the run
+    ended before its duration (``stopped``: "" when it ran it all)."""
+
+    trajectory: Trajectory
+    ticks: dict[str, np.ndarray]
+    side: str
+    stopped: str = ""
+    #: The link's ``bridge.Telemetry`` (None for a replay).
+    telemetry: Any = field(default=None, repr=False)
+
+
+def run_side(scene: Scene, side: str, link: Any, *, realtime: bool = True,
+             clock: Callable[[], float] = time.monotonic, timeout: float = TIMEOUT,
+             modelled: bool = False, duration: float | None = None) -> SideRun:
+    """Run ``side`` ("master" or "slave") of ``scene`` against ``link`` (module
+    docstring) for ``duration`` s (default ``sim.duration``); ``realtime``: pace each
+    tick to the clock (False: as fast as it goes, for a replay).  SIGINT and SIGTERM end
+    it at the tick they arrive, the run so far kept (``stopped`` says which).
+
+    Raises:
+      ArgumentError: an unknown side, a scene of arms with many joints (served on the
+        single-link pair only), a sub-stepped or non-positive timeout.
+    """
+    # Long: the five steps of the tick for one side, each a few lines, then the pacing.
+    if side not in SIDES:
+        raise ArgumentError(f"serve: side = {side!r}: must be one of {', '.join(SIDES)}")
+    if scene.arms.jointed:
+        raise ArgumentError(f"serve: {scene.path or scene.name}: arms.model = "
+                            f"{scene.arms.model!r}: serve runs the single-link pair only")
+    if not timeout > 0:
+        raise ArgumentError(f"serve: timeout = {timeout!r}: must be > 0 s")
+    dt = scene.sim.tick
+    n = scene.sim.n_steps if duration is None else max(1, int(round(duration / dt)))
+    master_side = side == "master"
+    flag = MASTER if master_side else SLAVE
+    plant = Plant(blocks.plant_params(scene))
+    laws = blocks.controllers_for(scene)
+    me, other = (laws[0], laws[1]) if master_side else (laws[1], laws[0])
+    observers = make_observers(blocks.observer_params(scene))
+    observer = observers[0] if master_side else observers[1]
+    human = human_command(scene, np.arange(n) * dt) if master_side else np.zeros(n)
+    x_m, v_m, x_s, v_s, _ = plant.state()
+    x0, v0 = (x_s, v_s) if master_side else (x_m, v_m)  # the other arm at the start
+    initial = tuple(other.initial_packet(x0, v0))
+    channel = None
+    if modelled:  # the scene's own channel for the incoming direction, before the socket
+        params = blocks.link_params(scene)[1 if master_side else 0]
+        channel = make_link(params, initial)
+    # the other arm in MuJoCo is not simulated here: no stiffness, no damping, no ctrl
+    plant.set_impedance(-flag, 0.0, 0.0)
+    cols = {name: np.zeros(n, dtype=bool if name in BOOL_COLUMNS else float)
+            for name in COLUMNS}
+    tele = {name: np.zeros(n, dtype=bool if name in ("fresh", "hold") else float)
+            for name in TICK_COLUMNS}
+    mine = ("_m", "h") if master_side else ("_s", "e")
+    theirs = ("_s", "e") if master_side else ("_m", "h")
+    held, held_seq = initial, -1
+    work, prev, stopped, k_done = 0.0, None, "", 0
+    row = _row_setter(cols, mine, theirs)
+    # No cyclic garbage collection while the loop runs (a full pass over what a long
+    # run has allocated stalls it for tens of ms: a burst of missed deadlines).
+    collecting = gc.isenabled()
+    gc.collect()
+    gc.disable()
+    t_start = clock()
+    try:
+        for k in range(n):
+            t_tick = clock()
+            # 1. This arm now; its packet to the peer.
+            x_m, v_m, x_s, v_s, wall_x = plant.state()
+            x, v = (x_m, v_m) if master_side else (x_s, v_s)
+            if prev is not None:
+                work += prev[0] * (x - prev[1])
+            f_hat, s_now = observer.f_hat, me.s
+            sent = me.Packet._make(me.send(x, v, f_hat))
+            got, seq, age = link.exchange(tuple(sent))
+            # 2. What the peer's packets say (through the modelled channel if asked).
+            fresh = got is not None and seq != held_seq
+            if fresh:
+                held, held_seq = got, seq
+            if channel is not None:
+                received = me.Packet._make(channel.transmit(held))
+            else:
+                received = me.Packet._make(held)
+            # 3. The command; safe hold after the timeout's silence.
+            silent = age if got is not None else (k + 1) * dt
+            hold = silent > timeout
+            K, B, x_ref, v_ref, tau_ff = me.command(x, v, received, f_hat)
+            if hold:
+                K, v_ref, tau_ff = 0.0, 0.0, 0.0
+            plant.set_impedance(flag, K, B)
+            ctrl = K * x_ref + B * v_ref + tau_ff
+            # 4. The operator (master side) and physics.
+            u_m, u_s, f_h, f_e, _, v_m1, _, v_s1, _ = plant.step(
+                ctrl if master_side else 0.0, 0.0 if master_side else ctrl, human[k])
+            u, f_ext, v1 = (u_m, f_h, v_m1) if master_side else (u_s, f_e, v_s1)
+            # 5. Observer and law; the kept tick.
+            observer.update(v, v1, u)
+            me.update(v1, u, f_hat)
+            prev = (u, x)
+            row(k, x, v, u, f_ext, f_hat, s_now, received, wall_x, -work, sent)
+            tele["held_seq"][k], tele["held_age"][k] = held_seq, min(silent, 1e9)
+            tele["held_x"][k], tele["held_v"][k], tele["held_f_hat"][k] = held[:3]
+            tele["fresh"][k], tele["hold"][k] = fresh, hold
+            k_done = k + 1
+            raise_if_pending()
+            t_end = clock()
+            tele["loop_time"][k] = t_end - t_tick
+            deadline = t_start + (k + 1) * dt
+            tele["slack"][k] = deadline - t_end
+            if realtime:
+                _sleep_until(deadline, clock)
+    except KeyboardInterrupt:
+        stopped = "SIGINT"
+    except Interrupted as exc:
+        stopped = f"signal {exc.signum}"
+    finally:
+        if collecting:
+            gc.enable()
+    cols["t"] = np.arange(n) * dt
+    trimmed = {name: col[:k_done] for name, col in cols.items()}
+    traj = Trajectory(columns=trimmed, scene_toml=to_toml(scene), complete=not stopped)
+    return SideRun(trajectory=traj, ticks={k: v[:k_done] for k, v in tele.items()},
+                   side=side, stopped=stopped, telemetry=link.telemetry)
+
+
+def _row_setter(cols: dict, mine: tuple, theirs: tuple) -> Callable[..., None]:
+    """``row(k, ...)``: tick ``k``'s row into ``cols``: this side's own columns, the other
+    side's as known here (its x, v, f̂ as held; what the peer holds of this side is
+    unknown here: what was sent)."""
+    me, f_me = mine
+    them, f_them = theirs
+    x_me, v_me, u_me = cols[f"x{me}"], cols[f"v{me}"], cols[f"u{me}"]
+    f_ext, fh_me, s_me = cols[f"f_{f_me}"], cols[f"f_{f_me}_hat"], cols[f"s{me}"]
+    x_them, xT_them = cols[f"x{them}"], cols[f"x{them}_T"]
+    v_them, vT_them = cols[f"v{them}"], cols[f"v{them}_T"]
+    fh_them, fhT_them = cols[f"f_{f_them}_hat"], cols[f"f_{f_them}_hat_T"]
+    xT_me, vT_me, fhT_me = cols[f"x{me}_T"], cols[f"v{me}_T"], cols[f"f_{f_me}_hat_T"]
+    wall, energy, contact, f_e = (cols["wall_x"], cols["channel_energy"], cols["contact"],
+                                  cols["f_e"])
+
+    def row(k: int, x: float, v: float, u: float, f: float, f_hat: float, s_now: float,
+            received: Any, wall_x: float, work: float, sent: Any) -> None:
+        x_me[k], v_me[k], u_me[k], f_ext[k], fh_me[k], s_me[k] = x, v, u, f, f_hat, s_now
+        x_them[k] = xT_them[k] = received.x
+        v_them[k] = vT_them[k] = received.v
+        fh_them[k] = fhT_them[k] = received.f_hat
+        xT_me[k], vT_me[k], fhT_me[k] = sent.x, sent.v, sent.f_hat
+        wall[k], energy[k] = wall_x, work
+        contact[k] = f_e[k] != 0.0
+
+    return row
+
+
+def _sleep_until(deadline: float, clock: Callable[[], float]) -> None:
+    """Sleep to ``deadline`` on ``clock``: the OS's sleep to 0.2 ms before, then a spin
+    (a sleep wakes 0.05-0.1 ms late on Linux)."""
+    left = deadline - clock()
+    if left > 2e-4:
+        time.sleep(left - 2e-4)
+    while clock() < deadline:
+        pass
+
+
+def wait_for_peer(peer: Any, seconds: float, clock: Callable[[], float] = time.monotonic,
+                  ) -> bool:
+    """Poll ``peer`` (a ``bridge.Peer``) until its first good packet, at most ``seconds``;
+    whether one came.  What it read stays the Peer's (its stats, its newest packet)."""
+    end = clock() + seconds
+    while True:
+        peer.poll()
+        if peer.latest() is not None:
+            return True
+        if clock() >= end:
+            return False
+        time.sleep(0.001)
+
+
+def replay(scene: Scene, side: str, ticks: dict[str, np.ndarray], *,
+           timeout: float = TIMEOUT) -> SideRun:
+    """A served side again, offline: ``run_side`` fed, tick by tick, the packets the
+    served run held (``SideRun.ticks``' ``held_*``, or telemetry.npz's ``tick_held_*``)
+    and how long it had held them, as fast as it goes.  It gives the served run's
+    trajectory bit for bit: the real time and the socket change nothing but which packet
+    a tick holds (``tests/test_serve.py``)."""
+    seqs = np.asarray(ticks["held_seq"]).astype(np.int64)
+    states = [None if q < 0 else (float(x), float(v), float(f))
+              for q, x, v, f in zip(seqs, ticks["held_x"], ticks["held_v"],
+                                    ticks["held_f_hat"], strict=True)]
+    link = ReplayLink(states, seqs, np.asarray(ticks["held_age"], dtype=float))
+    return run_side(scene, side, link, realtime=False, timeout=timeout,
+                    duration=len(seqs) * scene.sim.tick)
+

@@ -1,0 +1,283 @@
+"""``mj-teleop serve``: one side in real time against a peer over UDP (issue 20).
+
+Each test runs real processes on loopback (no root): ``serve`` and a peer, the
+example peer (``examples/udp_peer.py``) or a small scripted one.  What is checked is
+never a time: the packets the served side held are the ones the peer sent, byte for
+byte; its trajectory is its offline replay (``serve.replay``) bit for bit; bad
+datagrams are counted and never reach the law; silence holds the side safe; a
+signal ends the run with its folder written.  With root, ``ip netns`` and ``tc``
+netem, the UDP path goes through netem and the telemetry's one-way delays match its
+settings (KS test)."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import mj_teleop as mt
+from mj_teleop import runfolder
+from mj_teleop.serve import replay
+
+ROOT = Path(__file__).resolve().parents[1]
+PEER = ROOT / "examples" / "udp_peer.py"
+
+
+def _ports(n: int) -> list[int]:
+    """``n`` free UDP ports on loopback (bound, read, released)."""
+    socks = [socket.socket(socket.AF_INET, socket.SOCK_DGRAM) for _ in range(n)]
+    for s in socks:
+        s.bind(("127.0.0.1", 0))
+    ports = [s.getsockname()[1] for s in socks]
+    for s in socks:
+        s.close()
+    return ports
+
+
+def _serve(out: Path, serve_port: int, peer_port: int, *extra: str,
+           scene: str = "contact_wall", prefix: tuple[str, ...] = ()) -> subprocess.Popen:
+    env = dict(os.environ, MUJOCO_GL=os.environ.get("MUJOCO_GL", "egl"))
+    return subprocess.Popen(
+        [*prefix, sys.executable, "-m", "mj_teleop.cli", "serve", scene, "--side", "slave",
+         "--listen", f"127.0.0.1:{serve_port}", "--peer", f"127.0.0.1:{peer_port}",
+         "--offset", "0", "--out", str(out), "--no-plot", *extra],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+
+
+def _held(out: Path) -> dict[str, np.ndarray]:
+    t = np.load(out / "telemetry.npz")
+    return {k[len("tick_"):]: t[k] for k in t.files if k.startswith("tick_")}
+
+
+def test_a_served_slave_holds_what_the_peer_sent_and_is_its_own_offline_replay(tmp_path):
+    # The example peer plays a 0.5 Hz sine as the master for 6 s; the slave is served
+    # 4 s.  Every packet the slave held is, field for field, one the peer logged sending;
+    # replayed offline from what it held, the slave's run is the served one, bit for bit.
+    serve_port, peer_port = _ports(2)
+    out, log = tmp_path / "served", tmp_path / "sent.npz"
+    peer = subprocess.Popen([sys.executable, str(PEER), "--listen", f"127.0.0.1:{peer_port}",
+                             "--peer", f"127.0.0.1:{serve_port}", "--duration", "8",
+                             "--log", str(log)], stdout=subprocess.PIPE, text=True)
+    served = _serve(out, serve_port, peer_port, "--duration", "4")
+    _, err = served.communicate(timeout=60)
+    peer.communicate(timeout=60)
+    assert served.returncode == 0, err
+    assert json.loads((out / "status.json").read_text())["status"] == "ok"
+    scene, traj = runfolder.load_run(out)
+    assert len(traj) == 4000 and traj.complete
+    held = _held(out)
+    sent = np.load(log)
+    by_seq = {int(q): i for i, q in enumerate(sent["seq"])}
+    used = held["held_seq"] >= 0
+    assert used.mean() > 0.99
+    rows = [by_seq[int(q)] for q in held["held_seq"][used]]
+    for field in ("x", "v", "f_hat"):
+        np.testing.assert_array_equal(held[f"held_{field}"][used], sent[field][rows, 0])
+    again = replay(scene, "slave", held).trajectory
+    for name, col in traj.columns.items():
+        np.testing.assert_array_equal(again.columns[name], col, err_msg=name)
+    # and the slave followed the sine the peer sent (its law did its job)
+    assert np.abs(traj.x_m_T).max() > 0.25
+    assert np.abs(traj.x_s - traj.x_m_T)[traj.t > 1.0].max() < 0.05
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["packets_m2s"] > 3900 and m["hold_ticks"] == 0
+
+
+_FAKE_PEER = textwrap.dedent('''
+    """A scripted master: good packets at 1 kHz for --good s (then silence), and with
+    --bad a bad datagram of each kind every 10 ms from the same address."""
+    import math, socket, struct, sys, time
+    from mj_teleop.bridge.packet import encode
+    port, peer, good, bad = int(sys.argv[1]), int(sys.argv[2]), float(sys.argv[3]), sys.argv[4] == "1"
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.bind(("127.0.0.1", port))
+    def bads(seq, t):
+        ok = bytearray(encode(seq, t, 0.1, 0.0, 0.0, master=True))
+        wrong_version = bytearray(ok); wrong_version[4] ^= 0x7F
+        nan = bytearray(ok); nan[-8:] = struct.pack("<d", math.nan)
+        return [bytes(wrong_version), bytes(nan), bytes(ok[:-3]), b"garbage" * 5,
+                bytes(encode(seq, t, [0.1, 0.2], [0.0, 0.0], [0.0, 0.0], master=True))]
+    start, seq, k = time.monotonic(), 0, 0
+    while time.monotonic() - start < good + 3.0:
+        t = time.monotonic()
+        if t - start < good:
+            s.sendto(encode(seq, t, 0.2 * math.sin(t - start), 0.0, 0.0, master=True),
+                     ("127.0.0.1", peer))
+            seq += 1
+            if bad and k % 10 == 0:
+                for b in bads(seq, t):
+                    s.sendto(b, ("127.0.0.1", peer))
+        k += 1
+        time.sleep(max(0.0, start + k * 0.001 - time.monotonic()))
+''')
+
+
+def _fake_peer(tmp_path: Path, port: int, serve_port: int, good: float, bad: bool):
+    script = tmp_path / "fake_peer.py"
+    script.write_text(_FAKE_PEER)
+    return subprocess.Popen([sys.executable, str(script), str(port), str(serve_port),
+                             str(good), "1" if bad else "0"])
+
+
+@pytest.mark.slow
+def test_bad_datagrams_are_dropped_counted_and_never_reach_the_law(tmp_path):
+    # Among the good packets: a wrong version, a NaN field, a short one, garbage, two
+    # joints where one is expected, every 10 ms; and a flood from a third socket.  Each
+    # kind is counted; every packet the slave held is one of the good ones (x = 0.2
+    # sin t, never the bad ones' 0.1 nor NaN); the deadline misses are reported.
+    serve_port, peer_port = _ports(2)
+    out = tmp_path / "served"
+    peer = _fake_peer(tmp_path, peer_port, serve_port, 5.0, bad=True)
+    served = _serve(out, serve_port, peer_port, "--duration", "3")
+    flood = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    time.sleep(1.0)
+    for _ in range(100_000):  # as fast as this process sends: about 10^5 a second
+        flood.sendto(b"MJTP flood", ("127.0.0.1", serve_port))
+    flood.close()
+    _, err = served.communicate(timeout=60)
+    peer.wait(timeout=30)
+    assert served.returncode == 0, err
+    m = json.loads((out / "metrics.json").read_text())
+    for reason in ("version", "nonfinite", "short", "magic", "joints", "source"):
+        assert m[f"dropped_{reason}"] > 0, reason
+    assert m["dropped_source"] > 1000  # the flood, what the kernel did not drop itself
+    assert m["deadline_missed"] is not None and m["ticks"] == 3000
+    held = _held(out)
+    x = held["held_x"][held["held_seq"] >= 0]
+    assert np.isfinite(x).all() and not np.any(x == 0.1)
+
+
+@pytest.mark.slow
+def test_silence_holds_the_side_safe_and_a_signal_ends_the_run_with_its_folder(tmp_path):
+    # The peer stops after 1 s: 0.25 s later the slave holds safe (no stiffness, its
+    # damping kept, so its law's torque is -B v after each step); SIGTERM at about 2.5 s
+    # ends the run there, the folder written, status "interrupted", exit 143.
+    serve_port, peer_port = _ports(2)
+    out = tmp_path / "served"
+    served = _serve(out, serve_port, peer_port, "--duration", "20")
+    time.sleep(2.0)  # its start-up: it then waits for the peer's first packet
+    peer = _fake_peer(tmp_path, peer_port, serve_port, 1.0, bad=False)
+    time.sleep(3.0)  # the peer's start-up and 2.5 s or so of the run
+    served.send_signal(signal.SIGTERM)
+    _, err = served.communicate(timeout=60)
+    peer.wait(timeout=30)
+    assert served.returncode == 143, err
+    status = json.loads((out / "status.json").read_text())
+    assert status["status"] == "interrupted"
+    scene, traj = runfolder.load_run(out)
+    assert 1500 < len(traj) < 20000 and not traj.complete
+    held = _held(out)
+    hold = held["hold"].astype(bool)
+    first = int(np.argmax(hold))
+    assert hold[first:].all() and 1.2 < traj.t[first] < 1.4
+    B = scene.controller.B_s
+    v_next = traj.v_s[first + 1:]
+    np.testing.assert_allclose(traj.u_s[first:-1], -B * v_next, rtol=0, atol=1e-12)
+
+
+def test_serve_refuses_bad_flags_naming_them(tmp_path):
+    from conftest import run_cli
+
+    for argv, text in (
+            (["--listen", "nonsense", "--peer", "127.0.0.1:9"], "--listen"),
+            (["--listen", "127.0.0.1:0", "--peer", "127.0.0.1:9", "--duration", "-1"],
+             "--duration = -1.0"),
+            (["--listen", "127.0.0.1:0", "--peer", "127.0.0.1:9", "--wait", "0"],
+             "no packet from it"),
+            (["planar2_wall", "--listen", "127.0.0.1:0", "--peer", "127.0.0.1:9"],
+             "serve runs the single-link pair only"),
+            (["--listen", "127.0.0.1:0", "--peer", "127.0.0.1:9", "--rt-priority", "0"],
+             "--rt-priority = 0: must be from 1 to 99"),
+    ):
+        scene = argv.pop(0) if not argv[0].startswith("-") else "contact_wall"
+        code, _, stderr = run_cli(["serve", scene, "--side", "slave",
+                                   "--out", str(tmp_path / "o"), *argv])
+        assert code == 2 and text in stderr, stderr
+        assert not (tmp_path / "o").exists()
+
+
+def _netns_ok() -> str:
+    if os.geteuid() != 0:
+        return "needs root"
+    for tool in ("ip", "tc"):
+        if shutil.which(tool) is None:
+            return f"needs {tool} (iproute2)"
+    ns = f"mjt_probe{os.getpid()}"
+    probe = subprocess.run(["ip", "netns", "add", ns], capture_output=True)
+    if probe.returncode:
+        return f"ip netns add failed: {probe.stderr.decode().strip()}"
+    try:
+        netem = subprocess.run(["ip", "netns", "exec", ns, "tc", "qdisc", "add", "dev", "lo",
+                                "root", "netem", "delay", "1ms"], capture_output=True)
+        if netem.returncode:
+            return f"tc netem is not available: {netem.stderr.decode().strip()}"
+    finally:
+        subprocess.run(["ip", "netns", "del", ns], capture_output=True)
+    return ""
+
+
+_NETEM = _netns_ok()
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(bool(_NETEM), reason=_NETEM or "netem available")
+def test_through_netem_the_measured_delays_are_netems(tmp_path):
+    # Two network namespaces joined by a veth pair, netem on the peer's side: 20 ms
+    # +- 5 ms (uniform: netem's without a distribution table) and 2 % loss on the
+    # master's packets.  The slave's one-way delays (its clock and the peer's are one
+    # CLOCK_MONOTONIC) are netem's plus the wait for the next poll (uniform over a tick):
+    # a two-sample KS test against that model; the loss within 1 % of 2 %.
+    from scipy import stats
+
+    tag = f"mjt{os.getpid() % 10000}"
+    a, b = f"{tag}a", f"{tag}b"
+
+    def sh(*cmd: str) -> None:
+        subprocess.run(cmd, check=True, capture_output=True)
+
+    try:
+        sh("ip", "netns", "add", a)
+        sh("ip", "netns", "add", b)
+        sh("ip", "link", "add", f"{tag}0", "type", "veth", "peer", "name", f"{tag}1")
+        sh("ip", "link", "set", f"{tag}0", "netns", a)
+        sh("ip", "link", "set", f"{tag}1", "netns", b)
+        sh("ip", "-n", a, "addr", "add", "10.77.0.1/24", "dev", f"{tag}0")
+        sh("ip", "-n", b, "addr", "add", "10.77.0.2/24", "dev", f"{tag}1")
+        for ns, dev in ((a, f"{tag}0"), (b, f"{tag}1")):
+            sh("ip", "-n", ns, "link", "set", dev, "up")
+            sh("ip", "-n", ns, "link", "set", "lo", "up")
+        sh("ip", "netns", "exec", b, "tc", "qdisc", "add", "dev", f"{tag}1", "root",
+           "netem", "delay", "20ms", "5ms", "loss", "2%", "limit", "100000")
+        out = tmp_path / "served"
+        env = dict(os.environ, MUJOCO_GL=os.environ.get("MUJOCO_GL", "egl"))
+        peer = subprocess.Popen(["ip", "netns", "exec", b, sys.executable, str(PEER),
+                                 "--listen", "10.77.0.2:9001", "--peer", "10.77.0.1:9000",
+                                 "--duration", "12"], stdout=subprocess.PIPE, env=env)
+        served = subprocess.run(
+            ["ip", "netns", "exec", a, sys.executable, "-m", "mj_teleop.cli", "serve",
+             "contact_wall", "--side", "slave", "--listen", "10.77.0.1:9000", "--peer",
+             "10.77.0.2:9001", "--offset", "0", "--duration", "8", "--out", str(out),
+             "--no-plot"], capture_output=True, text=True, env=env, timeout=120)
+        peer.communicate(timeout=60)
+        assert served.returncode == 0, served.stderr
+    finally:
+        for ns in (a, b):
+            subprocess.run(["ip", "netns", "del", ns], capture_output=True)
+    t = np.load(out / "telemetry.npz")
+    seq, first = np.unique(t["seq"], return_index=True)
+    delay = t["received"][first] - t["send_time"][first]
+    rng = np.random.default_rng(0)
+    model = rng.uniform(0.015, 0.025, 200_000) + rng.uniform(0.0, 0.001, 200_000)
+    assert stats.ks_2samp(delay, model).pvalue > 0.01, (np.percentile(delay, [1, 50, 99]))
+    m = json.loads((out / "metrics.json").read_text())
+    assert abs((1 - m["received_fraction_m2s"]) - 0.02) < 0.01
