@@ -56,12 +56,18 @@ def main() -> int:
 
         os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(args.rt_priority))
     scene = mt.load_scene(args.scene, [f"sim.duration={args.duration}"])
+    joints = 1
+    if scene.arms.jointed:
+        from mj_teleop.scene.blocks import arm_model
+
+        joints = arm_model(scene).n
     mine, theirs = free_ports(2)
     peer_proc = subprocess.Popen(
         [sys.executable, str(ROOT / "examples" / "udp_peer.py"), "--listen",
          f"127.0.0.1:{theirs}", "--peer", f"127.0.0.1:{mine}", "--duration",
-         str(args.duration + 5), "--rate", str(args.rate)], stdout=subprocess.DEVNULL)
-    with Peer(("127.0.0.1", mine), ("127.0.0.1", theirs), joints=1, master=False,
+         str(args.duration + 5), "--rate", str(args.rate), "--joints", str(joints),
+         "--amplitude", "0.2"], stdout=subprocess.DEVNULL)
+    with Peer(("127.0.0.1", mine), ("127.0.0.1", theirs), joints=joints, master=False,
               max_datagrams=64) as peer:
         if not wait_for_peer(peer, 10.0):
             raise SystemExit("bench_serve: no packet from the example peer in 10 s")

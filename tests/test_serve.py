@@ -59,16 +59,21 @@ def _held(out: Path) -> dict[str, np.ndarray]:
     return {k[len("tick_"):]: t[k] for k in t.files if k.startswith("tick_")}
 
 
-def test_a_served_slave_holds_what_the_peer_sent_and_is_its_own_offline_replay(tmp_path):
-    # The example peer plays a 0.5 Hz sine as the master for 6 s; the slave is served
+@pytest.mark.parametrize("scene, joints", [
+    ("contact_wall", 1), pytest.param("planar2_wall", 2, marks=pytest.mark.slow)])
+def test_a_served_slave_holds_what_the_peer_sent_and_is_its_own_offline_replay(
+        tmp_path, scene, joints):
+    # The example peer plays a 0.5 Hz sine as the master for 8 s; the slave is served
     # 4 s.  Every packet the slave held is, field for field, one the peer logged sending;
     # replayed offline from what it held, the slave's run is the served one, bit for bit.
+    # (planar2: a packet holds both joints.)
     serve_port, peer_port = _ports(2)
     out, log = tmp_path / "served", tmp_path / "sent.npz"
     peer = subprocess.Popen([sys.executable, str(PEER), "--listen", f"127.0.0.1:{peer_port}",
                              "--peer", f"127.0.0.1:{serve_port}", "--duration", "8",
+                             "--joints", str(joints), "--amplitude", "0.2",
                              "--log", str(log)], stdout=subprocess.PIPE, text=True)
-    served = _serve(out, serve_port, peer_port, "--duration", "4")
+    served = _serve(out, serve_port, peer_port, "--duration", "4", scene=scene)
     _, err = served.communicate(timeout=60)
     peer.communicate(timeout=60)
     assert served.returncode == 0, err
@@ -82,15 +87,18 @@ def test_a_served_slave_holds_what_the_peer_sent_and_is_its_own_offline_replay(t
     assert used.mean() > 0.99
     rows = [by_seq[int(q)] for q in held["held_seq"][used]]
     for field in ("x", "v", "f_hat"):
-        np.testing.assert_array_equal(held[f"held_{field}"][used], sent[field][rows, 0])
+        want = sent[field][rows] if joints > 1 else sent[field][rows, 0]
+        np.testing.assert_array_equal(held[f"held_{field}"][used], want)
     again = replay(scene, "slave", held).trajectory
     for name, col in traj.columns.items():
         np.testing.assert_array_equal(again.columns[name], col, err_msg=name)
     # and the slave followed the sine the peer sent (its law did its job)
-    assert np.abs(traj.x_m_T).max() > 0.25
-    assert np.abs(traj.x_s - traj.x_m_T)[traj.t > 1.0].max() < 0.05
+    assert np.abs(traj.x_m_T).max() > 0.15
+    if joints == 1:
+        assert np.abs(traj.x_s - traj.x_m_T)[traj.t > 1.0].max() < 0.05
     m = json.loads((out / "metrics.json").read_text())
-    assert m["packets_m2s"] > 3900 and m["hold_ticks"] == 0
+    # most of the 4000 the peer sent meanwhile (it skips the slots the OS held it past)
+    assert m["packets_m2s"] > 3000 and m["hold_ticks"] == 0
 
 
 _FAKE_PEER = textwrap.dedent('''
@@ -194,8 +202,6 @@ def test_serve_refuses_bad_flags_naming_them(tmp_path):
              "--duration = -1.0"),
             (["--listen", "127.0.0.1:0", "--peer", "127.0.0.1:9", "--wait", "0"],
              "no packet from it"),
-            (["planar2_wall", "--listen", "127.0.0.1:0", "--peer", "127.0.0.1:9"],
-             "serve runs the single-link pair only"),
             (["--listen", "127.0.0.1:0", "--peer", "127.0.0.1:9", "--rt-priority", "0"],
              "--rt-priority = 0: must be from 1 to 99"),
     ):

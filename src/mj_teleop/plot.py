@@ -310,3 +310,57 @@ def write_plot(traj: Trajectory, scene: Scene, path: str | Path, name: str | Non
 # ---------------------------------------------------------------------------
 # mj-teleop plot RUN_DIR
 # ---------------------------------------------------------------------------
+
+
+#: A served run's telemetry plot (``mj-teleop serve``).
+TELEMETRY_PLOT_NAME = "telemetry.png"
+
+
+def plot_telemetry(arrays: dict[str, np.ndarray], tick: float, direction: str,
+                   fig: Any = None) -> Any:
+    """A served run's telemetry (``telemetry.npz``'s arrays) on ``fig``: each packet's
+    one-way delay (ms, on the receiver's clock less the clock offset given or 0) at its
+    arrival, the age of the packet each tick held (ms; shaded: the safe hold), and the
+    deadline's slack per tick (ms; below 0: missed), against the run's time (s)."""
+    from matplotlib.figure import Figure
+
+    if fig is None:
+        fig = Figure(figsize=(9.0, 6.5), dpi=DPI)
+    fig.clear()
+    axes = fig.subplots(3, 1, sharex=True)
+    n = len(arrays["tick_slack"])
+    t = np.arange(n) * tick
+    t0 = float(arrays["tick_time"][0]) if len(arrays["tick_time"]) else 0.0
+    seq, first = np.unique(arrays["seq"], return_index=True)
+    recv, sent = arrays["received"][first], arrays["send_time"][first]
+    axes[0].plot(recv - t0, (recv - sent) * 1e3, ".", ms=1.5, color="#3373cc")
+    axes[0].set_ylabel(f"one-way delay\n{direction} (ms)")
+    held = arrays["tick_held_seq"] >= 0
+    age = np.where(held, arrays["tick_time"][:n] - arrays["tick_send_time"][:n], np.nan)
+    axes[1].plot(t, age * 1e3, lw=0.7, color="#d96626")
+    for a, b in contact_spans(t, arrays["tick_hold"].astype(bool)):
+        axes[1].axvspan(a, b, color="0.85", lw=0)
+    axes[1].set_ylabel("age at use (ms)\nshaded: safe hold")
+    slack = arrays["tick_slack"] * 1e3
+    axes[2].plot(t, slack, lw=0.6, color="0.3")
+    missed = slack < 0
+    axes[2].plot(t[missed], slack[missed], "v", ms=3, color="#c0392b",
+                 label=f"missed: {int(missed.sum())} of {n}")
+    axes[2].axhline(0.0, color="#c0392b", lw=0.6)
+    axes[2].set_ylabel("deadline slack (ms)")
+    axes[2].set_xlabel("t (s)")
+    axes[2].legend(loc="lower right", fontsize=8)
+    for ax in axes:
+        ax.grid(True, lw=0.3)
+    fig.tight_layout()
+    return fig
+
+
+def write_telemetry_plot(arrays: dict[str, np.ndarray], tick: float, direction: str,
+                         path: str | Path) -> Path:
+    """``plot_telemetry`` to a PNG at ``path`` (temporary file, then rename)."""
+    from mj_teleop.files import png_bytes
+
+    path = Path(path)
+    atomic_write_bytes(path, png_bytes(plot_telemetry(arrays, tick, direction)))
+    return path

@@ -27,6 +27,8 @@ slave side), its u, f and s unknown here (0).  Per tick it adds the held packet'
 arrival, the echo of this side's packet: the clock offset's round trips,
 ``bridge.telemetry``).
 
+Arms with many joints (``[arms]``) are served alike, every field an array a joint.
+
 Pure numpy and the loop's blocks; the socket is ``bridge``'s.
 """
 
@@ -127,18 +129,20 @@ def run_side(scene: Scene, side: str, link: Any, *, realtime: bool = True,
     tick to the clock (False: as fast as it goes, for a replay).  SIGINT and SIGTERM end
     it at the tick they arrive, the run so far kept (``stopped`` says which).
 
+    A scene of arms with many joints runs ``run_jointed``'s tick for the side (its
+    ``ArmPlant``, momentum observer and law over arrays), a packet holding every joint.
+
     Raises:
-      ArgumentError: an unknown side, a scene of arms with many joints (served on the
-        single-link pair only), a sub-stepped or non-positive timeout.
+      ArgumentError: an unknown side, or a timeout not > 0.
     """
     # Long: the five steps of the tick for one side, each a few lines, then the pacing.
     if side not in SIDES:
         raise ArgumentError(f"serve: side = {side!r}: must be one of {', '.join(SIDES)}")
-    if scene.arms.jointed:
-        raise ArgumentError(f"serve: {scene.path or scene.name}: arms.model = "
-                            f"{scene.arms.model!r}: serve runs the single-link pair only")
     if not timeout > 0:
         raise ArgumentError(f"serve: timeout = {timeout!r}: must be > 0 s")
+    if scene.arms.jointed:
+        return _run_side_jointed(scene, side, link, realtime=realtime, clock=clock,
+                                 timeout=timeout, modelled=modelled, duration=duration)
     dt = scene.sim.tick
     n = scene.sim.n_steps if duration is None else max(1, int(round(duration / dt)))
     master_side = side == "master"
@@ -257,8 +261,10 @@ def _row_setter(cols: dict, mine: tuple, theirs: tuple) -> Callable[..., None]:
         fh_them[k] = fhT_them[k] = received.f_hat
         xT_me[k], vT_me[k], fhT_me[k] = sent.x, sent.v, sent.f_hat
         wall[k], energy[k] = wall_x, work
-        contact[k] = f_e[k] != 0.0
+        if not jointed:  # (a jointed loop sets it from the row of f_e)
+            contact[k] = f_e[k] != 0.0
 
+    jointed = f_e.ndim == 2
     return row
 
 
@@ -294,10 +300,138 @@ def replay(scene: Scene, side: str, ticks: dict[str, np.ndarray], *,
     trajectory bit for bit: the real time and the socket change nothing but which packet
     a tick holds (``tests/test_serve.py``)."""
     seqs = np.asarray(ticks["held_seq"]).astype(np.int64)
-    states = [None if q < 0 else (float(x), float(v), float(f))
-              for q, x, v, f in zip(seqs, ticks["held_x"], ticks["held_v"],
-                                    ticks["held_f_hat"], strict=True)]
+    if np.ndim(ticks["held_x"]) == 2:  # arms with many joints: arrays a joint
+        states = [None if q < 0 else (np.array(x), np.array(v), np.array(f))
+                  for q, x, v, f in zip(seqs, ticks["held_x"], ticks["held_v"],
+                                        ticks["held_f_hat"], strict=True)]
+    else:
+        states = [None if q < 0 else (float(x), float(v), float(f))
+                  for q, x, v, f in zip(seqs, ticks["held_x"], ticks["held_v"],
+                                        ticks["held_f_hat"], strict=True)]
     link = ReplayLink(states, seqs, np.asarray(ticks["held_age"], dtype=float))
     return run_side(scene, side, link, realtime=False, timeout=timeout,
                     duration=len(seqs) * scene.sim.tick)
+
+
+def _run_side_jointed(scene: Scene, side: str, link: Any, *, realtime: bool,
+                      clock: Callable[[], float], timeout: float, modelled: bool,
+                      duration: float | None) -> SideRun:
+    """``run_side`` on arms with many joints: ``simulate_jointed.run_jointed``'s tick for
+    one side (its ``ArmPlant``, its momentum observer and its law over arrays), a packet
+    holding every joint; the other arm is left in MuJoCo without motor torques."""
+    # Long: the five steps of the jointed tick for one side, then the pacing.
+    from mj_teleop.observer import MomentumObserver
+    from mj_teleop.simulate_jointed import _operator, arm_plant, jointed_controllers
+    from mj_teleop.trajectory import ARM_COLUMNS, JOINT_COLUMNS
+
+    dt = scene.sim.tick
+    n = scene.sim.n_steps if duration is None else max(1, int(round(duration / dt)))
+    master_side = side == "master"
+    flag = MASTER if master_side else SLAVE
+    plant = arm_plant(scene, visuals=False)
+    laws = jointed_controllers(scene, plant)
+    me, other = (laws[0], laws[1]) if master_side else (laws[1], laws[0])
+    c = scene.controller
+    observer = (MomentumObserver(plant.damping_m, c.L_h, dt, side=MASTER) if master_side
+                else MomentumObserver(plant.damping_s, c.L_e, dt, side=SLAVE))
+    force, push, hand = _operator(scene, plant)
+    nj, zero = plant.n, np.zeros(plant.n)
+    x_m, v_m, x_s, v_s, *_ = plant.begin()
+    initial = tuple(other.initial_packet(*((x_s, v_s) if master_side else (x_m, v_m))))
+    channel = None
+    if modelled:
+        params = blocks.link_params(scene)[1 if master_side else 0]
+        channel = make_link(params, initial)
+    plant.set_impedance(-flag, zero, zero)
+    cols: dict[str, np.ndarray] = {}
+    for name in COLUMNS:
+        if name in JOINT_COLUMNS:
+            cols[name] = np.zeros((n, nj))
+        else:
+            cols[name] = np.zeros(n, dtype=bool if name in BOOL_COLUMNS else float)
+    for name in ARM_COLUMNS:
+        cols[name] = np.zeros((n, nj)) if name in ("h_m", "h_s") else np.zeros((n, 3))
+    tele = {name: (np.zeros((n, nj)) if name in ("held_x", "held_v", "held_f_hat")
+                   else np.zeros(n, dtype=bool if name in ("fresh", "hold") else float))
+            for name in TICK_COLUMNS}
+    row = _row_setter(cols, ("_m", "h") if master_side else ("_s", "e"),
+                      ("_s", "e") if master_side else ("_m", "h"))
+    compensate = plant.params.compensate
+    held, held_seq = initial, -1
+    work, prev, stopped, k_done = 0.0, None, "", 0
+    collecting = gc.isenabled()
+    gc.collect()
+    gc.disable()
+    t_start = clock()
+    try:
+        with plant.capture_warnings():
+            for k in range(n):
+                t_tick = clock()
+                # 1. The arms now; this side's packet (every joint) to the peer.
+                x_m, v_m, x_s, v_s, wall_x, M_m, M_s, h_m, h_s = plant.begin()
+                x, v, M, h = (x_m, v_m, M_m, h_m) if master_side else (x_s, v_s, M_s, h_s)
+                if prev is not None:
+                    work += float(prev[0] @ (x - prev[1]))
+                f_hat, s_now = observer.f_hat, me.s
+                sent = me.Packet._make(me.send(x, v, f_hat))
+                got, seq, age = link.exchange(tuple(sent))
+                # 2. What the peer's packets say.
+                fresh = got is not None and seq != held_seq
+                if fresh:
+                    held, held_seq = got, seq
+                received = me.Packet._make(channel.transmit(held) if channel is not None
+                                           else held)
+                # 3. The command per joint, plus the compensation; safe hold.
+                silent = age if got is not None else (k + 1) * dt
+                hold = silent > timeout
+                K, B, x_ref, v_ref, ff = me.command(x, v, received, f_hat)
+                if hold:
+                    K, v_ref, ff = zero, zero, zero
+                plant.set_impedance(flag, K, B)
+                g = h if compensate else zero
+                ctrl = K * x_ref + B * v_ref + ff + g
+                # 4. The operator's force at the master's tip (master side); physics.
+                f_tip_h = np.zeros(3)
+                if master_side:
+                    f_tip_h = (force[k] * push if hand is None
+                               else plant.hand_force(*hand, force[k], push))
+                f_h = plant.operator_torque(f_tip_h)
+                tips = plant.tips()
+                c_m, c_s = (ctrl, zero) if master_side else (zero, ctrl)
+                u_m, u_s, f_e, f_tip_e = plant.finish(c_m, c_s, f_h, v_m, v_s)
+                v_m1, v_s1 = plant.velocities()
+                ua, v1, f_ext = ((u_m, v_m1, f_h) if master_side else (u_s, v_s1, f_e))
+                # 5. Observer (the motor's whole torque) and law (the law's torque).
+                observer.update(M, h, v, v1, ua)
+                u = ua - g
+                me.update(v1, u, f_hat)
+                prev = (u, x)
+                row(k, x, v, u, f_ext, f_hat, s_now, received, wall_x, -work, sent)
+                cols["contact"][k] = bool(np.any(cols["f_e"][k]))
+                cols["tip_m"][k], cols["tip_s"][k] = tips
+                cols["f_tip_h"][k], cols["f_tip_e"][k] = f_tip_h, f_tip_e
+                cols["h_m" if master_side else "h_s"][k] = g
+                tele["held_seq"][k], tele["held_age"][k] = held_seq, min(silent, 1e9)
+                tele["held_x"][k], tele["held_v"][k], tele["held_f_hat"][k] = held[:3]
+                tele["fresh"][k], tele["hold"][k] = fresh, hold
+                k_done = k + 1
+                raise_if_pending()
+                t_end = clock()
+                tele["loop_time"][k] = t_end - t_tick
+                deadline = t_start + (k + 1) * dt
+                tele["slack"][k] = deadline - t_end
+                if realtime:
+                    _sleep_until(deadline, clock)
+    except KeyboardInterrupt:
+        stopped = "SIGINT"
+    except Interrupted as exc:
+        stopped = f"signal {exc.signum}"
+    finally:
+        if collecting:
+            gc.enable()
+    cols["t"] = np.arange(n) * dt
+    traj = Trajectory(columns={name: col[:k_done] for name, col in cols.items()},
+                      scene_toml=to_toml(scene), complete=not stopped)
+    return SideRun(trajectory=traj, ticks={k: v[:k_done] for k, v in tele.items()},
+                   side=side, stopped=stopped, telemetry=link.telemetry)
 

@@ -60,10 +60,6 @@ def serve_main(args: argparse.Namespace) -> int:
     from mj_teleop.serve import TIMEOUT, PeerLink, run_side, wait_for_peer
 
     scene = load_scene(args.scene, args.overrides)
-    if scene.arms.jointed:
-        raise ArgumentError(f"{scene.path or scene.name}: arms.model = {scene.arms.model!r}: "
-                            "serve runs the single-link pair only, for now (arms.model = "
-                            "'single')")
     try:
         listen = parse_address(args.listen, "--listen")
         peer_at = parse_address(args.peer, "--peer")
@@ -80,9 +76,13 @@ def serve_main(args: argparse.Namespace) -> int:
     out = output_dir(args, scene.name, "_serve")
     folder = runfolder.OutputFolder(out, "serve")
     direction = "m2s" if args.side == "slave" else "s2m"
-    n = 1 if not scene.arms.jointed else None
+    joints = 1
+    if scene.arms.jointed:
+        from mj_teleop.scene.blocks import arm_model
+
+        joints = arm_model(scene).n
     # at most 64 datagrams a tick: a flood (3 µs each from a stranger) costs 0.2 ms, not 3
-    with Peer(listen, peer_at, joints=n or 1, master=args.side == "master",
+    with Peer(listen, peer_at, joints=joints, master=args.side == "master",
               max_datagrams=64) as peer:
         if not wait_for_peer(peer, args.wait):
             raise PeerError(f"--peer {args.peer}: no packet from it in --wait = {args.wait} s "
@@ -107,9 +107,15 @@ def serve_main(args: argparse.Namespace) -> int:
         arrays.update(result.telemetry.arrays())
         atomic_write_bytes(tmp / TELEMETRY, npz_bytes(arrays))
         if not args.no_plot and len(traj):
-            from mj_teleop.plot import PLOT_NAME, write_plot
+            from mj_teleop.plot import (
+                PLOT_NAME,
+                TELEMETRY_PLOT_NAME,
+                write_plot,
+                write_telemetry_plot,
+            )
 
             write_plot(traj, scene, tmp / PLOT_NAME, name=out.name)
+            write_telemetry_plot(arrays, tick, direction, tmp / TELEMETRY_PLOT_NAME)
         status = "ok" if not result.stopped else "interrupted"
         runfolder.write_status(tmp, "serve", status, result.stopped)
     print(f"mj-teleop serve {scene.name}: the {args.side} side, {len(traj)} ticks"
