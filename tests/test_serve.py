@@ -54,6 +54,22 @@ def _serve(out: Path, serve_port: int, peer_port: int, *extra: str,
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
 
 
+def _bound(port: int, seconds: float = 60.0) -> None:
+    """Wait until something has bound UDP ``port`` on loopback (the served side, once its
+    start-up is done): until binding it here fails."""
+    end = time.monotonic() + seconds
+    while time.monotonic() < end:
+        probe = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        try:
+            probe.bind(("127.0.0.1", port))
+        except OSError:
+            return
+        finally:
+            probe.close()
+        time.sleep(0.05)
+    raise AssertionError(f"nothing bound port {port} in {seconds} s")
+
+
 def _held(out: Path) -> dict[str, np.ndarray]:
     t = np.load(out / "telemetry.npz")
     return {k[len("tick_"):]: t[k] for k in t.files if k.startswith("tick_")}
@@ -99,6 +115,16 @@ def test_a_served_slave_holds_what_the_peer_sent_and_is_its_own_offline_replay(
     m = json.loads((out / "metrics.json").read_text())
     # most of the 4000 the peer sent meanwhile (it skips the slots the OS held it past)
     assert m["packets_m2s"] > 3000 and m["hold_ticks"] == 0
+    assert m["delay_p99_s2m"] is None  # measured at the peer, not here
+    # compare sets it beside a simulated run, under the same metric names
+    from mj_teleop.compare import COLUMNS, compare
+
+    table = compare([], runs=[out])
+    (row,) = table.rows
+    assert row["kind"] == f"{scene.controller.kind} (served slave)"
+    computed = mt.metrics.compute(traj)
+    assert all(row[c] == computed[c] for c in COLUMNS)
+    assert row["delay_p99_m2s"] == m["delay_p99_m2s"] > 0
 
 
 _FAKE_PEER = textwrap.dedent('''
@@ -106,7 +132,8 @@ _FAKE_PEER = textwrap.dedent('''
     --bad a bad datagram of each kind every 10 ms from the same address."""
     import math, socket, struct, sys, time
     from mj_teleop.bridge.packet import encode
-    port, peer, good, bad = int(sys.argv[1]), int(sys.argv[2]), float(sys.argv[3]), sys.argv[4] == "1"
+    port, peer = int(sys.argv[1]), int(sys.argv[2])
+    good, bad = float(sys.argv[3]), sys.argv[4] == "1"
     s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     s.bind(("127.0.0.1", port))
     def bads(seq, t):
@@ -145,10 +172,11 @@ def test_bad_datagrams_are_dropped_counted_and_never_reach_the_law(tmp_path):
     # sin t, never the bad ones' 0.1 nor NaN); the deadline misses are reported.
     serve_port, peer_port = _ports(2)
     out = tmp_path / "served"
-    peer = _fake_peer(tmp_path, peer_port, serve_port, 5.0, bad=True)
     served = _serve(out, serve_port, peer_port, "--duration", "3")
+    _bound(serve_port)
+    peer = _fake_peer(tmp_path, peer_port, serve_port, 5.0, bad=True)
     flood = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    time.sleep(1.0)
+    time.sleep(1.5)  # the peer's start-up, then into the run
     for _ in range(100_000):  # as fast as this process sends: about 10^5 a second
         flood.sendto(b"MJTP flood", ("127.0.0.1", serve_port))
     flood.close()
@@ -167,15 +195,16 @@ def test_bad_datagrams_are_dropped_counted_and_never_reach_the_law(tmp_path):
 
 @pytest.mark.slow
 def test_silence_holds_the_side_safe_and_a_signal_ends_the_run_with_its_folder(tmp_path):
-    # The peer stops after 1 s: 0.25 s later the slave holds safe (no stiffness, its
-    # damping kept, so its law's torque is -B v after each step); SIGTERM at about 2.5 s
-    # ends the run there, the folder written, status "interrupted", exit 143.
+    # The peer stops after 2 s: --timeout 1 s later the slave holds safe (no stiffness,
+    # its damping kept, so its law's torque is -B v after each step); SIGTERM at about
+    # 5 s ends the run there, the folder written, status "interrupted", exit 143.  (A
+    # timeout of 1 s: on a loaded machine the peer itself can stall a quarter second.)
     serve_port, peer_port = _ports(2)
     out = tmp_path / "served"
-    served = _serve(out, serve_port, peer_port, "--duration", "20")
-    time.sleep(2.0)  # its start-up: it then waits for the peer's first packet
-    peer = _fake_peer(tmp_path, peer_port, serve_port, 1.0, bad=False)
-    time.sleep(3.0)  # the peer's start-up and 2.5 s or so of the run
+    served = _serve(out, serve_port, peer_port, "--duration", "20", "--timeout", "1.0")
+    _bound(serve_port)  # its start-up done: it waits for the peer's first packet
+    peer = _fake_peer(tmp_path, peer_port, serve_port, 2.0, bad=False)
+    time.sleep(5.5)  # the peer's start-up and 5 s or so of the run
     served.send_signal(signal.SIGTERM)
     _, err = served.communicate(timeout=60)
     peer.wait(timeout=30)
@@ -183,11 +212,11 @@ def test_silence_holds_the_side_safe_and_a_signal_ends_the_run_with_its_folder(t
     status = json.loads((out / "status.json").read_text())
     assert status["status"] == "interrupted"
     scene, traj = runfolder.load_run(out)
-    assert 1500 < len(traj) < 20000 and not traj.complete
+    assert 3500 < len(traj) < 20000 and not traj.complete
     held = _held(out)
     hold = held["hold"].astype(bool)
     first = int(np.argmax(hold))
-    assert hold[first:].all() and 1.2 < traj.t[first] < 1.4
+    assert hold[first:].all() and 2.9 < traj.t[first] < 3.5, traj.t[first]
     B = scene.controller.B_s
     v_next = traj.v_s[first + 1:]
     np.testing.assert_allclose(traj.u_s[first:-1], -B * v_next, rtol=0, atol=1e-12)

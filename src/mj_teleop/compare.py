@@ -48,6 +48,12 @@ COLUMNS: tuple[str, ...] = (
     "pos_err_rms_free", "force_reflection_err_rms", "pos_err_rms_contact", "f_e_peak",
     "contact_settles", "contact_growth_rate", "channel_energy_generated", "f_e_est_err_rms",
 )
+#: The channel's columns added when run folders are set beside the runs (``runs``): a
+#: served run's telemetry (``mj-teleop serve``) has the modelled channel's names.
+RUN_COLUMNS: tuple[str, ...] = (
+    "delay_p50_m2s", "delay_p99_m2s", "received_fraction_m2s", "delay_p50_s2m",
+    "delay_p99_s2m", "received_fraction_s2m",
+)
 #: The kinds ``mj-teleop compare`` runs when ``--kinds`` is not given.
 DEFAULT_KINDS: tuple[str, ...] = ("smc", "pd", "four_channel", "wave", "tdpa")
 
@@ -124,25 +130,27 @@ class Comparison:
     trajectories: dict[tuple[str, str], Trajectory] = field(repr=False)
     #: each scene's label in the rows (its name, made unique where two scenes share one)
     labels: tuple[str, ...] = ()
+    #: the table's metric columns (``COLUMNS``, and ``RUN_COLUMNS`` with run folders)
+    columns: tuple[str, ...] = COLUMNS
 
     def markdown(self) -> str:
         """One table, a line per (scene, kind)."""
-        head = ["scene", "kind", "status", *COLUMNS]
+        head = ["scene", "kind", "status", *self.columns]
         lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
         for r in self.rows:
-            status = "ok" if r["status"] == "ok" else "diverged"
+            status = r["status"] if r["status"] in ("ok", "interrupted") else "diverged"
             lines.append("| " + " | ".join([r["scene"], r["kind"], status,
-                                            *(_fmt(r[c]) for c in COLUMNS)]) + " |")
+                                            *(_fmt(r.get(c)) for c in self.columns)]) + " |")
         return "\n".join(lines) + "\n"
 
     def to_csv(self) -> str:
         """The rows as CSV text, a header then a line per (scene, kind); a missing value empty."""
         buf = io.StringIO()
         w = csv.writer(buf, lineterminator="\n")
-        w.writerow(["scene", "kind", "status", *COLUMNS])
+        w.writerow(["scene", "kind", "status", *self.columns])
         for r in self.rows:
             w.writerow([r["scene"], r["kind"], r["status"],
-                        *("" if r[c] is None else r[c] for c in COLUMNS)])
+                        *("" if r.get(c) is None else r[c] for c in self.columns)])
         return buf.getvalue()
 
     def figure(self, scene_name: str, fig: Any = None) -> Any:
@@ -201,6 +209,8 @@ class Comparison:
             atomic_write_bytes(folder / name, data)
             written.append(folder / name)
         for label in self.labels or tuple(sc.name for sc in self.scenes):
+            if not any(key[0] == label for key in self.trajectories):
+                continue  # run folders only: the table, no figure
             path = folder / f"compare_{label}.png"
             atomic_write_bytes(path, png_bytes(self.figure(label)))
             written.append(path)
@@ -224,11 +234,16 @@ def _fmt(v: Any) -> str:
 
 
 def compare(scenes: Sequence[str | Path | Scene], kinds: Sequence[str] = DEFAULT_KINDS,
-            overrides: Sequence[str] = (), executor: Executor | None = None) -> Comparison:
+            overrides: Sequence[str] = (), executor: Executor | None = None,
+            runs: Sequence[str | Path] = ()) -> Comparison:
     """Run each kind on each scene (its defaults, plus ``overrides``) and tabulate.
 
     Args:
-      scenes: scene files, shipped scene names, or ``Scene`` objects.
+      scenes: scene files, shipped scene names, or ``Scene`` objects (none, with runs).
+      runs: run folders to set beside them, one row each (a served run, ``mj-teleop
+        serve``, or a simulated one): its metrics from its trajectory, as the runs', and
+        the channel's (``RUN_COLUMNS``) from its ``metrics.json`` (a served run's are its
+        telemetry's, under the modelled channel's names); the table only, no figure.
       kinds: controller kinds (each must be registered), each optionally with its
         keys: ``"smc,tdpa(base=smc)"`` or a sequence of such items (``parse_kinds``).
       overrides: ``SECTION.KEY=VALUE`` strings applied to every run (before the kind).
@@ -242,8 +257,8 @@ def compare(scenes: Sequence[str | Path | Scene], kinds: Sequence[str] = DEFAULT
     if isinstance(scenes, (str, Path, Scene)) or not isinstance(scenes, Sequence):
         raise ArgumentError(f"compare: scenes = {scenes!r}: expected a list of scene files, "
                             "shipped scene names or Scene objects")
-    if not scenes:
-        raise SceneError("compare: scenes = []: give at least one scene")
+    if not scenes and not runs:
+        raise SceneError("compare: scenes = []: give at least one scene (or run folder)")
     if isinstance(overrides, str):
         raise ArgumentError(f"compare: overrides = {overrides!r}: expected a list of "
                             "'section.key=value' strings")
@@ -288,8 +303,39 @@ def compare(scenes: Sequence[str | Path | Scene], kinds: Sequence[str] = DEFAULT
         rows.append({"scene": label, "kind": kind, "status": status,
                      **{c: m[c] for c in COLUMNS}})
         trajs[(label, kind)] = traj
+    columns = COLUMNS
+    if runs:
+        rows += [_run_row(Path(r)) for r in runs]
+        columns = (*COLUMNS, *RUN_COLUMNS)
+        for r in rows[:len(rows) - len(runs)]:  # the runs' channel metrics too
+            traj = trajs[(r["scene"], r["kind"])]
+            m = metrics.compute(traj)
+            r.update({c: m.get(c) for c in RUN_COLUMNS})
     return Comparison(scenes=tuple(loaded), kinds=tuple(kinds), rows=tuple(rows),
-                      trajectories=trajs, labels=tuple(labels[id(s)] for s in loaded))
+                      trajectories=trajs, labels=tuple(labels[id(s)] for s in loaded),
+                      columns=columns)
+
+
+def _run_row(folder: Path) -> dict[str, Any]:
+    """A run folder's row: its folder's name, its kind ("<kind> (served <side>)" for a
+    served run), its status, the metrics from its trajectory and the channel's from its
+    ``metrics.json`` (``RunFolderError`` naming the folder when it is not a run folder)."""
+    import json
+
+    from mj_teleop import runfolder
+
+    scene, traj = runfolder.load_run(folder)
+    status = json.loads((folder / "status.json").read_text(encoding="utf-8"))
+    saved = json.loads((folder / runfolder.METRICS).read_text(encoding="utf-8")) \
+        if (folder / runfolder.METRICS).exists() else {}
+    m = metrics.compute(traj)
+    kind = scene.controller.kind
+    if status.get("command") == "serve":
+        kind += f" (served {'slave' if 'packets_m2s' in saved else 'master'})"
+    row = {"scene": folder.name, "kind": kind, "status": status.get("status", "ok"),
+           **{c: m[c] for c in COLUMNS}}
+    row.update({c: saved.get(c) for c in RUN_COLUMNS})
+    return row
 
 
 def _scene_labels(scenes: Sequence[Scene]) -> dict[int, str]:

@@ -29,6 +29,9 @@ def add_compare_parser(sub) -> None:
     p.add_argument("--set", dest="overrides", action="append", default=[],
                    metavar="SECTION.KEY=VALUE",
                    help="override a scene value in every run (repeatable)")
+    p.add_argument("--runs", nargs="+", default=[], metavar="RUN_DIR",
+                   help="run folders to set beside the runs, a row each (a served one, "
+                        "mj-teleop serve, or a simulated one), with the channel's metrics")
     p.add_argument("--jobs", type=int, default=1,
                    help="runs at once, in worker processes (default: 1)")
     p.set_defaults(func=compare_main)
@@ -55,7 +58,8 @@ def compare_main(args: argparse.Namespace) -> int:
 
         executor = ProcessPoolExecutor(max_workers=args.jobs)
     try:
-        result = compare(args.scenes, kinds, args.overrides, executor=executor)
+        result = compare(args.scenes, kinds, args.overrides, executor=executor,
+                         runs=args.runs)
     finally:
         if executor is not None:
             executor.shutdown()

@@ -95,6 +95,9 @@ def serve_main(args: argparse.Namespace) -> int:
     traj, tick = result.trajectory, scene.sim.tick
     with folder as tmp:
         m = metrics.compute(traj)
+        # the direction this side sends is measured at the peer, not here: unknown
+        other = "s2m" if direction == "m2s" else "m2s"
+        m.update({k: None for k in m if k.endswith(f"_{other}")})
         tele = result.telemetry.summary()
         slack = result.ticks["slack"]
         m.update(tele)
