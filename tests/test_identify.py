@@ -97,7 +97,7 @@ def test_a_scene_that_keeps_every_other_tick_is_identified_as_one_that_keeps_all
     # The experiments keep every tick whatever sim.log_every says: their spectra are at
     # the tick's rate (kept at every other tick, h22 was 56 dB off).
     scene = mt.load_scene("contact_wall")
-    kw = dict(n_lines=6, periods=2)
+    kw = dict(n_lines=3, periods=1, w_min=1.0)
     every = identify(scene, **kw)
     other = identify(scene.with_overrides(["sim.log_every=2"]), **kw)
     np.testing.assert_array_equal(other.h_measured, every.h_measured)

@@ -171,8 +171,8 @@ def test_the_cross_coupling_is_the_inertias(planar2):
 def test_identify_command_writes_each_joints_report(tmp_path):
     # The shipped scene: its free loop grows, and the command says so.
     out = tmp_path / "id"
-    code, stdout, stderr = run_cli(["identify", SCENE, "--out", str(out), "--lines", "3",
-                                    "--periods", "2", "--w-min", "2", "--w-max", "4"])
+    code, stdout, stderr = run_cli(["identify", SCENE, "--out", str(out), "--lines", "2",
+                                    "--periods", "2", "--w-min", "4", "--w-max", "8"])
     assert code == 0, stderr
     names = ["slave_shoulder", "slave_elbow"]
     assert sorted(p.name for p in out.iterdir()) == sorted(

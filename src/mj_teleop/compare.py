@@ -303,17 +303,21 @@ def compare(scenes: Sequence[str | Path | Scene], kinds: Sequence[str] = DEFAULT
         rows.append({"scene": label, "kind": kind, "status": status,
                      **{c: m[c] for c in COLUMNS}})
         trajs[(label, kind)] = traj
-    columns = COLUMNS
-    if runs:
-        rows += [_run_row(Path(r)) for r in runs]
-        columns = (*COLUMNS, *RUN_COLUMNS)
-        for r in rows[:len(rows) - len(runs)]:  # the runs' channel metrics too
-            traj = trajs[(r["scene"], r["kind"])]
-            m = metrics.compute(traj)
-            r.update({c: m.get(c) for c in RUN_COLUMNS})
+    columns = _add_runs(rows, trajs, runs) if runs else COLUMNS
     return Comparison(scenes=tuple(loaded), kinds=tuple(kinds), rows=tuple(rows),
                       trajectories=trajs, labels=tuple(labels[id(s)] for s in loaded),
                       columns=columns)
+
+
+def _add_runs(rows: list[dict[str, Any]], trajs: dict, runs: Sequence[str | Path]
+              ) -> tuple[str, ...]:
+    """The run folders' rows after the runs', the runs' channel metrics added to theirs
+    (``RUN_COLUMNS``); returns the table's columns."""
+    for r in rows:
+        m = metrics.compute(trajs[(r["scene"], r["kind"])])
+        r.update({c: m.get(c) for c in RUN_COLUMNS})
+    rows += [_run_row(Path(r)) for r in runs]
+    return (*COLUMNS, *RUN_COLUMNS)
 
 
 def _run_row(folder: Path) -> dict[str, Any]:
