@@ -89,7 +89,9 @@ def test_a_served_slave_holds_what_the_peer_sent_and_is_its_own_offline_replay(
                              "--peer", f"127.0.0.1:{serve_port}", "--duration", "8",
                              "--joints", str(joints), "--amplitude", "0.2",
                              "--log", str(log)], stdout=subprocess.PIPE, text=True)
-    served = _serve(out, serve_port, peer_port, "--duration", "4", scene=scene)
+    # (a timeout of 2 s: on a loaded machine the peer itself can stall a quarter second)
+    served = _serve(out, serve_port, peer_port, "--duration", "4", "--timeout", "2.0",
+                    scene=scene)
     _, err = served.communicate(timeout=60)
     peer.communicate(timeout=60)
     assert served.returncode == 0, err
@@ -105,7 +107,9 @@ def test_a_served_slave_holds_what_the_peer_sent_and_is_its_own_offline_replay(
     for field in ("x", "v", "f_hat"):
         want = sent[field][rows] if joints > 1 else sent[field][rows, 0]
         np.testing.assert_array_equal(held[f"held_{field}"][used], want)
-    again = replay(scene, "slave", held).trajectory
+    timeout = float(np.load(out / "telemetry.npz")["timeout"])
+    assert timeout == 2.0
+    again = replay(scene, "slave", held, timeout=timeout).trajectory
     for name, col in traj.columns.items():
         np.testing.assert_array_equal(again.columns[name], col, err_msg=name)
     # and the slave followed the sine the peer sent (its law did its job)
@@ -216,7 +220,10 @@ def test_silence_holds_the_side_safe_and_a_signal_ends_the_run_with_its_folder(t
     held = _held(out)
     hold = held["hold"].astype(bool)
     first = int(np.argmax(hold))
-    assert hold[first:].all() and 2.9 < traj.t[first] < 3.5, traj.t[first]
+    assert hold[first:].all() and traj.t[first] > 1.5
+    # the hold begins the timeout after the last packet arrived (to a tick or two)
+    last = int(np.flatnonzero(held["fresh"][:first])[-1])
+    assert 1.0 <= traj.t[first] - traj.t[last] < 1.003, (traj.t[first], traj.t[last])
     B = scene.controller.B_s
     v_next = traj.v_s[first + 1:]
     np.testing.assert_allclose(traj.u_s[first:-1], -B * v_next, rtol=0, atol=1e-12)

@@ -34,10 +34,11 @@ Pure numpy and the loop's blocks; the socket is ``bridge``'s.
 
 from __future__ import annotations
 
+import contextlib
 import gc
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -164,20 +165,13 @@ def run_side(scene: Scene, side: str, link: Any, *, realtime: bool = True,
     plant.set_impedance(-flag, 0.0, 0.0)
     cols = {name: np.zeros(n, dtype=bool if name in BOOL_COLUMNS else float)
             for name in COLUMNS}
-    tele = {name: np.zeros(n, dtype=bool if name in ("fresh", "hold") else float)
-            for name in TICK_COLUMNS}
     mine = ("_m", "h") if master_side else ("_s", "e")
     theirs = ("_s", "e") if master_side else ("_m", "h")
     held, held_seq = initial, -1
-    work, prev, stopped, k_done = 0.0, None, "", 0
+    work, prev = 0.0, None
     row = _row_setter(cols, mine, theirs)
-    # No cyclic garbage collection while the loop runs (a full pass over what a long
-    # run has allocated stalls it for tens of ms: a burst of missed deadlines).
-    collecting = gc.isenabled()
-    gc.collect()
-    gc.disable()
-    t_start = clock()
-    try:
+    ticks = _Ticks(n, None, dt, clock, realtime)
+    with ticks.running():
         for k in range(n):
             t_tick = clock()
             # 1. This arm now; its packet to the peer.
@@ -213,29 +207,70 @@ def run_side(scene: Scene, side: str, link: Any, *, realtime: bool = True,
             me.update(v1, u, f_hat)
             prev = (u, x)
             row(k, x, v, u, f_ext, f_hat, s_now, received, wall_x, -work, sent)
-            tele["held_seq"][k], tele["held_age"][k] = held_seq, min(silent, 1e9)
-            tele["held_x"][k], tele["held_v"][k], tele["held_f_hat"][k] = held[:3]
-            tele["fresh"][k], tele["hold"][k] = fresh, hold
-            k_done = k + 1
-            raise_if_pending()
-            t_end = clock()
-            tele["loop_time"][k] = t_end - t_tick
-            deadline = t_start + (k + 1) * dt
-            tele["slack"][k] = deadline - t_end
-            if realtime:
-                _sleep_until(deadline, clock)
-    except KeyboardInterrupt:
-        stopped = "SIGINT"
-    except Interrupted as exc:
-        stopped = f"signal {exc.signum}"
-    finally:
-        if collecting:
-            gc.enable()
-    cols["t"] = np.arange(n) * dt
-    trimmed = {name: col[:k_done] for name, col in cols.items()}
-    traj = Trajectory(columns=trimmed, scene_toml=to_toml(scene), complete=not stopped)
-    return SideRun(trajectory=traj, ticks={k: v[:k_done] for k, v in tele.items()},
-                   side=side, stopped=stopped, telemetry=link.telemetry)
+            ticks.end(k, t_tick, held_seq, silent, held, fresh, hold)
+    return ticks.result(scene, cols, side, link)
+
+
+class _Ticks:
+    """What both loops keep a tick and how they end: the telemetry ``TICK_COLUMNS`` (the
+    held values (n,) per tick with ``joints``), the pacing to each deadline, no garbage
+    collection while they run (a full pass over a long run's objects stalls a loop for
+    tens of ms: a burst of missed deadlines), and the signal that stopped them."""
+
+    def __init__(self, n: int, joints: int | None, dt: float, clock: Callable[[], float],
+                 realtime: bool):
+        held = (n, joints) if joints else n
+        self.cols = {name: (np.zeros(held) if name in ("held_x", "held_v", "held_f_hat")
+                            else np.zeros(n, dtype=bool if name in ("fresh", "hold")
+                                          else float))
+                     for name in TICK_COLUMNS}
+        self.dt, self.clock, self.realtime = dt, clock, realtime
+        self.done, self.stopped = 0, ""
+        self._collecting = gc.isenabled()
+        gc.collect()
+        gc.disable()
+        self.t_start = clock()
+
+    def end(self, k: int, t_tick: float, held_seq: int, silent: float, held: tuple,
+            fresh: bool, hold: bool) -> None:
+        """Tick ``k`` is done (it began at ``t_tick``): keep its telemetry, then sleep to
+        its deadline (when real time); a pending signal raises here."""
+        c = self.cols
+        c["held_seq"][k], c["held_age"][k] = held_seq, min(silent, 1e9)
+        c["held_x"][k], c["held_v"][k], c["held_f_hat"][k] = held[:3]
+        c["fresh"][k], c["hold"][k] = fresh, hold
+        self.done = k + 1
+        raise_if_pending()
+        t_end = self.clock()
+        c["loop_time"][k] = t_end - t_tick
+        deadline = self.t_start + (k + 1) * self.dt
+        c["slack"][k] = deadline - t_end
+        if self.realtime:
+            _sleep_until(deadline, self.clock)
+
+    @contextlib.contextmanager
+    def running(self) -> Iterator[None]:
+        """Around the loop: SIGINT/SIGTERM end it (``stopped`` says which), and the
+        garbage collector is on again after."""
+        try:
+            yield
+        except KeyboardInterrupt:
+            self.stopped = "SIGINT"
+        except Interrupted as exc:
+            self.stopped = f"signal {exc.signum}"
+        finally:
+            if self._collecting:
+                gc.enable()
+
+    def result(self, scene: Scene, cols: dict[str, np.ndarray], side: str,
+               link: Any) -> SideRun:
+        """The run so far as a ``SideRun``: its kept ticks, complete unless stopped."""
+        k = self.done
+        cols["t"] = np.arange(len(cols["t"])) * self.dt
+        traj = Trajectory(columns={name: col[:k] for name, col in cols.items()},
+                          scene_toml=to_toml(scene), complete=not self.stopped)
+        return SideRun(trajectory=traj, ticks={name: v[:k] for name, v in self.cols.items()},
+                       side=side, stopped=self.stopped, telemetry=link.telemetry)
 
 
 def _row_setter(cols: dict, mine: tuple, theirs: tuple) -> Callable[..., None]:
@@ -351,19 +386,13 @@ def _run_side_jointed(scene: Scene, side: str, link: Any, *, realtime: bool,
             cols[name] = np.zeros(n, dtype=bool if name in BOOL_COLUMNS else float)
     for name in ARM_COLUMNS:
         cols[name] = np.zeros((n, nj)) if name in ("h_m", "h_s") else np.zeros((n, 3))
-    tele = {name: (np.zeros((n, nj)) if name in ("held_x", "held_v", "held_f_hat")
-                   else np.zeros(n, dtype=bool if name in ("fresh", "hold") else float))
-            for name in TICK_COLUMNS}
     row = _row_setter(cols, ("_m", "h") if master_side else ("_s", "e"),
                       ("_s", "e") if master_side else ("_m", "h"))
     compensate = plant.params.compensate
     held, held_seq = initial, -1
-    work, prev, stopped, k_done = 0.0, None, "", 0
-    collecting = gc.isenabled()
-    gc.collect()
-    gc.disable()
-    t_start = clock()
-    try:
+    work, prev = 0.0, None
+    ticks = _Ticks(n, nj, dt, clock, realtime)
+    with ticks.running():
         with plant.capture_warnings():
             for k in range(n):
                 t_tick = clock()
@@ -411,27 +440,6 @@ def _run_side_jointed(scene: Scene, side: str, link: Any, *, realtime: bool,
                 cols["tip_m"][k], cols["tip_s"][k] = tips
                 cols["f_tip_h"][k], cols["f_tip_e"][k] = f_tip_h, f_tip_e
                 cols["h_m" if master_side else "h_s"][k] = g
-                tele["held_seq"][k], tele["held_age"][k] = held_seq, min(silent, 1e9)
-                tele["held_x"][k], tele["held_v"][k], tele["held_f_hat"][k] = held[:3]
-                tele["fresh"][k], tele["hold"][k] = fresh, hold
-                k_done = k + 1
-                raise_if_pending()
-                t_end = clock()
-                tele["loop_time"][k] = t_end - t_tick
-                deadline = t_start + (k + 1) * dt
-                tele["slack"][k] = deadline - t_end
-                if realtime:
-                    _sleep_until(deadline, clock)
-    except KeyboardInterrupt:
-        stopped = "SIGINT"
-    except Interrupted as exc:
-        stopped = f"signal {exc.signum}"
-    finally:
-        if collecting:
-            gc.enable()
-    cols["t"] = np.arange(n) * dt
-    traj = Trajectory(columns={name: col[:k_done] for name, col in cols.items()},
-                      scene_toml=to_toml(scene), complete=not stopped)
-    return SideRun(trajectory=traj, ticks={k: v[:k_done] for k, v in tele.items()},
-                   side=side, stopped=stopped, telemetry=link.telemetry)
+                ticks.end(k, t_tick, held_seq, silent, held, fresh, hold)
+    return ticks.result(scene, cols, side, link)
 

@@ -88,8 +88,8 @@ def serve_main(args: argparse.Namespace) -> int:
             raise PeerError(f"--peer {args.peer}: no packet from it in --wait = {args.wait} s "
                             f"(listening on {args.listen}); start the peer, or wait longer")
         link = PeerLink(peer, direction, offset=args.offset)
-        result = run_side(scene, args.side, link,
-                          timeout=TIMEOUT if args.timeout is None else args.timeout)
+        timeout = TIMEOUT if args.timeout is None else args.timeout
+        result = run_side(scene, args.side, link, timeout=timeout)
         stats = peer.stats.as_dict()
     signal = interrupts.consume()
     traj, tick = result.trajectory, scene.sim.tick
@@ -108,6 +108,7 @@ def serve_main(args: argparse.Namespace) -> int:
         runfolder.write_run(tmp, scene, traj, m)
         arrays = {f"tick_{k}": v for k, v in result.ticks.items()}
         arrays.update(result.telemetry.arrays())
+        arrays["timeout"] = np.array(timeout)  # what a replay needs besides the ticks
         atomic_write_bytes(tmp / TELEMETRY, npz_bytes(arrays))
         if not args.no_plot and len(traj):
             from mj_teleop.plot import (
