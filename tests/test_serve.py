@@ -79,25 +79,25 @@ def _held(out: Path) -> dict[str, np.ndarray]:
     ("contact_wall", 1), pytest.param("planar2_wall", 2, marks=pytest.mark.slow)])
 def test_a_served_slave_holds_what_the_peer_sent_and_is_its_own_offline_replay(
         tmp_path, scene, joints):
-    # The example peer plays a 0.5 Hz sine as the master for 8 s; the slave is served
-    # 4 s.  Every packet the slave held is, field for field, one the peer logged sending;
+    # The example peer plays a 0.5 Hz sine as the master for 9 s; the slave is served
+    # 5 s.  Every packet the slave held is, field for field, one the peer logged sending;
     # replayed offline from what it held, the slave's run is the served one, bit for bit.
     # (planar2: a packet holds both joints.)
     serve_port, peer_port = _ports(2)
     out, log = tmp_path / "served", tmp_path / "sent.npz"
     peer = subprocess.Popen([sys.executable, str(PEER), "--listen", f"127.0.0.1:{peer_port}",
-                             "--peer", f"127.0.0.1:{serve_port}", "--duration", "8",
+                             "--peer", f"127.0.0.1:{serve_port}", "--duration", "9",
                              "--joints", str(joints), "--amplitude", "0.2",
                              "--log", str(log)], stdout=subprocess.PIPE, text=True)
     # (a timeout of 2 s: on a loaded machine the peer itself can stall a quarter second)
-    served = _serve(out, serve_port, peer_port, "--duration", "4", "--timeout", "2.0",
+    served = _serve(out, serve_port, peer_port, "--duration", "5", "--timeout", "2.0",
                     scene=scene)
     _, err = served.communicate(timeout=60)
     peer.communicate(timeout=60)
     assert served.returncode == 0, err
     assert json.loads((out / "status.json").read_text())["status"] == "ok"
     scene, traj = runfolder.load_run(out)
-    assert len(traj) == 4000 and traj.complete
+    assert len(traj) == 5000 and traj.complete
     held = _held(out)
     sent = np.load(log)
     by_seq = {int(q): i for i, q in enumerate(sent["seq"])}
@@ -117,8 +117,8 @@ def test_a_served_slave_holds_what_the_peer_sent_and_is_its_own_offline_replay(
     if joints == 1:
         assert np.abs(traj.x_s - traj.x_m_T)[traj.t > 1.0].max() < 0.05
     m = json.loads((out / "metrics.json").read_text())
-    # most of the 4000 the peer sent meanwhile (it skips the slots the OS held it past)
-    assert m["packets_m2s"] > 3000 and m["hold_ticks"] == 0
+    # most of the 5000 the peer sent meanwhile (it skips the slots the OS held it past)
+    assert m["packets_m2s"] > 3750 and m["hold_ticks"] == 0
     assert m["delay_p99_s2m"] is None  # measured at the peer, not here
     # compare sets it beside a simulated run, under the same metric names
     from mj_teleop.compare import COLUMNS, compare
