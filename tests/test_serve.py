@@ -323,3 +323,21 @@ def test_through_netem_the_measured_delays_are_netems(tmp_path):
     assert stats.ks_2samp(delay, model).pvalue > 0.01, (np.percentile(delay, [1, 50, 99]))
     m = json.loads((out / "metrics.json").read_text())
     assert abs((1 - m["received_fraction_m2s"]) - 0.02) < 0.01
+
+
+def test_a_side_that_diverges_stops_there_and_keeps_only_finite_rows():
+    # Fed a master 10^6 rad away (replayed: no socket), the slave's law pulls it past
+    # every bound: the run stops at the first value out of bounds, as run does, its rows
+    # before that tick kept, none of them non-finite (and nothing non-finite was sent).
+    from mj_teleop.serve import ReplayLink, run_side
+
+    scene = mt.load_scene("contact_wall", ["sim.duration=2.0"])
+    n = scene.sim.n_steps
+    link = ReplayLink([(1e6, 0.0, 0.0)] * n, np.arange(n), np.zeros(n))
+    result = run_side(scene, "slave", link, realtime=False)
+    assert result.stopped.startswith("diverged: at t = ")
+    traj = result.trajectory
+    assert 0 < len(traj) < n and not traj.complete
+    for name, col in traj.columns.items():
+        assert np.isfinite(np.asarray(col, dtype=float)).all(), name
+    assert all(np.isfinite(np.asarray(p, dtype=float)).all() for p in link.sent)

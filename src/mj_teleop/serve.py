@@ -49,7 +49,7 @@ from mj_teleop.controllers.base import MASTER, SLAVE
 from mj_teleop.errors import ArgumentError, Interrupted
 from mj_teleop.interrupts import raise_if_pending
 from mj_teleop.plant import Plant
-from mj_teleop.scene import Scene, blocks, to_toml
+from mj_teleop.scene import LIMITS, Scene, blocks, to_toml
 from mj_teleop.simulate import human_command, make_observers
 from mj_teleop.trajectory import BOOL_COLUMNS, COLUMNS, Trajectory
 
@@ -111,8 +111,9 @@ class ReplayLink:
 @dataclass(frozen=True)
 class SideRun:
     """A served side: the ``trajectory``, the per-tick telemetry ``ticks`` (arrays of
-    ``TICK_COLUMNS``), the ``arrivals`` (n, ``ARRIVAL_COLUMNS``), and the reason the run
-    ended before its duration (``stopped``: "" when it ran it all)."""
+    ``TICK_COLUMNS``), the reason the run ended before its duration (``stopped``: "" when
+    it ran it all; a signal, or ``diverged`` with the value out of its bound) and the
+    link's telemetry (the arrivals)."""
 
     trajectory: Trajectory
     ticks: dict[str, np.ndarray]
@@ -177,6 +178,7 @@ def run_side(scene: Scene, side: str, link: Any, *, realtime: bool = True,
             # 1. This arm now; its packet to the peer.
             x_m, v_m, x_s, v_s, wall_x = plant.state()
             x, v = (x_m, v_m) if master_side else (x_s, v_s)
+            _check(k * dt, ("x", x, LIMITS["x"]), ("v", v, LIMITS["v"]))
             if prev is not None:
                 work += prev[0] * (x - prev[1])
             f_hat, s_now = observer.f_hat, me.s
@@ -205,10 +207,26 @@ def run_side(scene: Scene, side: str, link: Any, *, realtime: bool = True,
             # 5. Observer and law; the kept tick.
             observer.update(v, v1, u)
             me.update(v1, u, f_hat)
+            _check(k * dt, ("u", u, LIMITS["torque"]), ("f_hat", f_hat, LIMITS["torque"]))
             prev = (u, x)
             row(k, x, v, u, f_ext, f_hat, s_now, received, wall_x, -work, sent)
             ticks.end(k, t_tick, held_seq, silent, held, fresh, hold)
     return ticks.result(scene, cols, side, link)
+
+
+class _Diverged(Exception):
+    """This side's simulation left its bounds: the run stops there (``_check``)."""
+
+
+def _check(t: float, *values: tuple[str, Any, float]) -> None:
+    """Stop the run (``_Diverged``) at the first of ``values`` ((name, value, bound): a
+    float or an array) that is not finite or not within its bound, as ``run`` would;
+    the rows before the tick are kept and nothing non-finite goes out to the peer."""
+    for name, value, bound in values:
+        a = np.abs(np.asarray(value, dtype=float))
+        if not np.all(a < bound):  # NaN fails it too
+            raise _Diverged(f"at t = {t:.6g} s: {name} = {np.asarray(value).tolist()!r} "
+                            f"(non-finite or beyond {bound:g})")
 
 
 class _Ticks:
@@ -254,6 +272,8 @@ class _Ticks:
         garbage collector is on again after."""
         try:
             yield
+        except _Diverged as exc:
+            self.stopped = f"diverged: {exc}"
         except KeyboardInterrupt:
             self.stopped = "SIGINT"
         except Interrupted as exc:
@@ -399,6 +419,7 @@ def _run_side_jointed(scene: Scene, side: str, link: Any, *, realtime: bool,
                 # 1. The arms now; this side's packet (every joint) to the peer.
                 x_m, v_m, x_s, v_s, wall_x, M_m, M_s, h_m, h_s = plant.begin()
                 x, v, M, h = (x_m, v_m, M_m, h_m) if master_side else (x_s, v_s, M_s, h_s)
+                _check(k * dt, ("x", x, LIMITS["x"]), ("v", v, LIMITS["v"]))
                 if prev is not None:
                     work += float(prev[0] @ (x - prev[1]))
                 f_hat, s_now = observer.f_hat, me.s
@@ -434,6 +455,8 @@ def _run_side_jointed(scene: Scene, side: str, link: Any, *, realtime: bool,
                 observer.update(M, h, v, v1, ua)
                 u = ua - g
                 me.update(v1, u, f_hat)
+                _check(k * dt, ("u", u, LIMITS["torque"]),
+                       ("f_hat", f_hat, LIMITS["torque"]))
                 prev = (u, x)
                 row(k, x, v, u, f_ext, f_hat, s_now, received, wall_x, -work, sent)
                 cols["contact"][k] = bool(np.any(cols["f_e"][k]))

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 
 import numpy as np
 
@@ -120,7 +121,8 @@ def serve_main(args: argparse.Namespace) -> int:
 
             write_plot(traj, scene, tmp / PLOT_NAME, name=out.name)
             write_telemetry_plot(arrays, tick, direction, tmp / TELEMETRY_PLOT_NAME)
-        status = "ok" if not result.stopped else "interrupted"
+        status = ("ok" if not result.stopped else "diverged"
+                  if result.stopped.startswith("diverged") else "interrupted")
         runfolder.write_status(tmp, "serve", status, result.stopped)
     print(f"mj-teleop serve {scene.name}: the {args.side} side, {len(traj)} ticks"
           + (f" (stopped by {result.stopped})" if result.stopped else ""))
@@ -130,7 +132,11 @@ def serve_main(args: argparse.Namespace) -> int:
     print(f"wrote {out}")
     if signal is not None:
         return 130 if signal == 2 else 143
-    return EXIT_OK if traj.complete else EXIT_DIVERGED
+    if result.stopped:
+        print(f"mj-teleop: error: the {args.side} side {result.stopped}; the trajectory up "
+              "to that point was kept", file=sys.stderr)
+        return EXIT_DIVERGED
+    return EXIT_OK
 
 
 def _realtime(priority: int) -> None:
