@@ -8,6 +8,8 @@ that takes it runs once per shipped scene.
 
 from __future__ import annotations
 
+import json
+import os
 import shutil
 import sys
 import textwrap
@@ -75,6 +77,20 @@ def pytest_generate_tests(metafunc: pytest.Metafunc) -> None:
     if "shipped_scene" in metafunc.fixturenames:
         paths = sorted(SCENES_DIR.glob("*.toml"))
         metafunc.parametrize("shipped_scene", paths, ids=[p.stem for p in paths])
+
+
+@pytest.fixture(scope="session")
+def rerun_env(tmp_path_factory) -> dict[str, str]:
+    """An environment whose rerun config has analytics disabled (XDG folders in a temp dir)."""
+    root = tmp_path_factory.mktemp("rerun_home")
+    cfg = root / "config" / "rerun"
+    cfg.mkdir(parents=True)
+    (cfg / "analytics.json").write_text(json.dumps({
+        "analytics_enabled": False, "analytics_id": "0" * 32, "metadata": {},
+        "config_file_path": str(cfg / "analytics.json"),
+        "data_dir_path": str(root / "data" / "rerun" / "analytics")}))
+    return {**os.environ, "XDG_CONFIG_HOME": str(root / "config"),
+            "XDG_DATA_HOME": str(root / "data")}
 
 
 @pytest.fixture

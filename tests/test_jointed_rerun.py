@@ -14,7 +14,6 @@ slave at once, as in test_jointed_outputs.py) is shared.
 from __future__ import annotations
 
 import json
-import os
 import subprocess
 from collections import defaultdict
 from pathlib import Path
@@ -38,20 +37,6 @@ TIMELINE = recording.TIMELINE
 
 def overrides(items: list[str]) -> list[str]:
     return [a for s in items for a in ("--set", s)]
-
-
-@pytest.fixture(scope="module")
-def rerun_env(tmp_path_factory) -> dict[str, str]:
-    """An environment whose rerun config has analytics disabled (XDG folders in a temp dir)."""
-    root = tmp_path_factory.mktemp("rerun_home")
-    cfg = root / "config" / "rerun"
-    cfg.mkdir(parents=True)
-    (cfg / "analytics.json").write_text(json.dumps({
-        "analytics_enabled": False, "analytics_id": "0" * 32, "metadata": {},
-        "config_file_path": str(cfg / "analytics.json"),
-        "data_dir_path": str(root / "data" / "rerun" / "analytics")}))
-    return {**os.environ, "XDG_CONFIG_HOME": str(root / "config"),
-            "XDG_DATA_HOME": str(root / "data")}
 
 
 @pytest.fixture(scope="module")

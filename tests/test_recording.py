@@ -7,7 +7,6 @@ folder: nothing is sent, no viewer, no port.
 
 from __future__ import annotations
 
-import json
 import os
 import re
 import subprocess
@@ -28,20 +27,6 @@ RERUN = console_script("rerun")
 pytestmark = pytest.mark.skipif(RERUN is None, reason="the rerun CLI (rerun-sdk) is not installed")
 RUN = ["run", "contact_wall", "--set", "sim.duration=3.0", "-q"]
 _CHUNK = re.compile(r"with (\d+) rows .* - (/\S*) - data columns: \[(.*)\]")
-
-
-@pytest.fixture(scope="module")
-def rerun_env(tmp_path_factory) -> dict[str, str]:
-    """An environment whose rerun config has analytics disabled (XDG folders in a temp dir)."""
-    root = tmp_path_factory.mktemp("rerun_home")
-    cfg = root / "config" / "rerun"
-    cfg.mkdir(parents=True)
-    (cfg / "analytics.json").write_text(json.dumps({
-        "analytics_enabled": False, "analytics_id": "0" * 32, "metadata": {},
-        "config_file_path": str(cfg / "analytics.json"),
-        "data_dir_path": str(root / "data" / "rerun" / "analytics")}))
-    return {**os.environ, "XDG_CONFIG_HOME": str(root / "config"),
-            "XDG_DATA_HOME": str(root / "data")}
 
 
 def contents(path: Path, env: dict[str, str]) -> dict[str, dict[str, int]]:
