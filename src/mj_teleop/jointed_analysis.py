@@ -147,15 +147,14 @@ def jointed_verdict(scene: Scene, traj: Trajectory, k: int) -> JointedVerdict:
     zeros = [r for r in roots if abs(r) < 1e-6]
     roots = tuple([r for r in roots if abs(r) >= 1e-6] + zeros[:1])
     roots = tuple(sorted(roots, key=lambda r: -r.real)[:8])
-    slides = [r for r in roots if r.imag <= 1.0 and r.real > SLOW_MODE
-              and _is_slide(loop, scene.sim.tick, r)]
+    real = [r for r in roots if r.imag <= 1.0 and r.real > SLOW_MODE]
+    slides = _slides(loop, scene.sim.tick, real)
     if slides:
         return JointedVerdict(roots, None, reason=(
             f"the slave slides along the plate: a real root at {slides[0].real:.3g} 1/s "
             f"moves it within {SLIDE:g} of tangent to the plate, a motion the contact's "
             "geometry (how the hand rolls and slides, not the linearisation) decides"))
     waves = [r for r in roots if r.imag > 1.0]
-    real = [r for r in roots if r.imag <= 1.0 and r.real > SLOW_MODE]
     if real:
         return JointedVerdict(roots, True, waves[0] if waves else None)
     if not waves:
@@ -163,15 +162,20 @@ def jointed_verdict(scene: Scene, traj: Trajectory, k: int) -> JointedVerdict:
     return JointedVerdict(roots, bool(waves[0].real > 0), waves[0])
 
 
-def _is_slide(loop: JointedLoop, dt: float, root: complex) -> bool:
-    """Whether the sampled map's mode of ``root`` moves the slave along the plate
-    (``SLIDE``): its eigenvector's slave joints q_s barely load the contact's normal."""
-    if loop.J_n is None:
-        return False
+def _slides(loop: JointedLoop, dt: float, roots: list[complex]) -> list[complex]:
+    """Those of ``roots`` whose mode of the sampled map moves the slave along the plate
+    (``SLIDE``): its eigenvector's slave joints q_s barely load the contact's normal.
+    The map is decomposed once, and only when there is a root to classify."""
+    if loop.J_n is None or not roots:
+        return []
     A, _ = sampled_map(loop, dt)
     lam, vecs = np.linalg.eig(A)
-    j = int(np.argmin(np.abs(lam - np.exp(root * dt))))
-    n = loop.n
-    q_s = np.real(vecs[n:2 * n, j])
-    scale = float(np.linalg.norm(loop.J_n) * np.linalg.norm(q_s))
-    return scale > 0 and abs(float(loop.J_n @ q_s)) < SLIDE * scale
+    n, norm_j = loop.n, float(np.linalg.norm(loop.J_n))
+    out = []
+    for root in roots:
+        j = int(np.argmin(np.abs(lam - np.exp(root * dt))))
+        q_s = np.real(vecs[n:2 * n, j])
+        scale = norm_j * float(np.linalg.norm(q_s))
+        if scale > 0 and abs(float(loop.J_n @ q_s)) < SLIDE * scale:
+            out.append(root)
+    return out
