@@ -928,6 +928,35 @@ def test_sigterm_during_the_paper_report_leaves_its_folder_as_it_was(tmp_path, g
     assert snapshot(tmp_path) == before
 
 
+@pytest.mark.parametrize("where", ["current_umask", "mkdtemp"])
+def test_a_signal_just_after_the_temporary_folder_is_made_takes_it_back(tmp_path, monkeypatch,
+                                                                        where):
+    # The race the subprocess test above met under CI's load: SIGINT landed after
+    # mkdtemp had made .r.tmp-* and before OutputFolder held its name, and n1/n2 stayed.
+    import tempfile
+
+    from mj_teleop import runfolder
+
+    real_mkdtemp = tempfile.mkdtemp
+
+    def mkdtemp_then_signal(*args, **kwargs):
+        real_mkdtemp(*args, **kwargs)
+        raise KeyboardInterrupt
+
+    def umask_signal():
+        raise KeyboardInterrupt
+
+    if where == "mkdtemp":
+        monkeypatch.setattr(runfolder.tempfile, "mkdtemp", mkdtemp_then_signal)
+    else:
+        monkeypatch.setattr(runfolder, "current_umask", umask_signal)
+    with pytest.raises(KeyboardInterrupt), runfolder.OutputFolder(tmp_path / "n1" / "n2" / "r",
+                                                                  "run"):
+        pass
+    monkeypatch.undo()
+    assert list(tmp_path.iterdir()) == []
+
+
 @pytest.mark.filterwarnings("ignore::pytest.PytestUnraisableExceptionWarning")
 def test_a_signal_a_callback_swallowed_still_keeps_the_folder_from_being_replaced(tmp_path):
     # An exception raised in __del__ is printed and dropped by the interpreter; the

@@ -287,11 +287,13 @@ class OutputFolder:
 
     def __enter__(self) -> Path:
         stack = contextlib.ExitStack()
-        stack.enter_context(folder_lock(self.out, self.flag))
+        parent = self.out.absolute().parent
+        locked = False
         try:
+            stack.enter_context(folder_lock(self.out, self.flag))
+            locked = True
             stack.enter_context(output_errors(self.flag, self.out))
             # Under the lock: anything a killed writer left beside the folder is ours.
-            parent = self.out.absolute().parent
             for stale in parent.glob(f".{self.out.name}.tmp-*"):
                 shutil.rmtree(stale, ignore_errors=True)
             for stale in parent.glob(f".{self.out.name}.old-*"):
@@ -301,6 +303,12 @@ class OutputFolder:
             self.tmp = Path(tempfile.mkdtemp(dir=parent, prefix=f".{self.out.name}.tmp-"))
             os.chmod(self.tmp, 0o777 & ~current_umask())
         except BaseException:
+            # A signal may land after mkdtemp made the folder and before self.tmp
+            # names it: under the lock, every temporary beside `out` is ours.
+            if locked:
+                for made in parent.glob(f".{self.out.name}.tmp-*"):
+                    shutil.rmtree(made, ignore_errors=True)
+            self.tmp = None
             stack.__exit__(*sys.exc_info())
             raise
         self._lock = stack
