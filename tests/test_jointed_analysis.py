@@ -10,7 +10,12 @@ import pytest
 import mj_teleop as mt
 from mj_teleop.analysis.jointed import JointedLoop, jointed_roots, sampled_roots
 from mj_teleop.analysis.terminated import terminated_roots
-from mj_teleop.jointed_analysis import SLOW_MODE, jointed_verdict, linearised_loop
+from mj_teleop.jointed_analysis import (
+    SLOW_MODE,
+    four_channel_gains,
+    jointed_verdict,
+    linearised_loop,
+)
 from mj_teleop.metrics import oscillation_growth_rate
 from mj_teleop.scene import blocks
 
@@ -27,15 +32,25 @@ def _one_joint(scene: mt.Scene, wall: bool) -> JointedLoop:
         K_s=a(p.K_s), B_s=a(p.B_s), T1=p.T1, T2=p.T2, J_n=a(ell) if wall else None,
         wall=(w.mass, w.damping, w.stiffness), theta_m=p.theta_m, theta_s=p.theta_s,
         kappa_m=p.kappa_m, kappa_s=p.kappa_s, m_nom_m=a(p.mh_m), m_nom_s=a(p.mh_s),
-        c_nom_m=a(p.ch_m), c_nom_s=a(p.ch_s), L_h=p.L_h, L_e=p.L_e)
+        c_nom_m=a(p.ch_m), c_nom_s=a(p.ch_s), L_h=p.L_h, L_e=p.L_e,
+        channels=four_channel_gains(scene.controller.options))
 
 
-@pytest.mark.parametrize("kind, model", [("pd", "pd"), ("smc", "smc_boundary")])
+#: four_channel with every channel gain off its default (each enters the loop).
+FOUR_CHANNEL_GAINS = ["controller.C1=0.9", "controller.C2=1.3", "controller.C3=1.5",
+                      "controller.C4=1.1", "controller.C5=0.5", "controller.C6=0.3"]
+
+
+@pytest.mark.parametrize("kind, model, extra", [
+    ("pd", "pd", []), ("smc", "smc_boundary", []), ("four_channel", "four_channel", []),
+    ("four_channel", "four_channel", FOUR_CHANNEL_GAINS)],
+    ids=["pd", "smc", "four_channel", "four_channel-gains"])
 @pytest.mark.parametrize("wall", [False, True], ids=["free", "contact"])
-def test_one_joint_is_section_4s_closed_form(kind, model, wall):
+def test_one_joint_is_section_4s_closed_form(kind, model, extra, wall):
     # n = 1, the true arm as the nominal (the momentum observer is then eqs. (5)-(7)):
     # the determinant's roots are the closed form's (terminated.characteristic_...).
-    scene = mt.load_scene("contact_wall").with_overrides([f'controller.kind="{kind}"'])
+    scene = mt.load_scene("contact_wall").with_overrides([f'controller.kind="{kind}"',
+                                                          *extra])
     w, ell = scene.wall, scene.plant.link_length
     ref = terminated_roots(blocks.twoport_params(scene), model,
                            (w.mass, w.damping, w.stiffness, ell) if wall else None, None)
@@ -86,13 +101,18 @@ def test_two_joints_roots_are_what_the_linear_equations_do():
     assert abs(oscillation_growth_rate(t[late], y) - nearest.real) < 0.05, nearest
 
 
-@pytest.mark.parametrize("kind", ["pd", "smc"])
-def test_the_sampled_loop_tends_to_the_continuous_one_as_the_tick_shrinks(kind):
+@pytest.mark.parametrize("kind, extra", [
+    ("pd", []), ("smc", []),
+    # at half the delay: a map of 1.5x the states (f̂ crosses the channel) costs 3.4x
+    ("four_channel", [*FOUR_CHANNEL_GAINS, "channel.T1=0.05", "channel.T2=0.05"])],
+    ids=["pd", "smc", "four_channel-gains"])
+def test_the_sampled_loop_tends_to_the_continuous_one_as_the_tick_shrinks(kind, extra):
     # The control tick's own map (sampled_map) against section 4's closed form for one
     # joint in contact: its root nearest the rightmost continuous one is off by O(dt)
     # (measured 0.29 1/s at 1 ms and 0.058 at 0.2 ms: five times the tick, five times
-    # the error, for pd and smc alike).
-    scene = mt.load_scene("contact_wall").with_overrides([f'controller.kind="{kind}"'])
+    # the error, for pd, smc and four_channel alike).
+    scene = mt.load_scene("contact_wall").with_overrides([f'controller.kind="{kind}"',
+                                                          *extra])
     loop = _one_joint(scene, True)
     ref = next(r for r in jointed_roots(loop) if r.imag > 1.0)
     err = []
@@ -115,6 +135,9 @@ CASES = {
     "pd mu=1": (['controller.kind="pd"', "arms.wall_friction=1.0"], False, 7.0),
     "pd T=0.2 mu=1": (['controller.kind="pd"', "channel.T1=0.2", "channel.T2=0.2",
                        "arms.wall_friction=1.0"], False, 5.0),
+    # four_channel grows at T = 0.2 s: +0.169 1/s at 15.31 rad/s, MuJoCo +0.171 at 15.36
+    "four_channel T=0.2": (['controller.kind="four_channel"', "channel.T1=0.2",
+                            "channel.T2=0.2"], True, 5.0),
 }
 
 
@@ -145,6 +168,36 @@ def test_on_planar2_against_the_wall_the_roots_say_what_mujoco_does(case):
     assert abs(nearest.imag - peak) < 0.03 * peak, (nearest, peak)
     assert abs(nearest.real - rate) < 0.05, (nearest, rate)
     assert all(abs(r.real) < SLOW_MODE for r in verdict.roots if r.imag <= 1.0)
+
+
+@pytest.mark.slow
+def test_four_channel_on_planar2_each_mode_decays_at_its_roots_rate():
+    # Shipped planar2_wall as four_channel: MuJoCo's slave swings hold several modes of
+    # like size (28, 62, 92, 123 rad/s), so its swing's one rate is a mix.  Each of the
+    # four rightmost oscillatory roots against MuJoCo's slave velocity band-passed about
+    # its frequency (0.8-1.25x): the rate within 0.03 1/s (measured 0.004-0.016, and at
+    # most 0.017 with the push at 4 N, the wall at 1700 N/m or L = 10).
+    from scipy import signal
+
+    scene = mt.load_scene("planar2_wall").with_overrides(
+        ["human.t_stop=-1.0", 'human.profile="step"', "sim.duration=14.0",
+         'controller.kind="four_channel"'])
+    traj = mt.run(scene)
+    k = int(np.searchsorted(traj.t, 7.0))
+    verdict = jointed_verdict(scene, traj, k)
+    assert verdict.grows is False, verdict
+    waves = [r for r in sampled_roots(linearised_loop(scene, traj, k), scene.sim.tick, 16)
+             if r.imag > 1.0][:4]
+    window = traj.t >= traj.t[k]
+    t = traj.t[window]
+    mid = (t > t[0] + 1.0) & (t < t[-1] - 1.0)  # the filter's ends left out
+    for r in waves:
+        band = [0.8 * r.imag / (2 * np.pi), 1.25 * r.imag / (2 * np.pi)]
+        sos = signal.butter(4, band, btype="bandpass", fs=1.0 / traj.dt, output="sos")
+        y = signal.sosfiltfilt(sos, traj.v_s[window], axis=0)[mid]
+        j = int(np.argmax(np.abs(y).max(axis=0)))
+        rate = oscillation_growth_rate(t[mid], y[:, j])
+        assert abs(rate - r.real) < 0.03, (r, rate)
 
 
 def test_no_verdict_where_the_linearisation_does_not_hold():

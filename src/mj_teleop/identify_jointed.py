@@ -69,6 +69,7 @@ from mj_teleop.identify import (
     line_spectra,
     multisine_lines,
 )
+from mj_teleop.jointed_analysis import four_channel_gains
 from mj_teleop.observer import MomentumObserver
 from mj_teleop.operator import profile_values
 from mj_teleop.scene import LIMITS, Scene, blocks
@@ -251,7 +252,7 @@ def free_loop(scene: Scene, params: list, M_m: np.ndarray, M_s: np.ndarray,
         theta_m=c.theta_m, theta_s=c.theta_s, kappa_m=c.K1 / c.phi, kappa_s=c.K2 / c.phi,
         m_nom_m=side("master", "m_nom"), m_nom_s=side("slave", "m_nom"),
         c_nom_m=side("master", "c_nom"), c_nom_s=side("slave", "c_nom"),
-        L_h=c.L_h, L_e=c.L_e)
+        L_h=c.L_h, L_e=c.L_e, channels=four_channel_gains(c.options))
 
 
 def coupled_responses(loop: JointedLoop, w: np.ndarray, i: int) -> tuple[np.ndarray, ...]:

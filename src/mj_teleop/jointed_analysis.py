@@ -27,7 +27,7 @@ from mj_teleop.trajectory import Trajectory
 
 __all__ = ["REST_DRIFT", "REST_SWING", "REST_WINDOW", "SLIDE", "SLIP", "SLOW_MODE",
            "JointedVerdict",
-           "analysis_tick", "jointed_verdict", "linearised_loop"]
+           "analysis_tick", "four_channel_gains", "jointed_verdict", "linearised_loop"]
 
 
 def linearised_loop(scene: Scene, traj: Trajectory, k: int) -> JointedLoop:
@@ -55,7 +55,16 @@ def _linearised(scene: Scene, traj: Trajectory, k: int) -> tuple[JointedLoop, An
         theta_m=c.theta_m, theta_s=c.theta_s, kappa_m=c.K1 / c.phi, kappa_s=c.K2 / c.phi,
         m_nom_m=np.asarray(nom_m, dtype=float), m_nom_s=np.asarray(nom_s, dtype=float),
         c_nom_m=plant.damping_m.copy(), c_nom_s=plant.damping_s.copy(),
-        L_h=c.L_h, L_e=c.L_e, G=op.constraint), op
+        L_h=c.L_h, L_e=c.L_e, G=op.constraint, channels=four_channel_gains(c.options)), op
+
+
+def four_channel_gains(options: Any) -> tuple[float, float, float, float, float, float]:
+    """(C1, ..., C6) of a four_channel scene's ``[controller]`` (its defaults for any other
+    kind: ``JointedLoop.channels`` is read by four_channel only)."""
+    from mj_teleop.controllers.four_channel import FourChannelConfig
+
+    o = options if isinstance(options, FourChannelConfig) else FourChannelConfig()
+    return (o.C1, o.C2, o.C3, o.C4, o.C5, o.C6)
 
 
 #: A rest point: over the two ``REST_WINDOW``-second windows before the tick, each

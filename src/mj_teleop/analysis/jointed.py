@@ -23,6 +23,9 @@ Each joint i runs the scalar law of its kind with its own gains and nominal
 * ``pd`` (Fig. 7): U_m = C_m (e2 V_s - V_m), U_s = C_s (e1 V_m - V_s);
 * ``smc`` with the boundary layer linear (κ = K_sw/φ, the ``smc_boundary`` model):
   eqs. (22), (26) for U, (16)-(17), (27) for the sliding variables S;
+* ``four_channel`` (``controllers.four_channel``, its gains C1-C6 the same on every
+  joint): U_m = C_m (C4 e2 V_s - V_m) + C6 F̂_h - C2 e2 F̂_e,
+  U_s = C_s (C1 e1 V_m - V_s) + C3 e1 F̂_h - C5 F̂_e, the estimates crossing the channel;
 
 with C = B + K/s and e1 = e^{-sT1}, e2 = e^{-sT2}.  The unknowns stack joint by
 joint; every row is cleared of its 1/s, so det A(s) is a quasi-polynomial in s
@@ -54,7 +57,7 @@ __all__ = ["JOINTED_KINDS", "JointedLoop", "jointed_quasi_polynomial", "jointed_
            "sampled_input", "sampled_map", "sampled_roots"]
 
 #: The architectures whose n-joint loop this module writes.
-JOINTED_KINDS = ("pd", "smc")
+JOINTED_KINDS = ("pd", "smc", "four_channel")
 
 
 @dataclass(frozen=True)
@@ -64,7 +67,8 @@ class JointedLoop:
     ``M_m``, ``M_s``, ``D_m``, ``D_s``, ``K_gm``, ``K_gs``: (n, n).  ``J_n``: (n,) the
     contact's normal Jacobian, or None in free motion; ``wall``: the plate's (m_p, b,
     k).  Gains per joint (n,): K, B each side, and for smc θ, κ = K_sw/φ, the nominal
-    m̂, ĉ, the observer gains L_h, L_e.  T1, T2: the delays (s).
+    m̂, ĉ, the observer gains L_h, L_e.  T1, T2: the delays (s).  ``channels``: four_channel's
+    (C1, C2, C3, C4, C5, C6), the same on every joint.
     """
 
     kind: str
@@ -95,6 +99,7 @@ class JointedLoop:
     #: Orthonormal rows (m, n) of the slave's motions the contact forbids (G q̇_s = 0: a
     #: patch that cannot tilt on the rigid plate, sticking friction), None: none.
     G: np.ndarray | None = None
+    channels: tuple[float, float, float, float, float, float] = (1.0, 1.0, 1.0, 1.0, 0.0, 0.0)
 
     @property
     def n(self) -> int:
@@ -104,7 +109,8 @@ class JointedLoop:
 
 def _matrix(loop: JointedLoop):
     """(s (N,), z1, z2) -> A (N, k n, k n): the loop's rows, each times s (module
-    docstring); unknowns [V_m, U_m, V_s, U_s] (pd) or with S_m, F̂_h, S_s, F̂_e (smc)."""
+    docstring); unknowns [V_m, U_m, V_s, U_s] (pd), with S_m, F̂_h, S_s, F̂_e (smc) or
+    with F̂_h, F̂_e (four_channel)."""
     # Long: a system of rows, one block statement an equation, read against its number.
     n = loop.n
     eye = np.eye(n)
@@ -117,9 +123,10 @@ def _matrix(loop: JointedLoop):
     else:
         m_p = b = k = 0.0
         JJ = zero
-    smc = loop.kind == "smc"
-    blocks = 8 if smc else 4
-    VM, UM, VS, US, SM, FHH, SS, FEH = range(8)
+    smc, fc = loop.kind == "smc", loop.kind == "four_channel"
+    blocks = 8 if smc else 6 if fc else 4
+    VM, UM, VS, US = range(4)
+    SM, FHH, SS, FEH = range(4, 8) if smc else (-1, 4, -1, 5)
 
     def matrix(s: np.ndarray, z1, z2) -> np.ndarray:
         s = np.asarray(s, dtype=complex)
@@ -142,13 +149,20 @@ def _matrix(loop: JointedLoop):
         Cs_s = np.diag(loop.B_s) * S + np.diag(loop.K_s)
         e1 = z1[:, None, None] * eye
         e2 = z2[:, None, None] * eye
-        # s x (22)/(26), pd's and smc's: U_m = C_m (e2 V_s - V_m) [- θ F̂_h - κ S_m]
+        # s x (22)/(26), pd's and smc's: U_m = C_m (e2 V_s - V_m) [- θ F̂_h - κ S_m];
+        # four_channel's: U_m = C_m (C4 e2 V_s - V_m) + C6 F̂_h - C2 e2 F̂_e, and its mirror
+        C1, C2, C3, C4, C5, C6 = loop.channels if fc else (1.0, 0.0, 0.0, 1.0, 0.0, 0.0)
         put(UM, UM, eye * S)
         put(UM, VM, Cm_s)
-        put(UM, VS, -Cm_s * e2)
+        put(UM, VS, -C4 * Cm_s * e2)
         put(US, US, eye * S)
         put(US, VS, Cs_s)
-        put(US, VM, -Cs_s * e1)
+        put(US, VM, -C1 * Cs_s * e1)
+        if fc:
+            put(UM, FHH, -C6 * eye * S)
+            put(UM, FEH, C2 * e2 * S)
+            put(US, FHH, -C3 * e1 * S)
+            put(US, FEH, C5 * eye * S)
         if smc:
             put(UM, FHH, loop.theta_m * eye * S)
             put(UM, SM, loop.kappa_m * eye * S)
@@ -166,6 +180,7 @@ def _matrix(loop: JointedLoop):
             put(SS, VS, -Zs_s - Cs_s)
             put(SS, VM, Cs_s * e1)
             put(SS, FEH, -(1.0 - loop.theta_s) * eye * S)
+        if smc or fc:
             # s x observers: (s + L) F̂_h = L F_h = -L K_gm/s V_m; (s + L) F̂_e = L F_e
             put(FHH, FHH, eye * S * (S + loop.L_h))
             put(FHH, VM, loop.L_h * K_gm)
@@ -255,10 +270,12 @@ def _sampled_step(loop: JointedLoop, dt: float):
 
     with x^T, v^T what each side received: the other side's x, v sent T1 (T2) ticks
     before, held in a shift register (the packet's f̂ is logged, not used by pd or smc).
-    The state stacks q, v, f̂, z of both arms ([master; slave], 2n each) and the two
-    registers (T ticks x 2n each).  ``f`` (2, n): joint torques from outside the loop
-    (the operator's on the master, the environment's on the slave) held over the step,
-    in v' as dt side f.  The delays must be whole ticks of at least one.
+    four_channel's c = K C x^T + B C v^T + τ (C = C4 at the master, C1 at the slave),
+    τ = C6 f̂_h - C2 f̂_e^T at the master, C3 f̂_h^T - C5 f̂_e at the slave, and its
+    packets carry f̂.  The state stacks q, v, f̂, z of both arms ([master; slave], 2n
+    each) and the two registers (T ticks x 2n each, 3n with f̂).  ``f`` (2, n): joint
+    torques from outside the loop (the operator's on the master, the environment's on
+    the slave) held over the step, in v' as dt side f.  The delays must be whole ticks of at least one.
     """
     # Long: one tick's equations, one statement each, read against the docstring.
     n = loop.n
@@ -281,22 +298,24 @@ def _sampled_step(loop: JointedLoop, dt: float):
         N = _null_space(loop.G, n)
         A_s = M_eff[1] + dt * (Bd[1] + D[1] + damp_w[1])
         lhs[1] = N @ np.linalg.inv(N.T @ A_s @ N) @ N.T
-    smc = loop.kind == "smc"
+    smc, fc = loop.kind == "smc", loop.kind == "four_channel"
+    C1, C2, C3, C4, C5, C6 = loop.channels
+    width = 3 if fc else 2  # a packet: x, v (and f̂)
     sides = (1.0, -1.0)
     theta = (loop.theta_m, loop.theta_s)
     kappa = (loop.kappa_m, loop.kappa_s)
     L = (loop.L_h, loop.L_e)
     m_nom = (loop.m_nom_m, loop.m_nom_s) if smc else (np.zeros(n), np.zeros(n))
     c_nom = (loop.c_nom_m, loop.c_nom_s) if smc else (np.zeros(n), np.zeros(n))
-    size = 8 * n + 2 * n * (T1 + T2)
+    size = 8 * n + width * n * (T1 + T2)
 
     def split(X: np.ndarray):
         q = X[:2 * n].reshape(2, n)
         v = X[2 * n:4 * n].reshape(2, n)
         f = X[4 * n:6 * n].reshape(2, n)
         z = X[6 * n:8 * n].reshape(2, n)
-        reg_m = X[8 * n:8 * n + 2 * n * T1].reshape(T1, 2, n)
-        reg_s = X[8 * n + 2 * n * T1:].reshape(T2, 2, n)
+        reg_m = X[8 * n:8 * n + width * n * T1].reshape(T1, width, n)
+        reg_s = X[8 * n + width * n * T1:].reshape(T2, width, n)
         return q, v, f, z, (reg_m, reg_s)
 
     def step(X: np.ndarray, f_in: np.ndarray | None = None) -> np.ndarray:
@@ -308,6 +327,10 @@ def _sampled_step(loop: JointedLoop, dt: float):
             x_T, v_T = other[0], other[1]
             s = z[i] + m_nom[i] * v[i]
             tau = (-sides[i] * theta[i] * f[i] - kappa[i] * s) if smc else np.zeros(n)
+            if fc:
+                gain = C4 if i == 0 else C1
+                x_T, v_T = gain * x_T, gain * v_T
+                tau = (C6 * f[0] - C2 * other[2]) if i == 0 else (C3 * other[2] - C5 * f[1])
             c = Kp[i] @ x_T + Bd[i] @ v_T + tau
             rhs = c - Kp[i] @ q[i] - K_g[i] @ q[i]
             if f_in is not None:
@@ -323,7 +346,7 @@ def _sampled_step(loop: JointedLoop, dt: float):
                                      - sides[i] * (1.0 - theta[i]) * f[i])
             reg, reg1 = regs[i], regs1[i]
             reg1[1:] = reg[:-1]
-            reg1[0] = (q[i], v[i])
+            reg1[0] = (q[i], v[i], f[i]) if fc else (q[i], v[i])
         return out
 
     return step, size
