@@ -286,11 +286,60 @@ def test_analyze_of_jointed_arms_writes_the_linearised_loops_verdict(tmp_path):
     assert result["grows"] is verdict.grows is False and result["contact"] is True
     assert result["oscillation"] == [verdict.oscillation.real, verdict.oscillation.imag]
     assert "settles" in stdout and f"{verdict.oscillation.real:+.3g} 1/s" in stdout
+    # each joint as section 4's two-port: its arms M_ii and damping read here from
+    # MuJoCo's model at the start (mj_fullM, dof_damping), the hybrid matrix (29) the
+    # closed form's at the folder's own frequencies
+    import mujoco
+
+    from mj_teleop.analysis import hybrid_matrix
+    from mj_teleop.simulate_jointed import arm_plant
+
+    plant = arm_plant(scene, visuals=False)
+    plant.begin()  # the run's start pose
+    m, d = plant.model, mujoco.MjData(plant.model)
+    d.qpos[:] = plant.data.qpos
+    mujoco.mj_forward(m, d)
+    M = np.zeros((m.nv, m.nv))
+    mujoco.mj_fullM(m, d, M)
+    assert [j["name"] for j in result["joints"]["each"]] == ["slave_shoulder", "slave_elbow"]
+    assert result["joints"]["model"] == "smc"
+    for i, joint in enumerate(result["joints"]["each"]):
+        folder = tmp_path / "a" / joint["folder"]
+        assert folder.name == f"{i}-{joint['name']}"
+        info = json.loads((folder / "stability.json").read_text())
+        p = info["params"]
+        for side, ids in (("m", plant.dofs_m), ("s", plant.dofs_s)):
+            dof = ids[i]
+            assert p[f"m_{side}"] == pytest.approx(M[dof, dof], rel=1e-12)
+            assert p[f"c_{side}"] == pytest.approx(m.dof_damping[dof], rel=1e-12)
+        h = np.load(folder / "hybrid.npz")
+        tp = mt.analysis.TwoPortParams(**p, options=scene.controller.options)
+        np.testing.assert_allclose(np.stack([h["h11"], h["h12"], h["h21"], h["h22"]], -1),
+                                   hybrid_matrix(1j * h["w"], tp, "smc").reshape(-1, 4),
+                                   rtol=1e-9)
+        assert joint["absolutely_stable"] == info["absolutely_stable"]
+    assert result["joints"]["n_joint_free_growth"] == pytest.approx(0.183, abs=0.01)
+    assert "the 2-joint free loop" in stdout
+
+
+def test_analyze_of_jointed_arms_takes_a_model_for_the_joints_two_ports(tmp_path):
+    # tdpa has no linear model: no two-ports, and the reason; --model gives them
+    base = [a for kv in [*SHORT, 'controller.kind="tdpa"'] for a in ("--set", kv)]
+    code, stdout, _ = run_cli(["analyze", SCENE, *base, "--out",
+                               str(tmp_path / "a"), "--points", "50"])
+    result = json.loads((tmp_path / "a" / "stability.json").read_text())
+    assert code == 0 and result["joints"]["each"] == [] and not (tmp_path / "a" / "joints").exists()
+    assert "has no linear model; give --model" in result["joints"]["reason"] in stdout
+    code, _, _ = run_cli(["analyze", SCENE, *base, "--model", "pd", "--out",
+                          str(tmp_path / "b"), "--points", "50"])
+    result = json.loads((tmp_path / "b" / "stability.json").read_text())
+    assert code == 0 and result["joints"]["model"] == "pd"
+    assert len(list((tmp_path / "b" / "joints").iterdir())) == JOINTS
+    assert result["grows"] is None and "tdpa" in result["reason"]  # no n-joint loop for it
 
 
 @pytest.mark.parametrize("flags, match", [
     (["--map"], r"--map: not for arms with many joints"),
-    (["--model", "pd"], r"--model: not for arms with many joints"),
     (["--at", "12.0"], r"--at = 12\.0: must be a time of the run, from 0 to below "
                        r"sim\.duration = 12 s"),
 ])

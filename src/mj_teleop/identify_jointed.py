@@ -47,14 +47,13 @@ from typing import Any
 
 import numpy as np
 
-from mj_teleop.analysis import TwoPortParams, hybrid_matrix
+from mj_teleop.analysis import hybrid_matrix
 from mj_teleop.analysis.jointed import (
     JOINTED_KINDS,
     JointedLoop,
     _matrix,
     sampled_input,
     sampled_map,
-    sampled_roots,
 )
 from mj_teleop.channel import make_channel
 from mj_teleop.controllers import get_spec
@@ -69,7 +68,7 @@ from mj_teleop.identify import (
     line_spectra,
     multisine_lines,
 )
-from mj_teleop.jointed_analysis import four_channel_gains
+from mj_teleop.jointed_analysis import free_growth, free_loop, joint_twoport
 from mj_teleop.observer import MomentumObserver
 from mj_teleop.operator import profile_values
 from mj_teleop.scene import LIMITS, Scene, blocks
@@ -218,43 +217,6 @@ class JointedIdentification:
         return fig
 
 
-def joint_twoport(scene: Scene, params: Any, M_m: np.ndarray, M_s: np.ndarray,
-                  c_m: np.ndarray, c_s: np.ndarray, i: int) -> TwoPortParams:
-    """Joint i as section 4's one-joint two-port: the arms M_ii (the diagonal at the
-    start) and their damping c_i, the nominal arm, gains, θ, κ = K_sw/φ of its
-    ``ControllerParams`` (``params``, ``blocks.joint_controller_params``), the delays.
-
-    The momentum observers see the true M; the two-port's observers see the nominal arm,
-    so with ``arms.m_nom`` unlike M_ii the observer rows differ too."""
-    m, s = params.master, params.slave
-    return TwoPortParams(
-        m_m=float(M_m[i, i]), c_m=float(c_m[i]), m_s=float(M_s[i, i]), c_s=float(c_s[i]),
-        mh_m=m.m_nom, ch_m=m.c_nom, mh_s=s.m_nom, ch_s=s.c_nom,
-        K_m=m.K, B_m=m.B, K_s=s.K, B_s=s.B, L_h=m.L, L_e=s.L,
-        theta_m=m.theta, theta_s=s.theta, T1=scene.channel.T1, T2=scene.channel.T2,
-        kappa_m=m.K_sw / params.phi, kappa_s=s.K_sw / params.phi,
-        options=scene.controller.options)
-
-
-def free_loop(scene: Scene, params: list, M_m: np.ndarray, M_s: np.ndarray,
-              c_m: np.ndarray, c_s: np.ndarray) -> JointedLoop:
-    """The n-joint loop in free motion about the start (no wall, no held force): the
-    full M, the joints' damping and the laws' numbers ``params`` (one a joint)."""
-    c = scene.controller
-
-    def side(name: str, key: str) -> np.ndarray:
-        return np.array([getattr(getattr(p, name), key) for p in params])
-
-    return JointedLoop(
-        kind=c.kind, M_m=M_m, M_s=M_s, D_m=np.diag(c_m), D_s=np.diag(c_s),
-        K_m=side("master", "K"), B_m=side("master", "B"), K_s=side("slave", "K"),
-        B_s=side("slave", "B"), T1=scene.channel.T1, T2=scene.channel.T2,
-        theta_m=c.theta_m, theta_s=c.theta_s, kappa_m=c.K1 / c.phi, kappa_s=c.K2 / c.phi,
-        m_nom_m=side("master", "m_nom"), m_nom_s=side("slave", "m_nom"),
-        c_nom_m=side("master", "c_nom"), c_nom_s=side("slave", "c_nom"),
-        L_h=c.L_h, L_e=c.L_e, channels=four_channel_gains(c.options))
-
-
 def coupled_responses(loop: JointedLoop, w: np.ndarray, i: int) -> tuple[np.ndarray, ...]:
     """``(vm_a, vs_a, vm_b, vs_b)``, each complex (N, n): every joint's velocity per unit
     torque on joint i at ω = ``w``, in the n-joint loop (``analysis.jointed``'s rows):
@@ -296,13 +258,6 @@ def sampled_responses(loop: JointedLoop, dt: float, w: np.ndarray) -> np.ndarray
     eye = np.eye(size)
     return np.stack([np.linalg.solve(np.exp(1j * wk * dt) * eye - A, b)[2 * n:4 * n]
                      for wk in np.asarray(w, dtype=float)])
-
-
-def free_growth(loop: JointedLoop, dt: float) -> float:
-    """The sampled loop's rightmost root's real part (1/s, ``analysis.jointed.
-    sampled_roots``), its drift (s = 0: the arms' common position) left out."""
-    return max((r.real for r in sampled_roots(loop, dt, 8) if abs(r) > 1e-6),
-               default=math.nan)
 
 
 def joint_experiment(scene: Scene, f_h: np.ndarray | None = None,

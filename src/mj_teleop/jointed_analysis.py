@@ -15,19 +15,23 @@ nominal inertia not the arm's, the run not at rest at that tick).
 
 from __future__ import annotations
 
+import dataclasses
+import math
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
+from mj_teleop.analysis import TwoPortParams
 from mj_teleop.analysis.jointed import JOINTED_KINDS, JointedLoop, sampled_map, sampled_roots
 from mj_teleop.scene import Scene, blocks
 from mj_teleop.simulate_jointed import arm_plant
 from mj_teleop.trajectory import Trajectory
 
 __all__ = ["REST_DRIFT", "REST_SWING", "REST_WINDOW", "SLIDE", "SLIP", "SLOW_MODE",
-           "JointedVerdict",
-           "analysis_tick", "four_channel_gains", "jointed_verdict", "linearised_loop"]
+           "JointTwoPorts", "JointedVerdict",
+           "analysis_tick", "four_channel_gains", "free_growth", "free_loop",
+           "joint_twoport", "joint_twoports", "jointed_verdict", "linearised_loop"]
 
 
 def linearised_loop(scene: Scene, traj: Trajectory, k: int) -> JointedLoop:
@@ -65,6 +69,103 @@ def four_channel_gains(options: Any) -> tuple[float, float, float, float, float,
 
     o = options if isinstance(options, FourChannelConfig) else FourChannelConfig()
     return (o.C1, o.C2, o.C3, o.C4, o.C5, o.C6)
+
+
+def joint_twoport(scene: Scene, params: Any, M_m: np.ndarray, M_s: np.ndarray,
+                  c_m: np.ndarray, c_s: np.ndarray, i: int) -> TwoPortParams:
+    """Joint i as section 4's one-joint two-port: the arms M_ii (the diagonal at the
+    start) and their damping c_i, the nominal arm, gains, θ, κ = K_sw/φ of its
+    ``ControllerParams`` (``params``, ``blocks.joint_controller_params``), the delays.
+
+    The momentum observers see the true M; the two-port's observers see the nominal arm,
+    so with ``arms.m_nom`` unlike M_ii the observer rows differ too."""
+    m, s = params.master, params.slave
+    return TwoPortParams(
+        m_m=float(M_m[i, i]), c_m=float(c_m[i]), m_s=float(M_s[i, i]), c_s=float(c_s[i]),
+        mh_m=m.m_nom, ch_m=m.c_nom, mh_s=s.m_nom, ch_s=s.c_nom,
+        K_m=m.K, B_m=m.B, K_s=s.K, B_s=s.B, L_h=m.L, L_e=s.L,
+        theta_m=m.theta, theta_s=s.theta, T1=scene.channel.T1, T2=scene.channel.T2,
+        kappa_m=m.K_sw / params.phi, kappa_s=s.K_sw / params.phi,
+        options=scene.controller.options)
+
+
+def free_loop(scene: Scene, params: list, M_m: np.ndarray, M_s: np.ndarray,
+              c_m: np.ndarray, c_s: np.ndarray) -> JointedLoop:
+    """The n-joint loop in free motion about the start (no wall, no held force): the
+    full M, the joints' damping and the laws' numbers ``params`` (one a joint)."""
+    c = scene.controller
+
+    def side(name: str, key: str) -> np.ndarray:
+        return np.array([getattr(getattr(p, name), key) for p in params])
+
+    return JointedLoop(
+        kind=c.kind, M_m=M_m, M_s=M_s, D_m=np.diag(c_m), D_s=np.diag(c_s),
+        K_m=side("master", "K"), B_m=side("master", "B"), K_s=side("slave", "K"),
+        B_s=side("slave", "B"), T1=scene.channel.T1, T2=scene.channel.T2,
+        theta_m=c.theta_m, theta_s=c.theta_s, kappa_m=c.K1 / c.phi, kappa_s=c.K2 / c.phi,
+        m_nom_m=side("master", "m_nom"), m_nom_s=side("slave", "m_nom"),
+        c_nom_m=side("master", "c_nom"), c_nom_s=side("slave", "c_nom"),
+        L_h=c.L_h, L_e=c.L_e, channels=four_channel_gains(c.options))
+
+
+def free_growth(loop: JointedLoop, dt: float) -> float:
+    """The sampled loop's rightmost root's real part (1/s, ``analysis.jointed.
+    sampled_roots``), its drift (s = 0: the arms' common position) left out."""
+    return max((r.real for r in sampled_roots(loop, dt, 8) if abs(r) > 1e-6),
+               default=math.nan)
+
+
+@dataclass(frozen=True)
+class JointTwoPorts:
+    """``joint_twoports``: each paired joint as section 4's two-port, and the n-joint loop
+    those two-ports leave out.
+
+    ``names``: the slave's joints; ``analyses``: one ``SceneAnalysis`` a joint (the
+    hybrid matrix (29), Llewellyn's criteria, Z_t (30), its free loop); ``free_growth``:
+    the rightmost root's real part (1/s) of the n-joint free loop about the start, the
+    full M and the tick (``free_loop``, ``free_growth``), NaN for a kind
+    ``analysis.jointed`` does not write or delays under one tick.
+    """
+
+    names: tuple[str, ...]
+    analyses: tuple[Any, ...]
+    free_growth: float
+
+
+def joint_twoports(scene: Scene, w: np.ndarray, model: str, delay: str = "nominal"
+                   ) -> JointTwoPorts:
+    """Each paired joint i in free motion as section 4's two-port (``joint_twoport``: the
+    arms' M_ii and damping at the start, its gains and nominal arm), analysed as
+    ``analyze`` analyses the single-link pair over ``w`` (rad/s) with ``model``: a torque
+    source for the operator, no wall (in contact the wall couples the joints: that is
+    ``jointed_verdict``'s).  The joints decouple exactly only if the arms' inertia is
+    diagonal; ``free_growth`` is the coupled loop's (``JointTwoPorts``).  ``delay``:
+    which constant delay stands for the channel (``analysis.delays.DELAY_CHOICES``)."""
+    from mj_teleop.analysis import Loads, analyze
+    from mj_teleop.scene.analysis import analysis_delays, channel_varies_in
+
+    plant = arm_plant(scene, visuals=False)
+    start = plant.begin()
+    M_m, M_s = start[5].copy(), start[6].copy()
+    c_m, c_s = plant.damping_m, plant.damping_s
+    params = blocks.joint_controller_params(scene, (np.diag(M_m).copy(), np.diag(M_s).copy()),
+                                            (c_m, c_s))
+    T1, T2 = analysis_delays(scene, delay)
+    free = Loads(hand=None, held=0.0, wall_enabled=False, wall_angle=0.0, wall_mass=0.0,
+                 wall_damping=0.0, wall_stiffness=0.0, link_length=1.0)
+    names = tuple(plant.arms.slave_joints)
+    analyses = []
+    for i, name in enumerate(names):
+        tp = dataclasses.replace(joint_twoport(scene, params[i], M_m, M_s, c_m, c_s, i),
+                                 T1=T1, T2=T2)
+        analyses.append(analyze(tp, free, w, model, name=f"{scene.name}, joint {i} ({name})",
+                                path=str(scene.path) if scene.path else None, delay=delay,
+                                varying=channel_varies_in(scene)))
+    growth = math.nan
+    if (scene.controller.kind in JOINTED_KINDS
+            and min(scene.T1_ticks, scene.T2_ticks) >= 1):
+        growth = free_growth(free_loop(scene, params, M_m, M_s, c_m, c_s), scene.sim.tick)
+    return JointTwoPorts(names, tuple(analyses), float(growth))
 
 
 #: A rest point: over the two ``REST_WINDOW``-second windows before the tick, each

@@ -275,7 +275,8 @@ def _sampled_step(loop: JointedLoop, dt: float):
     packets carry f̂.  The state stacks q, v, f̂, z of both arms ([master; slave], 2n
     each) and the two registers (T ticks x 2n each, 3n with f̂).  ``f`` (2, n): joint
     torques from outside the loop (the operator's on the master, the environment's on
-    the slave) held over the step, in v' as dt side f.  The delays must be whole ticks of at least one.
+    the slave) held over the step, in v' as dt side f.  The delays must be whole ticks
+    of at least one.
     """
     # Long: one tick's equations, one statement each, read against the docstring.
     n = loop.n

@@ -33,6 +33,7 @@ this machine's memory, the budget a run has).
 from __future__ import annotations
 
 import argparse
+import re
 from typing import Any
 
 import numpy as np
@@ -128,25 +129,40 @@ def _map_axis(args: argparse.Namespace, axis: str) -> tuple[str, np.ndarray]:
 
 
 def _analyze_jointed(args: argparse.Namespace, scene: Any) -> int:
-    """``analyze`` of arms with many joints: run the scene, linearise the n-joint loop
-    where it rests (``--at``), write ``stability.json`` with the verdict or why none."""
+    """``analyze`` of arms with many joints: each paired joint as section 4's two-port in
+    free motion (``joints/<i>-<name>/``, as a single-link pair's folder), and the
+    2n-joint loop linearised where the run rests (``--at``): ``stability.json`` holds the
+    verdict or why none, and each joint's summary."""
     import json
 
     from mj_teleop.cli._common import output_dir
     from mj_teleop.files import atomic_write_text
-    from mj_teleop.jointed_analysis import analysis_tick, jointed_verdict
+    from mj_teleop.jointed_analysis import analysis_tick, joint_twoports, jointed_verdict
     from mj_teleop.runfolder import OutputFolder, write_status
     from mj_teleop.simulate import run_or_diverged
 
-    if args.map or args.model is not None:
-        flag = "--map" if args.map else "--model"
-        raise SceneError(f"{flag}: not for arms with many joints (arms.model = "
-                         f"{scene.arms.model!r}): their analysis is the own-loop roots of "
-                         "the linearised loop of the scene's controller.kind")
+    if args.map:
+        raise SceneError(f"--map: not for arms with many joints (arms.model = "
+                         f"{scene.arms.model!r}): their analysis is each joint's two-port and "
+                         "the own-loop roots of the linearised loop of the scene's "
+                         "controller.kind")
     if args.at is not None and not 0.0 <= args.at < scene.sim.duration:
         raise SceneError(f"--at = {args.at!r}: must be a time of the run, from 0 to below "
                          f"sim.duration = {scene.sim.duration:g} s")
+    model = args.model or next(iter(get_spec(scene.controller.kind).linear_models), None)
+    with renamed_parameters(FLAGS):  # before any allocation
+        check_analysis_size(args.points, None)
+        w = frequency_grid(*resolve_band(args), args.points, dt=scene.sim.tick,
+                           dt_name=scene.sim.tick_key)
     folder = OutputFolder(output_dir(args, scene.name, "-analyze"), "analyze")
+    joints, no_twoport = None, ""
+    if model is None:
+        no_twoport = (f"controller.kind = {scene.controller.kind!r} has no linear model; "
+                      f"give --model one of {', '.join(LINEAR_MODELS)} for each joint's "
+                      "two-port")
+    else:
+        with renamed_parameters(FLAGS):
+            joints = joint_twoports(scene, w, model, args.delay)
     traj, diverged = run_or_diverged(scene)
     if diverged is not None:
         verdict, at = None, None
@@ -162,9 +178,53 @@ def _analyze_jointed(args: argparse.Namespace, scene: Any) -> int:
                   "oscillation": (None if verdict.oscillation is None else
                                   [verdict.oscillation.real, verdict.oscillation.imag]),
                   "roots": [[r.real, r.imag] for r in verdict.roots]}
+    result["joints"] = _joints_summary(joints, model, no_twoport)
     with folder as tmp:
+        if joints is not None:
+            for i, (name, report) in enumerate(zip(joints.names, joints.analyses,
+                                                   strict=True)):
+                report.save(tmp / _joint_folder(i, name))
         atomic_write_text(tmp / "stability.json", json.dumps(result, indent=2) + "\n")
         write_status(tmp, "analyze", "ok")
+    _print_jointed(scene, result, verdict, joints, no_twoport, at)
+    print(f"wrote {folder.out}/stability.json" + ("" if joints is None else
+                                                  f" and {folder.out}/joints/"))
+    return 0
+
+
+def _joints_summary(joints: Any, model: str | None, reason: str) -> dict:
+    """``stability.json``'s ``joints``: each joint's two-port verdicts, or why none."""
+    if joints is None:
+        return {"model": None, "reason": reason, "each": []}
+    growth = joints.free_growth
+    return {"model": model, "reason": "",
+            "n_joint_free_growth": growth if np.isfinite(growth) else None,
+            "each": [{"name": name, "folder": _joint_folder(i, name),
+                      "absolutely_stable": a.result.absolutely_stable,
+                      "free_loop_stable": a.stable}
+                     for i, (name, a) in enumerate(zip(joints.names, joints.analyses,
+                                                       strict=True))]}
+
+
+def _joint_folder(i: int, name: str) -> str:
+    """``joints/<i>-<name>``, the joint's name kept to letters, digits, ``.``, ``_`` and
+    ``-`` (a model's names may hold any character, ``/`` included)."""
+    return f"joints/{i}-" + re.sub(r"[^A-Za-z0-9._-]", "_", name)
+
+
+def _print_jointed(scene: Any, result: dict, verdict: Any, joints: Any, no_twoport: str,
+                   at: float | None) -> None:
+    """The command's lines: each joint's two-port, the coupled free loop, the verdict."""
+    if joints is None:
+        print(f"each joint's two-port: none ({no_twoport})")
+    else:
+        for report in joints.analyses:
+            for line in report.summary_lines():
+                print(line)
+        g = joints.free_growth
+        if np.isfinite(g):
+            print(f"the {len(joints.names)}-joint free loop (the full inertia, the tick): "
+                  f"rightmost root {g:+.3g} 1/s, {'grows' if g > 0 else 'decays'}")
     where = ("" if at is None else
              f" at t = {at:g} s ({'in' if result['contact'] else 'no'} contact)")
     word = {True: "grows", False: "settles", None: "no verdict"}[result["grows"]]
@@ -173,8 +233,6 @@ def _analyze_jointed(args: argparse.Namespace, scene: Any) -> int:
     if verdict is not None and verdict.oscillation is not None:
         r = verdict.oscillation
         print(f"  rightmost oscillation: {r.real:+.3g} 1/s at {r.imag:.4g} rad/s")
-    print(f"wrote {folder.out}/stability.json")
-    return 0
 
 
 def analyze_main(args: argparse.Namespace) -> int:
