@@ -131,13 +131,16 @@ CASES = {
     "pd T=0.2": (['controller.kind="pd"', "channel.T1=0.2", "channel.T2=0.2"], True, 5.0),
     "pd 8000 N/m": (['controller.kind="pd"', "wall.stiffness=8000.0"], False, 7.0),
     # with friction the sticking contact holds the slave's sliding (JointedLoop.G): the
-    # rate within 0.014 and 0.023 1/s (a free point's loop: 1.4 and 0.26 off)
+    # rate within 0.0078 and 0.0005 1/s, and 0.019 on an 8000 N/m wall with mu = 0.3
     "pd mu=1": (['controller.kind="pd"', "arms.wall_friction=1.0"], False, 7.0),
+    "pd 8000 N/m mu=0.3": (['controller.kind="pd"', "wall.stiffness=8000.0",
+                            "arms.wall_friction=0.3"], False, 7.0),
     "pd T=0.2 mu=1": (['controller.kind="pd"', "channel.T1=0.2", "channel.T2=0.2",
                        "arms.wall_friction=1.0"], False, 5.0),
-    # four_channel grows at T = 0.2 s: +0.169 1/s at 15.31 rad/s, MuJoCo +0.171 at 15.36
+    # four_channel grows at T = 0.2 s, until the slave bounces off the plate (from 10 s;
+    # after it, the loop is not the linearised one): compared up to 10 s
     "four_channel T=0.2": (['controller.kind="four_channel"', "channel.T1=0.2",
-                            "channel.T2=0.2"], True, 5.0),
+                            "channel.T2=0.2", "sim.duration=10.0"], True, 5.0),
 }
 
 
@@ -147,7 +150,7 @@ def test_on_planar2_against_the_wall_the_roots_say_what_mujoco_does(case):
     # A push held against the wall; the sampled loop linearised at 7 s (5 s), against
     # MuJoCo's run from there to 14 s: the verdict (settles or grows) is MuJoCo's, and the root at
     # MuJoCo's frequency has its frequency within 3 % and its rate within 0.05 1/s
-    # (measured: 0.002 to 0.026 1/s; the one-joint analysis: 0.005 on contact_wall).
+    # (measured: 0.0003 to 0.023 1/s; the one-joint analysis: 0.005 on contact_wall).
     overrides, grows, at = CASES[case]
     scene = mt.load_scene("planar2_wall").with_overrides(
         ["human.t_stop=-1.0", 'human.profile="step"', "sim.duration=14.0", *overrides])
@@ -175,8 +178,8 @@ def test_four_channel_on_planar2_each_mode_decays_at_its_roots_rate():
     # Shipped planar2_wall as four_channel: MuJoCo's slave swings hold several modes of
     # like size (28, 62, 92, 123 rad/s), so its swing's one rate is a mix.  Each of the
     # four rightmost oscillatory roots against MuJoCo's slave velocity band-passed about
-    # its frequency (0.8-1.25x): the rate within 0.03 1/s (measured 0.004-0.016, and at
-    # most 0.017 with the push at 4 N, the wall at 1700 N/m or L = 10).
+    # its frequency (0.8-1.25x): the rate within 0.03 1/s (measured 0.0005-0.0097, and
+    # at most 0.011 with the push at 4 N, the wall at 1700 N/m or L = 10).
     from scipy import signal
 
     scene = mt.load_scene("planar2_wall").with_overrides(
@@ -225,35 +228,29 @@ def test_no_verdict_where_the_sliding_mode_leaves_its_boundary_layer():
 
 
 @pytest.mark.slow
-def test_openarms_hand_on_the_table_is_a_patch_held_by_friction_or_sliding():
-    # After 30 s OpenArm's hand rests on the table on points 4 cm apart.  smc: each
-    # point's friction within 0.86 of mu f_n, so the patch holds the hand (its tilt on
-    # the rigid plate, each point's sliding: 5 independent rows) and the linearised loop
-    # gives a verdict: it settles, as MuJoCo's arms do (the last 10 s's motion, its
-    # slow creep taken off, shrinks).  pd: a point's friction is at mu f_n, sliding: no
-    # verdict, and MuJoCo's hand does slide along the table.
+def test_openarms_hand_on_the_table_slides_and_gets_no_verdict():
+    # After 30 s OpenArm's hand rests on the table on points 4 cm apart (smc: a patch,
+    # 5 independent rows held: its tilt on the rigid plate, each point's sliding).  But
+    # a point's friction is at mu f_n, for smc and pd alike: it may slide, the
+    # linearisation (which holds it) gives no verdict, and MuJoCo's hand does slide along
+    # the table, 1.9-2.7 mm over the last 5 s (with the push at 9 N: 2.0-2.3 mm, pd's
+    # no verdict then its real root's slide along the plate).  Until the plate's contact
+    # impedance was the single-link wall's (PLATE_SOLIMP), MuJoCo's softer contact let
+    # smc's points stick within 0.86 of mu f_n.
     from mj_teleop.jointed_analysis import _linearised
 
     smc = mt.load_scene("openarm_table").with_overrides(["sim.duration=30.0"])
-    traj = mt.run(smc)
-    k = len(traj) - 1
-    loop, op = _linearised(smc, traj, k)
-    assert op.contact_spread > 0.02 and loop.G.shape == (5, 7) and op.slip < 0.9
-    verdict = jointed_verdict(smc, traj, k)
-    assert verdict.grows is False, verdict
-    last = traj.t >= traj.t[-1] - 10.0
-    t, y = traj.t[last], traj.x_s[last]
-    rest = y - np.stack([np.polyval(np.polyfit(t, y[:, j], 3), t) for j in range(7)], axis=1)
-    early, late = rest[t < t[0] + 3.0], rest[t > t[-1] - 3.0]
-    assert np.ptp(late, axis=0).max() < 0.5 * np.ptp(early, axis=0).max()
-    pd = smc.with_overrides(['controller.kind="pd"'])
-    traj = mt.run(pd)
-    verdict = jointed_verdict(pd, traj, len(traj) - 1)
-    assert verdict.grows is None and "may slide" in verdict.reason
-    end = traj.t >= traj.t[-1] - 5.0
-    normal = np.asarray(pd.arms.wall_normal or (0.0, 0.0, -1.0), dtype=float)
-    moved = traj.tip_s[end][-1] - traj.tip_s[end][0]
-    assert np.linalg.norm(moved - (moved @ normal) * normal) > 1e-3  # m, along the table
+    for scene in (smc, smc.with_overrides(['controller.kind="pd"'])):
+        traj = mt.run(scene)
+        k = len(traj) - 1
+        loop, op = _linearised(scene, traj, k)
+        assert op.contact_spread > 0.02 and loop.G.shape[0] >= 5 and op.slip > 0.9
+        verdict = jointed_verdict(scene, traj, k)
+        assert verdict.grows is None and "may slide" in verdict.reason, verdict
+        end = traj.t >= traj.t[-1] - 5.0
+        normal = np.asarray(scene.arms.wall_normal or (0.0, 0.0, -1.0), dtype=float)
+        moved = traj.tip_s[end][-1] - traj.tip_s[end][0]
+        assert np.linalg.norm(moved - (moved @ normal) * normal) > 1e-3  # m, along the table
 
 
 def test_the_plates_friction_and_stiffness_are_the_contacts_on_every_model():

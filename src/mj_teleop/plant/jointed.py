@@ -51,6 +51,12 @@ __all__ = ["PLATE_HALF_THICKNESS", "SLAVE_GROUP", "ArmPlant", "OperatingPoint"]
 
 #: The wall plate's half thickness along its normal (m).
 PLATE_HALF_THICKNESS = 0.005
+#: The plate's contact impedance, the single-link wall's (models/teleop.xml): d = 0.99,
+#: so the contact enforces 99 % of what its rows ask.  MuJoCo's default (0.9-0.95) leaks
+#: 5-10 % of a sticking point's slip through, a damper the linearised loop does not
+#: hold (planar2 pd on an 8000 N/m wall with μ = 0.3 decayed 0.11 1/s faster than its
+#: roots; with 0.99, 0.02).
+PLATE_SOLIMP = (0.99, 0.99, 0.001, 0.5, 2.0)
 #: The collision bit the plate and the slave's geoms share (and nothing else).
 SLAVE_GROUP = 4
 #: Central-difference step (rad) of the geometric stiffness.
@@ -178,6 +184,7 @@ def _model(params: ArmsParams, visuals: bool = True) -> mujoco.MjModel:
                    # makes these the contact's parameters and friction (MuJoCo mixes
                    # them otherwise: the arm's friction 1 won over wall_friction)
                    solref=[2.0 * params.dt * params.substeps, 1.0],
+                   solimp=list(PLATE_SOLIMP),
                    priority=1 + max((int(g.priority) for g in spec.geoms), default=0))
     slave_root = spec.body(arms.slave_root or arms.slave_body)
     while not arms.slave_root and slave_root.parent.name != "world":
