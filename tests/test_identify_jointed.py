@@ -75,9 +75,12 @@ def test_finish_leaves_the_slaves_applied_torque_to_the_environment():
     assert np.count_nonzero(plant.data.qfrc_applied) == 4
 
 
-def _one_joint_loop(kind: str, T: float) -> tuple[JointedLoop, object]:
-    p = twoport_params(mt.load_scene("contact_wall", [f"controller.kind={kind}",
-                                                      f"channel.T1={T}", f"channel.T2={T}"]))
+def _one_joint_loop(kind: str, T: float, extra: tuple = ()) -> tuple[JointedLoop, object]:
+    from mj_teleop.jointed_analysis import four_channel_gains, wave_config
+
+    scene = mt.load_scene("contact_wall", [f"controller.kind={kind}", f"channel.T1={T}",
+                                           f"channel.T2={T}", *extra])
+    p = twoport_params(scene)
 
     def one(x):
         return np.array([x], dtype=float)
@@ -87,20 +90,28 @@ def _one_joint_loop(kind: str, T: float) -> tuple[JointedLoop, object]:
         D_m=np.array([[p.c_m]]), D_s=np.array([[p.c_s]]), K_m=one(p.K_m), B_m=one(p.B_m),
         K_s=one(p.K_s), B_s=one(p.B_s), T1=p.T1, T2=p.T2, theta_m=p.theta_m,
         theta_s=p.theta_s, kappa_m=p.kappa_m, kappa_s=p.kappa_s, m_nom_m=one(p.mh_m),
-        m_nom_s=one(p.mh_s), c_nom_m=one(p.ch_m), c_nom_s=one(p.ch_s), L_h=p.L_h, L_e=p.L_e)
+        m_nom_s=one(p.mh_s), c_nom_m=one(p.ch_m), c_nom_s=one(p.ch_s), L_h=p.L_h, L_e=p.L_e,
+        channels=four_channel_gains(scene.controller.options),
+        wave=wave_config(scene.controller.options))
     return loop, p
 
 
-@pytest.mark.parametrize("kind, model", [("smc", "smc_boundary"), ("pd", "pd")])
-def test_the_n_joint_models_of_one_joint_are_section_4s_two_port(kind, model):
+@pytest.mark.parametrize("kind, model, extra", [
+    ("smc", "smc_boundary", ()), ("pd", "pd", ()),
+    ("four_channel", "four_channel", ("controller.C5=0.5", "controller.C6=0.3",
+                                      "controller.C2=1.5", "controller.C3=1.2")),
+    ("wave", "wave", ('controller.local="pd"',))], ids=["smc", "pd", "four_channel", "wave"])
+def test_the_n_joint_models_of_one_joint_are_section_4s_two_port(kind, model, extra):
     # The experiments' inputs added to analysis.jointed's rows: for one joint the
     # continuous loop is the two-port (eq. (29)) to rounding; the sampled loop tends to it
-    # at first order in the tick (the error 5x smaller at a 5x finer tick).
+    # at first order in the tick (the error 5x smaller at a 5x finer tick).  wave has no
+    # continuous n-joint loop (neutral type); its sampled one tends to rows_wave alike.
     w = np.array([0.1, 1.0, 5.0, 20.0])
-    loop, p = _one_joint_loop(kind, 0.01)
+    loop, p = _one_joint_loop(kind, 0.01, extra)
     h = hybrid_matrix(1j * w, p, model)
-    hc = hybrid_from_responses(*(r[:, 0] for r in coupled_responses(loop, w, 0)))
-    np.testing.assert_allclose(hc, h, rtol=1e-11)
+    if kind != "wave":
+        hc = hybrid_from_responses(*(r[:, 0] for r in coupled_responses(loop, w, 0)))
+        np.testing.assert_allclose(hc, h, rtol=1e-11)
     errors = []
     for dt in (5e-4, 1e-4):
         R = sampled_responses(loop, dt, w)  # [line, (v_m, v_s), (f_h, f_e)]

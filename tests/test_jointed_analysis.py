@@ -4,6 +4,8 @@ equations does; and on planar2 in contact they say what MuJoCo's run does."""
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -203,12 +205,48 @@ def test_four_channel_on_planar2_each_mode_decays_at_its_roots_rate():
         assert abs(rate - r.real) < 0.03, (r, rate)
 
 
+#: wave on planar2 against the wall, with options that change its loop: its slow
+#: oscillation (6-7 rad/s, the wave's round trip through the arms) and its rate.
+WAVE_CASES = {
+    "local pd": ['controller.local="pd"'],
+    "filter": ["controller.filter_cutoff=20.0"],
+}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("case", list(WAVE_CASES))
+def test_wave_on_planar2_settles_at_its_roots_rate(case):
+    # The sampled map's rightmost oscillation against MuJoCo's slave velocity band-passed
+    # about it (0.7-1.4x, second order: at 7 rad/s a narrower, steeper band rings for
+    # as long as the window): the rate within 0.05 1/s (measured: local pd -0.374
+    # against -0.371, filter -0.312 against -0.318; with both sides' pd 0.022 off, the
+    # push at 4 N 0.016, b = 1 0.019).
+    from scipy import signal
+
+    scene = mt.load_scene("planar2_wall").with_overrides(
+        ["human.t_stop=-1.0", 'human.profile="step"', "sim.duration=14.0",
+         'controller.kind="wave"', *WAVE_CASES[case]])
+    traj = mt.run(scene)
+    k = int(np.searchsorted(traj.t, 7.0))
+    verdict = jointed_verdict(scene, traj, k)
+    r = verdict.oscillation
+    assert verdict.grows is False and 1.0 < r.imag < 20.0, verdict
+    window = traj.t >= traj.t[k]
+    t = traj.t[window]
+    mid = (t > t[0] + 1.0) & (t < t[-1] - 1.0)
+    band = [0.7 * r.imag / (2 * np.pi), 1.4 * r.imag / (2 * np.pi)]
+    sos = signal.butter(2, band, btype="bandpass", fs=1.0 / traj.dt, output="sos")
+    y = signal.sosfiltfilt(sos, traj.v_s[window], axis=0)[mid]
+    for j in range(2):
+        assert abs(oscillation_growth_rate(t[mid], y[:, j]) - r.real) < 0.05, (j, r)
+
+
 def test_no_verdict_where_the_linearisation_does_not_hold():
     scene = mt.load_scene("planar2_wall").with_overrides(["sim.duration=1.0",
-                                                          'controller.kind="wave"'])
+                                                          'controller.kind="tdpa"'])
     traj = mt.run(scene)
     assert jointed_verdict(scene, traj, len(traj) - 1).reason.startswith(
-        "controller.kind = 'wave'")
+        "controller.kind = 'tdpa'")
     jitter = mt.load_scene("planar2_wall_jitter").with_overrides(["sim.duration=1.0"])
     assert "not constant" in jointed_verdict(jitter, mt.run(jitter), 10).reason
     moving = mt.load_scene("planar2_wall").with_overrides(["sim.duration=1.0"])
@@ -272,3 +310,92 @@ def test_the_plates_friction_and_stiffness_are_the_contacts_on_every_model():
         for con in cons:
             assert con.friction[0] == con.friction[1] == 0.3, (name, con.friction)
             np.testing.assert_array_equal(con.solref, m.geom_solref[plant.wall_geom])
+
+
+#: Every law the sampled map writes, with options that change its equations.
+MAP_KINDS = {
+    "pd": ['controller.kind="pd"'],
+    "smc": ['controller.kind="smc"'],
+    "four_channel": ['controller.kind="four_channel"', *FOUR_CHANNEL_GAINS],
+    "wave": ['controller.kind="wave"'],
+    "wave filter pd both": ['controller.kind="wave"', "controller.filter_cutoff=40.0",
+                            'controller.local="pd"', 'controller.master_local="pd"'],
+    "wave observer": ['controller.kind="wave"', 'controller.force="observer"'],
+    "wave pd observer": ['controller.kind="wave"', 'controller.force="observer"',
+                         'controller.local="pd"', "controller.b=1.5"],
+}
+
+
+@pytest.mark.parametrize("case", list(MAP_KINDS))
+def test_the_sampled_map_is_the_laws_own_code_on_the_linear_arms(case):
+    # A slow reference: the architecture's own controller objects (one a joint, as
+    # run_jointed builds them), the momentum observers and a delay line of packets,
+    # stepping the linear arms as the map's docstring integrates them (a wall through
+    # J_n, the held forces' stiffness K_g), driven by torque pulses on both sides.  The
+    # map (state q, v, f̂, the law's own, the registers) gives the same velocities.
+    from mj_teleop.analysis.jointed import _sampled_step
+    from mj_teleop.controllers import specs
+    from mj_teleop.controllers.jointwise import make_jointwise
+    from mj_teleop.jointed_analysis import free_loop
+    from mj_teleop.observer import MomentumObserver
+
+    scene = mt.load_scene("planar2_wall").with_overrides(
+        [*MAP_KINDS[case], "channel.T1=0.01", "channel.T2=0.02", "controller.K_s=30.0",
+         "controller.B_s=3.0", "controller.L_e=15.0"])  # each side its own numbers
+    dt, n = scene.sim.tick, 2
+    M_m, M_s = np.array([[0.05, 0.012], [0.012, 0.02]]), np.array([[0.06, 0.015], [0.015, 0.025]])
+    c_m, c_s = np.array([0.2, 0.1]), np.array([0.25, 0.12])
+    params = blocks.joint_controller_params(scene, (np.diag(M_m), np.diag(M_s)), (c_m, c_s))
+    J_n, (m_p, b_w, k_w) = np.array([0.3, 0.15]), (0.05, 20.0, 2000.0)
+    K_gm, K_gs = np.array([[0.3, 0.1], [0.1, 0.2]]), np.array([[-0.2, 0.05], [0.05, 0.1]])
+    loop = dataclasses.replace(free_loop(scene, params, M_m, M_s, c_m, c_s), J_n=J_n,
+                               wall=(m_p, b_w, k_w), K_gm=K_gm, K_gs=K_gs)
+    step, size = _sampled_step(loop, dt)
+    ticks = 400
+    f_in = np.zeros((ticks, 2, n))
+    f_in[5:25, 0] = [0.02, -0.01]  # the operator's torque pulse, then the environment's
+    f_in[150:160, 1] = [-0.01, 0.015]
+    X = np.zeros(size)
+    mapped = []
+    for k in range(ticks):
+        X = step(X, f_in[k])
+        mapped.append(X[2 * n:4 * n].copy())
+
+    con_m, con_s = make_jointwise(specs()[scene.controller.kind].make, params)
+    c = scene.controller
+    obs_h = MomentumObserver(c_m, c.L_h, dt, side=1.0)
+    obs_e = MomentumObserver(c_s, c.L_e, dt, side=-1.0)
+    JJ = np.outer(J_n, J_n)
+    x_m, v_m, x_s, v_s = (np.zeros(n) for _ in range(4))
+    sent_m, sent_s = [], []
+    first_m, first_s = con_m.initial_packet(x_m, v_m), con_s.initial_packet(x_s, v_s)
+    T1, T2 = scene.T1_ticks, scene.T2_ticks
+    ref = []
+    for k in range(ticks):
+        fh, fe = obs_h.f_hat.copy(), obs_e.f_hat.copy()
+        sent_m.append(con_m.send(x_m, v_m, fh))
+        sent_s.append(con_s.send(x_s, v_s, fe))
+        rm = sent_m[k - T1] if k >= T1 else first_m  # what the slave receives
+        rs = sent_s[k - T2] if k >= T2 else first_s
+        K, B, xr, vr, ff = con_m.command(x_m, v_m, rs, fh)
+        cm, Km, Bm = K * xr + B * vr + ff, np.diag(K), np.diag(B)
+        v_m1 = np.linalg.solve(M_m + dt * (Bm + np.diag(c_m)),
+                               M_m @ v_m + dt * (cm - Km @ x_m - K_gm @ x_m + f_in[k, 0]))
+        K, B, xr, vr, ff = con_s.command(x_s, v_s, rm, fe)
+        cs, Ks, Bs = K * xr + B * vr + ff, np.diag(K), np.diag(B)
+        Me = M_s + m_p * JJ
+        v_s1 = np.linalg.solve(Me + dt * (Bs + np.diag(c_s) + b_w * JJ),
+                               Me @ v_s + dt * (cs - Ks @ x_s - (K_gs + k_w * JJ) @ x_s
+                                                - f_in[k, 1]))
+        u_m, u_s = cm - Km @ x_m - Bm @ v_m1, cs - Ks @ x_s - Bs @ v_s1
+        obs_h.update(M_m, np.zeros(n), v_m, v_m1, u_m)
+        obs_e.update(M_s, np.zeros(n), v_s, v_s1, u_s)
+        con_m.update(v_m1, u_m, fh)
+        con_s.update(v_s1, u_s, fe)
+        x_m, x_s, v_m, v_s = x_m + dt * v_m1, x_s + dt * v_s1, v_m1, v_s1
+        ref.append(np.concatenate([v_m, v_s]))
+        if c.kind == "smc":  # inside the boundary layer, where the map's κ is the law
+            assert np.abs(np.concatenate([con_m.s, con_s.s])).max() < c.phi
+    ref, mapped = np.array(ref), np.array(mapped)
+    assert np.abs(ref).max() > 1e-3  # the pulses moved the arms
+    np.testing.assert_allclose(mapped, ref, rtol=0, atol=1e-10 * np.abs(ref).max())

@@ -49,11 +49,13 @@ import numpy as np
 
 from mj_teleop.analysis import hybrid_matrix
 from mj_teleop.analysis.jointed import (
+    CONTINUOUS_KINDS,
     JOINTED_KINDS,
     JointedLoop,
     _matrix,
     sampled_input,
     sampled_map,
+    unknowns,
 )
 from mj_teleop.channel import make_channel
 from mj_teleop.controllers import get_spec
@@ -223,16 +225,18 @@ def coupled_responses(loop: JointedLoop, w: np.ndarray, i: int) -> tuple[np.ndar
     A, the operator's torque on master joint i (row (1): + F_h, and its observer's
     L F_h); B, an environment torque on slave joint i (row (2): - F_e, and L F_e).
     Each row there is times s, so is its right-hand side."""
-    if loop.kind not in JOINTED_KINDS:
-        raise ValueError(f"the n-joint loop is written for {', '.join(JOINTED_KINDS)}, "
-                         f"not {loop.kind!r}")
+    if loop.kind not in CONTINUOUS_KINDS:
+        raise ValueError(f"the continuous n-joint loop is written for "
+                         f"{', '.join(CONTINUOUS_KINDS)}, not {loop.kind!r}")
     n, s = loop.n, 1j * np.asarray(w, dtype=float)
     A = _matrix(loop)(s, np.exp(-s * loop.T1), np.exp(-s * loop.T2))
-    VM, VS, FHH, FEH = 0, 2, 5, 7  # the blocks of the unknowns (``_matrix``)
+    index = unknowns(loop.kind)  # the blocks of the unknowns (``_matrix``)
+    VM, VS = index["V_m"], index["V_s"]
     rhs = np.zeros((s.size, A.shape[1], 2), dtype=complex)
     rhs[:, VM * n + i, 0] = s
     rhs[:, VS * n + i, 1] = -s
-    if loop.kind == "smc":
+    if "F_h_hat" in index:  # the observers' rows: (s + L) F̂ = L F
+        FHH, FEH = index["F_h_hat"], index["F_e_hat"]
         rhs[:, FHH * n + i, 0] = loop.L_h * s
         rhs[:, FEH * n + i, 1] = loop.L_e * s
     X = np.linalg.solve(A, rhs)
@@ -419,8 +423,10 @@ def _n_joint_models(loop: JointedLoop | None, nj: int, dt: float, w: np.ndarray,
         samp_b[:] = R[:, :, nj:].reshape(N, 2, nj, nj).transpose(3, 0, 1, 2)
         growth = free_growth(loop, dt)
     for i in range(nj):
-        vm_a, vs_a, vm_b, vs_b = coupled_responses(loop, w, i)
-        h_coupled[i] = hybrid_from_responses(vm_a[:, i], vs_a[:, i], vm_b[:, i], vs_b[:, i])
+        if loop.kind in CONTINUOUS_KINDS:
+            vm_a, vs_a, vm_b, vs_b = coupled_responses(loop, w, i)
+            h_coupled[i] = hybrid_from_responses(vm_a[:, i], vs_a[:, i], vm_b[:, i],
+                                                 vs_b[:, i])
         h_sampled[i] = hybrid_from_responses(samp_a[i, :, 0, i], samp_a[i, :, 1, i],
                                              samp_b[i, :, 0, i], samp_b[i, :, 1, i])
     return h_coupled, h_sampled, samp_a, samp_b, growth

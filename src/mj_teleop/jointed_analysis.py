@@ -31,7 +31,8 @@ from mj_teleop.trajectory import Trajectory
 __all__ = ["REST_DRIFT", "REST_SWING", "REST_WINDOW", "SLIDE", "SLIP", "SLOW_MODE",
            "JointTwoPorts", "JointedVerdict",
            "analysis_tick", "four_channel_gains", "free_growth", "free_loop",
-           "joint_twoport", "joint_twoports", "jointed_verdict", "linearised_loop"]
+           "joint_twoport", "joint_twoports", "jointed_verdict", "linearised_loop",
+           "wave_config"]
 
 
 def linearised_loop(scene: Scene, traj: Trajectory, k: int) -> JointedLoop:
@@ -59,7 +60,8 @@ def _linearised(scene: Scene, traj: Trajectory, k: int) -> tuple[JointedLoop, An
         theta_m=c.theta_m, theta_s=c.theta_s, kappa_m=c.K1 / c.phi, kappa_s=c.K2 / c.phi,
         m_nom_m=np.asarray(nom_m, dtype=float), m_nom_s=np.asarray(nom_s, dtype=float),
         c_nom_m=plant.damping_m.copy(), c_nom_s=plant.damping_s.copy(),
-        L_h=c.L_h, L_e=c.L_e, G=op.constraint, channels=four_channel_gains(c.options)), op
+        L_h=c.L_h, L_e=c.L_e, G=op.constraint, channels=four_channel_gains(c.options),
+        wave=wave_config(c.options)), op
 
 
 def four_channel_gains(options: Any) -> tuple[float, float, float, float, float, float]:
@@ -69,6 +71,15 @@ def four_channel_gains(options: Any) -> tuple[float, float, float, float, float,
 
     o = options if isinstance(options, FourChannelConfig) else FourChannelConfig()
     return (o.C1, o.C2, o.C3, o.C4, o.C5, o.C6)
+
+
+def wave_config(options: Any) -> tuple[float, float, str, str, str]:
+    """(b, filter_cutoff, local, master_local, force) of a wave scene's ``[controller]``
+    (its defaults for any other kind: ``JointedLoop.wave`` is read by wave only)."""
+    from mj_teleop.controllers.wave import WaveConfig
+
+    o = options if isinstance(options, WaveConfig) else WaveConfig()
+    return (o.b, o.filter_cutoff, o.local, o.master_local, o.force)
 
 
 def joint_twoport(scene: Scene, params: Any, M_m: np.ndarray, M_s: np.ndarray,
@@ -105,7 +116,8 @@ def free_loop(scene: Scene, params: list, M_m: np.ndarray, M_s: np.ndarray,
         theta_m=c.theta_m, theta_s=c.theta_s, kappa_m=c.K1 / c.phi, kappa_s=c.K2 / c.phi,
         m_nom_m=side("master", "m_nom"), m_nom_s=side("slave", "m_nom"),
         c_nom_m=side("master", "c_nom"), c_nom_s=side("slave", "c_nom"),
-        L_h=c.L_h, L_e=c.L_e, channels=four_channel_gains(c.options))
+        L_h=c.L_h, L_e=c.L_e, channels=four_channel_gains(c.options),
+        wave=wave_config(c.options))
 
 
 def free_growth(loop: JointedLoop, dt: float) -> float:

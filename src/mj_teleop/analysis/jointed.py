@@ -46,6 +46,7 @@ Pure numpy.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -53,11 +54,16 @@ import numpy as np
 from mj_teleop.analysis.generic import fit_quasi_polynomial
 from mj_teleop.analysis.roots import QuasiPolynomial, _strip_s, rightmost_roots
 
-__all__ = ["JOINTED_KINDS", "JointedLoop", "jointed_quasi_polynomial", "jointed_roots",
-           "sampled_input", "sampled_map", "sampled_roots"]
+__all__ = ["CONTINUOUS_KINDS", "JOINTED_KINDS", "JointedLoop", "jointed_quasi_polynomial",
+           "jointed_roots", "sampled_input", "sampled_map", "sampled_roots", "unknowns"]
 
-#: The architectures whose n-joint loop this module writes.
-JOINTED_KINDS = ("pd", "smc", "four_channel")
+#: The architectures whose continuous n-joint loop (``jointed_quasi_polynomial``) this
+#: module writes.
+CONTINUOUS_KINDS = ("pd", "smc", "four_channel")
+#: The architectures whose sampled n-joint loop (``sampled_map``) it writes: wave's
+#: continuous loop is of neutral type (chains of roots approach Re s = 0, as for one
+#: joint), and its sampled map has none of that.
+JOINTED_KINDS = (*CONTINUOUS_KINDS, "wave")
 
 
 @dataclass(frozen=True)
@@ -100,11 +106,23 @@ class JointedLoop:
     #: patch that cannot tilt on the rigid plate, sticking friction), None: none.
     G: np.ndarray | None = None
     channels: tuple[float, float, float, float, float, float] = (1.0, 1.0, 1.0, 1.0, 0.0, 0.0)
+    #: wave's (b, filter_cutoff, local, master_local, force), ``controllers.wave.WaveConfig``.
+    wave: tuple[float, float, str, str, str] = (0.45, 0.0, "damper", "damper", "command")
 
     @property
     def n(self) -> int:
         """The paired joints."""
         return self.M_s.shape[0]
+
+
+def unknowns(kind: str) -> dict[str, int]:
+    """The blocks of ``_matrix``'s unknowns (n rows each) for a kind of
+    ``CONTINUOUS_KINDS``, by name: pd's V_m, U_m, V_s, U_s, then smc's S_m, F̂_h, S_s,
+    F̂_e, or four_channel's F̂_h, F̂_e."""
+    names = ["V_m", "U_m", "V_s", "U_s"]
+    names += {"smc": ["S_m", "F_h_hat", "S_s", "F_e_hat"],
+              "four_channel": ["F_h_hat", "F_e_hat"]}.get(kind, [])
+    return {name: k for k, name in enumerate(names)}
 
 
 def _matrix(loop: JointedLoop):
@@ -124,9 +142,10 @@ def _matrix(loop: JointedLoop):
         m_p = b = k = 0.0
         JJ = zero
     smc, fc = loop.kind == "smc", loop.kind == "four_channel"
-    blocks = 8 if smc else 6 if fc else 4
-    VM, UM, VS, US = range(4)
-    SM, FHH, SS, FEH = range(4, 8) if smc else (-1, 4, -1, 5)
+    index = unknowns(loop.kind)
+    blocks = len(index)
+    VM, UM, VS, US = (index[k] for k in ("V_m", "U_m", "V_s", "U_s"))
+    SM, FHH, SS, FEH = (index.get(k, -1) for k in ("S_m", "F_h_hat", "S_s", "F_e_hat"))
 
     def matrix(s: np.ndarray, z1, z2) -> np.ndarray:
         s = np.asarray(s, dtype=complex)
@@ -200,9 +219,9 @@ def jointed_quasi_polynomial(loop: JointedLoop) -> QuasiPolynomial:
         (``G``: a patch, sticking friction), which only the sampled map models.
       ArithmeticError: the fit fails its check (``generic``).
     """
-    if loop.kind not in JOINTED_KINDS:
-        raise ValueError(f"the n-joint loop is written for {', '.join(JOINTED_KINDS)}, "
-                         f"not {loop.kind!r}")
+    if loop.kind not in CONTINUOUS_KINDS:
+        raise ValueError(f"the continuous n-joint loop is written for "
+                         f"{', '.join(CONTINUOUS_KINDS)}, not {loop.kind!r}")
     if loop.G is not None:
         raise ValueError("the continuous loop is written for one frictionless contact "
                          "point; a contact holding the slave's motions (G) is modelled by "
@@ -279,26 +298,13 @@ def _sampled_step(loop: JointedLoop, dt: float):
     of at least one.
     """
     # Long: one tick's equations, one statement each, read against the docstring.
+    if loop.kind == "wave":
+        return _wave_step(loop, dt)
     n = loop.n
-    T1, T2 = int(round(loop.T1 / dt)), int(round(loop.T2 / dt))
-    if T1 < 1 or T2 < 1:
-        raise ValueError(f"the sampled loop needs delays of at least one tick, got {T1}, {T2}")
-    zero = np.zeros((n, n))
-    JJ = np.outer(loop.J_n, loop.J_n) if loop.J_n is not None else zero
-    m_p, b_w, k_w = loop.wall if loop.J_n is not None else (0.0, 0.0, 0.0)
-    M = [loop.M_m, loop.M_s]
-    M_eff = [loop.M_m, loop.M_s + m_p * JJ]
-    K_g = [loop.K_gm if loop.K_gm is not None else zero,
-           (loop.K_gs if loop.K_gs is not None else zero) + k_w * JJ]
-    D = [loop.D_m, loop.D_s]
+    T1, T2 = _ticks(loop, dt)
     Kp = [np.diag(loop.K_m), np.diag(loop.K_s)]
     Bd = [np.diag(loop.B_m), np.diag(loop.B_s)]
-    damp_w = [zero, b_w * JJ]
-    lhs = [np.linalg.inv(M_eff[i] + dt * (Bd[i] + D[i] + damp_w[i])) for i in range(2)]
-    if loop.G is not None:  # v' within the contact's allowed motions: N (Nᵀ A N)⁻¹ Nᵀ
-        N = _null_space(loop.G, n)
-        A_s = M_eff[1] + dt * (Bd[1] + D[1] + damp_w[1])
-        lhs[1] = N @ np.linalg.inv(N.T @ A_s @ N) @ N.T
+    M, M_eff, K_g, D, lhs = _arms(loop, dt, Bd)
     smc, fc = loop.kind == "smc", loop.kind == "four_channel"
     C1, C2, C3, C4, C5, C6 = loop.channels
     width = 3 if fc else 2  # a packet: x, v (and f̂)
@@ -348,6 +354,122 @@ def _sampled_step(loop: JointedLoop, dt: float):
             reg, reg1 = regs[i], regs1[i]
             reg1[1:] = reg[:-1]
             reg1[0] = (q[i], v[i], f[i]) if fc else (q[i], v[i])
+        return out
+
+    return step, size
+
+
+def _ticks(loop: JointedLoop, dt: float) -> tuple[int, int]:
+    """The delays in whole ticks, refused under one."""
+    T1, T2 = int(round(loop.T1 / dt)), int(round(loop.T2 / dt))
+    if T1 < 1 or T2 < 1:
+        raise ValueError(f"the sampled loop needs delays of at least one tick, got {T1}, {T2}")
+    return T1, T2
+
+
+def _arms(loop: JointedLoop, dt: float, Bd: list[np.ndarray]) -> tuple[list, ...]:
+    """``(M, M_eff, K_g, D, lhs)`` [master, slave] of the step's arms (``_sampled_step``):
+    the plate's mass and spring on the slave through J_n, and lhs the inverse of the
+    step's matrix with the motors' damping ``Bd`` (within the contact's allowed motions
+    when ``G`` holds some)."""
+    n = loop.n
+    zero = np.zeros((n, n))
+    JJ = np.outer(loop.J_n, loop.J_n) if loop.J_n is not None else zero
+    m_p, b_w, k_w = loop.wall if loop.J_n is not None else (0.0, 0.0, 0.0)
+    M = [loop.M_m, loop.M_s]
+    M_eff = [loop.M_m, loop.M_s + m_p * JJ]
+    K_g = [loop.K_gm if loop.K_gm is not None else zero,
+           (loop.K_gs if loop.K_gs is not None else zero) + k_w * JJ]
+    D = [loop.D_m, loop.D_s]
+    damp_w = [zero, b_w * JJ]
+    lhs = [np.linalg.inv(M_eff[i] + dt * (Bd[i] + D[i] + damp_w[i])) for i in range(2)]
+    if loop.G is not None:  # v' within the contact's allowed motions: N (Nᵀ A N)⁻¹ Nᵀ
+        N = _null_space(loop.G, n)
+        A_s = M_eff[1] + dt * (Bd[1] + D[1] + damp_w[1])
+        lhs[1] = N @ np.linalg.inv(N.T @ A_s @ N) @ N.T
+    return M, M_eff, K_g, D, lhs
+
+
+def _wave_step(loop: JointedLoop, dt: float):
+    """``_sampled_step`` of ``wave`` (``controllers.wave``), each joint's port its own:
+
+        w_in' = a w_in + (1 - a) w^T          (the other side's wave sent T ticks before;
+                                               a = e^{-ω_c dt}, 0 without the filter)
+        damper:  c = √(2b) w_in',  the motor's damping b (no stiffness)
+                 w_out' = √(2b) v' - w_in'    (force "command")
+                        = (b v' - f̂)/√(2b)    (the slave's force "observer")
+        pd:      c = K' x_d + B' √(2/b) w_in',  K', B' = K b/(b + B), B b/(b + B)
+                 v_d = (√(2b) w_in' - u)/b,  w_out' = (b v_d - u)/√(2b),  x_d' = x_d + dt v_d
+        pd, observer (the slave): v_d = (√(2b) w_in' - f̂)/b,  c = K x_d + B v_d,
+                 w_out' = (b v_d - f̂)/√(2b),  x_d' = x_d + dt v_d
+
+    the arms, u and the observers as ``_sampled_step``'s; a packet carries the w_out
+    of the tick before (it leaves at the next tick).  The state stacks q, v, f̂, x_d,
+    w_in, w_out (2n each) and the registers (T ticks x n each).
+    """
+    n = loop.n
+    T1, T2 = _ticks(loop, dt)
+    b, cutoff, local_s, local_m, force = loop.wave
+    a = math.exp(-cutoff * dt) if cutoff > 0 else 0.0
+    k_out, k_ref = math.sqrt(2.0 * b), math.sqrt(2.0 / b)
+    pd = (local_m == "pd", local_s == "pd")
+    observer = (False, force == "observer")
+    K, B = (loop.K_m, loop.K_s), (loop.B_m, loop.B_s)
+    Kp, Bd = [], []
+    for i in range(2):
+        if not pd[i]:
+            Kp.append(np.zeros((n, n)))
+            Bd.append(b * np.eye(n))
+        elif observer[i]:
+            Kp.append(np.diag(K[i]))
+            Bd.append(np.diag(B[i]))
+        else:  # the PD in series with b
+            Kp.append(np.diag(K[i] * b / (b + B[i])))
+            Bd.append(np.diag(B[i] * b / (b + B[i])))
+    M, M_eff, K_g, D, lhs = _arms(loop, dt, Bd)
+    sides = (1.0, -1.0)
+    L = (loop.L_h, loop.L_e)
+    size = 12 * n + n * (T1 + T2)
+
+    def split(X: np.ndarray):
+        parts = [X[k * 2 * n:(k + 1) * 2 * n].reshape(2, n) for k in range(6)]
+        regs = (X[12 * n:12 * n + n * T1].reshape(T1, n), X[12 * n + n * T1:].reshape(T2, n))
+        return (*parts, regs)
+
+    def step(X: np.ndarray, f_in: np.ndarray | None = None) -> np.ndarray:
+        q, v, f, x_d, w_in, w_out, regs = split(X)
+        out = np.zeros_like(X)
+        q1, v1, f1, x_d1, w_in1, w_out1, regs1 = split(out)
+        for i in range(2):
+            w = w_in1[i] = a * w_in[i] + (1.0 - a) * regs[1 - i][-1]
+            if not pd[i]:
+                c = k_out * w
+            elif observer[i]:
+                v_d = (k_out * w - f[i]) / b
+                c = Kp[i] @ x_d[i] + Bd[i] @ v_d
+            else:
+                c = Kp[i] @ x_d[i] + Bd[i] @ (k_ref * w)
+            rhs = c - Kp[i] @ q[i] - K_g[i] @ q[i]
+            if f_in is not None:
+                rhs = rhs + sides[i] * f_in[i]
+            v1[i] = lhs[i] @ (M_eff[i] @ v[i] + dt * rhs)
+            q1[i] = q[i] + dt * v1[i]
+            u = c - Kp[i] @ q[i] - Bd[i] @ v1[i]
+            alpha = np.exp(-L[i] * dt)
+            implied = M[i] @ ((v1[i] - v[i]) / dt) + D[i] @ v1[i] - u
+            f1[i] = alpha * f[i] + (1.0 - alpha) * sides[i] * implied
+            if not pd[i]:
+                w_out1[i] = ((b * v1[i] - f[i]) / k_out if observer[i]
+                             else k_out * v1[i] - w)
+            else:
+                if not observer[i]:
+                    v_d = (k_out * w - u) / b
+                    w_out1[i] = (b * v_d - u) / k_out
+                else:
+                    w_out1[i] = (b * v_d - f[i]) / k_out
+                x_d1[i] = x_d[i] + dt * v_d
+            regs1[i][1:] = regs[i][:-1]
+            regs1[i][0] = w_out[i]
         return out
 
     return step, size
