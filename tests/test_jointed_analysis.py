@@ -399,3 +399,46 @@ def test_the_sampled_map_is_the_laws_own_code_on_the_linear_arms(case):
     ref, mapped = np.array(ref), np.array(mapped)
     assert np.abs(ref).max() > 1e-3  # the pulses moved the arms
     np.testing.assert_allclose(mapped, ref, rtol=0, atol=1e-10 * np.abs(ref).max())
+
+
+#: OpenArm in free motion, a pulse at the leader's tool (N): each kind's sampled map
+#: against MuJoCo (bound on each window's error, as a fraction of that window's peak).
+OPENARM_PULSES = {"pd": (2.0, 0.03), "smc": (0.5, 1e-3), "four_channel": (2.0, 0.03),
+                  "wave": (2.0, 0.03)}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("kind", list(OPENARM_PULSES))
+def test_openarms_free_loop_answers_a_pulse_as_its_sampled_map_does(kind):
+    # OpenArm at rest in free motion (the table off), a 40 ms push at the leader's tool:
+    # MuJoCo's response (the run with the pulse less the run without) against the sampled
+    # map linearised just before it and driven by the same joint torques (the run's
+    # f_h), every joint of both arms.  Measured, as a fraction of each window's peak:
+    # pd 0.1-0.3 %, four_channel 0.1-0.6 %, wave 0.2-1.3 % (the pulse's own
+    # nonlinearity: pd at 5 N is 0.7 %), smc 2e-5 to 2.4e-4 (its sliding variables within
+    # 0.62 phi: inside the boundary layer, the law is linear).
+    from mj_teleop.analysis.jointed import _sampled_step
+
+    value, bound = OPENARM_PULSES[kind]
+    base = ["wall.enabled=false", f'controller.kind="{kind}"', 'human.profile="ramp"',
+            "human.t_start=1.0", "human.rise=0.01", "human.t_stop=1.04", "sim.duration=5.0"]
+    still = mt.load_scene("openarm_table").with_overrides([*base, "human.value=0.0"])
+    pushed = still.with_overrides([f"human.value={value}"])
+    tr0, tr = mt.run(still), mt.run(pushed)
+    assert still.sim.log_every == 1
+    dv = np.concatenate([tr.v_m - tr0.v_m, tr.v_s - tr0.v_s], axis=1)
+    loop = linearised_loop(still, tr0, int(np.searchsorted(tr0.t, 0.98)))
+    n = loop.n
+    step, size = _sampled_step(loop, still.sim.tick)
+    X, f, pred = np.zeros(size), np.zeros((2, n)), [np.zeros(2 * n)]
+    for k in range(len(tr) - 1):  # the velocity at tick k + 1 from the torques of tick k
+        f[0] = tr.f_h[k]
+        X = step(X, f)
+        pred.append(X[2 * n:4 * n].copy())
+    pred = np.array(pred)
+    for a, b in ((1.0, 1.5), (1.5, 2.5), (2.5, 5.0)):
+        w = (tr.t >= a) & (tr.t < b)
+        peak = np.abs(dv[w]).max()
+        assert peak > 0 and np.abs(pred[w] - dv[w]).max() < bound * peak, (a, b)
+    if kind == "smc":
+        assert max(np.abs(tr.s_m).max(), np.abs(tr.s_s).max()) < still.controller.phi
