@@ -304,14 +304,13 @@ def _sampled_step(loop: JointedLoop, dt: float):
     T1, T2 = _ticks(loop, dt)
     Kp = [np.diag(loop.K_m), np.diag(loop.K_s)]
     Bd = [np.diag(loop.B_m), np.diag(loop.B_s)]
-    M, M_eff, K_g, D, lhs = _arms(loop, dt, Bd)
+    advance = _arms(loop, dt, Kp, Bd)
     smc, fc = loop.kind == "smc", loop.kind == "four_channel"
     C1, C2, C3, C4, C5, C6 = loop.channels
     width = 3 if fc else 2  # a packet: x, v (and f̂)
     sides = (1.0, -1.0)
     theta = (loop.theta_m, loop.theta_s)
     kappa = (loop.kappa_m, loop.kappa_s)
-    L = (loop.L_h, loop.L_e)
     m_nom = (loop.m_nom_m, loop.m_nom_s) if smc else (np.zeros(n), np.zeros(n))
     c_nom = (loop.c_nom_m, loop.c_nom_s) if smc else (np.zeros(n), np.zeros(n))
     size = 8 * n + width * n * (T1 + T2)
@@ -339,15 +338,7 @@ def _sampled_step(loop: JointedLoop, dt: float):
                 x_T, v_T = gain * x_T, gain * v_T
                 tau = (C6 * f[0] - C2 * other[2]) if i == 0 else (C3 * other[2] - C5 * f[1])
             c = Kp[i] @ x_T + Bd[i] @ v_T + tau
-            rhs = c - Kp[i] @ q[i] - K_g[i] @ q[i]
-            if f_in is not None:
-                rhs = rhs + sides[i] * f_in[i]
-            v1[i] = lhs[i] @ (M_eff[i] @ v[i] + dt * rhs)
-            q1[i] = q[i] + dt * v1[i]
-            u = c - Kp[i] @ q[i] - Bd[i] @ v1[i]
-            alpha = np.exp(-L[i] * dt)
-            implied = M[i] @ ((v1[i] - v[i]) / dt) + D[i] @ v1[i] - u
-            f1[i] = alpha * f[i] + (1.0 - alpha) * sides[i] * implied
+            u = advance(i, c, q, v, f, f_in, q1, v1, f1)
             if smc:
                 z1[i] = z[i] + dt * (c_nom[i] * v1[i] - (u - tau)
                                      - sides[i] * (1.0 - theta[i]) * f[i])
@@ -367,11 +358,12 @@ def _ticks(loop: JointedLoop, dt: float) -> tuple[int, int]:
     return T1, T2
 
 
-def _arms(loop: JointedLoop, dt: float, Bd: list[np.ndarray]) -> tuple[list, ...]:
-    """``(M, M_eff, K_g, D, lhs)`` [master, slave] of the step's arms (``_sampled_step``):
-    the plate's mass and spring on the slave through J_n, and lhs the inverse of the
-    step's matrix with the motors' damping ``Bd`` (within the contact's allowed motions
-    when ``G`` holds some)."""
+def _arms(loop: JointedLoop, dt: float, Kp: list[np.ndarray], Bd: list[np.ndarray]):
+    """``advance(i, c, q, v, f, f_in, q1, v1, f1) -> u``: side i's arm over one step
+    (``_sampled_step``'s first four lines: the motors' stiffness ``Kp`` and damping ``Bd``
+    [master, slave] about the command c, the plate's mass, damper and spring on the slave
+    through J_n, within the contact's allowed motions when ``G`` holds some) and its
+    momentum observer, written into ``q1``, ``v1``, ``f1``; it returns the law's torque u."""
     n = loop.n
     zero = np.zeros((n, n))
     JJ = np.outer(loop.J_n, loop.J_n) if loop.J_n is not None else zero
@@ -387,7 +379,22 @@ def _arms(loop: JointedLoop, dt: float, Bd: list[np.ndarray]) -> tuple[list, ...
         N = _null_space(loop.G, n)
         A_s = M_eff[1] + dt * (Bd[1] + D[1] + damp_w[1])
         lhs[1] = N @ np.linalg.inv(N.T @ A_s @ N) @ N.T
-    return M, M_eff, K_g, D, lhs
+    sides = (1.0, -1.0)
+    L = (loop.L_h, loop.L_e)
+
+    def advance(i, c, q, v, f, f_in, q1, v1, f1) -> np.ndarray:
+        rhs = c - Kp[i] @ q[i] - K_g[i] @ q[i]
+        if f_in is not None:
+            rhs = rhs + sides[i] * f_in[i]
+        v1[i] = lhs[i] @ (M_eff[i] @ v[i] + dt * rhs)
+        q1[i] = q[i] + dt * v1[i]
+        u = c - Kp[i] @ q[i] - Bd[i] @ v1[i]
+        alpha = np.exp(-L[i] * dt)
+        implied = M[i] @ ((v1[i] - v[i]) / dt) + D[i] @ v1[i] - u
+        f1[i] = alpha * f[i] + (1.0 - alpha) * sides[i] * implied
+        return u
+
+    return advance
 
 
 def _wave_step(loop: JointedLoop, dt: float):
@@ -426,9 +433,7 @@ def _wave_step(loop: JointedLoop, dt: float):
         else:  # the PD in series with b
             Kp.append(np.diag(K[i] * b / (b + B[i])))
             Bd.append(np.diag(B[i] * b / (b + B[i])))
-    M, M_eff, K_g, D, lhs = _arms(loop, dt, Bd)
-    sides = (1.0, -1.0)
-    L = (loop.L_h, loop.L_e)
+    advance = _arms(loop, dt, Kp, Bd)
     size = 12 * n + n * (T1 + T2)
 
     def split(X: np.ndarray):
@@ -449,15 +454,7 @@ def _wave_step(loop: JointedLoop, dt: float):
                 c = Kp[i] @ x_d[i] + Bd[i] @ v_d
             else:
                 c = Kp[i] @ x_d[i] + Bd[i] @ (k_ref * w)
-            rhs = c - Kp[i] @ q[i] - K_g[i] @ q[i]
-            if f_in is not None:
-                rhs = rhs + sides[i] * f_in[i]
-            v1[i] = lhs[i] @ (M_eff[i] @ v[i] + dt * rhs)
-            q1[i] = q[i] + dt * v1[i]
-            u = c - Kp[i] @ q[i] - Bd[i] @ v1[i]
-            alpha = np.exp(-L[i] * dt)
-            implied = M[i] @ ((v1[i] - v[i]) / dt) + D[i] @ v1[i] - u
-            f1[i] = alpha * f[i] + (1.0 - alpha) * sides[i] * implied
+            u = advance(i, c, q, v, f, f_in, q1, v1, f1)
             if not pd[i]:
                 w_out1[i] = ((b * v1[i] - f[i]) / k_out if observer[i]
                              else k_out * v1[i] - w)
