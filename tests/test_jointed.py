@@ -77,6 +77,26 @@ def test_steady_contact_balances_the_operators_push_through_the_coupling(kind):
 
 @pytest.mark.slow
 @pytest.mark.parametrize("kind", ["pd", "smc"])
+def test_openarms_hand_held_on_the_table_balances_each_side(kind):
+    # openarm_table held 30 s: each side's law torques balance its external torques, the
+    # slave's the table's Jᵀ f and the master's the operator's Jᵀ f_h (measured within
+    # 0.3-0.7 % of the push's largest joint torque), and the plate's spring holds the
+    # force (0.02 %).  Across the coupling f_e = f_h only to 2.1 % (pd) and 6.4 % (smc):
+    # the hand still creeps along the table (0.006-0.01 rad/s), so that is not checked.
+    scene = _scene("openarm", f"controller.kind=\"{kind}\"", "sim.duration=30.0")
+    traj = mt.run(scene)
+    f_e, f_h = traj.f_e[-1], traj.f_h[-1]
+    scale = np.abs(f_h).max()
+    assert scale > 1.0
+    np.testing.assert_allclose(traj.u_s[-1], f_e, rtol=0, atol=0.02 * scale)
+    np.testing.assert_allclose(-traj.u_m[-1], f_h, rtol=0, atol=0.02 * scale)
+    normal = np.asarray(scene.arms.wall_normal) / np.linalg.norm(scene.arms.wall_normal)
+    spring = scene.wall.stiffness * traj.wall_x[-1]
+    assert abs(traj.f_tip_e[-1] @ normal - spring) <= 0.02 * spring, (traj.f_tip_e[-1], spring)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("kind", ["pd", "smc"])
 def test_free_motion_the_slave_follows_the_master_one_delay_behind(kind):
     # No wall; the operator swings the master's tip back and forth (10 N at 0.2 Hz). Each of the
     # slave's joints follows the master's joint delayed by T1, to a small fraction of the
