@@ -25,6 +25,12 @@ Map keys are any numeric ``plant.*``, ``channel.*``, ``controller.*`` or
 The analysis is continuous-time, so map values bypass the scene's
 whole-multiple-of-``dt`` rule for delays (a ``--set`` delay is still checked).
 
+Arms with many joints (``arms.model`` other than ``single``): each paired joint's
+two-port in free motion, as above, in ``joints/<i>-<name>/`` (``--model`` as above;
+``--map`` refused), and the 2n-joint loop linearised where the run rests (``--at T``):
+``stability.json`` holds its verdict or why none, and each joint's summary
+(``jointed_analysis``).
+
 Size: ``analysis.check_analysis_size`` refuses, with the estimate and before
 anything is computed, a grid or map above ``budget.memory_budget()`` (half
 this machine's memory, the budget a run has).
