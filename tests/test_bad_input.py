@@ -909,6 +909,7 @@ def test_sigterm_stops_a_sweep_pool_without_waiting_for_its_running_points(tmp_p
         lambda: (out / "sweep.csv").exists(), signal.SIGTERM)
     assert code == 143, stderr
     assert "interrupted (signal 15)" in stderr and "--resume" in stderr
+    assert "nothing was written" not in stderr  # the sweep told it; main does not again
     assert (out / "sweep.csv").read_text().count("\n") == 1  # the header: no point finished
     assert json.loads((out / "status.json").read_text())["status"] == "partial"
 

@@ -364,3 +364,34 @@ def test_progress_bar_counts_failures_rate_and_eta():
     plain = io.StringIO()
     ProgressBar("run", stream=plain)(5, 10)
     assert plain.getvalue() == "\rrun [###############---------------]  50.0%"
+
+
+def test_an_interrupt_while_a_worker_starts_leaves_no_worker_behind(monkeypatch):
+    # The race CI met (tests/test_bad_input.py's SIGTERM of a sweep): a signal after a
+    # worker process had started and before the pool recorded it.  That worker was never
+    # killed; it waited forever on its queue and kept the forkserver and the command's
+    # stderr open.  Here the interrupt comes at that very point.
+    import multiprocessing as mp
+    import time
+
+    from mj_teleop.sweep import executors
+
+    real = executors._SignalSafePool._spawn_process
+
+    def spawn_then_interrupt(self):
+        real(self)
+        self._processes.clear()  # started, not yet recorded
+        time.sleep(2.0)  # the worker has unpickled its queues and waits on them
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(executors._SignalSafePool, "_spawn_process", spawn_then_interrupt)
+    before = set(mp.active_children())
+    with pytest.raises(KeyboardInterrupt), executors.open_executor(2) as (ex, _):
+        ex.submit(time.sleep, 30.0)
+    deadline = time.monotonic() + 10.0
+    while set(mp.active_children()) - before and time.monotonic() < deadline:
+        time.sleep(0.05)
+    left = set(mp.active_children()) - before
+    for proc in left:  # a regression fails here, instead of hanging pytest's exit on it
+        proc.kill()
+    assert not left

@@ -21,6 +21,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from mj_teleop import interrupts
 from mj_teleop.errors import Interrupted, SceneError
 from mj_teleop.sweep.grid import Axis, check_axes, parse_spec
 
@@ -146,6 +147,7 @@ def sweep_main(args: argparse.Namespace) -> int:
                     bar.close()
     except (KeyboardInterrupt, Interrupted) as exc:
         signum = getattr(exc, "signum", signal.SIGINT)
+        interrupts.consume()  # told here: the command line need not say it again
         kept = (f"the finished rows are in {out / 'sweep.csv'}; run the same command with "
                 "--resume to finish" if (out / "sweep.csv").is_file() else "nothing was written")
         print(f"\nmj-teleop sweep: interrupted (signal {signum}); {kept}", file=sys.stderr)

@@ -79,6 +79,25 @@ def open_executor(jobs: int | None = None, address: str | None = None,
             yield opened
 
 
+class _SignalSafePool(cf.ProcessPoolExecutor):
+    """A ``ProcessPoolExecutor`` whose ``submit`` holds SIGINT and SIGTERM back until it
+    returns (main thread only): ``submit`` may start a worker, and a signal between the
+    worker's start and the pool's record of it left a worker nobody killed, waiting
+    forever on its queue and keeping the forkserver (and the command's stderr) open."""
+
+    def submit(self, fn, /, *args, **kwargs):  # type: ignore[override]
+        import signal
+        import threading
+
+        if threading.current_thread() is not threading.main_thread():
+            return super().submit(fn, *args, **kwargs)
+        held = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
+        try:
+            return super().submit(fn, *args, **kwargs)
+        finally:
+            signal.pthread_sigmask(signal.SIG_SETMASK, held)
+
+
 @contextlib.contextmanager
 def _process_pool(n: int) -> Iterator[tuple[cf.Executor, str]]:
     """A ``ProcessPoolExecutor`` of ``n`` workers; an error or an interrupt in the ``with``
@@ -89,11 +108,12 @@ def _process_pool(n: int) -> Iterator[tuple[cf.Executor, str]]:
     # client's, a GL context's) as fork would; it is Python 3.14's default.
     methods = mp.get_all_start_methods()
     ctx = mp.get_context("forkserver" if "forkserver" in methods else None)
-    ex = cf.ProcessPoolExecutor(max_workers=n, mp_context=ctx)
+    before = set(mp.active_children())
+    ex = _SignalSafePool(max_workers=n, mp_context=ctx)
     try:
         yield ex, f"{n} processes"
     except BaseException:  # an error or an interrupt: stop the running points now
-        _stop_workers(ex)
+        _stop_workers(ex, before)
         raise
     finally:
         ex.shutdown(wait=True, cancel_futures=True)
@@ -129,13 +149,21 @@ def _dask_executor(address: str, n: int,
             ex.shutdown(wait=False)
 
 
-def _stop_workers(ex: cf.ProcessPoolExecutor) -> None:
+def _stop_workers(ex: cf.ProcessPoolExecutor, before: set = frozenset()) -> None:
     """Kill a pool's worker processes (their points are abandoned): an interrupted sweep
-    stops within a second instead of waiting for the points that are running."""
+    stops within a second instead of waiting for the points that are running.  Every
+    child process started since the pool was made (not in ``before``) is one of its
+    workers, also one the pool had not recorded yet."""
+    import multiprocessing as mp
+
     kill = getattr(ex, "kill_workers", None)  # Python 3.14
     if kill is not None:
         kill()
-        return
-    for proc in list((getattr(ex, "_processes", None) or {}).values()):
-        with contextlib.suppress(Exception):
-            proc.kill()
+    else:
+        for proc in list((getattr(ex, "_processes", None) or {}).values()):
+            with contextlib.suppress(Exception):
+                proc.kill()
+    for proc in mp.active_children():
+        if proc not in before:
+            with contextlib.suppress(Exception):
+                proc.kill()
