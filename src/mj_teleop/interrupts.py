@@ -24,7 +24,7 @@ from collections.abc import Iterator
 
 from mj_teleop.errors import Interrupted
 
-__all__ = ["consume", "handling", "pending", "raise_if_pending"]
+__all__ = ["consume", "handling", "held", "pending", "raise_if_pending"]
 
 _pending: list[int] = []  # the signals received while ``handling`` is active, oldest first
 
@@ -57,6 +57,22 @@ def _raise(signum: int) -> None:
 def _on_signal(signum: int, frame: object) -> None:
     _pending.append(signum)
     _raise(signum)
+
+
+@contextlib.contextmanager
+def held() -> Iterator[None]:
+    """SIGINT and SIGTERM held back (blocked) for the block, in the main thread, and
+    delivered when it ends: for a few statements that must not be cut in two (a pool
+    starting a worker and recording it).  Threads and processes started inside keep the
+    block's mask.  Elsewhere than the main thread, nothing is held."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
 
 
 @contextlib.contextmanager

@@ -15,6 +15,7 @@ import os
 from collections.abc import Callable, Iterator
 from typing import Any
 
+from mj_teleop import interrupts
 from mj_teleop.errors import DependencyNotInstalled, SceneError
 from mj_teleop.sweep.table import EXTRA
 
@@ -86,16 +87,8 @@ class _SignalSafePool(cf.ProcessPoolExecutor):
     forever on its queue and keeping the forkserver (and the command's stderr) open."""
 
     def submit(self, fn, /, *args, **kwargs):  # type: ignore[override]
-        import signal
-        import threading
-
-        if threading.current_thread() is not threading.main_thread():
+        with interrupts.held():
             return super().submit(fn, *args, **kwargs)
-        held = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
-        try:
-            return super().submit(fn, *args, **kwargs)
-        finally:
-            signal.pthread_sigmask(signal.SIG_SETMASK, held)
 
 
 @contextlib.contextmanager
