@@ -395,3 +395,39 @@ def test_an_interrupt_while_a_worker_starts_leaves_no_worker_behind(monkeypatch)
     for proc in left:  # a regression fails here, instead of hanging pytest's exit on it
         proc.kill()
     assert not left
+
+
+def test_a_signal_while_submit_starts_a_worker_is_raised_once_it_is_recorded(monkeypatch):
+    # The window itself: SIGTERM's handler running inside the pool's spawn (the kernel may
+    # give the signal to any thread; Python runs the handler in the main thread, there).
+    # interrupts.held() keeps it until submit has started and recorded the worker, which
+    # the interrupt then kills.
+    import multiprocessing as mp
+    import signal
+    import time
+
+    from mj_teleop import interrupts
+    from mj_teleop.errors import Interrupted
+    from mj_teleop.sweep import executors
+
+    real = executors._SignalSafePool._spawn_process
+    recorded = []
+
+    def spawn_under_a_signal(self):
+        interrupts._on_signal(signal.SIGTERM, None)  # the handler, as the kernel runs it
+        real(self)
+        recorded.append(len(self._processes))
+
+    monkeypatch.setattr(executors._SignalSafePool, "_spawn_process", spawn_under_a_signal)
+    before = set(mp.active_children())
+    with interrupts.handling():
+        with pytest.raises(Interrupted), executors.open_executor(2) as (ex, _):
+            ex.submit(time.sleep, 30.0)
+    assert recorded == [1]  # the spawn ran to its end, the worker recorded, then the raise
+    deadline = time.monotonic() + 10.0
+    while set(mp.active_children()) - before and time.monotonic() < deadline:
+        time.sleep(0.05)
+    left = set(mp.active_children()) - before
+    for proc in left:
+        proc.kill()
+    assert not left

@@ -27,6 +27,8 @@ from mj_teleop.errors import Interrupted
 __all__ = ["consume", "handling", "held", "pending", "raise_if_pending"]
 
 _pending: list[int] = []  # the signals received while ``handling`` is active, oldest first
+_held: list[int] = []  # the signals received inside ``held`` blocks, not yet raised
+_depth = [0]  # how many ``held`` blocks the main thread is in
 
 
 def pending() -> int | None:
@@ -56,23 +58,33 @@ def _raise(signum: int) -> None:
 
 def _on_signal(signum: int, frame: object) -> None:
     _pending.append(signum)
+    if _depth[0] > 0:  # inside ``held``: raised when the block ends
+        _held.append(signum)
+        return
     _raise(signum)
 
 
 @contextlib.contextmanager
 def held() -> Iterator[None]:
-    """SIGINT and SIGTERM held back (blocked) for the block, in the main thread, and
-    delivered when it ends: for a few statements that must not be cut in two (a pool
-    starting a worker and recording it).  Threads and processes started inside keep the
-    block's mask.  Elsewhere than the main thread, nothing is held."""
+    """While ``handling`` is active, a SIGINT or SIGTERM that comes inside the block is
+    raised when the block ends, not inside it: for a few statements that must not be cut
+    in two (a pool starting a worker and recording it).  The handler runs in the main
+    thread whichever thread the kernel gave the signal to, so this holds where blocking
+    the main thread's signal mask would not (a library's own threads take the signal).
+    Outside ``handling`` (Python's own SIGINT handler), and off the main thread,
+    nothing is held."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
-    previous = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
+    _depth[0] += 1
     try:
         yield
     finally:
-        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
+        _depth[0] -= 1
+        if _depth[0] == 0 and _held:
+            first = _held[0]
+            _held.clear()
+            _raise(first)
 
 
 @contextlib.contextmanager
@@ -92,3 +104,4 @@ def handling() -> Iterator[None]:
         for signum, handler in previous.items():
             signal.signal(signum, handler)
         _pending.clear()
+        _held.clear()
