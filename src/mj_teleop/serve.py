@@ -157,18 +157,14 @@ def run_side(scene: Scene, side: str, link: Any, *, realtime: bool = True,
     human = human_command(scene, np.arange(n) * dt) if master_side else np.zeros(n)
     x_m, v_m, x_s, v_s, _ = plant.state()
     x0, v0 = (x_s, v_s) if master_side else (x_m, v_m)  # the other arm at the start
-    initial = tuple(other.initial_packet(x0, v0))
-    channel = None
-    if modelled:  # the scene's own channel for the incoming direction, before the socket
-        params = blocks.link_params(scene)[1 if master_side else 0]
-        channel = make_link(params, initial)
+    inbox = _Inbox(scene, master_side, link, tuple(other.initial_packet(x0, v0)), modelled,
+                   me.Packet)
     # the other arm in MuJoCo is not simulated here: no stiffness, no damping, no ctrl
     plant.set_impedance(-flag, 0.0, 0.0)
     cols = {name: np.zeros(n, dtype=bool if name in BOOL_COLUMNS else float)
             for name in COLUMNS}
     mine = ("_m", "h") if master_side else ("_s", "e")
     theirs = ("_s", "e") if master_side else ("_m", "h")
-    held, held_seq = initial, -1
     work, prev = 0.0, None
     row = _row_setter(cols, mine, theirs)
     ticks = _Ticks(n, None, dt, clock, realtime)
@@ -183,17 +179,9 @@ def run_side(scene: Scene, side: str, link: Any, *, realtime: bool = True,
                 work += prev[0] * (x - prev[1])
             f_hat, s_now = observer.f_hat, me.s
             sent = me.Packet._make(me.send(x, v, f_hat))
-            got, seq, age = link.exchange(tuple(sent))
             # 2. What the peer's packets say (through the modelled channel if asked).
-            fresh = got is not None and seq != held_seq
-            if fresh:
-                held, held_seq = got, seq
-            if channel is not None:
-                received = me.Packet._make(channel.transmit(held))
-            else:
-                received = me.Packet._make(held)
+            received, fresh, silent = inbox.exchange(sent, k, dt)
             # 3. The command; safe hold after the timeout's silence.
-            silent = age if got is not None else (k + 1) * dt
             hold = silent > timeout
             K, B, x_ref, v_ref, tau_ff = me.command(x, v, received, f_hat)
             if hold:
@@ -210,8 +198,38 @@ def run_side(scene: Scene, side: str, link: Any, *, realtime: bool = True,
             _check(k * dt, ("u", u, LIMITS["torque"]), ("f_hat", f_hat, LIMITS["torque"]))
             prev = (u, x)
             row(k, x, v, u, f_ext, f_hat, s_now, received, wall_x, -work, sent)
-            ticks.end(k, t_tick, held_seq, silent, held, fresh, hold)
+            ticks.end(k, t_tick, inbox.held_seq, silent, inbox.held, fresh, hold)
     return ticks.result(scene, cols, side, link)
+
+
+class _Inbox:
+    """One side's packets, for both loops: it sends through ``link`` and holds the
+    newest packet the peer sent (a sequence number not seen before), between packets
+    too; what the law receives is that packet, through the scene's own channel for the
+    incoming direction first when ``modelled``; and how long the peer has been silent.
+    ``initial``: the peer's initial packet, held until its first arrives."""
+
+    def __init__(self, scene: Scene, master_side: bool, link: Any, initial: tuple,
+                 modelled: bool, packet: Any):
+        self.link, self.packet = link, packet
+        self.held, self.held_seq = initial, -1
+        self.channel = None
+        if modelled:  # the scene's own channel for the incoming direction, before the socket
+            self.channel = make_link(blocks.link_params(scene)[1 if master_side else 0],
+                                     initial)
+
+    def exchange(self, sent: tuple, k: int, dt: float) -> tuple[Any, bool, float]:
+        """Send ``sent`` at tick ``k``; return (the packet the law receives, whether a
+        new one arrived, the peer's silence in s: since its last packet, or since the
+        start when none came)."""
+        got, seq, age = self.link.exchange(tuple(sent))
+        fresh = got is not None and seq != self.held_seq
+        if fresh:
+            self.held, self.held_seq = got, seq
+        held = self.held
+        received = self.packet._make(self.channel.transmit(held) if self.channel is not None
+                                     else held)
+        return received, fresh, age if got is not None else (k + 1) * dt
 
 
 class _Diverged(Exception):
@@ -392,11 +410,9 @@ def _run_side_jointed(scene: Scene, side: str, link: Any, *, realtime: bool,
     force, push, hand = _operator(scene, plant)
     nj, zero = plant.n, np.zeros(plant.n)
     x_m, v_m, x_s, v_s, *_ = plant.begin()
-    initial = tuple(other.initial_packet(*((x_s, v_s) if master_side else (x_m, v_m))))
-    channel = None
-    if modelled:
-        params = blocks.link_params(scene)[1 if master_side else 0]
-        channel = make_link(params, initial)
+    inbox = _Inbox(scene, master_side, link,
+                   tuple(other.initial_packet(*((x_s, v_s) if master_side else (x_m, v_m)))),
+                   modelled, me.Packet)
     plant.set_impedance(-flag, zero, zero)
     cols: dict[str, np.ndarray] = {}
     for name in COLUMNS:
@@ -409,7 +425,6 @@ def _run_side_jointed(scene: Scene, side: str, link: Any, *, realtime: bool,
     row = _row_setter(cols, ("_m", "h") if master_side else ("_s", "e"),
                       ("_s", "e") if master_side else ("_m", "h"))
     compensate = plant.params.compensate
-    held, held_seq = initial, -1
     work, prev = 0.0, None
     ticks = _Ticks(n, nj, dt, clock, realtime)
     with ticks.running():
@@ -424,15 +439,9 @@ def _run_side_jointed(scene: Scene, side: str, link: Any, *, realtime: bool,
                     work += float(prev[0] @ (x - prev[1]))
                 f_hat, s_now = observer.f_hat, me.s
                 sent = me.Packet._make(me.send(x, v, f_hat))
-                got, seq, age = link.exchange(tuple(sent))
                 # 2. What the peer's packets say.
-                fresh = got is not None and seq != held_seq
-                if fresh:
-                    held, held_seq = got, seq
-                received = me.Packet._make(channel.transmit(held) if channel is not None
-                                           else held)
+                received, fresh, silent = inbox.exchange(sent, k, dt)
                 # 3. The command per joint, plus the compensation; safe hold.
-                silent = age if got is not None else (k + 1) * dt
                 hold = silent > timeout
                 K, B, x_ref, v_ref, ff = me.command(x, v, received, f_hat)
                 if hold:
@@ -463,6 +472,6 @@ def _run_side_jointed(scene: Scene, side: str, link: Any, *, realtime: bool,
                 cols["tip_m"][k], cols["tip_s"][k] = tips
                 cols["f_tip_h"][k], cols["f_tip_e"][k] = f_tip_h, f_tip_e
                 cols["h_m" if master_side else "h_s"][k] = g
-                ticks.end(k, t_tick, held_seq, silent, held, fresh, hold)
+                ticks.end(k, t_tick, inbox.held_seq, silent, inbox.held, fresh, hold)
     return ticks.result(scene, cols, side, link)
 
