@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import dataclasses
 
+import mujoco
 import numpy as np
 import pytest
 
@@ -282,7 +283,7 @@ def test_openarms_hand_on_the_table_slides_and_gets_no_verdict():
         traj = mt.run(scene)
         k = len(traj) - 1
         loop, op = _linearised(scene, traj, k)
-        assert op.contact_spread > 0.02 and loop.G.shape[0] >= 5 and op.slip > 0.9
+        assert op.contact_spread > 0.02 and op.constraint.shape[0] >= 5 and op.slip > 0.9
         verdict = jointed_verdict(scene, traj, k)
         assert verdict.grows is None and "may slide" in verdict.reason, verdict
         end = traj.t >= traj.t[-1] - 5.0
@@ -310,6 +311,52 @@ def test_the_plates_friction_and_stiffness_are_the_contacts_on_every_model():
         for con in cons:
             assert con.friction[0] == con.friction[1] == 0.3, (name, con.friction)
             np.testing.assert_array_equal(con.solref, m.geom_solref[plant.wall_geom])
+
+
+@pytest.mark.parametrize("name, extra", [
+    ("planar2_wall", ["arms.wall_friction=0.5"]), ("planar2_wall", []),
+    ("openarm_table", [])], ids=["planar2-friction", "planar2-frictionless", "openarm"])
+def test_the_contacts_rows_give_mujocos_contact_force(name, extra):
+    # ContactRows, the sampled map's contact: at a run's state in contact (with the
+    # tick's motor and operator torques, and velocities off rest), the rows' soft
+    # constraint f = (J M^-1 J^T + R)^-1 (a_ref - J a_0), a_ref = -B J v - K (pos -
+    # margin), is MuJoCo's efc_force (its solver's answer while every point sticks),
+    # and the rows touch no joint outside the slave's and the plate's slide.
+    from mj_teleop.simulate_jointed import arm_plant
+
+    scene = mt.load_scene(name).with_overrides(["sim.duration=7.0", *extra])
+    traj = mt.run(scene)
+    k = int(np.flatnonzero(traj.contact)[-1])
+    plant = arm_plant(scene)
+    plant.set_pose(traj.x_m[k], traj.x_s[k], traj.wall_x[k],
+                   (traj.u_m[k] + traj.h_m[k], traj.u_s[k] + traj.h_s[k], traj.f_h[k]))
+    m, d = plant.model, plant.data
+    d.qvel[:] = 0.01 * np.random.default_rng(0).standard_normal(m.nv)
+    mujoco.mj_forward(m, d)
+    J, R, K, B = plant.contact_rows()
+    rows = [r for i in range(d.ncon) for r in range(d.contact[i].efc_address,
+                                                     d.contact[i].efc_address + d.contact[i].dim)
+            if plant.wall_geom in (d.contact[i].geom1, d.contact[i].geom2)]
+    assert len(rows) == J.shape[0] and J.shape[1] == plant.n + 1
+    full = np.zeros((d.nefc, m.nv))
+    mujoco.mju_sparse2dense(full, d.efc_J, d.efc_J_rownnz, d.efc_J_rowadr, d.efc_J_colind
+                            ) if mujoco.mj_isSparse(m) else full.__setitem__(
+        slice(None), d.efc_J.reshape(d.nefc, m.nv))
+    plate = int(m.jnt_dofadr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, "wall_slide")])
+    cols = [*plant.dofs_s, plate]
+    others = np.setdiff1d(np.arange(m.nv), cols)
+    assert np.abs(full[rows][:, others]).max(initial=0.0) == 0.0
+    M = np.zeros((m.nv, m.nv))
+    mujoco.mj_fullM(m, d, M)
+    Mb = M[np.ix_(cols, cols)]
+    assert np.abs(M[np.ix_(cols, others)]).max(initial=0.0) == 0.0  # the block is whole
+    v = d.qvel[cols]
+    a_ref = -B * (J @ v) - K * (d.efc_pos[rows] - d.efc_margin[rows])
+    np.testing.assert_allclose(a_ref, d.efc_aref[rows], rtol=0, atol=1e-9)
+    f = np.linalg.solve(J @ np.linalg.solve(Mb, J.T) + np.diag(R),
+                        a_ref - J @ d.qacc_smooth[cols])
+    np.testing.assert_allclose(f, d.efc_force[rows], rtol=0,
+                               atol=1e-9 * np.abs(d.efc_force[rows]).max())
 
 
 #: Every law the sampled map writes, with options that change its equations.

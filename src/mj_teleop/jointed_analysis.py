@@ -23,7 +23,13 @@ from typing import Any
 import numpy as np
 
 from mj_teleop.analysis import TwoPortParams
-from mj_teleop.analysis.jointed import JOINTED_KINDS, JointedLoop, sampled_map, sampled_roots
+from mj_teleop.analysis.jointed import (
+    JOINTED_KINDS,
+    ContactRows,
+    JointedLoop,
+    sampled_map,
+    sampled_roots,
+)
 from mj_teleop.scene import Scene, blocks
 from mj_teleop.simulate_jointed import arm_plant
 from mj_teleop.trajectory import Trajectory
@@ -60,8 +66,9 @@ def _linearised(scene: Scene, traj: Trajectory, k: int) -> tuple[JointedLoop, An
         theta_m=c.theta_m, theta_s=c.theta_s, kappa_m=c.K1 / c.phi, kappa_s=c.K2 / c.phi,
         m_nom_m=np.asarray(nom_m, dtype=float), m_nom_s=np.asarray(nom_s, dtype=float),
         c_nom_m=plant.damping_m.copy(), c_nom_s=plant.damping_s.copy(),
-        L_h=c.L_h, L_e=c.L_e, G=op.constraint, channels=four_channel_gains(c.options),
-        wave=wave_config(c.options)), op
+        L_h=c.L_h, L_e=c.L_e, channels=four_channel_gains(c.options),
+        wave=wave_config(c.options),
+        rows=ContactRows(*op.rows) if op.rows is not None else None), op
 
 
 def four_channel_gains(options: Any) -> tuple[float, float, float, float, float, float]:

@@ -41,6 +41,17 @@ sticking point cannot slide; the slave's velocity after a step is then the one t
 step gives within the allowed motions, v' = N (Nᵀ A N)⁻¹ Nᵀ r (N a basis of them,
 A v' = r the step's equation): the contact's reaction is what keeps the rest at 0.
 
+Or the contact is MuJoCo's own (``JointedLoop.rows``, ``ContactRows``): its
+constraint rows on the slave's joints and the plate's slide, each a soft constraint
+whose force is f = (A + R)⁻¹ (a_ref - J a_0) with A = J M⁻¹ Jᵀ, a_0 the step's
+acceleration without it and a_ref = -B J v - K J q (MuJoCo's solver gives exactly
+this while every point sticks: its elliptic cone's quadratic zone).  The plate is
+then a body of its own (its slide x_w in the state), the contact point and the
+plate meet through a stiff spring (about 10⁴ N/m a point, in series with the
+plate's), a point's sliding is held only as far as MuJoCo holds it (its regularised
+friction lets it creep), and close points hold the tilt between them only as far as
+their rows are independent.
+
 Pure numpy.
 """
 
@@ -54,7 +65,8 @@ import numpy as np
 from mj_teleop.analysis.generic import fit_quasi_polynomial
 from mj_teleop.analysis.roots import QuasiPolynomial, _strip_s, rightmost_roots
 
-__all__ = ["CONTINUOUS_KINDS", "JOINTED_KINDS", "JointedLoop", "jointed_quasi_polynomial",
+__all__ = ["CONTINUOUS_KINDS", "JOINTED_KINDS", "ContactRows", "JointedLoop",
+           "jointed_quasi_polynomial",
            "jointed_roots", "sampled_input", "sampled_map", "sampled_roots", "unknowns"]
 
 #: The architectures whose continuous n-joint loop (``jointed_quasi_polynomial``) this
@@ -64,6 +76,22 @@ CONTINUOUS_KINDS = ("pd", "smc", "four_channel")
 #: continuous loop is of neutral type (chains of roots approach Re s = 0, as for one
 #: joint), and its sampled map has none of that.
 JOINTED_KINDS = (*CONTINUOUS_KINDS, "wave")
+
+
+@dataclass(frozen=True)
+class ContactRows:
+    """A contact as MuJoCo's constraint rows hold it at the operating point (SI units).
+
+    ``J`` (r, n + 1): each row's Jacobian over the slave's n joints and the plate's
+    slide (the last column); ``R`` (r,): the rows' regulariser (``efc_R``); ``K``, ``B``
+    (r,): the reference acceleration's gains, a_ref = -B J v - K J q (``efc_KBIP``'s
+    stiffness times its impedance, and its damping; K is 0 on friction rows).
+    """
+
+    J: np.ndarray
+    R: np.ndarray
+    K: np.ndarray
+    B: np.ndarray
 
 
 @dataclass(frozen=True)
@@ -108,6 +136,9 @@ class JointedLoop:
     channels: tuple[float, float, float, float, float, float] = (1.0, 1.0, 1.0, 1.0, 0.0, 0.0)
     #: wave's (b, filter_cutoff, local, master_local, force), ``controllers.wave.WaveConfig``.
     wave: tuple[float, float, str, str, str] = (0.45, 0.0, "damper", "damper", "command")
+    #: The contact as MuJoCo's rows (``sampled_map`` only; then ``G`` is None and J_n
+    #: only names the normal), None: held rigid through J_n and ``G``.
+    rows: ContactRows | None = None
 
     @property
     def n(self) -> int:
@@ -313,7 +344,8 @@ def _sampled_step(loop: JointedLoop, dt: float):
     kappa = (loop.kappa_m, loop.kappa_s)
     m_nom = (loop.m_nom_m, loop.m_nom_s) if smc else (np.zeros(n), np.zeros(n))
     c_nom = (loop.c_nom_m, loop.c_nom_s) if smc else (np.zeros(n), np.zeros(n))
-    size = 8 * n + width * n * (T1 + T2)
+    base = 8 * n + width * n * (T1 + T2)
+    size = base + _plate_states(loop)
 
     def split(X: np.ndarray):
         q = X[:2 * n].reshape(2, n)
@@ -321,13 +353,14 @@ def _sampled_step(loop: JointedLoop, dt: float):
         f = X[4 * n:6 * n].reshape(2, n)
         z = X[6 * n:8 * n].reshape(2, n)
         reg_m = X[8 * n:8 * n + width * n * T1].reshape(T1, width, n)
-        reg_s = X[8 * n + width * n * T1:].reshape(T2, width, n)
+        reg_s = X[8 * n + width * n * T1:base].reshape(T2, width, n)
         return q, v, f, z, (reg_m, reg_s)
 
     def step(X: np.ndarray, f_in: np.ndarray | None = None) -> np.ndarray:
         q, v, f, z, regs = split(X)
         out = np.zeros_like(X)
         q1, v1, f1, z1, regs1 = split(out)
+        p, p1 = X[base:], out[base:]
         for i in range(2):
             other = regs[1 - i][-1]  # the other side's packet sent T ticks ago
             x_T, v_T = other[0], other[1]
@@ -338,7 +371,7 @@ def _sampled_step(loop: JointedLoop, dt: float):
                 x_T, v_T = gain * x_T, gain * v_T
                 tau = (C6 * f[0] - C2 * other[2]) if i == 0 else (C3 * other[2] - C5 * f[1])
             c = Kp[i] @ x_T + Bd[i] @ v_T + tau
-            u = advance(i, c, q, v, f, f_in, q1, v1, f1)
+            u = advance(i, c, q, v, f, f_in, q1, v1, f1, p, p1)
             if smc:
                 z1[i] = z[i] + dt * (c_nom[i] * v1[i] - (u - tau)
                                      - sides[i] * (1.0 - theta[i]) * f[i])
@@ -366,8 +399,10 @@ def _arms(loop: JointedLoop, dt: float, Kp: list[np.ndarray], Bd: list[np.ndarra
     momentum observer, written into ``q1``, ``v1``, ``f1``; it returns the law's torque u."""
     n = loop.n
     zero = np.zeros((n, n))
-    JJ = np.outer(loop.J_n, loop.J_n) if loop.J_n is not None else zero
-    m_p, b_w, k_w = loop.wall if loop.J_n is not None else (0.0, 0.0, 0.0)
+    # the plate held rigid at the contact point (not with MuJoCo's rows: _soft_slave)
+    rigid = loop.J_n is not None and loop.rows is None
+    JJ = np.outer(loop.J_n, loop.J_n) if rigid else zero
+    m_p, b_w, k_w = loop.wall if rigid else (0.0, 0.0, 0.0)
     M = [loop.M_m, loop.M_s]
     M_eff = [loop.M_m, loop.M_s + m_p * JJ]
     K_g = [loop.K_gm if loop.K_gm is not None else zero,
@@ -382,12 +417,17 @@ def _arms(loop: JointedLoop, dt: float, Kp: list[np.ndarray], Bd: list[np.ndarra
     sides = (1.0, -1.0)
     L = (loop.L_h, loop.L_e)
 
-    def advance(i, c, q, v, f, f_in, q1, v1, f1) -> np.ndarray:
+    soft = _soft_slave(loop, dt, Kp[1], Bd[1]) if loop.rows is not None else None
+
+    def advance(i, c, q, v, f, f_in, q1, v1, f1, p=None, p1=None) -> np.ndarray:
         rhs = c - Kp[i] @ q[i] - K_g[i] @ q[i]
         if f_in is not None:
             rhs = rhs + sides[i] * f_in[i]
-        v1[i] = lhs[i] @ (M_eff[i] @ v[i] + dt * rhs)
-        q1[i] = q[i] + dt * v1[i]
+        if i == 1 and soft is not None:
+            soft(rhs, q, v, q1, v1, p, p1)
+        else:
+            v1[i] = lhs[i] @ (M_eff[i] @ v[i] + dt * rhs)
+            q1[i] = q[i] + dt * v1[i]
         u = c - Kp[i] @ q[i] - Bd[i] @ v1[i]
         alpha = np.exp(-L[i] * dt)
         implied = M[i] @ ((v1[i] - v[i]) / dt) + D[i] @ v1[i] - u
@@ -395,6 +435,42 @@ def _arms(loop: JointedLoop, dt: float, Kp: list[np.ndarray], Bd: list[np.ndarra
         return u
 
     return advance
+
+
+def _soft_slave(loop: JointedLoop, dt: float, Kp: np.ndarray, Bd: np.ndarray):
+    """``soft(rhs, q, v, q1, v1, p, p1)``: the slave and the plate over one step with
+    the contact as MuJoCo's rows (``ContactRows``), as ``implicitfast`` takes it: on the
+    coordinates y = [q_s; x_w] (the plate's slide x_w, v_w in ``p``), with F the smooth
+    forces at the step's start (``rhs`` the slave's, less its damping; the plate's
+    spring and damper),
+
+        a_0 = M⁻¹ F,   f = (J M⁻¹ Jᵀ + R)⁻¹ (-B J ẏ - K J y - J a_0)
+        (M + dt D) ẏ' = M ẏ + dt (F + D ẏ + Jᵀ f),   y' = y + dt ẏ'
+
+    (D the damping MuJoCo integrates implicitly: the motors' B, the joints' and the
+    plate's); written into ``q1[1]``, ``v1[1]`` and ``p1``."""
+    n, rows = loop.n, loop.rows
+    m_p, b_w, k_w = loop.wall
+    M = np.zeros((n + 1, n + 1))
+    M[:n, :n], M[n, n] = loop.M_s, m_p
+    D = np.zeros((n + 1, n + 1))
+    D[:n, :n], D[n, n] = Bd + loop.D_s, b_w
+    M_inv = np.linalg.inv(M)
+    lhs = np.linalg.inv(M + dt * D)
+    J = rows.J
+    S = np.linalg.inv(J @ M_inv @ J.T + np.diag(rows.R))
+
+    def soft(rhs, q, v, q1, v1, p, p1) -> None:
+        y = np.concatenate([q[1], p[:1]])
+        w = np.concatenate([v[1], p[1:]])
+        F = np.concatenate([rhs, [-k_w * p[0]]]) - D @ w
+        f = S @ (-rows.B * (J @ w) - rows.K * (J @ y) - J @ (M_inv @ F))
+        w1 = w + dt * (lhs @ (F + J.T @ f))
+        y1 = y + dt * w1
+        q1[1], v1[1] = y1[:n], w1[:n]
+        p1[0], p1[1] = y1[n], w1[n]
+
+    return soft
 
 
 def _wave_step(loop: JointedLoop, dt: float):
@@ -434,17 +510,20 @@ def _wave_step(loop: JointedLoop, dt: float):
             Kp.append(np.diag(K[i] * b / (b + B[i])))
             Bd.append(np.diag(B[i] * b / (b + B[i])))
     advance = _arms(loop, dt, Kp, Bd)
-    size = 12 * n + n * (T1 + T2)
+    base = 12 * n + n * (T1 + T2)
+    size = base + _plate_states(loop)
 
     def split(X: np.ndarray):
         parts = [X[k * 2 * n:(k + 1) * 2 * n].reshape(2, n) for k in range(6)]
-        regs = (X[12 * n:12 * n + n * T1].reshape(T1, n), X[12 * n + n * T1:].reshape(T2, n))
+        regs = (X[12 * n:12 * n + n * T1].reshape(T1, n),
+                X[12 * n + n * T1:base].reshape(T2, n))
         return (*parts, regs)
 
     def step(X: np.ndarray, f_in: np.ndarray | None = None) -> np.ndarray:
         q, v, f, x_d, w_in, w_out, regs = split(X)
         out = np.zeros_like(X)
         q1, v1, f1, x_d1, w_in1, w_out1, regs1 = split(out)
+        p, p1 = X[base:], out[base:]
         for i in range(2):
             w = w_in1[i] = a * w_in[i] + (1.0 - a) * regs[1 - i][-1]
             if not pd[i]:
@@ -454,7 +533,7 @@ def _wave_step(loop: JointedLoop, dt: float):
                 c = Kp[i] @ x_d[i] + Bd[i] @ v_d
             else:
                 c = Kp[i] @ x_d[i] + Bd[i] @ (k_ref * w)
-            u = advance(i, c, q, v, f, f_in, q1, v1, f1)
+            u = advance(i, c, q, v, f, f_in, q1, v1, f1, p, p1)
             if not pd[i]:
                 w_out1[i] = ((b * v1[i] - f[i]) / k_out if observer[i]
                              else k_out * v1[i] - w)
@@ -470,6 +549,12 @@ def _wave_step(loop: JointedLoop, dt: float):
         return out
 
     return step, size
+
+
+def _plate_states(loop: JointedLoop) -> int:
+    """The map's states after the registers: the plate's x_w, v_w when the contact is
+    MuJoCo's rows (the plate a body of its own), else none."""
+    return 2 if loop.rows is not None else 0
 
 
 def _null_space(G: np.ndarray, n: int) -> np.ndarray:

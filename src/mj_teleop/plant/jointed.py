@@ -125,6 +125,9 @@ class OperatingPoint:
     #: The largest |f_t| / (μ f_n) over the contact's points (0: frictionless): near 1 a
     #: point is about to slide, and sticking is not what it does.
     slip: float = 0.0
+    #: The contact as MuJoCo's constraint rows (``ArmPlant.contact_rows``): (J, R, K, B),
+    #: None without contact.
+    rows: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None
 
 
 def _slice_or(idx: np.ndarray):
@@ -265,7 +268,8 @@ class ArmPlant:
         self.act_m = np.array([act_of[jid(j)] for j in arms.master_joints])
         self.act_s = np.array([act_of[jid(j)] for j in arms.slave_joints])
         self.wall_geom = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "wall_plate")
-        self.wall_q = int(m.jnt_qposadr[jid("wall_slide")])
+        self._wall_joint = jid("wall_slide")
+        self.wall_q = int(m.jnt_qposadr[self._wall_joint])
         self.tip_m, self.tip_s = self._tip(arms.master_tip), self._tip(arms.slave_tip)
         normal = np.asarray(params.wall_normal, dtype=float)
         self.wall_normal = normal / np.linalg.norm(normal)
@@ -535,9 +539,41 @@ class ArmPlant:
                                                      np.ones(self.n))
                            for b, lp, _, f in points)
             G, slip = self._contact_constraint(points, J_n)
+        rows = self.contact_rows() if contact is not None else None
         return OperatingPoint(M_m=M_m, M_s=M[self._ix_s].copy(), J_n=J_n, K_gm=K_gm,
                               K_gs=K_gs, contact_spread=self._contact_spread(),
-                              constraint=G, slip=slip)
+                              constraint=G, slip=slip, rows=rows)
+
+    def contact_rows(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
+        """The plate's loaded contacts as MuJoCo's constraint rows at the pose now
+        (after ``mj_forward``): ``(J, R, K, B)``, J (r, n + 1) each row's Jacobian over
+        the slave's joints and the plate's slide (last), R its regulariser
+        (``efc_R``), K, B the reference acceleration's gains (a_ref = -B J v - K J q
+        about the pose: ``efc_KBIP``'s stiffness times impedance, and damping).  A
+        contact without normal force is left out (it holds nothing); None: none left.
+        While every point sticks, f = (J M⁻¹ Jᵀ + R)⁻¹ (a_ref - J a_0) is MuJoCo's
+        ``efc_force`` (tested)."""
+        m, d = self.model, self.data
+        rows = []
+        for i in range(d.ncon):
+            con = d.contact[i]
+            if (self.wall_geom not in (con.geom1, con.geom2) or con.efc_address < 0
+                    or d.efc_force[con.efc_address] <= 0.0):
+                continue
+            rows += range(con.efc_address, con.efc_address + con.dim)
+        if not rows:
+            return None
+        rows = np.asarray(rows)
+        J = np.zeros((d.nefc, m.nv))
+        if self._dense:
+            J[:] = d.efc_J.reshape(d.nefc, m.nv)
+        else:
+            mujoco.mju_sparse2dense(J, d.efc_J, d.efc_J_rownnz, d.efc_J_rowadr,
+                                    d.efc_J_colind)
+        plate = int(m.jnt_dofadr[self._wall_joint])
+        J = J[rows][:, [*self.dofs_s, plate]]
+        kbip = d.efc_KBIP[rows]
+        return J, d.efc_R[rows].copy(), kbip[:, 0] * kbip[:, 2], kbip[:, 1].copy()
 
     def _contact_points(self) -> list[tuple[int, np.ndarray, np.ndarray, np.ndarray]]:
         """The plate's loaded contacts at the pose now, each ``(body, local point, frame,
