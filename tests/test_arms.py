@@ -104,3 +104,32 @@ def test_without_openarm_mujoco_the_error_names_the_extra(monkeypatch):
     monkeypatch.setitem(sys.modules, "openarm_mujoco", None)
     with pytest.raises(DependencyNotInstalled, match=r"pip install 'mj-teleop\[openarm\]'"):
         openarm_spec()
+
+
+def test_each_hands_tool_point_is_midway_between_its_fingertips():
+    # openarm_<side>_tcp (OPENARM_TCP in the hand's frame) against the fingers' own
+    # collision meshes at the model's pose: each finger's farthest vertex along the
+    # hand's -z, and the point midway between the two (within 0.5 mm), on both arms.
+    m = openarm_spec().compile()
+    d = mujoco.MjData(m)
+    mujoco.mj_forward(m, d)
+    for side in ("left", "right"):
+        hand = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, f"openarm_{side}_ee_base_link")
+        R, p = d.xmat[hand].reshape(3, 3), d.xpos[hand]
+        ends = []
+        for finger in ("inner", "outer"):
+            low = []
+            for g in range(m.ngeom):
+                name = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, g) or ""
+                if name.startswith(f"finger_{finger}_{side}_collision"):
+                    mesh = m.geom_dataid[g]
+                    adr, num = m.mesh_vertadr[mesh], m.mesh_vertnum[mesh]
+                    world = (m.mesh_vert[adr:adr + num] @ d.geom_xmat[g].reshape(3, 3).T
+                             + d.geom_xpos[g])
+                    local = (world - p) @ R
+                    low.append(local[np.argmin(local[:, 2])])
+            assert low, (side, finger)
+            ends.append(min(low, key=lambda v: v[2]))
+        site = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, f"openarm_{side}_tcp")
+        tcp = (d.site_xpos[site] - p) @ R
+        np.testing.assert_allclose(tcp, np.mean(ends, axis=0), rtol=0, atol=5e-4)

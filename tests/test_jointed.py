@@ -78,11 +78,12 @@ def test_steady_contact_balances_the_operators_push_through_the_coupling(kind):
 @pytest.mark.slow
 @pytest.mark.parametrize("kind", ["pd", "smc"])
 def test_openarms_hand_held_on_the_table_balances_each_side(kind):
-    # openarm_table held 30 s: each side's law torques balance its external torques, the
-    # slave's the table's Jᵀ f and the master's the operator's Jᵀ f_h (measured within
-    # 0.3-0.7 % of the push's largest joint torque), and the plate's spring holds the
-    # force (0.02 %).  Across the coupling f_e = f_h only to 2.1 % (pd) and 6.4 % (smc):
-    # the hand still creeps along the table (0.006-0.01 rad/s), so that is not checked.
+    # openarm_table held 30 s, the fingertips on the plate: each side's law torques
+    # balance its external torques, the slave's the table's Jᵀ f and the master's the
+    # operator's Jᵀ f_h (measured within 0.24-0.26 % (pd) and 0.03 % (smc) of the push's
+    # largest joint torque), the two equal each other through the coupling (1.6 % and
+    # 0.52 %; with the push at 8 or 12 N, mu = 1 or T = 0.15 s: 1.3-1.7 % and 0.5-0.7 %),
+    # and the plate's spring holds the force (6e-7).
     scene = _scene("openarm", f"controller.kind=\"{kind}\"", "sim.duration=30.0")
     traj = mt.run(scene)
     f_e, f_h = traj.f_e[-1], traj.f_h[-1]
@@ -90,6 +91,7 @@ def test_openarms_hand_held_on_the_table_balances_each_side(kind):
     assert scale > 1.0
     np.testing.assert_allclose(traj.u_s[-1], f_e, rtol=0, atol=0.02 * scale)
     np.testing.assert_allclose(-traj.u_m[-1], f_h, rtol=0, atol=0.02 * scale)
+    np.testing.assert_allclose(f_e, f_h, rtol=0, atol=0.02 * scale)
     normal = np.asarray(scene.arms.wall_normal) / np.linalg.norm(scene.arms.wall_normal)
     spring = scene.wall.stiffness * traj.wall_x[-1]
     assert abs(traj.f_tip_e[-1] @ normal - spring) <= 0.02 * spring, (traj.f_tip_e[-1], spring)

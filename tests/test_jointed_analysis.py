@@ -15,6 +15,7 @@ from mj_teleop.analysis.jointed import JointedLoop, jointed_roots, sampled_roots
 from mj_teleop.analysis.terminated import terminated_roots
 from mj_teleop.jointed_analysis import (
     SLOW_MODE,
+    _linearised,
     four_channel_gains,
     jointed_verdict,
     linearised_loop,
@@ -153,7 +154,8 @@ def test_on_planar2_against_the_wall_the_roots_say_what_mujoco_does(case):
     # A push held against the wall; the sampled loop linearised at 7 s (5 s), against
     # MuJoCo's run from there to 14 s: the verdict (settles or grows) is MuJoCo's, and the root at
     # MuJoCo's frequency has its frequency within 3 % and its rate within 0.05 1/s
-    # (measured: 0.0003 to 0.023 1/s; the one-joint analysis: 0.005 on contact_wall).
+    # (measured with the contact as MuJoCo's rows: 0.0004 to 0.019 1/s; held rigid
+    # 0.0003 to 0.023; the one-joint analysis: 0.005 on contact_wall).
     overrides, grows, at = CASES[case]
     scene = mt.load_scene("planar2_wall").with_overrides(
         ["human.t_stop=-1.0", 'human.profile="step"', "sim.duration=14.0", *overrides])
@@ -266,30 +268,77 @@ def test_no_verdict_where_the_sliding_mode_leaves_its_boundary_layer():
     assert verdict.grows is None and "out of the boundary layer" in verdict.reason
 
 
-@pytest.mark.slow
-def test_openarms_hand_on_the_table_slides_and_gets_no_verdict():
-    # After 30 s OpenArm's hand rests on the table on points 4 cm apart (smc: a patch,
-    # 5 independent rows held: its tilt on the rigid plate, each point's sliding).  But
-    # a point's friction is at mu f_n, for smc and pd alike: it may slide, the
-    # linearisation (which holds it) gives no verdict, and MuJoCo's hand does slide along
-    # the table, 1.9-2.7 mm over the last 5 s (with the push at 9 N: 2.0-2.3 mm, pd's
-    # no verdict then its real root's slide along the plate).  Until the plate's contact
-    # impedance was the single-link wall's (PLATE_SOLIMP), MuJoCo's softer contact let
-    # smc's points stick within 0.86 of mu f_n.
-    from mj_teleop.jointed_analysis import _linearised
+#: OpenArm's hand on the table, a pulse on the leader's push (N): each kind's sampled map
+#: against MuJoCo (bounds on each window's error, as a fraction of its peak).
+OPENARM_CONTACT_PULSES = {"smc": (0.5, (2e-3, 5e-3, 0.03)), "pd": (2.0, (0.01, 0.02, 0.05))}
 
-    smc = mt.load_scene("openarm_table").with_overrides(["sim.duration=30.0"])
-    for scene in (smc, smc.with_overrides(['controller.kind="pd"'])):
-        traj = mt.run(scene)
-        k = len(traj) - 1
-        loop, op = _linearised(scene, traj, k)
-        assert op.contact_spread > 0.02 and op.constraint.shape[0] >= 5 and op.slip > 0.9
-        verdict = jointed_verdict(scene, traj, k)
-        assert verdict.grows is None and "may slide" in verdict.reason, verdict
-        end = traj.t >= traj.t[-1] - 5.0
-        normal = np.asarray(scene.arms.wall_normal or (0.0, 0.0, -1.0), dtype=float)
-        moved = traj.tip_s[end][-1] - traj.tip_s[end][0]
-        assert np.linalg.norm(moved - (moved @ normal) * normal) > 1e-3  # m, along the table
+
+@pytest.mark.slow
+@pytest.mark.parametrize("kind", list(OPENARM_CONTACT_PULSES))
+def test_openarms_hand_on_the_table_answers_a_pulse_as_its_sampled_map_does(kind, tmp_path):
+    # openarm_table: by 4 s the follower's fingertips rest on the plate, one point, its
+    # friction 0.10 (smc) or 0.27 (pd) of mu f_n.  At 8 s a 40 ms pulse of 0.5 N (2 N)
+    # on the leader's 10 N push: MuJoCo's response (the run with it less the run
+    # without) against the sampled map linearised just before, with the contact as
+    # MuJoCo's rows, driven by the pulse through the Jacobian there (the map's K_gm
+    # holds the rest of J(q)^T f), every joint of both arms over 4 s.  Measured: smc
+    # 0.02 / 0.08 / 0.5 %, pd 0.18 / 0.33 / 0.83 % (held rigid, smc was 2.3 / 4.7 / 13 %).
+    # smc's verdict there: its contact oscillation decays (-1.80 1/s at 29.8 rad/s);
+    # the hand's slow pivot on its fingertip (+0.017 1/s, along the plate) is listed,
+    # not judged.  pd's arms still drift at 0.0106 rad/s: no verdict, the map still holds.
+    from mj_teleop.analysis.jointed import _sampled_step
+
+    value, bounds = OPENARM_CONTACT_PULSES[kind]
+    push, at = 10.0, 8.0
+
+    def trace(name: str, a: float) -> str:
+        path = tmp_path / name
+        points = [(0.0, 0.0), (0.5, 0.0), (1.0, push), (at, push), (at + 0.01, push + a),
+                  (at + 0.04, push + a), (at + 0.05, push), (at + 10.0, push)]
+        path.write_text("t,value\n" + "".join(f"{t},{v}\n" for t, v in points))
+        return f'human.file="{path}"'
+
+    base = [f'controller.kind="{kind}"', f"sim.duration={at + 4.0}", 'human.profile="trace"']
+    still = mt.load_scene("openarm_table").with_overrides([*base, trace("still.csv", 0.0)])
+    pushed = still.with_overrides([trace("pushed.csv", value)])
+    tr0, tr = mt.run(still), mt.run(pushed)
+    k0 = int(np.searchsorted(tr0.t, at - 0.02))
+    loop, op = _linearised(still, tr0, k0)
+    assert loop.rows is not None and op.contact_spread == 0.0 and op.slip < 0.3
+    verdict = jointed_verdict(still, tr0, k0)
+    if kind == "smc":
+        r = verdict.oscillation
+        assert verdict.grows is False and r.real < -1.0 and abs(r.imag - 29.8) < 1.0, verdict
+        assert all(x.real < SLOW_MODE for x in verdict.roots)
+    n = loop.n
+    step, size = _sampled_step(loop, still.sim.tick)
+    down = np.asarray(still.arms.push, dtype=float)
+    X, f = np.zeros(size), np.zeros((2, n))
+    dv = np.concatenate([tr.v_m - tr0.v_m, tr.v_s - tr0.v_s], axis=1)
+    pred = np.zeros_like(dv)
+    for k in range(k0, len(tr) - 1):
+        f[0] = ((tr.f_tip_h[k] - tr0.f_tip_h[k]) @ down) / push * tr0.f_h[k0]
+        X = step(X, f)
+        pred[k + 1] = X[2 * n:4 * n]
+    for (a, b), bound in zip(((at, at + 0.5), (at + 0.5, at + 1.5), (at + 1.5, at + 4.0)),
+                             bounds, strict=True):
+        w = (tr.t >= a) & (tr.t < b)
+        peak = np.abs(dv[w]).max()
+        assert peak > 0 and np.abs(pred[w] - dv[w]).max() < bound * peak, (a, b)
+    if kind == "smc":  # inside the boundary layer from a second before the pulse
+        w = tr.t >= at - 1.0
+        assert max(np.abs(tr.s_m[w]).max(), np.abs(tr.s_s[w]).max()) < still.controller.phi
+
+
+@pytest.mark.slow
+def test_no_verdict_where_the_hand_needs_nearly_all_its_friction():
+    # openarm_table with mu = 0.05: the fingertip point's friction is 0.97 of mu f_n,
+    # the linearisation holds it sticking, and says so (SLIP).
+    scene = mt.load_scene("openarm_table").with_overrides(["arms.wall_friction=0.05",
+                                                           "sim.duration=8.0"])
+    traj = mt.run(scene)
+    verdict = jointed_verdict(scene, traj, len(traj) - 1)
+    assert verdict.grows is None and "may slide" in verdict.reason, verdict
 
 
 def test_the_plates_friction_and_stiffness_are_the_contacts_on_every_model():

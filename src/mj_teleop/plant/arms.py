@@ -41,9 +41,9 @@ from mj_teleop._resources import models_dir
 from mj_teleop.errors import DependencyNotInstalled
 from mj_teleop.plant.params import ArmModel
 
-__all__ = ["MJCF_PREFIXES", "OPENARM_EXTRA", "RESERVED", "MjcfError", "add_table", "arm_dofs",
-           "contact_torque", "mjcf_arms", "mjcf_motors", "mjcf_spec", "openarm_package",
-           "openarm_spec", "planar2_spec", "torque_motors"]
+__all__ = ["MJCF_PREFIXES", "OPENARM_EXTRA", "OPENARM_TCP", "RESERVED", "MjcfError",
+           "add_table", "arm_dofs", "contact_torque", "mjcf_arms", "mjcf_motors", "mjcf_spec",
+           "openarm_package", "openarm_spec", "planar2_spec", "torque_motors"]
 
 #: What installs the OpenArm model.
 OPENARM_EXTRA = "pip install 'mj-teleop[openarm]'"
@@ -67,9 +67,17 @@ def torque_motors(spec: mujoco.MjSpec) -> mujoco.MjSpec:
     return spec
 
 
+#: OpenArm's tool point in its hand (``openarm_<side>_ee_base_link``'s frame, m): midway
+#: between the closed fingertips' ends (each finger's collision meshes' farthest vertex
+#: along the hand's -z: (-0.0099, ±0.0075, -0.170), tests/test_arms.py).
+OPENARM_TCP = (-0.0099, 0.0, -0.170)
+
+
 def openarm_spec(friction: bool = False) -> mujoco.MjSpec:
     """The OpenArm bimanual model with torque motors (``openarm_`` left: the leader,
-    right: the follower); ``friction``: keep its joints' ``frictionloss``.
+    right: the follower), and a site ``openarm_<side>_tcp`` at each hand's tool point
+    (``OPENARM_TCP``: between the fingertips, where the operator pushes and the hand
+    presses); ``friction``: keep its joints' ``frictionloss``.
 
     Raises:
       DependencyNotInstalled: ``openarm-mujoco`` is missing (the message says how to
@@ -80,6 +88,9 @@ def openarm_spec(friction: bool = False) -> mujoco.MjSpec:
     if not friction:
         for joint in spec.joints:
             joint.frictionloss = 0.0
+    for side in ("left", "right"):
+        spec.body(f"openarm_{side}_ee_base_link").add_site(name=f"openarm_{side}_tcp",
+                                                           pos=list(OPENARM_TCP))
     return spec
 
 

@@ -127,10 +127,12 @@ ARM_MODELS: dict[str, ArmModel] = {
         # The mirror of the right arm's coordinates (checked: every link's position
         # mirrors across y = 0 at the same coordinates, tests/test_arm_loop.py).
         master_signs=(-1.0, -1.0, -1.0, 1.0, -1.0, -1.0, -1.0),
-        master_tip="openarm_left_ee_base_link", slave_tip="openarm_right_ee_base_link",
+        # the tool points between the fingertips (plant.arms.OPENARM_TCP)
+        master_tip="openarm_left_tcp", slave_tip="openarm_right_tcp",
         slave_body="openarm_right_ee_base_link",
         q0=(0.3, 0.4, 0.0, 1.0, 0.0, 0.3, 0.0),
-        wall_position=(0.2653, -0.2846, -0.37), wall_normal=(0.0, 0.0, -1.0),
+        # the plate's face 2 cm under the follower's tool point at q0
+        wall_position=(0.3998, -0.3377, -0.3525), wall_normal=(0.0, 0.0, -1.0),
         wall_half_size=0.15, push=(0.0, 0.0, -1.0), extra="openarm"),
 }
 
