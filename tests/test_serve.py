@@ -112,10 +112,20 @@ def test_a_served_slave_holds_what_the_peer_sent_and_is_its_own_offline_replay(
     again = replay(scene, "slave", held, timeout=timeout).trajectory
     for name, col in traj.columns.items():
         np.testing.assert_array_equal(again.columns[name], col, err_msg=name)
-    # and the slave followed the sine the peer sent (its law did its job)
+    # and the slave followed the sine the peer sent (its law did its job), where the
+    # peer kept sending: a loaded machine can stall the peer a quarter second, and the
+    # held target then jumps (0.26 rad once); the half second after a gap of more than
+    # 20 ms between new packets is left out
     assert np.abs(traj.x_m_T).max() > 0.15
     if joints == 1:
-        assert np.abs(traj.x_s - traj.x_m_T)[traj.t > 1.0].max() < 0.05
+        seq = held["held_seq"]
+        new_at = np.flatnonzero(np.diff(seq) != 0) + 1
+        gaps = new_at[1:][np.diff(new_at) * traj.dt > 0.02]
+        steady = traj.t > 1.0
+        for k in gaps:
+            steady &= ~((traj.t >= traj.t[k]) & (traj.t < traj.t[k] + 0.5))
+        assert steady.mean() > 0.5
+        assert np.abs(traj.x_s - traj.x_m_T)[steady].max() < 0.05
     m = json.loads((out / "metrics.json").read_text())
     # most of the 5000 the peer sent meanwhile (it skips the slots the OS held it past)
     assert m["packets_m2s"] > 3750 and m["hold_ticks"] == 0
