@@ -60,6 +60,7 @@ from mj_teleop.analysis.jointed import (
 from mj_teleop.channel import make_channel
 from mj_teleop.controllers import get_spec
 from mj_teleop.controllers.base import MASTER, SLAVE
+from mj_teleop.controllers.computed_torque import motor_command
 from mj_teleop.errors import DivergenceError
 from mj_teleop.identify import (
     NO_MODEL,
@@ -74,7 +75,7 @@ from mj_teleop.jointed_analysis import free_growth, free_loop, joint_twoport
 from mj_teleop.observer import MomentumObserver
 from mj_teleop.operator import profile_values
 from mj_teleop.scene import LIMITS, Scene, blocks
-from mj_teleop.simulate_jointed import arm_plant, jointed_controllers
+from mj_teleop.simulate_jointed import arm_plant, joint_nominal, jointed_controllers
 
 __all__ = ["JointedIdentification", "coupled_responses", "free_growth", "free_loop",
            "identify_joints",
@@ -288,6 +289,9 @@ def joint_experiment(scene: Scene, f_h: np.ndarray | None = None,
     obs_h = MomentumObserver(plant.damping_m, c.L_h, dt, side=MASTER)
     obs_e = MomentumObserver(plant.damping_s, c.L_e, dt, side=SLAVE)
     compensate, applied = plant.params.compensate, plant.data.qfrc_applied
+    computed = plant.params.computed_torque
+    if computed:
+        nominal = joint_nominal(scene, plant)
     x_m, v_m, x_s, v_s, *_ = plant.begin()
     link_s, link_m = make_channel(blocks.link_params(scene), con_m.initial_packet(x_m, v_m),
                                   con_s.initial_packet(x_s, v_s))
@@ -306,16 +310,26 @@ def joint_experiment(scene: Scene, f_h: np.ndarray | None = None,
             rs = link_m.transmit(con_s.send(x_s, v_s, fe_hat))
             cmd_m = con_m.command(x_m, v_m, rs, fh_hat)
             cmd_s = con_s.command(x_s, v_s, rm, fe_hat)
-            for side, (K, B, *_) in ((MASTER, cmd_m), (SLAVE, cmd_s)):
-                if side not in gains or not (np.array_equal(gains[side][0], K)
-                                             and np.array_equal(gains[side][1], B)):
-                    plant.set_impedance(side, K, B)
-                    gains[side] = (K, B)
             g_m, g_s = (h_m, h_s) if compensate else (none, none)
             K, B, xr, vr, ff = cmd_m
-            c_m = K * xr + B * vr + ff + g_m
+            law_m = K * xr + B * vr + ff
             K, B, xr, vr, ff = cmd_s
-            c_s = K * xr + B * vr + ff + g_s
+            law_s = K * xr + B * vr + ff
+            if computed:  # run_jointed's computed torque (controllers.computed_torque)
+                c_m, bK, bB = motor_command(M_m, nominal[0], nominal[2], cmd_m[0], cmd_m[1],
+                                            law_m, x_m, v_m)
+                plant.set_impedance(MASTER, bK, bB)
+                c_s, bK, bB = motor_command(M_s, nominal[1], nominal[3], cmd_s[0], cmd_s[1],
+                                            law_s, x_s, v_s)
+                plant.set_impedance(SLAVE, bK, bB)
+                c_m, c_s = c_m + g_m, c_s + g_s
+            else:
+                for side, (K, B, *_) in ((MASTER, cmd_m), (SLAVE, cmd_s)):
+                    if side not in gains or not (np.array_equal(gains[side][0], K)
+                                                 and np.array_equal(gains[side][1], B)):
+                        plant.set_impedance(side, K, B)
+                        gains[side] = (K, B)
+                c_m, c_s = law_m + g_m, law_s + g_s
             # 4. The torques on the joints; physics (finish writes the master's entries).
             applied[plant.dofs_s] = -f_e[k]
             ua_m, ua_s, _, _ = plant.finish(c_m, c_s, f_h[k], v_m, v_s)
@@ -323,8 +337,12 @@ def joint_experiment(scene: Scene, f_h: np.ndarray | None = None,
             v_m1, v_s1 = plant.velocities()
             obs_h.update(M_m, h_m, v_m, v_m1, ua_m)
             obs_e.update(M_s, h_s, v_s, v_s1, ua_s)
-            con_m.update(v_m1, ua_m - g_m, fh_hat)
-            con_s.update(v_s1, ua_s - g_s, fe_hat)
+            if computed:  # the law's own torque, its impedance at the new velocity
+                con_m.update(v_m1, law_m - cmd_m[0] * x_m - cmd_m[1] * v_m1, fh_hat)
+                con_s.update(v_s1, law_s - cmd_s[0] * x_s - cmd_s[1] * v_s1, fe_hat)
+            else:
+                con_m.update(v_m1, ua_m - g_m, fh_hat)
+                con_s.update(v_s1, ua_s - g_s, fe_hat)
             if warned:
                 raise DivergenceError((k + 1) * dt, f"MuJoCo warning: {warned[0].strip()}",
                                       math.nan)

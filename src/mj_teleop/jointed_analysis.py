@@ -61,7 +61,36 @@ def _linearised(scene: Scene, traj: Trajectory, k: int) -> tuple[JointedLoop, An
         m_nom_m=np.asarray(nom_m, dtype=float), m_nom_s=np.asarray(nom_s, dtype=float),
         c_nom_m=plant.damping_m.copy(), c_nom_s=plant.damping_s.copy(),
         L_h=c.L_h, L_e=c.L_e, G=op.constraint, channels=four_channel_gains(c.options),
-        wave=wave_config(c.options)), op
+        wave=wave_config(c.options), computed_torque=scene.arms.computed_torque,
+        **(_inertia_stiffness(plant, traj, k, (np.asarray(nom_m, dtype=float),
+                                               np.asarray(nom_s, dtype=float)))
+           if scene.arms.computed_torque else {})), op
+
+
+#: Central-difference step (rad) of the inertia's derivative (``_inertia_stiffness``).
+_DQ = 1e-6
+
+
+def _inertia_stiffness(plant: Any, traj: Trajectory, k: int,
+                       m_nom: tuple[np.ndarray, np.ndarray]) -> dict[str, np.ndarray]:
+    """``{"K_pm": ..., "K_ps": ...}``: with computed torque, -∂(M(q) M̂⁻¹ u*)/∂q of each
+    arm at the run's pose at kept tick ``k`` (``analysis.jointed``'s K_P), u* the law's
+    torque there; M by central differences (``_DQ``), the master's in its coordinates."""
+    x = [np.asarray(traj.x_m[k], dtype=float), np.asarray(traj.x_s[k], dtype=float)]
+    u = (np.asarray(traj.u_m[k], dtype=float), np.asarray(traj.u_s[k], dtype=float))
+    n = plant.n
+    out = [np.zeros((n, n)), np.zeros((n, n))]
+    for i in range(2):
+        for j in range(n):
+            M = []
+            for h in (_DQ, -_DQ):
+                pose = [x[0].copy(), x[1].copy()]
+                pose[i][j] += h
+                plant.set_pose(pose[0], pose[1], float(traj.wall_x[k]))
+                M.append(plant.begin()[5 + i].copy())
+            out[i][:, j] = -((M[0] - M[1]) / (2 * _DQ)) @ (u[i] / m_nom[i])
+    plant.set_pose(x[0], x[1], float(traj.wall_x[k]))
+    return {"K_pm": out[0], "K_ps": out[1]}
 
 
 def four_channel_gains(options: Any) -> tuple[float, float, float, float, float, float]:
@@ -89,10 +118,15 @@ def joint_twoport(scene: Scene, params: Any, M_m: np.ndarray, M_s: np.ndarray,
     ``ControllerParams`` (``params``, ``blocks.joint_controller_params``), the delays.
 
     The momentum observers see the true M; the two-port's observers see the nominal arm,
-    so with ``arms.m_nom`` unlike M_ii the observer rows differ too."""
+    so with ``arms.m_nom`` unlike M_ii the observer rows differ too.  With
+    ``arms.computed_torque`` the joint is its nominal arm (m̂_i, ĉ_i), exactly for the
+    loop's own motion; an outside torque at joint i still enters its arm as m̂_i (M⁻¹)_ii
+    of itself (the observer sees all of it), which the two-port does not hold."""
     m, s = params.master, params.slave
+    arm = ((m.m_nom, m.c_nom, s.m_nom, s.c_nom) if scene.arms.computed_torque
+           else (float(M_m[i, i]), float(c_m[i]), float(M_s[i, i]), float(c_s[i])))
     return TwoPortParams(
-        m_m=float(M_m[i, i]), c_m=float(c_m[i]), m_s=float(M_s[i, i]), c_s=float(c_s[i]),
+        m_m=arm[0], c_m=arm[1], m_s=arm[2], c_s=arm[3],
         mh_m=m.m_nom, ch_m=m.c_nom, mh_s=s.m_nom, ch_s=s.c_nom,
         K_m=m.K, B_m=m.B, K_s=s.K, B_s=s.B, L_h=m.L, L_e=s.L,
         theta_m=m.theta, theta_s=s.theta, T1=scene.channel.T1, T2=scene.channel.T2,
@@ -117,7 +151,7 @@ def free_loop(scene: Scene, params: list, M_m: np.ndarray, M_s: np.ndarray,
         m_nom_m=side("master", "m_nom"), m_nom_s=side("slave", "m_nom"),
         c_nom_m=side("master", "c_nom"), c_nom_s=side("slave", "c_nom"),
         L_h=c.L_h, L_e=c.L_e, channels=four_channel_gains(c.options),
-        wave=wave_config(c.options))
+        wave=wave_config(c.options), computed_torque=scene.arms.computed_torque)
 
 
 def free_growth(loop: JointedLoop, dt: float) -> float:

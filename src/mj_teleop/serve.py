@@ -135,13 +135,19 @@ def run_side(scene: Scene, side: str, link: Any, *, realtime: bool = True,
     ``ArmPlant``, momentum observer and law over arrays), a packet holding every joint.
 
     Raises:
-      ArgumentError: an unknown side, or a timeout not > 0.
+      ArgumentError: an unknown side, a timeout not > 0, or ``arms.computed_torque``
+        (served sides run the bias compensation only, for now).
     """
     # Long: the five steps of the tick for one side, each a few lines, then the pacing.
     if side not in SIDES:
         raise ArgumentError(f"serve: side = {side!r}: must be one of {', '.join(SIDES)}")
     if not timeout > 0:
         raise ArgumentError(f"serve: timeout = {timeout!r}: must be > 0 s")
+    if scene.arms.computed_torque:
+        raise ArgumentError(f"serve: {scene.path or scene.name}: arms.computed_torque = true "
+                            "is not served yet (a served side runs the bias compensation "
+                            "only): set arms.computed_torque = false, or run the scene "
+                            "with `mj-teleop run`")
     if scene.arms.jointed:
         return _run_side_jointed(scene, side, link, realtime=realtime, clock=clock,
                                  timeout=timeout, modelled=modelled, duration=duration)

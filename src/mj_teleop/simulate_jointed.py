@@ -8,7 +8,10 @@ The tick is ``simulate``'s five steps, on vectors (one entry a paired joint):
    the channel (any network model of ``[channel]``) delivers what has arrived;
 3. each joint's law gives its impedance command; the motor gets
    ``K x_ref + B v_ref + τ_ff`` plus h_k when ``arms.compensate`` (so joint i is
-   eqs. (1)-(2) with its nominal m_i, c_i), K and B in its bias (implicit);
+   eqs. (1)-(2) with its nominal m_i, c_i), K and B in its bias (implicit); with
+   ``arms.computed_torque`` the motors also undo the full inertia
+   (``controllers.computed_torque``: the diagonal of P = M M̂⁻¹ times the impedance in
+   the biases, the rest in ctrl; this tick runs it, the compiled one does not);
 4. the operator's force at the master's tip (the ``[human]`` profile, N, along
    ``arms.push``) as the joint torques Jᵀ f; MuJoCo steps (``ArmPlant.finish``);
 5. the momentum observers (``observer.MomentumObserver``: for one joint of
@@ -32,6 +35,7 @@ import numpy as np
 from mj_teleop.channel import ConstantLink, make_channel
 from mj_teleop.controllers import specs
 from mj_teleop.controllers.base import MASTER, SLAVE
+from mj_teleop.controllers.computed_torque import motor_command
 from mj_teleop.controllers.jointwise import make_jointwise
 from mj_teleop.controllers.vector import VECTOR_KINDS, make_vector
 from mj_teleop.errors import ArgumentError, DependencyNotInstalled
@@ -45,7 +49,8 @@ from mj_teleop.simulate import RunLog, channel_columns
 from mj_teleop.sums import dot
 from mj_teleop.trajectory import ARM_COLUMNS, COLUMNS, JOINT_COLUMNS, Trajectory
 
-__all__ = ["arm_plant", "check_arguments", "jointed_controllers", "run_jointed"]
+__all__ = ["arm_plant", "check_arguments", "joint_nominal", "jointed_controllers",
+           "run_jointed"]
 
 _CHUNK = 1000  # ticks between progress calls and signal checks
 _BOUNDS = {"x": LIMITS["x"], "v": LIMITS["v"], "u": LIMITS["torque"]}
@@ -75,6 +80,18 @@ def jointed_controllers(scene: Scene, plant: ArmPlant, vector: bool = True) -> t
     return make_jointwise(specs()[scene.controller.kind].make, params)
 
 
+def joint_nominal(scene: Scene, plant: ArmPlant) -> tuple[np.ndarray, ...]:
+    """``(m_m, m_s, c_m, c_s)``: each joint's nominal inertia and damping, master's and
+    slave's, as ``jointed_controllers`` gives its laws (``blocks.joint_controller_params``:
+    the diagonal of M at the start or ``arms.m_nom``; the joints' damping)."""
+    x_m, v_m, x_s, v_s, _, M_m, M_s, _, _ = plant.begin()
+    params = blocks.joint_controller_params(
+        scene, (np.diag(M_m).copy(), np.diag(M_s).copy()), (plant.damping_m, plant.damping_s))
+    return tuple(np.array([getattr(getattr(p, side), key) for p in params])
+                 for key, side in (("m_nom", "master"), ("m_nom", "slave"),
+                                   ("c_nom", "master"), ("c_nom", "slave")))
+
+
 def run_jointed(scene: Scene, progress: Callable[[int, int], None] | None = None,
                 controllers: tuple | None = None) -> Trajectory:
     """Simulate the scene's arms with many joints for ``scene.sim.duration`` seconds.
@@ -88,8 +105,9 @@ def run_jointed(scene: Scene, progress: Callable[[int, int], None] | None = None
     """
     # Long: the five steps of the tick, on vectors, each a few lines; the log beside them.
     plant = arm_plant(scene, visuals=False)
+    computed = plant.params.computed_torque  # compiled_tick does not write it: this loop
     if controllers is None and scene.controller.kind in VECTOR_KINDS \
-            and scene.sim.substeps == 1:
+            and scene.sim.substeps == 1 and not computed:
         return _run_compiled(scene, plant, progress)
     con_m, con_s = controllers if controllers is not None else jointed_controllers(scene, plant)
     n, dt, every = scene.sim.n_steps, scene.sim.tick, scene.sim.log_every
@@ -99,6 +117,8 @@ def run_jointed(scene: Scene, progress: Callable[[int, int], None] | None = None
     obs_e = MomentumObserver(plant.damping_s, c.L_e, dt, side=SLAVE)
     zero = np.zeros(plant.n)
     compensate = plant.params.compensate
+    if computed:
+        nm_m, nm_s, nc_m, nc_s = joint_nominal(scene, plant)
     x_m, v_m, x_s, v_s, *_ = plant.begin()
     link_s, link_m = make_channel(blocks.link_params(scene), con_m.initial_packet(x_m, v_m),
                                   con_s.initial_packet(x_s, v_s))
@@ -133,19 +153,28 @@ def run_jointed(scene: Scene, progress: Callable[[int, int], None] | None = None
             # 3. Each joint's impedance command, plus the compensation.
             K_m, B_m, xr_m, vr_m, ff_m = con_m.command(x_m, v_m, rs, fh_hat)
             K_s, B_s, xr_s, vr_s, ff_s = con_s.command(x_s, v_s, rm, fe_hat)
-            if K_m is not gK_m or B_m is not gB_m:  # laws over arrays keep theirs
-                if gK_m is None or not (np.array_equal(gK_m, K_m)
-                                        and np.array_equal(gB_m, B_m)):
-                    set_impedance(MASTER, K_m, B_m)
-                gK_m, gB_m = K_m, B_m
-            if K_s is not gK_s or B_s is not gB_s:
-                if gK_s is None or not (np.array_equal(gK_s, K_s)
-                                        and np.array_equal(gB_s, B_s)):
-                    set_impedance(SLAVE, K_s, B_s)
-                gK_s, gB_s = K_s, B_s
             g_m, g_s = (h_m, h_s) if compensate else (zero, zero)
-            c_m = K_m * xr_m + B_m * vr_m + ff_m + g_m
-            c_s = K_s * xr_s + B_s * vr_s + ff_s + g_s
+            if computed:  # P = M(q) M̂⁻¹ moves with q: the biases are set every tick
+                law_m = K_m * xr_m + B_m * vr_m + ff_m
+                law_s = K_s * xr_s + B_s * vr_s + ff_s
+                c_m, bK_m, bB_m = motor_command(M_m, nm_m, nc_m, K_m, B_m, law_m, x_m, v_m)
+                c_s, bK_s, bB_s = motor_command(M_s, nm_s, nc_s, K_s, B_s, law_s, x_s, v_s)
+                set_impedance(MASTER, bK_m, bB_m)
+                set_impedance(SLAVE, bK_s, bB_s)
+                c_m, c_s = c_m + g_m, c_s + g_s
+            else:
+                if K_m is not gK_m or B_m is not gB_m:  # laws over arrays keep theirs
+                    if gK_m is None or not (np.array_equal(gK_m, K_m)
+                                            and np.array_equal(gB_m, B_m)):
+                        set_impedance(MASTER, K_m, B_m)
+                    gK_m, gB_m = K_m, B_m
+                if K_s is not gK_s or B_s is not gB_s:
+                    if gK_s is None or not (np.array_equal(gK_s, K_s)
+                                            and np.array_equal(gB_s, B_s)):
+                        set_impedance(SLAVE, K_s, B_s)
+                    gK_s, gB_s = K_s, B_s
+                c_m = K_m * xr_m + B_m * vr_m + ff_m + g_m
+                c_s = K_s * xr_s + B_s * vr_s + ff_s + g_s
             if not (abs(c_m).max() < CTRL_LIMIT and abs(c_s).max() < CTRL_LIMIT):
                 log.diverged(k, _first_bad({"ctrl of the master's motors": c_m,
                                             "ctrl of the slave's motors": c_s}, CTRL_LIMIT))
@@ -161,7 +190,11 @@ def run_jointed(scene: Scene, progress: Callable[[int, int], None] | None = None
             v_m1, v_s1 = velocities()
             update_h(M_m, h_m, v_m, v_m1, ua_m)
             update_e(M_s, h_s, v_s, v_s1, ua_s)
-            u_m, u_s = ua_m - g_m, ua_s - g_s
+            if computed:  # the law's own torque, its impedance at the new velocity
+                u_m = law_m - K_m * x_m - B_m * v_m1
+                u_s = law_s - K_s * x_s - B_s * v_s1
+            else:
+                u_m, u_s = ua_m - g_m, ua_s - g_s
             con_m.update(v_m1, u_m, fh_hat)
             con_s.update(v_s1, u_s, fe_hat)
             if not (abs(u_m).max() < u_lim and abs(u_s).max() < u_lim

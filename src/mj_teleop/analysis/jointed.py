@@ -17,6 +17,15 @@ geometric stiffness K_g (n x n, measured by the plant), which enters as K_g/s.
 The momentum observers see the true M, so F̂ = L/(s+L) of the external torque
 exactly (``observer.MomentumObserver``).
 
+With computed torque (``JointedLoop.computed_torque``, ``controllers.computed_torque``)
+the motors apply P (U - Ĉ V) + Ĉ V, P = M M̂⁻¹ (M̂ = diag(m̂_i), Ĉ = diag(ĉ_i)), in place
+of U: each arm's row is M s V + (D - Ĉ + P Ĉ) V + K_g/s V = P U + F_h - F_e, which with
+D = Ĉ is P ((M̂ s + Ĉ) V - U) plus the outside torques: in free motion every joint is
+eq. (1) with its m̂_i, ĉ_i and the joints' loops decouple.  About a pose where the law
+holds a torque u* (a push, a contact), P(q) u* varies as -K_P (q - q*), column j of K_P
+-(∂M/∂q_j) M̂⁻¹ u*, a stiffness beside K_g (``K_pm``, ``K_ps``, measured by
+``jointed_analysis``).
+
 Each joint i runs the scalar law of its kind with its own gains and nominal
 Ẑ_i = m̂_i s + ĉ_i, exactly as ``controllers.jointwise`` runs it:
 
@@ -53,6 +62,7 @@ import numpy as np
 
 from mj_teleop.analysis.generic import fit_quasi_polynomial
 from mj_teleop.analysis.roots import QuasiPolynomial, _strip_s, rightmost_roots
+from mj_teleop.controllers.computed_torque import inertia_ratio
 
 __all__ = ["CONTINUOUS_KINDS", "JOINTED_KINDS", "JointedLoop", "jointed_quasi_polynomial",
            "jointed_roots", "sampled_input", "sampled_map", "sampled_roots", "unknowns"]
@@ -108,6 +118,13 @@ class JointedLoop:
     channels: tuple[float, float, float, float, float, float] = (1.0, 1.0, 1.0, 1.0, 0.0, 0.0)
     #: wave's (b, filter_cutoff, local, master_local, force), ``controllers.wave.WaveConfig``.
     wave: tuple[float, float, str, str, str] = (0.45, 0.0, "damper", "damper", "command")
+    #: The motors apply computed torque (``arms.computed_torque``): P (u - Ĉ q̇) + Ĉ q̇,
+    #: P = M M̂⁻¹ with the nominal m̂, ĉ above (module docstring).
+    computed_torque: bool = False
+    #: With computed torque, -∂(P(q) u*)/∂q (n, n) of the torque u* the law holds at the
+    #: pose (None: none, as in free motion): ``jointed_analysis`` measures it.
+    K_pm: np.ndarray | None = None
+    K_ps: np.ndarray | None = None
 
     @property
     def n(self) -> int:
@@ -123,6 +140,26 @@ def unknowns(kind: str) -> dict[str, int]:
     names += {"smc": ["S_m", "F_h_hat", "S_s", "F_e_hat"],
               "four_channel": ["F_h_hat", "F_e_hat"]}.get(kind, [])
     return {name: k for k, name in enumerate(names)}
+
+
+def _computed_torque(loop: JointedLoop) -> tuple[list, list, list]:
+    """``(P, dD, K_P)`` per arm [master, slave]: what computed torque makes of the motors'
+    torque U (P U), the damping it adds (P Ĉ - Ĉ) and the held torque's stiffness K_P
+    (module docstring); without it (I, 0, 0)."""
+    n = loop.n
+    eye, zero = np.eye(n), np.zeros((n, n))
+    if not loop.computed_torque:
+        return [eye, eye], [zero, zero], [zero, zero]
+    P, dD, K_p = [], [], []
+    for M, m_nom, c_nom, K in ((loop.M_m, loop.m_nom_m, loop.c_nom_m, loop.K_pm),
+                               (loop.M_s, loop.m_nom_s, loop.c_nom_s, loop.K_ps)):
+        if np.size(m_nom) != n or np.size(c_nom) != n:
+            raise ValueError("computed torque needs the nominal m_nom, c_nom of every joint "
+                             "(JointedLoop.m_nom_m, ... )")
+        P.append(inertia_ratio(M, m_nom))
+        dD.append(P[-1] * np.asarray(c_nom)[None, :] - np.diag(c_nom))
+        K_p.append(zero if K is None else np.asarray(K))
+    return P, dD, K_p
 
 
 def _matrix(loop: JointedLoop):
@@ -146,6 +183,7 @@ def _matrix(loop: JointedLoop):
     blocks = len(index)
     VM, UM, VS, US = (index[k] for k in ("V_m", "U_m", "V_s", "U_s"))
     SM, FHH, SS, FEH = (index.get(k, -1) for k in ("S_m", "F_h_hat", "S_s", "F_e_hat"))
+    P, ct, K_p = _computed_torque(loop)
 
     def matrix(s: np.ndarray, z1, z2) -> np.ndarray:
         s = np.asarray(s, dtype=complex)
@@ -158,12 +196,14 @@ def _matrix(loop: JointedLoop):
         def put(row: int, col: int, value) -> None:
             A[:, row * n:(row + 1) * n, col * n:(col + 1) * n] += value
 
-        # s x (1): (M s + D + K_g/s) V_m - U_m = 0 (the push held: F_h's variation -K_gm q)
-        put(VM, VM, loop.M_m * S**2 + loop.D_m * S + K_gm)
-        put(VM, UM, -eye * S)
+        # s x (1): (M s + D + K_g/s) V_m - U_m = 0 (the push held: F_h's variation -K_gm q);
+        # computed torque: (M s + D - Ĉ + P Ĉ + (K_g + K_P)/s) V_m - P U_m = 0
+        put(VM, VM, loop.M_m * S**2 + (loop.D_m + ct[0]) * S + K_gm + K_p[0])
+        put(VM, UM, -P[0] * S)
         # s x (2): (M s + D + K_g/s) V_s - U_s + F_e = 0, F_e = J_nᵀ z_w J_n V_s
-        put(VS, VS, loop.M_s * S**2 + loop.D_s * S + K_gs + JJ * (m_p * S**2 + b * S + k))
-        put(VS, US, -eye * S)
+        put(VS, VS, loop.M_s * S**2 + (loop.D_s + ct[1]) * S + K_gs + K_p[1]
+            + JJ * (m_p * S**2 + b * S + k))
+        put(VS, US, -P[1] * S)
         Cm_s = np.diag(loop.B_m) * S + np.diag(loop.K_m)  # s C_m
         Cs_s = np.diag(loop.B_s) * S + np.diag(loop.K_s)
         e1 = z1[:, None, None] * eye
@@ -278,7 +318,8 @@ def _sampled_step(loop: JointedLoop, dt: float):
     """``(step, size)``: the loop's one tick, ``step(X, f=None)`` -> X', at the control
     tick ``dt`` (s), as
     ``simulate_jointed`` runs it and MuJoCo's ``implicitfast`` integrates it (the
-    contact held rigid, so the plate moves with the contact point):
+    contact held rigid, so the plate moves with the contact point; with computed torque
+    the first three lines are ``_arms``'):
 
         (M + m_p J_nᵀJ_n + dt (B + D + b J_nᵀJ_n)) v' = (M + m_p J_nᵀJ_n) v
                                                       + dt (c - K q - K_g q - k J_nᵀJ_n q)
@@ -363,7 +404,17 @@ def _arms(loop: JointedLoop, dt: float, Kp: list[np.ndarray], Bd: list[np.ndarra
     (``_sampled_step``'s first four lines: the motors' stiffness ``Kp`` and damping ``Bd``
     [master, slave] about the command c, the plate's mass, damper and spring on the slave
     through J_n, within the contact's allowed motions when ``G`` holds some) and its
-    momentum observer, written into ``q1``, ``v1``, ``f1``; it returns the law's torque u."""
+    momentum observer, written into ``q1``, ``v1``, ``f1``; it returns the law's torque u.
+
+    With computed torque (``controllers.computed_torque``'s split, P = M M̂⁻¹ = P_d + P_o,
+    W = B + Ĉ) the motors hold ctrl = P c - P_o (K q + W v) over the step and their biases
+    -P_d K q - (P_d W - Ĉ) v', the latter implicit:
+
+        (M + m_p J_nᵀJ_n + dt (P_d W - Ĉ + D + b J_nᵀJ_n)) v'
+            = (M + m_p J_nᵀJ_n) v + dt (ctrl - (P_d K + K_P) q - K_g q - k J_nᵀJ_n q)
+        τ = ctrl - (P_d K + K_P) q - (P_d W - Ĉ) v'   (the observer sees it applied)
+        u = c - K q - B v'                     (the law's torque, to the law)
+    """
     n = loop.n
     zero = np.zeros((n, n))
     JJ = np.outer(loop.J_n, loop.J_n) if loop.J_n is not None else zero
@@ -374,23 +425,37 @@ def _arms(loop: JointedLoop, dt: float, Kp: list[np.ndarray], Bd: list[np.ndarra
            (loop.K_gs if loop.K_gs is not None else zero) + k_w * JJ]
     D = [loop.D_m, loop.D_s]
     damp_w = [zero, b_w * JJ]
-    lhs = [np.linalg.inv(M_eff[i] + dt * (Bd[i] + D[i] + damp_w[i])) for i in range(2)]
+    computed = loop.computed_torque
+    P, _, K_p = _computed_torque(loop)
+    if computed:  # the biases' impedance (P_d K, P_d W - Ĉ); the rest of P in ctrl
+        c_nom = [np.diag(loop.c_nom_m), np.diag(loop.c_nom_s)]
+        P_d = [np.diag(np.diag(p)) for p in P]
+        P_o = [P[i] - P_d[i] for i in range(2)]
+        W = [Bd[i] + c_nom[i] for i in range(2)]
+        bK = [P_d[i] @ Kp[i] for i in range(2)]
+        bB = [P_d[i] @ W[i] - c_nom[i] for i in range(2)]
+        bK = [bK[i] + K_p[i] for i in range(2)]  # the held torque's P(q) u* in the motors
+    else:
+        bK, bB = Kp, Bd
+    lhs = [np.linalg.inv(M_eff[i] + dt * (bB[i] + D[i] + damp_w[i])) for i in range(2)]
     if loop.G is not None:  # v' within the contact's allowed motions: N (Nᵀ A N)⁻¹ Nᵀ
         N = _null_space(loop.G, n)
-        A_s = M_eff[1] + dt * (Bd[1] + D[1] + damp_w[1])
+        A_s = M_eff[1] + dt * (bB[1] + D[1] + damp_w[1])
         lhs[1] = N @ np.linalg.inv(N.T @ A_s @ N) @ N.T
     sides = (1.0, -1.0)
     L = (loop.L_h, loop.L_e)
 
     def advance(i, c, q, v, f, f_in, q1, v1, f1) -> np.ndarray:
-        rhs = c - Kp[i] @ q[i] - K_g[i] @ q[i]
+        ctrl = (P[i] @ c - P_o[i] @ (Kp[i] @ q[i] + W[i] @ v[i])) if computed else c
+        rhs = ctrl - bK[i] @ q[i] - K_g[i] @ q[i]
         if f_in is not None:
             rhs = rhs + sides[i] * f_in[i]
         v1[i] = lhs[i] @ (M_eff[i] @ v[i] + dt * rhs)
         q1[i] = q[i] + dt * v1[i]
         u = c - Kp[i] @ q[i] - Bd[i] @ v1[i]
+        applied = ctrl - bK[i] @ q[i] - bB[i] @ v1[i] if computed else u
         alpha = np.exp(-L[i] * dt)
-        implied = M[i] @ ((v1[i] - v[i]) / dt) + D[i] @ v1[i] - u
+        implied = M[i] @ ((v1[i] - v[i]) / dt) + D[i] @ v1[i] - applied
         f1[i] = alpha * f[i] + (1.0 - alpha) * sides[i] * implied
         return u
 

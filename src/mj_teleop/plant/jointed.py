@@ -249,7 +249,8 @@ class ArmPlant:
         if arms.extra == "openarm":  # the package, even when its model is compiled already
             openarm_package()
         self.model = m = _compiled(dataclasses.replace(
-            params, q0=(), K_m=(), B_m=(), K_s=(), B_s=()), visuals)
+            params, q0=(), K_m=(), B_m=(), K_s=(), B_s=(), computed_torque=False),
+            visuals)
         self.data = d = mujoco.MjData(m)
         m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_AUTORESET)
 

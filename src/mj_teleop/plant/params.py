@@ -143,12 +143,13 @@ class ArmsParams:
     ``gravity``: on (the arms in a vertical plane for planar2) or off; ``compensate``:
     each motor adds MuJoCo's bias torque (gravity, Coriolis, centrifugal; ``qfrc_bias``
     at the tick's start) to the law's torque, so each joint sees eqs. (1)-(2) (``False``:
-    the law alone).  ``q0``: the start (the model's when empty).  The wall: a plate on a
-    spring along ``wall_normal`` at ``wall_position`` (the model's when empty), with
-    ``wall``'s stiffness (N/m), damping (N·s/m) and mass, touched by any link of the
-    slave, with Coulomb ``wall_friction`` (0: frictionless).  ``push``: the unit
-    direction of the operator's force at the master's tip.  ``K_m`` ... ``B_s``: each
-    joint's first impedance in the motors' bias.
+    the law alone); ``computed_torque``: the motors also undo the full inertia
+    (``controllers.computed_torque``; needs ``compensate``). ``q0``: the start (the
+    model's when empty). The wall: a plate on a spring along ``wall_normal`` at
+    ``wall_position`` (the model's when empty), with ``wall``'s stiffness (N/m), damping
+    (N·s/m) and mass, touched by any link of the slave, with Coulomb ``wall_friction``
+    (0: frictionless). ``push``: the unit direction of the operator's force at the
+    master's tip. ``K_m`` ... ``B_s``: each joint's first impedance in the motors' bias.
     """
 
     model: str
@@ -167,6 +168,7 @@ class ArmsParams:
     K_s: tuple[float, ...] = ()
     B_s: tuple[float, ...] = ()
     mjcf: ArmModel | None = None
+    computed_torque: bool = False
 
     @property
     def arms(self) -> ArmModel:

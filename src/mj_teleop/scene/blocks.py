@@ -121,7 +121,8 @@ def arms_params(scene: Scene) -> ArmsParams:
         wall_position=tuple(a.wall_position or model.wall_position),
         wall_normal=tuple(a.wall_normal or model.wall_normal),
         wall_friction=a.wall_friction, push=tuple(a.push or model.push),
-        dt=s.dt, substeps=s.substeps, mjcf=model if a.model == "mjcf" else None, **gains)
+        dt=s.dt, substeps=s.substeps, mjcf=model if a.model == "mjcf" else None,
+        computed_torque=a.computed_torque, **gains)
 
 
 def joint_gains(scene: Scene, n: int | None = None) -> dict[str, tuple[float, ...]]:

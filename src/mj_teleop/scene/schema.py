@@ -224,7 +224,13 @@ class ArmsConfig:
 
     gravity: on (planar2 in a vertical plane) or off (a horizontal plane);
     compensate: each motor adds MuJoCo's gravity, Coriolis and centrifugal torque to
-    the law's (so each joint is eqs. (1)-(2)); q0: both arms' start (rad, one a joint;
+    the law's (so each joint is eqs. (1)-(2) but for the off-diagonal inertia);
+    computed_torque (false by default; needs compensate): the motors also undo the
+    arm's full inertia, τ = M(q) M̂⁻¹ (u - Ĉ q̇) + Ĉ q̇ + h with M̂, Ĉ the nominal
+    inertia and damping of the laws (``controllers.computed_torque``), so in free
+    motion each joint is eq. (1) with its nominal m̂_i, ĉ_i exactly and the joints'
+    loops decouple (the per-joint two-port's internal loop is exact; an outside
+    torque still reaches every joint through M̂ M⁻¹); q0: both arms' start (rad, one a joint;
     empty: the model's); K_m, B_m, K_s, B_s: per-joint gains (empty: ``[controller]``'s
     value on every joint); m_nom: each joint's nominal inertia (kg·m², empty: the
     diagonal of M(q0)); the joints' damping is the model's.  The wall is a plate on
@@ -248,6 +254,7 @@ class ArmsConfig:
     model: str = "single"
     gravity: bool = True
     compensate: bool = True
+    computed_torque: bool = False
     q0: tuple[float, ...] = ()
     K_m: tuple[float, ...] = ()
     B_m: tuple[float, ...] = ()

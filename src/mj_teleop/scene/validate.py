@@ -262,6 +262,11 @@ def _validate_arms(scene: Scene, bad: Callable[..., SceneError]) -> None:
                           f"each value must be from {lo:g} to {hi:g} {unit}")
     if not 0.0 <= a.wall_friction <= 10.0:
         raise bad("arms.wall_friction", a.wall_friction, "must be from 0 to 10")
+    if a.computed_torque and not a.compensate:
+        raise bad("arms.computed_torque", a.computed_torque,
+                  "needs arms.compensate = true (the computed torque adds h(q, q̇) to the "
+                  "motors as the compensation does); set arms.compensate = true, or "
+                  "arms.computed_torque = false")
 
 def _check_vectors(a: ArmsConfig, bad: Callable[..., SceneError]) -> None:
     """``[arms]``'s points and directions: [x, y, z] or empty, a direction non-zero."""

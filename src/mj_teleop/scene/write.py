@@ -52,9 +52,12 @@ def to_dict(scene: Scene, captured: Mapping[str, tuple[str, str]] | None = None
 
 def _arms(d: dict[str, Any], model: str, captured: Mapping[str, tuple[str, str]]
           ) -> dict[str, Any]:
-    """``[arms]``: a shipped pair's keys as before ``MJCF_KEYS`` were; a user's MJCF pair
+    """``[arms]``: a shipped pair's keys as before ``MJCF_KEYS`` were (and
+    ``computed_torque`` only when on); a user's MJCF pair
     with its file keys first, each file's captured copy (if any) in place of it, and no
     key of the file form not used (nor an empty SHA-256)."""
+    if not d.get("computed_torque", True):  # off: the file's bytes as before the key
+        d.pop("computed_torque")
     if model != "mjcf":
         return {k: list(v) if isinstance(v, tuple) else v for k, v in d.items()
                 if k not in MJCF_KEYS}
