@@ -229,8 +229,11 @@ class ArmsConfig:
     arm's full inertia, τ = M(q) M̂⁻¹ (u - Ĉ q̇) + Ĉ q̇ + h with M̂, Ĉ the nominal
     inertia and damping of the laws (``controllers.computed_torque``), so in free
     motion each joint is eq. (1) with its nominal m̂_i, ĉ_i exactly and the joints'
-    loops decouple (the per-joint two-port's internal loop is exact; an outside
-    torque still reaches every joint through M̂ M⁻¹); q0: both arms' start (rad, one a joint;
+    loops decouple (the continuous loop's roots are each joint's closed form to 1e-12 on
+    planar2; an outside torque still reaches every joint through M̂ M⁻¹, joint i's own
+    arm feeling m̂_i (M⁻¹)_ii of it: 2.37 on planar2, where identify finds the one-joint
+    two-port up to 138 % off); the numpy tick runs it, serve refuses it; q0: both
+    arms' start (rad, one a joint;
     empty: the model's); K_m, B_m, K_s, B_s: per-joint gains (empty: ``[controller]``'s
     value on every joint); m_nom: each joint's nominal inertia (kg·m², empty: the
     diagonal of M(q0)); the joints' damping is the model's.  The wall is a plate on
