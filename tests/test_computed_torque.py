@@ -367,3 +367,48 @@ def test_serve_refuses_computed_torque_naming_the_key():
 
     with pytest.raises(ArgumentError, match="arms.computed_torque"):
         run_side(mt.load_scene("planar2_wall", [ON]), "master", None)
+
+
+@pytest.mark.parametrize("name", ["planar2_wall", "openarm_table"])
+def test_the_held_torques_stiffness_is_the_motors_torques_derivative(name):
+    # About a pose where the law holds u*, the motors' static torque P(q) (c - K q) (the
+    # tick's own motor_command at rest, c held, M(q) from MuJoCo at each pose) varies as
+    # -(P K + K_P) (q - q*): K_P, which jointed_analysis measures for the linear loop
+    # (the master's in its mirrored coordinates on OpenArm), is that derivative's share.
+    from types import SimpleNamespace
+
+    from mj_teleop.controllers.computed_torque import inertia_ratio
+    from mj_teleop.jointed_analysis import _inertia_stiffness
+    from mj_teleop.simulate_jointed import joint_nominal
+
+    scene = mt.load_scene(name, [ON])
+    plant = arm_plant(scene, visuals=False)
+    nominal = joint_nominal(scene, plant)
+    n = plant.n
+    rng = np.random.default_rng(3)
+    q0 = np.asarray(plant.params.q0)
+    x = (q0 + 0.2 * rng.standard_normal(n), q0 + 0.2 * rng.standard_normal(n))
+    u = (rng.standard_normal(n), rng.standard_normal(n))  # N·m, the held law torques
+    traj = SimpleNamespace(x_m=x[0][None], x_s=x[1][None], u_m=u[0][None], u_s=u[1][None],
+                           wall_x=np.zeros(1))
+    K_p = _inertia_stiffness(plant, traj, 0, (nominal[0], nominal[1]))
+    K, B = np.full(n, 20.0), np.full(n, 3.0)
+    for i, key in ((0, "K_pm"), (1, "K_ps")):
+        c = u[i] + K * x[i]
+
+        def torque(q, i=i, c=c):
+            pose = [x[0].copy(), x[1].copy()]
+            pose[i] = q
+            plant.set_pose(pose[0], pose[1], 0.0)
+            M = plant.begin()[5 + i].copy()
+            ctrl, bK, _ = motor_command(M, nominal[i], nominal[2 + i], K, B, c, q, np.zeros(n))
+            return ctrl - bK * q, M
+
+        _, M = torque(x[i])
+        d = 1e-6
+        dT = np.column_stack([(torque(x[i] + d * e)[0] - torque(x[i] - d * e)[0]) / (2 * d)
+                              for e in np.eye(n)])
+        expect = inertia_ratio(M, nominal[i]) * K[None, :] + K_p[key]
+        np.testing.assert_allclose(-dT, expect, rtol=0, atol=1e-6 * np.abs(expect).max())
+        # K_P is resolved: dropping it fails the check 100 times over
+        assert np.abs(K_p[key]).max() > 1e-4 * np.abs(expect).max()
