@@ -499,8 +499,8 @@ def test_the_sampled_map_is_the_laws_own_code_on_the_linear_arms(case):
 
 #: OpenArm in free motion, a pulse at the leader's tool (N): each kind's sampled map
 #: against MuJoCo (bound on each window's error, as a fraction of that window's peak).
-OPENARM_PULSES = {"pd": (2.0, 0.03), "smc": (0.5, 1e-3), "four_channel": (2.0, 0.03),
-                  "wave": (2.0, 0.03)}
+OPENARM_PULSES = {"pd": (2.0, 0.03), "smc": (0.2, 1e-3), "four_channel": (2.0, 0.03),
+                  "wave": (1.0, 0.03)}
 
 
 @pytest.mark.slow
@@ -509,10 +509,11 @@ def test_openarms_free_loop_answers_a_pulse_as_its_sampled_map_does(kind):
     # OpenArm at rest in free motion (the table off), a 40 ms push at the leader's tool:
     # MuJoCo's response (the run with the pulse less the run without) against the sampled
     # map linearised just before it and driven by the same joint torques (the run's
-    # f_h), every joint of both arms.  Measured, as a fraction of each window's peak:
-    # pd 0.1-0.3 %, four_channel 0.1-0.6 %, wave 0.2-1.3 % (the pulse's own
-    # nonlinearity: pd at 5 N is 0.7 %), smc 2e-5 to 2.4e-4 (its sliding variables within
-    # 0.62 phi: inside the boundary layer, the law is linear).
+    # f_h), every joint of both arms.  Measured, as a fraction of each window's peak,
+    # with the push at the tool point between the fingertips: pd 0.05-0.19 %,
+    # four_channel 0.13-0.5 %, wave 0.07-1.0 % (the pulse's own nonlinearity: at 2 N
+    # 0.15-2.0 %), smc 1e-5 to 3.4e-5 at 0.2 N (its sliding variables within 0.38 phi:
+    # inside the boundary layer, the law is linear; at 0.5 N they reach 0.94 phi).
     from mj_teleop.analysis.jointed import _sampled_step
 
     value, bound = OPENARM_PULSES[kind]
