@@ -45,6 +45,65 @@ def zoh_lowpass(f: np.ndarray, L: float, dt: float) -> np.ndarray:
     return signal.lfilter(num.ravel(), den, f, axis=0)
 
 
+def free_pulse(name: str, kind: str, value: float, extra: tuple[str, ...] = ()
+               ) -> tuple[Any, list[float], float]:
+    """The arms of shipped scene ``name`` at rest in free motion (the wall off), a 40 ms
+    push of ``value`` N at the leader's tool at 1 s: MuJoCo's response (the run with the
+    pulse less the run without) against the sampled map linearised just before it and
+    driven by the same joint torques (the run's f_h), every joint of both arms.  Returns
+    ``(loop, errors, layer)``: the linearised loop, each window's (1-1.5, 1.5-2.5,
+    2.5-5 s) largest error as a fraction of that window's peak, and the sliding
+    variables' largest |s| / φ over the run."""
+    import mj_teleop as mt
+    from mj_teleop.analysis.jointed import _sampled_step
+    from mj_teleop.jointed_analysis import linearised_loop
+
+    base = ["wall.enabled=false", f'controller.kind="{kind}"', 'human.profile="ramp"',
+            "human.t_start=1.0", "human.rise=0.01", "human.t_stop=1.04", "sim.duration=5.0",
+            *extra]
+    still = mt.load_scene(name).with_overrides([*base, "human.value=0.0"])
+    pushed = still.with_overrides([f"human.value={value}"])
+    tr0, tr = mt.run(still), mt.run(pushed)
+    assert still.sim.log_every == 1
+    dv = np.concatenate([tr.v_m - tr0.v_m, tr.v_s - tr0.v_s], axis=1)
+    loop = linearised_loop(still, tr0, int(np.searchsorted(tr0.t, 0.98)))
+    n = loop.n
+    step, size = _sampled_step(loop, still.sim.tick)
+    X, f, pred = np.zeros(size), np.zeros((2, n)), [np.zeros(2 * n)]
+    for k in range(len(tr) - 1):  # the velocity at tick k + 1 from the torques of tick k
+        f[0] = tr.f_h[k]
+        X = step(X, f)
+        pred.append(X[2 * n:4 * n].copy())
+    pred = np.array(pred)
+    errors = []
+    for a, b in ((1.0, 1.5), (1.5, 2.5), (2.5, 5.0)):
+        w = (tr.t >= a) & (tr.t < b)
+        peak = np.abs(dv[w]).max()
+        assert peak > 0, (a, b)
+        errors.append(float(np.abs(pred[w] - dv[w]).max() / peak))
+    layer = max(np.abs(tr.s_m).max(), np.abs(tr.s_s).max()) / still.controller.phi
+    return loop, errors, float(layer)
+
+
+def map_pulses(loop: Any, dt: float, ticks: int = 400) -> tuple[np.ndarray, np.ndarray]:
+    """``(f_in, mapped)``: the sampled map of ``loop`` stepped ``ticks`` ticks from rest
+    under an operator's torque pulse (ticks 5-25) and then an environment's (150-160)
+    on two joints, and its velocities after each tick (ticks, 2n)."""
+    from mj_teleop.analysis.jointed import _sampled_step
+
+    n = loop.n
+    step, size = _sampled_step(loop, dt)
+    f_in = np.zeros((ticks, 2, n))
+    f_in[5:25, 0] = [0.02, -0.01]
+    f_in[150:160, 1] = [-0.01, 0.015]
+    X = np.zeros(size)
+    mapped = []
+    for k in range(ticks):
+        X = step(X, f_in[k])
+        mapped.append(X[2 * n:4 * n].copy())
+    return f_in, np.array(mapped)
+
+
 def assert_names_its_build(status: dict) -> None:
     """A folder's ``status.json`` names the versions and platform that made it."""
     import platform

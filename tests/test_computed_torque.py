@@ -9,6 +9,7 @@ import dataclasses
 
 import numpy as np
 import pytest
+from conftest import free_pulse, map_pulses
 
 import mj_teleop as mt
 from mj_teleop.analysis.jointed import (
@@ -21,7 +22,7 @@ from mj_teleop.analysis.jointed import (
 from mj_teleop.analysis.terminated import terminated_roots
 from mj_teleop.controllers.computed_torque import motor_command
 from mj_teleop.errors import SceneError
-from mj_teleop.jointed_analysis import free_loop, joint_twoport, linearised_loop
+from mj_teleop.jointed_analysis import free_loop, joint_twoport, start_arms
 from mj_teleop.scene import blocks
 from mj_teleop.simulate_jointed import arm_plant
 
@@ -32,13 +33,8 @@ MODELS = {"pd": "pd", "smc": "smc_boundary", "four_channel": "four_channel"}
 def _free(scene: mt.Scene) -> tuple[JointedLoop, list, tuple]:
     """The scene's free loop about the start, its per-joint params, and (M_m, M_s, c_m,
     c_s)."""
-    plant = arm_plant(scene, visuals=False)
-    start = plant.begin()
-    M_m, M_s = start[5].copy(), start[6].copy()
-    c_m, c_s = plant.damping_m, plant.damping_s
-    params = blocks.joint_controller_params(scene, (np.diag(M_m).copy(), np.diag(M_s).copy()),
-                                            (c_m, c_s))
-    return free_loop(scene, params, M_m, M_s, c_m, c_s), params, (M_m, M_s, c_m, c_s)
+    _, params, arms = start_arms(scene)
+    return free_loop(scene, params, *arms), params, arms
 
 
 def _one_joint_roots(scene: mt.Scene, params: list, arms: tuple) -> list[complex]:
@@ -151,16 +147,8 @@ def test_the_sampled_map_is_the_laws_own_code_on_the_linear_arms(case):
     loop = dataclasses.replace(free_loop(scene, params, M_m, M_s, c_m, c_s), J_n=J_n,
                                wall=(m_p, b_w, k_w), K_gm=K_gm, K_gs=K_gs)
     assert loop.computed_torque
-    step, size = _sampled_step(loop, dt)
-    ticks = 400
-    f_in = np.zeros((ticks, 2, n))
-    f_in[5:25, 0] = [0.02, -0.01]  # the operator's torque pulse, then the environment's
-    f_in[150:160, 1] = [-0.01, 0.015]
-    X = np.zeros(size)
-    mapped = []
-    for k in range(ticks):
-        X = step(X, f_in[k])
-        mapped.append(X[2 * n:4 * n].copy())
+    f_in, mapped = map_pulses(loop, dt)  # the operator's torque pulse, then the environment's
+    ticks = len(f_in)
 
     con_m, con_s = make_jointwise(specs()[scene.controller.kind].make, params)
     c = scene.controller
@@ -204,7 +192,7 @@ def test_the_sampled_map_is_the_laws_own_code_on_the_linear_arms(case):
     assert np.abs(ref).max() > 1e-3  # the pulses moved the arms
     np.testing.assert_allclose(mapped, ref, rtol=0, atol=1e-10 * np.abs(ref).max())
     plain = dataclasses.replace(loop, computed_torque=False)  # the option is in the map
-    step0, _ = _sampled_step(plain, dt)
+    step0, size = _sampled_step(plain, dt)
     X = np.zeros(size)
     for k in range(ticks):
         X = step0(X, f_in[k])
@@ -235,30 +223,11 @@ def test_mujoco_answers_a_pulse_as_the_sampled_map_does(name, kind):
     # fingertips, pd 4.7e-4, smc 1.1e-5 (0.2 N: at 0.5 N its sliding variables leave the
     # boundary layer, 1.25 phi), four_channel 2.9e-4, wave 7.3e-4 (1 N; 1.5e-3 at 2 N).
     value, bound = PULSES[name][kind]
-    base = ["wall.enabled=false", f'controller.kind="{kind}"', 'human.profile="ramp"',
-            "human.t_start=1.0", "human.rise=0.01", "human.t_stop=1.04", "sim.duration=5.0",
-            ON]
-    still = mt.load_scene(name).with_overrides([*base, "human.value=0.0"])
-    pushed = still.with_overrides([f"human.value={value}"])
-    tr0, tr = mt.run(still), mt.run(pushed)
-    assert still.sim.log_every == 1
-    dv = np.concatenate([tr.v_m - tr0.v_m, tr.v_s - tr0.v_s], axis=1)
-    loop = linearised_loop(still, tr0, int(np.searchsorted(tr0.t, 0.98)))
+    loop, errors, layer = free_pulse(name, kind, value, (ON,))
     assert loop.computed_torque
-    n = loop.n
-    step, size = _sampled_step(loop, still.sim.tick)
-    X, f, pred = np.zeros(size), np.zeros((2, n)), [np.zeros(2 * n)]
-    for k in range(len(tr) - 1):  # the velocity at tick k + 1 from the torques of tick k
-        f[0] = tr.f_h[k]
-        X = step(X, f)
-        pred.append(X[2 * n:4 * n].copy())
-    pred = np.array(pred)
-    for a, b in ((1.0, 1.5), (1.5, 2.5), (2.5, 5.0)):
-        w = (tr.t >= a) & (tr.t < b)
-        peak = np.abs(dv[w]).max()
-        assert peak > 0 and np.abs(pred[w] - dv[w]).max() < bound * peak, (a, b)
+    assert max(errors) < bound, errors
     if kind == "smc":
-        assert max(np.abs(tr.s_m).max(), np.abs(tr.s_s).max()) < still.controller.phi
+        assert layer < 1.0
 
 
 @pytest.mark.parametrize("overrides, match", [

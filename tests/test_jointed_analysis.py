@@ -9,6 +9,7 @@ import dataclasses
 import mujoco
 import numpy as np
 import pytest
+from conftest import free_pulse, map_pulses
 
 import mj_teleop as mt
 from mj_teleop.analysis.jointed import JointedLoop, jointed_roots, sampled_roots
@@ -429,7 +430,6 @@ def test_the_sampled_map_is_the_laws_own_code_on_the_linear_arms(case):
     # stepping the linear arms as the map's docstring integrates them (a wall through
     # J_n, the held forces' stiffness K_g), driven by torque pulses on both sides.  The
     # map (state q, v, f̂, the law's own, the registers) gives the same velocities.
-    from mj_teleop.analysis.jointed import _sampled_step
     from mj_teleop.controllers import specs
     from mj_teleop.controllers.jointwise import make_jointwise
     from mj_teleop.jointed_analysis import free_loop
@@ -446,16 +446,8 @@ def test_the_sampled_map_is_the_laws_own_code_on_the_linear_arms(case):
     K_gm, K_gs = np.array([[0.3, 0.1], [0.1, 0.2]]), np.array([[-0.2, 0.05], [0.05, 0.1]])
     loop = dataclasses.replace(free_loop(scene, params, M_m, M_s, c_m, c_s), J_n=J_n,
                                wall=(m_p, b_w, k_w), K_gm=K_gm, K_gs=K_gs)
-    step, size = _sampled_step(loop, dt)
-    ticks = 400
-    f_in = np.zeros((ticks, 2, n))
-    f_in[5:25, 0] = [0.02, -0.01]  # the operator's torque pulse, then the environment's
-    f_in[150:160, 1] = [-0.01, 0.015]
-    X = np.zeros(size)
-    mapped = []
-    for k in range(ticks):
-        X = step(X, f_in[k])
-        mapped.append(X[2 * n:4 * n].copy())
+    f_in, mapped = map_pulses(loop, dt)  # the operator's torque pulse, then the environment's
+    ticks = len(f_in)
 
     con_m, con_s = make_jointwise(specs()[scene.controller.kind].make, params)
     c = scene.controller
@@ -514,28 +506,8 @@ def test_openarms_free_loop_answers_a_pulse_as_its_sampled_map_does(kind):
     # four_channel 0.13-0.5 %, wave 0.07-1.0 % (the pulse's own nonlinearity: at 2 N
     # 0.15-2.0 %), smc 1e-5 to 3.4e-5 at 0.2 N (its sliding variables within 0.38 phi:
     # inside the boundary layer, the law is linear; at 0.5 N they reach 0.94 phi).
-    from mj_teleop.analysis.jointed import _sampled_step
-
     value, bound = OPENARM_PULSES[kind]
-    base = ["wall.enabled=false", f'controller.kind="{kind}"', 'human.profile="ramp"',
-            "human.t_start=1.0", "human.rise=0.01", "human.t_stop=1.04", "sim.duration=5.0"]
-    still = mt.load_scene("openarm_table").with_overrides([*base, "human.value=0.0"])
-    pushed = still.with_overrides([f"human.value={value}"])
-    tr0, tr = mt.run(still), mt.run(pushed)
-    assert still.sim.log_every == 1
-    dv = np.concatenate([tr.v_m - tr0.v_m, tr.v_s - tr0.v_s], axis=1)
-    loop = linearised_loop(still, tr0, int(np.searchsorted(tr0.t, 0.98)))
-    n = loop.n
-    step, size = _sampled_step(loop, still.sim.tick)
-    X, f, pred = np.zeros(size), np.zeros((2, n)), [np.zeros(2 * n)]
-    for k in range(len(tr) - 1):  # the velocity at tick k + 1 from the torques of tick k
-        f[0] = tr.f_h[k]
-        X = step(X, f)
-        pred.append(X[2 * n:4 * n].copy())
-    pred = np.array(pred)
-    for a, b in ((1.0, 1.5), (1.5, 2.5), (2.5, 5.0)):
-        w = (tr.t >= a) & (tr.t < b)
-        peak = np.abs(dv[w]).max()
-        assert peak > 0 and np.abs(pred[w] - dv[w]).max() < bound * peak, (a, b)
+    _, errors, layer = free_pulse("openarm_table", kind, value)
+    assert max(errors) < bound, errors
     if kind == "smc":
-        assert max(np.abs(tr.s_m).max(), np.abs(tr.s_s).max()) < still.controller.phi
+        assert layer < 1.0

@@ -37,7 +37,7 @@ from mj_teleop.trajectory import Trajectory
 __all__ = ["REST_DRIFT", "REST_SWING", "REST_WINDOW", "SLIDE", "SLIP", "SLOW_MODE",
            "JointTwoPorts", "JointedVerdict",
            "analysis_tick", "four_channel_gains", "free_growth", "free_loop",
-           "joint_twoport", "joint_twoports", "jointed_verdict", "linearised_loop",
+           "joint_twoport", "joint_twoports", "jointed_verdict", "linearised_loop", "start_arms",
            "wave_config"]
 
 
@@ -186,6 +186,19 @@ class JointTwoPorts:
     free_growth: float
 
 
+def start_arms(scene: Scene) -> tuple[Any, list, tuple]:
+    """``(plant, params, (M_m, M_s, c_m, c_s))``: a fresh ``ArmPlant`` of the scene at its
+    start, each paired joint's ``TwoPortParams`` (its gains, and the arms' M_ii and
+    damping there as its arm), and the arms' inertia (n, n) and joint damping (n,)."""
+    plant = arm_plant(scene, visuals=False)
+    start = plant.begin()
+    M_m, M_s = start[5].copy(), start[6].copy()
+    c_m, c_s = plant.damping_m, plant.damping_s
+    params = blocks.joint_controller_params(scene, (np.diag(M_m).copy(), np.diag(M_s).copy()),
+                                            (c_m, c_s))
+    return plant, params, (M_m, M_s, c_m, c_s)
+
+
 def joint_twoports(scene: Scene, w: np.ndarray, model: str, delay: str = "nominal"
                    ) -> JointTwoPorts:
     """Each paired joint i in free motion as section 4's two-port (``joint_twoport``: the
@@ -198,12 +211,7 @@ def joint_twoports(scene: Scene, w: np.ndarray, model: str, delay: str = "nomina
     from mj_teleop.analysis import Loads, analyze
     from mj_teleop.scene.analysis import analysis_delays, channel_varies_in
 
-    plant = arm_plant(scene, visuals=False)
-    start = plant.begin()
-    M_m, M_s = start[5].copy(), start[6].copy()
-    c_m, c_s = plant.damping_m, plant.damping_s
-    params = blocks.joint_controller_params(scene, (np.diag(M_m).copy(), np.diag(M_s).copy()),
-                                            (c_m, c_s))
+    plant, params, (M_m, M_s, c_m, c_s) = start_arms(scene)
     T1, T2 = analysis_delays(scene, delay)
     free = Loads(hand=None, held=0.0, wall_enabled=False, wall_angle=0.0, wall_mass=0.0,
                  wall_damping=0.0, wall_stiffness=0.0, link_length=1.0)
