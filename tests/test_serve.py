@@ -233,7 +233,10 @@ def test_silence_holds_the_side_safe_and_a_signal_ends_the_run_with_its_folder(t
     assert hold[first:].all() and traj.t[first] > 1.5
     # the hold begins the timeout after the last packet arrived (to a tick or two)
     last = int(np.flatnonzero(held["fresh"][:first])[-1])
-    assert 1.0 <= traj.t[first] - traj.t[last] < 1.003, (traj.t[first], traj.t[last])
+    # (in ticks: t[first] - t[last] of 2.953 - 1.953 s is 0.9999999999999998 in floats)
+    timeout_ticks = round(1.0 / traj.dt)
+    assert timeout_ticks <= first - last < round(1.003 / traj.dt), (traj.t[first],
+                                                                    traj.t[last])
     B = scene.controller.B_s
     v_next = traj.v_s[first + 1:]
     np.testing.assert_allclose(traj.u_s[first:-1], -B * v_next, rtol=0, atol=1e-12)
