@@ -117,11 +117,6 @@ class OperatingPoint:
     K_gs: np.ndarray | None
     #: How far (m) the contact's points lie from their mean: 0 for one point.
     contact_spread: float = 0.0
-    #: The slave's motions the contact forbids, as orthonormal rows G (m, n), G q̇ = 0:
-    #: a patch's points moving apart along the normal (the plate is rigid: the link
-    #: cannot tilt on it), and with friction each sticking point's sliding; None: none
-    #: (one frictionless point, free to roll and slide).
-    constraint: np.ndarray | None = None
     #: The largest |f_t| / (μ f_n) over the contact's points (0: frictionless): near 1 a
     #: point is about to slide, and sticking is not what it does.
     slip: float = 0.0
@@ -523,7 +518,7 @@ class ArmPlant:
         local_m = d.xmat[body_m].reshape(3, 3).T @ (point_m() - d.xpos[body_m])
         K_gm = self._geometric_stiffness(body_m, local_m, np.asarray(f_tip_h), self.q_m,
                                          self.dofs_m, s)
-        J_n = K_gs = G = None
+        J_n = K_gs = None
         slip = 0.0
         contact = self.contact_point() if f_tip_e is not None else None
         if contact is not None:
@@ -539,11 +534,11 @@ class ArmPlant:
                 K_gs = sum(self._geometric_stiffness(b, lp, f, self.q_s, self.dofs_s,
                                                      np.ones(self.n))
                            for b, lp, _, f in points)
-            G, slip = self._contact_constraint(points, J_n)
+            slip = self._contact_slip(points)
         rows = self.contact_rows() if contact is not None else None
         return OperatingPoint(M_m=M_m, M_s=M[self._ix_s].copy(), J_n=J_n, K_gm=K_gm,
                               K_gs=K_gs, contact_spread=self._contact_spread(),
-                              constraint=G, slip=slip, rows=rows)
+                              slip=slip, rows=rows)
 
     def contact_rows(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
         """The plate's loaded contacts as MuJoCo's constraint rows at the pose now
@@ -601,25 +596,17 @@ class ArmPlant:
         top = max(normal, default=0.0)
         return [p for p, f_n in zip(out, normal, strict=True) if f_n > 1e-6 * top]
 
-    def _contact_constraint(self, points: list, J_n: np.ndarray
-                            ) -> tuple[np.ndarray | None, float]:
-        """``OperatingPoint.constraint`` and ``.slip`` of the contact's ``points``."""
-        rows, slip = [], 0.0
+    def _contact_slip(self, points: list) -> float:
+        """``OperatingPoint.slip`` of the contact's ``points``: the largest |f_t| / (μ f_n)."""
         mu = self.params.wall_friction
-        for body, local, frame, force in points:
-            J = self._point_jacobian(body, local, self.dofs_s)
-            if len(points) > 1:  # the rigid plate: every point moves with it along n
-                rows.append(self.wall_normal @ J - J_n)
-            if mu > 0:
-                f_n = abs(float(frame[0] @ force))
-                f_t = float(np.linalg.norm(frame[1:] @ force))
-                slip = max(slip, f_t / (mu * f_n) if f_n > 0 else np.inf)
-                rows += [frame[1] @ J, frame[2] @ J]
-        if not rows:
-            return None, slip
-        _, sv, vt = np.linalg.svd(np.asarray(rows))
-        rank = int((sv > 1e-9 * sv[0]).sum()) if sv.size and sv[0] > 0 else 0
-        return (vt[:rank].copy() if rank else None), slip
+        if mu <= 0:
+            return 0.0
+        slip = 0.0
+        for _, _, frame, force in points:
+            f_n = abs(float(frame[0] @ force))
+            f_t = float(np.linalg.norm(frame[1:] @ force))
+            slip = max(slip, f_t / (mu * f_n) if f_n > 0 else np.inf)
+        return slip
 
     def _contact_spread(self) -> float:
         """How far the plate's loaded contact points (``_contact_points``) lie from their
