@@ -64,16 +64,24 @@ def test_steady_contact_balances_the_operators_push_through_the_coupling(kind):
     # velocity's envelope halves in about 3 s), and its damping torque c v is 1e-4 N·m.
     end = traj.t > traj.t[-1] - 0.5
     assert np.abs(traj.v_s[end]).max() < 5e-3 and np.abs(traj.v_m[end]).max() < 5e-3
+    _assert_held_contact_balances(scene, traj)
+
+
+
+def _assert_held_contact_balances(scene: mt.Scene, traj) -> None:
+    """At the run's last tick, within 2 %: the slave's law torques are the wall's Jᵀ f,
+    the master's the operator's Jᵀ f_h (of the largest), the two equal each other
+    through the coupling, and the plate's spring k x_wall holds the contact's normal
+    force."""
     f_e, f_h = traj.f_e[-1], traj.f_h[-1]
     scale = np.abs(f_h).max()
-    assert scale > 1.0  # N·m: a real load on both joints
+    assert scale > 1.0  # N·m: a real load
     np.testing.assert_allclose(traj.u_s[-1], f_e, rtol=0, atol=0.02 * scale)
     np.testing.assert_allclose(-traj.u_m[-1], f_h, rtol=0, atol=0.02 * scale)
     np.testing.assert_allclose(f_e, f_h, rtol=0, atol=0.02 * scale)
     normal = np.asarray(scene.arms.wall_normal) / np.linalg.norm(scene.arms.wall_normal)
     spring = scene.wall.stiffness * traj.wall_x[-1]
     assert abs(traj.f_tip_e[-1] @ normal - spring) <= 0.02 * spring, (traj.f_tip_e[-1], spring)
-
 
 @pytest.mark.slow
 @pytest.mark.parametrize("kind", ["pd", "smc"])
@@ -86,15 +94,7 @@ def test_openarms_hand_held_on_the_table_balances_each_side(kind):
     # and the plate's spring holds the force (6e-7).
     scene = _scene("openarm", f"controller.kind=\"{kind}\"", "sim.duration=30.0")
     traj = mt.run(scene)
-    f_e, f_h = traj.f_e[-1], traj.f_h[-1]
-    scale = np.abs(f_h).max()
-    assert scale > 1.0
-    np.testing.assert_allclose(traj.u_s[-1], f_e, rtol=0, atol=0.02 * scale)
-    np.testing.assert_allclose(-traj.u_m[-1], f_h, rtol=0, atol=0.02 * scale)
-    np.testing.assert_allclose(f_e, f_h, rtol=0, atol=0.02 * scale)
-    normal = np.asarray(scene.arms.wall_normal) / np.linalg.norm(scene.arms.wall_normal)
-    spring = scene.wall.stiffness * traj.wall_x[-1]
-    assert abs(traj.f_tip_e[-1] @ normal - spring) <= 0.02 * spring, (traj.f_tip_e[-1], spring)
+    _assert_held_contact_balances(scene, traj)
 
 
 @pytest.mark.slow
