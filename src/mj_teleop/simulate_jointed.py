@@ -43,7 +43,7 @@ from mj_teleop.interrupts import raise_if_pending
 from mj_teleop.observer import MomentumObserver
 from mj_teleop.operator import hand_commands, profile_values
 from mj_teleop.plant import CTRL_LIMIT
-from mj_teleop.plant.jointed import ArmPlant
+from mj_teleop.plant.jointed import ArmPlant, unit
 from mj_teleop.scene import LIMITS, Scene, blocks, to_toml
 from mj_teleop.simulate import RunLog, channel_columns
 from mj_teleop.sums import dot
@@ -232,8 +232,7 @@ def _operator(scene: Scene, plant: ArmPlant) -> tuple:
     ``ArmPlant.hand_force``), else None (the profile is the force in N along ``push``)."""
     op = blocks.operator_params(scene)
     t = np.arange(scene.sim.n_steps) * scene.sim.tick
-    push = np.asarray(plant.params.push, dtype=float)
-    push = push / np.linalg.norm(push)
+    push = unit(plant.params.push, "push")
     if op.kind != "impedance":
         return hand_commands(op, t, seed=scene.sim.seed), push, None
     values = profile_values(op, t, seed=scene.sim.seed, trace=op.trace)

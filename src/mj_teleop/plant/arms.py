@@ -42,8 +42,9 @@ from mj_teleop.errors import DependencyNotInstalled
 from mj_teleop.plant.params import ArmModel
 
 __all__ = ["MJCF_PREFIXES", "OPENARM_EXTRA", "OPENARM_TCP", "RESERVED", "MjcfError",
-           "add_table", "arm_dofs", "contact_torque", "mjcf_arms", "mjcf_motors", "mjcf_spec",
-           "openarm_package", "openarm_spec", "planar2_spec", "torque_motors"]
+           "add_table", "arm_dofs", "contact_torque", "joint_ranges", "mjcf_arms",
+           "mjcf_motors", "mjcf_spec", "openarm_package", "openarm_spec", "planar2_spec",
+           "torque_motors"]
 
 #: What installs the OpenArm model.
 OPENARM_EXTRA = "pip install 'mj-teleop[openarm]'"
@@ -229,13 +230,17 @@ def mjcf_arms(files: Sequence[tuple[str, str]], offsets: Sequence[Sequence[float
         tip not found or not moved by its arm's joints, the master's joints inside the
         slave's subtree or the slave's joints in no one arm.
     """
+    from mj_teleop.plant.engine import Plant
+
     paths = tuple(str(p) for _, p in files)
-    assets = tuple(_model_files(key, path) for key, path in files)
-    digest = hashlib.sha256()
-    for path in (*paths, *(a for group in assets for a in group)):
-        digest.update(f"{_file_sha256(path)} {os.path.basename(path)}\n".encode())
-    sha = digest.hexdigest()
-    m = _pair_model(tuple(files), tuple(tuple(o) for o in offsets), sha)
+    # MuJoCo's parser warns of a NaN (then refused, _check_numbers), not into MUJOCO_LOG.TXT
+    with Plant.capture_warnings():
+        assets = tuple(_model_files(key, path) for key, path in files)
+        digest = hashlib.sha256()
+        for path in (*paths, *(a for group in assets for a in group)):
+            digest.update(f"{_file_sha256(path)} {os.path.basename(path)}\n".encode())
+        sha = digest.hexdigest()
+        m = _pair_model(tuple(files), tuple(tuple(o) for o in offsets), sha)
     two = len(files) == 2
     prefixes = MJCF_PREFIXES if two else ("", "")
     sides = [_joints(m, key, value, prefix, two)
@@ -289,6 +294,7 @@ def _pair_model(files: tuple[tuple[str, str], ...], offsets: tuple, sha: str) ->
     except ValueError as exc:
         raise MjcfError(files[0][0], files[0][1],
                         f"MuJoCo cannot compile it: {_one_line(exc)}") from None
+    _check_numbers(m, files)
     for kind, names in RESERVED.items():
         for name in names:
             if mujoco.mj_name2id(m, _OBJ[kind], name) >= 0:
@@ -298,6 +304,95 @@ def _pair_model(files: tuple[tuple[str, str], ...], offsets: tuple, sha: str) ->
                                 f"gives its wall plate ({taken}); rename it, or remove the "
                                 "model's own wall")
     return m
+
+
+#: A compiled model's arrays whose rows are objects of a kind (``_check_numbers`` names the
+#: object): the prefix of the array's name and the object's type.
+_ROWS = {"body": mujoco.mjtObj.mjOBJ_BODY, "jnt": mujoco.mjtObj.mjOBJ_JOINT,
+         "geom": mujoco.mjtObj.mjOBJ_GEOM, "site": mujoco.mjtObj.mjOBJ_SITE,
+         "cam": mujoco.mjtObj.mjOBJ_CAMERA, "light": mujoco.mjtObj.mjOBJ_LIGHT,
+         "mesh": mujoco.mjtObj.mjOBJ_MESH, "actuator": mujoco.mjtObj.mjOBJ_ACTUATOR,
+         "tendon": mujoco.mjtObj.mjOBJ_TENDON, "eq": mujoco.mjtObj.mjOBJ_EQUALITY,
+         "sensor": mujoco.mjtObj.mjOBJ_SENSOR, "mat": mujoco.mjtObj.mjOBJ_MATERIAL}
+_COUNTS = {"body": "nbody", "jnt": "njnt", "geom": "ngeom", "site": "nsite", "cam": "ncam",
+           "light": "nlight", "mesh": "nmesh", "actuator": "nu", "tendon": "ntendon",
+           "eq": "neq", "sensor": "nsensor", "mat": "nmat"}
+
+
+def _check_numbers(m: mujoco.MjModel, files: tuple[tuple[str, str], ...]) -> None:
+    """No NaN or infinity anywhere in the compiled pair (MuJoCo compiles one with a
+    warning and then crashes in ``mj_forward`` on a NaN pose), and no negative damping,
+    armature, dry friction or stiffness on a joint (it would feed the arm energy, and the
+    laws take the joints' damping as their nominal one).  Raises ``MjcfError`` naming
+    the file, the element and the value."""
+    def where(name: str) -> tuple[str, str]:
+        for (key, path), prefix in zip(files, MJCF_PREFIXES, strict=False):
+            if len(files) == 1 or name.startswith(prefix):
+                return key, path
+        return files[0]
+
+    fields = [(f"opt.{k}", getattr(m.opt, k)) for k in dir(m.opt) if not k.startswith("_")]
+    fields += [(k, getattr(m, k)) for k in dir(m) if not k.startswith("_")]
+    # What a file gives (body_pos) before what the compiler derives from it (the *0 arrays:
+    # body_invweight0, actuator_acc0), so the message names the number written
+    fields.sort(key=lambda f: (f[0].endswith("0"), f[0].split("_")[0] not in _ROWS, f[0]))
+    for field, value in fields:
+        a = np.asarray(value) if isinstance(value, (float, np.ndarray)) else None
+        if a is None or a.dtype.kind != "f" or np.isfinite(a).all():
+            continue
+        rows = a.reshape(len(a), -1) if a.ndim else a.reshape(1, 1)
+        row = int(np.flatnonzero(~np.isfinite(rows).all(axis=1))[0])
+        kind, name = field.split("_")[0], ""
+        if kind in _ROWS and a.ndim and len(a) == getattr(m, _COUNTS[kind]):
+            name = mujoco.mj_id2name(m, _ROWS[kind], row) or f"#{row}"
+        what = (f"{field} of {kind} {name!r}" if name else f"{field}[{row}]" if a.ndim
+                else field)
+        key, path = where(name)
+        raise MjcfError(key, path, f"{what} is {rows[row].tolist()}: every number of the "
+                        "model must be finite (MuJoCo runs a NaN pose into a crash)")
+    for j in range(m.njnt):
+        adr = int(m.jnt_dofadr[j])
+        dofs = slice(adr, adr + _JOINT_DOFS[int(m.jnt_type[j])])
+        for attr, low in (("damping", m.dof_damping[dofs].min()),
+                          ("armature", m.dof_armature[dofs].min()),
+                          ("frictionloss", m.dof_frictionloss[dofs].min()),
+                          ("stiffness", m.jnt_stiffness[j])):
+            if low < 0:
+                name = m.joint(j).name or f"#{j}"
+                key, path = where(name)
+                raise MjcfError(key, path, f"joint {name!r} has {attr} = {float(low):g}: a "
+                                f"joint's {attr} must be >= 0 (negative, it feeds the arm "
+                                "energy)")
+
+
+#: The dofs of each joint type (free, ball, slide, hinge).
+_JOINT_DOFS = {int(mujoco.mjtJoint.mjJNT_FREE): 6, int(mujoco.mjtJoint.mjJNT_BALL): 3,
+               int(mujoco.mjtJoint.mjJNT_SLIDE): 1, int(mujoco.mjtJoint.mjJNT_HINGE): 1}
+
+
+@functools.lru_cache(maxsize=8)
+def joint_ranges(arms: ArmModel) -> dict[str, tuple[float, float, str]]:
+    """The limited joints of the pair's paired joints: name -> ``(low, high, unit)`` (rad
+    for a hinge, m for a slide), the compiled model's ``jnt_range``.  Compiles the pair
+    (OpenArm's once a process, 0.3 s).
+
+    Raises:
+      DependencyNotInstalled: for OpenArm without ``openarm-mujoco``.
+    """
+    if arms.files:
+        key = "master_file" if len(arms.files) == 2 else "file"
+        keys = (key, "slave_file")[:len(arms.files)]
+        m = _pair_model(tuple(zip(keys, arms.files, strict=True)), arms.offsets, arms.sha256)
+    else:
+        m = (openarm_spec() if arms.extra == "openarm" else planar2_spec()).compile()
+    out = {}
+    for name in (*arms.master_joints, *arms.slave_joints):
+        j = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, name)
+        if m.jnt_limited[j]:
+            hinge = m.jnt_type[j] == mujoco.mjtJoint.mjJNT_HINGE
+            out[name] = (float(m.jnt_range[j, 0]), float(m.jnt_range[j, 1]),
+                         "rad" if hinge else "m")
+    return out
 
 
 def _one_line(exc: Exception) -> str:

@@ -44,10 +44,10 @@ from mj_teleop.plant.arms import (
     openarm_spec,
     planar2_spec,
 )
-from mj_teleop.plant.params import ArmsParams
+from mj_teleop.plant.params import MIN_DIRECTION_LENGTH, ArmsParams
 from mj_teleop.sums import dot, matvec, weighted_rows
 
-__all__ = ["PLATE_HALF_THICKNESS", "SLAVE_GROUP", "ArmPlant", "OperatingPoint"]
+__all__ = ["PLATE_HALF_THICKNESS", "SLAVE_GROUP", "ArmPlant", "OperatingPoint", "unit"]
 
 #: The wall plate's half thickness along its normal (m).
 PLATE_HALF_THICKNESS = 0.005
@@ -61,6 +61,19 @@ PLATE_SOLIMP = (0.99, 0.99, 0.001, 0.5, 2.0)
 SLAVE_GROUP = 4
 #: Central-difference step (rad) of the geometric stiffness.
 _DQ = 1e-6
+
+
+def unit(v, what: str) -> np.ndarray:
+    """The direction ``v`` (three numbers) over its length: what the wall's normal and the
+    operator's push are used as.  Raises ``ValueError`` naming ``what`` for anything else
+    (not three finite numbers, or shorter than ``MIN_DIRECTION_LENGTH``, whose division
+    would give MuJoCo a NaN pose: a scene refuses it at load, this guards the blocks)."""
+    a = np.asarray(v, dtype=float)
+    length = np.linalg.norm(a) if a.shape == (3,) else 0.0
+    if not (np.isfinite(a).all() and MIN_DIRECTION_LENGTH <= length < math.inf):
+        raise ValueError(f"{what} = {a.tolist()}: must be a direction, three finite numbers "
+                         f"of length at least {MIN_DIRECTION_LENGTH:g}")
+    return a / length
 
 
 def _spec(params: ArmsParams) -> mujoco.MjSpec:
@@ -161,8 +174,7 @@ def _model(params: ArmsParams, visuals: bool = True) -> mujoco.MjModel:
         act.forcelimited = 0
     # The wall: a weightless plate on a spring along its normal, facing the slave.
     w = params.wall
-    normal = np.asarray(params.wall_normal, dtype=float)
-    normal = normal / np.linalg.norm(normal)
+    normal = unit(params.wall_normal, "wall_normal")
     mount = spec.worldbody.add_body(
         name="wall_mount",
         pos=(np.asarray(params.wall_position) + PLATE_HALF_THICKNESS * normal).tolist(),
@@ -267,8 +279,7 @@ class ArmPlant:
         self._wall_joint = jid("wall_slide")
         self.wall_q = int(m.jnt_qposadr[self._wall_joint])
         self.tip_m, self.tip_s = self._tip(arms.master_tip), self._tip(arms.slave_tip)
-        normal = np.asarray(params.wall_normal, dtype=float)
-        self.wall_normal = normal / np.linalg.norm(normal)
+        self.wall_normal = unit(params.wall_normal, "wall_normal")
         self.damping_m = m.dof_damping[self.dofs_m].copy()
         self.damping_s = m.dof_damping[self.dofs_s].copy()
         q0 = np.asarray(params.q0 or arms.q0, dtype=float)

@@ -9,8 +9,18 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-__all__ = ["ARM_MODELS", "MJCF_WALL_HALF_SIZE", "ArmModel", "ArmsParams", "PlantParams",
-           "WallParams"]
+__all__ = ["ARM_MODELS", "MIN_DIRECTION_LENGTH", "MIN_FRICTION", "MJCF_WALL_HALF_SIZE",
+           "ArmModel", "ArmsParams", "PlantParams", "WallParams"]
+
+#: The least length of a direction (``wall_normal``, ``push``; no unit: it is divided by
+#: its length).  Below about 1.5e-154 the square of the length underflows to 0, the
+#: division gives inf and nan, and MuJoCo, given the wall's NaN pose, crashed
+#: (SIGSEGV in ``mj_forward``; MuJoCo 3 and 4 compile a NaN position or quaternion
+#: without a word).  1e-9 is far above that and far below any direction one writes.
+MIN_DIRECTION_LENGTH = 1e-9
+#: The least non-zero Coulomb friction MuJoCo keeps (its ``mjMINMU``): a contact's friction
+#: below it is raised to it, silently (tests/test_bad_input_values.py checks the value).
+MIN_FRICTION = 1e-5
 
 
 @dataclass(frozen=True)
