@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
+import os
 import tomllib
 from collections.abc import Iterable, Mapping
 from pathlib import Path
@@ -16,14 +17,14 @@ from typing import Any
 
 from mj_teleop import controllers
 from mj_teleop._text import MAX_TEXT_BYTES, excerpt, read_user_file
-from mj_teleop.errors import SceneError
+from mj_teleop.errors import ArgumentError, SceneError
 from mj_teleop.scene.files import resolve_file
 from mj_teleop.scene.schema import SECTIONS, ControllerConfig, NominalConfig, Scene
 from mj_teleop.scene.validate import unknown_kind
 from mj_teleop.scene.values import coerce, coerce_pair
 
-__all__ = ["MAX_SCENE_BYTES", "apply_override", "from_dict", "load_scene", "read_toml",
-           "resolve_scene_path"]
+__all__ = ["MAX_SCENE_BYTES", "apply_override", "check_overrides", "from_dict", "load_scene",
+           "read_toml", "resolve_scene_path"]
 
 
 def load_scene(path: str | Path, overrides: Iterable[str] = ()) -> Scene:
@@ -37,6 +38,12 @@ def load_scene(path: str | Path, overrides: Iterable[str] = ()) -> Scene:
     Raises:
       SceneError: naming the file, the field, the value and what is accepted.
     """
+    if not isinstance(path, (str, os.PathLike)):
+        how = (" (for a dict, mj_teleop.scene.from_dict(data))"
+               if isinstance(path, Mapping) else "")
+        raise ArgumentError(f"load_scene: path = {excerpt(path)}: expected a scene file's "
+                            f"path (str or pathlib.Path) or a shipped scene's name{how}")
+    overrides = check_overrides(overrides, "load_scene")
     p = resolve_scene_path(path)
     data = read_toml(p, "scene file")
     if not data:
@@ -88,6 +95,20 @@ def resolve_scene_path(path: str | Path) -> Path:
         raise SceneError(f"{p}: no such scene file")
     return p
 
+def check_overrides(overrides: Any, where: str) -> list[str]:
+    """``overrides`` (``load_scene``'s, ``Scene.with_overrides``') as a list of strings:
+    an ``ArgumentError`` naming ``where`` for one string (its letters would be the
+    overrides) or anything else not a list of strings."""
+    if isinstance(overrides, (str, bytes)) or not isinstance(overrides, Iterable):
+        raise ArgumentError(f"{where}: overrides = {excerpt(overrides)}: expected a list of "
+                            "'section.key=value' strings, e.g. ['channel.T1=0.25']")
+    items = list(overrides)
+    for item in items:
+        if not isinstance(item, str):
+            raise ArgumentError(f"{where}: overrides: {excerpt(item)} is not a string "
+                                "('section.key=value', e.g. 'channel.T1=0.25')")
+    return items
+
 def apply_override(data: dict[str, Any], item: str, source: str) -> None:
     """Set ``section.key=value`` (a ``--set``) in ``data``, in place, unvalidated; a value
     that is not TOML is taken as a string.  Raises SceneError, naming ``source``, for an
@@ -112,6 +133,15 @@ def apply_override(data: dict[str, Any], item: str, source: str) -> None:
 
 def from_dict(data: Mapping[str, Any], path: Path | None = None, name: str = "scene") -> Scene:
     """Build and validate a ``Scene`` from a nested mapping (parsed TOML)."""
+    if not isinstance(data, Mapping):
+        how = " (for a file, mj_teleop.load_scene(path))" if isinstance(
+            data, (str, os.PathLike)) else ""
+        raise ArgumentError(f"from_dict: data = {excerpt(data)}: expected a mapping of "
+                            f"sections (parsed TOML, such as {{'sim': {{'duration': 1.0}}}}){how}")
+    if path is not None and not isinstance(path, (str, os.PathLike)):
+        raise ArgumentError(f"from_dict: path = {excerpt(path)}: expected the scene file's "
+                            "path (its relative files resolve against its folder) or None")
+    path = Path(path) if path is not None else None
     src = str(path) if path else "<scene>"
     _check_keys(data, SECTIONS, src, "")
     built: dict[str, Any] = {}

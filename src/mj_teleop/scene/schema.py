@@ -233,13 +233,16 @@ class ArmsConfig:
     planar2; an outside torque still reaches every joint through M̂ M⁻¹, joint i's own
     arm feeling m̂_i (M⁻¹)_ii of it: 2.37 on planar2, where identify finds the one-joint
     two-port up to 138 % off); the numpy tick runs it, serve refuses it; q0: both
-    arms' start (rad, one a joint;
+    arms' start (rad, one a joint, within each limited joint's range;
     empty: the model's); K_m, B_m, K_s, B_s: per-joint gains (empty: ``[controller]``'s
     value on every joint); m_nom: each joint's nominal inertia (kg·m², empty: the
     diagonal of M(q0)); the joints' damping is the model's.  The wall is a plate on
     ``[wall]``'s spring and damper (N/m, N·s/m) any slave link can touch:
     wall_position (m, the face's centre), wall_normal (away from the slave; empty:
-    the model's), wall_friction (Coulomb, 0: frictionless).  The operator's
+    the model's; a direction, at least ``MIN_DIRECTION_LENGTH`` long, as ``push``),
+    wall_friction (Coulomb, 0: frictionless, else at least MuJoCo's 1e-5).  ``[plant]``,
+    ``wall.angle`` and ``[controller.nominal]`` are the single-link pair's: set here they
+    are refused (``validate``).  The operator's
     ``[human]`` profile is a force (N) at the master's tip along ``push``.
 
     ``"mjcf"``: a user's own pair (``MJCF_KEYS``, ``plant.arms.mjcf_arms``): ``file``, one
@@ -426,12 +429,12 @@ class Scene:
         A file key given a new value (``human.file``, ``channel.trace``) drops the old
         file's recorded SHA-256 unless the overrides set that too.
         """
-        from mj_teleop.scene.read import apply_override, from_dict
+        from mj_teleop.scene.read import apply_override, check_overrides, from_dict
         from mj_teleop.scene.write import to_dict
 
+        overrides = check_overrides(overrides, "Scene.with_overrides")
         data = to_dict(self)
         source = str(self.path) if self.path else "<scene>"
-        overrides = list(overrides)
         keys = {item.partition("=")[0].strip() for item in overrides}
         for key, sha in (("human.file", "file_sha256"), ("channel.trace", "trace_sha256"),
                          *((f"arms.{k}", f"{k}_sha256")

@@ -35,7 +35,7 @@ from mj_teleop.channel import (
 )
 from mj_teleop.controllers.smc import theta_problem
 from mj_teleop.errors import SceneError
-from mj_teleop.plant.params import MJCF_WALL_HALF_SIZE
+from mj_teleop.plant.params import MIN_DIRECTION_LENGTH, MIN_FRICTION, MJCF_WALL_HALF_SIZE
 from mj_teleop.scene.files import load_trace
 from mj_teleop.scene.schema import (
     ARM_KINDS,
@@ -260,24 +260,107 @@ def _validate_arms(scene: Scene, bad: Callable[..., SceneError]) -> None:
             if not (math.isfinite(v) and lo <= v <= hi):
                 raise bad(f"arms.{key}", list(value),
                           f"each value must be from {lo:g} to {hi:g} {unit}")
-    if not 0.0 <= a.wall_friction <= 10.0:
-        raise bad("arms.wall_friction", a.wall_friction, "must be from 0 to 10")
+    if a.q0:
+        _check_q0_in_range(a, model, bad)
+    if not (0.0 <= a.wall_friction <= 10.0 and (a.wall_friction == 0.0
+                                                 or a.wall_friction >= MIN_FRICTION)):
+        raise bad("arms.wall_friction", a.wall_friction,
+                  f"must be 0 (frictionless) or from {MIN_FRICTION:g} to 10 (MuJoCo raises a "
+                  f"friction below {MIN_FRICTION:g}, its mjMINMU, to that)")
     if a.computed_torque and not a.compensate:
         raise bad("arms.computed_torque", a.computed_torque,
                   "needs arms.compensate = true (the computed torque adds h(q, q̇) to the "
                   "motors as the compensation does); set arms.compensate = true, or "
                   "arms.computed_torque = false")
+    _refuse_single_link_keys(scene, bad)
+
+#: ``[arms]``'s points (m, world) and its directions (divided by their length).
+_POINTS = ("wall_position", "master_pos", "slave_pos")
+_DIRECTIONS = ("wall_normal", "push")
+
 
 def _check_vectors(a: ArmsConfig, bad: Callable[..., SceneError]) -> None:
-    """``[arms]``'s points and directions: [x, y, z] or empty, a direction non-zero."""
-    for key in ("wall_position", "wall_normal", "push", "master_pos", "slave_pos"):
+    """``[arms]``'s points and directions: [x, y, z] or empty, finite, at most 10; a
+    direction at least ``MIN_DIRECTION_LENGTH`` long (shorter, its division by its length
+    gave MuJoCo a NaN pose: a crash)."""
+    for key in (*_POINTS, *_DIRECTIONS):
         value = getattr(a, key)
         if value and (len(value) != 3 or not all(math.isfinite(v) and abs(v) <= 10.0
                                                   for v in value)):
             raise bad(f"arms.{key}", list(value),
                       "must be [x, y, z], three finite numbers of at most 10 (m), or empty")
-        if value and key in ("wall_normal", "push") and not any(value):
-            raise bad(f"arms.{key}", list(value), "must be a non-zero direction")
+        # hypot: the length without squaring (a squared 1e-200 underflows to 0)
+        if value and key in _DIRECTIONS and not math.hypot(*value) >= MIN_DIRECTION_LENGTH:
+            raise bad(f"arms.{key}", list(value),
+                      f"must be a non-zero direction, of length at least "
+                      f"{MIN_DIRECTION_LENGTH:g} (it is divided by its length; e.g. "
+                      "[1.0, 0.0, 0.0] for +x)")
+
+
+def _check_q0_in_range(a: ArmsConfig, model: Any, bad: Callable[..., SceneError]) -> None:
+    """``arms.q0`` within each limited joint's range, the master's (at sign x q0) and the
+    slave's: MuJoCo would start the arm inside its limit, the limit's constraint pushing it
+    out at the first step (not the start the scene asked for)."""
+    from mj_teleop.errors import DependencyNotInstalled
+    from mj_teleop.plant.arms import joint_ranges
+
+    try:
+        ranges = joint_ranges(model)
+    except DependencyNotInstalled:  # the run says so, naming the extra
+        return
+    for i, q in enumerate(a.q0):
+        for joint, sign in ((model.slave_joints[i], 1.0),
+                            (model.master_joints[i], model.master_signs[i])):
+            if joint not in ranges:
+                continue
+            lo, hi, unit = ranges[joint]
+            if not lo <= sign * q <= hi:
+                raise bad("arms.q0", list(a.q0),
+                          f"value {i}, {q:g}, puts joint {joint!r} at {sign * q:g} {unit}, "
+                          f"outside its range [{lo:g}, {hi:g}] {unit} (the model's limit); "
+                          "each value must be within its joint's range, or leave arms.q0 "
+                          "empty for the model's start")
+
+
+#: The keys of the single-link pair that arms with many joints do not read, and what does
+#: (``_refuse_single_link_keys``).
+_SINGLE_LINK_KEYS = {
+    "plant.m_m": "each arm's inertia is its MJCF's (the laws' nominal inertia: arms.m_nom, "
+                 "empty: the diagonal of M(q0))",
+    "plant.m_s": "each arm's inertia is its MJCF's (the laws' nominal inertia: arms.m_nom, "
+                 "empty: the diagonal of M(q0))",
+    "plant.c_m": "each joint's damping is its MJCF's (and the laws' nominal damping)",
+    "plant.c_s": "each joint's damping is its MJCF's (and the laws' nominal damping)",
+    "plant.link_length": "the links are the MJCF's",
+    "wall.angle": "the wall is arms.wall_position and arms.wall_normal (empty: the model's)",
+}
+
+
+def _refuse_single_link_keys(scene: Scene, bad: Callable[..., SceneError]) -> None:
+    """A single-link key set (unlike its default) on arms with many joints, which do not
+    read it: refused, naming what applies instead, as an ``[arms]`` key on the single-link
+    pair is.  A key at its default passes (a run folder's scene.toml writes them all); a
+    ``[controller.nominal]`` table given at all is refused: not yet for arms with many
+    joints."""
+    from mj_teleop.scene.schema import PlantConfig, WallConfig
+
+    model = f"arms.model = {scene.arms.model!r}"
+    for where, instead in _SINGLE_LINK_KEYS.items():
+        sec, _, key = where.partition(".")
+        default = PlantConfig() if sec == "plant" else WallConfig()
+        value = getattr(getattr(scene, sec), key)
+        if value != getattr(default, key):
+            raise bad(where, value, f"has no effect on arms with many joints ({model}): "
+                      f"{instead}; remove it (or set it to its default, {getattr(default, key)})")
+    nominal = scene.controller.nominal
+    if nominal is not None:  # the key the user changed from the plant's (which fills the rest)
+        given = [k for k, v in dataclasses.asdict(nominal).items()
+                 if v != getattr(scene.plant, k)] or ["m_m"]
+        raise bad(f"controller.nominal.{given[0]}", getattr(nominal, given[0]),
+                  f"[controller.nominal] is not yet for arms with many joints ({model}): "
+                  "the laws' nominal inertia is arms.m_nom (one a joint; empty: the diagonal "
+                  "of M(q0)) and their nominal damping each joint's damping in the MJCF; "
+                  "remove [controller.nominal]")
 
 
 #: What each key a user's MJCF pair must give is (``_validate_mjcf``).
