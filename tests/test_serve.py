@@ -339,18 +339,23 @@ def test_through_netem_the_measured_delays_are_netems(tmp_path):
 
 
 def test_a_side_that_diverges_stops_there_and_keeps_only_finite_rows():
-    # Fed a master 10^6 rad away (replayed: no socket), the slave's law pulls it past
-    # every bound: the run stops at the first value out of bounds, as run does, its rows
-    # before that tick kept, none of them non-finite (and nothing non-finite was sent).
+    # Fed a master at rest for 1 s, then 10^6 rad away (replayed: no socket): the run
+    # stops at the first tick holding the packet beyond run's bound on x_m_T (1e3 rad),
+    # as run does, its rows before that tick kept, none of them non-finite (and nothing
+    # non-finite was sent).  Past the bound, the slave's command K_s x_m_T would go on
+    # toward MuJoCo's 1e10, above which it silently zeroes it.
     from mj_teleop.serve import ReplayLink, run_side
 
     scene = mt.load_scene("contact_wall", ["sim.duration=2.0"])
     n = scene.sim.n_steps
-    link = ReplayLink([(1e6, 0.0, 0.0)] * n, np.arange(n), np.zeros(n))
+    half = n // 2
+    link = ReplayLink([(0.0, 0.0, 0.0)] * half + [(1e6, 0.0, 0.0)] * (n - half),
+                      np.arange(n), np.zeros(n))
     result = run_side(scene, "slave", link, realtime=False)
-    assert result.stopped.startswith("diverged: at t = ")
+    assert result.stopped.startswith(f"diverged: at t = {half * scene.sim.tick:.6g} s: "
+                                     "x_m_T = 1000000.0")
     traj = result.trajectory
-    assert 0 < len(traj) < n and not traj.complete
+    assert len(traj) == half and not traj.complete
     for name, col in traj.columns.items():
         assert np.isfinite(np.asarray(col, dtype=float)).all(), name
     assert all(np.isfinite(np.asarray(p, dtype=float)).all() for p in link.sent)

@@ -48,13 +48,13 @@ from mj_teleop.channel import make_link
 from mj_teleop.controllers.base import MASTER, SLAVE
 from mj_teleop.errors import ArgumentError, Interrupted
 from mj_teleop.interrupts import raise_if_pending
-from mj_teleop.plant import Plant
+from mj_teleop.plant import CTRL_LIMIT, Plant
 from mj_teleop.scene import LIMITS, Scene, blocks, to_toml
 from mj_teleop.simulate import human_command, make_observers
 from mj_teleop.trajectory import BOOL_COLUMNS, COLUMNS, Trajectory
 
-__all__ = ["SIDES", "TIMEOUT", "PeerLink", "ReplayLink", "SideRun", "replay", "run_side",
-           "wait_for_peer"]
+__all__ = ["SIDES", "TIMEOUT", "PeerLink", "ReplayLink", "SideRun", "check_side", "check_timeout",
+           "replay", "run_side", "served_joints", "wait_for_peer"]
 
 SIDES = ("master", "slave")
 #: Silence (s) after which a side holds safe (module docstring, step 3).
@@ -123,6 +123,48 @@ class SideRun:
     telemetry: Any = field(default=None, repr=False)
 
 
+def check_timeout(timeout: float, name: str = "timeout") -> None:
+    """``ArgumentError`` naming ``name`` unless ``timeout`` (the silence, s, before a side
+    holds safe) is a finite number > 0: 0 would hold the side safe at every tick
+    between packets, infinity never (the safe hold turned off)."""
+    if not (isinstance(timeout, int | float) and math.isfinite(timeout) and timeout > 0):
+        raise ArgumentError(f"{name} = {timeout!r}: must be a finite number of seconds > 0 "
+                            f"(the silence before the side holds safe; default {TIMEOUT:g})")
+
+
+def check_side(scene: Scene, side: str, timeout: float = TIMEOUT,
+               timeout_name: str = "serve: timeout") -> None:
+    """Everything ``run_side`` refuses in its arguments, checked before anything runs:
+    an unknown side, a timeout ``check_timeout`` refuses, or ``arms.computed_torque``
+    (served sides run the bias compensation only, for now).  ``ArgumentError``."""
+    if side not in SIDES:
+        raise ArgumentError(f"serve: side = {side!r}: must be one of {', '.join(SIDES)}")
+    check_timeout(timeout, timeout_name)
+    if scene.arms.computed_torque:
+        raise ArgumentError(f"serve: {scene.path or scene.name}: arms.computed_torque = true "
+                            "is not served yet (a served side runs the bias compensation "
+                            "only): set arms.computed_torque = false, or run the scene "
+                            "with `mj-teleop run`")
+
+
+def served_joints(scene: Scene) -> int:
+    """The joint count a packet of ``scene``'s side holds (1 for the single-link pair);
+    ``ArgumentError`` naming the scene when it is more than the datagram's header holds
+    (``bridge.MAX_JOINTS``, its one-byte joint count)."""
+    if not scene.arms.jointed:
+        return 1
+    from mj_teleop.bridge.packet import MAX_JOINTS
+
+    n = blocks.arm_model(scene).n
+    if n > MAX_JOINTS:
+        raise ArgumentError(f"serve: {scene.path or scene.name}: arms.model = "
+                            f"{scene.arms.model!r} pairs {n} joints; a served packet holds at "
+                            f"most {MAX_JOINTS} (the datagram's joint count is one byte): "
+                            "pair fewer joints (arms.master_joints, arms.slave_joints), or "
+                            "run the scene with `mj-teleop run`")
+    return n
+
+
 def run_side(scene: Scene, side: str, link: Any, *, realtime: bool = True,
              clock: Callable[[], float] = time.monotonic, timeout: float = TIMEOUT,
              modelled: bool = False, duration: float | None = None) -> SideRun:
@@ -135,19 +177,10 @@ def run_side(scene: Scene, side: str, link: Any, *, realtime: bool = True,
     ``ArmPlant``, momentum observer and law over arrays), a packet holding every joint.
 
     Raises:
-      ArgumentError: an unknown side, a timeout not > 0, or ``arms.computed_torque``
-        (served sides run the bias compensation only, for now).
+      ArgumentError: what ``check_side`` refuses.
     """
     # Long: the five steps of the tick for one side, each a few lines, then the pacing.
-    if side not in SIDES:
-        raise ArgumentError(f"serve: side = {side!r}: must be one of {', '.join(SIDES)}")
-    if not timeout > 0:
-        raise ArgumentError(f"serve: timeout = {timeout!r}: must be > 0 s")
-    if scene.arms.computed_torque:
-        raise ArgumentError(f"serve: {scene.path or scene.name}: arms.computed_torque = true "
-                            "is not served yet (a served side runs the bias compensation "
-                            "only): set arms.computed_torque = false, or run the scene "
-                            "with `mj-teleop run`")
+    check_side(scene, side, timeout)
     if scene.arms.jointed:
         return _run_side_jointed(scene, side, link, realtime=realtime, clock=clock,
                                  timeout=timeout, modelled=modelled, duration=duration)
@@ -174,7 +207,9 @@ def run_side(scene: Scene, side: str, link: Any, *, realtime: bool = True,
     work, prev = 0.0, None
     row = _row_setter(cols, mine, theirs)
     ticks = _Ticks(n, None, dt, clock, realtime)
-    with ticks.running():
+    held_bounds = _held_bounds(theirs)
+    motor = f"ctrl of {side}_motor"
+    with ticks.running(), plant.capture_warnings() as warned:
         for k in range(n):
             t_tick = clock()
             # 1. This arm now; its packet to the peer.
@@ -187,6 +222,7 @@ def run_side(scene: Scene, side: str, link: Any, *, realtime: bool = True,
             sent = me.Packet._make(me.send(x, v, f_hat))
             # 2. What the peer's packets say (through the modelled channel if asked).
             received, fresh, silent = inbox.exchange(sent, k, dt)
+            _check_held(k * dt, held_bounds, received)
             # 3. The command; safe hold after the timeout's silence.
             hold = silent > timeout
             K, B, x_ref, v_ref, tau_ff = me.command(x, v, received, f_hat)
@@ -194,9 +230,12 @@ def run_side(scene: Scene, side: str, link: Any, *, realtime: bool = True,
                 K, v_ref, tau_ff = 0.0, 0.0, 0.0
             plant.set_impedance(flag, K, B)
             ctrl = K * x_ref + B * v_ref + tau_ff
+            _check(k * dt, (motor, ctrl, CTRL_LIMIT))  # MuJoCo would zero it
             # 4. The operator (master side) and physics.
             u_m, u_s, f_h, f_e, _, v_m1, _, v_s1, _ = plant.step(
                 ctrl if master_side else 0.0, 0.0 if master_side else ctrl, human[k])
+            if warned:
+                _warned(k * dt, warned)
             u, f_ext, v1 = (u_m, f_h, v_m1) if master_side else (u_s, f_e, v_s1)
             # 5. Observer and law; the kept tick.
             observer.update(v, v1, u)
@@ -247,10 +286,35 @@ def _check(t: float, *values: tuple[str, Any, float]) -> None:
     float or an array) that is not finite or not within its bound, as ``run`` would;
     the rows before the tick are kept and nothing non-finite goes out to the peer."""
     for name, value, bound in values:
-        a = np.abs(np.asarray(value, dtype=float))
-        if not np.all(a < bound):  # NaN fails it too
-            raise _Diverged(f"at t = {t:.6g} s: {name} = {np.asarray(value).tolist()!r} "
-                            f"(non-finite or beyond {bound:g})")
+        if isinstance(value, float):
+            if -bound < value < bound:  # NaN fails it too
+                continue
+        elif np.all(np.abs(np.asarray(value, dtype=float)) < bound):
+            continue
+        raise _Diverged(f"at t = {t:.6g} s: {name} = {np.asarray(value).tolist()!r} "
+                        f"(non-finite or beyond {bound:g})")
+
+
+def _held_bounds(theirs: tuple[str, str]) -> tuple[tuple[str, float], ...]:
+    """The names and bounds of the held packet's x, v, f̂: ``run``'s columns of what a
+    side received (``x_m_T``, ``v_m_T``, ``f_h_hat_T`` on the slave side) and their
+    ``LIMITS``, which ``run`` stops on too."""
+    them, f_them = theirs
+    return ((f"x{them}_T", LIMITS["x"]), (f"v{them}_T", LIMITS["v"]),
+            (f"f_{f_them}_hat_T", LIMITS["torque"]))
+
+
+def _check_held(t: float, bounds: tuple[tuple[str, float], ...], received: Any) -> None:
+    """Stop the run at a held packet beyond ``run``'s bounds (``_held_bounds``): a peer's
+    well-formed packet can hold x = 1e12, whose command MuJoCo would zero."""
+    (nx, bx), (nv, bv), (nf, bf) = bounds
+    _check(t, (nx, received.x, bx), (nv, received.v, bv), (nf, received.f_hat, bf))
+
+
+def _warned(t: float, warned: list[str]) -> None:
+    """MuJoCo warned in this tick's step (a bad state or control it would have reset):
+    stop there, as ``run`` does."""
+    raise _Diverged(f"at t = {t:.6g} s: MuJoCo warning: {warned[0].strip()}")
 
 
 class _Ticks:
@@ -433,8 +497,10 @@ def _run_side_jointed(scene: Scene, side: str, link: Any, *, realtime: bool,
     compensate = plant.params.compensate
     work, prev = 0.0, None
     ticks = _Ticks(n, nj, dt, clock, realtime)
+    held_bounds = _held_bounds(("_s", "e") if master_side else ("_m", "h"))
+    motors = f"ctrl of the {side}'s motors"
     with ticks.running():
-        with plant.capture_warnings():
+        with plant.capture_warnings() as warned:
             for k in range(n):
                 t_tick = clock()
                 # 1. The arms now; this side's packet (every joint) to the peer.
@@ -447,6 +513,7 @@ def _run_side_jointed(scene: Scene, side: str, link: Any, *, realtime: bool,
                 sent = me.Packet._make(me.send(x, v, f_hat))
                 # 2. What the peer's packets say.
                 received, fresh, silent = inbox.exchange(sent, k, dt)
+                _check_held(k * dt, held_bounds, received)
                 # 3. The command per joint, plus the compensation; safe hold.
                 hold = silent > timeout
                 K, B, x_ref, v_ref, ff = me.command(x, v, received, f_hat)
@@ -455,6 +522,7 @@ def _run_side_jointed(scene: Scene, side: str, link: Any, *, realtime: bool,
                 plant.set_impedance(flag, K, B)
                 g = h if compensate else zero
                 ctrl = K * x_ref + B * v_ref + ff + g
+                _check(k * dt, (motors, ctrl, CTRL_LIMIT))  # MuJoCo would zero it
                 # 4. The operator's force at the master's tip (master side); physics.
                 f_tip_h = np.zeros(3)
                 if master_side:
@@ -464,6 +532,8 @@ def _run_side_jointed(scene: Scene, side: str, link: Any, *, realtime: bool,
                 tips = plant.tips()
                 c_m, c_s = (ctrl, zero) if master_side else (zero, ctrl)
                 u_m, u_s, f_e, f_tip_e = plant.finish(c_m, c_s, f_h, v_m, v_s)
+                if warned:
+                    _warned(k * dt, warned)
                 v_m1, v_s1 = plant.velocities()
                 ua, v1, f_ext = ((u_m, v_m1, f_h) if master_side else (u_s, v_s1, f_e))
                 # 5. Observer (the motor's whole torque) and law (the law's torque).

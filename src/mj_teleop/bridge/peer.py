@@ -143,6 +143,9 @@ class PeerStats:
     behind the newest but sent after it (the peer's process began its sequence again:
     such a packet is the newest from then on); ``polls``, ``polls_full``: poll calls, and
     those that stopped at their bound; ``last_send_error``: the text of the last refusal.
+    For saying why a peer's datagrams are refused (not in ``as_dict``):
+    ``last_joints_refused``, the joint count the last ``JOINTS`` datagram held, and
+    ``last_stranger``, the address the last ``SOURCE`` datagram came from.
     """
 
     sent: int = 0
@@ -157,6 +160,8 @@ class PeerStats:
     polls_full: int = 0
     dropped: dict[Reason, int] = field(default_factory=lambda: dict.fromkeys(Reason, 0))
     last_send_error: str | None = None
+    last_joints_refused: int | None = None
+    last_stranger: tuple | None = None
 
     def as_dict(self) -> dict[str, int | str | None]:
         """The counts flat, ``dropped_<reason>`` one a reason (for printing or JSON)."""
@@ -282,10 +287,13 @@ class Peer:
             read += 1
             if self.only_peer and source[:2] != self.peer[:2]:
                 stats.dropped[Reason.SOURCE] += 1
+                stats.last_stranger = source[:2]
                 continue
             got = decode(view[:nbytes], self.joints, from_master=self._from_master)
             if isinstance(got, Reason):
                 stats.dropped[got] += 1
+                if got is Reason.JOINTS:
+                    stats.last_joints_refused = view[7]  # the header's joint count
                 continue
             arrivals.append(self._arrive(got, clock()))
         else:
