@@ -173,6 +173,44 @@ class PeerStats:
         out["last_send_error"] = self.last_send_error
         return out
 
+    def refusals(self, joints: int, master: bool | None) -> str:
+        """Why the datagrams refused were refused, as a sentence ("" when none was): each
+        ``Reason`` counted with what it means for a Peer of ``joints`` joints on the
+        master side (``master``; None: either side) and what to change."""
+        parts = []
+        for reason, n in self.dropped.items():
+            if n:
+                parts.append(f"{n} {_refused(reason, self, joints, master)}")
+        if not parts:
+            return ""
+        total = sum(self.dropped.values())
+        return f"{total} datagram{'s' if total != 1 else ''} refused: " + "; ".join(parts)
+
+
+def _refused(reason: Reason, stats: PeerStats, joints: int, master: bool | None) -> str:
+    """What a datagram refused for ``reason`` says of the peer (``PeerStats.refusals``)."""
+    if reason is Reason.SIDE:
+        if master:
+            return ("came from a master (the MASTER flag): both sides are masters; run "
+                    "the peer as the slave")
+        return ("came from a slave (no MASTER flag): both sides are slaves; run the peer "
+                "as the master (its packets with the MASTER flag)")
+    if reason is Reason.JOINTS:
+        j = stats.last_joints_refused
+        return (f"held {j} joint{'' if j == 1 else 's'} where this side's arms have "
+                f"{joints}: the peer and the scene differ in joint count")
+    if reason is Reason.SOURCE:
+        where = format_address(stats.last_stranger) if stats.last_stranger else "elsewhere"
+        return (f"came from {where}, not from the peer's address: give the address the "
+                "peer sends from as --peer (its listening address)")
+    return {Reason.SHORT: "shorter than the datagram's layout",
+            Reason.MAGIC: "were not mj-teleop datagrams (no b'MJTP')",
+            Reason.VERSION: "were of another version of the datagram",
+            Reason.KIND: "were of an unknown kind",
+            Reason.FLAGS: "set flags this version does not define",
+            Reason.LONG: "longer than the datagram's layout",
+            Reason.NONFINITE: "held a NaN or infinite time or field"}[reason]
+
 
 def _resolve(host: str, port: int, what: str, family: int = 0) -> tuple[int, tuple]:
     try:

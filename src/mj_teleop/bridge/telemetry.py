@@ -53,11 +53,16 @@ from typing import NamedTuple
 
 import numpy as np
 
-__all__ = ["clock_offset", "deadline", "DIRECTIONS", "OffsetEstimate", "offset_track",
-           "one_way_delay", "round_trips", "sequence_stats", "Telemetry"]
+__all__ = ["MAX_CLOCK_OFFSET", "check_offset", "clock_offset", "deadline", "DIRECTIONS",
+           "OffsetEstimate", "offset_track", "one_way_delay", "round_trips", "sequence_stats",
+           "Telemetry"]
 
 #: The directions, as the modelled channel's metrics name them (master→slave, slave→master).
 DIRECTIONS = ("m2s", "s2m")
+#: The largest clock offset (s) a side may be given: two clocks counting from their
+#: machines' boots (a monotonic clock) or from 1970 (Unix time, 1.8e9 s now) differ by
+#: less, and at 1e10 s a float64 still resolves 2 µs, well under a control tick.
+MAX_CLOCK_OFFSET = 1e10
 #: Round trips the offset estimate chooses among.
 WINDOW = 64
 #: Window entries ``offset_track`` copies at once (8 MB).
@@ -119,6 +124,17 @@ def offset_track(t1, t2, t3, t4, window: int = WINDOW) -> tuple[np.ndarray, np.n
         pick[start:start + rows] = np.argmin(windows[start:start + rows], axis=1)
     pick += np.arange(n) - (window - 1)
     return offset[pick], delay[pick] / 2.0
+
+
+def check_offset(offset: float, what: str = "offset") -> float:
+    """``offset`` (s, this side's clock minus the peer's) as a float; ``ValueError``
+    naming ``what`` unless it is finite and at most ``MAX_CLOCK_OFFSET`` either way."""
+    if not (isinstance(offset, int | float) and math.isfinite(offset)
+            and abs(offset) <= MAX_CLOCK_OFFSET):
+        raise ValueError(f"{what} = {offset!r}: must be a finite number of seconds from "
+                         f"{-MAX_CLOCK_OFFSET:g} to {MAX_CLOCK_OFFSET:g} (this side's clock "
+                         "minus the peer's: 0 for two processes on one machine)")
+    return float(offset)
 
 
 def one_way_delay(send_time, receive_time, offset) -> np.ndarray:
@@ -200,6 +216,8 @@ class Telemetry:
                              f"{list(DIRECTIONS)}")
         if window < 1:
             raise ValueError(f"Telemetry: window = {window}, expected >= 1")
+        if offset is not None:
+            offset = check_offset(offset, "Telemetry: offset")
         self.direction, self.offset, self.window = direction, offset, window
         # Per arrival: seq, the peer's send time, local receive time, t1, t2 (NaN: none).
         self._arrivals: list[tuple[int, float, float, float, float]] = []

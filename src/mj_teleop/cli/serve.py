@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 
 import numpy as np
@@ -50,86 +51,76 @@ def serve_main(args: argparse.Namespace) -> int:
     """Run ``mj-teleop serve``: the side against its peer, then its run folder (the
     trajectory, metrics with the telemetry's, telemetry.npz, scene, plot, status);
     SIGINT/SIGTERM end the run and the folder is written all the same (exit 130/143)."""
-    # Long: flags to the peer, the run, then each file of the folder in turn.
-    from mj_teleop import interrupts, metrics, runfolder
-    from mj_teleop.bridge import Peer, parse_address
+    # Long: the checks of every flag, the scene and the folder, then the session.
+    from mj_teleop import runfolder
+    from mj_teleop.bridge import Peer
     from mj_teleop.bridge.peer import PeerError
-    from mj_teleop.bridge.telemetry import deadline
+    from mj_teleop.bridge.telemetry import check_offset
     from mj_teleop.errors import ArgumentError
-    from mj_teleop.files import atomic_write_bytes, npz_bytes
     from mj_teleop.scene import load_scene
-    from mj_teleop.serve import TIMEOUT, PeerLink, run_side, wait_for_peer
+    from mj_teleop.serve import (
+        TIMEOUT,
+        PeerLink,
+        check_side,
+        run_side,
+        served_joints,
+        wait_for_peer,
+    )
 
+    # Everything that can be checked is checked before the session (before the wait for
+    # the peer): the flags, the scene, the output folder; a real-time run is not lost.
     scene = load_scene(args.scene, args.overrides)
-    try:
-        listen = parse_address(args.listen, "--listen")
-        peer_at = parse_address(args.peer, "--peer")
-    except ValueError as exc:
-        raise ArgumentError(str(exc)) from None
-    if not args.wait >= 0:
-        raise ArgumentError(f"--wait = {args.wait!r}: must be >= 0 s")
+    listen, peer_at = _addresses(args)
+    if not (math.isfinite(args.wait) and args.wait >= 0):
+        raise ArgumentError(f"--wait = {args.wait!r}: must be a finite number of seconds >= 0 "
+                            "(default 10)")
     if args.duration is not None and not args.duration > 0:
         raise ArgumentError(f"--duration = {args.duration!r}: must be > 0 s")
+    timeout = TIMEOUT if args.timeout is None else args.timeout
+    offset = args.offset
+    if offset is not None:
+        try:
+            offset = check_offset(offset, "--offset")
+        except ValueError as exc:
+            raise ArgumentError(str(exc)) from None
     if args.duration is not None:  # the folder's scene says how long it ran
         scene = scene.with_overrides([f"sim.duration={args.duration!r}"])
-    if args.rt_priority is not None:
-        _realtime(args.rt_priority)
+    check_side(scene, args.side, timeout, "--timeout")
+    joints = served_joints(scene)
     out = output_dir(args, scene.name, "_serve")
     folder = runfolder.OutputFolder(out, "serve")
+    if args.rt_priority is not None:
+        _realtime(args.rt_priority)
     direction = "m2s" if args.side == "slave" else "s2m"
-    joints = 1
-    if scene.arms.jointed:
-        from mj_teleop.scene.blocks import arm_model
-
-        joints = arm_model(scene).n
-    # at most 64 datagrams a tick: a flood (3 µs each from a stranger) costs 0.2 ms, not 3
-    with Peer(listen, peer_at, joints=joints, master=args.side == "master",
-              max_datagrams=64) as peer:
-        if not wait_for_peer(peer, args.wait):
-            raise PeerError(f"--peer {args.peer}: no packet from it in --wait = {args.wait} s "
-                            f"(listening on {args.listen}); start the peer, or wait longer")
-        link = PeerLink(peer, direction, offset=args.offset)
-        timeout = TIMEOUT if args.timeout is None else args.timeout
-        result = run_side(scene, args.side, link, timeout=timeout)
-        stats = peer.stats.as_dict()
-    signal = interrupts.consume()
-    traj, tick = result.trajectory, scene.sim.tick
+    master = args.side == "master"
+    # The folder is entered (locked, its temporary made) before the session, as run does:
+    # a folder that cannot be written is refused before the peer is waited for.
     with folder as tmp:
-        m = metrics.compute(traj)
-        # the direction this side sends is measured at the peer, not here: unknown
-        other = "s2m" if direction == "m2s" else "m2s"
-        m.update({k: None for k in m if k.endswith(f"_{other}")})
-        tele = result.telemetry.summary()
-        slack = result.ticks["slack"]
-        m.update(tele)
-        m.update(deadline(tick - slack, tick, percentiles=(0.1, 1, 50)))
-        m.update({(k if k.startswith("dropped_") else f"peer_{k}"): v
-                  for k, v in stats.items() if k != "last_send_error"})
-        m["hold_ticks"] = int(np.count_nonzero(result.ticks["hold"]))
-        runfolder.write_run(tmp, scene, traj, m)
-        arrays = {f"tick_{k}": v for k, v in result.ticks.items()}
-        arrays.update(result.telemetry.arrays())
-        arrays["timeout"] = np.array(timeout)  # what a replay needs besides the ticks
-        atomic_write_bytes(tmp / TELEMETRY, npz_bytes(arrays))
-        if not args.no_plot and len(traj):
-            from mj_teleop.plot import (
-                PLOT_NAME,
-                TELEMETRY_PLOT_NAME,
-                write_plot,
-                write_telemetry_plot,
-            )
-
-            write_plot(traj, scene, tmp / PLOT_NAME, name=out.name)
-            write_telemetry_plot(arrays, tick, direction, tmp / TELEMETRY_PLOT_NAME)
-        status = ("ok" if not result.stopped else "diverged"
-                  if result.stopped.startswith("diverged") else "interrupted")
-        runfolder.write_status(tmp, "serve", status, result.stopped)
+        # at most 64 datagrams a tick: a flood (3 µs each from a stranger) costs 0.2 ms,
+        # not 3
+        with Peer(listen, peer_at, joints=joints, master=master, max_datagrams=64) as peer:
+            if not wait_for_peer(peer, args.wait):
+                refused = peer.stats.refusals(joints, master)
+                raise PeerError(
+                    f"--peer {args.peer}: no packet from it in --wait = {args.wait} s "
+                    f"(listening on {args.listen}): "
+                    + (f"{refused}" if refused else
+                       "nothing arrived; start the peer (sending to --listen's address), "
+                       "or wait longer"))
+            link = PeerLink(peer, direction, offset=offset)
+            result = run_side(scene, args.side, link, timeout=timeout)
+            stats = peer.stats.as_dict()
+            refused = peer.stats.refusals(joints, master)
+        signal, m = _write(args, folder, tmp, scene, result, stats, direction, timeout)
+    traj = result.trajectory
     print(f"mj-teleop serve {scene.name}: the {args.side} side, {len(traj)} ticks"
           + (f" (stopped by {result.stopped})" if result.stopped else ""))
     print(json.dumps({k: m.get(k) for k in (
         f"packets_{direction}", f"delay_p50_{direction}", f"delay_p99_{direction}",
         "deadline_missed", "slack_p0.1", "hold_ticks")}))
     print(f"wrote {out}")
+    if refused:
+        print(f"mj-teleop: warning: the peer's datagrams: {refused}", file=sys.stderr)
     if signal is not None:
         return 130 if signal == 2 else 143
     if result.stopped:
@@ -137,6 +128,77 @@ def serve_main(args: argparse.Namespace) -> int:
               "to that point was kept", file=sys.stderr)
         return EXIT_DIVERGED
     return EXIT_OK
+
+
+def _write(args: argparse.Namespace, folder, tmp, scene, result, stats: dict,
+           direction: str, timeout: float) -> tuple[int | None, dict]:
+    """The served run's folder into ``tmp`` (``folder``'s temporary): the trajectory,
+    metrics with the telemetry's and ``stats`` (the Peer's), telemetry.npz, scene, plot,
+    status; returns the signal that ended the run (None) and the metrics."""
+    from mj_teleop import interrupts, metrics, runfolder
+    from mj_teleop.bridge.telemetry import deadline
+    from mj_teleop.files import atomic_write_bytes, npz_bytes
+
+    signal = interrupts.consume()
+    traj, tick = result.trajectory, scene.sim.tick
+    out = folder.out
+    m = metrics.compute(traj)
+    # the direction this side sends is measured at the peer, not here: unknown
+    other = "s2m" if direction == "m2s" else "m2s"
+    m.update({k: None for k in m if k.endswith(f"_{other}")})
+    tele = result.telemetry.summary()
+    slack = result.ticks["slack"]
+    m.update(tele)
+    m.update(deadline(tick - slack, tick, percentiles=(0.1, 1, 50)))
+    m.update({(k if k.startswith("dropped_") else f"peer_{k}"): v
+              for k, v in stats.items() if k != "last_send_error"})
+    m["hold_ticks"] = int(np.count_nonzero(result.ticks["hold"]))
+    # JSON has no NaN nor infinity: a value a peer's clock made non-finite (a delay
+    # beyond any float, say) is not measured: null
+    m = {k: (None if isinstance(v, float) and not math.isfinite(v) else v)
+         for k, v in m.items()}
+    runfolder.write_run(tmp, scene, traj, m)
+    arrays = {f"tick_{k}": v for k, v in result.ticks.items()}
+    arrays.update(result.telemetry.arrays())
+    arrays["timeout"] = np.array(timeout)  # what a replay needs besides the ticks
+    atomic_write_bytes(tmp / TELEMETRY, npz_bytes(arrays))
+    if not args.no_plot and len(traj):
+        from mj_teleop.plot import (
+            PLOT_NAME,
+            TELEMETRY_PLOT_NAME,
+            write_plot,
+            write_telemetry_plot,
+        )
+
+        write_plot(traj, scene, tmp / PLOT_NAME, name=out.name)
+        write_telemetry_plot(arrays, tick, direction, tmp / TELEMETRY_PLOT_NAME)
+    status = ("ok" if not result.stopped else "diverged"
+              if result.stopped.startswith("diverged") else "interrupted")
+    runfolder.write_status(tmp, "serve", status, result.stopped)
+    return signal, m
+
+
+def _addresses(args: argparse.Namespace) -> tuple[tuple[str, int], tuple[str, int]]:
+    """``--listen`` and ``--peer`` as (host, port); ``ArgumentError`` naming the flag when
+    one is not HOST:PORT, when --peer's port is 0 (no peer listens there) or when --peer
+    is --listen's own address (this side would hear only itself)."""
+    from mj_teleop.bridge import parse_address
+    from mj_teleop.errors import ArgumentError
+
+    try:
+        listen = parse_address(args.listen, "--listen")
+        peer = parse_address(args.peer, "--peer")
+    except ValueError as exc:
+        raise ArgumentError(str(exc)) from None
+    if peer[1] == 0:
+        raise ArgumentError(f"--peer {args.peer!r}: port 0 is no peer's: give the port the "
+                            "peer listens on, 1 to 65535")
+    wildcard = listen[0] in ("0.0.0.0", "::")
+    if listen[1] == peer[1] and (listen[0] == peer[0] or (wildcard and peer[0] in (
+            "127.0.0.1", "localhost", "::1"))):
+        raise ArgumentError(f"--peer {args.peer!r} is --listen {args.listen!r}: this side "
+                            "would send its packets to itself; give the peer's own address")
+    return listen, peer
 
 
 def _realtime(priority: int) -> None:
