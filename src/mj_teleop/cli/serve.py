@@ -56,7 +56,7 @@ def serve_main(args: argparse.Namespace) -> int:
     from mj_teleop.bridge import Peer
     from mj_teleop.bridge.peer import PeerError
     from mj_teleop.bridge.telemetry import check_offset
-    from mj_teleop.errors import ArgumentError
+    from mj_teleop.errors import ArgumentError, renamed_parameters
     from mj_teleop.scene import load_scene
     from mj_teleop.serve import (
         TIMEOUT,
@@ -84,7 +84,8 @@ def serve_main(args: argparse.Namespace) -> int:
         except ValueError as exc:
             raise ArgumentError(str(exc)) from None
     if args.duration is not None:  # the folder's scene says how long it ran
-        scene = scene.with_overrides([f"sim.duration={args.duration!r}"])
+        with renamed_parameters({"sim.duration": "--duration (sim.duration)"}):
+            scene = scene.with_overrides([f"sim.duration={args.duration!r}"])
     check_side(scene, args.side, timeout, "--timeout")
     joints = served_joints(scene)
     out = output_dir(args, scene.name, "_serve")
