@@ -17,7 +17,11 @@ this process around a ``bridge.Peer``.
 from __future__ import annotations
 
 import json
+import os
+import signal
 import socket
+import subprocess
+import sys
 import threading
 import time
 from pathlib import Path
@@ -208,7 +212,10 @@ def test_a_peer_whose_packets_are_all_refused_is_named_by_the_cause(case, tmp_pa
     if thread is not None:
         thread.join(10)
     assert code == 2, text
-    assert f"--peer 127.0.0.1:{peer_port}: no packet from it in --wait = 1.5 s" in text
+    # said as itself: not as a folder the system refused to write (the wait is inside
+    # the output folder's block, and PeerError is an OSError)
+    assert text.startswith(f"mj-teleop: error: --peer 127.0.0.1:{peer_port}: no packet "
+                           "from it in --wait = 1.5 s"), text
     for name in names:
         assert name in text, (name, text)
     if thread is not None:
@@ -267,3 +274,44 @@ def test_metrics_json_is_json_whatever_the_peers_clock_says(tmp_path, monkeypatc
     assert m["one_way_delay_mean_m2s"] is None
     assert m["packets_m2s"] > 0
 
+
+
+def test_a_listen_address_in_use_is_said_as_itself_and_writes_nothing(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    taken = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    taken.bind(("127.0.0.1", 0))
+    listen = taken.getsockname()[1]
+    before = snapshot(tmp_path)
+    with taken:
+        code, text, seconds = _serve("contact_wall", "slave", listen, _ports(1)[0],
+                                     "--wait", str(WAIT), "--out", str(tmp_path / "o"))
+    assert code == 2, text
+    assert text.startswith(f"mj-teleop: error: listen address 127.0.0.1:{listen}: cannot "
+                           "bind: "), text
+    assert "(EADDRINUSE)" in text and seconds < WAIT / 3
+    assert snapshot(tmp_path) == before
+
+
+def test_a_signal_while_waiting_for_the_peer_writes_nothing(tmp_path):
+    # The folder is entered before the wait (its lock and temporary beside it): SIGTERM
+    # while waiting takes them back, and the parents made for --out n1/n2/o too.
+    listen, peer = _ports(2)
+    env = dict(os.environ, MUJOCO_GL=os.environ.get("MUJOCO_GL", "egl"))
+    before = snapshot(tmp_path)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "mj_teleop.cli", "serve", "contact_wall", "--side", "slave",
+         "--listen", f"127.0.0.1:{listen}", "--peer", f"127.0.0.1:{peer}", "--wait",
+         str(WAIT), "--out", "n1/n2/o", "--no-plot"],
+        cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        end = time.monotonic() + WAIT
+        while not (tmp_path / "n1" / "n2").exists() and time.monotonic() < end:
+            time.sleep(0.05)  # the lock's parents: it is in the folder's block, waiting
+        assert (tmp_path / "n1" / "n2").exists()
+        proc.send_signal(signal.SIGTERM)
+        _, err = proc.communicate(timeout=60)
+    finally:
+        proc.kill()
+    assert proc.returncode == 143, err
+    assert "nothing was written" in err
+    assert snapshot(tmp_path) == before

@@ -49,7 +49,13 @@ from pathlib import Path
 from typing import Any
 
 from mj_teleop import interrupts
-from mj_teleop.errors import OutputError, RunFolderError, SceneError, os_error_text
+from mj_teleop.errors import (
+    MjTeleopError,
+    OutputError,
+    RunFolderError,
+    SceneError,
+    os_error_text,
+)
 
 __all__ = ["add_files", "capture_files", "check_output_path", "folder_lock", "load_run",
            "make_parents", "output_errors", "OutputFolder", "planned_copies", "read_status",
@@ -79,9 +85,13 @@ _SIGNALS = (signal.SIGINT, signal.SIGTERM)
 def output_errors(flag: str, target: Path | str, left: str = "nothing was written"
                   ) -> Iterator[None]:
     """Turn an ``OSError`` raised in the block into an ``OutputError`` naming ``flag``,
-    ``target``, the file, the errno's meaning and ``left`` (what remains)."""
+    ``target``, the file, the errno's meaning and ``left`` (what remains); one of
+    mj-teleop's own errors that is an ``OSError`` too (``bridge.PeerError``: a socket,
+    not the output) already says what it is and passes as it is."""
     try:
         yield
+    except MjTeleopError:
+        raise
     except OSError as exc:
         shown = exc
         if exc.filename and os.path.abspath(exc.filename) == os.path.abspath(target):
