@@ -315,3 +315,67 @@ def test_a_signal_while_waiting_for_the_peer_writes_nothing(tmp_path):
     assert proc.returncode == 143, err
     assert "nothing was written" in err
     assert snapshot(tmp_path) == before
+
+
+def _held_state(joints: int, x: float) -> tuple:
+    if joints == 1:
+        return (x, 0.0, 0.0)
+    return (np.full(joints, x), np.zeros(joints), np.zeros(joints))
+
+
+# (scene, joints, where both arms start: the held master at rest there; overrides; the
+# bad packet's x; what the stop names).  The ctrl case on planar2 would need a stiffness
+# (K_s x > 1e10 with x < 1e3) its 1 ms tick cannot hold: it diverges at once.
+STOPS = {
+    # the held x itself past run's bound on x_m_T (1e3 rad)
+    "held x, one joint": ("contact_wall", 1, 0.0, [], 1e12, ["x_m_T = 1000000000000.0",
+                                                             "beyond 1000"]),
+    "held x, planar2": ("planar2_wall", 2, 0.6, [], 1e12, ["x_m_T = [1000000000000.0, ",
+                                                           "beyond 1000"]),
+    # x within it, but K_s x past MuJoCo's 1e10, where it would zero the ctrl
+    "ctrl, one joint": ("contact_wall", 1, 0.0, ["controller.K_s=1e8"], 999.0,
+                        ["ctrl of slave_motor = ", "beyond 1e+10"]),
+}
+
+
+@pytest.mark.parametrize("case", list(STOPS), ids=list(STOPS))
+def test_a_served_side_stops_where_run_would_at_the_tick_of_the_bad_packet(case):
+    # Replayed (no socket): 300 ticks holding the master at rest, then the bad packet.
+    # Both loops (one joint, and arrays a joint) stop at tick 300 exactly, the rows
+    # before it kept, all finite, and nothing non-finite sent.
+    from mj_teleop.scene import load_scene
+    from mj_teleop.serve import ReplayLink, run_side
+
+    scene, joints, rest, overrides, x, names = STOPS[case]
+    s = load_scene(scene, ["sim.duration=1.0", *overrides])
+    n, k = s.sim.n_steps, 300
+    states = [_held_state(joints, rest)] * k + [_held_state(joints, x)] * (n - k)
+    link = ReplayLink(states, np.arange(n), np.zeros(n))
+    result = run_side(s, "slave", link, realtime=False)
+    assert result.stopped.startswith(f"diverged: at t = {k * s.sim.tick:.6g} s: "), \
+        result.stopped
+    for name in names:
+        assert name in result.stopped, (name, result.stopped)
+    traj = result.trajectory
+    assert len(traj) == k and not traj.complete
+    for name, col in traj.columns.items():
+        assert np.isfinite(np.asarray(col, dtype=float)).all(), name
+    assert all(np.isfinite(np.asarray(f, dtype=float)).all() for p in link.sent for f in p)
+
+
+def test_a_mujoco_warning_in_a_served_step_stops_the_side_there():
+    # Every value in its bounds, the ctrl too (9e9 < 1e10), but an arm of 0.01 kg m^2:
+    # MuJoCo warns of its acceleration (9e11 > 1e10) and would reset the state; run stops
+    # on any MuJoCo warning, and so does the served side, at that tick.
+    from mj_teleop.scene import load_scene
+    from mj_teleop.serve import ReplayLink, run_side
+
+    s = load_scene("contact_wall", ["sim.duration=1.0", "controller.K_s=1e7",
+                                    "plant.m_s=0.01"])
+    n, k = s.sim.n_steps, 200
+    link = ReplayLink([(0.0, 0.0, 0.0)] * k + [(900.0, 0.0, 0.0)] * (n - k), np.arange(n),
+                      np.zeros(n))
+    result = run_side(s, "slave", link, realtime=False)
+    assert result.stopped.startswith(f"diverged: at t = {k * s.sim.tick:.6g} s: MuJoCo "
+                                     "warning: Nan, Inf or huge value in QACC"), result.stopped
+    assert len(result.trajectory) == k
