@@ -143,6 +143,9 @@ class PeerStats:
     behind the newest but sent after it (the peer's process began its sequence again:
     such a packet is the newest from then on); ``polls``, ``polls_full``: poll calls, and
     those that stopped at their bound; ``last_send_error``: the text of the last refusal.
+    For saying why a peer's datagrams are refused (not in ``as_dict``):
+    ``last_joints_refused``, the joint count the last ``JOINTS`` datagram held, and
+    ``last_stranger``, the address the last ``SOURCE`` datagram came from.
     """
 
     sent: int = 0
@@ -157,6 +160,8 @@ class PeerStats:
     polls_full: int = 0
     dropped: dict[Reason, int] = field(default_factory=lambda: dict.fromkeys(Reason, 0))
     last_send_error: str | None = None
+    last_joints_refused: int | None = None
+    last_stranger: tuple | None = None
 
     def as_dict(self) -> dict[str, int | str | None]:
         """The counts flat, ``dropped_<reason>`` one a reason (for printing or JSON)."""
@@ -167,6 +172,44 @@ class PeerStats:
         out.update({f"dropped_{r.name.lower()}": n for r, n in self.dropped.items()})
         out["last_send_error"] = self.last_send_error
         return out
+
+    def refusals(self, joints: int, master: bool | None) -> str:
+        """Why the datagrams refused were refused, as a sentence ("" when none was): each
+        ``Reason`` counted with what it means for a Peer of ``joints`` joints on the
+        master side (``master``; None: either side) and what to change."""
+        parts = []
+        for reason, n in self.dropped.items():
+            if n:
+                parts.append(f"{n} {_refused(reason, self, joints, master)}")
+        if not parts:
+            return ""
+        total = sum(self.dropped.values())
+        return f"{total} datagram{'s' if total != 1 else ''} refused: " + "; ".join(parts)
+
+
+def _refused(reason: Reason, stats: PeerStats, joints: int, master: bool | None) -> str:
+    """What a datagram refused for ``reason`` says of the peer (``PeerStats.refusals``)."""
+    if reason is Reason.SIDE:
+        if master:
+            return ("came from a master (the MASTER flag): both sides are masters; run "
+                    "the peer as the slave")
+        return ("came from a slave (no MASTER flag): both sides are slaves; run the peer "
+                "as the master (its packets with the MASTER flag)")
+    if reason is Reason.JOINTS:
+        j = stats.last_joints_refused
+        return (f"held {j} joint{'' if j == 1 else 's'} where this side's arms have "
+                f"{joints}: the peer and the scene differ in joint count")
+    if reason is Reason.SOURCE:
+        where = format_address(stats.last_stranger) if stats.last_stranger else "elsewhere"
+        return (f"came from {where}, not from the peer's address: give the address the "
+                "peer sends from as --peer (its listening address)")
+    return {Reason.SHORT: "shorter than the datagram's layout",
+            Reason.MAGIC: "were not mj-teleop datagrams (no b'MJTP')",
+            Reason.VERSION: "were of another version of the datagram",
+            Reason.KIND: "were of an unknown kind",
+            Reason.FLAGS: "set flags this version does not define",
+            Reason.LONG: "longer than the datagram's layout",
+            Reason.NONFINITE: "held a NaN or infinite time or field"}[reason]
 
 
 def _resolve(host: str, port: int, what: str, family: int = 0) -> tuple[int, tuple]:
@@ -282,10 +325,13 @@ class Peer:
             read += 1
             if self.only_peer and source[:2] != self.peer[:2]:
                 stats.dropped[Reason.SOURCE] += 1
+                stats.last_stranger = source[:2]
                 continue
             got = decode(view[:nbytes], self.joints, from_master=self._from_master)
             if isinstance(got, Reason):
                 stats.dropped[got] += 1
+                if got is Reason.JOINTS:
+                    stats.last_joints_refused = view[7]  # the header's joint count
                 continue
             arrivals.append(self._arrive(got, clock()))
         else:
