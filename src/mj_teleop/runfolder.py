@@ -486,13 +486,21 @@ def capture_files(folder: Path, scene: Any) -> tuple[dict[str, tuple[str, str]],
 def load_run(run_dir: Path | str) -> tuple[Any, Any]:
     """Read a run folder's scene and trajectory, refusing a damaged folder.
 
+    The one reader of a run folder (``render``, ``plot``, ``compare --runs``, the paper's
+    runs): the scene first, then every column of the trajectory against it
+    (``Trajectory.load`` with the scene's joints: (ticks,) for the single-link pair,
+    (ticks, n) for arms with n joints, with the tips (ticks, 3); numeric, finite, ``t``
+    increasing), then the ticks against the scene's duration and step.
+
     Returns:
       ``(scene, trajectory)``.
 
     Raises:
-      RunFolderError: naming the folder, the file and the problem.
+      RunFolderError: naming the folder, the file, the column or key, what it holds
+        and what is expected.
     """
     from mj_teleop.scene import load_scene
+    from mj_teleop.scene.blocks import arm_model
     from mj_teleop.trajectory import Trajectory
 
     run_dir = Path(run_dir)
@@ -503,11 +511,12 @@ def load_run(run_dir: Path | str) -> tuple[Any, Any]:
         if not f.is_file():
             raise RunFolderError(f"{run_dir}: no {f.name} (expected a folder written by "
                                  "mj-teleop run)")
-    traj = Trajectory.load(npz)
     try:
         scene = load_scene(toml)
+        joint_shape = (arm_model(scene).n,) if scene.arms.jointed else ()
     except SceneError as exc:
         raise RunFolderError(f"{run_dir}: its {SCENE} does not load: {exc}") from None
+    traj = Trajectory.load(npz, joint_shape)
     text = toml.read_text(encoding="utf-8")
     if traj.scene_toml and traj.scene_toml != text:
         raise RunFolderError(f"{toml}: is not the scene {npz.name} was made from (edited or "

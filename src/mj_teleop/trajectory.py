@@ -259,15 +259,24 @@ class Trajectory:
                 *(c for c in ARM_COLUMNS if arms and c in self.columns)]
 
     @classmethod
-    def load(cls, path: str | Path) -> Trajectory:
-        """Read a file written by ``save``, checking it column by column.
+    def load(cls, path: str | Path, joint_shape: tuple[int, ...] | None = None
+             ) -> Trajectory:
+        """Read a file written by ``save``, checking every column its readers need.
+
+        ``joint_shape``: what the scene that made it pairs, when known (``load_run``
+        passes it): ``()`` for the single-link pair (the per-joint columns (ticks,)),
+        ``(n,)`` for arms with n joints (the per-joint columns and ``h_m``, ``h_s``
+        (ticks, n), the tips and the forces at them (ticks, 3)); None: what ``x_m``
+        says.  Arms with many joints must have every ``ARM_COLUMNS`` column.  No column
+        may hold NaN or an infinity (a run never writes one), the boolean ones hold
+        booleans, and ``t`` increases.
 
         Raises:
-          RunFolderError: the file is missing, truncated, not an ``.npz`` of
-            this package, or a column is missing, not numeric, of the wrong
-            length or not finite; or it has no ticks.
+          RunFolderError: naming the file, the column, what it holds and what is
+            expected: the file is missing, truncated, not an ``.npz`` of this package,
+            or a column is missing, not numeric, of the wrong shape (the scene's
+            joints) or not finite; or it has no ticks.
         """
-        # Long: one check a column, each with its own message.
         from mj_teleop._text import check_regular_file
         from mj_teleop.errors import RunFolderError, SceneError
 
@@ -277,25 +286,21 @@ class Trajectory:
         except SceneError as exc:
             raise RunFolderError(str(exc)) from None
         try:
-            with np.load(path, allow_pickle=False) as z:
-                names = set(z.files)
-                missing = [c for c in COLUMNS if c not in names]
-                if missing:
-                    raise RunFolderError(f"{path}: not a complete trajectory: missing column(s) "
-                                         f"{', '.join(missing)} (a run folder written by an "
-                                         "older mj-teleop lacks the newer columns: run the "
-                                         "scene again)")
-                cols = {}
-                for c in COLUMNS:
-                    try:
-                        cols[c] = z[c]
-                    except ValueError:  # an object array: never unpickled
-                        raise RunFolderError(f"{path}: column {c} is not numeric "
-                                             "(it holds Python objects)") from None
-                cols.update({c: z[c] for c in ARM_COLUMNS if c in names})
-                packets = {k: z[k] for k in PACKET_ARRAYS if k in names}
-                scene_toml = str(z["scene_toml"]) if "scene_toml" in names else ""
-                complete = bool(z["complete"]) if "complete" in names else True
+            # The file is opened here so that it is closed whatever np.load makes of it
+            # (given the path, a truncated zip left it open: a ResourceWarning).
+            with open(path, "rb") as fh:
+                z = np.load(fh, allow_pickle=False)
+                if not isinstance(z, np.lib.npyio.NpzFile):
+                    raise RunFolderError(f"{path}: not a trajectory file: it holds one "
+                                         "array (an .npy), not the columns of an .npz "
+                                         "written by mj-teleop")
+                with z:
+                    names = set(z.files)
+                    cols = {c: _read_column(z, c, path) for c in (*COLUMNS, *ARM_COLUMNS)
+                            if c in names}
+                    packets = {k: z[k] for k in PACKET_ARRAYS if k in names}
+                    scene_toml = str(z["scene_toml"]) if "scene_toml" in names else ""
+                    complete = bool(z["complete"]) if "complete" in names else True
         except RunFolderError:
             raise
         except FileNotFoundError:
@@ -304,32 +309,7 @@ class Trajectory:
             kind = type(exc).__name__
             raise RunFolderError(f"{path}: not a readable trajectory file (truncated, or not "
                                  f"an .npz written by mj-teleop: {kind})") from None
-        n = None
-        for c in cols:
-            col = cols[c]
-            want = np.bool_ if c in BOOL_COLUMNS else np.floating
-            wide = c in JOINT_COLUMNS or c in ARM_COLUMNS
-            if col.ndim not in ((1, 2) if wide else (1,)) or not np.issubdtype(col.dtype, want):
-                kind = "booleans" if c in BOOL_COLUMNS else "floating-point numbers"
-                rows = "one row or one a joint" if wide else "one row"
-                raise RunFolderError(f"{path}: column {c} has dtype {col.dtype} and shape "
-                                     f"{col.shape}; expected {rows} of {kind}")
-            if n is None:
-                n = len(col)
-            elif len(col) != n:
-                raise RunFolderError(f"{path}: column {c} has {len(col)} ticks, t has {n}")
-            if c not in BOOL_COLUMNS and not np.all(np.isfinite(col)):
-                k = int(np.flatnonzero(~np.isfinite(col).reshape(len(col), -1).all(axis=1))[0])
-                raise RunFolderError(f"{path}: column {c} is not finite at tick {k} "
-                                     f"({col[k]!r}); a run never writes non-finite values")
-        if not n:
-            raise RunFolderError(f"{path}: the trajectory has no ticks")
-        problem = _shape_problem(cols)
-        if problem:
-            raise RunFolderError(f"{path}: {problem}")
-        t = cols["t"]
-        if n > 1 and not np.all(np.diff(t) > 0):
-            raise RunFolderError(f"{path}: column t does not increase")
+        _check_columns(path, cols, joint_shape)
         if packets and set(packets) != set(PACKET_ARRAYS):
             raise RunFolderError(f"{path}: the packet arrays are incomplete: it has "
                                  f"{', '.join(sorted(packets))}, expected all of "
@@ -345,12 +325,76 @@ class Trajectory:
         return cls(columns=cols, scene_toml=scene_toml, complete=complete, packets=packets)
 
 
-def _shape_problem(columns: Mapping[str, np.ndarray]) -> str | None:
+def _read_column(z: np.lib.npyio.NpzFile, name: str, path: Path) -> np.ndarray:
+    """Column ``name`` of the open ``.npz``, never unpickled."""
+    from mj_teleop.errors import RunFolderError
+
+    try:
+        return z[name]
+    except ValueError:  # an object array: never unpickled
+        raise RunFolderError(f"{path}: column {name} is not numeric (it holds Python "
+                             "objects); expected floating-point numbers") from None
+
+
+def _check_columns(path: Path, cols: Mapping[str, np.ndarray],
+                   joint_shape: tuple[int, ...] | None) -> None:
+    """``Trajectory.load``'s checks of the columns read from ``path`` (its docstring)."""
+    # Long: one check a column, each with its own message.
+    from mj_teleop.errors import RunFolderError
+
+    missing = [c for c in COLUMNS if c not in cols]
+    if missing:
+        raise RunFolderError(f"{path}: not a complete trajectory: missing column(s) "
+                             f"{', '.join(missing)} (a run folder written by an older "
+                             "mj-teleop lacks the newer columns: run the scene again)")
+    for c, col in cols.items():
+        want = np.bool_ if c in BOOL_COLUMNS else np.floating
+        wide = c in JOINT_COLUMNS or c in ARM_COLUMNS
+        if col.ndim not in ((1, 2) if wide else (1,)) or not np.issubdtype(col.dtype, want):
+            kind = "booleans" if c in BOOL_COLUMNS else "floating-point numbers"
+            rows = "one row or one a joint" if wide else "one row"
+            raise RunFolderError(f"{path}: column {c} has dtype {col.dtype} and shape "
+                                 f"{col.shape}; expected {rows} of {kind}")
+    n = len(cols["t"])
+    for c, col in cols.items():
+        if len(col) != n:
+            raise RunFolderError(f"{path}: column {c} has {len(col)} ticks, t has {n}")
+        if c not in BOOL_COLUMNS and not np.all(np.isfinite(col)):
+            k = int(np.flatnonzero(~np.isfinite(col).reshape(len(col), -1).all(axis=1))[0])
+            raise RunFolderError(f"{path}: column {c} is not finite at tick {k} "
+                                 f"({col[k]!r}); a run never writes non-finite values")
+    if not n:
+        raise RunFolderError(f"{path}: the trajectory has no ticks")
+    if joint_shape is None:
+        joint_shape = cols["x_m"].shape[1:]
+        scene = ""
+    else:
+        scene = (f" (the scene's arms pair {joint_shape[0]} joints)" if joint_shape
+                 else " (the scene's single-link pair)")
+    if joint_shape:
+        absent = [c for c in ARM_COLUMNS if c not in cols]
+        if absent:
+            raise RunFolderError(f"{path}: not a complete trajectory of arms with many "
+                                 f"joints: missing column(s) {', '.join(absent)} (expected "
+                                 f"all of {', '.join(ARM_COLUMNS)}{scene})")
+    problem = _shape_problem(cols, joint_shape)
+    if problem:
+        raise RunFolderError(f"{path}: {problem}{scene}")
+    t = cols["t"]
+    if n > 1 and not np.all(np.diff(t) > 0):
+        k = int(np.flatnonzero(np.diff(t) <= 0)[0]) + 1
+        raise RunFolderError(f"{path}: column t does not increase (t[{k - 1}] = "
+                             f"{t[k - 1]!r}, t[{k}] = {t[k]!r})")
+
+
+def _shape_problem(columns: Mapping[str, np.ndarray],
+                   joint_shape: tuple[int, ...] | None = None) -> str | None:
     """Why the columns' shapes do not fit together, or None: every column has t's ticks;
-    the per-joint ones are all (ticks,) or all (ticks, n); the arms' extra columns, when
-    there, are (ticks, 3) or (ticks, n)."""
+    the per-joint ones are all (ticks,) or all (ticks, n) (``joint_shape``, () or (n,);
+    None: what x_m has); the arms' extra columns, when there, are (ticks, 3) or
+    (ticks, n)."""
     n = len(columns["t"])
-    wide = columns["x_m"].shape[1:] if columns["x_m"].ndim == 2 else ()
+    wide = joint_shape if joint_shape is not None else columns["x_m"].shape[1:]
     for name, col in columns.items():
         if name in JOINT_COLUMNS:
             want = (n, *wide)
