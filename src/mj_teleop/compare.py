@@ -291,6 +291,8 @@ def compare(scenes: Sequence[str | Path | Scene], kinds: Sequence[str] = DEFAULT
             else:
                 ksc = load_scene(sc, [*overrides, f"controller.kind={kind}", *keys])
             jobs.append((base, label, ksc))
+    # The run folders are read (and a damaged one refused) before anything runs.
+    run_rows = [_run_row(Path(r)) for r in runs]
     if executor is None:
         results = [run_one(ksc) for _, _, ksc in jobs]
     else:
@@ -303,35 +305,38 @@ def compare(scenes: Sequence[str | Path | Scene], kinds: Sequence[str] = DEFAULT
         rows.append({"scene": label, "kind": kind, "status": status,
                      **{c: m[c] for c in COLUMNS}})
         trajs[(label, kind)] = traj
-    columns = _add_runs(rows, trajs, runs) if runs else COLUMNS
+    columns = _add_runs(rows, trajs, run_rows) if runs else COLUMNS
     return Comparison(scenes=tuple(loaded), kinds=tuple(kinds), rows=tuple(rows),
                       trajectories=trajs, labels=tuple(labels[id(s)] for s in loaded),
                       columns=columns)
 
 
-def _add_runs(rows: list[dict[str, Any]], trajs: dict, runs: Sequence[str | Path]
+def _add_runs(rows: list[dict[str, Any]], trajs: dict, run_rows: Sequence[dict[str, Any]]
               ) -> tuple[str, ...]:
-    """The run folders' rows after the runs', the runs' channel metrics added to theirs
-    (``RUN_COLUMNS``); returns the table's columns."""
+    """The run folders' rows (``_run_row``) after the runs', the runs' channel metrics
+    added to theirs (``RUN_COLUMNS``); returns the table's columns."""
     for r in rows:
         m = metrics.compute(trajs[(r["scene"], r["kind"])])
         r.update({c: m.get(c) for c in RUN_COLUMNS})
-    rows += [_run_row(Path(r)) for r in runs]
+    rows += run_rows
     return (*COLUMNS, *RUN_COLUMNS)
 
 
 def _run_row(folder: Path) -> dict[str, Any]:
     """A run folder's row: its folder's name, its kind ("<kind> (served <side>)" for a
     served run), its status, the metrics from its trajectory and the channel's from its
-    ``metrics.json`` (``RunFolderError`` naming the folder when it is not a run folder)."""
-    import json
-
+    ``metrics.json`` (``RunFolderError`` naming the folder, the file, the column or key,
+    when it is not a run folder: ``runfolder.load_run``, ``read_status``,
+    ``read_metrics``)."""
     from mj_teleop import runfolder
+    from mj_teleop.errors import RunFolderError
 
     scene, traj = runfolder.load_run(folder)
-    status = json.loads((folder / "status.json").read_text(encoding="utf-8"))
-    saved = json.loads((folder / runfolder.METRICS).read_text(encoding="utf-8")) \
-        if (folder / runfolder.METRICS).exists() else {}
+    status = runfolder.read_status(folder)
+    if not isinstance(status.get("status", "ok"), str):
+        raise RunFolderError(f"{folder / runfolder.STATUS}: status = {status['status']!r}; "
+                             "expected a string (ok, diverged, interrupted)")
+    saved = runfolder.read_metrics(folder)
     m = metrics.compute(traj)
     kind = scene.controller.kind
     if status.get("command") == "serve":

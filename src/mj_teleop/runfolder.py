@@ -52,7 +52,8 @@ from mj_teleop import interrupts
 from mj_teleop.errors import OutputError, RunFolderError, SceneError, os_error_text
 
 __all__ = ["add_files", "capture_files", "check_output_path", "folder_lock", "load_run",
-           "make_parents", "output_errors", "OutputFolder", "planned_copies", "read_status",
+           "make_parents", "output_errors", "OutputFolder", "planned_copies", "read_metrics",
+           "read_status",
            "remove_made", "STATUS", "write_run", "write_status"]
 
 #: The marker of a folder this package wrote, and its description.
@@ -201,6 +202,56 @@ def read_status(folder: Path) -> dict[str, Any]:
     if not isinstance(files, list) or not all(isinstance(f, str) for f in files):
         raise RunFolderError(f"{path}: not an mj-teleop status file (no list of files)")
     return data
+
+
+def read_metrics(folder: Path) -> dict[str, Any]:
+    """The folder's ``metrics.json`` (``{}`` if it has none: a run that diverged), checked:
+    a JSON object of metric names to what ``metrics.compute`` writes, a finite number, a
+    boolean or null (a metric the run cannot give).
+
+    Raises:
+      RunFolderError: naming the file, the key, the value and what is accepted; it is
+        not valid JSON, not an object, or a value is a string, a list, an object, NaN or
+        an infinity.
+    """
+    import math
+
+    from mj_teleop._text import MAX_TEXT_BYTES, excerpt, read_user_file
+
+    path = Path(folder) / METRICS
+    if not path.exists():
+        return {}
+    try:
+        data = json.loads(read_user_file(path, str(path), MAX_TEXT_BYTES).decode("utf-8"))
+    except SceneError as exc:
+        raise RunFolderError(f"{exc}; not a readable mj-teleop metrics file") from None
+    except UnicodeDecodeError as exc:
+        raise RunFolderError(f"{path}: not UTF-8 ({exc.reason} at byte {exc.start}); not "
+                             "a readable mj-teleop metrics file") from None
+    except json.JSONDecodeError as exc:
+        raise RunFolderError(f"{path}: not valid JSON ({exc.msg} at line {exc.lineno}, "
+                             f"column {exc.colno}); expected the metrics object mj-teleop "
+                             "writes (truncated or edited?)") from None
+    if not isinstance(data, dict):
+        raise RunFolderError(f"{path}: holds a JSON {_json_kind(data)} "
+                             f"({excerpt(data, 40)}); expected an object of metric names "
+                             "to values")
+    for key, value in data.items():
+        if isinstance(value, bool) or value is None:
+            continue
+        if not isinstance(value, (int, float)):
+            raise RunFolderError(f"{path}: {key} = {excerpt(value, 40)}: a JSON "
+                                 f"{_json_kind(value)}; expected a number, true, false "
+                                 "or null")
+        if not math.isfinite(value):
+            raise RunFolderError(f"{path}: {key} = {json.dumps(value)}: not finite; expected "
+                                 "a finite number, or null for a metric the run cannot give")
+    return data
+
+
+def _json_kind(value: Any) -> str:
+    """What JSON calls ``value``'s type (a string, an array, an object, ...)."""
+    return {str: "string", list: "array", dict: "object"}.get(type(value), type(value).__name__)
 
 
 def write_status(folder: Path, command: str, status: str, message: str = "",
