@@ -377,7 +377,15 @@ def replay(scene: Scene, side: str, ticks: dict[str, np.ndarray], *,
     served run held (``SideRun.ticks``' ``held_*``, or telemetry.npz's ``tick_held_*``)
     and how long it had held them, as fast as it goes.  It gives the served run's
     trajectory bit for bit: the real time and the socket change nothing but which packet
-    a tick holds (``tests/test_serve.py``)."""
+    a tick holds (``tests/test_serve.py``).
+
+    Raises:
+      ArgumentError: ``ticks`` is not what a served run keeps (``_check_ticks``): a
+        ``held_*`` array missing, not numeric, not finite, of another shape than
+        (ticks,) (the single-link pair) or (ticks, n) (the scene's n joints), or
+        the arrays of different lengths; nothing is replayed.
+    """
+    _check_ticks(scene, ticks)
     seqs = np.asarray(ticks["held_seq"]).astype(np.int64)
     if np.ndim(ticks["held_x"]) == 2:  # arms with many joints: arrays a joint
         states = [None if q < 0 else (np.array(x), np.array(v), np.array(f))
@@ -390,6 +398,60 @@ def replay(scene: Scene, side: str, ticks: dict[str, np.ndarray], *,
     link = ReplayLink(states, seqs, np.asarray(ticks["held_age"], dtype=float))
     return run_side(scene, side, link, realtime=False, timeout=timeout,
                     duration=len(seqs) * scene.sim.tick)
+
+
+#: What ``replay`` reads of a served run's ticks.
+_REPLAYED = ("held_seq", "held_x", "held_v", "held_f_hat", "held_age")
+
+
+def _check_ticks(scene: Scene, ticks: Any) -> None:
+    """Refuse (``ArgumentError``) ticks ``replay`` cannot replay on ``scene``: each of
+    ``_REPLAYED`` present, numeric and finite; ``held_seq`` and ``held_age`` (ticks,),
+    ``held_seq`` whole numbers from -1 (none yet), ``held_age`` >= 0; the held values
+    (ticks,) for the single-link pair, (ticks, n) for the scene's n joints; at least one
+    tick."""
+    from collections.abc import Mapping
+
+    where = "serve.replay: ticks"
+    if not isinstance(ticks, Mapping):
+        raise ArgumentError(f"{where} = {type(ticks).__name__}: expected a mapping of the "
+                            f"served run's arrays ({', '.join(_REPLAYED)}: SideRun.ticks, "
+                            "or telemetry.npz's tick_* without the prefix)")
+    missing = [k for k in _REPLAYED if k not in ticks]
+    if missing:
+        raise ArgumentError(f"{where} lacks {', '.join(missing)}; expected all of "
+                            f"{', '.join(_REPLAYED)} (SideRun.ticks, or telemetry.npz's "
+                            "tick_* without the prefix)")
+    arrays = {k: np.asarray(ticks[k]) for k in _REPLAYED}
+    n = arrays["held_seq"].shape[0] if arrays["held_seq"].ndim else 0
+    if scene.arms.jointed:
+        joints = blocks.arm_model(scene).n
+        wide, what = (n, joints), f"one a joint of the scene's {joints} joints"
+    else:
+        wide, what = (n,), "the scene's single-link pair"
+    for k, a in arrays.items():
+        held = k in ("held_x", "held_v", "held_f_hat")
+        want, rule = (wide, what) if held else ((n,), "one a tick")
+        numeric = np.issubdtype(a.dtype, np.floating) or np.issubdtype(a.dtype, np.integer)
+        if not numeric or a.shape != want:
+            ticks_of = "" if k == "held_seq" else f"; held_seq has {n} ticks"
+            raise ArgumentError(f"{where}[{k!r}] has dtype {a.dtype} and shape {a.shape}; "
+                                f"expected numbers of shape {want} ({rule}{ticks_of})")
+        if not np.all(np.isfinite(a)):
+            i = int(np.flatnonzero(~np.isfinite(a).reshape(n, -1).all(axis=1))[0])
+            raise ArgumentError(f"{where}[{k!r}] is not finite at tick {i} ({a[i].tolist()!r}); a "
+                                "served run keeps finite values")
+    if not n:
+        raise ArgumentError(f"{where}: no ticks; expected the served run's, at least one")
+    seq, age = arrays["held_seq"], arrays["held_age"]
+    bad = np.flatnonzero((seq != np.round(seq)) | (seq < -1))
+    if bad.size:
+        raise ArgumentError(f"{where}['held_seq'] = {seq[bad[0]].tolist()!r} at tick {bad[0]}; "
+                            "expected whole numbers from -1 (no packet yet)")
+    bad = np.flatnonzero(age < 0)
+    if bad.size:
+        raise ArgumentError(f"{where}['held_age'] = {age[bad[0]].tolist()!r} at tick {bad[0]}; "
+                            "expected seconds >= 0")
 
 
 def _run_side_jointed(scene: Scene, side: str, link: Any, *, realtime: bool,

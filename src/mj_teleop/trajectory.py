@@ -362,7 +362,7 @@ def _check_columns(path: Path, cols: Mapping[str, np.ndarray],
         if c not in BOOL_COLUMNS and not np.all(np.isfinite(col)):
             k = int(np.flatnonzero(~np.isfinite(col).reshape(len(col), -1).all(axis=1))[0])
             raise RunFolderError(f"{path}: column {c} is not finite at tick {k} "
-                                 f"({col[k]!r}); a run never writes non-finite values")
+                                 f"({col[k].tolist()!r}); a run never writes non-finite values")
     if not n:
         raise RunFolderError(f"{path}: the trajectory has no ticks")
     if joint_shape is None:
