@@ -27,10 +27,13 @@ clean-up above; never a traceback.
 ``status`` (``ok``, ``diverged``), a message, the file list, and the build that
 made it (``versions``: mj-teleop, mujoco, numpy, scipy, Python, the platform).
 
-``load_run`` reads a run folder back (``render``, ``plot``) and refuses, as a
-``RunFolderError`` (exit 2), anything damaged: a truncated or foreign
-``trajectory.npz``, a missing, non-numeric or non-finite column, zero ticks, a
-``scene.toml`` that is not the one the trajectory was made from.
+``load_run`` reads a run folder back (``render``, ``plot``, ``compare --runs``, the
+paper's runs: every reader) and refuses, as a ``RunFolderError`` (exit 2), anything
+damaged: a truncated or foreign ``trajectory.npz``, a missing, non-numeric or
+non-finite column, a column of another shape than the folder's scene gives (its
+joints), zero ticks, a ``scene.toml`` that is not the one the trajectory was made
+from.  ``read_metrics`` reads ``metrics.json`` (``compare --runs``), ``read_status``
+``status.json``, each checked likewise.
 """
 
 from __future__ import annotations
