@@ -119,10 +119,11 @@ TAMPERED: dict[str, tuple[str, Callable[[Path], None], list[str]]] = {
                               ["column tip_s is not finite at tick 17", "nan"]),
     "planar2: NaN in x_s": ("planar2", _nan("x_s", 5), ["column x_s is not finite at tick 5"]),
     "planar2: string column": ("planar2", _strings("f_tip_e"),
-                               ["column f_tip_e has dtype <U1", "floating-point numbers"]),
+                               ["column f_tip_e has dtype <U1",
+                                "expected (ticks, 3) of floating-point numbers"]),
     "planar2: integer column": (
         "planar2", lambda npz: _npz_with(npz, u_s=np.zeros((TICKS, 2), dtype=np.int64)),
-        ["column u_s has dtype int64", "floating-point numbers"]),
+        ["column u_s has dtype int64", "expected (ticks, 2) of floating-point numbers"]),
     "planar2: truncated": ("planar2", _truncate, ["not a readable trajectory file",
                                                   "truncated"]),
     "planar2: an .npy": ("planar2", _npy, ["holds one array", "not the columns"]),
@@ -137,7 +138,8 @@ TAMPERED: dict[str, tuple[str, Callable[[Path], None], list[str]]] = {
         [f"shape ({TICKS}, 1), expected ({TICKS},)", "single-link pair"]),
     "single: no f_e": ("single", _set(f_e=None), ["missing column(s) f_e"]),
     "single: NaN in v_m": ("single", _nan("v_m", 42), ["column v_m is not finite at tick 42"]),
-    "single: string column": ("single", _strings("x_s"), ["column x_s has dtype <U1"]),
+    "single: string column": ("single", _strings("x_s"), ["column x_s has dtype <U1",
+                                                          "expected (ticks,) of floating"]),
     "single: truncated": ("single", _truncate, ["not a readable trajectory file"]),
 }
 

@@ -352,7 +352,11 @@ def _check_columns(path: Path, cols: Mapping[str, np.ndarray],
         wide = c in JOINT_COLUMNS or c in ARM_COLUMNS
         if col.ndim not in ((1, 2) if wide else (1,)) or not np.issubdtype(col.dtype, want):
             kind = "booleans" if c in BOOL_COLUMNS else "floating-point numbers"
-            rows = "one row or one a joint" if wide else "one row"
+            if joint_shape is not None:  # the scene's: the very shape
+                dims = ", ".join(map(str, _want(c, 0, joint_shape)[1:]))
+                rows = f"(ticks, {dims})" if dims else "(ticks,)"
+            else:
+                rows = "one row or one a joint" if wide else "one row"
             raise RunFolderError(f"{path}: column {c} has dtype {col.dtype} and shape "
                                  f"{col.shape}; expected {rows} of {kind}")
     n = len(cols["t"])
@@ -396,17 +400,21 @@ def _shape_problem(columns: Mapping[str, np.ndarray],
     n = len(columns["t"])
     wide = joint_shape if joint_shape is not None else columns["x_m"].shape[1:]
     for name, col in columns.items():
-        if name in JOINT_COLUMNS:
-            want = (n, *wide)
-        elif name in ("h_m", "h_s"):
-            want = (n, *(wide or (1,)))
-        elif name in ARM_COLUMNS:
-            want = (n, 3)
-        else:
-            want = (n,)
+        want = _want(name, n, wide)
         if col.shape != want:
             return f"column {name!r} has shape {col.shape}, expected {want}"
     return None
+
+
+def _want(name: str, n: int, wide: tuple[int, ...]) -> tuple[int, ...]:
+    """Column ``name``'s shape with ``n`` ticks and per-joint columns ``(n, *wide)``."""
+    if name in JOINT_COLUMNS:
+        return (n, *wide)
+    if name in ("h_m", "h_s"):
+        return (n, *(wide or (1,)))
+    if name in ARM_COLUMNS:
+        return (n, 3)
+    return (n,)
 
 
 def _optional(module: str):
