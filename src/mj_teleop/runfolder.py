@@ -190,17 +190,10 @@ def read_status(folder: Path) -> dict[str, Any]:
     Raises:
       RunFolderError: it exists but is not a status file of this package.
     """
-    from mj_teleop._text import MAX_TEXT_BYTES, read_user_file
-
     path = Path(folder) / STATUS
     if not path.exists():
         return {}
-    try:
-        data = json.loads(read_user_file(path, str(path), MAX_TEXT_BYTES).decode("utf-8"))
-    except SceneError as exc:
-        raise RunFolderError(f"{exc}; not a readable mj-teleop status file") from None
-    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise RunFolderError(f"{path}: not a readable mj-teleop status file ({exc})") from None
+    data = _read_json(path, "status")
     files = data.get("files") if isinstance(data, dict) else None
     if not isinstance(files, list) or not all(isinstance(f, str) for f in files):
         raise RunFolderError(f"{path}: not an mj-teleop status file (no list of files)")
@@ -219,22 +212,12 @@ def read_metrics(folder: Path) -> dict[str, Any]:
     """
     import math
 
-    from mj_teleop._text import MAX_TEXT_BYTES, excerpt, read_user_file
+    from mj_teleop._text import excerpt
 
     path = Path(folder) / METRICS
     if not path.exists():
         return {}
-    try:
-        data = json.loads(read_user_file(path, str(path), MAX_TEXT_BYTES).decode("utf-8"))
-    except SceneError as exc:
-        raise RunFolderError(f"{exc}; not a readable mj-teleop metrics file") from None
-    except UnicodeDecodeError as exc:
-        raise RunFolderError(f"{path}: not UTF-8 ({exc.reason} at byte {exc.start}); not "
-                             "a readable mj-teleop metrics file") from None
-    except json.JSONDecodeError as exc:
-        raise RunFolderError(f"{path}: not valid JSON ({exc.msg} at line {exc.lineno}, "
-                             f"column {exc.colno}); expected the metrics object mj-teleop "
-                             "writes (truncated or edited?)") from None
+    data = _read_json(path, "metrics")
     if not isinstance(data, dict):
         raise RunFolderError(f"{path}: holds a JSON {_json_kind(data)} "
                              f"({excerpt(data, 40)}); expected an object of metric names "
@@ -250,6 +233,28 @@ def read_metrics(folder: Path) -> dict[str, Any]:
             raise RunFolderError(f"{path}: {key} = {json.dumps(value)}: not finite; expected "
                                  "a finite number, or null for a metric the run cannot give")
     return data
+
+
+def _read_json(path: Path, what: str) -> Any:
+    """The JSON in ``path``, a run folder's ``what`` file (``status``, ``metrics``): read
+    as a user's file (a regular file, at most ``MAX_TEXT_BYTES``), UTF-8, valid JSON.
+
+    Raises:
+      RunFolderError: naming the file and where it stops being any of those.
+    """
+    from mj_teleop._text import MAX_TEXT_BYTES, read_user_file
+
+    try:
+        return json.loads(read_user_file(path, str(path), MAX_TEXT_BYTES).decode("utf-8"))
+    except SceneError as exc:
+        raise RunFolderError(f"{exc}; not a readable mj-teleop {what} file") from None
+    except UnicodeDecodeError as exc:
+        raise RunFolderError(f"{path}: not UTF-8 ({exc.reason} at byte {exc.start}); not a "
+                             f"readable mj-teleop {what} file") from None
+    except json.JSONDecodeError as exc:
+        raise RunFolderError(f"{path}: not valid JSON ({exc.msg} at line {exc.lineno}, "
+                             f"column {exc.colno}); not a readable mj-teleop {what} file "
+                             "(truncated or edited?)") from None
 
 
 def _json_kind(value: Any) -> str:
