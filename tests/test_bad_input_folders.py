@@ -25,9 +25,9 @@ import pytest
 from test_bad_input import _npz_with, run_cli, snapshot
 
 from mj_teleop.cli import main
-from mj_teleop.errors import ArgumentError
+from mj_teleop.errors import ArgumentError, RunFolderError
 from mj_teleop.runfolder import load_run
-from mj_teleop.serve import replay
+from mj_teleop.serve import TELEMETRY, load_ticks, replay
 
 #: 0.2 s at the shipped scenes' dt = 1 ms, every tick logged: the folders' tick count.
 TICKS = 200
@@ -126,7 +126,7 @@ TAMPERED: dict[str, tuple[str, Callable[[Path], None], list[str]]] = {
         ["column u_s has dtype int64", "expected (ticks, 2) of floating-point numbers"]),
     "planar2: truncated": ("planar2", _truncate, ["not a readable trajectory file",
                                                   "truncated"]),
-    "planar2: an .npy": ("planar2", _npy, ["holds one array", "not the columns"]),
+    "planar2: an .npy": ("planar2", _npy, ["not a trajectory file: it holds one array (an .npy)"]),
     "planar2: t not increasing": ("planar2", _unsorted_t, ["column t does not increase",
                                                            "t[9]", "t[10]"]),
     "single: 2-D columns": (
@@ -282,7 +282,8 @@ def _ticks(joints: int) -> dict[str, np.ndarray]:
 
 #: a change to the ticks -> what the message must name (joints: the scene's)
 REPLAY: dict[str, tuple[Callable[[dict, int], None], list[str]]] = {
-    "held_x missing": (lambda t, j: t.pop("held_x"), ["lacks held_x", "held_seq, held_x"]),
+    "held_x missing": (lambda t, j: t.pop("held_x"), ["ticks['held_x']: missing",
+                                                      "expected all of held_seq, held_x"]),
     "held_x one joint too many": (
         lambda t, j: t.update(held_x=np.zeros((N, j + 1))),
         ["ticks['held_x']", f"shape ({N}, {{j1}})", "expected numbers of shape"]),
@@ -354,3 +355,67 @@ def test_compare_refuses_a_damaged_run_folder_before_anything_runs(folders, tmp_
     _npz_with(run / "trajectory.npz", tip_m=None)
     code, message = run_cli(_argv("compare --runs", run, tmp_path / "out"), capsys)
     assert code == 2 and "missing column(s) tip_m" in message, message
+
+
+def _telemetry(run: Path, ticks: dict[str, np.ndarray], **more) -> Path:
+    """A served run's telemetry.npz beside a run folder's files (as ``serve`` writes it)."""
+    path = run / TELEMETRY
+    arrays = {f"tick_{k}": v for k, v in ticks.items()}
+    arrays["timeout"] = np.array(0.25)
+    arrays.update(more)
+    np.savez(path, **{k: v for k, v in arrays.items() if v is not None})
+    return path
+
+
+@pytest.mark.parametrize("which", RUNS)
+def test_load_ticks_reads_a_served_folders_ticks_for_replay(which, folders, tmp_path):
+    run = _copy(folders, which, tmp_path)
+    want = _ticks(2 if which == "planar2" else 1)
+    _telemetry(run, want)
+    ticks, timeout = load_ticks(run)
+    assert timeout == 0.25 and set(ticks) == set(want)
+    for k, v in want.items():
+        np.testing.assert_array_equal(ticks[k], v, err_msg=k)
+    scene, _ = load_run(run)
+    assert len(replay(scene, "slave", ticks, timeout=timeout).trajectory) == N
+
+
+#: damage to a telemetry.npz -> what the message must name besides the file
+TELEMETRY_CASES: dict[str, tuple[Callable[[Path, dict, int], None], list[str]]] = {
+    "truncated": (lambda run, t, j: _truncate(_telemetry(run, t)),
+                  ["not a readable telemetry file", "truncated"]),
+    "held_x of one joint more": (
+        lambda run, t, j: _telemetry(run, {**t, "held_x": np.zeros((N, j + 1))}),
+        ["tick_held_x has dtype float64 and shape", "expected numbers of shape"]),
+    "held_v missing": (lambda run, t, j: _telemetry(run, {**t, "held_v": None}),
+                       ["tick_held_v: missing"]),
+    "held_age NaN": (lambda run, t, j: _telemetry(run, {**t, "held_age": np.full(N, np.nan)}),
+                     ["tick_held_age is not finite at tick 0"]),
+    "held_f_hat objects": (
+        lambda run, t, j: _telemetry(run, {**t, "held_f_hat": np.array([None] * N)}),
+        ["not a readable telemetry file"]),
+    "no timeout": (lambda run, t, j: _telemetry(run, t, timeout=None),
+                   ["timeout = none", "seconds > 0"]),
+    "timeout NaN": (lambda run, t, j: _telemetry(run, t, timeout=np.array(np.nan)),
+                    ["timeout = nan", "seconds > 0"]),
+    "timeout a string": (lambda run, t, j: _telemetry(run, t, timeout=np.array("0.25")),
+                         ["timeout = '0.25'", "seconds > 0"]),
+}
+
+
+@pytest.mark.parametrize("which", RUNS)
+@pytest.mark.parametrize("case", TELEMETRY_CASES)
+def test_load_ticks_refuses_a_tampered_telemetry_npz_naming_file_and_array(
+        case, which, folders, tmp_path):
+    run = _copy(folders, which, tmp_path)
+    joints = 2 if which == "planar2" else 1
+    damage, names = TELEMETRY_CASES[case]
+    damage(run, _ticks(joints), joints)
+    before = snapshot(tmp_path)
+    with pytest.raises(RunFolderError) as info:
+        load_ticks(run)
+    message = str(info.value)
+    assert message.startswith(f"{run / TELEMETRY}:"), message
+    for name in names:
+        assert name in message, (name, message)
+    assert snapshot(tmp_path) == before

@@ -27,7 +27,7 @@ import pytest
 
 import mj_teleop as mt
 from mj_teleop import runfolder
-from mj_teleop.serve import replay
+from mj_teleop.serve import load_ticks, replay
 
 ROOT = Path(__file__).resolve().parents[1]
 PEER = ROOT / "examples" / "udp_peer.py"
@@ -71,8 +71,7 @@ def _bound(port: int, seconds: float = 60.0) -> None:
 
 
 def _held(out: Path) -> dict[str, np.ndarray]:
-    t = np.load(out / "telemetry.npz")
-    return {k[len("tick_"):]: t[k] for k in t.files if k.startswith("tick_")}
+    return load_ticks(out)[0]  # telemetry.npz's tick_* arrays, checked as replay checks them
 
 
 @pytest.mark.parametrize("scene, joints", [
@@ -107,7 +106,7 @@ def test_a_served_slave_holds_what_the_peer_sent_and_is_its_own_offline_replay(
     for field in ("x", "v", "f_hat"):
         want = sent[field][rows] if joints > 1 else sent[field][rows, 0]
         np.testing.assert_array_equal(held[f"held_{field}"][used], want)
-    timeout = float(np.load(out / "telemetry.npz")["timeout"])
+    timeout = load_ticks(out)[1]
     assert timeout == 2.0
     again = replay(scene, "slave", held, timeout=timeout).trajectory
     for name, col in traj.columns.items():

@@ -40,6 +40,7 @@ import math
 import time
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -53,8 +54,8 @@ from mj_teleop.scene import LIMITS, Scene, blocks, to_toml
 from mj_teleop.simulate import human_command, make_observers
 from mj_teleop.trajectory import BOOL_COLUMNS, COLUMNS, Trajectory
 
-__all__ = ["SIDES", "TIMEOUT", "PeerLink", "ReplayLink", "SideRun", "replay", "run_side",
-           "wait_for_peer"]
+__all__ = ["SIDES", "TELEMETRY", "TIMEOUT", "PeerLink", "ReplayLink", "SideRun", "load_ticks",
+           "replay", "run_side", "wait_for_peer"]
 
 SIDES = ("master", "slave")
 #: Silence (s) after which a side holds safe (module docstring, step 3).
@@ -402,26 +403,66 @@ def replay(scene: Scene, side: str, ticks: dict[str, np.ndarray], *,
 
 #: What ``replay`` reads of a served run's ticks.
 _REPLAYED = ("held_seq", "held_x", "held_v", "held_f_hat", "held_age")
+#: The telemetry file of a served run folder (per tick, ``tick_<TICK_COLUMNS>``, and per
+#: packet; ``timeout``, the safe hold's): ``mj-teleop serve`` writes it.
+TELEMETRY = "telemetry.npz"
 
 
-def _check_ticks(scene: Scene, ticks: Any) -> None:
-    """Refuse (``ArgumentError``) ticks ``replay`` cannot replay on ``scene``: each of
-    ``_REPLAYED`` present, numeric and finite; ``held_seq`` and ``held_age`` (ticks,),
-    ``held_seq`` whole numbers from -1 (none yet), ``held_age`` >= 0; the held values
-    (ticks,) for the single-link pair, (ticks, n) for the scene's n joints; at least one
-    tick."""
+def load_ticks(run_dir: str | Path, scene: Scene | None = None
+               ) -> tuple[dict[str, np.ndarray], float]:
+    """A served run folder's ticks and timeout, for ``replay``: ``TELEMETRY``'s
+    ``tick_*`` arrays (without the prefix) checked as ``replay`` checks them
+    (``_check_ticks``) against ``scene`` (default: the folder's scene.toml), and its
+    ``timeout`` (s, > 0).
+
+    Raises:
+      RunFolderError: naming the file and the array: missing, truncated, not an .npz
+        (``trajectory.open_npz``), or an array ``replay`` cannot replay.
+    """
+    from mj_teleop.errors import RunFolderError, SceneError
+    from mj_teleop.scene import load_scene
+    from mj_teleop.trajectory import open_npz
+
+    path = Path(run_dir) / TELEMETRY
+    if scene is None:
+        try:
+            scene = load_scene(Path(run_dir) / "scene.toml")
+        except SceneError as exc:
+            raise RunFolderError(f"{run_dir}: its scene.toml does not load: {exc}") from None
+    with open_npz(path, "telemetry") as z:
+        ticks = {k[len("tick_"):]: z[k] for k in z.files if k.startswith("tick_")}
+        timeout = z["timeout"] if "timeout" in z.files else None
+    _check_ticks(scene, ticks, str(path), lambda k: f"{path}: tick_{k}", RunFolderError)
+    if timeout is None or timeout.shape != () or not np.issubdtype(timeout.dtype, np.floating) \
+            or not 0 < float(timeout) < math.inf:
+        shown = "none" if timeout is None else f"{timeout.tolist()!r} (dtype {timeout.dtype})"
+        raise RunFolderError(f"{path}: timeout = {shown}; expected the safe hold's timeout, "
+                             "one number of seconds > 0")
+    return ticks, float(timeout)
+
+
+def _check_ticks(scene: Scene, ticks: Any, where: str = "serve.replay: ticks",
+                 name: Callable[[str], str] | None = None,
+                 error: type[Exception] = ArgumentError) -> None:
+    """Refuse (``error``, naming ``where`` and each array by ``name``, default
+    ``where[key]``) ticks ``replay`` cannot replay on ``scene``: each of ``_REPLAYED``
+    present, numeric and finite; ``held_seq`` and ``held_age`` (ticks,), ``held_seq``
+    whole numbers from -1 (none yet), ``held_age`` >= 0; the held values (ticks,) for the
+    single-link pair, (ticks, n) for the scene's n joints; at least one tick."""
     from collections.abc import Mapping
 
-    where = "serve.replay: ticks"
+    if name is None:
+        def name(k: str) -> str:
+            return f"{where}[{k!r}]"
     if not isinstance(ticks, Mapping):
-        raise ArgumentError(f"{where} = {type(ticks).__name__}: expected a mapping of the "
-                            f"served run's arrays ({', '.join(_REPLAYED)}: SideRun.ticks, "
-                            "or telemetry.npz's tick_* without the prefix)")
+        raise error(f"{where} = {type(ticks).__name__}: expected a mapping of the "
+                    f"served run's arrays ({', '.join(_REPLAYED)}: SideRun.ticks, or "
+                    f"{TELEMETRY}'s tick_* without the prefix, load_ticks)")
     missing = [k for k in _REPLAYED if k not in ticks]
     if missing:
-        raise ArgumentError(f"{where} lacks {', '.join(missing)}; expected all of "
-                            f"{', '.join(_REPLAYED)} (SideRun.ticks, or telemetry.npz's "
-                            "tick_* without the prefix)")
+        raise error(f"{', '.join(map(name, missing))}: missing; expected all of "
+                    f"{', '.join(_REPLAYED)} (SideRun.ticks, or {TELEMETRY}'s tick_* without "
+                    "the prefix, load_ticks)")
     arrays = {k: np.asarray(ticks[k]) for k in _REPLAYED}
     n = arrays["held_seq"].shape[0] if arrays["held_seq"].ndim else 0
     if scene.arms.jointed:
@@ -435,23 +476,23 @@ def _check_ticks(scene: Scene, ticks: Any) -> None:
         numeric = np.issubdtype(a.dtype, np.floating) or np.issubdtype(a.dtype, np.integer)
         if not numeric or a.shape != want:
             ticks_of = "" if k == "held_seq" else f"; held_seq has {n} ticks"
-            raise ArgumentError(f"{where}[{k!r}] has dtype {a.dtype} and shape {a.shape}; "
-                                f"expected numbers of shape {want} ({rule}{ticks_of})")
+            raise error(f"{name(k)} has dtype {a.dtype} and shape {a.shape}; expected "
+                        f"numbers of shape {want} ({rule}{ticks_of})")
         if not np.all(np.isfinite(a)):
             i = int(np.flatnonzero(~np.isfinite(a).reshape(n, -1).all(axis=1))[0])
-            raise ArgumentError(f"{where}[{k!r}] is not finite at tick {i} ({a[i].tolist()!r}); a "
-                                "served run keeps finite values")
+            raise error(f"{name(k)} is not finite at tick {i} ({a[i].tolist()!r}); a served "
+                        "run keeps finite values")
     if not n:
-        raise ArgumentError(f"{where}: no ticks; expected the served run's, at least one")
+        raise error(f"{name('held_seq')}: no ticks; expected the served run's, at least one")
     seq, age = arrays["held_seq"], arrays["held_age"]
     bad = np.flatnonzero((seq != np.round(seq)) | (seq < -1))
     if bad.size:
-        raise ArgumentError(f"{where}['held_seq'] = {seq[bad[0]].tolist()!r} at tick {bad[0]}; "
-                            "expected whole numbers from -1 (no packet yet)")
+        raise error(f"{name('held_seq')} = {seq[bad[0]].tolist()!r} at tick {bad[0]}; "
+                    "expected whole numbers from -1 (no packet yet)")
     bad = np.flatnonzero(age < 0)
     if bad.size:
-        raise ArgumentError(f"{where}['held_age'] = {age[bad[0]].tolist()!r} at tick {bad[0]}; "
-                            "expected seconds >= 0")
+        raise error(f"{name('held_age')} = {age[bad[0]].tolist()!r} at tick {bad[0]}; "
+                    "expected seconds >= 0")
 
 
 def _run_side_jointed(scene: Scene, side: str, link: Any, *, realtime: bool,

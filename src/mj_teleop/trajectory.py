@@ -47,7 +47,7 @@ from __future__ import annotations
 import contextlib
 import io
 import zipfile
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -57,7 +57,7 @@ from mj_teleop.channel import DIRECTIONS
 from mj_teleop.files import atomic_write_bytes
 
 __all__ = ["ARM_COLUMNS", "AXES", "BOOL_COLUMNS", "CHANNEL_COLUMNS", "COLUMNS", "JOINT_COLUMNS",
-           "PACKET_ARRAYS", "PACKET_FATES",
+           "open_npz", "PACKET_ARRAYS", "PACKET_FATES",
            "Trajectory", "UNITS"]
 
 _D = tuple(DIRECTIONS.values())  # ("m2s", "s2m")
@@ -277,38 +277,16 @@ class Trajectory:
             or a column is missing, not numeric, of the wrong shape (the scene's
             joints) or not finite; or it has no ticks.
         """
-        from mj_teleop._text import check_regular_file
-        from mj_teleop.errors import RunFolderError, SceneError
+        from mj_teleop.errors import RunFolderError
 
         path = Path(path)
-        try:
-            check_regular_file(path, str(path))  # a named pipe would hang np.load
-        except SceneError as exc:
-            raise RunFolderError(str(exc)) from None
-        try:
-            # The file is opened here so that it is closed whatever np.load makes of it
-            # (given the path, a truncated zip left it open: a ResourceWarning).
-            with open(path, "rb") as fh:
-                z = np.load(fh, allow_pickle=False)
-                if not isinstance(z, np.lib.npyio.NpzFile):
-                    raise RunFolderError(f"{path}: not a trajectory file: it holds one "
-                                         "array (an .npy), not the columns of an .npz "
-                                         "written by mj-teleop")
-                with z:
-                    names = set(z.files)
-                    cols = {c: _read_column(z, c, path) for c in (*COLUMNS, *ARM_COLUMNS)
-                            if c in names}
-                    packets = {k: z[k] for k in PACKET_ARRAYS if k in names}
-                    scene_toml = str(z["scene_toml"]) if "scene_toml" in names else ""
-                    complete = bool(z["complete"]) if "complete" in names else True
-        except RunFolderError:
-            raise
-        except FileNotFoundError:
-            raise RunFolderError(f"{path}: no such trajectory file") from None
-        except (OSError, ValueError, EOFError, zipfile.BadZipFile, KeyError) as exc:
-            kind = type(exc).__name__
-            raise RunFolderError(f"{path}: not a readable trajectory file (truncated, or not "
-                                 f"an .npz written by mj-teleop: {kind})") from None
+        with open_npz(path, "trajectory") as z:
+            names = set(z.files)
+            cols = {c: _read_column(z, c, path) for c in (*COLUMNS, *ARM_COLUMNS)
+                    if c in names}
+            packets = {k: z[k] for k in PACKET_ARRAYS if k in names}
+            scene_toml = str(z["scene_toml"]) if "scene_toml" in names else ""
+            complete = bool(z["complete"]) if "complete" in names else True
         _check_columns(path, cols, joint_shape)
         if packets and set(packets) != set(PACKET_ARRAYS):
             raise RunFolderError(f"{path}: the packet arrays are incomplete: it has "
@@ -323,6 +301,43 @@ class Trajectory:
                 raise RunFolderError(f"{path}: packet_send_{d} and packet_fate_{d} differ "
                                      "in length")
         return cls(columns=cols, scene_toml=scene_toml, complete=complete, packets=packets)
+
+
+@contextlib.contextmanager
+def open_npz(path: str | Path, what: str) -> Iterator[np.lib.npyio.NpzFile]:
+    """A run folder's ``.npz`` (``what``: "trajectory", "telemetry"), open to read its
+    arrays (never unpickled), closed after the block whatever ``np.load`` made of it.
+
+    Raises:
+      RunFolderError: naming the file: not a regular file (a named pipe would hang
+        ``np.load``), missing, truncated, an ``.npy`` or not an ``.npz`` at all; an
+        array of the block that does not read (an object array: ``ValueError``) too.
+    """
+    from mj_teleop._text import check_regular_file
+    from mj_teleop.errors import RunFolderError, SceneError
+
+    path = Path(path)
+    try:
+        check_regular_file(path, str(path))
+    except SceneError as exc:
+        raise RunFolderError(str(exc)) from None
+    try:
+        # Opened here, so closed whatever np.load makes of it (given the path, a
+        # truncated zip was left open: a ResourceWarning on stderr).
+        with open(path, "rb") as fh:
+            z = np.load(fh, allow_pickle=False)
+            if not isinstance(z, np.lib.npyio.NpzFile):
+                raise RunFolderError(f"{path}: not a {what} file: it holds one array (an "
+                                     ".npy), not the arrays of an .npz written by mj-teleop")
+            with z:
+                yield z
+    except RunFolderError:
+        raise
+    except FileNotFoundError:
+        raise RunFolderError(f"{path}: no such {what} file") from None
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile, KeyError) as exc:
+        raise RunFolderError(f"{path}: not a readable {what} file (truncated, or not an .npz "
+                             f"written by mj-teleop: {type(exc).__name__})") from None
 
 
 def _read_column(z: np.lib.npyio.NpzFile, name: str, path: Path) -> np.ndarray:

@@ -13,8 +13,6 @@ from mj_teleop.cli._common import add_scene_arguments, output_dir
 __all__ = ["add_serve_parser", "serve_main"]
 
 EXIT_OK, EXIT_DIVERGED = 0, 3
-#: The telemetry file of a served run folder (per tick and per packet, npz).
-TELEMETRY = "telemetry.npz"
 
 
 def add_serve_parser(sub) -> None:
@@ -58,7 +56,7 @@ def serve_main(args: argparse.Namespace) -> int:
     from mj_teleop.errors import ArgumentError
     from mj_teleop.files import atomic_write_bytes, npz_bytes
     from mj_teleop.scene import load_scene
-    from mj_teleop.serve import TIMEOUT, PeerLink, run_side, wait_for_peer
+    from mj_teleop.serve import TELEMETRY, TIMEOUT, PeerLink, run_side, wait_for_peer
 
     scene = load_scene(args.scene, args.overrides)
     try:
