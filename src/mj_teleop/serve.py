@@ -375,7 +375,8 @@ def wait_for_peer(peer: Any, seconds: float, clock: Callable[[], float] = time.m
 def replay(scene: Scene, side: str, ticks: dict[str, np.ndarray], *,
            timeout: float = TIMEOUT) -> SideRun:
     """A served side again, offline: ``run_side`` fed, tick by tick, the packets the
-    served run held (``SideRun.ticks``' ``held_*``, or telemetry.npz's ``tick_held_*``)
+    served run held (``SideRun.ticks``' ``held_*``, or telemetry.npz's ``tick_held_*``:
+    ``load_ticks``)
     and how long it had held them, as fast as it goes.  It gives the served run's
     trajectory bit for bit: the real time and the socket change nothing but which packet
     a tick holds (``tests/test_serve.py``).
