@@ -27,10 +27,13 @@ clean-up above; never a traceback.
 ``status`` (``ok``, ``diverged``), a message, the file list, and the build that
 made it (``versions``: mj-teleop, mujoco, numpy, scipy, Python, the platform).
 
-``load_run`` reads a run folder back (``render``, ``plot``) and refuses, as a
-``RunFolderError`` (exit 2), anything damaged: a truncated or foreign
-``trajectory.npz``, a missing, non-numeric or non-finite column, zero ticks, a
-``scene.toml`` that is not the one the trajectory was made from.
+``load_run`` reads a run folder back (``render``, ``plot``, ``compare --runs``, the
+paper's runs: every reader) and refuses, as a ``RunFolderError`` (exit 2), anything
+damaged: a truncated or foreign ``trajectory.npz``, a missing, non-numeric or
+non-finite column, a column of another shape than the folder's scene gives (its
+joints), zero ticks, a ``scene.toml`` that is not the one the trajectory was made
+from.  ``read_metrics`` reads ``metrics.json`` (``compare --runs``), ``read_status``
+``status.json``, each checked likewise.
 """
 
 from __future__ import annotations
@@ -58,7 +61,8 @@ from mj_teleop.errors import (
 )
 
 __all__ = ["add_files", "capture_files", "check_output_path", "folder_lock", "load_run",
-           "make_parents", "output_errors", "OutputFolder", "planned_copies", "read_status",
+           "make_parents", "output_errors", "OutputFolder", "planned_copies", "read_metrics",
+           "read_status",
            "remove_made", "STATUS", "write_run", "write_status"]
 
 #: The marker of a folder this package wrote, and its description.
@@ -196,21 +200,76 @@ def read_status(folder: Path) -> dict[str, Any]:
     Raises:
       RunFolderError: it exists but is not a status file of this package.
     """
-    from mj_teleop._text import MAX_TEXT_BYTES, read_user_file
-
     path = Path(folder) / STATUS
     if not path.exists():
         return {}
-    try:
-        data = json.loads(read_user_file(path, str(path), MAX_TEXT_BYTES).decode("utf-8"))
-    except SceneError as exc:
-        raise RunFolderError(f"{exc}; not a readable mj-teleop status file") from None
-    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise RunFolderError(f"{path}: not a readable mj-teleop status file ({exc})") from None
+    data = _read_json(path, "status")
     files = data.get("files") if isinstance(data, dict) else None
     if not isinstance(files, list) or not all(isinstance(f, str) for f in files):
         raise RunFolderError(f"{path}: not an mj-teleop status file (no list of files)")
     return data
+
+
+def read_metrics(folder: Path) -> dict[str, Any]:
+    """The folder's ``metrics.json`` (``{}`` if it has none: a run that diverged), checked:
+    a JSON object of metric names to what ``metrics.compute`` writes, a finite number, a
+    boolean or null (a metric the run cannot give).
+
+    Raises:
+      RunFolderError: naming the file, the key, the value and what is accepted; it is
+        not valid JSON, not an object, or a value is a string, a list, an object, NaN or
+        an infinity.
+    """
+    import math
+
+    from mj_teleop._text import excerpt
+
+    path = Path(folder) / METRICS
+    if not path.exists():
+        return {}
+    data = _read_json(path, "metrics")
+    if not isinstance(data, dict):
+        raise RunFolderError(f"{path}: holds a JSON {_json_kind(data)} "
+                             f"({excerpt(data, 40)}); expected an object of metric names "
+                             "to values")
+    for key, value in data.items():
+        if isinstance(value, bool) or value is None:
+            continue
+        if not isinstance(value, (int, float)):
+            raise RunFolderError(f"{path}: {key} = {excerpt(value, 40)}: a JSON "
+                                 f"{_json_kind(value)}; expected a number, true, false "
+                                 "or null")
+        if not math.isfinite(value):
+            raise RunFolderError(f"{path}: {key} = {json.dumps(value)}: not finite; expected "
+                                 "a finite number, or null for a metric the run cannot give")
+    return data
+
+
+def _read_json(path: Path, what: str) -> Any:
+    """The JSON in ``path``, a run folder's ``what`` file (``status``, ``metrics``): read
+    as a user's file (a regular file, at most ``MAX_TEXT_BYTES``), UTF-8, valid JSON.
+
+    Raises:
+      RunFolderError: naming the file and where it stops being any of those.
+    """
+    from mj_teleop._text import MAX_TEXT_BYTES, read_user_file
+
+    try:
+        return json.loads(read_user_file(path, str(path), MAX_TEXT_BYTES).decode("utf-8"))
+    except SceneError as exc:
+        raise RunFolderError(f"{exc}; not a readable mj-teleop {what} file") from None
+    except UnicodeDecodeError as exc:
+        raise RunFolderError(f"{path}: not UTF-8 ({exc.reason} at byte {exc.start}); not a "
+                             f"readable mj-teleop {what} file") from None
+    except json.JSONDecodeError as exc:
+        raise RunFolderError(f"{path}: not valid JSON ({exc.msg} at line {exc.lineno}, "
+                             f"column {exc.colno}); not a readable mj-teleop {what} file "
+                             "(truncated or edited?)") from None
+
+
+def _json_kind(value: Any) -> str:
+    """What JSON calls ``value``'s type (a string, an array, an object, ...)."""
+    return {str: "string", list: "array", dict: "object"}.get(type(value), type(value).__name__)
 
 
 def write_status(folder: Path, command: str, status: str, message: str = "",
@@ -496,13 +555,21 @@ def capture_files(folder: Path, scene: Any) -> tuple[dict[str, tuple[str, str]],
 def load_run(run_dir: Path | str) -> tuple[Any, Any]:
     """Read a run folder's scene and trajectory, refusing a damaged folder.
 
+    The one reader of a run folder (``render``, ``plot``, ``compare --runs``, the paper's
+    runs): the scene first, then every column of the trajectory against it
+    (``Trajectory.load`` with the scene's joints: (ticks,) for the single-link pair,
+    (ticks, n) for arms with n joints, with the tips (ticks, 3); numeric, finite, ``t``
+    increasing), then the ticks against the scene's duration and step.
+
     Returns:
       ``(scene, trajectory)``.
 
     Raises:
-      RunFolderError: naming the folder, the file and the problem.
+      RunFolderError: naming the folder, the file, the column or key, what it holds
+        and what is expected.
     """
     from mj_teleop.scene import load_scene
+    from mj_teleop.scene.blocks import arm_model
     from mj_teleop.trajectory import Trajectory
 
     run_dir = Path(run_dir)
@@ -513,11 +580,12 @@ def load_run(run_dir: Path | str) -> tuple[Any, Any]:
         if not f.is_file():
             raise RunFolderError(f"{run_dir}: no {f.name} (expected a folder written by "
                                  "mj-teleop run)")
-    traj = Trajectory.load(npz)
     try:
         scene = load_scene(toml)
+        joint_shape = (arm_model(scene).n,) if scene.arms.jointed else ()
     except SceneError as exc:
         raise RunFolderError(f"{run_dir}: its {SCENE} does not load: {exc}") from None
+    traj = Trajectory.load(npz, joint_shape)
     text = toml.read_text(encoding="utf-8")
     if traj.scene_toml and traj.scene_toml != text:
         raise RunFolderError(f"{toml}: is not the scene {npz.name} was made from (edited or "

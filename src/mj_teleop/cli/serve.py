@@ -14,8 +14,6 @@ from mj_teleop.cli._common import add_scene_arguments, output_dir
 __all__ = ["add_serve_parser", "serve_main"]
 
 EXIT_OK, EXIT_DIVERGED = 0, 3
-#: The telemetry file of a served run folder (per tick and per packet, npz).
-TELEMETRY = "telemetry.npz"
 
 
 def add_serve_parser(sub) -> None:
@@ -139,6 +137,7 @@ def _write(args: argparse.Namespace, folder, tmp, scene, result, stats: dict,
     from mj_teleop import interrupts, metrics, runfolder
     from mj_teleop.bridge.telemetry import deadline
     from mj_teleop.files import atomic_write_bytes, npz_bytes
+    from mj_teleop.serve import TELEMETRY
 
     signal = interrupts.consume()
     traj, tick = result.trajectory, scene.sim.tick
