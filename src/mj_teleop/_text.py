@@ -31,6 +31,7 @@ _KINDS = ((stat.S_ISDIR, "a folder"), (stat.S_ISFIFO, "a named pipe (FIFO)"),
 MAX_TEXT_BYTES = 1 << 20        # a scene, a sweep.toml, a status.json: a few kB
 MAX_TRACE_BYTES = 256 << 20     # a trace: 10^7 rows of two numbers
 MAX_TABLE_BYTES = 1 << 30       # a sweep.csv read back by --resume
+MAX_MODEL_BYTES = 256 << 20     # a user's MJCF or a file it reads (OpenArm's largest mesh: 8 MB)
 
 
 def _not_regular(mode: int) -> str | None:

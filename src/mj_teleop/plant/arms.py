@@ -31,14 +31,15 @@ import functools
 import hashlib
 import os
 import xml.etree.ElementTree as ET
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 import mujoco
 import numpy as np
 
 from mj_teleop._resources import models_dir
-from mj_teleop.errors import DependencyNotInstalled
+from mj_teleop._text import MAX_MODEL_BYTES, check_regular_file, read_user_file
+from mj_teleop.errors import DependencyNotInstalled, SceneError
 from mj_teleop.plant.params import ArmModel
 
 __all__ = ["MJCF_PREFIXES", "OPENARM_EXTRA", "OPENARM_TCP", "RESERVED", "MjcfError",
@@ -214,12 +215,15 @@ def mjcf_arms(files: Sequence[tuple[str, str]], offsets: Sequence[Sequence[float
               master_joints: str | Sequence[str], slave_joints: str | Sequence[str],
               master_tip: str, slave_tip: str, master_signs: Sequence[float],
               wall_position: Sequence[float], wall_normal: Sequence[float],
-              wall_half_size: float, push: Sequence[float]) -> ArmModel:
+              wall_half_size: float, push: Sequence[float],
+              pinned: Mapping[str, str] | None = None) -> ArmModel:
     """A user's pair resolved: ``files`` is ``(("file", path),)`` or ``(("master_file",
     path), ("slave_file", path))`` (absolute paths); joints a list of names or a prefix
     (every hinge and slide joint whose name starts with it, in model order; with two
     files the names are each file's own, and an empty prefix is all of them); tips a
-    site or else a body.  ``q0`` is the slave joints' ``qpos0``.
+    site or else a body.  ``q0`` is the slave joints' ``qpos0``.  ``pinned``: the SHA-256
+    of every file the MJCF files read (absolute path: hash; a run folder's), checked
+    before MuJoCo compiles them.
 
     Raises:
       MjcfError: naming the key, the value and what is wrong: a file MuJoCo cannot load
@@ -230,10 +234,17 @@ def mjcf_arms(files: Sequence[tuple[str, str]], offsets: Sequence[Sequence[float
         slave's subtree or the slave's joints in no one arm.
     """
     paths = tuple(str(p) for _, p in files)
-    assets = tuple(_model_files(key, path) for key, path in files)
+    assets = tuple(_model_files(key, str(path)) for key, path in files)
+    if pinned:
+        for (key, main), group in zip(files, assets, strict=True):
+            for path in group:
+                _check_pinned(key, str(main), path, pinned.get(path, ""))
+    read = [(key, main, main) for key, main in zip((k for k, _ in files), paths, strict=True)]
+    read += [(key, main, a) for (key, _), main, group in zip(files, paths, assets, strict=True)
+             for a in group]
     digest = hashlib.sha256()
-    for path in (*paths, *(a for group in assets for a in group)):
-        digest.update(f"{_file_sha256(path)} {os.path.basename(path)}\n".encode())
+    for key, main, path in read:
+        digest.update(f"{_file_sha256(key, main, path)} {os.path.basename(path)}\n".encode())
     sha = digest.hexdigest()
     m = _pair_model(tuple(files), tuple(tuple(o) for o in offsets), sha)
     two = len(files) == 2
@@ -287,8 +298,18 @@ def _pair_model(files: tuple[tuple[str, str], ...], offsets: tuple, sha: str) ->
     try:
         m = mjcf_spec([p for _, p in files], offsets).compile()
     except ValueError as exc:
+        # The error is a file's own (a missing mesh, a massless body) unless each compiles
+        # alone: name the file that does not.
+        for key, path in files if len(files) > 1 else ():
+            try:
+                mujoco.MjSpec.from_file(path).compile()
+            except ValueError as own:
+                raise MjcfError(key, path, f"MuJoCo cannot compile it: {_one_line(own)}"
+                                ) from None
+        whose = "" if len(files) == 1 else (
+            f" (the pair: {files[0][0]} with {files[1][0]} = {files[1][1]!r} attached)")
         raise MjcfError(files[0][0], files[0][1],
-                        f"MuJoCo cannot compile it: {_one_line(exc)}") from None
+                        f"MuJoCo cannot compile it{whose}: {_one_line(exc)}") from None
     for kind, names in RESERVED.items():
         for name in names:
             if mujoco.mj_name2id(m, _OBJ[kind], name) >= 0:
@@ -401,65 +422,175 @@ def _one_arm(m: mujoco.MjModel, key: str, joints: tuple[str, ...], others: tuple
     return m.body(root).name
 
 
+#: The ``<asset>`` (and ``<deformable>``) elements whose files MuJoCo reads when it compiles,
+#: each with its file attributes in ``MjSpec``'s order (a texture's six cube faces).
+_ASSET_FILES = {"mesh": ("file",), "hfield": ("file",), "skin": ("file",),
+                "texture": ("file", "fileright", "fileleft", "fileup", "filedown",
+                            "filefront", "fileback")}
+
+
+def _accepted() -> str:
+    """What a file a model reads must be (the messages' "accepted")."""
+    size = (f"{MAX_MODEL_BYTES >> 20} MiB" if MAX_MODEL_BYTES % (1 << 20) == 0
+            else f"{MAX_MODEL_BYTES} bytes")
+    return ("MuJoCo reads each include, mesh, texture, height field and skin of the model "
+            f"as a regular file of at most {size}")
+
+
 def _model_files(key: str, path: str) -> tuple[str, ...]:
-    """Every file the MJCF at ``path`` reads besides itself, absolute: its includes, and the
-    meshes, textures, height fields and skins its spec names (those that exist)."""
+    """Every file the MJCF at ``path`` reads besides itself, absolute: its includes (at any
+    depth), the ``<model>`` files of its ``<asset>``, and the meshes, textures, height
+    fields and skins its spec names, where MuJoCo finds them (``compiler`` ``meshdir``,
+    ``texturedir``, ``assetdir``, ``strippath`` honoured).
+
+    Each is checked before MuJoCo opens it: the includes (which MuJoCo reads while parsing)
+    found by parsing the XML here, the assets (read when compiling) from MuJoCo's parse.
+
+    Raises:
+      MjcfError: naming ``key``, the MJCF file, its element and attribute, and the path: a
+        file missing, not a regular file (a named pipe, a device, a folder) or too large
+        (``MAX_MODEL_BYTES``), an XML file that does not parse, or one MuJoCo cannot load.
+    """
+    elements: list[tuple[str, str, ET.Element]] = []  # (tag, its MJCF file, element)
+    parsed = _parse_includes(key, path, Path(path), Path(path).parent, [path], elements,
+                             "the MJCF file")
     try:
         spec = mujoco.MjSpec.from_file(path)
     except ValueError as exc:
         raise MjcfError(key, path, f"MuJoCo cannot load it: {_one_line(exc)}") from None
     base = Path(spec.modelfiledir or Path(path).parent)
-    out: list[str] = []
+    out = [p for p in parsed if p != path]
 
-    def add(file: str, folder: str) -> None:
-        if not file:
-            return
+    def full(file: str, folder: str) -> str:
         f = Path(os.path.basename(file) if spec.strippath else file)
         if not f.is_absolute():
             d = Path(folder)
             f = (d if d.is_absolute() else base / d) / f
-        full = os.path.abspath(f)
-        if full not in out and os.path.isfile(full):
-            out.append(full)
+        return os.path.abspath(f)
 
-    for inc in _includes(Path(path), Path(path).parent, set()):
-        add(str(inc), "")
-    for mesh in spec.meshes:
-        add(mesh.file, spec.meshdir)
-    for tex in spec.textures:
-        for f in (tex.file, *tex.cubefiles):
-            add(f, spec.texturedir)
-    for item in (*spec.hfields, *spec.skins):
-        add(item.file, spec.meshdir)
+    listed = {tag: [e for t, _, e in elements if t == tag] for tag in _ASSET_FILES}
+    where = {id(e): f for _, f, e in elements}
+    for tag, items, folder in (("mesh", spec.meshes, spec.meshdir),
+                               ("texture", spec.textures, spec.texturedir),
+                               ("hfield", spec.hfields, spec.meshdir),
+                               ("skin", spec.skins, spec.meshdir)):
+        own = listed[tag] if len(listed[tag]) == len(items) else [None] * len(items)
+        for item, elem in zip(items, own, strict=True):
+            files = (item.file, *item.cubefiles) if tag == "texture" else (item.file,)
+            for attr, file in zip(_ASSET_FILES[tag], files, strict=False):
+                if not file:
+                    continue
+                shown = elem.get(attr, file) if elem is not None else file
+                name = f" name={item.name!r}" if item.name else ""
+                p = full(file, folder)
+                xml = where.get(id(elem), path)
+                _check_model_file(key, path, p, f"<{tag}{name} {attr}={shown!r}> of {xml}")
+                if p not in out:
+                    out.append(p)
     return tuple(out)
 
 
-def _includes(path: Path, root: Path, seen: set[Path]) -> list[Path]:
-    """The files ``<include file=...>`` brings in, at any depth (relative to the main
-    file's folder ``root``, as MuJoCo resolves them)."""
-    out = []
+def _parse_includes(key: str, main: str, xml: Path, root: Path, seen: list[str],
+                    elements: list[tuple[str, str, ET.Element]], shown: str) -> list[str]:
+    """The MJCF files MuJoCo reads while parsing ``xml`` (itself first), each checked
+    (``_check_model_file``) and parsed here before MuJoCo opens it: its ``<include file>``s
+    at any depth, found as MuJoCo 4 finds them (relative to the main file's folder
+    ``root``, else to the including file's), and its ``<asset>``'s ``<model file>``s
+    (relative to ``root``).  ``elements``: the asset elements met, in document order with
+    each include in place (what ``MjSpec`` lists them in), with the file each is in;
+    ``shown``: how ``xml`` is named in messages (its element)."""
+    text = _read_model_file(key, main, str(xml), shown)
     try:
-        tree = ET.parse(path)
-    except (ET.ParseError, OSError):
-        return out
-    for inc in tree.iter("include"):
-        f = Path(inc.get("file", ""))
-        f = f if f.is_absolute() else root / f
-        if f.is_file() and f not in seen:
-            seen.add(f)
-            out += [f, *_includes(f, root, seen)]
+        tree = ET.fromstring(text)
+    except ET.ParseError as exc:
+        raise MjcfError(key, main, f"{xml} is not well-formed XML ({exc}); an MJCF file is "
+                        "XML") from None
+    out = [str(xml)]
+
+    def visit(parent: ET.Element) -> None:
+        for elem in parent:
+            tag = elem.tag
+            if tag in ("include", "model") and (tag == "include" or parent.tag == "asset"):
+                value = elem.get("file", "")
+                f = Path(value)
+                if f.is_absolute():
+                    found = f
+                else:
+                    near = [root / f] + ([xml.parent / f] if tag == "include" else [])
+                    found = next((c for c in near if os.path.exists(c)), near[0])
+                shown = f"<{tag} file={value!r}> of {xml}"
+                p = os.path.abspath(found)
+                _check_model_file(key, main, p, shown)
+                if p in seen:
+                    continue  # MuJoCo refuses a file included twice, saying so
+                seen.append(p)
+                out.extend(_parse_includes(key, main, Path(p), root if tag == "include"
+                                           else Path(p).parent, seen, elements, shown))
+                continue
+            if tag in _ASSET_FILES and parent.tag in ("asset", "deformable"):
+                elements.append((tag, str(xml), elem))
+            visit(elem)
+
+    visit(tree)
     return out
 
 
-def _file_sha256(path: str) -> str:
+def _check_model_file(key: str, main: str, path: str, shown: str) -> None:
+    """``path``, which the model ``main`` (the value of ``key``) reads as ``shown`` (its
+    element and the MJCF file holding it), is a regular file of at most
+    ``MAX_MODEL_BYTES``: checked before MuJoCo opens it, so a named pipe or a device
+    cannot hang or flood the load.
+
+    Raises:
+      MjcfError: naming all of them and what is accepted.
+    """
+    try:
+        size = check_regular_file(path, shown, path)
+    except SceneError as exc:
+        raise MjcfError(key, main, f"{exc}; {_accepted()}") from None
+    if size > MAX_MODEL_BYTES:
+        raise MjcfError(key, main, f"{shown}: {path} is {size} bytes, "
+                        f"too large; {_accepted()}")
+
+
+def _check_pinned(key: str, main: str, path: str, pinned: str) -> None:
+    """``path``, a file the model ``main`` reads, has the SHA-256 ``pinned`` (a run folder's
+    ``arms.reads_sha256`` records one for every file the model reads).
+
+    Raises:
+      MjcfError: naming the file and both hashes, or that it is not pinned.
+    """
+    sha = _file_sha256(key, main, path)
+    if not pinned:
+        raise MjcfError(key, main, f"it reads {path}, which arms.reads_sha256 does not pin "
+                        "(a pinned scene names every file its model reads, with its "
+                        "SHA-256); restore the files the scene was written with, or clear "
+                        "arms.reads_sha256")
+    if sha != pinned:
+        raise MjcfError(key, main, f"the file it reads, {path}, changed since the scene was "
+                        f"written (its SHA-256 is {sha}, arms.reads_sha256 records "
+                        f"{pinned}); restore it or clear arms.reads_sha256")
+
+
+def _read_model_file(key: str, main: str, path: str, shown: str) -> bytes:
+    """The bytes of ``path``, a file the model ``main`` reads as ``shown``, bounded.
+
+    Raises:
+      MjcfError: as ``_check_model_file``.
+    """
+    try:
+        return read_user_file(path, shown, MAX_MODEL_BYTES, path)
+    except SceneError as exc:
+        raise MjcfError(key, main, f"{exc}; {_accepted()}") from None
+
+
+def _file_sha256(key: str, main: str, path: str) -> str:
+    """The SHA-256 of a file the model ``main`` reads (checked, read bounded), computed once
+    per version of the file (its size and modification time)."""
     st = os.stat(path)
-    return _sha256_of(path, st.st_size, st.st_mtime_ns)
+    return _sha256_of(key, main, path, st.st_size, st.st_mtime_ns)
 
 
 @functools.lru_cache(maxsize=256)
-def _sha256_of(path: str, size: int, mtime_ns: int) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for chunk in iter(lambda: f.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()
+def _sha256_of(key: str, main: str, path: str, size: int, mtime_ns: int) -> str:
+    return hashlib.sha256(_read_model_file(key, main, path, path)).hexdigest()

@@ -85,6 +85,7 @@ def arm_model(scene: Scene) -> ArmModel:
         return ARM_MODELS[a.model]
     from mj_teleop.plant.arms import MjcfError, mjcf_arms
     from mj_teleop.scene.files import file_sha256, resolve_file
+    from mj_teleop.scene.schema import pins
 
     src = str(scene.path) if scene.path else "<scene>"
     files = []
@@ -102,7 +103,8 @@ def arm_model(scene: Scene) -> ArmModel:
     try:
         return mjcf_arms(files, offsets, a.master_joints, a.slave_joints, a.master_tip,
                          a.slave_tip, a.master_signs, a.wall_position, a.wall_normal,
-                         a.wall_half_size or MJCF_WALL_HALF_SIZE, a.push)
+                         a.wall_half_size or MJCF_WALL_HALF_SIZE, a.push,
+                         pinned=pins(a.reads_sha256))
     except MjcfError as exc:
         raise SceneError(f"{src}: arms.{exc.key} = {excerpt(exc.value, 200)}: "
                          f"{exc.accepted}") from None

@@ -212,6 +212,27 @@ def coerce_joints(raw: Any, src: str, where: str) -> str | tuple[str, ...]:
                      "(non-empty strings), or one string, a prefix of their names")
 
 
+def coerce_pins(raw: Any, src: str, where: str) -> tuple[str, ...]:
+    """``arms.reads_sha256``: a list of ``"<SHA-256>  <path>"`` strings (``sha256sum``'s
+    lines); a SceneError naming ``src``, ``where`` and the entry otherwise."""
+    if isinstance(raw, (list, tuple)) and all(isinstance(v, str) for v in raw):
+        for v in raw:
+            sha, sep, path = v.partition("  ")
+            if not (sep and path and len(sha) == 64
+                    and all(c in "0123456789abcdef" for c in sha)):
+                raise SceneError(f"{src}: {where}: entry {excerpt(v)}: expected "
+                                 "'<SHA-256, 64 hex digits>  <path>' (two spaces, the path "
+                                 "relative to the scene file)")
+        return tuple(raw)
+    raise SceneError(f"{src}: {where} = {excerpt(raw)}: expected a list of "
+                     "'<SHA-256>  <path>' strings, one a file the model reads")
+
+
+def pins(entries: Iterable[str]) -> dict[str, str]:
+    """``arms.reads_sha256``'s entries as ``{path: SHA-256}``."""
+    return {path: sha for sha, _, path in (e.partition("  ") for e in entries)}
+
+
 @dataclass(frozen=True)
 class ArmsConfig:
     """``[arms]``: which arms master and slave are (issue 19).
@@ -246,7 +267,9 @@ class ArmsConfig:
     MJCF holding both arms, or ``master_file`` and ``slave_file``, one each (attached
     under the prefixes ``master/`` and ``slave/``, bases at ``master_pos``,
     ``slave_pos``, m), each path relative to the scene file and, when its ``*_sha256``
-    is given, pinned to those bytes; ``master_joints``, ``slave_joints``: the joints
+    is given, pinned to those bytes; ``reads_sha256``: every other file they read
+    (includes, meshes, textures, ...), each ``"<SHA-256>  <path>"``, all pinned when given
+    (a run folder writes them); ``master_joints``, ``slave_joints``: the joints
     paired in order, a list of names or a prefix of their names (with two files each
     file's own names, and all its hinges and slides when empty); ``master_tip``,
     ``slave_tip``: a site or body; ``master_signs`` (1 or -1 a joint, empty: all 1);
@@ -274,6 +297,7 @@ class ArmsConfig:
     master_file_sha256: str = ""
     slave_file: str = ""
     slave_file_sha256: str = ""
+    reads_sha256: tuple[str, ...] = field(default=(), metadata={"coerce": coerce_pins})
     master_pos: tuple[float, ...] = ()
     slave_pos: tuple[float, ...] = ()
     master_joints: str | tuple[str, ...] = field(default="",
@@ -302,8 +326,8 @@ class ArmsConfig:
 #: ``[arms]`` keys that a user's MJCF pair (``arms.model = "mjcf"``) takes and no other
 #: model does.
 MJCF_KEYS = ("file", "file_sha256", "master_file", "master_file_sha256", "slave_file",
-             "slave_file_sha256", "master_pos", "slave_pos", "master_joints", "slave_joints",
-             "master_tip", "slave_tip", "master_signs", "wall_half_size")
+             "slave_file_sha256", "reads_sha256", "master_pos", "slave_pos", "master_joints",
+             "slave_joints", "master_tip", "slave_tip", "master_signs", "wall_half_size")
 
 
 @dataclass(frozen=True)
@@ -333,8 +357,11 @@ class Scene:
             from mj_teleop.scene.files import resolve_file
 
             a = self.arms
-            paths = {k: str(resolve_file(getattr(a, k), self.path))
-                     for k in ("file", "master_file", "slave_file") if getattr(a, k)}
+            paths: dict[str, Any] = {k: str(resolve_file(getattr(a, k), self.path))
+                                     for k in ("file", "master_file", "slave_file")
+                                     if getattr(a, k)}
+            paths["reads_sha256"] = tuple(f"{sha}  {resolve_file(p, self.path)}"
+                                          for p, sha in pins(a.reads_sha256).items())
             if any(getattr(a, k) != v for k, v in paths.items()):
                 object.__setattr__(self, "arms", dataclasses.replace(a, **paths))
         validate(self, src)
@@ -411,13 +438,16 @@ class Scene:
     def content_hash(self) -> str:
         """SHA-256 of the fully resolved scene text (``to_toml``) and of the content of every
         file it reads (``outside_files``): equal scenes, equal hashes; an edited trace, a
-        new hash."""
+        new hash.  Each file is named by its content, not its path (nor a recorded
+        SHA-256): a run folder's or a sweep's copies hash as the originals."""
         from mj_teleop.scene.files import file_sha256
         from mj_teleop.scene.write import to_toml
 
-        h = hashlib.sha256(to_toml(self).encode("utf-8"))
-        for key, path in sorted(self.outside_files().items()):
-            h.update(f"\n{key} {file_sha256(path, key)}".encode())
+        files = sorted(self.outside_files().items())
+        shas = {key: file_sha256(path, key) for key, path in files}
+        h = hashlib.sha256(to_toml(self, {k: (v, v) for k, v in shas.items()}).encode("utf-8"))
+        for key, _ in files:
+            h.update(f"\n{key} {shas[key]}".encode())
         return h.hexdigest()
 
     def with_overrides(self, overrides: Iterable[str]) -> Scene:
@@ -435,6 +465,8 @@ class Scene:
         keys = {item.partition("=")[0].strip() for item in overrides}
         for key, sha in (("human.file", "file_sha256"), ("channel.trace", "trace_sha256"),
                          *((f"arms.{k}", f"{k}_sha256")
+                           for k in ("file", "master_file", "slave_file")),
+                         *((f"arms.{k}", "reads_sha256")
                            for k in ("file", "master_file", "slave_file"))):
             sec = key.split(".")[0]
             if key in keys and f"{sec}.{sha}" not in keys:

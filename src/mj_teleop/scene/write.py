@@ -64,12 +64,18 @@ def _arms(d: dict[str, Any], model: str, captured: Mapping[str, tuple[str, str]]
     for key in ("file", "master_file", "slave_file"):
         if f"arms.{key}" in captured:
             d[key], d[f"{key}_sha256"] = captured[f"arms.{key}"]
+    reads = [f"{sha}  {name}" for k, (name, sha) in captured.items()
+             if k.startswith("arms.") and ":" in k]
+    if reads:  # every file the MJCF files read, each by its copy (or path) and SHA-256
+        d["reads_sha256"] = list(dict.fromkeys(reads))
     used = ("file",) if d["file"] else ("master_file", "slave_file", "master_pos",
                                         "slave_pos")
     unused = {k for k in ("file", "master_file", "slave_file", "master_pos", "slave_pos")
               if k not in used}
     unused |= {f"{k}_sha256" for k in ("file", "master_file", "slave_file")
                if k in unused or not d[f"{k}_sha256"]}
+    if not d["reads_sha256"]:
+        unused.add("reads_sha256")
     first = ["model", *(k for k in MJCF_KEYS if k not in unused)]
     order = [*first, *(k for k in d if k not in first and k not in unused)]
     return {k: list(d[k]) if isinstance(d[k], tuple) else d[k] for k in order}
