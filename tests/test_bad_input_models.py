@@ -311,3 +311,33 @@ def test_a_sweep_of_a_users_pair_resumes_from_its_own_sweep_toml_running_nothing
 
     base, _ = load_sweep_toml(out / "sweep.toml")
     assert base.content_hash() == mt.load_scene(scene, ["sim.duration=0.3"]).content_hash()
+
+
+def test_a_model_naming_a_mesh_by_absolute_path_is_pinned_where_it_is(tmp_path):
+    # A copy would still read the original mesh: the pair is not copied but named where
+    # it is, every file pinned (the mesh by its absolute path), so an edit is refused.
+    model = tmp_path / "model"
+    scene = arm3_copy(model)
+    follower = model / "follower.xml"
+    mesh = model / "meshes" / "tool.obj"
+    follower.write_text(follower.read_text(encoding="utf-8").replace(
+        'file="tool.obj"', f'file="{mesh}"'), encoding="utf-8")
+    out = tmp_path / "run"
+    code, _, stderr = run_cli(["run", str(scene), "--out", str(out), "-q", "--no-plot",
+                               "--set", "sim.duration=0.3"])
+    assert code == 0, stderr
+    text = (out / "scene.toml").read_text(encoding="utf-8")
+    sha = hashlib.sha256(mesh.read_bytes()).hexdigest()
+    assert f'slave_file = "{follower}"\nslave_file_sha256 = "' in text
+    assert f'reads_sha256 = ["{sha}  {mesh}"]' in text
+    assert sorted(p.name for p in (out / "arms").iterdir()) == ["FILES.sha256"]
+    s, traj = runfolder.load_run(out)
+    again = mt.run(s)
+    for name, col in traj.columns.items():
+        np.testing.assert_array_equal(again.columns[name], col, err_msg=name)
+    with open(mesh, "a", encoding="utf-8") as f:
+        f.write("# edited\n")
+    code, _, stderr = run_cli(["run", str(out / "scene.toml"), "--out",
+                               str(tmp_path / "again"), "-q"])
+    assert code == 2 and f"the file it reads, {mesh}, changed since" in stderr, stderr
+    assert not (tmp_path / "again").exists()

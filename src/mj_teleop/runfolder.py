@@ -66,10 +66,11 @@ CHANNEL_TRACE_COPY = "channel_trace{}.csv"
 #: file with every file it reads (includes, meshes, textures), laid out as they lie
 #: relative to each other; under ``master/`` and ``slave/`` when the arms are two files.
 ARMS_COPY = "arms"
-#: A user's model reading more bytes than this (its MJCF files and every file they read)
-#: is not copied: scene.toml names its files where they are, each MJCF pinned by its
-#: SHA-256, and ``arms/FILES.sha256`` lists every file it reads with its SHA-256 (the
-#: format ``sha256sum -c`` checks).
+#: A user's model reading more bytes than this (its MJCF files and every file they read),
+#: or naming a file by an absolute path, is not copied: scene.toml names its files where
+#: they are, each pinned by its SHA-256 (``arms.reads_sha256`` those the MJCF files read),
+#: and ``arms/FILES.sha256`` lists every file it reads with its SHA-256 (the format
+#: ``sha256sum -c`` checks).
 MAX_ARMS_COPY_BYTES = 64 << 20
 ARMS_MANIFEST = "FILES.sha256"
 _SIGNALS = (signal.SIGINT, signal.SIGTERM)
@@ -434,9 +435,15 @@ def _arms_copies(files: dict[str, Path]) -> dict[str, str]:
     """The copies' names of a user's MJCF pair's files (``Scene.outside_files``'
     ``arms.file``, ``arms.file:<asset>``, ...): ``arms/`` (``arms/master/``, ``arms/slave/``
     for two different files) and each file's path below the folder that holds the MJCF and
-    all it reads; every name empty when they are more than ``MAX_ARMS_COPY_BYTES``."""
+    all it reads; every name empty when they are more than ``MAX_ARMS_COPY_BYTES``, or
+    when an MJCF file names a file or folder by an absolute path (``absolute_refs``: its
+    copy would read the original)."""
+    from mj_teleop.plant.arms import absolute_refs
+
     xml = {k: p for k, p in files.items() if ":" not in k}
-    if sum(os.path.getsize(p) for p in set(files.values())) > MAX_ARMS_COPY_BYTES:
+    if sum(os.path.getsize(p) for p in set(files.values())) > MAX_ARMS_COPY_BYTES or any(
+            absolute_refs(k.removeprefix("arms."), str(p)) for k, p in xml.items()):
+        # too large, or a copy would still read files where they are: pinned there
         return dict.fromkeys(files, "")
     out = {}
     for key in xml:
@@ -461,7 +468,7 @@ def capture_files(folder: Path, scene: Any) -> tuple[dict[str, tuple[str, str]],
     written: set[str] = set()
     manifest: dict[str, str] = {}
     for key, (name, sha, path) in planned_copies(scene).items():
-        if not name:  # a model too large to copy: named where it is, pinned
+        if not name:  # a model not copied: named where it is, pinned
             manifest[str(path)] = sha
             captured[key] = (str(path), sha)
             continue

@@ -43,8 +43,9 @@ from mj_teleop.errors import DependencyNotInstalled, SceneError
 from mj_teleop.plant.params import ArmModel
 
 __all__ = ["MJCF_PREFIXES", "OPENARM_EXTRA", "OPENARM_TCP", "RESERVED", "MjcfError",
-           "add_table", "arm_dofs", "contact_torque", "mjcf_arms", "mjcf_motors", "mjcf_spec",
-           "openarm_package", "openarm_spec", "planar2_spec", "torque_motors"]
+           "absolute_refs", "add_table", "arm_dofs", "contact_torque", "mjcf_arms",
+           "mjcf_motors", "mjcf_spec", "openarm_package", "openarm_spec", "planar2_spec",
+           "torque_motors"]
 
 #: What installs the OpenArm model.
 OPENARM_EXTRA = "pip install 'mj-teleop[openarm]'"
@@ -533,6 +534,30 @@ def _parse_includes(key: str, main: str, xml: Path, root: Path, seen: list[str],
 
     visit(tree)
     return out
+
+
+#: The attributes of an MJCF that name a file or a folder MuJoCo reads from.
+_PATH_ATTRIBUTES = frozenset({"file", "meshdir", "texturedir", "assetdir",
+                              *_ASSET_FILES["texture"]})
+
+
+def absolute_refs(key: str, path: str) -> tuple[str, ...]:
+    """The absolute paths the MJCF at ``path`` and the MJCF files it reads (its includes,
+    its ``<model>``s) name in a file or folder attribute (``<mesh file="/...">``,
+    ``<compiler meshdir="/...">``): what a copy of the files would still read from where
+    they are.
+
+    Raises:
+      MjcfError: as ``_model_files``.
+    """
+    out: list[str] = []
+    for xml in _parse_includes(key, path, Path(path), Path(path).parent, [path], [],
+                               "the MJCF file"):
+        tree = ET.fromstring(_read_model_file(key, path, xml, xml))
+        for elem in tree.iter():
+            out += [v for a, v in elem.attrib.items()
+                    if a in _PATH_ATTRIBUTES and os.path.isabs(v) and v not in out]
+    return tuple(out)
 
 
 def _check_model_file(key: str, main: str, path: str, shown: str) -> None:
