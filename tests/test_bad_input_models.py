@@ -59,7 +59,7 @@ def run_bounded(argv: list[str], cwd: Path, timeout: float = 90.0) -> tuple[int,
 # -- class 2: every file MuJoCo reads is checked before it opens it ---------------------
 
 
-@pytest.mark.parametrize("where", ["include", "nested include", "mesh"])
+@pytest.mark.parametrize("where", ["include", "nested include", "mesh", "flexcomp"])
 def test_a_named_pipe_the_model_reads_is_refused_without_blocking(tmp_path, where):
     model = tmp_path / "model"
     scene = arm3_copy(model)
@@ -76,6 +76,13 @@ def test_a_named_pipe_the_model_reads_is_refused_without_blocking(tmp_path, wher
                                                    "</mujoco>\n", encoding="utf-8")
         fifo, element = model / "parts" / "inner.xml", "<include file='inner.xml'>"
         holder = model / "parts" / "outer.xml"
+    elif where == "flexcomp":  # read while MuJoCo parses, under the compiler's meshdir
+        text = follower.read_text(encoding="utf-8")
+        follower.write_text(text.replace("<worldbody>", '<worldbody>\n    <flexcomp name='
+                                         '"cloth" type="mesh" file="cloth.obj" dim="2"/>'),
+                            encoding="utf-8")
+        fifo, element = model / "meshes" / "cloth.obj", "<flexcomp file='cloth.obj'>"
+        holder = follower
     else:
         (model / "meshes" / "tool.obj").unlink()
         fifo, element = model / "meshes" / "tool.obj", "<mesh name='tool' file='tool.obj'>"

@@ -455,12 +455,22 @@ def _model_files(key: str, path: str) -> tuple[str, ...]:
     elements: list[tuple[str, str, ET.Element]] = []  # (tag, its MJCF file, element)
     parsed = _parse_includes(key, path, Path(path), Path(path).parent, [path], elements,
                              "the MJCF file")
+    # A <flexcomp file> is read while parsing: under the compiler's meshdir (else assetdir).
+    meshdir = next((e.get("meshdir") or e.get("assetdir") or "" for t, _, e in
+                    reversed(elements) if t == "compiler" and ({"meshdir", "assetdir"}
+                                                               & set(e.attrib))), "")
+    flex = []
+    for tag, xml, elem in elements:
+        if tag == "flexcomp" and elem.get("file"):
+            p = os.path.abspath(Path(path).parent / meshdir / elem.get("file"))
+            _check_model_file(key, path, p, f"<flexcomp file={elem.get('file')!r}> of {xml}")
+            flex.append(p)
     try:
         spec = mujoco.MjSpec.from_file(path)
     except ValueError as exc:
         raise MjcfError(key, path, f"MuJoCo cannot load it: {_one_line(exc)}") from None
     base = Path(spec.modelfiledir or Path(path).parent)
-    out = [p for p in parsed if p != path]
+    out = [p for p in dict.fromkeys([*parsed, *flex]) if p != path]
 
     def full(file: str, folder: str) -> str:
         f = Path(os.path.basename(file) if spec.strippath else file)
@@ -475,7 +485,10 @@ def _model_files(key: str, path: str) -> tuple[str, ...]:
                                ("texture", spec.textures, spec.texturedir),
                                ("hfield", spec.hfields, spec.meshdir),
                                ("skin", spec.skins, spec.meshdir)):
-        own = listed[tag] if len(listed[tag]) == len(items) else [None] * len(items)
+        own: list[ET.Element | None] = list(listed[tag])
+        if len(own) != len(items) or any(e.get("name") not in (None, i.name)
+                                         for e, i in zip(own, items, strict=True)):
+            own = [None] * len(items)  # not the spec's order (an attached <model>)
         for item, elem in zip(items, own, strict=True):
             files = (item.file, *item.cubefiles) if tag == "texture" else (item.file,)
             for attr, file in zip(_ASSET_FILES[tag], files, strict=False):
@@ -528,7 +541,8 @@ def _parse_includes(key: str, main: str, xml: Path, root: Path, seen: list[str],
                 out.extend(_parse_includes(key, main, Path(p), root if tag == "include"
                                            else Path(p).parent, seen, elements, shown))
                 continue
-            if tag in _ASSET_FILES and parent.tag in ("asset", "deformable"):
+            if (tag in _ASSET_FILES and parent.tag in ("asset", "deformable")) or tag in (
+                    "compiler", "flexcomp"):
                 elements.append((tag, str(xml), elem))
             visit(elem)
 
