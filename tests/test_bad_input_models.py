@@ -185,22 +185,27 @@ def test_an_includes_mesh_is_found_where_mujoco_reads_it(tmp_path):
 # -- item 6: a compile error of the slave's file is the slave's ------------------------
 
 
-@pytest.mark.parametrize("edit, cause", [
-    ('mass="0.3"', "mass and inertia of moving bodies must be larger than mjMINVAL"),
-    ('diaginertia="0.00002 0.0005625 0.0005625"', "mass and inertia of moving bodies")])
-def test_a_compile_error_of_the_slaves_file_names_the_slave_key(tmp_path, edit, cause):
+@pytest.mark.parametrize("what, cause", [
+    ("zero mass", "mass and inertia of moving bodies must be larger than mjMINVAL; "
+                  "Element name 'hand'"),
+    ("negative mass", "mass and inertia of moving bodies must be larger than mjMINVAL; "
+                      "Element name 'hand'"),
+    ("invalid mesh", "at least 4 vertices required; Element name 'tool'")])
+def test_a_compile_error_of_the_slaves_file_names_the_slave_key(tmp_path, what, cause):
     model = tmp_path / "model"
     scene = arm3_copy(model)
     follower = model / "follower.xml"
-    text = follower.read_text(encoding="utf-8")
-    new = 'mass="0"' if edit.startswith("mass") else 'diaginertia="0 0 0"'
-    text = text.replace(edit, new).replace('mass="0.3"', 'mass="0"')
-    follower.write_text(text, encoding="utf-8")
+    if what == "invalid mesh":
+        (model / "meshes" / "tool.obj").write_text("not a mesh\n", encoding="utf-8")
+    else:
+        text = follower.read_text(encoding="utf-8")
+        mass = "0" if what == "zero mass" else "-1"
+        follower.write_text(text.replace('mass="0.3"', f'mass="{mass}"'), encoding="utf-8")
     with pytest.raises(SceneError) as info:
         mt.load_scene(scene)
     message = str(info.value)
     assert message.startswith(f"{scene}: arms.slave_file = '{follower}': MuJoCo cannot "
-                              "compile it: "), message
+                              "compile it: Error: "), message
     assert cause in message and "\n" not in message and "master_file" not in message
 
 
