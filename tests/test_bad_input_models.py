@@ -353,3 +353,23 @@ def test_a_model_naming_a_mesh_by_absolute_path_is_pinned_where_it_is(tmp_path):
                                str(tmp_path / "again"), "-q"])
     assert code == 2 and f"the file it reads, {mesh}, changed since" in stderr, stderr
     assert not (tmp_path / "again").exists()
+
+
+def test_reads_sha256_is_checked_where_it_is_read(tmp_path):
+    scene = arm3_copy(tmp_path / "model")
+    with pytest.raises(SceneError, match=re.escape(
+            f"{scene}: arms.reads_sha256: entry 'abc  meshes/tool.obj': expected '<SHA-256, "
+            "64 hex digits>  <path>'")):
+        mt.load_scene(scene, ['arms.reads_sha256=["abc  meshes/tool.obj"]'])
+    with pytest.raises(SceneError, match=r"arms\.reads_sha256 = .*applies to a user's MJCF "
+                                         "only"):
+        mt.load_scene("planar2_wall", [f'arms.reads_sha256=["{"0" * 64}  x.obj"]'])
+    # A new file for a key drops the pins of the old one's files, as it drops its SHA-256.
+    out = tmp_path / "run"
+    code, _, stderr = run_cli(["run", str(scene), "--out", str(out), "-q", "--no-plot",
+                               "--set", "sim.duration=0.3"])
+    assert code == 0, stderr
+    pinned = mt.load_scene(out / "scene.toml")
+    assert pinned.arms.reads_sha256
+    moved = pinned.with_overrides([f'arms.slave_file="{tmp_path / "model" / "follower.xml"}"'])
+    assert moved.arms.reads_sha256 == () and moved.arms.slave_file_sha256 == ""
