@@ -373,3 +373,22 @@ def test_reads_sha256_is_checked_where_it_is_read(tmp_path):
     assert pinned.arms.reads_sha256
     moved = pinned.with_overrides([f'arms.slave_file="{tmp_path / "model" / "follower.xml"}"'])
     assert moved.arms.reads_sha256 == () and moved.arms.slave_file_sha256 == ""
+
+
+def test_a_sweep_reading_a_trace_resumes_from_its_own_sweep_toml_running_nothing(tmp_path):
+    # The same class as the MJCF pair's: the folder's copy of the trace is the same point.
+    (tmp_path / "push.csv").write_text("0,0\n0.1,0.2\n5,0.2\n")
+    scene = tmp_path / "s.toml"
+    scene.write_text('[sim]\nduration = 0.3\n\n[human]\nprofile = "trace"\n'
+                     'file = "push.csv"\n')
+    out = tmp_path / "sw"
+    code, _, stderr = run_cli(["sweep", str(scene), "--grid", "wall.stiffness=100,200",
+                               "--jobs", "1", "--out", str(out), "-q"])
+    assert code == 0, stderr
+    assert (out / "human_trace.csv").exists()
+    first = (out / "sweep.csv").read_text()
+    code, stdout, stderr = run_cli(["sweep", str(out / "sweep.toml"), "--jobs", "1",
+                                    "--out", str(out), "--resume"])
+    assert code == 0, stderr
+    assert "(2 resumed, 0 run)" in stdout, stdout
+    assert (out / "sweep.csv").read_text() == first
