@@ -62,11 +62,11 @@ def test_run_prints_the_summary_table(contact_run):
     assert code == 0
     assert "mj-teleop run contact_wall" in stdout
     metrics = json.loads((out / "metrics.json").read_text(encoding="utf-8"))
-    table = {line.split()[0]: line.split()[1] for line in stdout.splitlines()
-             if line.startswith("  ") and len(line.split()) == 2}
+    table = {line.split(None, 1)[0]: line.split(None, 1)[1] for line in stdout.splitlines()
+             if line.startswith("  ") and len(line.split(None, 1)) == 2}
     assert set(metrics) <= set(table)
     for key, value in metrics.items():
-        if isinstance(value, bool):  # contact_settles
+        if isinstance(value, (bool, str)):  # contact_settles, contact_verdict(_why)
             assert table[key] == str(value), key
         elif value is not None:
             assert float(table[key]) == pytest.approx(value, rel=1e-3, abs=1e-6), key

@@ -65,7 +65,8 @@ EXPECTED = {
 
 # The settling metrics of the table: its last third (t >= 2 ms, ticks 2 and 3) is all in
 # contact, and two ticks hold no swing, so no oscillation is left: it settles, rate None.
-SETTLING = {"contact_growth_rate": None, "contact_settles": True}
+SETTLING = {"contact_growth_rate": None, "contact_settles": True,
+            "contact_growth_rate_err": None, "contact_verdict": "settles"}
 # The channel's metrics of the table: no packets (None); its delay columns are zeros.
 CHANNEL = {f"{k}_{d}": (0.0 if k.startswith("delay") else None) for d in ("m2s", "s2m")
            for k in ("received_fraction", "loss_burst_mean", "loss_burst_max", "stale_drops",
@@ -74,9 +75,10 @@ CHANNEL = {f"{k}_{d}": (0.0 if k.startswith("delay") else None) for d in ("m2s",
 
 def test_every_metric_matches_the_hand_computation():
     m = metrics.compute(trajectory())
-    assert set(m) == set(EXPECTED) | set(SETTLING) | set(CHANNEL)
+    assert set(m) == set(EXPECTED) | set(SETTLING) | {"contact_verdict_why"} | set(CHANNEL)
     for name, value in SETTLING.items():
-        assert m[name] is value, name
+        assert m[name] == value and type(m[name]) is type(value), name
+    assert m["contact_verdict_why"].startswith("no oscillation left")
     for name, value in CHANNEL.items():
         assert m[name] == value and type(m[name]) is type(value), name
     for name, value in EXPECTED.items():
@@ -145,9 +147,10 @@ def test_the_peak_is_of_the_magnitude_and_x_s_max_is_signed():
 
 def test_summary_table_prints_each_metric_once_and_none_as_a_dash():
     text = metrics.summary_table(metrics.compute(trajectory(contact=[False] * 4)))
-    rows = dict(line.split() for line in text.splitlines())
-    assert set(rows) == set(EXPECTED) | set(SETTLING) | set(CHANNEL)
-    assert rows["pos_err_rms_contact"] == "-"
+    rows = dict(line.split(None, 1) for line in text.splitlines())
+    assert set(rows) == set(EXPECTED) | set(SETTLING) | {"contact_verdict_why"} | set(CHANNEL)
+    assert rows["pos_err_rms_contact"] == "-" and rows["contact_verdict"] == "-"
+    assert rows["contact_verdict_why"] == "the slave is not in contact for most of the last third"
     assert rows["f_e_peak"] == "4.000000"
     assert float(rows["pos_err_final"]) == pytest.approx(0.03, rel=1e-4)
 
@@ -217,11 +220,13 @@ def test_no_oscillation_settles_and_no_contact_is_undefined():
 def test_the_existing_metrics_are_unchanged_and_the_new_ones_come_last():
     t = np.arange(3000) * 1e-3
     m = metrics.compute(_traj(t, 0.3 + 1e-3 * np.sin(20.0 * t)))
-    assert list(m)[11:13] == ["contact_growth_rate", "contact_settles"]
-    assert list(m)[13:16] == ["channel_energy_min", "channel_energy_generated",
+    assert list(m)[11:16] == ["contact_growth_rate", "contact_settles",
+                              "contact_growth_rate_err", "contact_verdict",
+                              "contact_verdict_why"]
+    assert list(m)[16:19] == ["channel_energy_min", "channel_energy_generated",
                               "channel_energy_final"]
     assert list(m)[:11] == list(metrics._compute(_traj(t, t)))
-    assert list(m)[16:] == list(metrics.channel_metrics(_traj(t, t)))  # the channel's last
+    assert list(m)[19:] == list(metrics.channel_metrics(_traj(t, t)))  # the channel's last
 
 
 @pytest.mark.slow

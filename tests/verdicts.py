@@ -144,14 +144,16 @@ def settle_metrics(traj) -> dict[str, Any]:
 
     m = metrics.compute(traj)
     rate = m["contact_growth_rate"]
-    return {"settles": m["contact_settles"],
+    return {"settles": m["contact_settles"],  # None: undetermined (or not in contact)
             # no oscillation left to fit (rate None) counts as decaying
             "growth_rate": -math.inf if rate is None and m["contact_settles"] else rate}
 
 
 def _tdpa(traj, pd, *, end: float, bound: float | None = None, residual: str = "",
-          residual_limit: float = 0.0) -> dict[str, Any]:
+          residual_limit: float = 0.0, verdict: bool = False) -> dict[str, Any]:
     out = {"pd_energy_margin": energy_margin(pd), "energy_margin": energy_margin(traj)}
+    if verdict:
+        out["settles"] = settle_metrics(traj)["settles"]
     if bound is not None:
         out["max_abs_f_e_after_10s"] = float(np.abs(traj.f_e[traj.t > 10]).max())
     if residual:
@@ -186,16 +188,18 @@ CLAIMS: tuple[Claim, ...] = (
           _pd_and_tdpa_36s,
           (("pd_energy_margin", "<", -0.1), ("pd_swing_growth_9_11_over_5_7", ">", 3.0),
            ("energy_margin", ">=", -1e-9), ("in_contact_after_3s", "is", True),
-           ("added_damping_max", ">", 0.0), ("settles", "is", True), ("growth_rate", "<", 0.0),
+           # the envelope's bursts scatter 35-41 % of the rate's change: no verdict
+           ("added_damping_max", ">", 0.0), ("settles", "is", None), ("growth_rate", "<", 0.0),
            ("end_swing_over_peak", "<", 0.25), ("f_e_peak_over_pd", "<", 0.05)),
           compare_pd=True, pd_overrides=("sim.duration=12",)),
     Claim("tdpa, 1000 N/m wall with little damping, 40 s",
-          "test_architectures: passive and bounded, not settled (chaotic bursts)",
+          "test_architectures: passive and bounded, not settled (chaotic bursts); the "
+          "contact verdict undetermined (metrics.py)",
           "contact_wall", (*walls(0.1, 3, 0.01, 3, 1000), "sim.duration=40"),
-          functools.partial(_tdpa, end=40.0, bound=2.0, residual="f_e"),
+          functools.partial(_tdpa, end=40.0, bound=2.0, residual="f_e", verdict=True),
           (("pd_energy_margin", "<", -0.1), ("energy_margin", ">=", -1e-9),
            ("max_abs_f_e_after_10s", "<", 2.0),
-           ("last_third_largest_1s_swing_f_e", ">", 0.05)),
+           ("last_third_largest_1s_swing_f_e", ">", 0.05), ("settles", "is", None)),
           compare_pd=True),
     Claim("tdpa, 1000 N/m wall, 3 N*s/m, 40 s",
           "test_architectures: passive and settles (the wall's damper takes the bounce)",

@@ -16,8 +16,11 @@ The table's columns (``metrics.py`` defines each):
     force_reflection_err_rms  contact force tracking, rms(f_h - f_e) in contact (N·m)
     pos_err_rms_contact       position error in contact, rms(x_m - x_s) (rad)
     f_e_peak                  peak contact torque (N·m)
-    contact_settles           the contact oscillation decays (null: not in contact at the end)
+    contact_settles           the contact oscillation decays (true), grows (false); null where
+                              the fit cannot tell or the slave is not in contact at the end
+    contact_verdict           the same as text: settles, grows, undetermined (- out of contact)
     contact_growth_rate       its fitted growth rate (1/s)
+    contact_growth_rate_err   the rate's standard error (1/s)
     channel_energy_generated  the most energy the channel gave out beyond what it took (J)
     f_e_est_err_rms           the environment observer's error, rms(f_e - f̂_e) (N·m)
 
@@ -46,7 +49,8 @@ from mj_teleop.trajectory import Trajectory
 #: The metrics the table reports, in order (module docstring).
 COLUMNS: tuple[str, ...] = (
     "pos_err_rms_free", "force_reflection_err_rms", "pos_err_rms_contact", "f_e_peak",
-    "contact_settles", "contact_growth_rate", "channel_energy_generated", "f_e_est_err_rms",
+    "contact_settles", "contact_verdict", "contact_growth_rate", "contact_growth_rate_err",
+    "channel_energy_generated", "f_e_est_err_rms",
 )
 #: The channel's columns added when run folders are set beside the runs (``runs``): a
 #: served run's telemetry (``mj-teleop serve``) has the modelled channel's names.
@@ -230,6 +234,8 @@ def _fmt(v: Any) -> str:
         return "-"
     if isinstance(v, bool):
         return "yes" if v else "no"
+    if isinstance(v, str):
+        return v
     return f"{v:.3g}"
 
 

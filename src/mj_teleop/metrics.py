@@ -12,9 +12,15 @@
     pos_err_final, f_h_final, f_e_final    the last tick's x_m - x_s, f_h, f_e
     contact_growth_rate       fitted growth rate σ (1/s) of the contact oscillation
                               over the last third of the run (below)
-    contact_settles           true if that oscillation decays (σ < 0, or none is
-                              left above the floor), false if σ >= 0, null if the
-                              slave is not in contact for most of the last third
+    contact_settles           true if that oscillation decays (σ < 0 beyond the fit's
+                              uncertainty, or none is left above the floor), false if
+                              it grows (σ > 0 beyond it), null if the fit cannot tell
+                              (below: "The verdict") or the slave is not in contact
+                              for most of the last third
+    contact_growth_rate_err   the standard error of σ (1/s), below
+    contact_verdict           "settles", "grows", "undetermined" (null out of contact)
+    contact_verdict_why       why, in words: the rate ± its error, or what the fit
+                              could not tell
     channel_energy_min        min over the run of the channel energy E_k (J), below;
                               E_0 = 0, so it is <= 0, and < 0 where the channel
                               (controllers + delayed link) gave out more than it took
@@ -65,6 +71,33 @@ a_j = A e^{σ t_j} |sin(ωt_j)| (1 + e^{σπ/ω}) / 2 with |sin(ωt_j)| the same
 every extremum, so ln a_j is exactly linear in t_j with
 slope σ: every pairwise slope is σ up to the sampling of the extrema, and the
 offset c cancels in the swing.
+
+The verdict.  σ is a fit, and on some loops (the passivity layer over a delayed
+PD on a stiff, lightly damped wall: the envelope grows and collapses in bursts)
+its sign is the side the last bit picked: runs nudged by 1e-9 give +0.18, +0.08,
+-0.02 and +0.15 1/s.  So σ carries what the fit can tell, from the same swings:
+
+    contact_growth_rate_err   s = |σ_1 - σ_2| / 2, σ_1, σ_2 the same fit over the
+                              first and the second half of the swings (in time
+                              order): the standard error of their mean
+    scatter                   the median |r_j - median r| of the residuals
+                              r_j = ln a_j - σ t_j of the fit
+
+and the verdict is, in this order,
+
+    undetermined  "the envelope is not exponential" where the scatter exceeds
+                  ``ENVELOPE_MAX_SCATTER`` (0.1) of the change |σ| S the rate makes
+                  over the swings' span S: the swings do not follow one exponential
+                  (bursts, a sustained cycle at σ ≈ 0, modes beating);
+    undetermined  "the sign is within ... the fit's uncertainty" where
+                  |σ| <= ``VERDICT_ERRS`` s (2 s): the two halves disagree;
+    settles       σ < 0 (or no oscillation left above the floor);  grows  σ > 0.
+
+Calibration (single link, 4 runs each: nominal, wall stiffness x (1 ± 1e-9),
+operator x (1 + 1e-9); ``tests/test_verdict_metric.py``): on the decaying and
+growing loops whose nudged runs agree to many digits the ratio is at most 0.051
+and |σ| / s at least 2.3 (the openarm arm's slowest joint, a transient in its first
+half); on the bursts of the layer over PD it is 0.19 to 2.6 on every nudged run.
 
 ``channel_energy``.  The channel is the two-port between the two arms: both
 controllers and the delayed link between them.  Its master port is the master
@@ -127,9 +160,11 @@ The tips' distance is not a metric: the two arms stand on different bases.
 ``x_s_max``, ``pos_err_final``, ``f_h_final`` and ``f_e_final`` are per joint
 only.  ``contact_growth_rate_j<i>`` is joint i's rate (as above, on x_s,i);
 ``contact_growth_rate`` is the largest of them (the least damped joint: a mode
-of the coupled arms grows at one rate in every joint it moves), and
-``contact_settles`` is true when every joint's oscillation decays.  The channel
-metrics and the energy are as above.
+of the coupled arms grows at one rate in every joint it moves), with its error
+``contact_growth_rate_err`` (and each joint's, ``contact_growth_rate_err_j<i>``);
+the arm grows if any joint's verdict is "grows", settles if every joint's is
+"settles", and is undetermined otherwise; ``contact_verdict_why`` names the
+joints that decided it.  The channel metrics and the energy are as above.
 
 Pure numpy.
 """
@@ -137,6 +172,7 @@ Pure numpy.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -145,18 +181,19 @@ from mj_teleop.channel import LOST, STALE, loss_bursts
 from mj_teleop.trajectory import Trajectory
 
 __all__ = ["channel_energy", "channel_energy_from_rows", "channel_energy_scale",
-           "channel_metrics", "compute", "DIRECTIONS", "oscillation_growth_rate",
+           "channel_metrics", "compute", "DIRECTIONS", "GrowthFit", "oscillation_growth_fit",
+           "oscillation_growth_rate", "TEXT_KEYS",
            "settled_window", "summary_table"]
 
 def _rms(x: np.ndarray) -> float | None:
     return float(np.sqrt(np.mean(np.square(x)))) if len(x) else None
 
 
-def compute(traj: Trajectory) -> dict[str, float | bool | None]:
+def compute(traj: Trajectory) -> dict[str, float | bool | str | None]:
     """The metrics of a run (see the module docstring for definitions; a run of arms
     with many joints has the keys of "Arms with many joints" there)."""
     jointed = traj["x_m"].ndim == 2  # (ticks, n): arms with many joints
-    out: dict[str, float | bool | None] = {
+    out: dict[str, float | bool | str | None] = {
         k: (v + 0.0 if v is not None else None)
         for k, v in (_compute_joints(traj) if jointed else _compute(traj)).items()}
     out.update(_settling_joints(traj) if jointed else _settling(traj))
@@ -269,7 +306,7 @@ def _compute_joints(traj: Trajectory) -> dict[str, float | None]:
     return out
 
 
-def summary_table(metrics: dict[str, float | None]) -> str:
+def summary_table(metrics: dict[str, float | bool | str | None]) -> str:
     """A short aligned table for stdout."""
     width = max(len(k) for k in metrics)
     lines = []
@@ -292,6 +329,13 @@ GROWTH_FLOOR = 1e-10
 GROWTH_MIN_SWINGS = 4
 #: Most half swings the pairwise fit uses (O(n^2) pairs).
 GROWTH_MAX_SWINGS = 1000
+#: A rate within this many standard errors of 0 gives no verdict (module docstring).
+VERDICT_ERRS = 2.0
+#: The most scatter of ln(swing) about the fit, as a fraction of the change the rate
+#: makes over the window, of an envelope that is exponential (module docstring).
+ENVELOPE_MAX_SCATTER = 0.1
+#: The metrics that hold text (a sweep's table keeps them as text).
+TEXT_KEYS = ("contact_verdict", "contact_verdict_why")
 
 
 def oscillation_growth_rate(t: np.ndarray, y: np.ndarray) -> float | None:
@@ -301,6 +345,49 @@ def oscillation_growth_rate(t: np.ndarray, y: np.ndarray) -> float | None:
     See the module docstring (``contact_growth_rate``); ``None`` if fewer than
     ``GROWTH_MIN_SWINGS`` half swings reach ``GROWTH_FLOOR``.
     """
+    fit = oscillation_growth_fit(t, y)
+    return None if fit is None else fit.rate
+
+
+@dataclass(frozen=True)
+class GrowthFit:
+    """The fit of ``oscillation_growth_rate`` with what it can tell (module docstring,
+    "The verdict").
+
+    ``rate`` (1/s) the Theil-Sen slope over all the swings; ``err`` (1/s) its
+    standard error from the window's two halves, |rate_1 - rate_2| / 2;
+    ``scatter`` the median |residual| of ln(half swing) about the fit;
+    ``span`` (s) the time from the first swing to the last; ``swings`` how many.
+    """
+
+    rate: float
+    err: float
+    scatter: float
+    span: float
+    swings: int
+
+    @property
+    def envelope_ratio(self) -> float:
+        """``scatter`` over the change in ln(swing) the rate makes over ``span``."""
+        change = abs(self.rate) * self.span
+        return self.scatter / change if change > 0 else math.inf
+
+    def verdict(self) -> tuple[str, str]:
+        """``("settles" | "grows" | "undetermined", why)`` (module docstring)."""
+        told = f"rate {self.rate:+.3g} ± {self.err:.2g} 1/s"
+        if self.envelope_ratio > ENVELOPE_MAX_SCATTER:
+            return "undetermined", (
+                f"the envelope is not exponential: ln(swing) scatters {self.scatter:.2g} "
+                f"about the fit, {self.envelope_ratio:.3g} of the change the {told} makes "
+                f"over {self.span:.3g} s (at most {ENVELOPE_MAX_SCATTER:g} is exponential)")
+        if abs(self.rate) <= VERDICT_ERRS * self.err:
+            return "undetermined", (f"{told}: the sign is within {VERDICT_ERRS:g} times the "
+                                    "fit's uncertainty (the halves' rates disagree)")
+        return ("settles" if self.rate < 0 else "grows"), told
+
+
+def _swings(t: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+    """The times and ln of the half swings the rate is fitted to (module docstring)."""
     t, y = np.asarray(t, dtype=float), np.asarray(y, dtype=float)
     if t.size > 4:
         tn = (t - t.mean()) / max(float(np.ptp(t)), 1e-300)
@@ -318,9 +405,29 @@ def oscillation_growth_rate(t: np.ndarray, y: np.ndarray) -> float | None:
     if n < GROWTH_MIN_SWINGS:
         return None
     stride = -(-n // GROWTH_MAX_SWINGS)
-    x, ly = when[keep][::stride], np.log(swing[keep][::stride])
+    return when[keep][::stride], np.log(swing[keep][::stride])
+
+
+def _theil_sen(x: np.ndarray, ly: np.ndarray) -> float:
     i, j = np.triu_indices(x.size, 1)
     return float(np.median((ly[j] - ly[i]) / (x[j] - x[i])))
+
+
+def oscillation_growth_fit(t: np.ndarray, y: np.ndarray) -> GrowthFit | None:
+    """``oscillation_growth_rate`` (the same ``rate``, bit for bit) with its standard
+    error and the scatter of the swings about it (``GrowthFit``); ``None`` where the
+    rate is."""
+    got = _swings(t, y)
+    if got is None:
+        return None
+    x, ly = got
+    rate = _theil_sen(x, ly)
+    halves = [_theil_sen(a, b) for a, b in zip(np.array_split(x, 2), np.array_split(ly, 2),
+                                                strict=True)]
+    resid = ly - rate * x
+    scatter = float(np.median(np.abs(resid - np.median(resid))))
+    return GrowthFit(rate=rate, err=abs(halves[0] - halves[1]) / 2.0, scatter=scatter,
+                     span=float(x[-1] - x[0]), swings=int(x.size))
 
 
 def settled_window(t: np.ndarray) -> np.ndarray:
@@ -335,40 +442,76 @@ def settled_window(t: np.ndarray) -> np.ndarray:
     return t >= t[-1] - (t[-1] - t[0]) / 3.0
 
 
-def _settling(traj: Trajectory) -> dict[str, float | bool | None]:
-    """``contact_growth_rate`` and ``contact_settles`` (module docstring)."""
-    n = len(traj)
-    none = {"contact_growth_rate": None, "contact_settles": None}
-    if n < 3:
-        return none
-    t = traj["t"]
-    w = settled_window(t)
-    if np.mean(traj["contact"][w].astype(bool)) < 0.5:
-        return none
-    rate = oscillation_growth_rate(t[w], traj["x_s"][w])
-    return {"contact_growth_rate": rate,
-            "contact_settles": True if rate is None else bool(rate < 0)}
+def _in_contact_window(traj: Trajectory) -> np.ndarray | None:
+    """The settled window's mask where the slave is in contact on at least half of it,
+    else ``None`` (no contact verdict)."""
+    if len(traj) < 3:
+        return None
+    w = settled_window(traj["t"])
+    return w if np.mean(traj["contact"][w].astype(bool)) >= 0.5 else None
 
 
-def _settling_joints(traj: Trajectory) -> dict[str, float | bool | None]:
+#: The verdict of a run not in contact over the last third.
+_NO_CONTACT = {"contact_growth_rate": None, "contact_settles": None,
+               "contact_growth_rate_err": None, "contact_verdict": None,
+               "contact_verdict_why": "the slave is not in contact for most of the last third"}
+
+
+def _joint_verdict(fit: GrowthFit | None) -> tuple[str, str]:
+    if fit is None:
+        return "settles", (f"no oscillation left: fewer than {GROWTH_MIN_SWINGS} half swings "
+                           f"of at least {GROWTH_FLOOR:g} rad")
+    return fit.verdict()
+
+
+_SETTLES = {"settles": True, "grows": False, "undetermined": None}
+
+
+def _settling(traj: Trajectory) -> dict[str, float | bool | str | None]:
+    """``contact_growth_rate``, ``contact_settles`` and the verdict (module docstring)."""
+    w = _in_contact_window(traj)
+    if w is None:
+        return dict(_NO_CONTACT)
+    fit = oscillation_growth_fit(traj["t"][w], traj["x_s"][w])
+    verdict, why = _joint_verdict(fit)
+    return {"contact_growth_rate": None if fit is None else fit.rate,
+            "contact_settles": _SETTLES[verdict],
+            "contact_growth_rate_err": None if fit is None else fit.err,
+            "contact_verdict": verdict, "contact_verdict_why": why}
+
+
+def _settling_joints(traj: Trajectory) -> dict[str, float | bool | str | None]:
     """``contact_growth_rate`` and ``contact_settles`` of a run of arms with many joints:
-    each joint's (``contact_growth_rate_j<i>``), and over the arm the fastest-growing
-    joint's rate, which settles when every joint does (module docstring)."""
+    each joint's (``contact_growth_rate_j<i>``, ``contact_growth_rate_err_j<i>``), and over
+    the arm the fastest-growing joint's rate; the arm settles when every joint does, grows
+    when any joint does, and is undetermined otherwise (module docstring)."""
     joints = traj["x_s"].shape[1]
-    rates: list[float | None] = [None] * joints
-    n = len(traj)
-    in_contact = False
-    if n >= 3:
-        t = traj["t"]
-        w = settled_window(t)
-        in_contact = bool(np.mean(traj["contact"][w].astype(bool)) >= 0.5)
-        if in_contact:
-            rates = [oscillation_growth_rate(t[w], traj["x_s"][w, i]) for i in range(joints)]
-    fitted = [r for r in rates if r is not None]
-    out: dict[str, float | bool | None] = {
-        "contact_growth_rate": max(fitted) if fitted else None,
-        "contact_settles": (all(r < 0 for r in fitted) if in_contact else None)}
-    out.update({f"contact_growth_rate_j{i}": r for i, r in enumerate(rates)})
+    w = _in_contact_window(traj)
+    fits: list[GrowthFit | None] = [None] * joints
+    if w is None:
+        out: dict[str, float | bool | str | None] = dict(_NO_CONTACT)
+    else:
+        fits = [oscillation_growth_fit(traj["t"][w], traj["x_s"][w, i]) for i in range(joints)]
+        verdicts = [_joint_verdict(f) for f in fits]
+        fitted = [i for i, f in enumerate(fits) if f is not None]
+        top = max(fitted, key=lambda i: fits[i].rate) if fitted else None
+        decided = ([i for i, (v, _) in enumerate(verdicts) if v == "grows"]
+                   or [i for i, (v, _) in enumerate(verdicts) if v == "undetermined"])
+        if decided:
+            verdict = verdicts[decided[0]][0]
+            why = "; ".join(f"j{i}: {verdicts[i][1]}" for i in decided)
+        else:
+            verdict = "settles"
+            why = (f"every joint settles (j{top}, the slowest: {verdicts[top][1]})"
+                   if top is not None else f"every joint: {verdicts[0][1]}")
+        out = {"contact_growth_rate": fits[top].rate if top is not None else None,
+               "contact_settles": _SETTLES[verdict],
+               "contact_growth_rate_err": fits[top].err if top is not None else None,
+               "contact_verdict": verdict, "contact_verdict_why": why}
+    out.update({f"contact_growth_rate_j{i}": None if f is None else f.rate
+                for i, f in enumerate(fits)})
+    out.update({f"contact_growth_rate_err_j{i}": None if f is None else f.err
+                for i, f in enumerate(fits)})
     return out
 
 

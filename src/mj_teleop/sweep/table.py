@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 
 from mj_teleop.errors import DependencyNotInstalled, SceneError
+from mj_teleop.metrics import TEXT_KEYS
 from mj_teleop.scene import Scene
 from mj_teleop.sweep.folder import sweep_toml
 from mj_teleop.sweep.grid import Axis
@@ -38,8 +39,8 @@ __all__ = [
 
 #: The install command of a sweep's optional parts (pandas, pyarrow, xarray, distributed).
 EXTRA = "pip install 'mj-teleop[sweep]'"
-#: The columns that hold text whatever their values.
-_TEXT_COLUMNS = ("status", "error", "hash")
+#: The columns that hold text whatever their values (the metrics' own among them).
+_TEXT_COLUMNS = ("status", "error", "hash", *TEXT_KEYS)
 
 
 def _cell(v: Any) -> str:
