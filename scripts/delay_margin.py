@@ -7,7 +7,8 @@
    ``controller.theta_m = controller.theta_s`` on ``contact_wall`` with the push
    held (``human.t_stop = -1``), so the slave stays on the wall: each point's
    ``contact_growth_rate`` (metrics.py) says whether the contact oscillation
-   decays.
+   decays, and ``contact_settles`` whether the fit can tell (null: undetermined,
+   left out of the agreement counts).
 2. The analysis on the same axes: Llewellyn's absolutely-stable region
    (``stability_map``, what ``mj-teleop analyze --map`` draws) over
    10^-3..10^3 rad/s and over the paper's band 10^-3..0.5 rad/s; and the
@@ -71,10 +72,15 @@ def main() -> None:
 
     ok = status == "ok"
     meas_stable = np.where(ok, settles == 1.0, False)
+    meas_grows = np.where(ok, settles == 0.0, False)
+    unsure = ok & ~meas_stable & ~meas_grows  # the verdict undetermined (metrics.py)
     pred_stable = pred < 0
-    both = ok & np.isfinite(pred)
+    both = ok & np.isfinite(pred) & ~unsure
     agree = both & (meas_stable == pred_stable)
-    print(f"{res.counts()}; simulated settles at {int(meas_stable.sum())} of {ok.sum()} points")
+    print(f"{res.counts()}; simulated settles at {int(meas_stable.sum())} of {ok.sum()} points, "
+          f"grows at {int(meas_grows.sum())}, undetermined at {int(unsure.sum())}"
+          + "".join(f"; T={T[i]:g} theta={th[j]:g} ({rate[i, j]:+.3f}/s)"
+                    for i, j in zip(*np.nonzero(unsure), strict=True)))
     print(f"own-loop roots (smc_boundary) agree on settle / grow at {int(agree.sum())} of "
           f"{int(both.sum())} points; disagree at "
           + (", ".join(f"T={T[i]:g} theta={th[j]:g} (sim {rate[i, j]:+.3f}/s, "
@@ -92,7 +98,7 @@ def main() -> None:
               f"of the {int((~st).sum())} not absolutely stable it settles at "
               f"{int((~st & meas_stable).sum())}")
     for j, x in enumerate(th):
-        grow = [T[i] for i in range(len(T)) if ok[i, j] and not meas_stable[i, j]]
+        grow = [T[i] for i in range(len(T)) if meas_grows[i, j]]
         pg = [T[i] for i in range(len(T)) if pred[i, j] >= 0]
         print(f"  theta = {x:g}: simulated first growth at T = "
               f"{min(grow) if grow else 'none'}, predicted at T = {min(pg) if pg else 'none'}")
@@ -114,6 +120,9 @@ def main() -> None:
     quiet = ok & ~np.isfinite(rate) & meas_stable
     ax.plot(th[np.nonzero(quiet)[1]], T[np.nonzero(quiet)[0]], "o", mfc="none", mec="0.4",
             label="settled: no swing left above 1e-10 rad")
+    if unsure.any():
+        ax.plot(th[np.nonzero(unsure)[1]], T[np.nonzero(unsure)[0]], "s", mfc="none",
+                mec="k", label="undetermined: the fit cannot tell (metrics.py)")
     if np.isfinite(pred).sum() > 3:
         ax.contour(th, T, pred, levels=[0.0], colors="k", linewidths=1.5)
     ax.plot([], [], "k-", label="own-loop roots: predicted zero growth")

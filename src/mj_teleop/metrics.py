@@ -375,6 +375,8 @@ class GrowthFit:
     def verdict(self) -> tuple[str, str]:
         """``("settles" | "grows" | "undetermined", why)`` (module docstring)."""
         told = f"rate {self.rate:+.3g} ± {self.err:.2g} 1/s"
+        if self.rate == 0:
+            return "undetermined", f"{told}: the swings neither grow nor decay"
         if self.envelope_ratio > ENVELOPE_MAX_SCATTER:
             return "undetermined", (
                 f"the envelope is not exponential: ln(swing) scatters {self.scatter:.2g} "
