@@ -76,6 +76,8 @@ def main() -> None:
     for i, kind in enumerate(["smc", "pd"]):
         for j, (metric, label, scale) in enumerate(PANELS):
             v = ds[metric].sel({"controller.kind": kind}).values.astype(float) * scale
+            if metric == "contact_settles":  # the verdict settles (undetermined: NaN) counts
+                v = (v == 1.0).astype(float)
             mean = np.nanmean(v, axis=-1)  # over seeds
             ax = axs[i, j]
             lo, hi = (0.0, 1.0) if metric == "contact_settles" else (np.min(mean), np.max(mean))
