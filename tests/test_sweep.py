@@ -89,7 +89,7 @@ def _check_against_separate_runs(out: Path, separate_runs, keep_runs: bool) -> N
             got = r[k]
             if v is None:
                 assert got == "", k
-            elif isinstance(v, bool):
+            elif isinstance(v, (bool, str)):  # contact_settles; contact_verdict(_why)
                 assert got == str(v), k
             else:
                 assert float(got) == v, k
