@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import csv
 import json
+import re
 import shutil
 from collections.abc import Callable
 from pathlib import Path
@@ -214,6 +215,14 @@ METRICS: dict[str, tuple[Callable[[str], str], list[str]]] = {
     "Infinity": (lambda text: text.replace(f'"{KEY}": 0.1', f'"{KEY}": 1e999'),
                  [f"{KEY} = Infinity", "not finite"]),
     "not an object": (lambda text: "[1, 2]\n", ["holds a JSON array", "an object of metric"]),
+    # the text metrics hold text, and the verdict one of its three words
+    "verdict not a word": (
+        lambda text: re.sub(r'"contact_verdict": [^,]+,', '"contact_verdict": "maybe",', text),
+        ["contact_verdict = 'maybe'", "'settles' or 'grows' or 'undetermined', or null"]),
+    "why not text": (
+        lambda text: re.sub(r'"contact_verdict_why": ("[^"]*"|null),',
+                            '"contact_verdict_why": 3,', text),
+        ["contact_verdict_why = 3", "a string, or null"]),
 }
 
 

@@ -182,7 +182,7 @@ from mj_teleop.trajectory import Trajectory
 
 __all__ = ["channel_energy", "channel_energy_from_rows", "channel_energy_scale",
            "channel_metrics", "compute", "DIRECTIONS", "GrowthFit", "oscillation_growth_fit",
-           "oscillation_growth_rate", "TEXT_KEYS",
+           "oscillation_growth_rate", "TEXT_KEYS", "VERDICTS",
            "settled_window", "summary_table"]
 
 def _rms(x: np.ndarray) -> float | None:
@@ -336,6 +336,8 @@ VERDICT_ERRS = 2.0
 ENVELOPE_MAX_SCATTER = 0.1
 #: The metrics that hold text (a sweep's table keeps them as text).
 TEXT_KEYS = ("contact_verdict", "contact_verdict_why")
+#: What ``contact_verdict`` says (or null: out of contact).
+VERDICTS = ("settles", "grows", "undetermined")
 
 
 def oscillation_growth_rate(t: np.ndarray, y: np.ndarray) -> float | None:
@@ -466,7 +468,7 @@ def _joint_verdict(fit: GrowthFit | None) -> tuple[str, str]:
     return fit.verdict()
 
 
-_SETTLES = {"settles": True, "grows": False, "undetermined": None}
+_SETTLES = dict(zip(VERDICTS, (True, False, None), strict=True))
 
 
 def _settling(traj: Trajectory) -> dict[str, float | bool | str | None]:

@@ -214,16 +214,18 @@ def read_status(folder: Path) -> dict[str, Any]:
 def read_metrics(folder: Path) -> dict[str, Any]:
     """The folder's ``metrics.json`` (``{}`` if it has none: a run that diverged), checked:
     a JSON object of metric names to what ``metrics.compute`` writes, a finite number, a
-    boolean or null (a metric the run cannot give).
+    boolean or null (a metric the run cannot give), text for ``metrics.TEXT_KEYS`` (the
+    verdict one of ``metrics.VERDICTS``).
 
     Raises:
       RunFolderError: naming the file, the key, the value and what is accepted; it is
-        not valid JSON, not an object, or a value is a string, a list, an object, NaN or
-        an infinity.
+        not valid JSON, not an object, or a value is a string (but for the text
+        metrics), a list, an object, NaN or an infinity.
     """
     import math
 
     from mj_teleop._text import excerpt
+    from mj_teleop.metrics import TEXT_KEYS, VERDICTS
 
     path = Path(folder) / METRICS
     if not path.exists():
@@ -235,6 +237,14 @@ def read_metrics(folder: Path) -> dict[str, Any]:
                              "to values")
     for key, value in data.items():
         if isinstance(value, bool) or value is None:
+            continue
+        if key in TEXT_KEYS:
+            if not isinstance(value, str) or (key == "contact_verdict"
+                                              and value not in VERDICTS):
+                raise RunFolderError(
+                    f"{path}: {key} = {excerpt(value, 40)}: expected "
+                    + (" or ".join(f"{v!r}" for v in VERDICTS) if key == "contact_verdict"
+                       else "a string") + ", or null")
             continue
         if not isinstance(value, (int, float)):
             raise RunFolderError(f"{path}: {key} = {excerpt(value, 40)}: a JSON "
