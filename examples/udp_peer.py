@@ -1,4 +1,7 @@
-"""An example peer: the master side of a bridged run, played from a trace or a sine.
+"""A UDP peer: a leader device's driver, played from a trace or a sine
+=====================================================================
+
+An example peer: the master side of a bridged run, played from a trace or a sine.
 
 It stands where a real leader device's driver would: it sends the master's packets
 (x, v, f_hat for every joint) at a fixed rate, paced by the monotonic clock, to a
@@ -86,7 +89,9 @@ def operator_from_trace(path: str,
 
 
 def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    # The docstring's first paragraph is its title (the gallery's page); the second says
+    # what the script does.
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[1])
     p.add_argument("--listen", default="127.0.0.1:9001", help="HOST:PORT to bind")
     p.add_argument("--peer", default="127.0.0.1:9000", help="HOST:PORT of the slave side")
     p.add_argument("--joints", type=int, default=1)
