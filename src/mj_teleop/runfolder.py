@@ -343,6 +343,7 @@ class OutputFolder:
                                             prefix=f".{out.name}.old-"))
                 os.rename(out, old / "x")
             os.rename(tmp, out)
+            interrupts.wrote(out)  # an interrupt from here on says so
         except BaseException:
             shutil.rmtree(tmp, ignore_errors=True)
             if old is not None and not out.exists():

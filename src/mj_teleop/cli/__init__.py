@@ -50,25 +50,30 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """The command line; returns the exit code (0, 2 bad input, 3 diverged, 130/143 interrupted)."""
-    parser = build_parser()
-    try:
-        args = parser.parse_args(argv)
-    except SystemExit as exc:  # argparse: --help (0) or a usage error (2)
-        return int(exc.code or 0)
-    with interrupts.handling(), warnings.catch_warnings():
+    """The command line; returns the exit code (0, 2 bad input, 3 diverged, 130/143 interrupted).
+
+    ``argv`` None: the program itself (the console script, ``python -m``), which a
+    signal after the command's end exits at once, quietly, 130/143 (``interrupts``);
+    a caller's call (``argv`` given) gets its own handlers back."""
+    with interrupts.handling(marked=True, program=argv is None), warnings.catch_warnings():
+        parser = build_parser()
+        try:
+            args = parser.parse_args(argv)
+        except SystemExit as exc:  # argparse: --help (0) or a usage error (2)
+            return int(exc.code or 0)
         warnings.simplefilter("default")
         warnings.showwarning = _show_warning
         try:
-            try:
-                code = int(args.func(args) or 0)
-            except Exception:
-                # A signal raised inside a library's C code can come out as that
-                # library's error (matplotlib's Agg renderer makes it "ValueError:
-                # Invalid bounding box"): the remembered signal is what happened.
-                interrupts.raise_if_pending()
-                raise
-            interrupts.raise_if_pending()  # a signal that a callback swallowed
+            with interrupts.working():  # a signal raises only in here
+                try:
+                    code = int(args.func(args) or 0)
+                except Exception:
+                    # A signal raised inside a library's C code can come out as that
+                    # library's error (matplotlib's Agg renderer makes it "ValueError:
+                    # Invalid bounding box"): the remembered signal is what happened.
+                    interrupts.raise_if_pending()
+                    raise
+                interrupts.raise_if_pending()  # a signal that a callback swallowed
             return code
         except SceneError as exc:
             print(f"mj-teleop: error: {exc}", file=sys.stderr)
@@ -80,10 +85,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(f"mj-teleop: error: {exc}", file=sys.stderr)
             return EXIT_BAD_INPUT
         except KeyboardInterrupt:
-            print("\nmj-teleop: interrupted (SIGINT); nothing was written", file=sys.stderr)
+            print(f"\nmj-teleop: interrupted (SIGINT); {interrupts.left()}", file=sys.stderr)
             return 128 + signal.SIGINT
         except Interrupted as exc:
-            print(f"\nmj-teleop: interrupted (signal {exc.signum}); nothing was written",
+            print(f"\nmj-teleop: interrupted (signal {exc.signum}); {interrupts.left()}",
                   file=sys.stderr)
             return 128 + exc.signum
         except BrokenPipeError:  # stdout closed early (| head): the files are written
