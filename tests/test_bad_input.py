@@ -15,9 +15,7 @@ import json
 import os
 import signal
 import subprocess
-import sys
 import time
-from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -472,67 +470,7 @@ def test_render_of_a_missing_folder_is_refused(tmp_path, capsys):
     assert code == 2 and "no such run folder" in message
 
 
-# ---------------------------------------------------------------------------
-# Interrupts: a real signal to a real process, at each stage
-# ---------------------------------------------------------------------------
-
-STAGES = {
-    # stage: (extra args, what must exist before the signal is sent)
-    "simulating": (["--set", "sim.duration=120"], "tmp"),
-    "rendering": (["--set", "sim.duration=60", "--video", "--width", "640", "--height", "360"],
-                  "video"),
-}
-
-
-def _as_from_a_terminal() -> None:
-    """In the child: SIGINT at its default, as a shell starts a foreground command.  A
-    process started in the background by a non-interactive shell inherits SIGINT
-    ignored (and Python then leaves it so), which would make the test say nothing."""
-    signal.signal(signal.SIGINT, signal.SIG_DFL)
-
-
-def _wait_for(parent: Path, stage: str, proc: subprocess.Popen, timeout: float = 60.0) -> None:
-    t0 = time.monotonic()
-    while time.monotonic() - t0 < timeout:
-        tmps = list(parent.glob(".out.tmp-*"))
-        if stage == "tmp" and tmps:
-            time.sleep(0.5)
-            return
-        if stage == "video" and tmps and any(tmps[0].glob(".run.mp4.*")):
-            time.sleep(0.5)
-            return
-        if proc.poll() is not None:
-            raise AssertionError(f"finished before the signal: {proc.stderr.read()}")
-        time.sleep(0.05)
-    raise AssertionError(f"stage {stage} not reached")
-
-
-@pytest.mark.slow
-@pytest.mark.parametrize("stage", STAGES)
-@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
-def test_an_interrupt_exits_130_or_143_in_one_line_leaving_the_folder_as_it_was(
-        stage, sig, tmp_path, good_run):
-    import shutil
-
-    out = tmp_path / "out"
-    shutil.copytree(good_run, out)  # an earlier run that must survive untouched
-    before = snapshot(tmp_path)
-    args, marker = STAGES[stage]
-    env = dict(os.environ, MUJOCO_GL="egl")
-    proc = subprocess.Popen([sys.executable, "-m", "mj_teleop.cli", "run", str(CONTACT), "--out",
-                             str(out), "-q", *args], stderr=subprocess.PIPE, text=True, env=env,
-                            cwd=tmp_path, preexec_fn=_as_from_a_terminal)
-    try:
-        _wait_for(tmp_path, marker, proc)
-        proc.send_signal(sig)
-        _, stderr = proc.communicate(timeout=60)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-    assert proc.returncode == 128 + sig, stderr
-    lines = [line for line in stderr.splitlines() if line.strip()]
-    assert len(lines) == 1 and "interrupted" in lines[0], stderr
-    assert snapshot(tmp_path) == before
+# Interrupts, a real signal to a real process at each stage of a run: tests/test_signals.py
 
 
 # ---------------------------------------------------------------------------
@@ -867,33 +805,21 @@ def test_the_python_api_refuses_a_bad_argument_naming_it(name):
 # ---------------------------------------------------------------------------
 
 
-def _signal_during(argv: list[str], cwd: Path, ready: Callable[[], bool], sig: int,
-                   timeout: float = 120.0) -> tuple[int, str]:
-    env = dict(os.environ, MUJOCO_GL="egl")
-    proc = subprocess.Popen([sys.executable, "-m", "mj_teleop.cli", *map(str, argv)],
-                            stderr=subprocess.PIPE, stdout=subprocess.DEVNULL, text=True,
-                            env=env, cwd=cwd, preexec_fn=_as_from_a_terminal)
-    try:
-        t0 = time.monotonic()
-        while not ready():
-            if proc.poll() is not None:
-                raise AssertionError(f"finished before the signal: {proc.stderr.read()}")
-            if time.monotonic() - t0 > timeout:
-                raise AssertionError("never got ready")
-            time.sleep(0.05)
-        proc.send_signal(sig)
-        _, stderr = proc.communicate(timeout=timeout)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-    return proc.returncode, stderr
+def _signal_during(argv: list[str], cwd: Path, hold: str, sig: int,
+                   nth: int = 1) -> tuple[int, str]:
+    """``sig`` sent once the command is held at ``hold`` (tests/moments.py): it lands
+    there whatever the machine's load (a file watched and a sleep raced the command)."""
+    from moments import signal_at
+
+    code, _, stderr = signal_at(hold, argv, cwd, sig, nth=nth)
+    return code, stderr
 
 
 @pytest.mark.slow
 def test_an_interrupt_takes_back_the_parent_folders_a_run_made(tmp_path):
     code, stderr = _signal_during(
-        ["run", CONTACT, "--out", "n1/n2/r", "-q", "--set", "sim.duration=120"], tmp_path,
-        lambda: any((tmp_path / "n1" / "n2").glob(".r.tmp-*")), signal.SIGINT)
+        ["run", CONTACT, "--out", "n1/n2/r", "-q", *SHORT], tmp_path,
+        "mj_teleop.simulate:raise_if_pending", signal.SIGINT)
     assert code == 130 and "interrupted" in stderr, stderr
     assert list(tmp_path.iterdir()) == []
 
@@ -906,7 +832,7 @@ def test_sigterm_stops_a_sweep_pool_without_waiting_for_its_running_points(tmp_p
     code, stderr = _signal_during(
         ["sweep", CONTACT, "--set", "sim.duration=600", "--grid",
          "wall.stiffness=100,200,300,400", "--jobs", "2", "-q", "--out", out], tmp_path,
-        lambda: (out / "sweep.csv").exists(), signal.SIGTERM)
+        "after:mj_teleop.sweep.executors:_SignalSafePool.submit", signal.SIGTERM, nth=2)
     assert code == 143, stderr
     assert "interrupted (signal 15)" in stderr and "--resume" in stderr
     assert "nothing was written" not in stderr  # the sweep told it; main does not again
@@ -923,8 +849,7 @@ def test_sigterm_during_the_paper_report_leaves_its_folder_as_it_was(tmp_path, g
     before = snapshot(tmp_path)
     code, stderr = _signal_during(
         ["paper", "--quick", "-q", "--out", out], tmp_path,
-        lambda: any(p.name.startswith(".paper.tmp-") and any((p / "runs").glob("*"))
-                    for p in tmp_path.glob(".paper.tmp-*")), signal.SIGTERM)
+        "after:mj_teleop.runfolder:write_run", signal.SIGTERM)  # its first run written
     assert code == 143 and "interrupted" in stderr, stderr
     assert snapshot(tmp_path) == before
 

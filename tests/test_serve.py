@@ -210,18 +210,19 @@ def test_bad_datagrams_are_dropped_counted_and_never_reach_the_law(tmp_path):
 @pytest.mark.slow
 def test_silence_holds_the_side_safe_and_a_signal_ends_the_run_with_its_folder(tmp_path):
     # The peer stops after 2 s: --timeout 1 s later the slave holds safe (no stiffness,
-    # its damping kept, so its law's torque is -B v after each step); SIGTERM at about
-    # 5 s ends the run there, the folder written, status "interrupted", exit 143.  (A
-    # timeout of 1 s: on a loaded machine the peer itself can stall a quarter second.)
+    # its damping kept, so its law's torque is -B v after each step); SIGTERM once the
+    # peer has ended (its 3 s of silence after the 2 s, so the hold has begun however
+    # long the peer took to start) ends the run there, the folder written, status
+    # "interrupted", exit 143.  (A timeout of 1 s: on a loaded machine the peer itself
+    # can stall a quarter second.)
     serve_port, peer_port = _ports(2)
     out = tmp_path / "served"
     served = _serve(out, serve_port, peer_port, "--duration", "20", "--timeout", "1.0")
     _bound(serve_port)  # its start-up done: it waits for the peer's first packet
     peer = _fake_peer(tmp_path, peer_port, serve_port, 2.0, bad=False)
-    time.sleep(5.5)  # the peer's start-up and 5 s or so of the run
+    peer.wait(timeout=60)  # not a sleep: the peer's start-up under load took seconds
     served.send_signal(signal.SIGTERM)
     _, err = served.communicate(timeout=60)
-    peer.wait(timeout=30)
     assert served.returncode == 143, err
     status = json.loads((out / "status.json").read_text())
     assert status["status"] == "interrupted"
@@ -231,12 +232,17 @@ def test_silence_holds_the_side_safe_and_a_signal_ends_the_run_with_its_folder(t
     hold = held["hold"].astype(bool)
     first = int(np.argmax(hold))
     assert hold[first:].all() and traj.t[first] > 1.5
-    # the hold begins the timeout after the last packet arrived (to a tick or two)
+    # the hold begins at the first tick the timeout after the last packet arrived, by
+    # the side's own clock: each tick's start is its deadline less its slack and its
+    # loop time, and the silence there is the last packet's age when it came plus the
+    # time since.  (Counted in ticks it held only while the loop kept time: a loaded
+    # machine stalled it and the hold began 1012 ticks after, not 1000-1002.)
     last = int(np.flatnonzero(held["fresh"][:first])[-1])
-    # (in ticks: t[first] - t[last] of 2.953 - 1.953 s is 0.9999999999999998 in floats)
-    timeout_ticks = round(1.0 / traj.dt)
-    assert timeout_ticks <= first - last < round(1.003 / traj.dt), (traj.t[first],
-                                                                    traj.t[last])
+    start = (np.arange(len(held["slack"])) + 1) * traj.dt - held["slack"] - held["loop_time"]
+    silence = start - start[last] + held["held_age"][last]
+    within = 1e-4  # the exchange comes a few microseconds into its tick
+    assert silence[first - 1] <= 1.0 + within and silence[first] > 1.0 - within, (
+        silence[first - 1], silence[first])
     B = scene.controller.B_s
     v_next = traj.v_s[first + 1:]
     np.testing.assert_allclose(traj.u_s[first:-1], -B * v_next, rtol=0, atol=1e-12)
