@@ -126,6 +126,39 @@ def test_a_signal_after_a_command_that_failed_exits_143_after_its_error(tmp_path
     assert list(tmp_path.iterdir()) == []
 
 
+_TWICE = """
+import os, signal, sys
+from mj_teleop import interrupts
+from mj_teleop.errors import Interrupted
+with interrupts.handling(marked=True, program=True):
+    try:
+        with interrupts.working():
+            if sys.argv[1] == "twice":
+                os.kill(os.getpid(), signal.SIGTERM)
+    except Interrupted:
+        print("interrupted in the work", file=sys.stderr)
+    print("its outcome")
+    os.kill(os.getpid(), signal.SIGTERM)  # after the work: late, for the block's end
+    print("the rest of main", file=sys.stderr)
+print("never", file=sys.stderr)
+"""
+
+
+@pytest.mark.parametrize("first", ["once", "twice"])
+def test_a_late_signal_adds_its_line_only_if_the_command_had_not_said_it_was_interrupted(
+        first):
+    import subprocess
+    import sys
+
+    r = subprocess.run([sys.executable, "-c", _TWICE, first], capture_output=True, text=True,
+                       timeout=60)
+    assert r.returncode == 143 and r.stdout == "its outcome\n", r
+    want = (["interrupted in the work", "the rest of main"] if first == "twice" else
+            ["the rest of main", "mj-teleop: interrupted (signal 15) after the command had "
+             "ended; what it wrote stands"])
+    assert _lines(r.stderr) == want, r.stderr
+
+
 # ---------------------------------------------------------------------------
 # In process: the caller's handlers get what came after the work
 # ---------------------------------------------------------------------------

@@ -12,8 +12,9 @@ before it would replace a folder, so an interrupted command never leaves a
 finished-looking folder.  A process that inherits SIGINT ignored (a
 background job of a non-interactive shell) keeps it ignored.
 
-A signal never raises outside the command's work.  ``handling()`` raises only
-inside its ``working()`` blocks: one that lands before the work starts (while
+A signal never raises outside the command's work.  Under
+``handling(marked=True)`` (the command line) it raises only inside ``working()``
+blocks: one that lands before the work starts (while
 the arguments are read) is remembered and raised as the work starts; one that
 lands after the work ended (while the command prints its outcome, returns, or
 the interpreter finalises) is *late*.  For the program itself
