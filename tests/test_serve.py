@@ -232,17 +232,17 @@ def test_silence_holds_the_side_safe_and_a_signal_ends_the_run_with_its_folder(t
     hold = held["hold"].astype(bool)
     first = int(np.argmax(hold))
     assert hold[first:].all() and traj.t[first] > 1.5
-    # the hold begins at the first tick the timeout after the last packet arrived, by
-    # the side's own clock: each tick's start is its deadline less its slack and its
-    # loop time, and the silence there is the last packet's age when it came plus the
-    # time since.  (Counted in ticks it held only while the loop kept time: a loaded
-    # machine stalled it and the hold began 1012 ticks after, not 1000-1002.)
+    # the hold begins at the first tick whose silence (the last packet's age) passes the
+    # timeout; and that silence is the side's own clock since the packet came: each
+    # tick's start is its deadline less its slack and its loop time, and the exchange
+    # lies within its loop time.  (Counted in ticks it held only while the loop kept
+    # time: a loaded machine stalled it and the hold began 1012 ticks after, not 1000.)
     last = int(np.flatnonzero(held["fresh"][:first])[-1])
-    start = (np.arange(len(held["slack"])) + 1) * traj.dt - held["slack"] - held["loop_time"]
-    silence = start - start[last] + held["held_age"][last]
-    within = 1e-4  # the exchange comes a few microseconds into its tick
-    assert silence[first - 1] <= 1.0 + within and silence[first] > 1.0 - within, (
-        silence[first - 1], silence[first])
+    age, loop = held["held_age"], held["loop_time"]
+    assert age[first - 1] <= 1.0 < age[first], (age[first - 1], age[first])
+    start = (np.arange(len(age)) + 1) * traj.dt - held["slack"] - loop
+    off = (age[first] - age[last]) - (start[first] - start[last])
+    assert -loop[last] <= off <= loop[first], (off, loop[last], loop[first])
     B = scene.controller.B_s
     v_next = traj.v_s[first + 1:]
     np.testing.assert_allclose(traj.u_s[first:-1], -B * v_next, rtol=0, atol=1e-12)
