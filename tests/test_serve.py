@@ -75,6 +75,28 @@ def _held(out: Path) -> dict[str, np.ndarray]:
     return {k[len("tick_"):]: t[k] for k in t.files if k.startswith("tick_")}
 
 
+def _loopback_session(folder: Path, scene: str, joints: int):
+    """The example peer plays a 0.5 Hz sine for 9 s to a slave served 5 s, from ``folder``.
+    The served side first, the peer once it is bound: started the other way round, a
+    loaded machine's 4.5 s start-up of the served side left it the peer's last 4.5 s,
+    and the peer ended mid-run (or before it: "no packet in --wait").  --wait 60: the
+    peer's own start-up, not a measurement.  (A timeout of 2 s: on a loaded machine the
+    peer itself can stall a quarter second.)"""
+    folder.mkdir()
+    serve_port, peer_port = _ports(2)
+    out, log = folder / "served", folder / "sent.npz"
+    served = _serve(out, serve_port, peer_port, "--duration", "5", "--timeout", "2.0",
+                    "--wait", "60", scene=scene)
+    _bound(serve_port)
+    peer = subprocess.Popen([sys.executable, str(PEER), "--listen", f"127.0.0.1:{peer_port}",
+                             "--peer", f"127.0.0.1:{serve_port}", "--duration", "9",
+                             "--joints", str(joints), "--amplitude", "0.2",
+                             "--log", str(log)], stdout=subprocess.PIPE, text=True)
+    _, err = served.communicate(timeout=60)
+    peer.communicate(timeout=60)
+    return out, log, served, err
+
+
 @pytest.mark.parametrize("scene, joints", [
     ("contact_wall", 1), pytest.param("planar2_wall", 2, marks=pytest.mark.slow)])
 def test_a_served_slave_holds_what_the_peer_sent_and_is_its_own_offline_replay(
@@ -83,17 +105,18 @@ def test_a_served_slave_holds_what_the_peer_sent_and_is_its_own_offline_replay(
     # 5 s.  Every packet the slave held is, field for field, one the peer logged sending;
     # replayed offline from what it held, the slave's run is the served one, bit for bit.
     # (planar2: a packet holds both joints.)
-    serve_port, peer_port = _ports(2)
-    out, log = tmp_path / "served", tmp_path / "sent.npz"
-    peer = subprocess.Popen([sys.executable, str(PEER), "--listen", f"127.0.0.1:{peer_port}",
-                             "--peer", f"127.0.0.1:{serve_port}", "--duration", "9",
-                             "--joints", str(joints), "--amplitude", "0.2",
-                             "--log", str(log)], stdout=subprocess.PIPE, text=True)
-    # (a timeout of 2 s: on a loaded machine the peer itself can stall a quarter second)
-    served = _serve(out, serve_port, peer_port, "--duration", "5", "--timeout", "2.0",
-                    scene=scene)
-    _, err = served.communicate(timeout=60)
-    peer.communicate(timeout=60)
+    # A loaded machine may not keep real time: the session is the measurement's premise,
+    # so it is tried again (up to 3 times) when the served side missed more than 5 % of
+    # its deadlines (82 % once, with both cores busy); the checks below are unchanged.
+    for attempt in range(3):
+        out, log, served, err = _loopback_session(tmp_path / f"try{attempt}", scene, joints)
+        assert served.returncode == 0, err
+        missed = json.loads((out / "metrics.json").read_text())["deadline_missed_fraction"]
+        if missed <= 0.05:
+            break
+    else:
+        pytest.fail(f"the machine kept real time in none of 3 sessions ({missed:.1%} of the "
+                    "last one's deadlines missed)")
     assert served.returncode == 0, err
     assert json.loads((out / "status.json").read_text())["status"] == "ok"
     scene, traj = runfolder.load_run(out)
@@ -124,6 +147,7 @@ def test_a_served_slave_holds_what_the_peer_sent_and_is_its_own_offline_replay(
         steady = traj.t > 1.0
         for k in gaps:
             steady &= ~((traj.t >= traj.t[k]) & (traj.t < traj.t[k] + 0.5))
+        steady &= traj.t <= traj.t[new_at[-1]] + 0.02  # a silence that never ended too
         assert steady.mean() > 0.5
         assert np.abs(traj.x_s - traj.x_m_T)[steady].max() < 0.05
     m = json.loads((out / "metrics.json").read_text())
