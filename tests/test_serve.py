@@ -180,6 +180,7 @@ _FAKE_PEER = textwrap.dedent('''
         nan = bytearray(ok); nan[-8:] = struct.pack("<d", math.nan)
         return [bytes(wrong_version), bytes(nan), bytes(ok[:-3]), b"garbage" * 5,
                 bytes(encode(seq, t, [0.1, 0.2], [0.0, 0.0], [0.0, 0.0], master=True))]
+    print("sending", flush=True)  # the test's marker: the peer's start-up is done
     start, seq, k = time.monotonic(), 0, 0
     while time.monotonic() - start < good + 3.0:
         t = time.monotonic()
@@ -199,7 +200,7 @@ def _fake_peer(tmp_path: Path, port: int, serve_port: int, good: float, bad: boo
     script = tmp_path / "fake_peer.py"
     script.write_text(_FAKE_PEER)
     return subprocess.Popen([sys.executable, str(script), str(port), str(serve_port),
-                             str(good), "1" if bad else "0"])
+                             str(good), "1" if bad else "0"], stdout=subprocess.PIPE, text=True)
 
 
 @pytest.mark.slow
@@ -214,7 +215,10 @@ def test_bad_datagrams_are_dropped_counted_and_never_reach_the_law(tmp_path):
     _bound(serve_port)
     peer = _fake_peer(tmp_path, peer_port, serve_port, 5.0, bad=True)
     flood = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    time.sleep(1.5)  # the peer's start-up, then into the run
+    # into the run: once the peer sends, not 1.5 s after starting it (a start-up that
+    # took longer under load put the flood before the run, for the kernel to drop)
+    assert peer.stdout.readline() == "sending\n"
+    time.sleep(0.5)
     for _ in range(100_000):  # as fast as this process sends: about 10^5 a second
         flood.sendto(b"MJTP flood", ("127.0.0.1", serve_port))
     flood.close()
