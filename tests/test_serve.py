@@ -74,6 +74,28 @@ def _held(out: Path) -> dict[str, np.ndarray]:
     return load_ticks(out)[0]  # telemetry.npz's tick_* arrays, checked as replay checks them
 
 
+def _loopback_session(folder: Path, scene: str, joints: int):
+    """The example peer plays a 0.5 Hz sine for 9 s to a slave served 5 s, from ``folder``.
+    The served side first, the peer once it is bound: started the other way round, a
+    loaded machine's 4.5 s start-up of the served side left it the peer's last 4.5 s,
+    and the peer ended mid-run (or before it: "no packet in --wait").  --wait 60: the
+    peer's own start-up, not a measurement.  (A timeout of 2 s: on a loaded machine the
+    peer itself can stall a quarter second.)"""
+    folder.mkdir()
+    serve_port, peer_port = _ports(2)
+    out, log = folder / "served", folder / "sent.npz"
+    served = _serve(out, serve_port, peer_port, "--duration", "5", "--timeout", "2.0",
+                    "--wait", "60", scene=scene)
+    _bound(serve_port)
+    peer = subprocess.Popen([sys.executable, str(PEER), "--listen", f"127.0.0.1:{peer_port}",
+                             "--peer", f"127.0.0.1:{serve_port}", "--duration", "9",
+                             "--joints", str(joints), "--amplitude", "0.2",
+                             "--log", str(log)], stdout=subprocess.PIPE, text=True)
+    _, err = served.communicate(timeout=60)
+    peer.communicate(timeout=60)
+    return out, log, served, err
+
+
 @pytest.mark.parametrize("scene, joints", [
     ("contact_wall", 1), pytest.param("planar2_wall", 2, marks=pytest.mark.slow)])
 def test_a_served_slave_holds_what_the_peer_sent_and_is_its_own_offline_replay(
@@ -82,17 +104,18 @@ def test_a_served_slave_holds_what_the_peer_sent_and_is_its_own_offline_replay(
     # 5 s.  Every packet the slave held is, field for field, one the peer logged sending;
     # replayed offline from what it held, the slave's run is the served one, bit for bit.
     # (planar2: a packet holds both joints.)
-    serve_port, peer_port = _ports(2)
-    out, log = tmp_path / "served", tmp_path / "sent.npz"
-    peer = subprocess.Popen([sys.executable, str(PEER), "--listen", f"127.0.0.1:{peer_port}",
-                             "--peer", f"127.0.0.1:{serve_port}", "--duration", "9",
-                             "--joints", str(joints), "--amplitude", "0.2",
-                             "--log", str(log)], stdout=subprocess.PIPE, text=True)
-    # (a timeout of 2 s: on a loaded machine the peer itself can stall a quarter second)
-    served = _serve(out, serve_port, peer_port, "--duration", "5", "--timeout", "2.0",
-                    scene=scene)
-    _, err = served.communicate(timeout=60)
-    peer.communicate(timeout=60)
+    # A loaded machine may not keep real time: the session is the measurement's premise,
+    # so it is tried again (up to 3 times) when the served side missed more than 5 % of
+    # its deadlines (82 % once, with both cores busy); the checks below are unchanged.
+    for attempt in range(3):
+        out, log, served, err = _loopback_session(tmp_path / f"try{attempt}", scene, joints)
+        assert served.returncode == 0, err
+        missed = json.loads((out / "metrics.json").read_text())["deadline_missed_fraction"]
+        if missed <= 0.05:
+            break
+    else:
+        pytest.fail(f"the machine kept real time in none of 3 sessions ({missed:.1%} of the "
+                    "last one's deadlines missed)")
     assert served.returncode == 0, err
     assert json.loads((out / "status.json").read_text())["status"] == "ok"
     scene, traj = runfolder.load_run(out)
@@ -123,6 +146,7 @@ def test_a_served_slave_holds_what_the_peer_sent_and_is_its_own_offline_replay(
         steady = traj.t > 1.0
         for k in gaps:
             steady &= ~((traj.t >= traj.t[k]) & (traj.t < traj.t[k] + 0.5))
+        steady &= traj.t <= traj.t[new_at[-1]] + 0.02  # a silence that never ended too
         assert steady.mean() > 0.5
         assert np.abs(traj.x_s - traj.x_m_T)[steady].max() < 0.05
     m = json.loads((out / "metrics.json").read_text())
@@ -155,6 +179,7 @@ _FAKE_PEER = textwrap.dedent('''
         nan = bytearray(ok); nan[-8:] = struct.pack("<d", math.nan)
         return [bytes(wrong_version), bytes(nan), bytes(ok[:-3]), b"garbage" * 5,
                 bytes(encode(seq, t, [0.1, 0.2], [0.0, 0.0], [0.0, 0.0], master=True))]
+    print("sending", flush=True)  # the test's marker: the peer's start-up is done
     start, seq, k = time.monotonic(), 0, 0
     while time.monotonic() - start < good + 3.0:
         t = time.monotonic()
@@ -174,7 +199,7 @@ def _fake_peer(tmp_path: Path, port: int, serve_port: int, good: float, bad: boo
     script = tmp_path / "fake_peer.py"
     script.write_text(_FAKE_PEER)
     return subprocess.Popen([sys.executable, str(script), str(port), str(serve_port),
-                             str(good), "1" if bad else "0"])
+                             str(good), "1" if bad else "0"], stdout=subprocess.PIPE, text=True)
 
 
 @pytest.mark.slow
@@ -189,7 +214,10 @@ def test_bad_datagrams_are_dropped_counted_and_never_reach_the_law(tmp_path):
     _bound(serve_port)
     peer = _fake_peer(tmp_path, peer_port, serve_port, 5.0, bad=True)
     flood = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    time.sleep(1.5)  # the peer's start-up, then into the run
+    # into the run: once the peer sends, not 1.5 s after starting it (a start-up that
+    # took longer under load put the flood before the run, for the kernel to drop)
+    assert peer.stdout.readline() == "sending\n"
+    time.sleep(0.5)
     for _ in range(100_000):  # as fast as this process sends: about 10^5 a second
         flood.sendto(b"MJTP flood", ("127.0.0.1", serve_port))
     flood.close()
@@ -209,18 +237,19 @@ def test_bad_datagrams_are_dropped_counted_and_never_reach_the_law(tmp_path):
 @pytest.mark.slow
 def test_silence_holds_the_side_safe_and_a_signal_ends_the_run_with_its_folder(tmp_path):
     # The peer stops after 2 s: --timeout 1 s later the slave holds safe (no stiffness,
-    # its damping kept, so its law's torque is -B v after each step); SIGTERM at about
-    # 5 s ends the run there, the folder written, status "interrupted", exit 143.  (A
-    # timeout of 1 s: on a loaded machine the peer itself can stall a quarter second.)
+    # its damping kept, so its law's torque is -B v after each step); SIGTERM once the
+    # peer has ended (its 3 s of silence after the 2 s, so the hold has begun however
+    # long the peer took to start) ends the run there, the folder written, status
+    # "interrupted", exit 143.  (A timeout of 1 s: on a loaded machine the peer itself
+    # can stall a quarter second.)
     serve_port, peer_port = _ports(2)
     out = tmp_path / "served"
     served = _serve(out, serve_port, peer_port, "--duration", "20", "--timeout", "1.0")
     _bound(serve_port)  # its start-up done: it waits for the peer's first packet
     peer = _fake_peer(tmp_path, peer_port, serve_port, 2.0, bad=False)
-    time.sleep(5.5)  # the peer's start-up and 5 s or so of the run
+    peer.wait(timeout=60)  # not a sleep: the peer's start-up under load took seconds
     served.send_signal(signal.SIGTERM)
     _, err = served.communicate(timeout=60)
-    peer.wait(timeout=30)
     assert served.returncode == 143, err
     status = json.loads((out / "status.json").read_text())
     assert status["status"] == "interrupted"
@@ -230,12 +259,17 @@ def test_silence_holds_the_side_safe_and_a_signal_ends_the_run_with_its_folder(t
     hold = held["hold"].astype(bool)
     first = int(np.argmax(hold))
     assert hold[first:].all() and traj.t[first] > 1.5
-    # the hold begins the timeout after the last packet arrived (to a tick or two)
+    # the hold begins at the first tick whose silence (the last packet's age) passes the
+    # timeout; and that silence is the side's own clock since the packet came: each
+    # tick's start is its deadline less its slack and its loop time, and the exchange
+    # lies within its loop time.  (Counted in ticks it held only while the loop kept
+    # time: a loaded machine stalled it and the hold began 1012 ticks after, not 1000.)
     last = int(np.flatnonzero(held["fresh"][:first])[-1])
-    # (in ticks: t[first] - t[last] of 2.953 - 1.953 s is 0.9999999999999998 in floats)
-    timeout_ticks = round(1.0 / traj.dt)
-    assert timeout_ticks <= first - last < round(1.003 / traj.dt), (traj.t[first],
-                                                                    traj.t[last])
+    age, loop = held["held_age"], held["loop_time"]
+    assert age[first - 1] <= 1.0 < age[first], (age[first - 1], age[first])
+    start = (np.arange(len(age)) + 1) * traj.dt - held["slack"] - loop
+    off = (age[first] - age[last]) - (start[first] - start[last])
+    assert -loop[last] <= off <= loop[first], (off, loop[last], loop[first])
     B = scene.controller.B_s
     v_next = traj.v_s[first + 1:]
     np.testing.assert_allclose(traj.u_s[first:-1], -B * v_next, rtol=0, atol=1e-12)
