@@ -74,6 +74,20 @@ def _held(out: Path) -> dict[str, np.ndarray]:
     return load_ticks(out)[0]  # telemetry.npz's tick_* arrays, checked as replay checks them
 
 
+def _realtime() -> tuple[tuple[str, ...], tuple[str, ...]]:
+    """The served side's flags and the peer's command prefix that put both under
+    SCHED_FIFO, where this machine grants it (root, as CI runs): what a user of a
+    loaded machine does (``--rt-priority``), and what keeps a session in real time while
+    the suite's other workers load both cores. ``((), ())`` where it is not granted."""
+    chrt = shutil.which("chrt")
+    if chrt is None or not hasattr(os, "sched_setscheduler"):
+        return (), ()
+    probe = subprocess.run([chrt, "-f", "1", "true"], capture_output=True)
+    if probe.returncode != 0:
+        return (), ()
+    return ("--rt-priority", "50"), (chrt, "-f", "49")
+
+
 def _loopback_session(folder: Path, scene: str, joints: int):
     """The example peer plays a 0.5 Hz sine for 9 s to a slave served 5 s, from ``folder``.
     The served side first, the peer once it is bound: started the other way round, a
@@ -84,10 +98,12 @@ def _loopback_session(folder: Path, scene: str, joints: int):
     folder.mkdir()
     serve_port, peer_port = _ports(2)
     out, log = folder / "served", folder / "sent.npz"
+    flags, prefix = _realtime()
     served = _serve(out, serve_port, peer_port, "--duration", "5", "--timeout", "2.0",
-                    "--wait", "60", scene=scene)
+                    "--wait", "60", *flags, scene=scene)
     _bound(serve_port)
-    peer = subprocess.Popen([sys.executable, str(PEER), "--listen", f"127.0.0.1:{peer_port}",
+    peer = subprocess.Popen([*prefix, sys.executable, str(PEER),
+                             "--listen", f"127.0.0.1:{peer_port}",
                              "--peer", f"127.0.0.1:{serve_port}", "--duration", "9",
                              "--joints", str(joints), "--amplitude", "0.2",
                              "--log", str(log)], stdout=subprocess.PIPE, text=True)
