@@ -18,8 +18,9 @@ One concept a module (mujoco and numpy at import; Pillow, matplotlib and
 PyAV are imported when a frame, a panel or a video is first made):
 
 ``gl``
-    the headless GL context (``gl_backend``), the model's cameras and
-    offscreen buffer size (``model_limits``).
+    the headless GL context (``gl_backend``), its largest offscreen buffer
+    (``gl_max_size``), the model's cameras and offscreen buffer size
+    (``model_limits``).
 ``settings``
     ``VideoSettings``, the layouts, and the checks that refuse a bad flag
     (``check_video_settings``, ``check_fps``).
@@ -43,7 +44,7 @@ PyAV are imported when a frame, a panel or a video is first made):
 
 from mj_teleop.render.frames import FrameRenderer
 from mj_teleop.render.framing import FRAME_FILL
-from mj_teleop.render.gl import BACKENDS, INSTALL_HINT, gl_backend, model_limits
+from mj_teleop.render.gl import BACKENDS, INSTALL_HINT, gl_backend, gl_max_size, model_limits
 from mj_teleop.render.overlay import LABEL_OFFSET, LABEL_RGB, signed
 from mj_teleop.render.panels import CURSOR_RGB, SPLIT_PANEL_FONT
 from mj_teleop.render.playback import (
@@ -56,8 +57,12 @@ from mj_teleop.render.playback import (
 )
 from mj_teleop.render.settings import (
     DEFAULT_LAYOUT,
+    ENCODER_MAX_AREA,
     LAYOUTS,
+    MIN_FPS,
+    SPLIT_MIN_DPI,
     SPLIT_MIN_PANEL_INCHES,
+    SPLIT_MIN_WIDTH,
     SPLIT_PANEL_INCHES,
     SPLIT_VIEW_FRACTION,
     VideoSettings,
@@ -84,6 +89,7 @@ __all__ = [
     "BACKENDS",
     "CURSOR_RGB",
     "DEFAULT_LAYOUT",
+    "ENCODER_MAX_AREA",
     "FRAME_FILL",
     "GHOST_ALPHA",
     "GHOST_DROP",
@@ -94,9 +100,12 @@ __all__ = [
     "LABEL_RGB",
     "LAYOUTS",
     "MASTER_RGBA",
+    "MIN_FPS",
     "PLAYBACK_COLUMNS",
     "SLAVE_RGBA",
+    "SPLIT_MIN_DPI",
     "SPLIT_MIN_PANEL_INCHES",
+    "SPLIT_MIN_WIDTH",
     "SPLIT_PANEL_FONT",
     "SPLIT_PANEL_INCHES",
     "SPLIT_VIEW_FRACTION",
@@ -109,6 +118,7 @@ __all__ = [
     "fps_fraction",
     "frame_times",
     "gl_backend",
+    "gl_max_size",
     "model_limits",
     "sample",
     "sample_held",

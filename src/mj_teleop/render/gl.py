@@ -17,7 +17,7 @@ import mujoco
 
 from mj_teleop.errors import RenderError
 
-__all__ = ["BACKENDS", "INSTALL_HINT", "gl_backend", "model_limits"]
+__all__ = ["BACKENDS", "INSTALL_HINT", "gl_backend", "gl_max_size", "model_limits"]
 
 #: Headless GL backends tried in order when ``MUJOCO_GL`` is unset, and how to install each.
 BACKENDS: tuple[str, ...] = ("egl", "osmesa")
@@ -28,6 +28,9 @@ INSTALL_HINT = {
 
 #: The probed backend, once found (``gl_backend``).
 _backend: tuple[str, Callable[..., object]] | None = None
+#: The backend's largest offscreen buffer side (GL_MAX_RENDERBUFFER_SIZE), read by
+#: ``gl_backend``'s probe; None when it could not be read.
+_max_size: int | None = None
 
 
 def gl_backend() -> tuple[str, Callable[..., object]]:
@@ -40,7 +43,7 @@ def gl_backend() -> tuple[str, Callable[..., object]]:
     Raises:
       RenderError: no backend could make a context; the message has the fix.
     """
-    global _backend
+    global _backend, _max_size
     if _backend is not None:
         return _backend
     requested = os.environ.get("MUJOCO_GL", "").strip().lower()
@@ -54,6 +57,7 @@ def gl_backend() -> tuple[str, Callable[..., object]]:
                 cls = mujoco.GLContext
             ctx = cls(16, 16)
             ctx.make_current()
+            _max_size = _read_max_size()
             ctx.free()
         except Exception as exc:  # noqa: BLE001 - any failure means "not this backend"
             failures.append(f"{name}: {type(exc).__name__}: {exc}")
@@ -66,6 +70,24 @@ def gl_backend() -> tuple[str, Callable[..., object]]:
         f"(MUJOCO_GL={requested or 'unset'}; tried {', '.join(names)}). "
         f"Install one ({fixes or 'or set MUJOCO_GL=egl or osmesa'}), "
         "or leave out --video. Details: " + " | ".join(failures))
+
+
+def _read_max_size() -> int | None:
+    """GL_MAX_RENDERBUFFER_SIZE of the current context: MuJoCo's offscreen buffer is
+    renderbuffers, and a side beyond it is "Offscreen framebuffer is not complete"."""
+    try:
+        from OpenGL import GL
+
+        return int(GL.glGetIntegerv(GL.GL_MAX_RENDERBUFFER_SIZE))
+    except Exception:  # noqa: BLE001 - no PyOpenGL, or a backend that does not say
+        return None
+
+
+def gl_max_size() -> int | None:
+    """The headless backend's largest offscreen buffer side in pixels (probing the
+    backend as ``gl_backend`` does), or None if the backend does not say."""
+    gl_backend()
+    return _max_size
 
 
 def model_limits(model: mujoco.MjModel | None = None) -> tuple[list[str], int, int]:

@@ -58,10 +58,11 @@ class JointedView:
         # A brighter headlight than the models' own light (which grazes the plate).
         m.vis.headlight.ambient[:] = 0.35
         m.vis.headlight.diffuse[:] = 0.6
-        # An offscreen buffer as large as the frame (a user's MJCF may keep MuJoCo's
-        # 640 x 480, and GL then draws only that corner of a larger frame).
-        m.vis.global_.offwidth = max(int(m.vis.global_.offwidth), width)
-        m.vis.global_.offheight = max(int(m.vis.global_.offheight), height)
+        # An offscreen buffer the frame's size (a user's MJCF may keep MuJoCo's 640 x 480,
+        # and GL then draws only that corner of a larger frame; or ask for more than the
+        # GL makes, which check_video_settings checks the frame against).
+        m.vis.global_.offwidth = width
+        m.vis.global_.offheight = height
         self.width, self.height = width, height
         self._gl = ctx_cls(width, height)
         self._gl.make_current()

@@ -19,7 +19,7 @@ import numpy as np
 from mj_teleop.files import atomic_output
 from mj_teleop.render.frames import FrameRenderer
 from mj_teleop.render.playback import fps_fraction, frame_times
-from mj_teleop.render.settings import VideoSettings, check_fps
+from mj_teleop.render.settings import VideoSettings, check_fps, check_video_settings
 from mj_teleop.scene import Scene
 from mj_teleop.trajectory import Trajectory
 
@@ -40,9 +40,12 @@ def write_video(traj: Trajectory, scene: Scene, path: str | Path,
 
     A scene of arms with many joints draws both whole arms in 3D (``render.jointed``:
     the 3D layout only).  Returns the path.  Raises ``RenderError`` if GL is
-    unavailable, ``SceneError`` for settings a jointed video does not take.
+    unavailable, ``SceneError`` for settings the renderer, the encoder or a jointed
+    video does not take (``check_video_settings``), before anything is written.
     """
     path = Path(path)
+    check_video_settings(settings.width, settings.height, settings.fps, settings.camera,
+                         layout=settings.layout, jointed=scene.arms.jointed)
     if len(traj) > 1:
         check_fps(settings.fps, float(traj.t[1] - traj.t[0]))
     times = frame_times(traj, settings.fps)
@@ -107,12 +110,14 @@ def _encode_all(container, stream, frames: Iterator[np.ndarray], total: int,
 
     q: queue.Queue = queue.Queue(maxsize=4)
     failure: list[BaseException] = []
+    done = threading.Event()  # the producer's _DONE was taken
 
     def encoder() -> None:
         try:
             while True:
                 item = q.get()
                 if item is _DONE:
+                    done.set()
                     break
                 k, rgb = item
                 frame = av.VideoFrame.from_ndarray(rgb, format="rgb24")
@@ -123,7 +128,9 @@ def _encode_all(container, stream, frames: Iterator[np.ndarray], total: int,
                 container.mux(packet)
         except BaseException as exc:  # noqa: BLE001 - re-raised in the caller
             failure.append(exc)
-            while q.get() is not _DONE:  # drain so the producer never blocks
+            # Drain so the producer never blocks; not after its _DONE (a failure in the
+            # flush), which no other item follows.
+            while not done.is_set() and q.get() is not _DONE:
                 pass
 
     worker = threading.Thread(target=encoder, name="mj-teleop-encoder", daemon=True)

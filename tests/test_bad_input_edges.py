@@ -1,0 +1,237 @@
+"""The edges of a video's settings and of a user's MJCF read by absolute path (issue 28).
+
+Video: every size, rate and layout the renderer, the encoder or the panels cannot draw
+is refused before anything runs or is written, naming the flag, the value and the
+limit; each limit is the one of the part that would fail (matplotlib's smallest panel
+text, the GL's largest offscreen buffer, FFmpeg's largest picture and MP4's longest
+frame), shown by that part failing just past it and drawing at it.
+"""
+
+from __future__ import annotations
+
+import os
+import threading
+from fractions import Fraction
+from pathlib import Path
+
+import numpy as np
+import pytest
+from conftest import run_cli
+from test_bad_input import snapshot
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+from mj_teleop import render, runfolder  # noqa: E402
+from mj_teleop.errors import SceneError  # noqa: E402
+
+SCENES = Path(__file__).resolve().parents[1] / "scenes"
+SHORT = ["--set", "sim.duration=0.3", "--no-plot", "-q"]
+
+
+@pytest.fixture(scope="module")
+def single(tmp_path_factory) -> Path:
+    """A finished 0.3 s free_motion run folder (one link a side)."""
+    out = tmp_path_factory.mktemp("single") / "run"
+    code, _, err = run_cli(["run", str(SCENES / "free_motion.toml"), "--out", str(out), *SHORT])
+    assert code == 0, err
+    return out
+
+
+@pytest.fixture(scope="module")
+def jointed(tmp_path_factory) -> Path:
+    """A finished 0.3 s planar2_wall run folder (two joints a side)."""
+    out = tmp_path_factory.mktemp("jointed") / "run"
+    code, _, err = run_cli(["run", str(SCENES / "planar2_wall.toml"), "--out", str(out),
+                            *SHORT, "--set", "human.t_start=0.1"])
+    assert code == 0, err
+    return out
+
+
+def refused(run_dir: Path, flags: list[str], *names: str) -> str:
+    """``render RUN_DIR --video FLAGS`` exits 2 naming ``names``, the folder unchanged."""
+    before = snapshot(run_dir)
+    code, out, err = run_cli(["render", str(run_dir), "--video", "-q", *flags])
+    assert code == 2, err
+    assert "Traceback" not in err
+    for name in names:
+        assert name in err, (name, err)
+    assert snapshot(run_dir) == before
+    return err
+
+
+def draws(run_dir: Path, tmp_path: Path, flags: list[str]) -> Path:
+    video = tmp_path / "v.mp4"
+    code, _, err = run_cli(["render", str(run_dir), "--video", str(video), "-q", *flags])
+    assert code == 0, err
+    assert video.stat().st_size > 0
+    return video
+
+
+# -- the split layout's narrowest frame: matplotlib's panel text ------------------------
+
+@pytest.mark.parametrize("size", ["64x48", "64x64", "96x96", "102x102"])
+def test_a_split_video_narrower_than_its_panels_text_is_refused(single, size):
+    w, h = size.split("x")
+    refused(single, ["--width", w, "--height", h, "--video-layout", "split"],
+            f"--width {w}", "--video-layout split", f">= {render.SPLIT_MIN_WIDTH}",
+            "--video-layout 3d")
+    # The default layout of a single-link run is split: the same refusal without the flag.
+    refused(single, ["--width", w, "--height", h], f"--width {w}", "split")
+
+
+def test_the_split_layouts_minimum_is_matplotlibs(single):
+    # Independent of the check: the panels themselves, just below the minimum and at it.
+    from mj_teleop.render.panels import Panels
+
+    assert render.SPLIT_MIN_WIDTH == 104
+    scene, traj = runfolder.load_run(single)
+    with pytest.raises(RuntimeError, match="invalid ppem"):
+        Panels(traj, scene, render.SPLIT_MIN_WIDTH - 2, 64)
+    assert Panels(traj, scene, render.SPLIT_MIN_WIDTH, 64).image.shape == (64, 104, 3)
+
+
+def test_a_split_video_at_its_minimum_draws(single, tmp_path):
+    draws(single, tmp_path, ["--width", "104", "--height", "40", "--video-layout", "split"])
+
+
+def test_run_refuses_a_split_video_too_narrow_before_it_runs(tmp_path):
+    out = tmp_path / "out"
+    code, _, err = run_cli(["run", str(SCENES / "free_motion.toml"), "--out", str(out), *SHORT,
+                            "--video", "--width", "64", "--height", "48"])
+    assert code == 2 and "--width 64" in err and ">= 104" in err
+    assert not out.exists() and list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("size", ["2x2", "64x48", "96x96"])
+def test_a_3d_video_has_no_minimum_size(single, jointed, tmp_path, size):
+    w, h = size.split("x")
+    draws(single, tmp_path, ["--width", w, "--height", h, "--video-layout", "3d"])
+    draws(jointed, tmp_path, ["--width", w, "--height", h])
+
+
+def test_the_api_checks_the_settings_it_is_given(single, tmp_path):
+    scene, traj = runfolder.load_run(single)
+    path = tmp_path / "v.mp4"
+    with pytest.raises(SceneError, match="--width 64: too narrow for --video-layout split"):
+        render.write_video(traj, scene, path, render.VideoSettings(64, 48, layout="split"))
+    with pytest.raises(SceneError, match="--width 63: must be a positive even number"):
+        render.write_video(traj, scene, path, render.VideoSettings(63, 48, layout="3d"))
+    assert list(tmp_path.iterdir()) == []
+
+
+# -- the largest frame: the GL's offscreen buffer, FFmpeg's picture ---------------------
+
+def test_a_side_beyond_the_gls_offscreen_buffer_is_refused(single, jointed):
+    most = render.gl_max_size()
+    assert most is not None and most >= 1920
+    for run_dir in (single, jointed):
+        refused(run_dir, ["--width", str(most + 2), "--height", "2", "--video-layout", "3d"],
+                f"--width {most + 2}", f"GL_MAX_RENDERBUFFER_SIZE = {most}",
+                f"--width {most} or less")
+        refused(run_dir, ["--width", "2", "--height", "40000", "--video-layout", "3d"],
+                "--height 40000", f"--height {most} or less")
+    # A single-link frame within the GL's limit but beyond teleop.xml's buffer: the fix there.
+    refused(single, ["--width", "4000", "--height", "2", "--video-layout", "3d"],
+            '<global offwidth="4000"/>')
+
+
+def test_a_jointed_frame_is_not_held_to_the_single_link_models_buffer(jointed, tmp_path):
+    # The jointed view makes its buffer the frame's size: teleop.xml's 1920 x 1080 is not
+    # its limit (it was refused with the hint to edit teleop.xml, which it does not read).
+    video = draws(jointed, tmp_path, ["--width", "2048", "--height", "16", "--fps", "10"])
+    import av
+
+    with av.open(str(video)) as c:
+        frame = next(c.decode(video=0))
+    assert (frame.width, frame.height) == (2048, 16)
+
+
+def test_the_gls_limit_is_real(jointed, tmp_path):
+    # Independent of the check: MuJoCo itself refuses a buffer one step past the GL's side.
+    import mujoco
+
+    from mj_teleop.render.jointed import JointedView
+
+    most = render.gl_max_size()
+    scene, traj = runfolder.load_run(jointed)
+    with pytest.raises(mujoco.FatalError, match="framebuffer is not complete"):
+        JointedView(scene, most + 2, 2, traj)
+
+
+def test_a_picture_larger_than_ffmpeg_takes_is_refused(jointed):
+    most = render.gl_max_size()
+    side = min(most, 16384)
+    if (side + 128) ** 2 <= render.ENCODER_MAX_AREA:
+        pytest.skip("this GL's largest square frame is within FFmpeg's picture")
+    refused(jointed, ["--width", str(side), "--height", str(side)],
+            f"--width {side} --height {side}", "FFmpeg", str(render.ENCODER_MAX_AREA))
+
+
+def test_ffmpegs_picture_limit_is_real(tmp_path):
+    # Independent of the check: FFmpeg opens the encoder at the largest even height the
+    # limit allows at 16384 wide and refuses the next even one.
+    import av
+
+    tallest = render.ENCODER_MAX_AREA // (16384 + 128) - 128
+    tallest -= tallest % 2
+    assert tallest == 16128
+
+    def opens(height: int) -> bool:
+        c = av.open(str(tmp_path / "a.mp4"), "w", format="mp4")
+        try:
+            s = c.add_stream("libx264", rate=10)
+            s.width, s.height, s.pix_fmt = 16384, height, "yuv420p"
+            try:
+                list(s.encode(None))  # opens the codec, encodes nothing
+            except av.error.ArgumentError:
+                return False
+            return True
+        finally:
+            c.close()
+
+    assert opens(tallest) and not opens(tallest + 2)
+
+
+# -- the frame rate ----------------------------------------------------------------------
+
+@pytest.mark.parametrize("fps", ["0", "-1", "nan", "inf", "-inf", "1e-320", "1e-7", "9e-06"])
+def test_a_frame_rate_no_mp4_can_hold_is_refused(single, fps):
+    refused(single, ["--width", "64", "--height", "64", "--video-layout", "3d", f"--fps={fps}"],
+            "--fps", "at least 1e-05")
+
+
+def test_the_slowest_frame_rate_writes_one_frame(single, tmp_path):
+    import av
+
+    video = draws(single, tmp_path, ["--width", "64", "--height", "64", "--video-layout", "3d",
+                                     "--fps", "1e-05"])
+    with av.open(str(video)) as c:
+        assert len(list(c.decode(video=0))) == 1
+
+
+def test_a_failure_in_the_encoders_flush_is_raised_not_hung(tmp_path):
+    # MP4 cannot hold a frame of 131072 s (a 32-bit duration): the muxer fails when the
+    # encoder flushes, after the producer's last frame.  Before, the encoder's thread then
+    # waited for a second end-of-frames that never came, and the run hung.
+    import av
+
+    from mj_teleop.render import video
+
+    c = av.open(str(tmp_path / "f.mp4"), "w", format="mp4")
+    s = c.add_stream("libx264", rate=Fraction(1, 131072))
+    s.width = s.height = 64
+    s.pix_fmt = "yuv420p"
+    s.time_base = Fraction(131072, 1)
+    raised: list[BaseException] = []
+
+    def encode() -> None:
+        try:
+            video._encode_all(c, s, iter([np.zeros((64, 64, 3), np.uint8)]), 1, None)
+        except Exception as exc:  # noqa: BLE001 - the test looks at it
+            raised.append(exc)
+
+    worker = threading.Thread(target=encode, daemon=True)
+    worker.start()
+    worker.join(60)
+    assert not worker.is_alive(), "the encoder hung on a failure in its flush"
+    assert raised and isinstance(raised[0], av.error.ArgumentError)
