@@ -235,3 +235,108 @@ def test_a_failure_in_the_encoders_flush_is_raised_not_hung(tmp_path):
     worker.join(60)
     assert not worker.is_alive(), "the encoder hung on a failure in its flush"
     assert raised and isinstance(raised[0], av.error.ArgumentError)
+
+
+# -- a user's MJCF naming files by absolute path: copied, the values made relative -------
+
+ARM3 = Path(__file__).resolve().parent / "data" / "arm3"
+
+
+def _abs_model(tmp_path: Path, how: str) -> tuple[Path, Path, str, str]:
+    """tests/data/arm3 in ``tmp_path/model`` with its follower naming a file outside that
+    folder by absolute path (``how``); the scene, the outside folder, the follower's text
+    and the exact text its copy must hold (only that attribute's value, made relative as
+    MuJoCo resolves it, by os.path.relpath: independent of the rewrite)."""
+    import shutil
+
+    model, outside = tmp_path / "model", tmp_path / "outside" / "deep"
+    shutil.copytree(ARM3, model)
+    outside.mkdir(parents=True)
+    follower = model / "follower.xml"
+    text = follower.read_text(encoding="utf-8")
+    if how == "mesh":  # relative to the compiler's meshdir (model/meshes)
+        shutil.move(model / "meshes" / "tool.obj", outside / "tool.obj")
+        old, new = 'file="tool.obj"', f'file="{outside / "tool.obj"}"'
+        rel = f'file="{os.path.relpath(outside / "tool.obj", model / "meshes")}"'
+    elif how == "meshdir":  # relative to the main file's folder
+        shutil.move(model / "meshes" / "tool.obj", outside / "tool.obj")
+        old, new = 'meshdir="meshes"', f'meshdir="{outside}"'
+        rel = f'meshdir="{os.path.relpath(outside, model)}"'
+    else:  # an include: relative to the main file's folder
+        (outside / "opt.xml").write_text('<mujoco><option timestep="0.002"/></mujoco>\n')
+        old, new = '<option timestep="0.002"/>', f'<include file="{outside / "opt.xml"}"/>'
+        rel = f'<include file="{os.path.relpath(outside / "opt.xml", model)}"/>'
+    assert text.count(old) == 1
+    written = text.replace(old, new)
+    follower.write_text(written, encoding="utf-8")
+    return model / "arm3_wall.toml", outside, written, written.replace(new, rel)
+
+
+@pytest.mark.parametrize("how", ["mesh", "meshdir", "include"])
+def test_a_model_naming_a_file_by_absolute_path_re_runs_from_its_copy(tmp_path, how):
+    import shutil
+
+    import mj_teleop as mt
+    from mj_teleop.plant.arms import absolute_refs
+
+    scene, outside, written, expected = _abs_model(tmp_path, how)
+    out = tmp_path / "run"
+    code, _, err = run_cli(["run", str(scene), "--out", str(out), "-q", "--no-plot",
+                            "--set", "sim.duration=0.3"])
+    assert code == 0, err
+    s, traj = runfolder.load_run(out)
+    copy = Path(s.arms.slave_file)
+    assert copy.is_relative_to(out / "arms")
+    # Only the attribute's value changed, byte for byte, and the copy names nothing outside.
+    assert copy.read_text(encoding="utf-8") == expected != written
+    assert absolute_refs("slave_file", str(copy)) == ()
+    assert "FILES.sha256" not in {p.name for p in (out / "arms").rglob("*")}
+    assert s.content_hash() == mt.load_scene(scene, ["sim.duration=0.3"]).content_hash()
+    # The original gone (and the scene's folder with it), the folder re-runs bit for bit.
+    shutil.rmtree(outside.parent)
+    shutil.rmtree(scene.parent)
+    s, traj = runfolder.load_run(out)
+    again = mt.run(s)
+    assert again.columns.keys() == traj.columns.keys()
+    for name, col in traj.columns.items():
+        np.testing.assert_array_equal(again.columns[name], col, err_msg=name)
+    # An edit of the copied file it read is refused, naming the copy.
+    read = next(p for p in (out / "arms").rglob("*")
+                if p.is_file() and p.name in ("tool.obj", "opt.xml") and p != copy)
+    before = snapshot(tmp_path)
+    with open(read, "a", encoding="utf-8") as f:
+        f.write("<!-- edited -->\n" if read.suffix == ".xml" else "# edited\n")
+    before[str(read.relative_to(tmp_path))] = snapshot(tmp_path)[str(read.relative_to(tmp_path))]
+    code, _, err = run_cli(["run", str(out / "scene.toml"), "--out", str(tmp_path / "again"),
+                            "-q"])
+    assert code == 2, err
+    assert f"the file it reads, {read}, changed since" in err and "arms.reads_sha256" in err
+    assert snapshot(tmp_path) == before  # nothing written
+
+
+def test_a_sweep_of_a_model_naming_a_file_by_absolute_path_resumes_running_nothing(tmp_path):
+    scene, _, _, _ = _abs_model(tmp_path, "mesh")
+    out = tmp_path / "sw"
+    code, _, err = run_cli(["sweep", str(scene), "--grid", "controller.K_m=15,20", "--jobs",
+                            "1", "--out", str(out), "-q", "--set", "sim.duration=0.3"])
+    assert code == 0, err
+    first = (out / "sweep.csv").read_text()
+    code, stdout, err = run_cli(["sweep", str(out / "sweep.toml"), "--jobs", "1", "--out",
+                                 str(out), "--resume"])
+    assert code == 0, err
+    assert "(2 resumed, 0 run)" in stdout, stdout
+    assert (out / "sweep.csv").read_text() == first
+
+
+def test_the_rewrite_changes_attributes_only_never_a_comment(tmp_path):
+    # The text is scanned as the XML parser reads it: a path in a comment is not a value.
+    from mj_teleop.plant.arms import absolute_rewrites
+
+    scene, outside, written, _ = _abs_model(tmp_path, "mesh")
+    follower = scene.parent / "follower.xml"
+    assert absolute_rewrites("slave_file", str(follower)) is not None
+    comment = written.replace("<mujoco model", f'<!-- <mesh file="{outside}/x.obj"/> -->\n'
+                              "<mujoco model", 1)
+    follower.write_text(comment, encoding="utf-8")
+    texts, _ = absolute_rewrites("slave_file", str(follower))
+    assert f'<!-- <mesh file="{outside}/x.obj"/> -->' in texts[str(follower)].decode()

@@ -325,9 +325,10 @@ def test_a_sweep_of_a_users_pair_resumes_from_its_own_sweep_toml_running_nothing
     assert base.content_hash() == mt.load_scene(scene, ["sim.duration=0.3"]).content_hash()
 
 
-def test_a_model_naming_a_mesh_by_absolute_path_is_pinned_where_it_is(tmp_path):
-    # A copy would still read the original mesh: the pair is not copied but named where
-    # it is, every file pinned (the mesh by its absolute path), so an edit is refused.
+def test_a_model_naming_a_mesh_by_absolute_path_is_copied_with_the_value_relative(tmp_path):
+    # The copy's value is made relative (test_bad_input_edges has the class: the mesh, the
+    # meshdir and an include outside the model's folder, re-run with the originals gone):
+    # the copy reads the copy, pinned; an edit of the original no longer reaches a re-run.
     model = tmp_path / "model"
     scene = arm3_copy(model)
     follower = model / "follower.xml"
@@ -340,19 +341,15 @@ def test_a_model_naming_a_mesh_by_absolute_path_is_pinned_where_it_is(tmp_path):
     assert code == 0, stderr
     text = (out / "scene.toml").read_text(encoding="utf-8")
     sha = hashlib.sha256(mesh.read_bytes()).hexdigest()
-    assert f'slave_file = "{follower}"\nslave_file_sha256 = "' in text
-    assert f'reads_sha256 = ["{sha}  {mesh}"]' in text
-    assert sorted(p.name for p in (out / "arms").iterdir()) == ["FILES.sha256"]
+    assert 'slave_file = "arms/slave/follower.xml"\nslave_file_sha256 = "' in text
+    assert f'reads_sha256 = ["{sha}  arms/slave/meshes/tool.obj"]' in text
+    assert 'file="tool.obj"' in (out / "arms" / "slave" / "follower.xml").read_text()
     s, traj = runfolder.load_run(out)
+    with open(mesh, "a", encoding="utf-8") as f:
+        f.write("# edited\n")
     again = mt.run(s)
     for name, col in traj.columns.items():
         np.testing.assert_array_equal(again.columns[name], col, err_msg=name)
-    with open(mesh, "a", encoding="utf-8") as f:
-        f.write("# edited\n")
-    code, _, stderr = run_cli(["run", str(out / "scene.toml"), "--out",
-                               str(tmp_path / "again"), "-q"])
-    assert code == 2 and f"the file it reads, {mesh}, changed since" in stderr, stderr
-    assert not (tmp_path / "again").exists()
 
 
 def test_reads_sha256_is_checked_where_it_is_read(tmp_path):

@@ -481,12 +481,23 @@ def planned_copies(scene: Any) -> dict[str, tuple[str, str, Path]]:
     """Where ``capture_files`` copies each file the scene reads: ``{key: (copy's name,
     sha256, the file)}`` (``human_trace.csv``; ``channel_trace.csv``, or one a direction
     when the directions read different files; a user's MJCF pair and what it reads under
-    ``arms/``, ``_arms_copies``; an empty name: not copied)."""
+    ``arms/``, ``_arms_copies``; an empty name: not copied).  The SHA-256 is of the
+    copy's bytes: an MJCF file naming a file by absolute path is copied with that value
+    made relative (``absolute_rewrites``)."""
+    return _planned(scene)[0]
+
+
+def _planned(scene: Any) -> tuple[dict[str, tuple[str, str, Path]], dict[str, bytes],
+                                  list[str]]:
+    """``planned_copies``, the copies' bytes that are not the files' (by path), and the
+    folders below the run folder the copies need besides their files' own."""
+    import hashlib
+
     from mj_teleop.scene import file_sha256
 
     files = scene.outside_files()
     channel = {p for k, p in files.items() if k.startswith("channel.trace.")}
-    arms = _arms_copies({k: p for k, p in files.items() if k.startswith("arms.")})
+    arms, texts, dirs = _arms_copies({k: p for k, p in files.items() if k.startswith("arms.")})
     out = {}
     for key, path in files.items():
         if key == "human.file":
@@ -496,32 +507,44 @@ def planned_copies(scene: Any) -> dict[str, tuple[str, str, Path]]:
         else:
             name = CHANNEL_TRACE_COPY.format("" if len(channel) <= 1
                                              else "_" + key.rsplit(".", 1)[1])
-        out[key] = (name, file_sha256(path, key), path)
-    return out
+        text = texts.get(str(path)) if name else None
+        sha = hashlib.sha256(text).hexdigest() if text is not None else file_sha256(path, key)
+        out[key] = (name, sha, path)
+    return out, texts, dirs
 
 
-def _arms_copies(files: dict[str, Path]) -> dict[str, str]:
+def _arms_copies(files: dict[str, Path]) -> tuple[dict[str, str], dict[str, bytes], list[str]]:
     """The copies' names of a user's MJCF pair's files (``Scene.outside_files``'
     ``arms.file``, ``arms.file:<asset>``, ...): ``arms/`` (``arms/master/``, ``arms/slave/``
-    for two different files) and each file's path below the folder that holds the MJCF and
-    all it reads; every name empty when they are more than ``MAX_ARMS_COPY_BYTES``, or
-    when an MJCF file names a file or folder by an absolute path (``absolute_refs``: its
-    copy would read the original)."""
-    from mj_teleop.plant.arms import absolute_refs
+    for two different files) and each file's path below the folder that holds the MJCF,
+    all it reads and the folders it resolves them in; with the copies' bytes of the MJCF
+    files that name a file or folder by absolute path (``absolute_rewrites``: the value
+    made relative, so the copy reads the copies) and those folders.  Every name empty
+    when the files are more than ``MAX_ARMS_COPY_BYTES``, or when an absolute value
+    cannot be rewritten (the copy would read the original): pinned where they are."""
+    from mj_teleop.plant.arms import absolute_rewrites
 
     xml = {k: p for k, p in files.items() if ":" not in k}
-    if sum(os.path.getsize(p) for p in set(files.values())) > MAX_ARMS_COPY_BYTES or any(
-            absolute_refs(k.removeprefix("arms."), str(p)) for k, p in xml.items()):
+    plans = ({k: absolute_rewrites(k.removeprefix("arms."), str(p)) for k, p in xml.items()}
+             if sum(os.path.getsize(p) for p in set(files.values())) <= MAX_ARMS_COPY_BYTES
+             else None)
+    if plans is None or any(v is None for v in plans.values()):
         # too large, or a copy would still read files where they are: pinned there
-        return dict.fromkeys(files, "")
-    out = {}
+        return dict.fromkeys(files, ""), {}, []
+    out: dict[str, str] = {}
+    texts: dict[str, bytes] = {}
+    dirs: list[str] = []
     for key in xml:
+        rewritten, through = plans[key]
         group = {k: p for k, p in files.items() if k == key or k.startswith(f"{key}:")}
-        root = os.path.commonpath([os.path.dirname(p) for p in group.values()])
+        root = os.path.commonpath([os.path.dirname(p) for p in group.values()] + list(through))
         side = "" if len(set(xml.values())) == 1 else key.split(".")[1].split("_")[0] + "/"
         for k, p in group.items():
             out[k] = f"{ARMS_COPY}/{side}{Path(os.path.relpath(p, root)).as_posix()}"
-    return out
+        texts.update(rewritten)
+        dirs += [f"{ARMS_COPY}/{side}{Path(os.path.relpath(d, root)).as_posix()}"
+                 for d in through]
+    return out, texts, dirs
 
 
 def capture_files(folder: Path, scene: Any) -> tuple[dict[str, tuple[str, str]], list[str]]:
@@ -536,20 +559,25 @@ def capture_files(folder: Path, scene: Any) -> tuple[dict[str, tuple[str, str]],
     names: list[str] = []
     written: set[str] = set()
     manifest: dict[str, str] = {}
-    for key, (name, sha, path) in planned_copies(scene).items():
+    planned, texts, dirs = _planned(scene)
+    for key, (name, sha, path) in planned.items():
         if not name:  # a model not copied: named where it is, pinned
             manifest[str(path)] = sha
             captured[key] = (str(path), sha)
             continue
         if name not in written:
             (folder / name).parent.mkdir(parents=True, exist_ok=True)
-            atomic_write_bytes(folder / name,
-                               read_user_file(path, f"{key} = {str(path)!r}", MAX_TRACE_BYTES))
+            data = texts.get(str(path))
+            if data is None:
+                data = read_user_file(path, f"{key} = {str(path)!r}", MAX_TRACE_BYTES)
+            atomic_write_bytes(folder / name, data)
             written.add(name)
             top = name.split("/")[0]
             if top not in names:
                 names.append(top)
         captured[key] = (name, sha)
+    for d in dirs:  # a folder a rewritten value passes through ("../" from it)
+        (folder / d).mkdir(parents=True, exist_ok=True)
     if manifest:
         (folder / ARMS_COPY).mkdir(exist_ok=True)
         atomic_write_text(folder / ARMS_COPY / ARMS_MANIFEST,

@@ -30,6 +30,7 @@ import difflib
 import functools
 import hashlib
 import os
+import re
 import xml.etree.ElementTree as ET
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -43,7 +44,8 @@ from mj_teleop.errors import DependencyNotInstalled, SceneError
 from mj_teleop.plant.params import ArmModel
 
 __all__ = ["MJCF_PREFIXES", "OPENARM_EXTRA", "OPENARM_TCP", "RESERVED", "MjcfError",
-           "absolute_refs", "add_table", "arm_dofs", "contact_torque", "joint_ranges",
+           "absolute_refs", "absolute_rewrites", "add_table", "arm_dofs", "contact_torque",
+           "joint_ranges",
            "mjcf_arms",
            "mjcf_motors", "mjcf_spec", "openarm_package", "openarm_spec", "planar2_spec",
            "torque_motors"]
@@ -667,6 +669,95 @@ def absolute_refs(key: str, path: str) -> tuple[str, ...]:
             out += [v for a, v in elem.attrib.items()
                     if a in _PATH_ATTRIBUTES and os.path.isabs(v) and v not in out]
     return tuple(out)
+
+
+#: A start tag of an XML text (a comment, CDATA, a processing instruction or a declaration
+#: matched whole so that what they hold is not taken for a tag), and one attribute in it.
+_XML_TOKEN = re.compile(r"<!--.*?-->|<!\[CDATA\[.*?\]\]>|<\?.*?\?>|<![^>]*>"
+                        r"|<([A-Za-z_][\w.:-]*)((?:\s+[^\s=/>]+\s*=\s*(?:\"[^\"]*\"|'[^']*'))*)"
+                        r"\s*/?>", re.S)
+_XML_ATTR = re.compile(r"([^\s=/>]+)\s*=\s*(?:\"([^\"]*)\"|'([^']*)')")
+_XML_ESCAPES = {"&": "&amp;", "<": "&lt;", '"': "&quot;", "'": "&apos;"}
+
+
+def absolute_rewrites(key: str, path: str) -> tuple[dict[str, bytes], tuple[str, ...]] | None:
+    """How a copy of the model at ``path`` reads no file where it is: for each MJCF file of
+    it (itself, its includes) that names a file or folder by an absolute path, its bytes
+    with exactly those attribute values replaced by the path relative to where MuJoCo
+    resolves that attribute (``<include>``, ``<compiler meshdir>``: the main file's folder;
+    a mesh, height field, skin or ``<flexcomp>``: the compiler's meshdir; a texture: its
+    texturedir), every other byte as it is; and the folders those relative values pass
+    through (the copy must have them).  A copy laid out as the files lie relative to each
+    other then compiles to the same model, and hashes as the model does (the bytes of the
+    copy are these).
+
+    ``({}, ())`` when nothing is named by an absolute path; None when a value cannot be
+    rewritten so (an attribute of an element not listed, a ``<model>`` file, an entity or
+    a tag the text scanner does not find as the XML parser does): the model is then read
+    where it is, pinned.
+
+    Raises:
+      MjcfError: as ``_model_files``.
+    """
+    if not absolute_refs(key, path):
+        return {}, ()
+    root = Path(path).parent
+    elements: list[tuple[str, str, ET.Element]] = []
+    xmls = _parse_includes(key, path, Path(path), root, [path], elements, "the MJCF file")
+    spec = mujoco.MjSpec.from_file(path)
+
+    def folder(d: str) -> str:
+        return os.path.abspath(d if os.path.isabs(d) else root / d)
+
+    meshdir, texturedir = folder(spec.meshdir), folder(spec.texturedir)
+    out: dict[str, bytes] = {}
+    through: list[str] = []
+    for xml in xmls:
+        raw = _read_model_file(key, path, xml, xml)
+        tree = ET.fromstring(raw)
+        try:
+            text = raw.decode("utf-8")
+        except UnicodeDecodeError:
+            return None
+        tags = [(m, m.group(1)) for m in _XML_TOKEN.finditer(text) if m.group(1)]
+        parsed = list(tree.iter())
+        if [t for _, t in tags] != [e.tag for e in parsed]:
+            return None  # the scanner and the parser disagree: leave the file alone
+        parents = {c: e for e in parsed for c in e}
+        edits: list[tuple[int, int, str]] = []
+        for (m, tag), elem in zip(tags, parsed, strict=True):
+            attrs = list(_XML_ATTR.finditer(m.group(2) or ""))
+            if [a.group(1) for a in attrs] != list(elem.attrib):
+                return None
+            parent = parents.get(elem)
+            if tag == "model" and parent is not None and parent.tag == "asset":
+                return None  # a model of its own, resolving under its own folders
+            for a in attrs:
+                name, value = a.group(1), elem.attrib[a.group(1)]
+                if name not in _PATH_ATTRIBUTES or not os.path.isabs(value):
+                    continue
+                if tag == "include" or (tag == "compiler" and name != "file"):
+                    base = str(root)
+                elif tag == "flexcomp" or (tag in _ASSET_FILES and name in _ASSET_FILES[tag]
+                                           and parent is not None
+                                           and parent.tag in ("asset", "deformable")):
+                    if spec.strippath:
+                        continue  # MuJoCo reads its base name under the folder: copied there
+                    base = texturedir if tag == "texture" else meshdir
+                else:
+                    return None  # a <model file>, or an attribute not known to be a path
+                rel = Path(os.path.relpath(value, base)).as_posix()
+                quoted = "".join(_XML_ESCAPES.get(c, c) for c in rel)
+                group = 2 if a.group(2) is not None else 3
+                start = m.start(2) + a.start(group)
+                edits.append((start, m.start(2) + a.end(group), quoted))
+                if base not in through:
+                    through.append(base)
+        for start, end, value in reversed(edits):
+            text = text[:start] + value + text[end:]
+        if edits:
+            out[xml] = text.encode("utf-8")
+    return out, tuple(through)
 
 
 def _check_model_file(key: str, main: str, path: str, shown: str) -> None:

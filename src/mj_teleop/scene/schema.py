@@ -442,12 +442,23 @@ class Scene:
         """SHA-256 of the fully resolved scene text (``to_toml``) and of the content of every
         file it reads (``outside_files``): equal scenes, equal hashes; an edited trace, a
         new hash.  Each file is named by its content, not its path (nor a recorded
-        SHA-256): a run folder's or a sweep's copies hash as the originals."""
+        SHA-256): a run folder's or a sweep's copies hash as the originals.  An MJCF file
+        naming a file by absolute path is hashed as its copy's bytes (the value made
+        relative, ``absolute_rewrites``), which is what its copy then holds."""
         from mj_teleop.scene.files import file_sha256
         from mj_teleop.scene.write import to_toml
 
-        files = sorted(self.outside_files().items())
-        shas = {key: file_sha256(path, key) for key, path in files}
+        outside = self.outside_files()
+        files = sorted(outside.items())
+        copies: dict[str, bytes] = {}
+        if self.arms.file_keys:
+            from mj_teleop.plant.arms import absolute_rewrites
+
+            for key in self.arms.file_keys:
+                plan = absolute_rewrites(key, str(outside[f"arms.{key}"]))
+                copies.update(plan[0] if plan else {})
+        shas = {key: hashlib.sha256(copies[str(path)]).hexdigest() if str(path) in copies
+                else file_sha256(path, key) for key, path in files}
         h = hashlib.sha256(to_toml(self, {k: (v, v) for k, v in shas.items()}).encode("utf-8"))
         for key, _ in files:
             h.update(f"\n{key} {shas[key]}".encode())
