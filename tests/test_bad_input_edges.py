@@ -340,3 +340,46 @@ def test_the_rewrite_changes_attributes_only_never_a_comment(tmp_path):
     follower.write_text(comment, encoding="utf-8")
     texts, _ = absolute_rewrites("slave_file", str(follower))
     assert f'<!-- <mesh file="{outside}/x.obj"/> -->' in texts[str(follower)].decode()
+
+
+# -- found by the hostile-input sweep ----------------------------------------------------
+
+@pytest.mark.parametrize("scene", ["free_motion", "planar2_wall"])
+@pytest.mark.parametrize("value, names", [
+    ("sim.duration=1e308", ["sim.duration = 1e+308", "must be at most 9.0072e+12 s",
+                            "9007199254740992"]),
+    ("sim.duration=1e13", ["sim.duration = 10000000000000.0", "at most 9.0072e+12 s"]),
+    ("sim.control_dt=1e308", ["sim.control_dt = 1e+308", "whole multiple of sim.dt",
+                              "at most 0.1 s"]),
+])
+def test_a_duration_past_the_ticks_a_run_counts_is_refused(tmp_path, scene, value, names):
+    # 1e308 s / 1 ms overflowed to inf and round(inf) was an OverflowError (a traceback).
+    out = tmp_path / "out"
+    code, _, err = run_cli(["run", str(SCENES / f"{scene}.toml"), "--out", str(out), "-q",
+                            "--set", value])
+    assert code == 2 and "Traceback" not in err, err
+    assert str(SCENES / f"{scene}.toml") in err
+    for name in names:
+        assert name in err, (name, err)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_is_whole_of_an_overflowing_quotient_is_false():
+    from mj_teleop.ticks import is_whole
+
+    assert not is_whole(1e308, 1e-3) and not is_whole(float("inf"), 1.0)
+    assert is_whole(0.3, 1e-3)
+
+
+def test_a_jointed_run_checks_the_controllers_it_is_given():
+    # The single-link runner checked them; the jointed one called 1.initial_packet.
+    import mj_teleop as mt
+    from mj_teleop.errors import ArgumentError
+
+    scene = mt.load_scene("planar2_wall", ["sim.duration=0.2", "human.t_start=0.05"])
+    with pytest.raises(ArgumentError, match=r"run: controllers: the master \(int\) has no "
+                                            "method initial_packet, send, command, update"):
+        mt.run(scene, controllers=(1, 2))
+    with pytest.raises(ArgumentError, match=r"run: controllers = \(1,\): expected \(master, "
+                                            "slave\\)"):
+        mt.run(scene, controllers=(1,))

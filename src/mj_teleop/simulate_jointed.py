@@ -34,7 +34,7 @@ import numpy as np
 
 from mj_teleop.channel import ConstantLink, make_channel
 from mj_teleop.controllers import specs
-from mj_teleop.controllers.base import MASTER, SLAVE
+from mj_teleop.controllers.base import MASTER, SLAVE, check_controllers
 from mj_teleop.controllers.computed_torque import motor_command
 from mj_teleop.controllers.jointwise import make_jointwise
 from mj_teleop.controllers.vector import VECTOR_KINDS, make_vector
@@ -104,6 +104,8 @@ def run_jointed(scene: Scene, progress: Callable[[int, int], None] | None = None
       DivergenceError: with ``.trajectory`` holding the run up to the bad tick.
     """
     # Long: the five steps of the tick, on vectors, each a few lines; the log beside them.
+    if controllers is not None:  # the interface the single-link runner checks, checked alike
+        controllers = check_controllers(controllers, "run: controllers")
     plant = arm_plant(scene, visuals=False)
     computed = plant.params.computed_torque  # compiled_tick does not write it: this loop
     if controllers is None and scene.controller.kind in VECTOR_KINDS \

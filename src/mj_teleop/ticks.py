@@ -11,15 +11,22 @@ Pure standard library.
 
 from __future__ import annotations
 
-__all__ = ["TICK_TOL", "is_whole", "to_ticks"]
+import math
+
+__all__ = ["MAX_TICKS", "TICK_TOL", "is_whole", "to_ticks"]
 
 #: Relative tolerance of "a whole number of ticks".
 TICK_TOL = 1e-9
+#: The most ticks a run may count: up to 2^53 a float64 holds every whole number exactly.
+MAX_TICKS = 2**53
 
 
 def is_whole(value: float, tick: float) -> bool:
-    """Whether ``value`` is a whole number of ``tick`` (within ``TICK_TOL``)."""
+    """Whether ``value`` is a whole number of ``tick`` (within ``TICK_TOL``); never for a
+    quotient that overflows (1e308 s of 1 ms ticks)."""
     n = value / tick
+    if not math.isfinite(n):
+        return False
     return abs(n - round(n)) <= TICK_TOL * max(1.0, abs(n))
 
 

@@ -49,7 +49,7 @@ from mj_teleop.scene.schema import (
     SimConfig,
 )
 from mj_teleop.scene.values import coerce, coerce_pair
-from mj_teleop.ticks import TICK_TOL, is_whole, to_ticks
+from mj_teleop.ticks import MAX_TICKS, TICK_TOL, is_whole, to_ticks
 
 __all__ = ["BOUNDS", "LIMITS", "SceneWarning", "trajectory_bytes", "typed_section",
            "unknown_kind", "validate", "validate_channel"]
@@ -161,6 +161,10 @@ def validate(scene: Scene, src: str) -> None:
     unit = "dt" if s.control_dt == 0 else "control ticks"
     if s.duration <= 0:
         raise bad("sim.duration", s.duration, "must be > 0 (seconds)")
+    if not s.duration / tick <= MAX_TICKS:
+        raise bad("sim.duration", s.duration,
+                  f"must be at most {MAX_TICKS * tick:.6g} s ({MAX_TICKS} {tname} = {tick} s "
+                  "ticks, the most a run counts exactly)")
     if not is_whole(s.duration, tick):
         raise bad("sim.duration", s.duration,
                   f"must be a whole number of {tname} = {tick} "
