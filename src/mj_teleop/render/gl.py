@@ -57,7 +57,7 @@ def gl_backend() -> tuple[str, Callable[..., object]]:
                 cls = mujoco.GLContext
             ctx = cls(16, 16)
             ctx.make_current()
-            _max_size = _read_max_size()
+            _max_size = _read_max_size(name)
             ctx.free()
         except Exception as exc:  # noqa: BLE001 - any failure means "not this backend"
             failures.append(f"{name}: {type(exc).__name__}: {exc}")
@@ -72,15 +72,31 @@ def gl_backend() -> tuple[str, Callable[..., object]]:
         "or leave out --video. Details: " + " | ".join(failures))
 
 
-def _read_max_size() -> int | None:
-    """GL_MAX_RENDERBUFFER_SIZE of the current context: MuJoCo's offscreen buffer is
-    renderbuffers, and a side beyond it is "Offscreen framebuffer is not complete"."""
-    try:
-        from OpenGL import GL
+#: GL_MAX_RENDERBUFFER_SIZE, and the library each backend's GL functions are in.
+_GL_MAX_RENDERBUFFER_SIZE = 0x84E8
+_GL_LIBRARIES = {"egl": ("OpenGL", "GL"), "osmesa": ("OSMesa",)}
 
-        return int(GL.glGetIntegerv(GL.GL_MAX_RENDERBUFFER_SIZE))
-    except Exception:  # noqa: BLE001 - no PyOpenGL, or a backend that does not say
-        return None
+
+def _read_max_size(name: str) -> int | None:
+    """GL_MAX_RENDERBUFFER_SIZE of the current context (backend ``name``): MuJoCo's
+    offscreen buffer is renderbuffers, and a side beyond it is "Offscreen framebuffer is
+    not complete".  Asked through ctypes (the GL library the backend uses), None if no
+    library answers."""
+    import ctypes
+    import ctypes.util
+
+    for lib in _GL_LIBRARIES.get(name, ("GL",)):
+        found = ctypes.util.find_library(lib)
+        if not found:
+            continue
+        try:
+            get = ctypes.CDLL(found).glGetIntegerv
+        except (OSError, AttributeError):
+            continue
+        value = ctypes.c_int(0)
+        get(_GL_MAX_RENDERBUFFER_SIZE, ctypes.byref(value))
+        return value.value if value.value > 0 else None
+    return None
 
 
 def gl_max_size() -> int | None:
