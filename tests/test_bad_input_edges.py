@@ -383,3 +383,20 @@ def test_a_jointed_run_checks_the_controllers_it_is_given():
     with pytest.raises(ArgumentError, match=r"run: controllers = \(1,\): expected \(master, "
                                             "slave\\)"):
         mt.run(scene, controllers=(1,))
+
+
+def test_a_value_the_rewrite_cannot_place_leaves_the_model_pinned_where_it_is(tmp_path):
+    # A <model file> resolves under its own folders: not rewritten (None), so the run
+    # folder names the pair where it is, pinned, as before absolute values were rewritten.
+    from mj_teleop.plant.arms import absolute_rewrites
+    from mj_teleop.runfolder import _arms_copies
+
+    scene, outside, written, _ = _abs_model(tmp_path, "mesh")
+    (outside / "sub.xml").write_text('<mujoco model="sub"><worldbody/></mujoco>\n')
+    follower = scene.parent / "follower.xml"
+    follower.write_text(written.replace(
+        "<asset>", f'<asset>\n    <model name="sub" file="{outside / "sub.xml"}"/>', 1),
+        encoding="utf-8")
+    assert absolute_rewrites("slave_file", str(follower)) is None
+    names, texts, dirs = _arms_copies({"arms.slave_file": follower})
+    assert names == {"arms.slave_file": ""} and texts == {} and dirs == []
