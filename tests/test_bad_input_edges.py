@@ -400,3 +400,26 @@ def test_a_value_the_rewrite_cannot_place_leaves_the_model_pinned_where_it_is(tm
     assert absolute_rewrites("slave_file", str(follower)) is None
     names, texts, dirs = _arms_copies({"arms.slave_file": follower})
     assert names == {"arms.slave_file": ""} and texts == {} and dirs == []
+
+
+def test_a_joint_named_with_a_slash_names_one_file(tmp_path):
+    # A two-file pair's joints are slave/shoulder: identify wrote identify_slave/shoulder.png
+    # into a folder that is not there (ENOENT after minutes of experiments; nothing kept).
+    from types import SimpleNamespace
+
+    from matplotlib.figure import Figure
+
+    from mj_teleop.files import file_part
+    from mj_teleop.identify_jointed import JointedIdentification
+
+    assert file_part("slave/shoulder") == "slave_shoulder"
+    assert [file_part(n) for n in ("..", ".", "", "a\0b", "ok")] == ["_", "_", "_", "a_b", "ok"]
+    fake = SimpleNamespace(names=("slave/shoulder", "slave/elbow"),
+                           arrays=lambda: {"w": np.zeros(1)}, summary=lambda: {},
+                           plot=lambda i: Figure(figsize=(1, 1)))
+    out = tmp_path / "id"
+    paths = JointedIdentification.save(fake, out)
+    assert sorted(p.name for p in out.iterdir()) == [
+        "identify.json", "identify.npz", "identify_slave_elbow.png",
+        "identify_slave_shoulder.png"]
+    assert all(p.parent == out for p in paths)

@@ -200,7 +200,7 @@ class Comparison:
 
     def save(self, folder: str | Path) -> list[Path]:
         """compare.md, compare.csv and compare_<scene>.png in ``folder`` (written atomically)."""
-        from mj_teleop.files import atomic_write_bytes, png_bytes
+        from mj_teleop.files import atomic_write_bytes, file_part, png_bytes
 
         folder = Path(folder)
         written = []
@@ -211,7 +211,7 @@ class Comparison:
         for label in self.labels or tuple(sc.name for sc in self.scenes):
             if not any(key[0] == label for key in self.trajectories):
                 continue  # run folders only: the table, no figure
-            path = folder / f"compare_{label}.png"
+            path = folder / f"compare_{file_part(label)}.png"
             atomic_write_bytes(path, png_bytes(self.figure(label)))
             written.append(path)
         return written

@@ -31,7 +31,7 @@ from typing import Any
 import numpy as np
 
 __all__ = ["atomic_output", "atomic_write_bytes", "atomic_write_text", "encode_png",
-           "npz_bytes", "png_bytes"]
+           "file_part", "npz_bytes", "png_bytes"]
 
 #: zlib's level for the image data: the "Up"-filtered rows of a plot are mostly zeros.
 PNG_LEVEL = 6
@@ -109,6 +109,14 @@ def atomic_output(path: str | Path, suffix: str = ".tmp") -> Iterator[Path]:
     except BaseException:
         tmp.unlink(missing_ok=True)
         raise
+
+
+def file_part(name: str) -> str:
+    """``name`` (a joint's, a scene's) as part of one file's name: each path separator and
+    NUL made ``_`` (a two-file pair's joints are ``slave/shoulder``, which would name a
+    folder that is not there), and "" / "." / ".." as "_" too."""
+    part = "".join("_" if c in "/\\\0" else c for c in name)
+    return "_" if part in ("", ".", "..") else part
 
 
 def atomic_write_bytes(path: Path, data: bytes) -> None:

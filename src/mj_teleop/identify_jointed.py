@@ -188,16 +188,23 @@ class JointedIdentification:
 
     def save(self, folder: str | Path) -> list[Path]:
         """Write identify.npz, identify.json and identify_<joint>.png (``plot``, one a
-        joint) into ``folder``, each atomically; return their paths."""
+        joint; ``files.file_part`` of its name: slave/shoulder -> slave_shoulder) into
+        ``folder``, each atomically; return their paths."""
         from mj_teleop.analysis._io import output_folder
-        from mj_teleop.files import atomic_write_bytes, atomic_write_text, npz_bytes, png_bytes
+        from mj_teleop.files import (
+            atomic_write_bytes,
+            atomic_write_text,
+            file_part,
+            npz_bytes,
+            png_bytes,
+        )
 
         out = output_folder(folder)
         paths = [out / "identify.npz", out / "identify.json"]
         atomic_write_bytes(paths[0], npz_bytes(self.arrays()))
         atomic_write_text(paths[1], json.dumps(self.summary(), indent=2) + "\n")
         for i, name in enumerate(self.names):
-            paths.append(out / f"identify_{name}.png")
+            paths.append(out / f"identify_{file_part(name)}.png")
             atomic_write_bytes(paths[-1], png_bytes(self.plot(i), dpi=90))
         return paths
 
