@@ -70,6 +70,10 @@ def parse_kinds(text: str | Sequence[str]) -> list[tuple[str, str, tuple[str, ..
     column (applied after the caller's overrides).  The label is the item
     without spaces.  A sequence of items is parsed item by item.
 
+    >>> parse_kinds("smc,tdpa(base=smc, mode=bound)")  # doctest: +NORMALIZE_WHITESPACE
+    [('smc', 'smc', ()),
+     ('tdpa(base=smc,mode=bound)', 'tdpa', ('controller.base=smc', 'controller.mode=bound'))]
+
     Raises:
       SceneError: an empty item, unbalanced parentheses or a key without ``=``.
     """

@@ -131,7 +131,11 @@ def layout_table() -> str:
 
 
 def size(n: int) -> int:
-    """The bytes of a datagram for ``n`` joints: ``HEADER_SIZE + 24 n``."""
+    """The bytes of a datagram for ``n`` joints: ``HEADER_SIZE + 24 n``.
+
+    >>> size(1), size(7) - size(1)
+    (56, 144)
+    """
     return HEADER_SIZE + 3 * 8 * n
 
 

@@ -75,7 +75,11 @@ class PeerError(MjTeleopError, OSError):
 
 def parse_address(text: str, what: str = "address") -> tuple[str, int]:
     """``"HOST:PORT"`` (``"[::1]:9000"`` for IPv6) as ``(host, port)``; ``ValueError``
-    naming ``what`` (a flag, say) when it is not one."""
+    naming ``what`` (a flag, say) when it is not one.
+
+    >>> parse_address("127.0.0.1:9000"), parse_address("[::1]:9000")
+    (('127.0.0.1', 9000), ('::1', 9000))
+    """
     host, sep, port = text.rpartition(":")
     if host.startswith("[") and host.endswith("]"):
         host = host[1:-1]
@@ -86,7 +90,11 @@ def parse_address(text: str, what: str = "address") -> tuple[str, int]:
 
 
 def format_address(address: tuple) -> str:
-    """``(host, port, ...)`` as ``"host:port"`` (``"[host]:port"`` for IPv6)."""
+    """``(host, port, ...)`` as ``"host:port"`` (``"[host]:port"`` for IPv6).
+
+    >>> format_address(("::1", 9000))
+    '[::1]:9000'
+    """
     host, port = address[0], address[1]
     return f"[{host}]:{port}" if ":" in host else f"{host}:{port}"
 

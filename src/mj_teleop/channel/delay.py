@@ -33,6 +33,9 @@ def delay_ticks(delay_s: np.ndarray | float, dt: float) -> np.ndarray:
     """ceil(delay/dt) with the scene's whole-tick tolerance: the not-a-whole-tick rule.
 
     A delay beyond ``NEVER`` ticks (a heavy tail's outlier, inf) is ``NEVER``: it never arrives.
+
+    >>> delay_ticks([0.0, 0.25, 0.2505], 0.001).tolist()  # 0.2505 s is 250.5 ticks: 251
+    [0, 250, 251]
     """
     x = np.asarray(delay_s, dtype=float) / dt
     x = np.minimum(np.where(np.isnan(x), np.inf, x), float(NEVER))

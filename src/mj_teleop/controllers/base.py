@@ -191,5 +191,9 @@ def check_controllers(pair: Any, where: str) -> tuple[Controller, Controller]:
 
 
 def sat(y: float) -> float:
-    """The saturation of Remark 1: sat(y) = y for |y| <= 1, sgn(y) beyond."""
+    """The saturation of Remark 1: sat(y) = y for -1 <= y <= 1, sgn(y) beyond.
+
+    >>> sat(0.5), sat(3.0), sat(-2.0)
+    (0.5, 1.0, -1.0)
+    """
     return 1.0 if y > 1.0 else -1.0 if y < -1.0 else y

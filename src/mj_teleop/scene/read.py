@@ -37,6 +37,10 @@ def load_scene(path: str | Path, overrides: Iterable[str] = ()) -> Scene:
 
     Raises:
       SceneError: naming the file, the field, the value and what is accepted.
+
+    >>> scene = load_scene("contact_wall", ["channel.T1=0.25"])
+    >>> scene.channel.T1, scene.T1_ticks, scene.sim.tick
+    (0.25, 250, 0.001)
     """
     if not isinstance(path, (str, os.PathLike)):
         how = (" (for a dict, mj_teleop.scene.from_dict(data))"

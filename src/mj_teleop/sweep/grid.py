@@ -66,6 +66,9 @@ def parse_spec(spec: str, flag: str = "--grid") -> list[Any]:
 
     List items are read as ``--set`` reads a value: TOML (numbers, booleans,
     quoted strings), or else a bare word (``pd``).
+
+    >>> parse_spec("1:3:3"), parse_spec("0.1:10:3:log"), parse_spec("pd,smc")
+    ([1.0, 2.0, 3.0], [0.1, 1.0, 10.0], ['pd', 'smc'])
     """
     spec = spec.strip()
     if ":" in spec and "," not in spec:

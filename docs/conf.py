@@ -1,0 +1,157 @@
+"""Sphinx configuration of the mj-teleop documentation site (issue 31).
+
+Build (offline; CI runs the same, .ci/run)::
+
+    MUJOCO_GL=egl MPLBACKEND=Agg python -m sphinx -n -W --keep-going -b html docs docs/_build/html
+
+``-n`` (nitpicky) makes every unresolved cross-reference a warning and ``-W`` every
+warning an error.  The only references let through (``nitpick_ignore_regex``) are
+to other projects' names, which no inventory resolves offline (no intersphinx).
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE / "_ext"))  # the project's own extension (mj_teleop_docs)
+
+from mj_teleop.versions import VERSION  # noqa: E402
+
+project = "mj-teleop"
+author = "the mj-teleop authors"
+copyright = "the mj-teleop authors, MIT licence"
+release = VERSION
+version = ".".join(VERSION.split(".")[:2])
+
+extensions = [
+    "myst_parser",
+    "sphinx.ext.autodoc",
+    "sphinx.ext.autosummary",
+    "sphinx.ext.napoleon",
+    "sphinx.ext.mathjax",
+    "sphinxcontrib.bibtex",
+    "sphinx_gallery.gen_gallery",
+    "mj_teleop_docs",
+]
+
+source_suffix = {".rst": "restructuredtext", ".md": "markdown"}
+root_doc = "index"
+exclude_patterns = [
+    "_build",
+    "README.md",
+    "README.rst",
+    "**/README.md",
+    # sphinx-gallery writes its timing table here; no toctree lists it
+    "sg_execution_times.rst",
+    "gallery/sg_execution_times.rst",
+]
+# autosummary/class.rst: a class page is its autoclass (members per autodoc_default_options);
+# the default template also tables every inherited member (int.bit_length ...), undocumented
+templates_path = ["_templates"]
+
+# --- MyST -------------------------------------------------------------------
+myst_enable_extensions = ["colon_fence", "dollarmath", "amsmath", "deflist"]
+myst_heading_anchors = 3  # [text](page.md#a-heading) links to a section
+
+# --- autodoc, autosummary, napoleon --------------------------------------------
+autodoc_default_options = {
+    "members": True,
+    "undoc-members": False,
+    "private-members": False,
+    "special-members": False,
+    "show-inheritance": True,
+}
+autodoc_member_order = "bysource"
+autodoc_typehints = "signature"
+autodoc_preserve_defaults = True  # a default shows as written (STYLE.md constants by name)
+autosummary_generate = True  # stub pages under reference/generated/, made each build
+autosummary_imported_members = False
+autosummary_ignore_module_all = False  # a module's members are its __all__
+napoleon_google_docstring = True
+napoleon_numpy_docstring = False
+napoleon_use_rtype = False
+
+# --- cross-references: nitpicky, offline ----------------------------------------
+nitpicky = True
+# Other projects' names: without intersphinx (the build is offline) nothing resolves
+# them.  Only names outside mj_teleop are here; a reference to one of the project's own
+# names that does not resolve stays an error (fix the docstring, or document the name).
+nitpick_ignore_regex = [
+    # the standard library's types, as annotations show them
+    (r"py:.*", r"(pathlib|collections\.abc|typing|types|enum|dataclasses|argparse|io|os"
+               r"|socket|threading|concurrent\.futures|subprocess|contextlib|datetime"
+               r"|numbers|re|abc|logging|selectors)\..*"),
+    (r"py:.*", r"(Path|Any|Callable|Iterable|Iterator|Mapping|Sequence|Generator|Literal"
+               r"|Self|TypeVar|IntEnum|IntFlag|Enum|Flag|NamedTuple|Protocol|PathLike"
+               r"|Namespace|ArgumentParser|Future|Event|Lock|TextIO|BinaryIO|Fraction"
+               r"|Executor|Popen)"),
+    # builtins that autodoc writes as targets (NoneType, the exception bases ...)
+    (r"py:.*", r"(NoneType|ellipsis|EllipsisType|object|type|int|float|str|bytes|bool"
+               r"|complex|dict|list|tuple|set|frozenset|slice|range|memoryview"
+               r"|Exception|ValueError|TypeError|KeyError|RuntimeError|OSError"
+               r"|KeyboardInterrupt|UserWarning|Warning|ImportError|ModuleNotFoundError"
+               r"|FileNotFoundError|BaseException)"),
+    (r"py:.*", r"fractions\.Fraction|numbers\..*"),
+    # third-party packages the API takes or returns
+    (r"py:.*", r"(numpy|np|numpy\.typing|npt|scipy|mujoco|matplotlib|mpl_toolkits|pandas"
+               r"|pd|xarray|xr|control|distributed|dask|av|PIL|rerun|rr|trimesh|numba"
+               r"|pyarrow)(\..*)?"),
+    (r"py:.*", r"(ndarray|NDArray|ArrayLike|DTypeLike|floating|float64|int64|bool_"
+               r"|Figure|Axes|DataFrame|Dataset|DataArray|MjModel|MjData|Renderer"
+               r"|Client|FrequencyResponseData)"),
+]
+
+# --- bibliography -------------------------------------------------------------
+bibtex_bibfiles = ["references.bib"]
+bibtex_default_style = "plain"
+bibtex_reference_style = "author_year"
+
+
+# --- the gallery (examples/plot_*.py, executed at build time) -------------------
+def _reset_matplotlib(gallery_conf, fname):  # noqa: ARG001 (sphinx-gallery's signature)
+    """Each example starts from matplotlib's defaults (an rcParams change stays local)."""
+    import matplotlib
+
+    matplotlib.rcdefaults()
+    matplotlib.use("Agg")
+
+
+sphinx_gallery_conf = {
+    "examples_dirs": "../examples",
+    "gallery_dirs": "gallery",
+    "filename_pattern": r"/plot_",  # only plot_*.py is executed
+    # examples/pos_force/ is a package (an architecture a scene loads), not an example;
+    # udp_peer.py is shown (a peer needs a second process), not executed
+    "ignore_pattern": r"(__init__|/pos_force/.*)\.py",
+    "within_subsection_order": "FileNameSortKey",
+    "download_all_examples": False,
+    "remove_config_comments": True,
+    "reset_modules": (_reset_matplotlib,),
+    "reset_modules_order": "before",
+    "plot_gallery": "True",
+    "abort_on_example_error": True,
+    "only_warn_on_example_error": False,
+    "show_memory": False,
+    "min_reported_time": 1,
+}
+
+
+
+def _gallery_headers_rst_only(app, config):  # noqa: ARG001 (Sphinx's signature)
+    """A gallery subfolder is a subsection when it has a GALLERY_HEADER or README in one of
+    ``source_suffix``'s formats; Markdown is a page format here, not a gallery header's, so
+    ``examples/pos_force/README.md`` (the package's own README) makes no subsection."""
+    config.sphinx_gallery_conf["source_suffix"] = {".rst": "restructuredtext"}
+
+
+def setup(app):
+    app.connect("config-inited", _gallery_headers_rst_only, priority=20)  # after gallery's 10
+
+
+# --- HTML ---------------------------------------------------------------------
+html_theme = "furo"
+html_title = f"mj-teleop {release}"
+html_static_path: list[str] = []
+html_show_sourcelink = False
