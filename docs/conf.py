@@ -72,6 +72,9 @@ autosummary_ignore_module_all = False  # a module's members are its __all__
 napoleon_google_docstring = True
 napoleon_numpy_docstring = False
 napoleon_use_rtype = False
+# Attributes: as :ivar: fields (a dataclass's fields are autodoc's members too: as
+# attribute entries they would be described twice)
+napoleon_use_ivar = True
 
 # --- cross-references: nitpicky, offline ----------------------------------------
 nitpicky = True
@@ -110,14 +113,6 @@ bibtex_reference_style = "author_year"
 
 
 # --- the gallery (examples/plot_*.py, executed at build time) -------------------
-def _reset_matplotlib(gallery_conf, fname):  # noqa: ARG001 (sphinx-gallery's signature)
-    """Each example starts from matplotlib's defaults (an rcParams change stays local)."""
-    import matplotlib
-
-    matplotlib.rcdefaults()
-    matplotlib.use("Agg")
-
-
 sphinx_gallery_conf = {
     "examples_dirs": "../examples",
     "gallery_dirs": "gallery",
@@ -128,7 +123,9 @@ sphinx_gallery_conf = {
     "within_subsection_order": "FileNameSortKey",
     "download_all_examples": False,
     "remove_config_comments": True,
-    "reset_modules": (_reset_matplotlib,),
+    # each example starts from matplotlib's defaults (named, not a function: the
+    # configuration stays picklable, so Sphinx caches it)
+    "reset_modules": ("mj_teleop_docs.reset_matplotlib",),
     "reset_modules_order": "before",
     "plot_gallery": "True",
     "abort_on_example_error": True,

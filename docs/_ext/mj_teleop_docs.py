@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import importlib
 import inspect
+import re
 from typing import Any
 
 from docutils import nodes
@@ -209,6 +210,33 @@ def resolve_canonical(app: Sphinx, env: Any, node: nodes.Element,
 
 
 _first_lines: dict[str, str] = {}
+_CODE = re.compile(r"(``.+?``|:\w+:`[^`]+`|`[^`]+`)")
+
+
+def plain_bars(lines: list[str]) -> None:
+    """The project's docstrings write math as plain text: ``|x|`` is an absolute value, not
+    an rST substitution; each ``|`` outside code, literal blocks and examples is escaped
+    (in place), so ``help()`` and the site read alike."""
+    literal = None  # the indent of the paragraph that opened a literal block (``::``)
+    example = False
+    for i, line in enumerate(lines):
+        stripped = line.strip()
+        indent = len(line) - len(line.lstrip())
+        if literal is not None:
+            if not stripped or indent > literal:
+                continue
+            literal = None
+        if stripped.startswith(">>>"):
+            example = True
+        if example:
+            example = bool(stripped)
+            continue
+        if "|" in line:
+            parts = _CODE.split(line)
+            lines[i] = "".join(p if k % 2 else re.sub(r"(?<!\\)\|", r"\\|", p)
+                               for k, p in enumerate(parts))
+        if stripped.endswith("::"):
+            literal = indent
 
 
 def _before_napoleon(app: Sphinx, what: str, name: str, obj: Any, options: Any,
@@ -221,8 +249,11 @@ def _before_napoleon(app: Sphinx, what: str, name: str, obj: Any, options: Any,
     project's first lines are prose ("The control tick (s): ...", the type is the
     annotation's): the line is remembered, to be restored after napoleon
     (``_after_napoleon``)."""
-    if what in ("data", "attribute") and lines and type(obj).__doc__ and (
-            "\n".join(lines).strip() == inspect.cleandoc(type(obj).__doc__).strip()):
+    if name.startswith("mj_teleop"):
+        plain_bars(lines)
+    type_doc = type(obj).__doc__
+    if what in ("data", "attribute") and lines and isinstance(type_doc, str) and (
+            "\n".join(lines).strip() == inspect.cleandoc(type_doc).strip()):
         lines.clear()
     if what in ("attribute", "property", "data") and lines:
         _first_lines[name] = lines[0]
@@ -244,6 +275,26 @@ def _after_napoleon(app: Sphinx, what: str, name: str, obj: Any, options: Any,
             return
 
 
+def factory_defaults(app: Sphinx, what: str, name: str, obj: Any, options: Any,
+                     signature: str | None, return_annotation: str | None) -> Any:
+    """A dataclass field with a ``default_factory`` has the default ``<factory>`` in its
+    class's signature: not Python, so Sphinx would split the signature at its commas
+    (``dict[Reason, int]`` cut in two); it is shown as ``...``, "made on each call"."""
+    if signature and "<factory>" in signature:
+        return signature.replace("=<factory>", "=...").replace("= <factory>", "= ..."), \
+            return_annotation
+    return None
+
+
+def reset_matplotlib(gallery_conf: dict, fname: str) -> None:
+    """sphinx-gallery's ``reset_modules``: each example starts from matplotlib's defaults,
+    so an ``rcParams`` change in one stays in it."""
+    import matplotlib
+
+    matplotlib.rcdefaults()
+    matplotlib.use("Agg")
+
+
 def _reset(app: Sphinx, env: Any, docnames: Any) -> None:
     _documented.clear()
 
@@ -255,5 +306,6 @@ def setup(app: Sphinx) -> dict[str, Any]:
     app.connect("missing-reference", resolve_canonical)
     app.connect("env-before-read-docs", _reset)
     app.connect("autodoc-process-docstring", _before_napoleon, priority=400)
+    app.connect("autodoc-process-signature", factory_defaults)
     app.connect("autodoc-process-docstring", _after_napoleon, priority=600)
     return {"version": "1", "parallel_read_safe": True, "parallel_write_safe": True}

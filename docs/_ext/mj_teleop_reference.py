@@ -119,8 +119,7 @@ def _choices() -> dict[str, tuple[str, ...]]:
     """The keys the validator checks against a list of names, and that list."""
     from mj_teleop import controllers
     from mj_teleop.channel import DISTRIBUTIONS, MODELS
-    from mj_teleop.scene import HUMAN_KINDS, PROFILES
-    from mj_teleop.scene.schema import ARM_KINDS
+    from mj_teleop.scene import ARM_KINDS, HUMAN_KINDS, PROFILES
 
     return {"controller.kind": tuple(controllers.specs()), "human.kind": HUMAN_KINDS,
             "human.profile": PROFILES, "arms.model": ARM_KINDS, "channel.model": MODELS,

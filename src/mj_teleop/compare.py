@@ -10,7 +10,7 @@ its own keys, ``NAME(key=value, ...)``: ``tdpa(base=smc, mode=bound)`` is
 the paper's controller under the exact passivity layer, a column of its own
 (``parse_kinds``).
 
-The table's columns (``metrics.py`` defines each):
+The table's columns (``metrics.py`` defines each)::
 
     pos_err_rms_free          free-motion position tracking, rms(x_m - x_s) (rad)
     force_reflection_err_rms  contact force tracking, rms(f_h - f_e) in contact (N·m)

@@ -1,4 +1,4 @@
-"""Numbers that summarise a run, each one a user can recompute from ``trajectory.npz``.
+"""Numbers that summarise a run, each one a user can recompute from ``trajectory.npz``::
 
     pos_err_rms_free          rms(x_m - x_s) over ticks without contact (rad)
     pos_err_rms_contact       rms(x_m - x_s) over ticks in contact (rad)
@@ -28,7 +28,7 @@
                               ever generated; 0 for a passive run
     channel_energy_final      E at the last tick (J)
 
-What the channel did, per direction d: m2s (master→slave, T1), s2m (slave→master, T2):
+What the channel did, per direction d: m2s (master→slave, T1), s2m (slave→master, T2)::
 
     received_fraction_<d>   packets not lost / packets sent during the run (a packet
                             stale or still in flight at the end counts as received)
@@ -75,7 +75,7 @@ offset c cancels in the swing.
 The verdict.  σ is a fit, and on some loops (the passivity layer over a delayed
 PD on a stiff, lightly damped wall: the envelope grows and collapses in bursts)
 its sign is the side the last bit picked: runs nudged by 1e-9 give +0.18, +0.08,
--0.02 and +0.15 1/s.  So σ carries what the fit can tell, from the same swings:
+-0.02 and +0.15 1/s.  So σ carries what the fit can tell, from the same swings::
 
     contact_growth_rate_err   s = |σ_1 - σ_2| / 2, σ_1, σ_2 the same fit over the
                               first and the second half of the swings (in time
@@ -83,7 +83,7 @@ its sign is the side the last bit picked: runs nudged by 1e-9 give +0.18, +0.08,
     scatter                   the median |r_j - median r| of the residuals
                               r_j = ln a_j - σ t_j of the fit
 
-and the verdict is, in this order,
+and the verdict is, in this order::
 
     undetermined  "the envelope is not exponential" where the scatter exceeds
                   ``ENVELOPE_MAX_SCATTER`` (0.1) of the change |σ| S the rate makes
@@ -103,7 +103,7 @@ half); on the bursts of the layer over PD it is 0.19 to 2.6 on every nudged run.
 controllers and the delayed link between them.  Its master port is the master
 joint (velocity ẋ_m, the torque u_m the controller applies to it); its slave
 port the slave joint (ẋ_s, u_s).  The energy that entered the channel at the
-master port minus what left it at the slave port, up to tick k, is
+master port minus what left it at the slave port, up to tick k, is::
 
     E_k = -Σ_{j<k} [u_m,j (x_m,j+1 - x_m,j) + u_s,j (x_s,j+1 - x_s,j)]
 
@@ -133,7 +133,7 @@ its joints (E_k above with u·Δx the dot product over the joints).  The metrics
 of the single-link pair that generalise keep their names, each taken over the
 Euclidean norm across the joints, |e_k| = sqrt(Σ_i e_k,i²), so they reduce to
 the single-link definitions for n = 1 and a comparison or a sweep reads them
-alike:
+alike::
 
     pos_err_rms_free, pos_err_rms_contact, f_h_est_err_rms, f_e_est_err_rms,
     force_reflection_err_rms      sqrt(mean_k |e_k|²) over the same ticks, e.g.
@@ -141,7 +141,7 @@ alike:
     contact_fraction              as above
     f_e_peak                      max_k |f_e,k| (N·m)
 
-Then joint by joint, i = 0 .. n-1 in the model's order (``arms.model``'s joints):
+Then joint by joint, i = 0 .. n-1 in the model's order (``arms.model``'s joints)::
 
     pos_err_rms_j<i>              rms(x_m,i - x_s,i) over the run (rad)
     pos_err_final_j<i>            the last tick's x_m,i - x_s,i (rad)
@@ -151,7 +151,7 @@ Then joint by joint, i = 0 .. n-1 in the model's order (``arms.model``'s joints)
     f_h_final_j<i>, f_e_final_j<i>   the last tick's f_h,i, f_e,i (N·m)
 
 and at the tips (N, world frame; ``f_tip_e`` is the slave's contact force on the
-wall, ``f_tip_h`` the operator's force at the master's tip):
+wall, ``f_tip_h`` the operator's force at the master's tip)::
 
     f_tip_e_peak, f_tip_e_final   max and last |f_tip_e| (N)
     f_tip_h_peak, f_tip_h_final   max and last |f_tip_h| (N)

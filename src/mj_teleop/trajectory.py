@@ -3,7 +3,7 @@
 Compute first, then present (STYLE.md §4): ``simulate.run`` returns a
 ``Trajectory``; metrics, the CLI's files, video and rerun consume it.
 
-Columns (index k is tick k, time t_k = k dt; states are at the start of the step):
+Columns (index k is tick k, time t_k = k dt; states are at the start of the step)::
 
     t                 time (s)
     x_m, x_s          joint angles (rad), positive toward the wall
@@ -29,7 +29,7 @@ Columns (index k is tick k, time t_k = k dt; states are at the start of the step
     fresh_s2m         bool: the same at the master
 
 Besides the columns, a run's trajectory carries ``packets``, per direction
-d in (m2s, s2m), one entry per packet sent during the run, in send order:
+d in (m2s, s2m), one entry per packet sent during the run, in send order::
 
     packet_send_<d>   int64, the tick it was sent
     packet_fate_<d>   int8, ``PACKET_FATES``: 0 used (the receiver held it at some

@@ -44,7 +44,7 @@ from mj_teleop.analysis.llewellyn import (
     z_twidth,
 )
 from mj_teleop.analysis.maps import StabilityMap, stability_map
-from mj_teleop.analysis.models import LINEAR_MODELS, linear_model
+from mj_teleop.analysis.models import LINEAR_MODELS, Rows, RowsFunction, linear_model
 from mj_teleop.analysis.report import SceneAnalysis, analyze, check_analysis_size
 from mj_teleop.analysis.roots import (
     QuasiPolynomial,
@@ -77,7 +77,8 @@ from mj_teleop.analysis.twoport import (
 
 __all__ = [
     "INPUTS", "LINEAR_MODELS", "MODELS", "OUTPUTS", "TOL",
-    "Loads", "Pole", "QuasiPolynomial", "RationalHybrid", "SceneAnalysis", "StabilityMap",
+    "Loads", "Pole", "QuasiPolynomial", "RationalHybrid", "Rows", "RowsFunction", "SceneAnalysis",
+    "StabilityMap",
     "StabilityResult", "TerminatedLoop", "TwoPortParams",
     "analyze", "analyze_stability", "appendix_hybrid", "characteristic_quasi_polynomial",
     "check_analysis_size", "closed_form_hybrid", "combined_stable", "count_rhp_roots",

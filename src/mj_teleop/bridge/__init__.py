@@ -1,4 +1,4 @@
-"""The bridge: one side of the loop over UDP, to a real peer (a leader device's driver).
+"""The bridge: one side of the loop over UDP, to a real peer (a leader device's driver)::
 
     packet.py     the datagram: a fixed little-endian layout for n joints, checked
     peer.py       Peer: a non-blocking UDP socket that sends, drains and keeps the newest

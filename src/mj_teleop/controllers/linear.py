@@ -35,6 +35,8 @@ __all__ = ["common_terms", "empty_rows", "master_arm_row", "master_observer_row"
 
 #: What a model's rows function returns: (M, R, index of F_h, index of V_s).
 Rows = tuple[np.ndarray, np.ndarray, int, int]
+#: A linear model: the rows of its closed-loop equations at each frequency, for the
+#: two-port's parameters (``ControllerSpec.linear_models``' values, ``LINEAR_MODELS``).
 RowsFunction = Callable[[np.ndarray, "TwoPortParams"], Rows]
 
 

@@ -50,7 +50,8 @@ _MASTER, _SLAVE = +1.0, -1.0
 class Plant:
     """The MuJoCo model and data of one plant, with ids resolved once.
 
-    Attributes:
+    Its attributes::
+
       params: the ``PlantParams`` it was built from.
       model, data: the ``mujoco.MjModel`` / ``MjData``.
       qm, qs, qw: qpos addresses of the master and slave hinges and the wall slide.

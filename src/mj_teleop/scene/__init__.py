@@ -26,9 +26,11 @@ from mj_teleop.scene.read import (
     resolve_scene_path,
 )
 from mj_teleop.scene.schema import (
+    ARM_KINDS,
     HUMAN_KINDS,
     PROFILES,
     SECTIONS,
+    ArmsConfig,
     ChannelConfig,
     ControllerConfig,
     HumanConfig,
@@ -42,8 +44,9 @@ from mj_teleop.scene.validate import BOUNDS, LIMITS, SceneWarning, trajectory_by
 from mj_teleop.scene.write import to_dict, to_toml, toml_value
 
 __all__ = [
-    "BOUNDS", "HUMAN_KINDS", "LIMITS", "MAX_SCENE_BYTES", "PROFILES", "SECTIONS",
-    "ChannelConfig", "ControllerConfig", "HumanConfig", "NominalConfig", "PlantConfig", "Scene",
+    "ARM_KINDS", "BOUNDS", "HUMAN_KINDS", "LIMITS", "MAX_SCENE_BYTES", "PROFILES", "SECTIONS",
+    "ArmsConfig", "ChannelConfig", "ControllerConfig", "HumanConfig", "NominalConfig",
+    "PlantConfig", "Scene",
     "SceneWarning", "SimConfig", "WallConfig", "apply_override", "file_sha256", "from_dict",
     "load_scene", "load_trace", "read_toml", "resolve_file", "resolve_scene_path", "to_dict",
     "to_toml", "toml_value", "trajectory_bytes",

@@ -158,7 +158,8 @@ class HumanConfig:
     ``arms.push`` (n): a force (N), or an impedance f = (K_h (x_d - (p - p(0))·n) -
     B_h ṗ·n) n (K_h N/m, B_h N·s/m, x_d in m), the tip p free across n as with a force.
 
-    Profiles and their keys (unused keys keep their defaults):
+    Profiles and their keys (unused keys keep their defaults)::
+
       constant:  value
       step:      value, t_start
       ramp:      value, t_start, rise, t_stop (push, hold, release; t_stop < 0: never)
