@@ -65,6 +65,8 @@ autodoc_default_options = {
 }
 autodoc_member_order = "bysource"
 autodoc_typehints = "signature"
+# an alias that an annotation names unevaluated (``-> RowsFunction``): its documented home
+autodoc_type_aliases = {"RowsFunction": "mj_teleop.analysis.RowsFunction"}
 autodoc_preserve_defaults = True  # a default shows as written (STYLE.md constants by name)
 autosummary_generate = True  # stub pages under reference/generated/, made each build
 autosummary_imported_members = False

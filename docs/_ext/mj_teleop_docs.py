@@ -182,7 +182,8 @@ _documented: dict[int, str] = {}
 def resolve_canonical(app: Sphinx, env: Any, node: nodes.Element,
                       contnode: nodes.Element) -> nodes.Node | None:
     """A ``py`` reference to ``mj_teleop.<defining module>.<name>`` that is not documented
-    by that name: resolved to the documented name of the same object, if there is one."""
+    by that name (or not as that kind of object): resolved to the documented name of the
+    same object, if there is one; else it stays unresolved (a nitpicky warning)."""
     if node.get("refdomain") != "py":
         return None
     target = node.get("reftarget", "")
@@ -201,12 +202,13 @@ def resolve_canonical(app: Sphinx, env: Any, node: nodes.Element,
                                                                 type(None))):
                     _documented.setdefault(id(found), name)
     name = _documented.get(id(obj))
-    if name is None or name == target:
+    if name is None:
         return None
+    # By its documented name; as any kind of object: an annotation's class reference to a
+    # type alias finds it documented as data (``RowsFunction``)
     node = node.deepcopy()
     node["reftarget"] = name
-    return domain.resolve_xref(env, node["refdoc"], app.builder, node.get("reftype", "obj"),
-                               name, node, contnode)
+    return domain.resolve_xref(env, node["refdoc"], app.builder, "obj", name, node, contnode)
 
 
 _first_lines: dict[str, str] = {}

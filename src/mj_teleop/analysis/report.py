@@ -44,12 +44,16 @@ class SceneAnalysis:
     """Section 4 for one loop: Llewellyn, Fig. 5's variants, Z_t, its own terminations.
 
     Attributes:
-      name, path: the scene's name and file (for titles and ``stability.json``).
-      model, params, loads: what was analysed.
+      name: the scene's name (for titles and ``stability.json``).
+      path: the scene's file.
+      model: the linear model analysed.
+      params: the two-port's parameters analysed.
+      loads: the loads analysed.
       result: Llewellyn's criteria for ``model``.
       variants: Fig. 5: ``"with"`` (smc, the scene's θ), ``"without"`` (smc,
         θ = 0), ``"pd"``.
-      z_e_wall, z_t_wall: the wall's impedance at the joint and Z_t (30) against it.
+      z_e_wall: the wall's impedance at the joint.
+      z_t_wall: Z_t (30) against the wall.
       terminated: ``"contact"`` (if the wall is enabled) and ``"free"``: this
         operator and this wall only (necessary and sufficient).
       delay: which constant delay stands for the channel (``analysis.delays.DELAY_CHOICES``;
