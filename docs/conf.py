@@ -50,6 +50,9 @@ exclude_patterns = [
 # autosummary/class.rst: a class page is its autoclass (members per autodoc_default_options);
 # the default template also tables every inherited member (int.bit_length ...), undocumented
 templates_path = ["_templates"]
+# no typographic quotes or dashes: the pages and the CLI reference are full of flags
+# (--set) and TOML strings that a reader copies; "--" must stay two hyphens
+smartquotes = False
 
 # --- MyST -------------------------------------------------------------------
 myst_enable_extensions = ["colon_fence", "dollarmath", "amsmath", "deflist"]

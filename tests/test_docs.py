@@ -28,7 +28,12 @@ ROOT = Path(__file__).resolve().parents[1]
 DOCS = ROOT / "docs"
 API_PAGE = DOCS / "reference" / "api.md"
 sys.path.insert(0, str(DOCS / "_ext"))
-from mj_teleop_reference import scene_key_rows, scene_keys_in, unknown_scene_key  # noqa: E402
+from mj_teleop_reference import (  # noqa: E402
+    cli_commands,
+    scene_key_rows,
+    scene_keys_in,
+    unknown_scene_key,
+)
 
 #: The modules a user meets, each documented on API_PAGE from its ``__all__``.
 DOCUMENTED = ("mj_teleop.errors", "mj_teleop.simulate", "mj_teleop.scene",
@@ -231,6 +236,58 @@ def test_every_key_of_the_scene_key_reference_is_accepted():
     rows = [r.key for group in scene_key_rows().values() for r in group]
     assert len(rows) > 80
     assert [(k, m) for k in rows if (m := unknown_scene_key(k))] == []
+
+
+def test_a_key_added_in_code_appears_in_the_scene_key_reference(monkeypatch):
+    """The reference is the schema's: a section's new field is a new row, with its default."""
+    import dataclasses
+
+    from mj_teleop.scene import SECTIONS, WallConfig
+
+    @dataclasses.dataclass(frozen=True)
+    class Wider(WallConfig):
+        friction: float = 0.25
+
+    assert "wall.friction" not in {r.key for r in scene_key_rows()["wall"]}
+    monkeypatch.setitem(SECTIONS, "wall", Wider)
+    (row,) = [r for r in scene_key_rows()["wall"] if r.key == "wall.friction"]
+    assert (row.type, row.default) == ("float", "0.25")
+
+
+# --- the CLI reference is the parser's ----------------------------------------------------
+
+def test_the_cli_reference_has_every_subcommand_and_flag():
+    import argparse
+
+    from mj_teleop.cli import build_parser
+
+    (sub,) = [a for a in build_parser()._actions if isinstance(a, argparse._SubParsersAction)]
+    commands = {c.name: c for c in cli_commands()}
+    assert set(commands) == {"mj-teleop", *(f"mj-teleop {n}" for n in sub.choices)}
+    for name, parser in sub.choices.items():
+        shown = " ".join(a.names for a in commands[f"mj-teleop {name}"].arguments)
+        for action in parser._actions:
+            for flag in action.option_strings:
+                assert flag in shown, f"mj-teleop {name} {flag}"
+
+
+def test_a_flag_added_in_code_appears_in_the_cli_reference(monkeypatch):
+    import mj_teleop.cli as cli
+
+    build = cli.build_parser
+
+    def with_flag():
+        parser = build()
+        sub = next(a for a in parser._actions if hasattr(a, "choices") and a.choices
+                   and "run" in a.choices)
+        sub.choices["run"].add_argument("--brand-new", type=float, default=2.5,
+                                        help="a flag only this test adds")
+        return parser
+
+    monkeypatch.setattr(cli, "build_parser", with_flag)
+    run = next(c for c in cli_commands() if c.name == "mj-teleop run")
+    (arg,) = [a for a in run.arguments if a.names.startswith("--brand-new")]
+    assert (arg.help, arg.default) == ("a flag only this test adds", "2.5")
 
 
 # --- (d) the pages' Python code blocks run --------------------------------------------------
