@@ -84,31 +84,18 @@ napoleon_use_ivar = True
 # --- cross-references: nitpicky, offline ----------------------------------------
 nitpicky = True
 # Other projects' names: without intersphinx (the build is offline) nothing resolves
-# them.  Only names outside mj_teleop are here; a reference to one of the project's own
-# names that does not resolve stays an error (fix the docstring, or document the name).
+# them.  Each entry is a name the build meets (in the annotations autodoc renders); only
+# names outside mj_teleop are here: a reference to one of the project's own names that
+# does not resolve stays an error (fix the docstring, or document the name).
 nitpick_ignore_regex = [
-    # the standard library's types, as annotations show them
-    (r"py:.*", r"(pathlib|collections\.abc|typing|types|enum|dataclasses|argparse|io|os"
-               r"|socket|threading|concurrent\.futures|subprocess|contextlib|datetime"
-               r"|numbers|re|abc|logging|selectors)\..*"),
-    (r"py:.*", r"(Path|Any|Callable|Iterable|Iterator|Mapping|Sequence|Generator|Literal"
-               r"|Self|TypeVar|IntEnum|IntFlag|Enum|Flag|NamedTuple|Protocol|PathLike"
-               r"|Namespace|ArgumentParser|Future|Event|Lock|TextIO|BinaryIO|Fraction"
-               r"|Executor|Popen)"),
-    # builtins that autodoc writes as targets (NoneType, the exception bases ...)
-    (r"py:.*", r"(NoneType|ellipsis|EllipsisType|object|type|int|float|str|bytes|bool"
-               r"|complex|dict|list|tuple|set|frozenset|slice|range|memoryview"
-               r"|Exception|ValueError|TypeError|KeyError|RuntimeError|OSError"
-               r"|KeyboardInterrupt|UserWarning|Warning|ImportError|ModuleNotFoundError"
-               r"|FileNotFoundError|BaseException)"),
-    (r"py:.*", r"fractions\.Fraction|numbers\..*"),
-    # third-party packages the API takes or returns
-    (r"py:.*", r"(numpy|np|numpy\.typing|npt|scipy|mujoco|matplotlib|mpl_toolkits|pandas"
-               r"|pd|xarray|xr|control|distributed|dask|av|PIL|rerun|rr|trimesh|numba"
-               r"|pyarrow)(\..*)?"),
-    (r"py:.*", r"(ndarray|NDArray|ArrayLike|DTypeLike|floating|float64|int64|bool_"
-               r"|Figure|Axes|DataFrame|Dataset|DataArray|MjModel|MjData|Renderer"
-               r"|Client|FrequencyResponseData)"),
+    # numpy: arrays, the polynomial and random generator types, the npz file;
+    # "np.ndarray" as an annotation that autodoc could not evaluate writes it
+    (r"py:class", r"(numpy|np)\.[\w.]+"),
+    # the standard library's
+    (r"py:class", r"pathlib\.Path|Path"),  # "Path": an annotation left unevaluated
+    (r"py:class", r"collections\.abc\.(Callable|Iterable|Iterator|Mapping|Sequence)"),
+    (r"py:class", r"concurrent\.futures\._base\.Executor"),
+    (r"py:class", r"enum\.(IntEnum|IntFlag)"),
 ]
 
 # --- bibliography -------------------------------------------------------------
