@@ -212,7 +212,14 @@ def unknown_keys(text: str) -> list[tuple[str, str]]:
     return [(k, msg) for k in scene_keys_in(text) if (msg := unknown_scene_key(k))]
 
 
-@pytest.mark.parametrize("page", pages(), ids=lambda p: str(p.relative_to(ROOT)))
+def gallery_sources() -> list[Path]:
+    """The gallery's sources (examples/: its header and scripts, whose text is its pages)."""
+    examples = ROOT / "examples"
+    return sorted([*examples.glob("*.py"), *examples.glob("*.rst"), *examples.glob("*.txt")])
+
+
+@pytest.mark.parametrize("page", [*pages(), *gallery_sources()],
+                         ids=lambda p: str(p.relative_to(ROOT)))
 def test_the_scene_keys_a_page_names_are_accepted(page):
     assert unknown_keys(page.read_text(encoding="utf-8")) == []
 

@@ -149,8 +149,8 @@ class SceneKeysDirective(_SectionDirective):
 def check_scene_keys(app: Sphinx, doctree: nodes.document) -> None:
     """Warn at each inline-code scene key of a page that the scene reader refuses."""
     docname = app.env.docname
-    if docname.startswith(("reference/generated/", "gallery/")):
-        return  # docstrings: tests/test_docs.py checks those; the gallery runs its scenes
+    if docname.startswith("reference/generated/"):
+        return  # the docstrings (which also name functions: ``channel.loss_bursts``)
     for node in doctree.findall(nodes.literal):
         for key in scene_keys_in(f"`{node.astext()}`"):
             problem = unknown_scene_key(key)
