@@ -142,5 +142,4 @@ def setup(app):
 # --- HTML ---------------------------------------------------------------------
 html_theme = "furo"
 html_title = f"mj-teleop {release}"
-html_static_path: list[str] = []
 html_show_sourcelink = False
