@@ -10,7 +10,7 @@ its own keys, ``NAME(key=value, ...)``: ``tdpa(base=smc, mode=bound)`` is
 the paper's controller under the exact passivity layer, a column of its own
 (``parse_kinds``).
 
-The table's columns (``metrics.py`` defines each):
+The table's columns (``metrics.py`` defines each)::
 
     pos_err_rms_free          free-motion position tracking, rms(x_m - x_s) (rad)
     force_reflection_err_rms  contact force tracking, rms(f_h - f_e) in contact (N·m)
@@ -69,6 +69,10 @@ def parse_kinds(text: str | Sequence[str]) -> list[tuple[str, str, tuple[str, ..
     optionally followed by ``(key=value, ...)``: ``[controller]`` keys of that
     column (applied after the caller's overrides).  The label is the item
     without spaces.  A sequence of items is parsed item by item.
+
+    >>> parse_kinds("smc,tdpa(base=smc, mode=bound)")  # doctest: +NORMALIZE_WHITESPACE
+    [('smc', 'smc', ()),
+     ('tdpa(base=smc,mode=bound)', 'tdpa', ('controller.base=smc', 'controller.mode=bound'))]
 
     Raises:
       SceneError: an empty item, unbalanced parentheses or a key without ``=``.
