@@ -31,6 +31,9 @@ extensions = [
     "sphinx.ext.autosummary",
     "sphinx.ext.napoleon",
     "sphinx.ext.mathjax",
+    # MathJax 3 served from the site itself (_static/mathjax), not from a CDN: the site
+    # is built and read offline, and its equations render there too
+    "sphinx-mathjax-offline",
     "sphinxcontrib.bibtex",
     "sphinx_gallery.gen_gallery",
     "mj_teleop_docs",
@@ -143,3 +146,5 @@ def setup(app):
 html_theme = "furo"
 html_title = f"mj-teleop {release}"
 html_show_sourcelink = False
+html_static_path = ["_static"]
+html_css_files = ["mj_teleop.css"]
