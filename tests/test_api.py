@@ -1,16 +1,14 @@
 """The package's surface: ``__all__`` in every public module, a docstring on every
 public function, class and method, a root that resolves every name it lists, and
-the README's Python examples, run as written."""
+the pages' Python examples run in test_docs (README included)."""
 
 from __future__ import annotations
 
 import ast
 import importlib
 import inspect
-import os
 import pkgutil
 import re
-import subprocess
 import sys
 from pathlib import Path
 
@@ -108,27 +106,6 @@ def test_the_root_resolves_every_name_it_lists():
         mt.nope  # noqa: B018
 
 
-def readme_examples(text: str) -> list[tuple[int, str]]:
-    """The README's ```python blocks, with the line each starts on."""
-    return [(text[:m.start()].count("\n") + 2, m.group(1))
-            for m in re.finditer(r"```python\n(.*?)```", text, re.S)]
-
-
-@pytest.mark.slow
-def test_the_readme_python_examples_run_as_written(tmp_path):
-    # One session, in order, as a reader types them (a later block uses an earlier
-    # block's names), in a fresh folder; each block must run and leave what it says.
-    blocks = readme_examples((ROOT / "README.md").read_text(encoding="utf-8"))
-    assert len(blocks) >= 3
-    script = "\n".join(f"# README.md line {line}\n{code}" for line, code in blocks)
-    env = {**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
-    done = subprocess.run([sys.executable, "-c", script], cwd=tmp_path, env=env,
-                          capture_output=True, text=True, timeout=600)
-    assert done.returncode == 0, done.stderr[-3000:]
-    for path in ("runs/stiff/trajectory.npz", "sweeps/stiffness/sweep.csv", "k.png"):
-        assert (tmp_path / path).is_file(), path
-
-
 #: A function body (its docstring aside) longer than this says why, in a ``# Long:``
 #: comment inside it.
 LONG = 60
@@ -162,13 +139,15 @@ def test_a_function_over_sixty_lines_says_why():
     assert not long_functions_without_a_reason(f"def f():\n    # Long: why.\n{body}\n")
 
 
-def test_what_the_readme_calls_stable_exists():
-    # Each `Name` (`method`, ...) of the README's "What is stable" paragraph: the name in
-    # mj_teleop (or mj_teleop.analysis, mj_teleop.identify) and each method on it.
+def test_what_the_api_tutorial_calls_stable_exists():
+    # Each `Name` (`method`, ...) of the first-run tutorial's "What is stable"
+    # paragraph: the name in mj_teleop (or mj_teleop.analysis, mj_teleop.identify) and
+    # each method on it.
     import mj_teleop.analysis as analysis
     import mj_teleop.identify as identify
 
-    text = (ROOT / "README.md").read_text(encoding="utf-8")
+    # the paragraph lives in the first-run tutorial's Python API section (docs/)
+    text = (ROOT / "docs" / "tutorials" / "first-run.md").read_text(encoding="utf-8")
     start = text.index("**What is stable.**")
     para = text[start:text.index("\n\n", start)].replace("\n", " ")
     homes = (mt, analysis, identify)
@@ -178,7 +157,7 @@ def test_what_the_readme_calls_stable_exists():
         owner = next((getattr(h, name) for h in homes if hasattr(h, name)), None)
         assert owner is not None, name
         for method in re.findall(r"`(\w+)`", methods):
-            assert hasattr(owner, method), f"README: {name}.{method} does not exist"
+            assert hasattr(owner, method), f"first-run.md: {name}.{method} does not exist"
             found += 1
     assert found == 23, found  # every method the paragraph names was checked
     for name in re.findall(r"`(\w+)`", para):

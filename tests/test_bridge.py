@@ -121,10 +121,9 @@ def test_the_bytes_are_the_documented_table():
     assert size(n) == offsets["f_hat"] + 8 * n == len(got)
 
 
-def test_the_readme_shows_the_layout_table():
-    text = (ROOT / "README.md").read_text(encoding="utf-8")
-    start = text.index("### A real peer over UDP (`mj_teleop.bridge`)")
-    assert layout_table() in text[start:text.index("\n### ", start + 1)]
+def test_the_packet_reference_shows_the_layout_table():
+    text = (ROOT / "docs" / "reference" / "udp-packet.md").read_text(encoding="utf-8")
+    assert layout_table() in text
 
 
 def _valid(n=2, **kw) -> bytearray:

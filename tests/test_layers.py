@@ -238,12 +238,11 @@ def test_importing_an_entry_loads_only_its_layers(layer, entry):
 
 
 def _architecture_section() -> str:
-    text = (ROOT / "README.md").read_text(encoding="utf-8")
-    start = text.index("## Architecture\n")
-    return text[start:text.index("One control tick", start)]
+    text = (ROOT / "docs" / "explanation" / "code-architecture.md").read_text(encoding="utf-8")
+    return text[:text.index("One control tick")]
 
 
-def test_the_readme_architecture_names_every_module_and_only_real_ones():
+def test_the_architecture_page_names_every_module_and_only_real_ones():
     lines = _architecture_section().splitlines()
     missing = []
     for path in SOURCES:
@@ -258,7 +257,7 @@ def test_the_readme_architecture_names_every_module_and_only_real_ones():
             rel_ok = any(f"`{rel}`" in line for line in lines)
         if not rel_ok:
             missing.append(rel)
-    assert not missing, f"README's architecture section does not name {missing}"
+    assert not missing, f"docs/explanation/code-architecture.md does not name {missing}"
     named = {m for line in lines for m in re.findall(r"`([\w/]+\.py)`", line)
              if "/" in m}
     assert not [m for m in named if not (PACKAGE / m).exists() and not (ROOT / m).exists()]
