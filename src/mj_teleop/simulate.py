@@ -403,7 +403,8 @@ class _Log(RunLog):
 
 
 def reference_run(scene: Scene, controllers: tuple | None = None) -> Trajectory:
-    """The same closed loop as ``run``, written to be read: the README's five steps, plainly.
+    """The same closed loop as ``run``, written to be read: the tick's five steps
+    (docs/explanation/code-architecture.md), plainly.
 
     No chunking, no cached lookups, no inline channel, no divergence checks: each step one
     statement, MuJoCo's half of it the plant's (``state``, ``set_impedance`` at every

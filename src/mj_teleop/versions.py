@@ -1,7 +1,7 @@
 """Which build made a result: the versions whose numerics reach a trajectory, and the platform.
 
 "Same scene, same seed, same bytes" holds on the same versions: a new mujoco or
-numpy may move a trajectory's last bits (README, "Supported builds"), so every
+numpy may move a trajectory's last bits (docs/reference/supported-builds.md), so every
 folder the package writes records them (``status.json``, ``REPORT.md``,
 ``sweep.toml``).  Read from the installed packages' metadata, so asking imports
 none of them.

@@ -124,7 +124,8 @@ LAYOUT: tuple[tuple[str, str, str, str], ...] = (
 
 
 def layout_table() -> str:
-    """``LAYOUT`` as a Markdown table (the README's, which a test checks against it)."""
+    """``LAYOUT`` as a Markdown table (the packet reference's, docs/reference/udp-packet.md,
+    which a test checks against it)."""
     rows = ["| offset | type | field | meaning |", "|---|---|---|---|"]
     rows += [f"| {o} | {t} | `{f}` | {m} |" for o, t, f, m in LAYOUT]
     return "\n".join(rows)
