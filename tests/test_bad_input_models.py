@@ -212,6 +212,14 @@ def test_a_compile_error_of_the_slaves_file_names_the_slave_key(tmp_path, what, 
 # -- class 5: a run folder pins every file its model reads ------------------------------
 
 
+def _short_run(scene: Path, out: Path) -> Path:
+    """``out``: a 0.3 s run of ``scene``'s folder, written by the command."""
+    code, _, stderr = run_cli(["run", str(scene), "--out", str(out), "-q", "--no-plot",
+                               "--set", "sim.duration=0.3"])
+    assert code == 0, stderr
+    return out
+
+
 def _pair_with_include(model: Path) -> Path:
     """arm3 whose follower takes its mesh from an include in a subfolder."""
     scene = arm3_copy(model)
@@ -268,10 +276,7 @@ def test_a_run_folder_pins_every_file_and_refuses_an_edited_mesh(tmp_path):
 
 def test_a_file_the_pinned_model_reads_that_the_folder_does_not_pin_is_refused(tmp_path):
     scene = _pair_with_include(tmp_path / "model")
-    out = tmp_path / "run"
-    code, _, stderr = run_cli(["run", str(scene), "--out", str(out), "-q", "--no-plot",
-                               "--set", "sim.duration=0.3"])
-    assert code == 0, stderr
+    out = _short_run(scene, tmp_path / "run")
     # The include (pinned) now reads another mesh than the one pinned.
     copy = out / "arms/slave"
     shutil.copy(copy / "meshes/tool.obj", copy / "meshes/other.obj")
@@ -288,10 +293,7 @@ def test_a_file_the_pinned_model_reads_that_the_folder_does_not_pin_is_refused(t
 
 def test_a_folder_written_before_the_pins_still_loads(tmp_path):
     scene = arm3_copy(tmp_path / "model")
-    out = tmp_path / "run"
-    code, _, stderr = run_cli(["run", str(scene), "--out", str(out), "-q", "--no-plot",
-                               "--set", "sim.duration=0.3"])
-    assert code == 0, stderr
+    out = _short_run(scene, tmp_path / "run")
     text = (out / "scene.toml").read_text(encoding="utf-8")
     old = re.sub(r"^reads_sha256 = .*\n", "", text, flags=re.M)
     assert old != text
@@ -335,10 +337,7 @@ def test_a_model_naming_a_mesh_by_absolute_path_is_copied_with_the_value_relativ
     mesh = model / "meshes" / "tool.obj"
     follower.write_text(follower.read_text(encoding="utf-8").replace(
         'file="tool.obj"', f'file="{mesh}"'), encoding="utf-8")
-    out = tmp_path / "run"
-    code, _, stderr = run_cli(["run", str(scene), "--out", str(out), "-q", "--no-plot",
-                               "--set", "sim.duration=0.3"])
-    assert code == 0, stderr
+    out = _short_run(scene, tmp_path / "run")
     text = (out / "scene.toml").read_text(encoding="utf-8")
     sha = hashlib.sha256(mesh.read_bytes()).hexdigest()
     assert 'slave_file = "arms/slave/follower.xml"\nslave_file_sha256 = "' in text
@@ -362,10 +361,7 @@ def test_reads_sha256_is_checked_where_it_is_read(tmp_path):
                                          "only"):
         mt.load_scene("planar2_wall", [f'arms.reads_sha256=["{"0" * 64}  x.obj"]'])
     # A new file for a key drops the pins of the old one's files, as it drops its SHA-256.
-    out = tmp_path / "run"
-    code, _, stderr = run_cli(["run", str(scene), "--out", str(out), "-q", "--no-plot",
-                               "--set", "sim.duration=0.3"])
-    assert code == 0, stderr
+    out = _short_run(scene, tmp_path / "run")
     pinned = mt.load_scene(out / "scene.toml")
     assert pinned.arms.reads_sha256
     moved = pinned.with_overrides([f'arms.slave_file="{tmp_path / "model" / "follower.xml"}"'])

@@ -30,6 +30,7 @@ import numpy as np
 import pytest
 from conftest import run_cli
 from test_bad_input import snapshot
+from test_serve import _ports
 
 from mj_teleop import runfolder
 from mj_teleop.bridge import MAX_JOINTS, Peer
@@ -37,16 +38,6 @@ from mj_teleop.bridge import MAX_JOINTS, Peer
 #: The --wait of the cases refused before the session: they must end in a fraction of it.
 WAIT = 30.0
 ARM3 = Path(__file__).resolve().parent / "data" / "arm3"
-
-
-def _ports(n: int) -> list[int]:
-    socks = [socket.socket(socket.AF_INET, socket.SOCK_DGRAM) for _ in range(n)]
-    for s in socks:
-        s.bind(("127.0.0.1", 0))
-    ports = [s.getsockname()[1] for s in socks]
-    for s in socks:
-        s.close()
-    return ports
 
 
 def _serve(scene: str, side: str, listen: int, peer: int, *extra: str
