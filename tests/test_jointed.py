@@ -287,3 +287,26 @@ def test_an_impedance_operator_held_on_the_wall_balances_it_through_the_coupling
     scale = np.abs(f_h).max()
     np.testing.assert_allclose(traj.u_s[-1], f_e, rtol=0, atol=0.02 * scale)
     np.testing.assert_allclose(f_e, f_h, rtol=0, atol=0.02 * scale)
+
+
+@pytest.mark.parametrize("arms", ["planar2", "openarm"])
+def test_the_plates_contact_time_constant_is_the_physics_steps_whatever_the_sub_steps(arms):
+    # Both plants make the tip-plate contact as stiff as the physics step allows: MuJoCo's
+    # time constant 2 sim.dt, so sub-stepping (sim.control_dt = S sim.dt) refines the
+    # contact rather than softening it S times (the n-joint plate took 2 dt S until issue
+    # 29 found it: with S = 5, 33 % off in s_s against the single-link loop).
+    from mj_teleop.plant import Plant
+
+    for S in (1, 2, 5):
+        scene = _scene(arms)
+        dt = scene.sim.dt
+        scene = scene.with_overrides([f"sim.control_dt={S * dt!r}", "channel.T1=0",
+                                      "channel.T2=0"])
+        assert scene.sim.substeps == S
+        plant = ArmPlant(blocks.arms_params(scene), visuals=False)
+        plate = mujoco.mj_name2id(plant.model, mujoco.mjtObj.mjOBJ_GEOM, "wall_plate")
+        single = Plant(blocks.plant_params(mt.load_scene(
+            "contact_wall", [f"sim.dt={dt!r}", f"sim.control_dt={S * dt!r}",
+                             "channel.T1=0", "channel.T2=0"])))
+        assert plant.model.geom_solref[plate, 0] == 2.0 * dt
+        assert single.model.pair_solref[0, 0] == 2.0 * dt

@@ -188,12 +188,13 @@ def _model(params: ArmsParams, visuals: bool = True) -> mujoco.MjModel:
                    contype=0, conaffinity=SLAVE_GROUP if w.enabled else 0,
                    condim=3 if params.wall_friction > 0 else 1,
                    friction=[params.wall_friction, 0.005, 0.0001],
-                   # as stiff as the step allows (time constant 2 dt), as in Plant:
+                   # as stiff as the physics step allows (time constant 2 sim.dt, not
+                   # the control tick's: sub-stepping refines the contact), as in Plant:
                    # the wall's compliance is its spring, not the contact's softness;
                    # its priority, above every geom's of the arms (OpenArm's are 1),
                    # makes these the contact's parameters and friction (MuJoCo mixes
                    # them otherwise: the arm's friction 1 won over wall_friction)
-                   solref=[2.0 * params.dt * params.substeps, 1.0],
+                   solref=[2.0 * params.dt, 1.0],
                    solimp=list(PLATE_SOLIMP),
                    priority=1 + max((int(g.priority) for g in spec.geoms), default=0))
     slave_root = spec.body(arms.slave_root or arms.slave_body)
