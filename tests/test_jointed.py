@@ -310,3 +310,27 @@ def test_the_plates_contact_time_constant_is_the_physics_steps_whatever_the_sub_
                              "channel.T1=0", "channel.T2=0"])))
         assert plant.model.geom_solref[plate, 0] == 2.0 * dt
         assert single.model.pair_solref[0, 0] == 2.0 * dt
+
+
+def test_the_single_link_two_port_of_a_jointed_scene_is_refused_naming_the_per_joint_one():
+    # On arms with many joints [plant] is not the arm: the single-link functions of
+    # section 4 analysed it anyway (issue 30: arm3 came out "UNSTABLE (+0.124 1/s)" while
+    # each of its joints is stable); they refuse, naming what analyses these arms.
+    from mj_teleop.errors import ArgumentError
+    from mj_teleop.scene import analysis
+
+    scene = _scene("planar2")
+    w = np.logspace(-1, 2, 20)
+    calls = {
+        "analyze_scene": lambda: analysis.analyze_scene(scene, w),
+        "twoport_params": lambda: blocks.twoport_params(scene),
+        "scene_terminated_loops": lambda: analysis.scene_terminated_loops(scene),
+        "wall_operating_point": lambda: analysis.wall_operating_point(scene),
+        "stability_map": lambda: analysis.stability_map(
+            scene, "controller.K", np.array([1.0, 2.0]), "channel.T", np.array([0.1]), w),
+    }
+    for name, call in calls.items():
+        with pytest.raises(ArgumentError, match=r"arms.model = 'planar2'.*joint_twoports"):
+            call()
+    single = mt.load_scene("contact_wall")
+    assert blocks.twoport_params(single).m_m == single.plant.m_m

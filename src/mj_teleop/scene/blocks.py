@@ -220,7 +220,20 @@ _TWOPORT_KEYS = (*(f"plant.{k}" for k in ("m_m", "c_m", "m_s", "c_s")),
 
 def numbers(scene: Scene) -> dict[str, float | None]:
     """The scene keys the two-port depends on, by key (``controller.nominal.*`` None when
-    the nominal arm is the plant's): what a stability map varies."""
+    the nominal arm is the plant's): what a stability map varies.
+
+    The single-link pair's numbers: on arms with many joints ``[plant]`` is not the arm
+    (it is unused), so their two-port would be another arm's; refused (``ArgumentError``,
+    naming the per-joint analysis that is the arms')."""
+    if scene.arms.jointed:
+        from mj_teleop.errors import ArgumentError
+
+        raise ArgumentError(
+            f"{scene.path or scene.name}: arms.model = {scene.arms.model!r}: section 4's "
+            "two-port of the scene (analyze_scene, twoport_params, stability_map, "
+            "scene_terminated_loops) is the single-link pair's, and [plant] is not these "
+            "arms; each joint's two-port is mj_teleop.jointed_analysis.joint_twoports(scene, "
+            "w, model), the loop's verdict jointed_verdict (what mj-teleop analyze runs)")
     out: dict[str, float | None] = {}
     for key in _TWOPORT_KEYS:
         sec, *rest = key.split(".")
