@@ -149,7 +149,23 @@ BAD = {
     "wall required": (lambda t: ["arms.wall_position=[]"],
                       r"arms\.wall_position = \[\]: required with arms\.model = 'mjcf' \(a "
                       r"user's pair has no default\)"),
-    "push required": (lambda t: ["arms.push=[]"], r"arms\.push = \[\]: required"),
+    "push required": (lambda t: ["arms.push=[]"], r"arms\.push = \[\]: required.* \(or "
+                      r"arms\.push_joints, a direction in the master's joint space\)"),
+    # the operator in joint space: one operator, one number a master joint, a direction
+    "push and push_joints": (lambda t: ["arms.push_joints=[1.0, 0.0, 0.0]"],
+                             r"arms\.push_joints = \[1\.0, 0\.0, 0\.0\]: the operator acts at "
+                             r"the master's tip along arms\.push = \[1\.0, 0\.0, 0\.0\] or in "
+                             r"the master's joint space along arms\.push_joints, not both"),
+    "push_joints of the wrong length": (
+        lambda t: ["arms.push=[]", "arms.push_joints=[1.0, 0.0]"],
+        r"arms\.push_joints = \[1\.0, 0\.0\]: must be 3 finite numbers of at most 10, one "
+        r"for each joint of the master \(master/shoulder, master/elbow, master/wrist\)"),
+    "push_joints not finite": (lambda t: ["arms.push=[]", "arms.push_joints=[1.0, nan, 0.0]"],
+                               r"arms\.push_joints = \[1\.0, nan, 0\.0\]: must be 3 finite"),
+    "push_joints too short": (lambda t: ["arms.push=[]", "arms.push_joints=[1e-200, 0.0, 0.0]"],
+                              r"arms\.push_joints = \[1e-200, 0\.0, 0\.0\]: must be a non-zero "
+                              r"direction, of length at least 1e-09 .*\[1\.0, 0\.0, 0\.0\] for "
+                              r"the first joint"),
     "one file and two": (lambda t: [f'arms.file="{ARM3 / "leader.xml"}"'],
                          r"arms\.master_file = '[^']*leader\.xml': give either arms\.file .* or "
                          r"arms\.master_file and arms\.slave_file"),
@@ -197,6 +213,28 @@ def test_a_model_holding_the_testbeds_wall_names_is_refused_saying_so():
     with pytest.raises(SceneError, match=r"planar2_wall\.toml: arms\.file = '[^']*planar2\.xml'"
                                          r": the model has a body named 'wall'"):
         as_mjcf(mt.load_scene("planar2_wall"), ROOT / "models" / "planar2.xml")
+
+
+def test_a_model_holding_the_testbeds_hand_name_is_refused_saying_so(tmp_path):
+    # the hand of arms.push_joints is a tendon and an actuator named human_hand
+    path = planar2_arms(tmp_path)
+    path.write_text(path.read_text(encoding="utf-8").replace(
+        "</mujoco>", '<tendon><fixed name="human_hand"><joint joint="master_shoulder" '
+        'coef="1"/></fixed></tendon></mujoco>'), encoding="utf-8")
+    with pytest.raises(SceneError, match=r"arms\.file = '[^']*planar2_arms\.xml': the model "
+                                         r"has a tendon named 'human_hand', a name the testbed "
+                                         r"gives its wall plate or the operator's hand"):
+        as_mjcf(mt.load_scene("planar2_wall"), path)
+
+
+def test_the_blocks_refuse_a_joint_direction_that_is_not_one(tmp_path):
+    # ArmPlant from its own numbers (no scene): push_joints one finite number a joint,
+    # not of zero length, else a ValueError naming it (a scene refuses it at load).
+    params = blocks.arms_params(mt.load_scene("planar2_wall"))
+    for bad in ((1.0, 0.0, 0.0), (0.0, 0.0), (np.nan, 1.0)):
+        with pytest.raises(ValueError, match=r"push_joints = .*must be a direction, 2 finite "
+                                             r"numbers of length at least 1e-09"):
+            ArmPlant(dataclasses.replace(params, push=(), push_joints=bad))
 
 
 def test_mjcf_keys_are_refused_on_a_shipped_pair():

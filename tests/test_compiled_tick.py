@@ -40,6 +40,13 @@ def _same(fast: mt.Trajectory, plain: mt.Trajectory) -> None:
     # the operator an impedance along the push
     ("planar2_wall", ['human.kind="impedance"', "human.K_h=200.0", "human.B_h=10.0",
                       "human.value=0.12", "sim.duration=3.0"]),
+    # the operator in joint space (arms.push_joints): a torque along w, and the hand's
+    # implicit impedance on the tendon w·x
+    ("planar2_wall", ["arms.push=[]", "arms.push_joints=[1.0, 0.3]", "human.value=-4.0",
+                      "sim.duration=3.0"]),
+    ("planar2_wall", ["arms.push=[]", "arms.push_joints=[1.0, 0.3]", 'human.kind="impedance"',
+                      "human.K_h=20.0", "human.B_h=2.0", "human.value=-0.5",
+                      "sim.duration=3.0"]),
 ])
 def test_the_compiled_tick_is_the_reference_loop(name, overrides):
     scene = mt.load_scene(name).with_overrides(overrides)

@@ -116,6 +116,40 @@ def test_free_motion_the_slave_follows_the_master_one_delay_behind(kind):
     assert not traj.contact.any()
 
 
+@pytest.mark.parametrize("kind", ["smc", "four_channel"])
+def test_the_hand_in_joint_space_is_its_impedance_along_w_at_the_new_velocity(kind):
+    # arms.push_joints = w on planar2 (the compiled tick for smc, the reference loop for
+    # four_channel): the operator's joint torque is w (K_h (x_d - w·(x - x(0))) -
+    # B_h w·ẋ'), its damping at the velocity the step ends with (MuJoCo integrates the
+    # hand's bias implicitly, as the single-link hand's), to rounding (measured 6.6e-16
+    # and 8.9e-16 of peak); the explicit form (ẋ at the tick's start) is off by
+    # B_h w·(ẋ' - ẋ), 5.8e-4 and 6.3e-3 of peak.  The master's momentum observer sees
+    # that torque: f_h_hat is L/(s+L) of f_h (eqs. (5)-(7)) to 4e-16 and 6e-16 of peak,
+    # as for the operator at the tip.
+    from mj_teleop.operator import profile_values
+
+    scene = _scene("planar2", "arms.push=[]", "arms.push_joints=[1.0, 0.3]",
+                   'human.kind="impedance"', "human.K_h=20.0", "human.B_h=2.0",
+                   "human.value=-0.5", "sim.duration=3.0", f'controller.kind="{kind}"')
+    traj = mt.run(scene)
+    assert traj.contact.any()
+    h = scene.human
+    w = np.array([1.0, 0.3]) / np.hypot(1.0, 0.3)
+    x_d = profile_values(blocks.operator_params(scene), traj.t)
+    wx, wv = traj.x_m @ w, traj.v_m @ w
+    pull = h.K_h * (x_d[:-1] - (wx[:-1] - wx[0]))
+    implicit = (pull - h.B_h * wv[1:])[:, None] * w
+    explicit = (pull - h.B_h * wv[:-1])[:, None] * w
+    peak = np.abs(traj.f_h).max()
+    assert peak > 1.0  # N·m: the hand pulls
+    np.testing.assert_allclose(traj.f_h[:-1], implicit, rtol=0, atol=1e-12 * peak)
+    assert np.abs(traj.f_h[:-1] - explicit).max() > 1e-4 * peak
+    assert not traj.f_tip_h.any()  # no force at the tip: the operator is in joint space
+    err = np.abs(traj.f_h_hat - zoh_lowpass(traj.f_h, scene.controller.L_h,
+                                            scene.sim.tick)).max()
+    assert err <= 1e-12 * peak, err
+
+
 @pytest.mark.parametrize("kind", ["smc", "pd", "four_channel", "wave", "tdpa"])
 def test_every_architecture_runs_per_joint_with_one_packet_for_all_joints(kind):
     # Each per-port law runs on every joint; the channel carries one packet a tick

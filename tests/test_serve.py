@@ -408,3 +408,26 @@ def test_a_side_that_diverges_stops_there_and_keeps_only_finite_rows():
     for name, col in traj.columns.items():
         assert np.isfinite(np.asarray(col, dtype=float)).all(), name
     assert all(np.isfinite(np.asarray(p, dtype=float)).all() for p in link.sent)
+
+
+def test_a_served_master_applies_the_operator_in_joint_space_as_run_does():
+    # arms.push_joints on planar2, the master served offline (replay): the hand's
+    # actuator gets the profile, and the logged f_h is its torque along w, w times the
+    # ramp's torque exactly (a force operator: no bias, so the actuator's force is its
+    # ctrl); no force at the tip.
+    from mj_teleop.operator import hand_commands
+    from mj_teleop.scene import blocks
+
+    scene = mt.load_scene("planar2_wall", ["sim.duration=0.3", "arms.push=[]",
+                                           "arms.push_joints=[3.0, 4.0]", "human.value=-2.0",
+                                           "human.t_start=0.0", "human.rise=0.2"])
+    n = scene.sim.n_steps
+    seq = np.arange(n, dtype=float)
+    ticks = {"held_seq": seq, "held_x": np.full((n, 2), 0.6), "held_v": np.zeros((n, 2)),
+             "held_f_hat": np.zeros((n, 2)), "held_age": np.full(n, 0.001),
+             "fresh": np.ones(n, dtype=bool)}
+    traj = replay(scene, "master", ticks).trajectory
+    torque = hand_commands(blocks.operator_params(scene), np.arange(n) * scene.sim.tick)
+    assert np.abs(torque).max() > 1.0
+    np.testing.assert_array_equal(traj.f_h, torque[:, None] * np.array([0.6, 0.8]))
+    assert not traj.f_tip_h.any()

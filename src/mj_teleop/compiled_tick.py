@@ -10,12 +10,13 @@ arrays the loop owns:
 * ``read_state``: eq. (1)-(2)'s x, ẋ, the inertia and bias torques from MuJoCo's
   arrays after ``mj_step1``, the ports' work over the tick before, and the bounds;
 * ``command``: eqs. (22)/(26) (smc) or PD toward the received packet, the motors'
-  ctrl and the operator's joint torques Jᵀ f at the master's tip;
+  ctrl and the operator's joint torques Jᵀ f at the master's tip (or its hand's ctrl
+  in joint space, ``arms.push_joints``);
 * ``wall_contact``: the plate's contact torque on the slave, Jᵀ f over its contact
   rows, and its force in the world (``ArmPlant._wall_contact``'s dense case);
-* ``advance``: the torque the motors applied (``ArmPlant.finish_stacked``), the
-  momentum observers (``observer.MomentumObserver``), the discrete (25)/(27)
-  (smc), the bounds, and the kept row.
+* ``advance``: the torque the motors applied (``ArmPlant.finish_stacked``), and the
+  hand's in joint space, the momentum observers (``observer.MomentumObserver``), the
+  discrete (25)/(27) (smc), the bounds, and the kept row.
 
 Each expression is the reference's, in its order: products rounded one by one, sums
 left to right as ``mj_teleop.sums`` defines them, no fused multiply-add (numba does
@@ -106,7 +107,8 @@ def _clip_unit(q):
 @njit(cache=True)
 def command(i_rm, i_rs, force_k, hist, init, f_hat, s2, tau, K, B, ff_theta, K_sw, phi,
             smc, h, compensate, ctrl, ctrl_limit, jac, dm, push, signs, S2, act2, d_ctrl,
-            d_applied, f_h, f_tip_h, tip_m, tip_s, tips, impedance, K_h, B_h, p0, qvel):
+            d_applied, f_h, f_tip_h, tip_m, tip_s, tips, impedance, K_h, B_h, p0, qvel,
+            joint_hand, act_h):
     """The motors' ctrl toward the received packets (index ``i_rm`` of the master's
     history for the slave, ``i_rs`` of the slave's for the master; -1: the initial
     packet), smc's tau_ff (eq. (22)/(26)), the operator's force ``force_k`` along
@@ -114,7 +116,10 @@ def command(i_rm, i_rs, force_k, hist, init, f_hat, s2, tau, K, B, ff_theta, K_s
     at the tip p, ``ArmPlant.hand_force``) and its joint torques (``jac`` the master tip's Jacobian,
     ``qvel`` MuJoCo's); written into
     ``d_ctrl``, ``d_applied`` and ``ctrl``, ``f_h``, ``f_tip_h``, ``tips`` (the tips
-    now).  Returns 0, or 2 when a ctrl is non-finite or past ``ctrl_limit``."""
+    now).  ``joint_hand``: the operator is the hand actuator ``act_h`` in joint space
+    instead, ``force_k`` its ctrl (``ArmPlant.finish_stacked``'s ``c_h``), ``f_tip_h``
+    zeros and ``f_h`` left to ``advance``.  Returns 0, or 2 when a ctrl is non-finite or
+    past ``ctrl_limit``."""
     n2 = ctrl.size
     nj = n2 // 2
     i_rm, i_rs = _slot(i_rm, hist), _slot(i_rs, hist)
@@ -133,6 +138,13 @@ def command(i_rm, i_rs, force_k, hist, init, f_hat, s2, tau, K, B, ff_theta, K_s
             return 2
     for i in range(n2):
         d_ctrl[act2[i]] = S2[i] * ctrl[i]
+    if joint_hand:
+        d_ctrl[act_h] = force_k
+        for a in range(3):
+            f_tip_h[a] = 0.0
+            tips[a] = tip_m[a]
+            tips[3 + a] = tip_s[a]
+        return 0
     if impedance:  # along push: (K_h (x_d - (p - p0)·push) - B_h (J q̇)·push) push
         vel = 0.0
         disp = 0.0
@@ -210,11 +222,13 @@ def wall_contact(geom, efc_address, dim, frame, efc_J, efc_force, wall_geom, ds,
 def advance(r, qvel, actuator_force, d2, act2, S2, b2, v, f_e, f_wall, M_m, M_s, h,
             damp, dt, alpha, one_alpha, side, f_hat, f_used, u, compensate, smc, tau, z,
             s2, c_nom, m_nom, s_theta, u_lim, x, i_rm, i_rs, hist, init, f_h, f_tip_h,
-            tips, row):
+            tips, row, joint_hand, act_h, hand_w, b2_h):
     """After ``mj_step2``: the motors' applied torque ua = force + b2 (v' - v), the
     observers' f_hat (eqs. (5)-(7) per joint: the momentum observer), u = ua - g, smc's
     z and s (discrete (25), (27)), the packet sent this tick into ``hist`` is already
-    there; the kept row ``r`` (-1: none) of ``ROW_NAMES``.  Returns 0, or 3 when a u or
+    there; the kept row ``r`` (-1: none) of ``ROW_NAMES``.  ``joint_hand``: the hand's
+    torque along ``hand_w``, f_h = w (its actuator's force + b2_h (w·v' - w·v)), as
+    ``ArmPlant.finish_stacked``'s.  Returns 0, or 3 when a u or
     the f_hat used is non-finite or past ``u_lim`` (the row is then not written)."""
     n2 = v.size
     nj = n2 // 2
@@ -226,6 +240,15 @@ def advance(r, qvel, actuator_force, d2, act2, S2, b2, v, f_e, f_wall, M_m, M_s,
         v1[i] = S2[i] * qvel[d2[i]]
         ua[i] = S2[i] * actuator_force[act2[i]] + b2[i] * (v1[i] - v[i])
         acc[i] = (v1[i] - v[i]) / dt
+    if joint_hand:  # ArmPlant.finish_stacked's, one step: w·v left to right (sums.dot)
+        w_v = hand_w[0] * v[0]
+        w_v1 = hand_w[0] * v1[0]
+        for j in range(1, nj):
+            w_v = w_v + hand_w[j] * v[j]
+            w_v1 = w_v1 + hand_w[j] * v1[j]
+        f_hand = actuator_force[act_h] + b2_h * (w_v1 - w_v)
+        for j in range(nj):
+            f_h[j] = hand_w[j] * f_hand
     s_now = s2.copy()
     for i in range(n2):
         base = 0 if i < nj else nj

@@ -287,6 +287,8 @@ def joint_experiment(scene: Scene, f_h: np.ndarray | None = None,
     """
     # Long: run_jointed's five steps, each a few lines, and what is kept of them.
     plant = arm_plant(scene)
+    if plant.joint_hand:  # the torques f_h are the operator: its hand (arms.push_joints) idle
+        plant.set_hand(0.0, 0.0)
     con_m, con_s = jointed_controllers(scene, plant)
     n, dt, nj = scene.sim.n_steps, scene.sim.tick, plant.n
     zero = np.zeros((n, nj))
@@ -339,7 +341,7 @@ def joint_experiment(scene: Scene, f_h: np.ndarray | None = None,
                 c_m, c_s = law_m + g_m, law_s + g_s
             # 4. The torques on the joints; physics (finish writes the master's entries).
             applied[plant.dofs_s] = -f_e[k]
-            ua_m, ua_s, _, _ = plant.finish(c_m, c_s, f_h[k], v_m, v_s)
+            ua_m, ua_s, *_ = plant.finish(c_m, c_s, f_h[k], v_m, v_s)
             # 5. Observers (the motors' whole torque), laws (the law's torque).
             v_m1, v_s1 = plant.velocities()
             obs_h.update(M_m, h_m, v_m, v_m1, ua_m)

@@ -582,6 +582,8 @@ def _run_side_jointed(scene: Scene, side: str, link: Any, *, realtime: bool,
     observer = (MomentumObserver(plant.damping_m, c.L_h, dt, side=MASTER) if master_side
                 else MomentumObserver(plant.damping_s, c.L_e, dt, side=SLAVE))
     force, push, hand = _operator(scene, plant)
+    if plant.joint_hand and not master_side:  # the operator is the master side's
+        plant.set_hand(0.0, 0.0)
     nj, zero = plant.n, np.zeros(plant.n)
     x_m, v_m, x_s, v_s, *_ = plant.begin()
     inbox = _Inbox(scene, master_side, link,
@@ -627,15 +629,19 @@ def _run_side_jointed(scene: Scene, side: str, link: Any, *, realtime: bool,
                 g = h if compensate else zero
                 ctrl = K * x_ref + B * v_ref + ff + g
                 _check(k * dt, (motors, ctrl, CTRL_LIMIT))  # MuJoCo would zero it
-                # 4. The operator's force at the master's tip (master side); physics.
-                f_tip_h = np.zeros(3)
-                if master_side:
-                    f_tip_h = (force[k] * push if hand is None
-                               else plant.hand_force(*hand, force[k], push))
-                f_h = plant.operator_torque(f_tip_h)
+                # 4. The operator's force at the master's tip, or its hand in joint
+                # space (master side); physics.
+                f_tip_h, f_h, c_h = np.zeros(3), None, 0.0
+                if plant.joint_hand:
+                    c_h = force[k] if master_side else 0.0
+                else:
+                    if master_side:
+                        f_tip_h = (force[k] * push if hand is None
+                                   else plant.hand_force(*hand, force[k], push))
+                    f_h = plant.operator_torque(f_tip_h)
                 tips = plant.tips()
                 c_m, c_s = (ctrl, zero) if master_side else (zero, ctrl)
-                u_m, u_s, f_e, f_tip_e = plant.finish(c_m, c_s, f_h, v_m, v_s)
+                u_m, u_s, f_e, f_tip_e, f_h = plant.finish(c_m, c_s, f_h, v_m, v_s, c_h)
                 if warned:
                     _warned(k * dt, warned)
                 v_m1, v_s1 = plant.velocities()

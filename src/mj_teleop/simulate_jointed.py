@@ -13,16 +13,20 @@ The tick is ``simulate``'s five steps, on vectors (one entry a paired joint):
    (``controllers.computed_torque``: the diagonal of P = M M̂⁻¹ times the impedance in
    the biases, the rest in ctrl; this tick runs it, the compiled one does not);
 4. the operator's force at the master's tip (the ``[human]`` profile, N, along
-   ``arms.push``) as the joint torques Jᵀ f; MuJoCo steps (``ArmPlant.finish``);
+   ``arms.push``) as the joint torques Jᵀ f, or with ``arms.push_joints`` (w) the
+   human's hand in joint space, as on the single-link pair: its actuator on the
+   tendon w·x gets the profile (a torque along w, or K_h x_d with the impedance in its
+   bias, implicit); MuJoCo steps (``ArmPlant.finish``);
 5. the momentum observers (``observer.MomentumObserver``: for one joint of
    constant inertia, eqs. (5)-(7) exactly) and the laws advance; the tick is kept.
 
 Logged per joint (shape (ticks, n)): the columns of ``trajectory.JOINT_COLUMNS``,
 with u_m, u_s the law's torques (the compensation is ``h_m``, ``h_s``), f_h the
-operator's Jᵀ f, f_e the wall's contact torque Jᵀ f (``mj_contactForce`` at each
-contact point), and the Cartesian ``ARM_COLUMNS``: both tips and the forces at
-them.  A run stops at the first non-finite or out-of-bound value, or a MuJoCo
-warning, as the one-joint loop does.
+operator's Jᵀ f (or its hand's torque along w, as applied over the tick), f_e the
+wall's contact torque Jᵀ f (``mj_contactForce`` at each contact point), and the
+Cartesian ``ARM_COLUMNS``: both tips and the forces at them (``f_tip_h`` zeros for an
+operator in joint space: it has no force at the tip).  A run stops at the first
+non-finite or out-of-bound value, or a MuJoCo warning, as the one-joint loop does.
 """
 
 from __future__ import annotations
@@ -114,6 +118,7 @@ def run_jointed(scene: Scene, progress: Callable[[int, int], None] | None = None
     con_m, con_s = controllers if controllers is not None else jointed_controllers(scene, plant)
     n, dt, every = scene.sim.n_steps, scene.sim.tick, scene.sim.log_every
     force, push, hand = _operator(scene, plant)
+    joint_hand, zero3 = plant.joint_hand, np.zeros(3)
     c = scene.controller
     obs_h = MomentumObserver(plant.damping_m, c.L_h, dt, side=MASTER)
     obs_e = MomentumObserver(plant.damping_s, c.L_e, dt, side=SLAVE)
@@ -180,14 +185,18 @@ def run_jointed(scene: Scene, progress: Callable[[int, int], None] | None = None
             if not (abs(c_m).max() < CTRL_LIMIT and abs(c_s).max() < CTRL_LIMIT):
                 log.diverged(k, _first_bad({"ctrl of the master's motors": c_m,
                                             "ctrl of the slave's motors": c_s}, CTRL_LIMIT))
-            # 4. The operator's force at the master's tip; physics.
-            f_tip_h = (force[k] * push if hand is None
-                       else plant.hand_force(*hand, force[k], push))
-            f_h = operator_torque(f_tip_h)
+            # 4. The operator's force at the master's tip, or its hand in joint space
+            # (its actuator's ctrl, f_h what it applied); physics.
+            if joint_hand:
+                f_tip_h, f_h = zero3, None
+            else:
+                f_tip_h = (force[k] * push if hand is None
+                           else plant.hand_force(*hand, force[k], push))
+                f_h = operator_torque(f_tip_h)
             if k % every == 0:  # the tips where the tick starts, before the step moves them
                 r = k // every
                 tips(cols["tip_m"][r], cols["tip_s"][r])
-            ua_m, ua_s, f_e, f_tip_e = finish(c_m, c_s, f_h, v_m, v_s)
+            ua_m, ua_s, f_e, f_tip_e, f_h = finish(c_m, c_s, f_h, v_m, v_s, force[k])
             # 5. Observers (on the motors' whole torque) and laws (on the law's torque).
             v_m1, v_s1 = velocities()
             update_h(M_m, h_m, v_m, v_m1, ua_m)
@@ -231,9 +240,13 @@ def _operator(scene: Scene, plant: ArmPlant) -> tuple:
     """``(profile, push, hand)``: the ``[human]`` profile at every tick, the unit push
     direction, and for an impedance operator ``(K_h, B_h, p0)`` (N/m, N·s/m, the master
     tip where the run starts, m), the profile its target x_d (m along ``push`` from p0;
-    ``ArmPlant.hand_force``), else None (the profile is the force in N along ``push``)."""
+    ``ArmPlant.hand_force``), else None (the profile is the force in N along ``push``).
+    With the hand in joint space (``ArmPlant.joint_hand``): its actuator's ctrl at every
+    tick (a torque, or K_h x_d), None, None, as the single-link pair's."""
     op = blocks.operator_params(scene)
     t = np.arange(scene.sim.n_steps) * scene.sim.tick
+    if plant.joint_hand:
+        return hand_commands(op, t, seed=scene.sim.seed), None, None
     push = unit(plant.params.push, "push")
     if op.kind != "impedance":
         return hand_commands(op, t, seed=scene.sim.seed), push, None
@@ -256,8 +269,12 @@ def _run_compiled(scene: Scene, plant: ArmPlant,
     nj, n2 = plant.n, 2 * plant.n
     n, dt, every = scene.sim.n_steps, scene.sim.tick, scene.sim.log_every
     force, push, hand = _operator(scene, plant)
-    impedance = hand is not None
+    impedance, joint_hand = hand is not None, plant.joint_hand
     K_h, B_h, p0 = hand if impedance else (0.0, 0.0, np.zeros(3))
+    if joint_hand:  # the hand in joint space: its actuator, its direction, its damping
+        push = np.zeros(3)
+    act_h, b2_h = plant.act_h, plant.b2_h
+    hand_w = plant.hand_w if joint_hand else np.zeros(nj)
     c = scene.controller
     obs = [MomentumObserver(plant.damping_m, c.L_h, dt, side=MASTER),
            MomentumObserver(plant.damping_s, c.L_e, dt, side=SLAVE)]
@@ -355,11 +372,12 @@ def _run_compiled(scene: Scene, plant: ArmPlant,
             else:
                 i_rm, i_rs = tx_s(k), tx_m(k)
             # 3.-4. Each joint's command; the operator's force at the master's tip.
-            mj_jac(m, d, jac, None, tip_m, body_m)
+            if not joint_hand:
+                mj_jac(m, d, jac, None, tip_m, body_m)
             code = command(i_rm, i_rs, force[k], hist, init, f_hat, s2, tau, K, B, ff_theta,
                            K_sw, phi, smc, h, compensate, ctrl, CTRL_LIMIT, jac, dm, push,
                            signs, S2, act2, d_ctrl, d_applied, f_h, f_tip_h, tip_m, tip_s,
-                           tips, impedance, K_h, B_h, p0, qvel)
+                           tips, impedance, K_h, B_h, p0, qvel, joint_hand, act_h)
             if code:
                 stop(k, code)
             step2(m, d)
@@ -379,7 +397,7 @@ def _run_compiled(scene: Scene, plant: ArmPlant,
                            M_s, h, damp, dt, alpha, one_alpha, side, f_hat, f_used, u,
                            compensate, smc, tau, z, s2, c_nom, m_nom, s_theta, u_lim, x,
                            i_rm, i_rs, hist, init, f_h, f_tip_h, tips,
-                           buf[r] if kept else no_row)
+                           buf[r] if kept else no_row, joint_hand, act_h, hand_w, b2_h)
             if code:
                 stop(k, code)
             if kept:

@@ -77,7 +77,9 @@ JOINT_COLUMNS: tuple[str, ...] = (
 )
 #: What a run of arms with many joints adds, in file order: the tips (m, world, (ticks, 3)),
 #: the operator's force at the master's tip and the slave's force on the wall (N, world,
-#: (ticks, 3)), and each motor's compensation torque h (N·m, (ticks, n)).
+#: (ticks, 3); ``f_tip_h`` zeros for an operator in joint space, ``arms.push_joints``,
+#: whose torque along w is ``f_h``), and each motor's compensation torque h (N·m,
+#: (ticks, n)).
 ARM_COLUMNS: tuple[str, ...] = ("tip_m", "tip_s", "f_tip_h", "f_tip_e", "h_m", "h_s")
 #: The columns with one entry a joint on arms with many joints (the exports' ``joint``).
 _PER_JOINT: tuple[str, ...] = (*JOINT_COLUMNS, "h_m", "h_s")

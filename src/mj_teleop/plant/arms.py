@@ -43,7 +43,7 @@ from mj_teleop._text import MAX_MODEL_BYTES, check_regular_file, read_user_file
 from mj_teleop.errors import DependencyNotInstalled, SceneError
 from mj_teleop.plant.params import ArmModel
 
-__all__ = ["MJCF_PREFIXES", "OPENARM_EXTRA", "OPENARM_TCP", "RESERVED", "MjcfError",
+__all__ = ["HAND", "MJCF_PREFIXES", "OPENARM_EXTRA", "OPENARM_TCP", "RESERVED", "MjcfError",
            "absolute_refs", "absolute_rewrites", "add_table", "arm_dofs", "contact_torque",
            "joint_ranges",
            "mjcf_arms",
@@ -156,10 +156,16 @@ def contact_torque(model: mujoco.MjModel, data: mujoco.MjData, geom: int,
 
 #: The prefixes of the master's and the slave's names when each arm is a file of its own.
 MJCF_PREFIXES = ("master/", "slave/")
-#: The names ``jointed._model`` gives what it adds (the wall): a user's model must not hold them.
-RESERVED = {"body": ("wall_mount", "wall"), "joint": ("wall_slide",), "geom": ("wall_plate",)}
+#: The human's hand of ``arms.push_joints``: the fixed tendon over the master's joints and
+#: the actuator on it that ``jointed._model`` adds, as ``models/teleop.xml``'s hand.
+HAND = "human_hand"
+#: The names ``jointed._model`` gives what it adds (the wall, the hand): a user's model
+#: must not hold them.
+RESERVED = {"body": ("wall_mount", "wall"), "joint": ("wall_slide",), "geom": ("wall_plate",),
+            "tendon": (HAND,), "actuator": (HAND,)}
 _OBJ = {"body": mujoco.mjtObj.mjOBJ_BODY, "joint": mujoco.mjtObj.mjOBJ_JOINT,
-        "geom": mujoco.mjtObj.mjOBJ_GEOM}
+        "geom": mujoco.mjtObj.mjOBJ_GEOM, "tendon": mujoco.mjtObj.mjOBJ_TENDON,
+        "actuator": mujoco.mjtObj.mjOBJ_ACTUATOR}
 _ONE_DOF = (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE))
 
 
@@ -325,8 +331,8 @@ def _pair_model(files: tuple[tuple[str, str], ...], offsets: tuple, sha: str) ->
                 taken = "; ".join(f"{k} {', '.join(map(repr, v))}" for k, v in RESERVED.items())
                 raise MjcfError(files[0][0], files[0][1],
                                 f"the model has a {kind} named {name!r}, a name the testbed "
-                                f"gives its wall plate ({taken}); rename it, or remove the "
-                                "model's own wall")
+                                f"gives its wall plate or the operator's hand ({taken}); "
+                                "rename it, or remove the model's own wall")
     return m
 
 

@@ -36,6 +36,7 @@ import mujoco
 import numpy as np
 
 from mj_teleop.plant.arms import (
+    HAND,
     arm_dofs,
     contact_torque,
     mjcf_motors,
@@ -63,16 +64,19 @@ SLAVE_GROUP = 4
 _DQ = 1e-6
 
 
-def unit(v, what: str) -> np.ndarray:
-    """The direction ``v`` (three numbers) over its length: what the wall's normal and the
-    operator's push are used as.  Raises ``ValueError`` naming ``what`` for anything else
-    (not three finite numbers, or shorter than ``MIN_DIRECTION_LENGTH``, whose division
-    would give MuJoCo a NaN pose: a scene refuses it at load, this guards the blocks)."""
+def unit(v, what: str, size: int = 3) -> np.ndarray:
+    """The direction ``v`` (``size`` numbers: three in space, one a joint in joint space)
+    over its length: what the wall's normal and the operator's push (``push``,
+    ``push_joints``) are used as.  Raises ``ValueError`` naming ``what`` for anything
+    else (not ``size`` finite numbers, or shorter than ``MIN_DIRECTION_LENGTH``, whose
+    division would give MuJoCo a NaN pose: a scene refuses it at load, this guards the
+    blocks)."""
     a = np.asarray(v, dtype=float)
-    length = np.linalg.norm(a) if a.shape == (3,) else 0.0
+    length = np.linalg.norm(a) if a.shape == (size,) else 0.0
     if not (np.isfinite(a).all() and MIN_DIRECTION_LENGTH <= length < math.inf):
-        raise ValueError(f"{what} = {a.tolist()}: must be a direction, three finite numbers "
-                         f"of length at least {MIN_DIRECTION_LENGTH:g}")
+        raise ValueError(f"{what} = {a.tolist()}: must be a direction, {size} finite "
+                         f"number{'s' * (size != 1)} of length at least "
+                         f"{MIN_DIRECTION_LENGTH:g}")
     return a / length
 
 
@@ -172,6 +176,8 @@ def _model(params: ArmsParams, visuals: bool = True) -> mujoco.MjModel:
         act.gear[:] = [1.0, 0, 0, 0, 0, 0]
         act.ctrllimited = 0
         act.forcelimited = 0
+    if params.push_joints:
+        _add_hand(spec, params)
     # The wall: a weightless plate on a spring along its normal, facing the slave.
     w = params.wall
     normal = unit(params.wall_normal, "wall_normal")
@@ -207,6 +213,24 @@ def _model(params: ArmsParams, visuals: bool = True) -> mujoco.MjModel:
     if not visuals:
         _drop_visual_meshes(spec)
     return spec.compile()
+
+
+def _add_hand(spec: mujoco.MjSpec, params: ArmsParams) -> None:
+    """The human's hand in joint space (``ArmsParams.push_joints``): a fixed tendon of
+    length w·x over the master's joints (coefficient w_i sign_i on joint i, so that its
+    length is in the master's coordinates) and a general actuator on it, gain 1 and an
+    affine bias, as ``models/teleop.xml``'s ``human_hand`` on the single-link master's
+    joint (its bias set by ``ArmPlant.set_hand``)."""
+    arms = params.arms
+    w = unit(params.push_joints, "push_joints", arms.n)
+    tendon = spec.add_tendon(name=HAND)
+    for joint, coef in zip(arms.master_joints, w * np.asarray(arms.master_signs),
+                           strict=True):
+        tendon.wrap_joint(joint, float(coef))
+    spec.add_actuator(name=HAND, target=HAND, trntype=mujoco.mjtTrn.mjTRN_TENDON,
+                      dyntype=mujoco.mjtDyn.mjDYN_NONE, gaintype=mujoco.mjtGain.mjGAIN_FIXED,
+                      gainprm=[1.0] + [0.0] * 9, biastype=mujoco.mjtBias.mjBIAS_AFFINE,
+                      biasprm=[0.0] * 10, ctrllimited=0, forcelimited=0)
 
 
 def _drop_visual_meshes(spec: mujoco.MjSpec) -> None:
@@ -249,6 +273,10 @@ class ArmPlant:
       signs: the master's coordinate signs (n,).
       damping_m, damping_s: the joints' viscous coefficients (N·m·s/rad), as built.
       wall_geom: the plate's geom id.
+      hand_w: the operator's direction in the master's joint space (n,, unit;
+        ``params.push_joints``), None when the operator pushes at the tip (``push``);
+        act_h: the hand's actuator on the tendon w·x (-1: none); hand_length0: w·x at
+        the start (the tendon's length).
     """
 
     def __init__(self, params: ArmsParams, visuals: bool = True):
@@ -260,8 +288,8 @@ class ArmPlant:
         if arms.extra == "openarm":  # the package, even when its model is compiled already
             openarm_package()
         self.model = m = _compiled(dataclasses.replace(
-            params, q0=(), K_m=(), B_m=(), K_s=(), B_s=(), computed_torque=False),
-            visuals)
+            params, q0=(), K_m=(), B_m=(), K_s=(), B_s=(), computed_torque=False,
+            hand=None), visuals)
         self.data = d = mujoco.MjData(m)
         m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_AUTORESET)
 
@@ -273,7 +301,8 @@ class ArmPlant:
         self.q_m = np.array([m.jnt_qposadr[jid(j)] for j in arms.master_joints])
         self.q_s = np.array([m.jnt_qposadr[jid(j)] for j in arms.slave_joints])
         self.signs = np.asarray(arms.master_signs, dtype=float)
-        act_of = {int(m.actuator_trnid[a, 0]): a for a in range(m.nu)}
+        act_of = {int(m.actuator_trnid[a, 0]): a for a in range(m.nu)
+                  if m.actuator_trntype[a] == mujoco.mjtTrn.mjTRN_JOINT}
         self.act_m = np.array([act_of[jid(j)] for j in arms.master_joints])
         self.act_s = np.array([act_of[jid(j)] for j in arms.slave_joints])
         self.wall_geom = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "wall_plate")
@@ -295,6 +324,16 @@ class ArmPlant:
         self.set_impedance(-1.0, np.asarray(params.K_s or [0.0] * self.n),
                            np.asarray(params.B_s or [0.0] * self.n))
         mujoco.mj_forward(m, d)
+        self.joint_hand = bool(params.push_joints)
+        self.act_h = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, HAND) \
+            if self.joint_hand else -1
+        self.hand_w = unit(params.push_joints, "push_joints", self.n) \
+            if self.joint_hand else None
+        self.hand_length0 = float(d.ten_length[m.actuator_trnid[self.act_h, 0]]) \
+            if self.joint_hand else 0.0
+        self.b2_h = 0.0  # the hand's velocity coefficient (-B_h), set_hand's
+        if self.joint_hand:
+            self.set_hand(*(params.hand or (0.0, 0.0)))
         self._M = np.zeros((m.nv, m.nv))
         self._jac = np.zeros((3, m.nv))
         self._ix_m = np.ix_(self.dofs_m, self.dofs_m)
@@ -321,6 +360,18 @@ class ArmPlant:
         self._bias[act, 1] = -K
         self._bias[act, 2] = -B
         self._b2_2[slice(0, self.n) if side > 0 else slice(self.n, None)] = self._bias[act, 2]
+
+    def set_hand(self, K_h: float, B_h: float) -> None:
+        """The human's hand in joint space (``hand_w``), as the single-link ``Plant``'s:
+        the impedance K_h (N·m/rad), B_h (N·m·s/rad) in its actuator's affine bias,
+        K_h (w·x(0) - w·x) - B_h w·ẋ, integrated implicitly by MuJoCo; its ctrl
+        (``finish``'s ``c_h``) is the profile: K_h x_d, or a torque along w with
+        ``set_hand(0, 0)``."""
+        if not self.joint_hand:
+            raise ValueError("set_hand: the operator pushes at the master's tip (arms.push); "
+                             "the hand in joint space needs arms.push_joints")
+        self._bias[self.act_h, :3] = (K_h * self.hand_length0, -K_h, -B_h)
+        self.b2_h = float(self._bias[self.act_h, 2])
 
     def begin(self) -> tuple[np.ndarray, ...]:
         """The tick's start (``mj_step1``): ``(x_m, v_m, x_s, v_s, wall_x, M_m, M_s, h_m,
@@ -350,18 +401,21 @@ class ArmPlant:
         vel = dot(matvec(self._jac[:, self._dm], self.data.qvel[self._dm]), push)
         return (K_h * (x_d - dot(point() - p0, push)) - B_h * vel) * push
 
-    def finish(self, c_m: np.ndarray, c_s: np.ndarray, f_h: np.ndarray,
-               v_m: np.ndarray, v_s: np.ndarray) -> tuple[np.ndarray, ...]:
+    def finish(self, c_m: np.ndarray, c_s: np.ndarray, f_h: np.ndarray | None,
+               v_m: np.ndarray, v_s: np.ndarray, c_h: float = 0.0) -> tuple[np.ndarray, ...]:
         """Hold the motors' ctrl ``c_m``, ``c_s`` (master coordinates for the master) and
-        the operator's joint torques ``f_h`` over the tick's sub-steps; return ``(u_m,
-        u_s, f_e, f_wall)``: the torques the motors applied (their means, each step's
-        bias damping at its new velocity), the wall's contact torque on the slave
-        (Jᵀ f, positive opposing +q as in eq. (2)), and the force (N, world) the slave
-        pushes the wall with; ``v_m``, ``v_s``: the velocities ``begin`` read
+        the operator over the tick's sub-steps: its joint torques ``f_h`` (n,, applied as
+        given; None: none), and with ``hand_w`` the hand actuator's ctrl ``c_h``.
+        Return ``(u_m, u_s, f_e, f_wall, f_h)``: the torques the motors applied (their
+        means, each step's bias damping at its new velocity), the wall's contact torque
+        on the slave (Jᵀ f, positive opposing +q as in eq. (2)), the force (N, world) the
+        slave pushes the wall with, and the operator's joint torques: with ``hand_w`` the
+        hand's applied (its bias damping at the new velocity, as the motors'), else
+        ``f_h`` as given; ``v_m``, ``v_s``: the velocities ``begin`` read
         (``finish_stacked``'s, split)."""
-        u, _, f_e, f_wall = self.finish_stacked(np.concatenate((c_m, c_s)), f_h,
-                                                np.concatenate((v_m, v_s)))
-        return u[:self.n], u[self.n:], f_e, f_wall
+        u, _, f_e, f_wall, f_h = self.finish_stacked(np.concatenate((c_m, c_s)), f_h,
+                                                     np.concatenate((v_m, v_s)), c_h)
+        return u[:self.n], u[self.n:], f_e, f_wall, f_h
 
     # -- the tick on both arms stacked ([master; slave], 2n): one home, both loops' -----
 
@@ -381,15 +435,24 @@ class ArmPlant:
         return (d.qpos[q2], d.qvel[d2], float(d.qpos[self.wall_q]), M[self._Mm],
                 M[self._Ms], d.qfrc_bias[d2])
 
-    def finish_stacked(self, c: np.ndarray, f_h: np.ndarray, v: np.ndarray) -> tuple:
-        """``finish`` on stacked vectors: ctrl ``c`` = [c_m; c_s] and the operator's
-        torques ``f_h`` (n,) held over the tick's sub-steps, ``v`` the velocities
-        ``begin_stacked`` read; returns ``(u, v_new, f_e, f_wall)``, u (the means over the
-        steps) and v_new stacked."""
+    def finish_stacked(self, c: np.ndarray, f_h: np.ndarray | None, v: np.ndarray,
+                       c_h: float = 0.0) -> tuple:
+        """``finish`` on stacked vectors: ctrl ``c`` = [c_m; c_s] and the operator (its
+        torques ``f_h`` (n,, None: none), and the hand's ctrl ``c_h`` with ``hand_w``)
+        held over the tick's sub-steps, ``v`` the velocities ``begin_stacked`` read; returns ``(u,
+        v_new, f_e, f_wall, f_h)``, u (the means over the steps) and v_new stacked, f_h
+        the operator's joint torques applied (the hand's: w times the mean of its
+        actuator's force, each step's bias damping at its new velocity, as ``Plant``'s)."""
         m, d = self.model, self.data
         mirrored, S2, act2, d2, b2 = self._mirrored, self._S2, self._act2, self._d2, self._b2_2
         d.ctrl[act2] = S2 * c if mirrored else c
-        d.qfrc_applied[self._dm] = self.signs * f_h if mirrored else f_h
+        hand = self.joint_hand
+        if hand:
+            n, w, ah, b2_h = self.n, self.hand_w, self.act_h, self.b2_h
+            d.ctrl[ah] = c_h
+            w_v = dot(w, v[:n])
+        if f_h is not None:
+            d.qfrc_applied[self._dm] = self.signs * f_h if mirrored else f_h
         sub = self.params.substeps
         for j in range(sub):  # sums from the first step's values
             if j == 0:
@@ -400,14 +463,24 @@ class ArmPlant:
             force = S2 * d.actuator_force[act2] if mirrored else d.actuator_force[act2]
             u_j = force + b2 * (v1 - v)
             f_e_j, f_wall_j = self._wall_contact()
+            if hand:  # the hand's force along w, its damping at the new velocity (Plant's)
+                w_v1 = dot(w, v1[:n])
+                f_j = float(d.actuator_force[ah]) + b2_h * (w_v1 - w_v)
+                w_v = w_v1
             if j == 0:
                 u, f_e, f_wall = u_j, f_e_j, f_wall_j
+                if hand:
+                    f_sum = f_j
             else:
                 u, f_e, f_wall = u + u_j, f_e + f_e_j, f_wall + f_wall_j
+                if hand:
+                    f_sum = f_sum + f_j
             v = v1
         if sub > 1:
             u, f_e, f_wall = u / sub, f_e / sub, f_wall / sub
-        return u, v1, f_e, f_wall
+            if hand:
+                f_sum = f_sum / sub
+        return u, v1, f_e, f_wall, (w * f_sum if hand else f_h)
 
     def velocities(self) -> tuple[np.ndarray, np.ndarray]:
         """The joints' velocities now (after ``finish``: the step's end), master's in its
@@ -506,6 +579,9 @@ class ArmPlant:
             d.ctrl[self.act_m] = self.signs * tau_m - bias[self.act_m, 1] * d.qpos[self.q_m]
             d.ctrl[self.act_s] = tau_s - bias[self.act_s, 1] * d.qpos[self.q_s]
             d.qfrc_applied[self._dm] = self.signs * f_h
+        if self.joint_hand:  # the hand's torque is f_h's (or none): its actuator's force 0
+            b = self.model.actuator_biasprm[self.act_h]
+            d.ctrl[self.act_h] = -(b[0] + b[1] * dot(self.hand_w, np.asarray(x_m, float)))
         mujoco.mj_forward(self.model, d)
 
     def operating_point(self, x_m: np.ndarray, x_s: np.ndarray, wall_x: float,

@@ -162,6 +162,14 @@ class ArmsParams:
     (N·s/m) and mass, touched by any link of the slave, with Coulomb ``wall_friction``
     (0: frictionless). ``push``: the unit direction of the operator's force at the
     master's tip. ``K_m`` ... ``B_s``: each joint's first impedance in the motors' bias.
+
+    ``push_joints``: the operator in joint space instead (one number a paired master
+    joint, master coordinates; empty: at the tip along ``push``): the human's hand is an
+    actuator on the fixed tendon w·x of the master's joints, w = push_joints over its
+    length, as the single-link ``Plant``'s hand is on its joint: the profile its ctrl
+    (a torque along w, N·m), and with ``hand = (K_h, B_h)`` (N·m/rad, N·m·s/rad) the
+    impedance K_h (x_d - w·(x - x(0))) - B_h w·ẋ in its affine bias, integrated
+    implicitly by MuJoCo (``ArmPlant.set_hand``).
     """
 
     model: str
@@ -181,6 +189,8 @@ class ArmsParams:
     B_s: tuple[float, ...] = ()
     mjcf: ArmModel | None = None
     computed_torque: bool = False
+    push_joints: tuple[float, ...] = ()
+    hand: tuple[float, float] | None = None
 
     @property
     def arms(self) -> ArmModel:

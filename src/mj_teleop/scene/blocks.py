@@ -112,8 +112,9 @@ def arm_model(scene: Scene) -> ArmModel:
 
 def arms_params(scene: Scene) -> ArmsParams:
     """The jointed arms of ``[arms]`` (issue 19), the wall and the step; the motors' first
-    impedance is each joint's gain (``joint_gains``)."""
-    a, w, s = scene.arms, scene.wall, scene.sim
+    impedance is each joint's gain (``joint_gains``); with ``arms.push_joints`` the
+    operator in joint space, an impedance operator's (K_h, B_h) its hand's."""
+    a, w, s, h = scene.arms, scene.wall, scene.sim, scene.human
     model = arm_model(scene)
     gains = joint_gains(scene, model.n)
     return ArmsParams(
@@ -122,9 +123,11 @@ def arms_params(scene: Scene) -> ArmsParams:
                         damping=w.damping, mass=w.mass),
         wall_position=tuple(a.wall_position or model.wall_position),
         wall_normal=tuple(a.wall_normal or model.wall_normal),
-        wall_friction=a.wall_friction, push=tuple(a.push or model.push),
+        wall_friction=a.wall_friction,
+        push=() if a.push_joints else tuple(a.push or model.push),
         dt=s.dt, substeps=s.substeps, mjcf=model if a.model == "mjcf" else None,
-        computed_torque=a.computed_torque, **gains)
+        computed_torque=a.computed_torque, push_joints=tuple(a.push_joints),
+        hand=(h.K_h, h.B_h) if a.push_joints and h.kind == "impedance" else None, **gains)
 
 
 def joint_gains(scene: Scene, n: int | None = None) -> dict[str, tuple[float, ...]]:

@@ -156,7 +156,10 @@ class HumanConfig:
     f_h = K_h (x_d - x_m) - B_h ẋ_m.
     With arms with many joints (``[arms]``) both act at the master's tip along
     ``arms.push`` (n): a force (N), or an impedance f = (K_h (x_d - (p - p(0))·n) -
-    B_h ṗ·n) n (K_h N/m, B_h N·s/m, x_d in m), the tip p free across n as with a force.
+    B_h ṗ·n) n (K_h N/m, B_h N·s/m, x_d in m), the tip p free across n as with a force;
+    or with ``arms.push_joints`` (w) in the master's joint space, as on the single-link
+    pair: a torque (N·m) along w, or the impedance K_h (x_d - w·(x - x(0))) - B_h w·ẋ
+    along w (K_h N·m/rad, B_h N·m·s/rad, x_d in rad), implicit in MuJoCo.
 
     Profiles and their keys (unused keys keep their defaults)::
 
@@ -265,7 +268,11 @@ class ArmsConfig:
     wall_friction (Coulomb, 0: frictionless, else at least MuJoCo's 1e-5).  ``[plant]``,
     ``wall.angle`` and ``[controller.nominal]`` are the single-link pair's: set here they
     are refused (``validate``).  The operator's
-    ``[human]`` profile is a force (N) at the master's tip along ``push``.
+    ``[human]`` profile is a force (N) at the master's tip along ``push``, or with
+    ``push_joints`` (a direction in the master's joint space, one number a paired
+    joint, divided by its length; ``push`` and it exclusive) a torque (N·m) along it,
+    the hand's impedance then in joint space and implicit, as the single-link pair's
+    (``HumanConfig``).
 
     ``"mjcf"``: a user's own pair (``MJCF_KEYS``, ``plant.arms.mjcf_arms``): ``file``, one
     MJCF holding both arms, or ``master_file`` and ``slave_file``, one each (attached
@@ -278,7 +285,8 @@ class ArmsConfig:
     file's own names, and all its hinges and slides when empty); ``master_tip``,
     ``slave_tip``: a site or body; ``master_signs`` (1 or -1 a joint, empty: all 1);
     ``wall_half_size`` (m, 0: ``MJCF_WALL_HALF_SIZE``).  ``wall_position``,
-    ``wall_normal`` and ``push`` have no default for such a pair: they are required.
+    ``wall_normal`` and ``push`` (or ``push_joints``) have no default for such a pair:
+    they are required.
     """
 
     model: str = "single"
@@ -295,6 +303,7 @@ class ArmsConfig:
     wall_normal: tuple[float, ...] = ()
     wall_friction: float = 0.0
     push: tuple[float, ...] = ()
+    push_joints: tuple[float, ...] = ()
     file: str = ""
     file_sha256: str = ""
     master_file: str = ""

@@ -266,6 +266,8 @@ def _validate_arms(scene: Scene, bad: Callable[..., SceneError]) -> None:
                           f"each value must be from {lo:g} to {hi:g} {unit}")
     if a.q0:
         _check_q0_in_range(a, model, bad)
+    if a.push_joints:
+        _check_push_joints(a, model, bad)
     if not (0.0 <= a.wall_friction <= 10.0 and (a.wall_friction == 0.0
                                                  or a.wall_friction >= MIN_FRICTION)):
         raise bad("arms.wall_friction", a.wall_friction,
@@ -299,6 +301,28 @@ def _check_vectors(a: ArmsConfig, bad: Callable[..., SceneError]) -> None:
                       f"must be a non-zero direction, of length at least "
                       f"{MIN_DIRECTION_LENGTH:g} (it is divided by its length; e.g. "
                       "[1.0, 0.0, 0.0] for +x)")
+
+
+def _check_push_joints(a: ArmsConfig, model: Any, bad: Callable[..., SceneError]) -> None:
+    """``arms.push_joints``: a direction in the master's joint space, one finite number of
+    at most 10 a paired master joint, at least ``MIN_DIRECTION_LENGTH`` long (it is
+    divided by its length, as ``push``), and not with ``push`` (one operator)."""
+    value, n = list(a.push_joints), model.n
+    joints = ", ".join(model.master_joints)
+    if a.push:
+        raise bad("arms.push_joints", value,
+                  f"the operator acts at the master's tip along arms.push = {list(a.push)} "
+                  "or in the master's joint space along arms.push_joints, not both: give "
+                  "one of them")
+    if len(value) != n or not all(math.isfinite(v) and abs(v) <= 10.0 for v in value):
+        raise bad("arms.push_joints", value,
+                  f"must be {n} finite numbers of at most 10, one for each joint of the "
+                  f"master ({joints}): a direction in its joint space, or empty")
+    if not math.hypot(*value) >= MIN_DIRECTION_LENGTH:
+        raise bad("arms.push_joints", value,
+                  f"must be a non-zero direction, of length at least "
+                  f"{MIN_DIRECTION_LENGTH:g} (it is divided by its length; e.g. "
+                  f"{[1.0] + [0.0] * (n - 1)} for the first joint)")
 
 
 def _check_q0_in_range(a: ArmsConfig, model: Any, bad: Callable[..., SceneError]) -> None:
@@ -371,7 +395,8 @@ def _refuse_single_link_keys(scene: Scene, bad: Callable[..., SceneError]) -> No
 _MJCF_REQUIRED = {
     "wall_position": "[x, y, z] (m, world), the centre of the wall plate's face",
     "wall_normal": "[x, y, z], the plate's normal, pointing away from the slave",
-    "push": "[x, y, z], the direction of the operator's force at the master's tip",
+    "push": "[x, y, z], the direction of the operator's force at the master's tip (or "
+            "arms.push_joints, a direction in the master's joint space)",
     "master_tip": "a site or body of the master (where the operator pushes)",
     "slave_tip": "a site or body of the slave (its tool point, logged)",
 }
@@ -407,6 +432,8 @@ def _validate_mjcf(scene: Scene, bad: Callable[..., SceneError]) -> None:
                       "applies to two files (arms.master_file, arms.slave_file): place "
                       "arms.file's arms in the file itself")
     for key, what in _MJCF_REQUIRED.items():
+        if key == "push" and a.push_joints:  # the operator in joint space instead
+            continue
         if not getattr(a, key):
             value = getattr(a, key)
             raise bad(f"arms.{key}", list(value) if isinstance(value, tuple) else value,
@@ -491,7 +518,8 @@ def _validate_human(scene: Scene, src: str, bad: Callable[..., SceneError]) -> N
         raise bad("human.profile", h.profile, f"must be one of {', '.join(PROFILES)}{hint}")
     if h.kind == "impedance" and h.K_h == 0:
         raise bad("human.K_h", h.K_h, "an impedance operator needs K_h > 0 (N·m/rad; N/m "
-                  "at the master's tip with arms with many joints)")
+                  "at the master's tip with arms with many joints, N·m/rad with "
+                  "arms.push_joints)")
 
     def below_nyquist(key: str, f: float) -> None:
         if f >= nyquist:
