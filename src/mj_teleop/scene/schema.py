@@ -494,7 +494,7 @@ class Scene:
                            for k in ("file", "master_file", "slave_file"))):
             sec = key.split(".")[0]
             if key in keys and f"{sec}.{sha}" not in keys:
-                data[sec].pop(sha, None)
+                data.get(sec, {}).pop(sha, None)
         if "controller.kind" in keys:  # a new kind starts from its own defaults
             shared = {f.name for f in dataclasses.fields(ControllerConfig)}
             for k in [k for k in data["controller"] if k not in shared]:
