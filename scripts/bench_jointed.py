@@ -1,7 +1,7 @@
 """Cost of one n-joint closed-loop tick against MuJoCo stepping the same arms, in one run.
 
     python scripts/bench_jointed.py [--arms planar2 openarm] [--duration S] [--repeat 5]
-                                    [--no-profile] [--top 15]
+                                    [--kinds smc wave ...] [--no-profile] [--top 15]
 
 The jointed twin of ``bench.py`` (issue 19).  The floor is the same compiled
 ``ArmPlant`` model stepped with ``mj_step`` at the run's *own* controls: each
@@ -27,6 +27,13 @@ columns included, as ``bench.py`` times it) and, from its progress calls (every
 ``--repeat`` times each, arms after arms; the best of each is reported.  Then one
 run of each is profiled (cProfile, by tottime and by cumtime): where the tick's
 time goes (cProfile's own cost per call inflates the many small calls).
+
+``--kinds``: each arms' scene once per ``controller.kind`` (``tdpa`` over its default
+base, or ``tdpa:smc`` for ``controller.base = "smc"``), all interleaved; the column
+``/smc`` is the loop's best per-tick cost over the first kind's (smc's) on the same
+arms.  The floor replays a kind's ctrl from ``K x + B v'`` with the scene's gains, which
+is its physics only for the kinds whose impedance those are (smc, pd, four_channel):
+for wave and tdpa it is a floor of MuJoCo's cost only (its contact column says so).
 """
 
 from __future__ import annotations
@@ -58,12 +65,18 @@ OPENARM_OVERRIDES = ['arms.model="openarm"', "arms.push=[0.0, 0.0, -1.0]",
                      "controller.B_s=4.0"]
 
 
-def load(arms: str, duration: float) -> mt.Scene:
+def load(arms: str, duration: float, kind: str | None = None) -> mt.Scene:
     name = SCENES[arms]
+    sets = [f"sim.duration={duration}"]
+    if kind is not None:
+        kind, _, base = kind.partition(":")
+        sets.append(f'controller.kind="{kind}"')
+        if base:
+            sets.append(f'controller.base="{base}"')
     if (ROOT / "scenes" / f"{name}.toml").exists():
-        return mt.load_scene(ROOT / "scenes" / f"{name}.toml", [f"sim.duration={duration}"])
+        return mt.load_scene(ROOT / "scenes" / f"{name}.toml", sets)
     scene = mt.load_scene(ROOT / "scenes" / "planar2_wall.toml")
-    return scene.with_overrides([*OPENARM_OVERRIDES, f"sim.duration={duration}"])
+    return scene.with_overrides([*OPENARM_OVERRIDES, *sets])
 
 
 @dataclass
@@ -162,6 +175,7 @@ def time_loop(scene: mt.Scene) -> tuple[float, float, mt.Trajectory]:
 @dataclass
 class Case:
     arms: str
+    kind: str
     scene: mt.Scene
     controls: Controls
     contact_loop: float
@@ -173,13 +187,14 @@ class Case:
     floors: list[float] = field(default_factory=list)
 
 
-def prepare(arms: str, duration: float) -> Case:
-    scene = load(arms, duration)
+def prepare(arms: str, duration: float, kind: str | None = None) -> Case:
+    scene = load(arms, duration, kind)
     _, _, traj = time_loop(scene)
     controls = recorded_controls(scene, traj, ArmPlant(arms_params(scene), visuals=False))
     xs, touch, q_end = replay(scene, controls)
     _, q_floor = time_floor(scene, controls)
-    return Case(arms, scene, controls, float(np.mean(traj["contact"])), float(np.mean(touch)),
+    return Case(arms, kind or scene.controller.kind, scene, controls,
+                float(np.mean(traj["contact"])), float(np.mean(touch)),
                 float(np.max(np.abs(xs - traj["x_s"]))), bool(np.array_equal(q_end, q_floor)))
 
 
@@ -204,9 +219,12 @@ def main() -> None:
                     help="s (default: 10 for planar2, 5 for openarm)")
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--top", type=int, default=15, help="profile rows (by tottime)")
+    ap.add_argument("--kinds", nargs="+", default=None,
+                    help="controller kinds to time on each arms (tdpa:BASE for tdpa over BASE)")
     ap.add_argument("--no-profile", action="store_true")
     args = ap.parse_args()
-    cases = [prepare(a, args.duration or DURATIONS[a]) for a in args.arms]
+    cases = [prepare(a, args.duration or DURATIONS[a], k) for a in args.arms
+             for k in (args.kinds or [None])]
     for _ in range(args.repeat):  # interleaved: loop, floor, arms after arms
         for case in cases:
             whole, alone, _ = time_loop(case.scene)
@@ -214,15 +232,18 @@ def main() -> None:
             case.ticks.append(alone)
             case.floors.append(time_floor(case.scene, case.controls)[0])
     print(f"best of {args.repeat}, interleaved; us per control tick")
-    print(f"{'arms':8} {'scene':14} {'ticks':>6} {'loop':>8} {'loop':>8} {'floor':>7} "
-          f"{'ratio':>6} {'ratio':>6}  {'contact':>11}  {'max|dx_s|':>9}")
-    print(f"{'':8} {'':14} {'':>6} {'(run)':>8} {'(ticks)':>8} {'':>7} {'(run)':>6} "
-          f"{'(tick)':>6}  {'loop/floor':>11}  {'rad':>9}")
+    print(f"{'arms':8} {'kind':16} {'ticks':>6} {'loop':>8} {'loop':>8} {'floor':>7} "
+          f"{'ratio':>6} {'ratio':>6} {'/smc':>6}  {'contact':>11}  {'max|dx_s|':>9}")
+    print(f"{'':8} {'':16} {'':>6} {'(run)':>8} {'(ticks)':>8} {'':>7} {'(run)':>6} "
+          f"{'(tick)':>6} {'(tick)':>6}  {'loop/floor':>11}  {'rad':>9}")
+    first = {}
     for c in cases:
         loop, alone, floor = min(c.loops), min(c.ticks), min(c.floors)
-        print(f"{c.arms:8} {c.scene.name:14} {c.scene.sim.n_steps:6d} {loop * 1e6:8.1f} "
+        own = first.setdefault(c.arms, alone)
+        print(f"{c.arms:8} {c.kind:16} {c.scene.sim.n_steps:6d} {loop * 1e6:8.1f} "
               f"{alone * 1e6:8.1f} {floor * 1e6:7.1f} {loop / floor:6.2f} {alone / floor:6.2f}"
-              f"  {c.contact_loop:5.3f}/{c.contact_floor:5.3f}  {c.x_err:9.2g}")
+              f" {alone / own:6.2f}  {c.contact_loop:5.3f}/{c.contact_floor:5.3f}"
+              f"  {c.x_err:9.2g}")
     for c in cases:
         if not c.same_final:
             print(f"  ({c.arms}: the timed floor ended elsewhere than its untimed replay)")

@@ -74,3 +74,40 @@ def test_a_value_past_its_bound_stops_both_loops_alike(monkeypatch, bound, value
     assert 0 < f.time < 3.0
     assert len(f.trajectory) == len(p.trajectory) == -(-round(f.time / scene.sim.tick) // 2)
     _same(f.trajectory, p.trajectory)
+
+
+#: Each arms' scene over a jittery, lossy network (planar2_wall_jitter's channel on
+#: openarm_table too), short.
+_JITTER = {"planar2": ("planar2_wall_jitter", ["sim.duration=3.0"]),
+           "openarm": ("openarm_table", ['channel.model="jitter"', 'channel.distribution="uniform"',
+                                         "channel.jitter=0.02", "channel.loss=0.05",
+                                         "sim.duration=1.5"])}
+#: Every shipped kind but smc and pd (test_the_compiled_tick_is_the_reference_loop's),
+#: with options that reach each branch of its law.
+_KINDS = {
+    "four_channel": ['controller.kind="four_channel"'],
+    "four_channel gains": ['controller.kind="four_channel"', "controller.C1=0.9",
+                           "controller.C2=0.7", "controller.C3=1.1", "controller.C4=0.8",
+                           "controller.C5=0.3", "controller.C6=0.5"],
+}
+
+
+@pytest.mark.parametrize("arms", sorted(_JITTER))
+@pytest.mark.parametrize("case", sorted(_KINDS))
+def test_every_shipped_kind_runs_compiled_as_its_scalar_law(monkeypatch, arms, case):
+    # run takes the compiled tick for the kind (the spy sees it) and gives the arrays of
+    # the reference loop with one scalar law a joint (the kind's own module), every
+    # column and packet; the sent fields ride the ring, so the jitter and losses of the
+    # network reorder and drop them as they do the reference's packets.
+    name, sets = _JITTER[arms]
+    scene = mt.load_scene(name).with_overrides([*sets, *_KINDS[case]])
+    assert simulate_jointed.compiles(scene)
+    calls = []
+    compiled = simulate_jointed._run_compiled
+    monkeypatch.setattr(simulate_jointed, "_run_compiled",
+                        lambda *a: calls.append(1) or compiled(*a))
+    fast = mt.run(scene)
+    assert calls == [1]
+    assert fast.contact.any()
+    assert (fast.packets["packet_fate_m2s"] == 1).any()  # some packets lost
+    _same(fast, _reference(scene))

@@ -3,19 +3,25 @@
 ``run_jointed`` is the reference loop of arms with many joints: numpy arrays, one
 law object a side, ``ArmPlant``'s methods.  Its per-tick cost is some fifty small
 array operations, each a microsecond or two, three to six times MuJoCo's own step on
-these arms.  The functions here do that arithmetic for smc and pd on both arms
-stacked ([master; slave], 2n) in four compiled calls a tick, each writing into
-arrays the loop owns:
+these arms.  The functions here do that arithmetic on both arms stacked ([master;
+slave], 2n) in four compiled calls a tick, each writing into arrays the loop owns,
+for every shipped law: each stacked entry's law is a column of ``lp`` (its numbers,
+``LP``) and of ``ls`` (its state, ``LS``), read off the scalar laws' own objects by
+the loop (``simulate_jointed``), so joint i runs its kind's scalar law expression by
+expression: smc (eqs. (22)/(26), (25)/(27)), pd, four_channel, wave (filter, local
+PD, observer force) or tdpa over any of them:
 
 * ``read_state``: eq. (1)-(2)'s x, ẋ, the inertia and bias torques from MuJoCo's
   arrays after ``mj_step1``, the ports' work over the tick before, and the bounds;
-* ``command``: eqs. (22)/(26) (smc) or PD toward the received packet, the motors'
-  ctrl and the operator's joint torques Jᵀ f at the master's tip;
+* ``command``: each law's impedance command toward the received packet (its
+  ``command``), the gains that changed into the motors' biases, the motors' ctrl and
+  the operator's joint torques Jᵀ f at the master's tip;
 * ``wall_contact``: the plate's contact torque on the slave, Jᵀ f over its contact
   rows, and its force in the world (``ArmPlant._wall_contact``'s dense case);
 * ``advance``: the torque the motors applied (``ArmPlant.finish_stacked``), the
-  momentum observers (``observer.MomentumObserver``), the discrete (25)/(27)
-  (smc), the bounds, and the kept row.
+  momentum observers (``observer.MomentumObserver``), each law's ``update`` (smc's
+  discrete (25)/(27), a wave's sent wave, tdpa's energies), the bounds, and the kept
+  row.
 
 Each expression is the reference's, in its order: products rounded one by one, sums
 left to right as ``mj_teleop.sums`` defines them, no fused multiply-add (numba does
@@ -30,7 +36,35 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-__all__ = ["ROW_NAMES", "advance", "command", "read_state", "row_width", "wall_contact"]
+__all__ = ["FIELDS", "KINDS", "LP", "LS", "ROW_NAMES", "advance", "command", "read_state",
+           "row_width", "wall_contact"]
+
+#: The packet's fields, rows of the history ring: every kind's x, v, f_hat, then a
+#: wave's ``w`` and tdpa's ``e_in`` (0 for a kind that has not that field).
+FIELDS = ("x", "v", "f_hat", "w", "e_in")
+#: The laws, by code (row ``kind`` of ``lp``); tdpa wraps one of them (row ``tdpa``).
+KINDS = ("smc", "pd", "four_channel", "wave")
+_SMC, _PD, _FOUR, _WAVE = 0, 1, 2, 3
+#: A wave side's code (row ``w_mode``): ``WaveSide``, ``WaveObserverSide``,
+#: ``WavePDSide``, ``WaveObserverPDSide``; tdpa's (row ``tdpa``): none, predict, bound.
+_DAMPER, _DAMPER_OBS, _WPD, _WPD_OBS = 0, 1, 2, 3
+_PREDICT, _BOUND = 1, 2
+#: Each entry's numbers (rows of ``lp``): the kind, K, B and dt of every law; smc's
+#: -side θ, K_sw, φ, side (1 - θ), m̂, ĉ; four_channel's c_pos, k_local, k_remote; a
+#: wave's code, a (the filter), √(2/b), √(2b), b, 1/√(2b); tdpa's mode and max_damping.
+LP = ("kind", "K", "B", "dt", "ff_theta", "K_sw", "phi", "s_theta", "m_nom", "c_nom",
+      "c_pos", "k_local", "k_remote", "w_mode", "a", "k_ref", "k_out", "b", "k_f",
+      "tdpa", "b_max")
+#: Each entry's state (rows of ``ls``): the law's s (smc's sliding variable, a wave
+#: port's x_d), smc's z and tau_ff, a wave's w_in, w_out, started and ẋ_d, tdpa's
+#: e_in, e_out, s (its added damping) and shed torque; ``s_log`` the s the tick logs
+#: (the scalar law's ``s`` where the tick starts).
+LS = ("s", "z", "tau", "w_in", "w_out", "started", "v_d", "e_in", "e_out", "td_s",
+      "shed", "s_log")
+(_KIND, _K, _B, _DT, _FF_THETA, _K_SW, _PHI, _S_THETA, _M_NOM, _C_NOM, _C_POS, _K_LOCAL,
+ _K_REMOTE, _W_MODE, _A, _K_REF, _K_OUT, _BW, _K_F, _TDPA, _B_MAX) = range(len(LP))
+(_S, _Z, _TAU, _W_IN, _W_OUT, _STARTED, _V_D, _E_IN, _E_OUT, _TD_S, _SHED,
+ _S_LOG) = range(len(LS))
 
 #: The kept row's pieces, in order, each (name, width in units of n joints or fixed):
 #: x, v, u, f_hat, s, h stacked [master; slave] (2n); the received packets' fields per
@@ -48,13 +82,13 @@ def row_width(name: str, n: int) -> int:
 
 @njit(cache=True)
 def read_state(k, qpos, qvel, qfrc_bias, M_full, q2, d2, dm, ds, S2, signs, wall_q,
-               x, v, h, M_m, M_s, x_p, u, work, f_hat, hist, x_lim, v_lim):
+               x, v, h, M_m, M_s, x_p, u, work, f_hat, ls, hist, x_lim, v_lim):
     """After ``mj_step1``: x, v, h (2n, the master's in its coordinates), each arm's
     inertia M_m, M_s (n, n) from the full matrix, the plate's displacement (returned
     in ``work[1]``), and ``work[0]`` += u · (x - x_p) (u, x_p the tick before's, then
-    x_p = x); the packets of tick ``k``, (x, v, f_hat) of both sides, into row
-    ``k % len(hist)`` of ``hist``.  Returns 0, or 1 when an x or v is non-finite or past
-    its bound."""
+    x_p = x); the packets of tick ``k``, ``FIELDS`` of both sides (a wave's w_out and
+    tdpa's e_in from ``ls``), into row ``k % len(hist)`` of ``hist``.  Returns 0, or 1
+    when an x or v is non-finite or past its bound."""
     n2 = x.size
     nj = n2 // 2
     for i in range(n2):
@@ -76,6 +110,8 @@ def read_state(k, qpos, qvel, qfrc_bias, M_full, q2, d2, dm, ds, S2, signs, wall
         hist[at, 0, i] = x[i]
         hist[at, 1, i] = v[i]
         hist[at, 2, i] = f_hat[i]
+        hist[at, 3, i] = ls[_W_OUT, i]
+        hist[at, 4, i] = ls[_E_IN, i]
     for i in range(n2):
         if not abs(x[i]) < x_lim:
             return 1
@@ -104,12 +140,33 @@ def _clip_unit(q):
 
 
 @njit(cache=True)
-def command(i_rm, i_rs, force_k, hist, init, f_hat, s2, tau, K, B, ff_theta, K_sw, phi,
-            smc, h, compensate, ctrl, ctrl_limit, jac, dm, push, signs, S2, act2, d_ctrl,
+def _law_command(i, lp, ls, x_i, src, f_hat_i):
+    """Entry ``i``'s law's ``command`` (its kind's scalar law, expression by expression):
+    ``(K, B, x_ref, v_ref, tau_ff)`` from the received fields ``src`` (``FIELDS``)."""
+    kind = lp[_KIND, i]
+    if kind == _SMC:  # eq. (22)/(26): tau_ff = -side θ f̂ - K_sw sat(s/φ)
+        tau = lp[_FF_THETA, i] * f_hat_i - lp[_K_SW, i] * _clip_unit(ls[_S, i] / lp[_PHI, i])
+        ls[_TAU, i] = tau
+        return lp[_K, i], lp[_B, i], src[0], src[1], tau
+    if kind == _PD:
+        return lp[_K, i], lp[_B, i], src[0], src[1], 0.0
+    if kind == _FOUR:  # Lawrence's four channels: C x^T, C ẋ^T, ±C f̂ ∓ C f̂^T
+        c = lp[_C_POS, i]
+        return (lp[_K, i], lp[_B, i], c * src[0], c * src[1],
+                lp[_K_LOCAL, i] * f_hat_i + lp[_K_REMOTE, i] * src[2])
+    return 0.0, 0.0, 0.0, 0.0, 0.0
+
+
+@njit(cache=True)
+def command(i_rm, i_rs, force_k, hist, init, f_hat, x, v, lp, ls, gains, bias, b2, h,
+            compensate, ctrl, ctrl_limit, jac, dm, push, signs, S2, act2, d_ctrl,
             d_applied, f_h, f_tip_h, tip_m, tip_s, tips, impedance, K_h, B_h, p0, qvel):
     """The motors' ctrl toward the received packets (index ``i_rm`` of the master's
     history for the slave, ``i_rs`` of the slave's for the master; -1: the initial
-    packet), smc's tau_ff (eq. (22)/(26)), the operator's force ``force_k`` along
+    packet): each entry's law's impedance command (``_law_command``), a side's K, B
+    into its motors' biases (``bias``, MuJoCo's ``actuator_biasprm``, and ``b2``, as
+    ``ArmPlant.set_impedance``) when they differ from ``gains`` (those now there),
+    ctrl = K x_ref + B v_ref + tau_ff (+ h); the operator's force ``force_k`` along
     ``push`` (``impedance``: (K_h (force_k - (p - p0)·push) - B_h (J q̇)·push) push
     at the tip p, ``ArmPlant.hand_force``) and its joint torques (``jac`` the master tip's Jacobian,
     ``qvel`` MuJoCo's); written into
@@ -118,16 +175,32 @@ def command(i_rm, i_rs, force_k, hist, init, f_hat, s2, tau, K, B, ff_theta, K_s
     n2 = ctrl.size
     nj = n2 // 2
     i_rm, i_rs = _slot(i_rm, hist), _slot(i_rs, hist)
+    Kc = np.empty(n2)
+    Bc = np.empty(n2)
     for i in range(n2):
         # the master (i < n) holds the slave's packet, the slave the master's
         if i < nj:
             src = hist[i_rs, :, nj + i] if i_rs >= 0 else init[:, nj + i]
         else:
             src = hist[i_rm, :, i - nj] if i_rm >= 0 else init[:, i - nj]
-        if smc:
-            tau[i] = ff_theta[i] * f_hat[i] - K_sw[i] * _clip_unit(s2[i] / phi)
+        ls[_S_LOG, i] = ls[_TD_S, i] if lp[_TDPA, i] > 0 else ls[_S, i]
+        K, B, x_ref, v_ref, tau = _law_command(i, lp, ls, x[i], src, f_hat[i])
+        Kc[i], Bc[i] = K, B
         g = h[i] if compensate else 0.0
-        ctrl[i] = K[i] * src[0] + B[i] * src[1] + tau[i] + g
+        ctrl[i] = K * x_ref + B * v_ref + tau + g
+    for side in range(2):  # run_jointed's set_impedance: a side whose K or B changed
+        lo = side * nj
+        changed = False
+        for i in range(lo, lo + nj):
+            if Kc[i] != gains[0, i] or Bc[i] != gains[1, i]:
+                changed = True
+        for i in range(lo, lo + nj):
+            gains[0, i] = Kc[i]
+            gains[1, i] = Bc[i]
+            if changed:
+                bias[act2[i], 1] = -Kc[i]
+                bias[act2[i], 2] = -Bc[i]
+                b2[i] = bias[act2[i], 2]
     for i in range(n2):
         if not (-ctrl_limit < ctrl[i] < ctrl_limit):
             return 2
@@ -208,13 +281,12 @@ def wall_contact(geom, efc_address, dim, frame, efc_J, efc_force, wall_geom, ds,
 
 @njit(cache=True)
 def advance(r, qvel, actuator_force, d2, act2, S2, b2, v, f_e, f_wall, M_m, M_s, h,
-            damp, dt, alpha, one_alpha, side, f_hat, f_used, u, compensate, smc, tau, z,
-            s2, c_nom, m_nom, s_theta, u_lim, x, i_rm, i_rs, hist, init, f_h, f_tip_h,
-            tips, row):
+            damp, dt, alpha, one_alpha, side, f_hat, f_used, u, compensate, lp, ls,
+            u_lim, x, i_rm, i_rs, hist, init, f_h, f_tip_h, tips, row):
     """After ``mj_step2``: the motors' applied torque ua = force + b2 (v' - v), the
-    observers' f_hat (eqs. (5)-(7) per joint: the momentum observer), u = ua - g, smc's
-    z and s (discrete (25), (27)), the packet sent this tick into ``hist`` is already
-    there; the kept row ``r`` (-1: none) of ``ROW_NAMES``.  Returns 0, or 3 when a u or
+    observers' f_hat (eqs. (5)-(7) per joint: the momentum observer), u = ua - g, each
+    entry's law's ``update`` (``_law_update``), the packet sent this tick into ``hist``
+    is already there; the kept row ``r`` (-1: none) of ``ROW_NAMES``.  Returns 0, or 3 when a u or
     the f_hat used is non-finite or past ``u_lim`` (the row is then not written)."""
     n2 = v.size
     nj = n2 // 2
@@ -226,7 +298,6 @@ def advance(r, qvel, actuator_force, d2, act2, S2, b2, v, f_e, f_wall, M_m, M_s,
         v1[i] = S2[i] * qvel[d2[i]]
         ua[i] = S2[i] * actuator_force[act2[i]] + b2[i] * (v1[i] - v[i])
         acc[i] = (v1[i] - v[i]) / dt
-    s_now = s2.copy()
     for i in range(n2):
         base = 0 if i < nj else nj
         M = M_m if i < nj else M_s
@@ -239,9 +310,7 @@ def advance(r, qvel, actuator_force, d2, act2, S2, b2, v, f_e, f_wall, M_m, M_s,
         f_hat[i] = alpha[i] * f_hat[i] + one_alpha[i] * (side[i] * implied)
         g = h[i] if compensate else 0.0
         u[i] = ua[i] - g
-        if smc:
-            z[i] = z[i] + dt * (c_nom[i] * v1[i] - (u[i] - tau[i]) - s_theta[i] * f_used[i])
-            s2[i] = z[i] + m_nom[i] * v1[i]
+        _law_update(i, lp, ls, v1[i], u[i], f_used[i])
     for i in range(n2):
         if not abs(u[i]) < u_lim:
             return 3
@@ -249,9 +318,19 @@ def advance(r, qvel, actuator_force, d2, act2, S2, b2, v, f_e, f_wall, M_m, M_s,
         if not abs(f_used[i]) < u_lim:
             return 3
     if r >= 0:
-        _write_row(row, x, v, u, f_h, f_e, f_used, s_now, h, compensate, f_tip_h, f_wall,
-                   tips, i_rm, i_rs, hist, init)
+        _write_row(row, x, v, u, f_h, f_e, f_used, ls[_S_LOG], h, compensate, f_tip_h,
+                   f_wall, tips, i_rm, i_rs, hist, init)
     return 0
+
+
+@njit(cache=True)
+def _law_update(i, lp, ls, v_new, u_applied, f_hat_i):
+    """Entry ``i``'s law's ``update`` over the step just taken (the scalar law's)."""
+    kind = lp[_KIND, i]
+    if kind == _SMC:  # discrete (25)/(27): z += dt (ĉ v - PD - side (1 - θ) f̂)
+        ls[_Z, i] = ls[_Z, i] + lp[_DT, i] * (lp[_C_NOM, i] * v_new - (u_applied - ls[_TAU, i])
+                                             - lp[_S_THETA, i] * f_hat_i)
+        ls[_S, i] = ls[_Z, i] + lp[_M_NOM, i] * v_new
 
 
 @njit(cache=True)

@@ -49,8 +49,8 @@ from mj_teleop.simulate import RunLog, channel_columns
 from mj_teleop.sums import dot
 from mj_teleop.trajectory import ARM_COLUMNS, COLUMNS, JOINT_COLUMNS, Trajectory
 
-__all__ = ["arm_plant", "check_arguments", "joint_nominal", "jointed_controllers",
-           "run_jointed"]
+__all__ = ["COMPILED_KINDS", "arm_plant", "check_arguments", "compiles", "joint_nominal",
+           "jointed_controllers", "run_jointed"]
 
 _CHUNK = 1000  # ticks between progress calls and signal checks
 _BOUNDS = {"x": LIMITS["x"], "v": LIMITS["v"], "u": LIMITS["torque"]}
@@ -108,8 +108,7 @@ def run_jointed(scene: Scene, progress: Callable[[int, int], None] | None = None
         controllers = check_controllers(controllers, "run: controllers")
     plant = arm_plant(scene, visuals=False)
     computed = plant.params.computed_torque  # compiled_tick does not write it: this loop
-    if controllers is None and scene.controller.kind in VECTOR_KINDS \
-            and scene.sim.substeps == 1 and not computed:
+    if controllers is None and compiles(scene) and scene.sim.substeps == 1 and not computed:
         return _run_compiled(scene, plant, progress)
     con_m, con_s = controllers if controllers is not None else jointed_controllers(scene, plant)
     n, dt, every = scene.sim.n_steps, scene.sim.tick, scene.sim.log_every
@@ -244,15 +243,17 @@ def _operator(scene: Scene, plant: ArmPlant) -> tuple:
 
 def _run_compiled(scene: Scene, plant: ArmPlant,
                   progress: Callable[[int, int], None] | None) -> Trajectory:
-    """``run_jointed``'s loop for smc and pd with both arms stacked ([master; slave],
-    2n), its arithmetic in ``compiled_tick``'s four compiled calls a tick: the same
-    numbers as ``run_jointed`` with ``controllers.vector``'s laws, array for array
-    (``tests/test_jointed.py``).  MuJoCo's calls, the channel and the log stay here."""
+    """``run_jointed``'s loop for every kind that ``compiles`` with both arms stacked
+    ([master; slave], 2n), its arithmetic in ``compiled_tick``'s four compiled calls a
+    tick, each joint's law read off its scalar law (``_compiled_laws``): the same
+    numbers as ``run_jointed`` with one scalar law a joint, array for array
+    (``tests/test_compiled_tick.py``).  MuJoCo's calls, the channel and the log stay
+    here."""
     # Long: the fast path, its set-up (every array the compiled calls write) and the
     # tick, inlined as simulate.run's is; run_jointed is its reference.
     from mj_teleop import compiled_tick as ct
 
-    con_m, con_s = jointed_controllers(scene, plant)
+    con_m, con_s = jointed_controllers(scene, plant, vector=False)
     nj, n2 = plant.n, 2 * plant.n
     n, dt, every = scene.sim.n_steps, scene.sim.tick, scene.sim.log_every
     force, push, hand = _operator(scene, plant)
@@ -265,31 +266,18 @@ def _run_compiled(scene: Scene, plant: ArmPlant,
     one_alpha = 1.0 - alpha
     side = np.concatenate([np.full(nj, o.side) for o in obs])
     damp = np.concatenate([o.c for o in obs])
-    smc = c.kind == "smc"
-    K = np.concatenate([con_m.K, con_s.K])
-    B = np.concatenate([con_m.B, con_s.B])
+    lp, ls = _compiled_laws((*con_m.sides, *con_s.sides))
+    gains = np.full((2, n2), np.nan)  # the K, B in the motors' biases: set at tick 0
     zero2 = np.zeros(n2)
-    if smc:
-        ff_theta = np.concatenate([con_m._ff_theta, con_s._ff_theta])
-        s_theta = np.concatenate([con_m._s_theta, con_s._s_theta])
-        K_sw = np.concatenate([con_m.K_sw, con_s.K_sw])
-        m_nom = np.concatenate([con_m.m_nom, con_s.m_nom])
-        c_nom = np.concatenate([con_m.c_nom, con_s.c_nom])
-        phi, z = con_m.phi, np.concatenate([con_m.z, con_s.z])
-    else:
-        ff_theta = s_theta = K_sw = m_nom = c_nom = z = zero2.copy()
-        phi = 1.0
     compensate = bool(plant.params.compensate)
-    plant.set_impedance(MASTER, con_m.K, con_m.B)
-    plant.set_impedance(SLAVE, con_s.K, con_s.B)
     x0, v0, *_ = plant.begin_stacked()
     # The packets travel as the tick they were sent at (-1: the initial one); their
     # fields are rows of ``hist``, a ring as deep as the constant channel's delay.
     link_s, link_m = make_channel(blocks.link_params(scene), -1, -1)
     inline = isinstance(link_s, ConstantLink) and isinstance(link_m, ConstantLink)
     depth = max(link_s.T, link_m.T) + 1 if inline else n
-    hist = np.zeros((depth, 3, n2))
-    init = np.zeros((3, n2))
+    hist = np.zeros((depth, len(ct.FIELDS), n2))
+    init = np.zeros((len(ct.FIELDS), n2))
     init[0], init[1] = x0, v0
     if inline:
         (push_s, pop_s), (push_m, pop_m) = link_s.fifo(), link_m.fifo()
@@ -302,7 +290,7 @@ def _run_compiled(scene: Scene, plant: ArmPlant,
     # MuJoCo's arrays, bound once (views that live as long as the data).
     m, d = plant.model, plant.data
     qpos, qvel, qfrc_bias, d_ctrl = d.qpos, d.qvel, d.qfrc_bias, d.ctrl
-    d_applied, actuator_force = d.qfrc_applied, d.actuator_force
+    d_applied, actuator_force, bias = d.qfrc_applied, d.actuator_force, m.actuator_biasprm
     M_full, jac = np.zeros((m.nv, m.nv)), np.zeros((3, m.nv))
     body_m, tip_m, tip_s = plant.tip_m[0], plant.tip_m[1](), plant.tip_s[1]()
     q2, d2, act2 = plant._q2, plant._d2, plant._act2
@@ -316,7 +304,7 @@ def _run_compiled(scene: Scene, plant: ArmPlant,
     # The tick's state, written in place by the compiled calls.
     x, v, h, x_p, u, f_hat, f_used = (np.zeros(n2) for _ in range(7))
     x_p[:] = x0
-    tau, s2, ctrl = zero2.copy(), zero2.copy(), np.zeros(n2)
+    ctrl = zero2.copy()
     M_m, M_s = np.zeros((nj, nj)), np.zeros((nj, nj))
     work = np.zeros(2)  # the ports' work so far, the plate's displacement now
     f_h, f_e, f_tip_h, f_wall, tips = (np.zeros(nj), np.zeros(nj), np.zeros(3),
@@ -343,7 +331,7 @@ def _run_compiled(scene: Scene, plant: ArmPlant,
             step1(m, d)
             full_m(m, d, M_full)
             code = read_state(k, qpos, qvel, qfrc_bias, M_full, q2, d2, dm, ds, S2, signs,
-                              wall_q, x, v, h, M_m, M_s, x_p, u, work, f_hat, hist,
+                              wall_q, x, v, h, M_m, M_s, x_p, u, work, f_hat, ls, hist,
                               x_lim, v_lim)
             if code:
                 stop(k, code)
@@ -356,10 +344,10 @@ def _run_compiled(scene: Scene, plant: ArmPlant,
                 i_rm, i_rs = tx_s(k), tx_m(k)
             # 3.-4. Each joint's command; the operator's force at the master's tip.
             mj_jac(m, d, jac, None, tip_m, body_m)
-            code = command(i_rm, i_rs, force[k], hist, init, f_hat, s2, tau, K, B, ff_theta,
-                           K_sw, phi, smc, h, compensate, ctrl, CTRL_LIMIT, jac, dm, push,
-                           signs, S2, act2, d_ctrl, d_applied, f_h, f_tip_h, tip_m, tip_s,
-                           tips, impedance, K_h, B_h, p0, qvel)
+            code = command(i_rm, i_rs, force[k], hist, init, f_hat, x, v, lp, ls, gains, bias,
+                           b2, h, compensate, ctrl, CTRL_LIMIT, jac, dm, push, signs, S2,
+                           act2, d_ctrl, d_applied, f_h, f_tip_h, tip_m, tip_s, tips,
+                           impedance, K_h, B_h, p0, qvel)
             if code:
                 stop(k, code)
             step2(m, d)
@@ -377,9 +365,8 @@ def _run_compiled(scene: Scene, plant: ArmPlant,
             r = k // every if kept else -1
             code = advance(r, qvel, actuator_force, d2, act2, S2, b2, v, f_e, f_wall, M_m,
                            M_s, h, damp, dt, alpha, one_alpha, side, f_hat, f_used, u,
-                           compensate, smc, tau, z, s2, c_nom, m_nom, s_theta, u_lim, x,
-                           i_rm, i_rs, hist, init, f_h, f_tip_h, tips,
-                           buf[r] if kept else no_row)
+                           compensate, lp, ls, u_lim, x, i_rm, i_rs, hist, init, f_h,
+                           f_tip_h, tips, buf[r] if kept else no_row)
             if code:
                 stop(k, code)
             if kept:
@@ -394,6 +381,46 @@ def _run_compiled(scene: Scene, plant: ArmPlant,
                     progress(k + 1, n)
     _unstack(buf, layout, cols, log.n)
     return log.trajectory(complete=True, ticks=n)
+
+
+#: The kinds whose law ``compiled_tick`` computes (tdpa over one of them: ``compiles``).
+COMPILED_KINDS = ("smc", "pd", "four_channel")
+
+
+def compiles(scene: Scene) -> bool:
+    """Whether the scene's ``controller.kind`` runs in the compiled tick (``_run_compiled``):
+    a kind of ``COMPILED_KINDS``; any other (a user's) runs in ``run_jointed``'s own loop."""
+    return scene.controller.kind in COMPILED_KINDS
+
+
+def _compiled_laws(sides: tuple) -> tuple[np.ndarray, np.ndarray]:
+    """``(lp, ls)``: each stacked entry's law as ``compiled_tick`` takes it, its numbers
+    (rows ``compiled_tick.LP``) and its state (``LS``) read off ``sides[i]``, the scalar
+    law (``controllers.jointwise``'s) of that joint and side."""
+    from mj_teleop import compiled_tick as ct
+    from mj_teleop.controllers.four_channel import FourChannelSide
+    from mj_teleop.controllers.pd import PDController
+    from mj_teleop.controllers.smc import SlidingModeController
+
+    lp, ls = np.zeros((len(ct.LP), len(sides))), np.zeros((len(ct.LS), len(sides)))
+    for i, c in enumerate(sides):
+        def put(table: np.ndarray, rows: tuple, i: int = i, **values: float) -> None:
+            for key, value in values.items():
+                table[rows.index(key), i] = value
+
+        if isinstance(c, SlidingModeController):
+            put(lp, ct.LP, kind=ct.KINDS.index("smc"), K=c.K, B=c.B, dt=c.dt,
+                ff_theta=c._ff_theta, K_sw=c.K_sw, phi=c.phi, s_theta=c._s_theta,
+                m_nom=c.m_nom, c_nom=c.c_nom)
+            put(ls, ct.LS, s=c.s, z=c.z, tau=c.tau_ff)
+        elif isinstance(c, PDController):
+            put(lp, ct.LP, kind=ct.KINDS.index("pd"), K=c.K, B=c.B)
+        elif isinstance(c, FourChannelSide):
+            put(lp, ct.LP, kind=ct.KINDS.index("four_channel"), K=c.K, B=c.B,
+                c_pos=c.c_pos, k_local=c.k_local, k_remote=c.k_remote)
+        else:  # compiles() lets no other through
+            raise TypeError(f"no compiled law for {type(c).__name__}")
+    return lp, ls
 
 
 #: The stacked pieces' columns: [master; slave].
