@@ -78,7 +78,7 @@ def test_a_value_past_its_bound_stops_both_loops_alike(monkeypatch, bound, value
 
 #: Each arms' scene over a jittery, lossy network (planar2_wall_jitter's channel on
 #: openarm_table too), short.
-_JITTER = {"planar2": ("planar2_wall_jitter", ["sim.duration=3.0"]),
+_JITTER = {"planar2": ("planar2_wall_jitter", ["sim.duration=5.0"]),
            "openarm": ("openarm_table", ['channel.model="jitter"', 'channel.distribution="uniform"',
                                          "channel.jitter=0.02", "channel.loss=0.05",
                                          "sim.duration=1.5"])}
@@ -89,6 +89,9 @@ _KINDS = {
     "four_channel gains": ['controller.kind="four_channel"', "controller.C1=0.9",
                            "controller.C2=0.7", "controller.C3=1.1", "controller.C4=0.8",
                            "controller.C5=0.3", "controller.C6=0.5"],
+    **{f"tdpa {base} {mode}": ['controller.kind="tdpa"', f'controller.base="{base}"',
+                               f'controller.mode="{mode}"', "controller.max_damping=50.0"]
+       for base in ("pd", "smc", "four_channel") for mode in ("predict", "bound")},
 }
 
 
@@ -110,4 +113,6 @@ def test_every_shipped_kind_runs_compiled_as_its_scalar_law(monkeypatch, arms, c
     assert calls == [1]
     assert fast.contact.any()
     assert (fast.packets["packet_fate_m2s"] == 1).any()  # some packets lost
+    if case.startswith("tdpa"):  # the passivity controller added damping (bound: or
+        assert (fast.s_m != 0).any() or (fast.s_s != 0).any()  # it scaled the drive)
     _same(fast, _reference(scene))

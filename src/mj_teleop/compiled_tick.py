@@ -33,6 +33,8 @@ when that folder is read-only.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numba import njit
 
@@ -158,6 +160,39 @@ def _law_command(i, lp, ls, x_i, src, f_hat_i):
 
 
 @njit(cache=True)
+def _tdpa_command(i, lp, ls, x_i, v_i, src, K, B, x_ref, v_ref, tau_ff):
+    """``TDPASide.command`` around the base's command ``(K, B, x_ref, v_ref, tau_ff)``:
+    the passivity observer W = E_in,remote^T - E_out and the damping that keeps the
+    step's output within it (Ryu et al. 2010; ``controllers.tdpa``)."""
+    a = K * (x_ref - x_i) + B * v_ref + tau_ff
+    w = src[4] - ls[_E_OUT, i]
+    dt = lp[_DT, i]
+    b_max = lp[_B_MAX, i]
+    cap = B if B > b_max else b_max  # max(b_max, B)
+    b_tot, g = B, 1.0
+    if lp[_TDPA, i] == _BOUND:
+        aa = a * a * dt
+        if w <= 0.0:
+            g = 0.0
+        elif aa > 4.0 * B * w:
+            q = aa / (4.0 * w)
+            b_tot = cap if cap < q else q  # min(q, cap)
+            if aa > 4.0 * b_tot * w:
+                g = math.sqrt(4.0 * b_tot * w / aa)
+    else:
+        vv = v_i * v_i * dt
+        if (a - B * v_i) * v_i * dt > w and vv > 0.0:
+            q = (a * v_i * dt - w) / vv
+            b_tot = cap if cap < q else q
+    ls[_TD_S, i] = b_tot - B
+    if b_tot == B and g == 1.0:
+        ls[_SHED, i] = 0.0
+        return K, B, x_ref, v_ref, tau_ff
+    ls[_SHED, i] = (1.0 - g) * a
+    return g * K, b_tot, x_ref, 0.0, g * (tau_ff + B * v_ref)
+
+
+@njit(cache=True)
 def command(i_rm, i_rs, force_k, hist, init, f_hat, x, v, lp, ls, gains, bias, b2, h,
             compensate, ctrl, ctrl_limit, jac, dm, push, signs, S2, act2, d_ctrl,
             d_applied, f_h, f_tip_h, tip_m, tip_s, tips, impedance, K_h, B_h, p0, qvel):
@@ -185,6 +220,9 @@ def command(i_rm, i_rs, force_k, hist, init, f_hat, x, v, lp, ls, gains, bias, b
             src = hist[i_rm, :, i - nj] if i_rm >= 0 else init[:, i - nj]
         ls[_S_LOG, i] = ls[_TD_S, i] if lp[_TDPA, i] > 0 else ls[_S, i]
         K, B, x_ref, v_ref, tau = _law_command(i, lp, ls, x[i], src, f_hat[i])
+        if lp[_TDPA, i] > 0:
+            K, B, x_ref, v_ref, tau = _tdpa_command(i, lp, ls, x[i], v[i], src, K, B,
+                                                    x_ref, v_ref, tau)
         Kc[i], Bc[i] = K, B
         g = h[i] if compensate else 0.0
         ctrl[i] = K * x_ref + B * v_ref + tau + g
@@ -325,7 +363,16 @@ def advance(r, qvel, actuator_force, d2, act2, S2, b2, v, f_e, f_wall, M_m, M_s,
 
 @njit(cache=True)
 def _law_update(i, lp, ls, v_new, u_applied, f_hat_i):
-    """Entry ``i``'s law's ``update`` over the step just taken (the scalar law's)."""
+    """Entry ``i``'s law's ``update`` over the step just taken (the scalar law's); under
+    tdpa (``TDPASide.update``) the port's energy first, and the base advanced with the
+    torque its own law commanded."""
+    if lp[_TDPA, i] > 0:
+        p = -u_applied * v_new * lp[_DT, i]  # energy into the channel at this port
+        if p > 0.0:
+            ls[_E_IN, i] = ls[_E_IN, i] + p
+        else:
+            ls[_E_OUT, i] = ls[_E_OUT, i] - p
+        u_applied = u_applied + ls[_TD_S, i] * v_new + ls[_SHED, i]
     kind = lp[_KIND, i]
     if kind == _SMC:  # discrete (25)/(27): z += dt (ĉ v - PD - side (1 - θ) f̂)
         ls[_Z, i] = ls[_Z, i] + lp[_DT, i] * (lp[_C_NOM, i] * v_new - (u_applied - ls[_TAU, i])

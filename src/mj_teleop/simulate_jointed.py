@@ -389,8 +389,12 @@ COMPILED_KINDS = ("smc", "pd", "four_channel")
 
 def compiles(scene: Scene) -> bool:
     """Whether the scene's ``controller.kind`` runs in the compiled tick (``_run_compiled``):
-    a kind of ``COMPILED_KINDS``; any other (a user's) runs in ``run_jointed``'s own loop."""
-    return scene.controller.kind in COMPILED_KINDS
+    a kind of ``COMPILED_KINDS``, or tdpa over one; any other (a user's) runs in
+    ``run_jointed``'s own loop."""
+    c = scene.controller
+    if c.kind == "tdpa":
+        return c.options.base in COMPILED_KINDS
+    return c.kind in COMPILED_KINDS
 
 
 def _compiled_laws(sides: tuple) -> tuple[np.ndarray, np.ndarray]:
@@ -401,6 +405,7 @@ def _compiled_laws(sides: tuple) -> tuple[np.ndarray, np.ndarray]:
     from mj_teleop.controllers.four_channel import FourChannelSide
     from mj_teleop.controllers.pd import PDController
     from mj_teleop.controllers.smc import SlidingModeController
+    from mj_teleop.controllers.tdpa import TDPASide
 
     lp, ls = np.zeros((len(ct.LP), len(sides))), np.zeros((len(ct.LS), len(sides)))
     for i, c in enumerate(sides):
@@ -408,6 +413,10 @@ def _compiled_laws(sides: tuple) -> tuple[np.ndarray, np.ndarray]:
             for key, value in values.items():
                 table[rows.index(key), i] = value
 
+        if isinstance(c, TDPASide):
+            put(lp, ct.LP, tdpa=2.0 if c.bound else 1.0, b_max=c.b_max, dt=c.dt)
+            put(ls, ct.LS, e_in=c.e_in, e_out=c.e_out, td_s=c.s, shed=c._shed)
+            c = c.base
         if isinstance(c, SlidingModeController):
             put(lp, ct.LP, kind=ct.KINDS.index("smc"), K=c.K, B=c.B, dt=c.dt,
                 ff_theta=c._ff_theta, K_sw=c.K_sw, phi=c.phi, s_theta=c._s_theta,
