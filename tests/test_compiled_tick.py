@@ -91,7 +91,14 @@ _KINDS = {
                            "controller.C5=0.3", "controller.C6=0.5"],
     **{f"tdpa {base} {mode}": ['controller.kind="tdpa"', f'controller.base="{base}"',
                                f'controller.mode="{mode}"', "controller.max_damping=50.0"]
-       for base in ("pd", "smc", "four_channel") for mode in ("predict", "bound")},
+       for base in ("pd", "smc", "four_channel", "wave") for mode in ("predict", "bound")},
+    "wave": ['controller.kind="wave"'],
+    "wave filter": ['controller.kind="wave"', "controller.filter_cutoff=40.0"],
+    "wave observer": ['controller.kind="wave"', 'controller.force="observer"'],
+    "wave pd": ['controller.kind="wave"', 'controller.local="pd"',
+                'controller.master_local="pd"', "controller.filter_cutoff=20.0"],
+    "wave observer pd": ['controller.kind="wave"', 'controller.force="observer"',
+                         'controller.local="pd"', "controller.b=0.8"],
 }
 
 

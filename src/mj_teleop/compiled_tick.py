@@ -156,7 +156,22 @@ def _law_command(i, lp, ls, x_i, src, f_hat_i):
         c = lp[_C_POS, i]
         return (lp[_K, i], lp[_B, i], c * src[0], c * src[1],
                 lp[_K_LOCAL, i] * f_hat_i + lp[_K_REMOTE, i] * src[2])
-    return 0.0, 0.0, 0.0, 0.0, 0.0
+    # a wave (Niemeyer & Slotine): the arriving wave low-passed, y = a y' + (1 - a) w
+    mode = lp[_W_MODE, i]
+    if mode >= _WPD and ls[_STARTED, i] == 0.0:  # a local PD's x_d starts at x
+        ls[_S, i] = x_i
+        ls[_STARTED, i] = 1.0
+    a = lp[_A, i]
+    w = a * ls[_W_IN, i] + (1.0 - a) * src[3]
+    ls[_W_IN, i] = w
+    if mode == _WPD_OBS:  # ẋ_sd = (√(2b) w - F̂_e)/b, sent (b ẋ_sd - F̂_e)/√(2b)
+        v_d = (lp[_K_OUT, i] * w - f_hat_i) / lp[_BW, i]
+        ls[_V_D, i] = v_d
+        ls[_W_OUT, i] = (lp[_BW, i] * v_d - f_hat_i) / lp[_K_OUT, i]
+        return lp[_K, i], lp[_B, i], ls[_S, i], v_d, 0.0
+    # the damper b toward √(2/b) w (K = 0, x_ref = 0), or the PD in series with b toward x_d
+    x_ref = ls[_S, i] if mode == _WPD else 0.0
+    return lp[_K, i], lp[_B, i], x_ref, lp[_K_REF, i] * w, 0.0
 
 
 @njit(cache=True)
@@ -378,6 +393,18 @@ def _law_update(i, lp, ls, v_new, u_applied, f_hat_i):
         ls[_Z, i] = ls[_Z, i] + lp[_DT, i] * (lp[_C_NOM, i] * v_new - (u_applied - ls[_TAU, i])
                                              - lp[_S_THETA, i] * f_hat_i)
         ls[_S, i] = ls[_Z, i] + lp[_M_NOM, i] * v_new
+    elif kind == _WAVE:  # the wave this port sends at the next tick
+        mode = lp[_W_MODE, i]
+        if mode == _DAMPER:  # √(2b) ẋ_k+1 - w_in
+            ls[_W_OUT, i] = lp[_K_OUT, i] * v_new - ls[_W_IN, i]
+        elif mode == _DAMPER_OBS:  # (b ẋ_s,k+1 - F̂_e)/√(2b)
+            ls[_W_OUT, i] = lp[_K_F, i] * (lp[_BW, i] * v_new - f_hat_i)
+        elif mode == _WPD:  # the port over the step: ẋ_d from the wave and the torque
+            v_d = (lp[_K_OUT, i] * ls[_W_IN, i] - u_applied) / lp[_BW, i]
+            ls[_W_OUT, i] = (lp[_BW, i] * v_d - u_applied) / lp[_K_OUT, i]
+            ls[_S, i] = ls[_S, i] + lp[_DT, i] * v_d
+        else:
+            ls[_S, i] = ls[_S, i] + lp[_DT, i] * ls[_V_D, i]
 
 
 @njit(cache=True)

@@ -384,7 +384,7 @@ def _run_compiled(scene: Scene, plant: ArmPlant,
 
 
 #: The kinds whose law ``compiled_tick`` computes (tdpa over one of them: ``compiles``).
-COMPILED_KINDS = ("smc", "pd", "four_channel")
+COMPILED_KINDS = ("smc", "pd", "four_channel", "wave")
 
 
 def compiles(scene: Scene) -> bool:
@@ -406,6 +406,12 @@ def _compiled_laws(sides: tuple) -> tuple[np.ndarray, np.ndarray]:
     from mj_teleop.controllers.pd import PDController
     from mj_teleop.controllers.smc import SlidingModeController
     from mj_teleop.controllers.tdpa import TDPASide
+    from mj_teleop.controllers.wave import (
+        WaveObserverPDSide,
+        WaveObserverSide,
+        WavePDSide,
+        WaveSide,
+    )
 
     lp, ls = np.zeros((len(ct.LP), len(sides))), np.zeros((len(ct.LS), len(sides)))
     for i, c in enumerate(sides):
@@ -427,6 +433,18 @@ def _compiled_laws(sides: tuple) -> tuple[np.ndarray, np.ndarray]:
         elif isinstance(c, FourChannelSide):
             put(lp, ct.LP, kind=ct.KINDS.index("four_channel"), K=c.K, B=c.B,
                 c_pos=c.c_pos, k_local=c.k_local, k_remote=c.k_remote)
+        elif isinstance(c, WaveSide):  # the damper, encoding its command or F̂_e
+            obs = isinstance(c, WaveObserverSide)
+            put(lp, ct.LP, kind=ct.KINDS.index("wave"), w_mode=1.0 if obs else 0.0, K=0.0,
+                B=c.b, a=c.a, k_ref=c.k_ref, k_out=c.k_out, b=c.b,
+                k_f=c.k_f if obs else 0.0)
+            put(ls, ct.LS, w_in=c.w_in, w_out=c.w_out, s=c.s)
+        elif isinstance(c, (WavePDSide, WaveObserverPDSide)):  # the local PD toward x_d
+            obs = isinstance(c, WaveObserverPDSide)
+            put(lp, ct.LP, kind=ct.KINDS.index("wave"), w_mode=3.0 if obs else 2.0, K=c.K,
+                B=c.B, dt=c.dt, a=c.a, k_ref=0.0 if obs else c.k_ref, k_out=c.k_out, b=c.b)
+            put(ls, ct.LS, w_in=c.w_in, w_out=c.w_out, s=c.s, started=float(c.started),
+                v_d=c.v_d if obs else 0.0)
         else:  # compiles() lets no other through
             raise TypeError(f"no compiled law for {type(c).__name__}")
     return lp, ls
