@@ -123,3 +123,26 @@ def test_every_shipped_kind_runs_compiled_as_its_scalar_law(monkeypatch, arms, c
     if case.startswith("tdpa"):  # the passivity controller added damping (bound: or
         assert (fast.s_m != 0).any() or (fast.s_s != 0).any()  # it scaled the drive)
     _same(fast, _reference(scene))
+
+
+@pytest.mark.parametrize("arms, S", [("planar2", 5), ("openarm", 2)])
+@pytest.mark.parametrize("case", ["smc", "pd", "four_channel gains", "wave pd",
+                                  "wave observer pd", "tdpa smc predict", "tdpa wave bound"])
+def test_a_sub_stepped_run_is_compiled_as_the_reference_loop(monkeypatch, arms, S, case):
+    # sim.control_dt = S sim.dt: the command held over S physics steps, the applied torque
+    # and the plate's contact their means (ArmPlant.finish_stacked), the observers and
+    # laws once a tick; the compiled tick (the spy sees it) gives the reference's arrays,
+    # every other tick kept.
+    name, sets = _JITTER[arms]
+    scene = mt.load_scene(name).with_overrides([*sets, *_KINDS.get(case, [
+        f'controller.kind="{case}"'])])
+    scene = scene.with_overrides([f"sim.control_dt={S * scene.sim.dt!r}", "sim.log_every=2"])
+    assert scene.sim.substeps == S
+    calls = []
+    compiled = simulate_jointed._run_compiled
+    monkeypatch.setattr(simulate_jointed, "_run_compiled",
+                        lambda *a: calls.append(1) or compiled(*a))
+    fast = mt.run(scene)
+    assert calls == [1]
+    assert fast.contact.any()
+    _same(fast, _reference(scene))

@@ -39,7 +39,7 @@ import numpy as np
 from numba import njit
 
 __all__ = ["FIELDS", "KINDS", "LP", "LS", "ROW_NAMES", "advance", "command", "read_state",
-           "row_width", "wall_contact"]
+           "row_width", "substep", "wall_contact"]
 
 #: The packet's fields, rows of the history ring: every kind's x, v, f_hat, then a
 #: wave's ``w`` and tdpa's ``e_in`` (0 for a kind that has not that field).
@@ -208,6 +208,26 @@ def _tdpa_command(i, lp, ls, x_i, v_i, src, K, B, x_ref, v_ref, tau_ff):
 
 
 @njit(cache=True)
+def _set_impedance(Kc, Bc, gains, bias, b2, act2):
+    """``run_jointed``'s ``ArmPlant.set_impedance`` of a side whose K or B differ from
+    ``gains`` (those in its motors' biases now): -K, -B into ``bias``, -B into ``b2``."""
+    nj = Kc.size // 2
+    for side in range(2):
+        lo = side * nj
+        changed = False
+        for i in range(lo, lo + nj):
+            if Kc[i] != gains[0, i] or Bc[i] != gains[1, i]:
+                changed = True
+        for i in range(lo, lo + nj):
+            gains[0, i] = Kc[i]
+            gains[1, i] = Bc[i]
+            if changed:
+                bias[act2[i], 1] = -Kc[i]
+                bias[act2[i], 2] = -Bc[i]
+                b2[i] = bias[act2[i], 2]
+
+
+@njit(cache=True)
 def command(i_rm, i_rs, force_k, hist, init, f_hat, x, v, lp, ls, gains, bias, b2, h,
             compensate, ctrl, ctrl_limit, jac, dm, push, signs, S2, act2, d_ctrl,
             d_applied, f_h, f_tip_h, tip_m, tip_s, tips, impedance, K_h, B_h, p0, qvel):
@@ -241,19 +261,7 @@ def command(i_rm, i_rs, force_k, hist, init, f_hat, x, v, lp, ls, gains, bias, b
         Kc[i], Bc[i] = K, B
         g = h[i] if compensate else 0.0
         ctrl[i] = K * x_ref + B * v_ref + tau + g
-    for side in range(2):  # run_jointed's set_impedance: a side whose K or B changed
-        lo = side * nj
-        changed = False
-        for i in range(lo, lo + nj):
-            if Kc[i] != gains[0, i] or Bc[i] != gains[1, i]:
-                changed = True
-        for i in range(lo, lo + nj):
-            gains[0, i] = Kc[i]
-            gains[1, i] = Bc[i]
-            if changed:
-                bias[act2[i], 1] = -Kc[i]
-                bias[act2[i], 2] = -Bc[i]
-                b2[i] = bias[act2[i], 2]
+    _set_impedance(Kc, Bc, gains, bias, b2, act2)
     for i in range(n2):
         if not (-ctrl_limit < ctrl[i] < ctrl_limit):
             return 2
@@ -334,9 +342,10 @@ def wall_contact(geom, efc_address, dim, frame, efc_J, efc_force, wall_geom, ds,
 
 @njit(cache=True)
 def advance(r, qvel, actuator_force, d2, act2, S2, b2, v, f_e, f_wall, M_m, M_s, h,
-            damp, dt, alpha, one_alpha, side, f_hat, f_used, u, compensate, lp, ls,
-            u_lim, x, i_rm, i_rs, hist, init, f_h, f_tip_h, tips, row):
-    """After ``mj_step2``: the motors' applied torque ua = force + b2 (v' - v), the
+            damp, dt, alpha, one_alpha, side, f_hat, f_used, u, compensate, lp, ls, sub,
+            ua_mean, u_lim, x, i_rm, i_rs, hist, init, f_h, f_tip_h, tips, row):
+    """After ``mj_step2`` (and ``sub`` - 1 more steps: ``ua_mean``, ``substep``'s mean,
+    is then the applied torque): the motors' applied torque ua = force + b2 (v' - v), the
     observers' f_hat (eqs. (5)-(7) per joint: the momentum observer), u = ua - g, each
     entry's law's ``update`` (``_law_update``), the packet sent this tick into ``hist``
     is already there; the kept row ``r`` (-1: none) of ``ROW_NAMES``.  Returns 0, or 3 when a u or
@@ -349,7 +358,10 @@ def advance(r, qvel, actuator_force, d2, act2, S2, b2, v, f_e, f_wall, M_m, M_s,
     acc = np.empty(n2)
     for i in range(n2):
         v1[i] = S2[i] * qvel[d2[i]]
-        ua[i] = S2[i] * actuator_force[act2[i]] + b2[i] * (v1[i] - v[i])
+        if sub > 1:
+            ua[i] = ua_mean[i]
+        else:
+            ua[i] = S2[i] * actuator_force[act2[i]] + b2[i] * (v1[i] - v[i])
         acc[i] = (v1[i] - v[i]) / dt
     for i in range(n2):
         base = 0 if i < nj else nj
@@ -374,6 +386,32 @@ def advance(r, qvel, actuator_force, d2, act2, S2, b2, v, f_e, f_wall, M_m, M_s,
         _write_row(row, x, v, u, f_h, f_e, f_used, ls[_S_LOG], h, compensate, f_tip_h,
                    f_wall, tips, i_rm, i_rs, hist, init)
     return 0
+
+
+@njit(cache=True)
+def substep(j, sub, qvel, actuator_force, d2, act2, S2, b2, v_p, f_e, f_wall, ua_sum,
+            fe_sum, fw_sum):
+    """Sub-step ``j`` of ``sub`` (``ArmPlant.finish_stacked``): the motors' torque over it,
+    force + b2 (v' - v_p) (v_p the velocity before it, then v'), and the plate's f_e,
+    f_wall (``wall_contact``'s), summed left to right from the first; after the last,
+    the means: ``ua_sum`` and f_e, f_wall divided by ``sub``."""
+    n2 = v_p.size
+    for i in range(n2):
+        v1 = S2[i] * qvel[d2[i]]
+        u_j = S2[i] * actuator_force[act2[i]] + b2[i] * (v1 - v_p[i])
+        ua_sum[i] = u_j if j == 0 else ua_sum[i] + u_j
+        v_p[i] = v1
+    for a in range(f_e.size):
+        fe_sum[a] = f_e[a] if j == 0 else fe_sum[a] + f_e[a]
+    for a in range(3):
+        fw_sum[a] = f_wall[a] if j == 0 else fw_sum[a] + f_wall[a]
+    if j == sub - 1:
+        for i in range(n2):
+            ua_sum[i] = ua_sum[i] / sub
+        for a in range(f_e.size):
+            f_e[a] = fe_sum[a] / sub
+        for a in range(3):
+            f_wall[a] = fw_sum[a] / sub
 
 
 @njit(cache=True)

@@ -108,7 +108,7 @@ def run_jointed(scene: Scene, progress: Callable[[int, int], None] | None = None
         controllers = check_controllers(controllers, "run: controllers")
     plant = arm_plant(scene, visuals=False)
     computed = plant.params.computed_torque  # compiled_tick does not write it: this loop
-    if controllers is None and compiles(scene) and scene.sim.substeps == 1 and not computed:
+    if controllers is None and compiles(scene) and not computed:
         return _run_compiled(scene, plant, progress)
     con_m, con_s = controllers if controllers is not None else jointed_controllers(scene, plant)
     n, dt, every = scene.sim.n_steps, scene.sim.tick, scene.sim.log_every
@@ -310,6 +310,20 @@ def _run_compiled(scene: Scene, plant: ArmPlant,
     f_h, f_e, f_tip_h, f_wall, tips = (np.zeros(nj), np.zeros(nj), np.zeros(3),
                                        np.zeros(3), np.zeros(6))
     no_row = np.zeros(0)
+    # sim.substeps: the held command's sub-steps, summed as ArmPlant.finish_stacked does
+    sub, step, substep = plant.params.substeps, mujoco.mj_step, ct.substep
+    v_p, ua_sum, fe_sum, fw_sum = np.zeros(n2), np.zeros(n2), np.zeros(nj), np.zeros(3)
+
+    def contact() -> None:  # the plate's contact over the step just taken, into f_e, f_wall
+        if d.ncon:
+            con = d.contact
+            if not dense or wall_contact(con.geom, con.efc_address, con.dim, con.frame,
+                                         d.efc_J.reshape(d.nefc, m.nv), d.efc_force,
+                                         wall_geom, ds, f_e, f_wall):
+                f_e[:], f_wall[:] = plant._wall_contact()
+        else:
+            f_e[:] = 0.0
+            f_wall[:] = 0.0
 
     def stop(k: int, code: int) -> None:  # as run_jointed names the tick's first bad value
         log.n = min(log.n, -(-k // every))
@@ -351,21 +365,22 @@ def _run_compiled(scene: Scene, plant: ArmPlant,
             if code:
                 stop(k, code)
             step2(m, d)
-            # 5. The wall's contact, observers, laws; the kept row.
-            if d.ncon:
-                con = d.contact
-                if not dense or wall_contact(con.geom, con.efc_address, con.dim, con.frame,
-                                             d.efc_J.reshape(d.nefc, m.nv), d.efc_force,
-                                             wall_geom, ds, f_e, f_wall):
-                    f_e[:], f_wall[:] = plant._wall_contact()
-            else:
-                f_e[:] = 0.0
-                f_wall[:] = 0.0
+            # 5. The wall's contact (each sub-step's, their means), observers, laws; the
+            # kept row.
+            contact()
+            if sub > 1:
+                v_p[:] = v
+                for j in range(sub):
+                    if j:
+                        step(m, d)
+                        contact()
+                    substep(j, sub, qvel, actuator_force, d2, act2, S2, b2, v_p, f_e, f_wall,
+                            ua_sum, fe_sum, fw_sum)
             kept = k % every == 0
             r = k // every if kept else -1
             code = advance(r, qvel, actuator_force, d2, act2, S2, b2, v, f_e, f_wall, M_m,
                            M_s, h, damp, dt, alpha, one_alpha, side, f_hat, f_used, u,
-                           compensate, lp, ls, u_lim, x, i_rm, i_rs, hist, init, f_h,
+                           compensate, lp, ls, sub, ua_sum, u_lim, x, i_rm, i_rs, hist, init, f_h,
                            f_tip_h, tips, buf[r] if kept else no_row)
             if code:
                 stop(k, code)
