@@ -47,6 +47,13 @@ def _same(fast: mt.Trajectory, plain: mt.Trajectory) -> None:
     ("planar2_wall", ["arms.push=[]", "arms.push_joints=[1.0, 0.3]", 'human.kind="impedance"',
                       "human.K_h=20.0", "human.B_h=2.0", "human.value=-0.5",
                       "sim.duration=3.0"]),
+    # ... sub-stepped: the hand's torque the mean of its per-step torques (compiled_tick.
+    # substep), as the motors'
+    ("planar2_wall", ["arms.push=[]", "arms.push_joints=[1.0, 0.3]", 'human.kind="impedance"',
+                      "human.K_h=20.0", "human.B_h=2.0", "human.value=-0.5",
+                      "sim.duration=3.0", "sim.control_dt=0.005"]),
+    ("planar2_wall", ["arms.push=[]", "arms.push_joints=[1.0, 0.3]", "human.value=-4.0",
+                      'controller.kind="wave"', "sim.duration=3.0", "sim.control_dt=0.002"]),
 ])
 def test_the_compiled_tick_is_the_reference_loop(name, overrides):
     scene = mt.load_scene(name).with_overrides(overrides)
@@ -81,3 +88,75 @@ def test_a_value_past_its_bound_stops_both_loops_alike(monkeypatch, bound, value
     assert 0 < f.time < 3.0
     assert len(f.trajectory) == len(p.trajectory) == -(-round(f.time / scene.sim.tick) // 2)
     _same(f.trajectory, p.trajectory)
+
+
+#: Each arms' scene over a jittery, lossy network (planar2_wall_jitter's channel on
+#: openarm_table too), short.
+_JITTER = {"planar2": ("planar2_wall_jitter", ["sim.duration=5.0"]),
+           "openarm": ("openarm_table", ['channel.model="jitter"', 'channel.distribution="uniform"',
+                                         "channel.jitter=0.02", "channel.loss=0.05",
+                                         "sim.duration=1.5"])}
+#: Every shipped kind but smc and pd (test_the_compiled_tick_is_the_reference_loop's),
+#: with options that reach each branch of its law.
+_KINDS = {
+    "four_channel": ['controller.kind="four_channel"'],
+    "four_channel gains": ['controller.kind="four_channel"', "controller.C1=0.9",
+                           "controller.C2=0.7", "controller.C3=1.1", "controller.C4=0.8",
+                           "controller.C5=0.3", "controller.C6=0.5"],
+    **{f"tdpa {base} {mode}": ['controller.kind="tdpa"', f'controller.base="{base}"',
+                               f'controller.mode="{mode}"', "controller.max_damping=50.0"]
+       for base in ("pd", "smc", "four_channel", "wave") for mode in ("predict", "bound")},
+    "wave": ['controller.kind="wave"'],
+    "wave filter": ['controller.kind="wave"', "controller.filter_cutoff=40.0"],
+    "wave observer": ['controller.kind="wave"', 'controller.force="observer"'],
+    "wave pd": ['controller.kind="wave"', 'controller.local="pd"',
+                'controller.master_local="pd"', "controller.filter_cutoff=20.0"],
+    "wave observer pd": ['controller.kind="wave"', 'controller.force="observer"',
+                         'controller.local="pd"', "controller.b=0.8"],
+}
+
+
+@pytest.mark.parametrize("arms", sorted(_JITTER))
+@pytest.mark.parametrize("case", sorted(_KINDS))
+def test_every_shipped_kind_runs_compiled_as_its_scalar_law(monkeypatch, arms, case):
+    # run takes the compiled tick for the kind (the spy sees it) and gives the arrays of
+    # the reference loop with one scalar law a joint (the kind's own module), every
+    # column and packet; the sent fields ride the ring, so the jitter and losses of the
+    # network reorder and drop them as they do the reference's packets.
+    name, sets = _JITTER[arms]
+    scene = mt.load_scene(name).with_overrides([*sets, *_KINDS[case]])
+    assert simulate_jointed.compiles(scene)
+    calls = []
+    compiled = simulate_jointed._run_compiled
+    monkeypatch.setattr(simulate_jointed, "_run_compiled",
+                        lambda *a: calls.append(1) or compiled(*a))
+    fast = mt.run(scene)
+    assert calls == [1]
+    assert fast.contact.any()
+    assert (fast.packets["packet_fate_m2s"] == 1).any()  # some packets lost
+    if case.startswith("tdpa"):  # the passivity controller added damping (bound: or
+        assert (fast.s_m != 0).any() or (fast.s_s != 0).any()  # it scaled the drive)
+    _same(fast, _reference(scene))
+
+
+@pytest.mark.parametrize("arms, S", [("planar2", 5), ("openarm", 2)])
+@pytest.mark.parametrize("case", ["smc", "pd", "four_channel gains", "wave pd",
+                                  "wave observer pd", "tdpa smc predict", "tdpa wave bound"])
+def test_a_sub_stepped_run_is_compiled_as_the_reference_loop(monkeypatch, arms, S, case):
+    # sim.control_dt = S sim.dt: the command held over S physics steps, the applied torque
+    # and the plate's contact their means (ArmPlant.finish_stacked), the observers and
+    # laws once a tick; the compiled tick (the spy sees it) gives the reference's arrays,
+    # every other tick kept.
+    name, sets = _JITTER[arms]
+    scene = mt.load_scene(name).with_overrides([*sets, *_KINDS.get(case, [
+        f'controller.kind="{case}"'])])
+    scene = scene.with_overrides([f"sim.control_dt={S * scene.sim.dt!r}", "sim.log_every=2"])
+    assert scene.sim.substeps == S
+    calls = []
+    compiled = simulate_jointed._run_compiled
+    monkeypatch.setattr(simulate_jointed, "_run_compiled",
+                        lambda *a: calls.append(1) or compiled(*a))
+    fast = mt.run(scene)
+    assert calls == [1]
+    assert fast.contact.any()
+    _same(fast, _reference(scene))

@@ -363,7 +363,7 @@ def test_the_single_link_two_port_of_a_jointed_scene_is_refused_naming_the_per_j
         "stability_map": lambda: analysis.stability_map(
             scene, "controller.K", np.array([1.0, 2.0]), "channel.T", np.array([0.1]), w),
     }
-    for name, call in calls.items():
+    for call in calls.values():
         with pytest.raises(ArgumentError, match=r"arms.model = 'planar2'.*joint_twoports"):
             call()
     single = mt.load_scene("contact_wall")
