@@ -36,7 +36,7 @@ from mj_teleop.channel import ConstantLink, make_channel
 from mj_teleop.controllers import specs
 from mj_teleop.controllers.base import MASTER, SLAVE, check_controllers
 from mj_teleop.controllers.computed_torque import motor_command
-from mj_teleop.controllers.jointwise import make_jointwise
+from mj_teleop.controllers.jointwise import make_jointwise, per_joint
 from mj_teleop.controllers.vector import VECTOR_KINDS, make_vector
 from mj_teleop.errors import ArgumentError, DependencyNotInstalled
 from mj_teleop.interrupts import raise_if_pending
@@ -96,9 +96,11 @@ def run_jointed(scene: Scene, progress: Callable[[int, int], None] | None = None
                 controllers: tuple | None = None) -> Trajectory:
     """Simulate the scene's arms with many joints for ``scene.sim.duration`` seconds.
 
-    ``controllers``: optional (master, slave) laws over arrays (a
-    ``JointwiseController`` pair, ``controllers.vector``'s, a user's with their methods
-    and a ``Packet`` with x, v, f_hat), instead of the scene's kind on every joint.
+    ``controllers``: optional (master, slave) laws (the interface of
+    ``controllers.base``), instead of the scene's kind on every joint: a law over arrays
+    (``joint_arrays = True``: a ``JointwiseController``, ``controllers.vector``'s, a
+    user's) as it is, a one-joint law over floats as n copies of it, one a joint
+    (``jointwise.per_joint``).
 
     Raises:
       DivergenceError: with ``.trajectory`` holding the run up to the bad tick.
@@ -107,6 +109,8 @@ def run_jointed(scene: Scene, progress: Callable[[int, int], None] | None = None
     if controllers is not None:  # the interface the single-link runner checks, checked alike
         controllers = check_controllers(controllers, "run: controllers")
     plant = arm_plant(scene, visuals=False)
+    if controllers is not None:  # a one-joint law runs on every joint, a copy a joint
+        controllers = per_joint(controllers, plant.n, "run: controllers")
     computed = plant.params.computed_torque  # compiled_tick does not write it: this loop
     if controllers is None and scene.controller.kind in VECTOR_KINDS \
             and scene.sim.substeps == 1 and not computed:

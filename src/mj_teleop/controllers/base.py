@@ -27,6 +27,21 @@ the runner (``simulate.py``; DESIGN.md, "One control tick") calls, per side:
 ``s`` is the controller's logged internal variable (the sliding variable of
 eq. (25) for ``smc``; 0 where there is none).
 
+On an arm with n joints (``[arms]``, ``simulate_jointed``) the same calls carry
+arrays, one entry a paired joint.  A *law over arrays* declares it with the class
+attribute ``joint_arrays = True`` (``ARRAYS``; ``is_array_law``) and then
+receives x, v, f_hat (and v_new, u_applied in ``update``) as arrays (n,); its
+packet is one tuple of its ``Packet``'s fields, each an array (n,) (the channel
+carries all joints at once, as one network packet would); ``command`` returns
+the five arrays K, B, x_ref, v_ref, tau_ff, each (n,); ``s`` is an array (n,).
+The built-in ones declare it: ``controllers.jointwise.JointwiseController`` (any
+kind per joint) and ``controllers.vector``'s smc and pd.  An object that does not
+declare it is a *one-joint law* over floats, as on the single-link pair: on an
+arm with n joints the runner makes n independent copies of it
+(``copy.deepcopy``), one a joint, and drives them through a
+``JointwiseController`` (``jointwise.per_joint``), so the same class runs on
+every arm.  On the single-link pair every law gets floats, as it always did.
+
 Blocks take numbers: a pair is made from a ``ControllerParams`` (each side's
 gains, observer gain, θ, switching gain and nominal arm, the boundary layer,
 the control tick and the kind's own keys), never from a scene file;
@@ -48,16 +63,22 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any, NamedTuple, Protocol
 
-__all__ = ["check_controllers", "Controller", "ControllerParams", "ControllerSpec",
-           "ImpedanceCommand", "sat", "SideParams", "StatePacket"]
+__all__ = ["ARRAYS", "check_controllers", "Controller", "ControllerParams", "ControllerSpec",
+           "ImpedanceCommand", "is_array_law", "sat", "SideParams", "StatePacket"]
 
 #: The master's flag is +1, the slave's -1: the sign with which each side's
 #: estimated force enters its law and its observer (eqs. (3), (2), (22), (26)).
 MASTER, SLAVE = +1.0, -1.0
 
 
+#: The attribute by which a law declares that it takes and returns arrays over the
+#: joints (set it to True on the class); without it a law is a one-joint law over floats.
+ARRAYS = "joint_arrays"
+
+
 class ImpedanceCommand(NamedTuple):
-    """``u = K (x_ref - x) + B (v_ref - v) + tau_ff`` (N·m/rad, N·m·s/rad, rad, rad/s, N·m)."""
+    """``u = K (x_ref - x) + B (v_ref - v) + tau_ff`` (N·m/rad, N·m·s/rad, rad, rad/s, N·m);
+    from a law over arrays, each an array over the joints."""
 
     K: float
     B: float
@@ -105,7 +126,10 @@ class ControllerParams:
 
 
 class Controller(Protocol):
-    """One side of an architecture (see the module docstring for the call order)."""
+    """One side of an architecture (see the module docstring for the call order).
+
+    Written here for one joint (floats); a law over arrays (``joint_arrays = True``)
+    takes and returns arrays (n,) in their place (the module docstring)."""
 
     Packet: type
     s: float
@@ -159,10 +183,16 @@ class ControllerSpec:
 _METHODS = ("initial_packet", "send", "command", "update")
 
 
+def is_array_law(c: Any) -> bool:
+    """Whether ``c`` declares itself a law over arrays of joints (``joint_arrays = True``)."""
+    return getattr(c, ARRAYS, False) is True
+
+
 def check_controllers(pair: Any, where: str) -> tuple[Controller, Controller]:
     """``pair`` as the runner needs it: two objects, each with the interface's methods, a
     ``Packet`` NamedTuple class whose fields include ``x``, ``v`` and ``f_hat`` (logged as
-    the received x_m^T, ...), and ``s``.
+    the received x_m^T, ...), ``s``, and ``joint_arrays`` absent or a bool (a one-joint
+    law over floats, or a law over arrays of joints).
 
     Raises:
       ArgumentError: ``where`` (``run: controllers``, a kind's ``make``), naming what is
@@ -187,6 +217,11 @@ def check_controllers(pair: Any, where: str) -> tuple[Controller, Controller]:
         if not hasattr(c, "s"):
             raise ArgumentError(f"{where}: the {side} ({type(c).__name__}) has no attribute "
                                 "s (its logged internal variable; 0.0 if it has none)")
+        marker = getattr(c, ARRAYS, False)
+        if not isinstance(marker, bool):
+            raise ArgumentError(f"{where}: the {side} ({type(c).__name__}).{ARRAYS} = "
+                                f"{marker!r}: expected True (a law over arrays of joints) "
+                                "or False/absent (a one-joint law over floats)")
     return pair[0], pair[1]
 
 

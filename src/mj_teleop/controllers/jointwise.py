@@ -15,19 +15,24 @@ builds the kind's (master, slave) pair once per joint, from that joint's
 * ``command`` returns the impedance command as five arrays (n,);
 * ``update`` gives joint i its own velocity, applied law torque and estimate.
 
+It is a law over arrays (``joint_arrays = True``, ``controllers.base``); ``per_joint``
+makes one of a user's one-joint law, n deep copies of it, so a law written over floats
+for the single-link pair runs on any arm.
+
 Pure Python and numpy: no MuJoCo.
 """
 
 from __future__ import annotations
 
+import copy
 from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
 
-from mj_teleop.controllers.base import Controller, ControllerParams
+from mj_teleop.controllers.base import Controller, ControllerParams, is_array_law
 
-__all__ = ["JointwiseController", "make_jointwise"]
+__all__ = ["JointwiseController", "make_jointwise", "per_joint"]
 
 
 class JointwiseController:
@@ -35,6 +40,8 @@ class JointwiseController:
 
     ``s`` is the (n,) array of the joints' logged internal variables.
     """
+
+    joint_arrays = True  # a law over arrays of joints (controllers.base)
 
     def __init__(self, sides: Sequence[Controller]):
         self.sides = tuple(sides)
@@ -82,3 +89,31 @@ def make_jointwise(make: Callable[[ControllerParams], tuple[Any, Any]],
     pairs = [make(p) for p in params]
     return (JointwiseController([p[0] for p in pairs]),
             JointwiseController([p[1] for p in pairs]))
+
+
+def per_joint(pair: tuple[Any, Any], n: int, where: str) -> tuple[Any, Any]:
+    """``pair`` (checked by ``check_controllers``) for an arm with ``n`` joints: a side
+    that is a law over arrays as it is, a one-joint law as a ``JointwiseController`` of
+    ``n`` independent copies of it (``copy.deepcopy``; the object given stays untouched).
+
+    Raises:
+      ArgumentError: ``where``, naming the side whose law cannot be deep-copied.
+    """
+    from mj_teleop.errors import ArgumentError
+
+    out = []
+    for side, c in zip(("master", "slave"), pair, strict=True):
+        if is_array_law(c):
+            out.append(c)
+            continue
+        try:
+            copies = [copy.deepcopy(c) for _ in range(n)]
+        except Exception as exc:  # whatever the object's own copying raises, named
+            raise ArgumentError(
+                f"{where}: the {side} ({type(c).__name__}) is a one-joint law (no "
+                f"joint_arrays = True) and the arm has {n} joints, so it runs as {n} "
+                f"copies (copy.deepcopy), but it cannot be copied: {type(exc).__name__}: "
+                f"{exc}; make it copyable (a __deepcopy__), or write it over arrays (n,) "
+                "and set joint_arrays = True") from None
+        out.append(JointwiseController(copies))
+    return out[0], out[1]

@@ -29,6 +29,7 @@ class _StateSender:
     """What smc and pd send over arrays: ``StatePacket``'s (x, v, f_hat) of every joint."""
 
     Packet = StatePacket
+    joint_arrays = True  # a law over arrays of joints (controllers.base)
     K: np.ndarray
 
     def initial_packet(self, x: np.ndarray, v: np.ndarray) -> tuple:
