@@ -906,13 +906,20 @@ def test_a_signal_a_callback_swallowed_still_keeps_the_folder_from_being_replace
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
 def test_a_signal_a_library_turned_into_its_own_error_still_exits_as_interrupted(
-        sig, tmp_path, capsys, monkeypatch):
+        sig, tmp_path, capsys, monkeypatch, request):
     # A signal inside matplotlib's Agg renderer came out as "ValueError: Invalid bounding
     # box" (seen in CI: SIGINT while a video's panels were drawn): exit 128 + signal,
     # one line, and the folder of an earlier run is left as it was.
     from mj_teleop.cli import run as cli_run
     from mj_teleop.errors import Interrupted
 
+    if signal.getsignal(sig) == signal.SIG_IGN:
+        # A test run that inherited SIGINT ignored (a background job of a script: `nohup
+        # .ci/run &`) keeps it ignored in the command, by design (interrupts' docstring),
+        # so the signal would never arrive; this case is about the signal's path, so the
+        # process has Python's own handler meanwhile.
+        previous = signal.signal(sig, signal.default_int_handler)
+        request.addfinalizer(lambda: signal.signal(sig, previous))
     out = tmp_path / "out"
     out.mkdir()
     (out / "notes.txt").write_text("mine")

@@ -217,14 +217,16 @@ def test_a_peer_whose_packets_are_all_refused_is_named_by_the_cause(case, tmp_pa
 
 def test_a_peer_commanding_x_beyond_runs_bound_stops_the_side_as_a_divergence(
         tmp_path, monkeypatch):
-    # Well-formed packets: x = 0 for 500 packets, then x = 1e12 rad.  Before, the slave's
+    # Well-formed packets: x = 0 for 50 packets, then x = 1e12 rad (50, not 500: at a
+    # load average of 11 on 2 cores the sending thread got 222 packets out in the 4 s
+    # served, and the bad one never came).  Before, the slave's
     # command K_s * 1e12 went past 1e10, MuJoCo zeroed it ("bad ctrl") and the run went
     # on to exit 0, status ok.  Now it stops at the first tick holding x_m_T beyond run's
     # bound (1e3 rad) as run stops: exit 3, status "diverged" naming it, every row kept
     # before that tick finite and holding x = 0, and everything it sent finite.
     monkeypatch.chdir(tmp_path)
     listen, peer_port = _ports(2)
-    thread = _sender(peer_port, listen, 6.0, x=lambda k: 0.0 if k < 500 else 1e12)
+    thread = _sender(peer_port, listen, 6.0, x=lambda k: 0.0 if k < 50 else 1e12)
     out = tmp_path / "served"
     code, text, _ = _serve("contact_wall", "slave", listen, peer_port, "--duration", "4",
                            "--timeout", "2", "--offset", "0", "--out", str(out))

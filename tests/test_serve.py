@@ -112,6 +112,21 @@ def _loopback_session(folder: Path, scene: str, joints: int):
     return out, log, served, err
 
 
+def _steady(out: Path) -> np.ndarray:
+    """The ticks of a served run (after its first second) where the peer kept sending:
+    the half second after a gap of more than 20 ms between new packets is left out (a
+    loaded machine can stall the peer a quarter second, and the held target then jumps:
+    0.26 rad once), and a silence that never ended."""
+    _, traj = runfolder.load_run(out)
+    seq = _held(out)["held_seq"]
+    new_at = np.flatnonzero(np.diff(seq) != 0) + 1
+    gaps = new_at[1:][np.diff(new_at) * traj.dt > 0.02]
+    steady = traj.t > 1.0
+    for k in gaps:
+        steady &= ~((traj.t >= traj.t[k]) & (traj.t < traj.t[k] + 0.5))
+    return steady & (traj.t <= traj.t[new_at[-1]] + 0.02)
+
+
 @pytest.mark.parametrize("scene, joints", [
     ("contact_wall", 1), pytest.param("planar2_wall", 2, marks=pytest.mark.slow)])
 def test_a_served_slave_holds_what_the_peer_sent_and_is_its_own_offline_replay(
@@ -122,16 +137,20 @@ def test_a_served_slave_holds_what_the_peer_sent_and_is_its_own_offline_replay(
     # (planar2: a packet holds both joints.)
     # A loaded machine may not keep real time: the session is the measurement's premise,
     # so it is tried again (up to 3 times) when the served side missed more than 5 % of
-    # its deadlines (82 % once, with both cores busy); the checks below are unchanged.
+    # its deadlines (82 % once, with both cores busy) or, with one joint, the peer kept
+    # sending steadily less than half the run (``_steady``: 34 % once, at a load average
+    # of 11 on 2 cores); the checks below are unchanged.
     for attempt in range(3):
         out, log, served, err = _loopback_session(tmp_path / f"try{attempt}", scene, joints)
         assert served.returncode == 0, err
         missed = json.loads((out / "metrics.json").read_text())["deadline_missed_fraction"]
-        if missed <= 0.05:
+        steady_fraction = _steady(out).mean() if joints == 1 else 1.0
+        if missed <= 0.05 and steady_fraction > 0.5:
             break
     else:
         pytest.fail(f"the machine kept real time in none of 3 sessions ({missed:.1%} of the "
-                    "last one's deadlines missed)")
+                    f"last one's deadlines missed, the peer steady {steady_fraction:.0%} of "
+                    "it)")
     assert served.returncode == 0, err
     assert json.loads((out / "status.json").read_text())["status"] == "ok"
     scene, traj = runfolder.load_run(out)
@@ -156,13 +175,7 @@ def test_a_served_slave_holds_what_the_peer_sent_and_is_its_own_offline_replay(
     # 20 ms between new packets is left out
     assert np.abs(traj.x_m_T).max() > 0.15
     if joints == 1:
-        seq = held["held_seq"]
-        new_at = np.flatnonzero(np.diff(seq) != 0) + 1
-        gaps = new_at[1:][np.diff(new_at) * traj.dt > 0.02]
-        steady = traj.t > 1.0
-        for k in gaps:
-            steady &= ~((traj.t >= traj.t[k]) & (traj.t < traj.t[k] + 0.5))
-        steady &= traj.t <= traj.t[new_at[-1]] + 0.02  # a silence that never ended too
+        steady = _steady(out)
         assert steady.mean() > 0.5
         assert np.abs(traj.x_s - traj.x_m_T)[steady].max() < 0.05
     m = json.loads((out / "metrics.json").read_text())
