@@ -116,6 +116,17 @@ _KINDS = {
 }
 
 
+def _run_compiled(monkeypatch, scene: mt.Scene) -> mt.Trajectory:
+    """``mt.run(scene)``, asserting that it took the compiled tick (a spy on it)."""
+    calls = []
+    compiled = simulate_jointed._run_compiled
+    monkeypatch.setattr(simulate_jointed, "_run_compiled",
+                        lambda *a: calls.append(1) or compiled(*a))
+    fast = mt.run(scene)
+    assert calls == [1]
+    return fast
+
+
 @pytest.mark.parametrize("arms", sorted(_JITTER))
 @pytest.mark.parametrize("case", sorted(_KINDS))
 def test_every_shipped_kind_runs_compiled_as_its_scalar_law(monkeypatch, arms, case):
@@ -126,12 +137,7 @@ def test_every_shipped_kind_runs_compiled_as_its_scalar_law(monkeypatch, arms, c
     name, sets = _JITTER[arms]
     scene = mt.load_scene(name).with_overrides([*sets, *_KINDS[case]])
     assert simulate_jointed.compiles(scene)
-    calls = []
-    compiled = simulate_jointed._run_compiled
-    monkeypatch.setattr(simulate_jointed, "_run_compiled",
-                        lambda *a: calls.append(1) or compiled(*a))
-    fast = mt.run(scene)
-    assert calls == [1]
+    fast = _run_compiled(monkeypatch, scene)
     assert fast.contact.any()
     assert (fast.packets["packet_fate_m2s"] == 1).any()  # some packets lost
     if case.startswith("tdpa"):  # the passivity controller added damping (bound: or
@@ -152,11 +158,6 @@ def test_a_sub_stepped_run_is_compiled_as_the_reference_loop(monkeypatch, arms, 
         f'controller.kind="{case}"'])])
     scene = scene.with_overrides([f"sim.control_dt={S * scene.sim.dt!r}", "sim.log_every=2"])
     assert scene.sim.substeps == S
-    calls = []
-    compiled = simulate_jointed._run_compiled
-    monkeypatch.setattr(simulate_jointed, "_run_compiled",
-                        lambda *a: calls.append(1) or compiled(*a))
-    fast = mt.run(scene)
-    assert calls == [1]
+    fast = _run_compiled(monkeypatch, scene)
     assert fast.contact.any()
     _same(fast, _reference(scene))
