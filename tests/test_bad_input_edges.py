@@ -167,6 +167,16 @@ def test_a_picture_larger_than_ffmpeg_takes_is_refused(jointed):
             f"--width {side} --height {side}", "FFmpeg", str(render.ENCODER_MAX_AREA))
 
 
+def _invalid_argument(exc: BaseException) -> bool:
+    """FFmpeg's EINVAL as PyAV raises it: ``av.error.ArgumentError`` on newer releases (18.1.1),
+    ``av.error.ValueError`` on the oldest supported 14.0.1; both ``FFmpegError``."""
+    import errno
+
+    import av
+
+    return isinstance(exc, av.error.FFmpegError) and exc.errno == errno.EINVAL
+
+
 def test_ffmpegs_picture_limit_is_real(tmp_path):
     # Independent of the check: FFmpeg opens the encoder at the largest even height the
     # limit allows at 16384 wide and refuses the next even one.
@@ -183,7 +193,9 @@ def test_ffmpegs_picture_limit_is_real(tmp_path):
             s.width, s.height, s.pix_fmt = 16384, height, "yuv420p"
             try:
                 list(s.encode(None))  # opens the codec, encodes nothing
-            except av.error.ArgumentError:
+            except av.error.FFmpegError as exc:
+                if not _invalid_argument(exc):
+                    raise
                 return False
             return True
         finally:
@@ -234,7 +246,7 @@ def test_a_failure_in_the_encoders_flush_is_raised_not_hung(tmp_path):
     worker.start()
     worker.join(60)
     assert not worker.is_alive(), "the encoder hung on a failure in its flush"
-    assert raised and isinstance(raised[0], av.error.ArgumentError)
+    assert raised and _invalid_argument(raised[0]), raised
 
 
 # -- a user's MJCF naming files by absolute path: copied, the values made relative -------
