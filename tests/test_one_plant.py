@@ -19,9 +19,9 @@ import numpy as np
 import pytest
 
 import mj_teleop as mt
-from mj_teleop.plant.engine import TIP_RADIUS, Plant
+from mj_teleop.paper_pair import as_mjcf_pair
+from mj_teleop.plant.engine import Plant
 from mj_teleop.scene import blocks
-from mj_teleop.scene.schema import WallConfig
 from mj_teleop.simulate_jointed import arm_plant
 
 GOLDEN = Path(__file__).resolve().parent / "golden"
@@ -68,64 +68,6 @@ CASES = _cases()
 NO_CONTACT = ("contact_wall[impedance,multisine]",)
 #: The fast loop's cases: the shipped scene (smc, a force) and the hand in contact.
 FAST = ("contact_wall", "paper_table2[6 s]")
-
-
-def _inertial(plant: Plant, body: str) -> str:
-    """The ``<inertial>`` of ``body`` as the single-link ``Plant`` compiled it (its link
-    scaled so that the inertia about the joint is Table 1's m; the base's pedestal),
-    every number written so that it reads back exactly."""
-    b = plant.model.body(body)
-
-    def numbers(a) -> str:
-        return " ".join(repr(float(v)) for v in a)
-
-    return (f'<inertial pos="{numbers(b.ipos)}" quat="{numbers(plant.model.body_iquat[b.id])}" '
-            f'mass="{float(b.mass[0])!r}" diaginertia="{numbers(b.inertia)}"/>')
-
-
-def paper_pair_mjcf(plant: Plant) -> str:
-    """``models/teleop.xml``'s two arms as a user's MJCF pair: the bases where the
-    single-link plant has them, each link's inertia and joint damping the plant's
-    (``[plant]``, Table 1), the tip spheres and sites at the link length; only the
-    slave's tip collides (the wall is the testbed's)."""
-    p = plant.params
-
-    def arm(side: str, damping: float, collides: int) -> str:
-        base = plant.model.body(f"{side}_base").pos
-        ell = repr(float(p.link_length))
-        return f'''
-    <body name="{side}_base" pos="{' '.join(repr(float(v)) for v in base)}">
-      {_inertial(plant, f"{side}_base")}
-      <body name="{side}_link">
-        {_inertial(plant, f"{side}_link")}
-        <joint name="{side}_hinge" type="hinge" axis="0 0 1" damping="{damping!r}"/>
-        <geom name="{side}_tip" type="sphere" size="{TIP_RADIUS!r}" pos="{ell} 0 0"
-              contype="{collides}" conaffinity="0"/>
-        <site name="{side}_tip_site" pos="{ell} 0 0"/>
-      </body>
-    </body>'''
-
-    return (f'<mujoco model="paper_pair">\n  <worldbody>{arm("master", p.c_m, 0)}'
-            f'{arm("slave", p.c_s, 1)}\n  </worldbody>\n</mujoco>\n')
-
-
-def as_mjcf_pair(single: mt.Scene, folder: Path) -> mt.Scene:
-    """``single`` (a single-link scene) with its arms a user's MJCF pair in ``folder``:
-    the operator in joint space, the wall's face where the single-link plant puts it
-    (the slave's tip sphere touching it at ``wall.angle``, its normal the plant's), the
-    single-link keys the MJCF now holds at their defaults."""
-    plant = Plant(blocks.plant_params(single))
-    path = folder / "paper_pair.xml"
-    path.write_text(paper_pair_mjcf(plant))
-    angle = single.wall.angle
-    normal = plant.wall_normal_at(angle)
-    face = plant.tip_at("slave", angle) + TIP_RADIUS * normal
-    return single.with_overrides([
-        'arms.model="mjcf"', f'arms.file="{path}"', 'arms.master_joints=["master_hinge"]',
-        'arms.slave_joints=["slave_hinge"]', 'arms.master_tip="master_tip_site"',
-        'arms.slave_tip="slave_tip_site"', f"arms.wall_position={face.tolist()}",
-        f"arms.wall_normal={normal.tolist()}", "arms.push_joints=[1.0]",
-        "arms.wall_half_size=0.05", f"wall.angle={WallConfig().angle!r}"])
 
 
 def differences(single: mt.Trajectory, jointed: mt.Trajectory) -> dict[str, float]:
