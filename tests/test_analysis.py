@@ -681,14 +681,24 @@ def test_analyze_reports_the_scenes_own_loop(tmp_path, capsys):
     assert _cli(["analyze", "contact_wall", "--out", str(out), "--points", "40",
                  "--set", "channel.T1=0.25", "--set", "channel.T2=0.25",
                  "--set", "wall.damping=1.0"]) == 0
-    line = capsys.readouterr().out.splitlines()[1]
-    assert line.startswith("contact_wall (smc), this scene's own loop: in contact")
-    info = json.loads((out / "stability.json").read_text())["terminated_loop"]
+    lines = capsys.readouterr().out.splitlines()
+    line = lines[1]
+    assert line.startswith("contact_wall (smc), this scene's own loop, the continuous closed "
+                           "form: in contact")
+    everything = json.loads((out / "stability.json").read_text())
+    info = everything["terminated_loop"]
     loops = scene_terminated_loops(load_scene("contact_wall", [
         "channel.T1=0.25", "channel.T2=0.25", "wall.damping=1.0"]), "smc")
     assert info["stable"] is False and info["contact"]["stable"] is False
     assert info["contact"]["growth_rate"] == loops["contact"].growth_rate > 0
     assert "UNSTABLE" in line
+    # and MuJoCo's own loop, where the run rests before the release (test_own_loop.py
+    # checks its rates against the runs')
+    own = everything["own_loop"]
+    assert everything["stable"] is False and everything["stable_from"] == "sampled"
+    assert own["grows"] is True and own["contact"] is True and own["oscillation"][0] > 0
+    assert lines[2].startswith("contact_wall (smc), this scene's own loop in MuJoCo: grows "
+                               "at t = 7.998 s (in contact)")
 
 
 def _pade_rightmost(qp, n: int = 14) -> complex:

@@ -227,7 +227,7 @@ def _cli(argv):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize(("kind", "stable"), [("four_channel", True), ("wave", None)])
+@pytest.mark.parametrize(("kind", "stable"), [("four_channel", True), ("wave", True)])
 def test_analyze_reports_a_rows_only_architecture(tmp_path, capsys, kind, stable):
     out = tmp_path / kind
     assert _cli(["analyze", "contact_wall", "--out", str(out), "--points", "60",
@@ -235,14 +235,18 @@ def test_analyze_reports_a_rows_only_architecture(tmp_path, capsys, kind, stable
     text = capsys.readouterr().out
     assert f"contact_wall ({kind})" in text and "this scene's own loop" in text
     info = json.loads((out / "stability.json").read_text())
+    # the scene's own loop is MuJoCo's (the sampled map where the run rests); wave's
+    # closed form is neutral (below), its sampled loop at the tick is not
     assert info["model"] == kind and info["stable"] is stable
+    assert info["stable_from"] == "sampled" and info["own_loop"]["grows"] is False
     assert set(info["terminated_loop"]) == {"stable", "contact", "free"}
     for name in ("hybrid.npz", "llewellyn.png", "transparency.png"):
         assert (out / name).stat().st_size > 0
-    if stable is None:  # wave: neutral, so neither its poles nor its loop are decided
+    if kind == "wave":  # neutral, so neither its poles nor its closed form are decided
         assert info["absolutely_stable"] is None and info["undetermined"]
         assert "undetermined" in text and "neutral" in text
         assert info["terminated_loop"]["contact"]["rhp_count"] is None
+        assert info["terminated_loop"]["stable"] is None
     else:
         assert info["terminated_loop"]["contact"]["growth_rate"] < 0
 

@@ -314,6 +314,19 @@ def test_analyze_writes_null_when_the_own_loop_is_undetermined(tmp_path, monkeyp
     out = tmp_path / "null"
     assert _cli(["analyze", "contact_wall", "--out", str(out), "--points", "20"]) == 0
     info = json.loads((out / "stability.json").read_text())
-    assert info["stable"] is None and info["terminated_loop"]["stable"] is None
+    # the closed form's verdict null; the scene's is MuJoCo's, which the run's rest gives
+    assert info["terminated_loop"]["stable"] is None
     assert info["terminated_loop"]["free"]["stable"] is True
     assert '"stable": null' in (out / "stability.json").read_text()
+    assert info["stable"] is True and info["stable_from"] == "sampled"
+    # where MuJoCo's linearised loop gives no verdict, the scene's is the closed form's
+    from mj_teleop import jointed_analysis
+
+    monkeypatch.setattr(jointed_analysis, "own_loop", lambda scene, at=None:
+                        jointed_analysis.OwnLoop(jointed_analysis.JointedVerdict(
+                            (), None, reason="a reason")))
+    out = tmp_path / "none"
+    assert _cli(["analyze", "contact_wall", "--out", str(out), "--points", "20"]) == 0
+    info = json.loads((out / "stability.json").read_text())
+    assert info["stable"] is None and info["stable_from"] == "closed form"
+    assert info["own_loop"]["grows"] is None and info["own_loop"]["reason"] == "a reason"

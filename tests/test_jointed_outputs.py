@@ -322,20 +322,30 @@ def test_analyze_of_jointed_arms_writes_the_linearised_loops_verdict(tmp_path):
     assert "the 2-joint free loop" in stdout
 
 
-def test_analyze_of_jointed_arms_takes_a_model_for_the_joints_two_ports(tmp_path):
-    # tdpa has no linear model: no two-ports, and the reason; --model gives them
+def test_analyze_of_jointed_arms_refuses_a_kind_without_a_linear_model_before_running(
+        tmp_path, monkeypatch):
+    # tdpa has no linear model: refused at start (exit 2, nothing written), as on the
+    # single-link pair; --model gives each joint's two-port, and the linearised loop says
+    # why it has no verdict without running the scene (no run is made)
+    from mj_teleop import simulate
+
+    def no_run(scene):
+        raise AssertionError("analyze ran the scene")
+
+    monkeypatch.setattr(simulate, "run_or_diverged", no_run)
     base = [a for kv in [*SHORT, 'controller.kind="tdpa"'] for a in ("--set", kv)]
-    code, stdout, _ = run_cli(["analyze", SCENE, *base, "--out",
-                               str(tmp_path / "a"), "--points", "50"])
-    result = json.loads((tmp_path / "a" / "stability.json").read_text())
-    assert code == 0 and result["joints"]["each"] == [] and not (tmp_path / "a" / "joints").exists()
-    assert "has no linear model; give --model" in result["joints"]["reason"] in stdout
-    code, _, _ = run_cli(["analyze", SCENE, *base, "--model", "pd", "--out",
-                          str(tmp_path / "b"), "--points", "50"])
+    code, _, stderr = run_cli(["analyze", SCENE, *base, "--out", str(tmp_path / "a"),
+                               "--points", "50"])
+    assert code == 2 and not (tmp_path / "a").exists()
+    assert "controller.kind = 'tdpa': this architecture has no linear model" in stderr
+    code, _, stderr = run_cli(["analyze", SCENE, *base, "--model", "pd", "--out",
+                               str(tmp_path / "b"), "--points", "50"])
+    assert code == 0, stderr
     result = json.loads((tmp_path / "b" / "stability.json").read_text())
-    assert code == 0 and result["joints"]["model"] == "pd"
+    assert result["joints"]["model"] == "pd"
     assert len(list((tmp_path / "b" / "joints").iterdir())) == JOINTS
     assert result["grows"] is None and "tdpa" in result["reason"]  # no n-joint loop for it
+    assert result["at"] is None and result["scene"] == "planar2_wall"
 
 
 @pytest.mark.parametrize("flags, match", [
@@ -349,10 +359,19 @@ def test_analyze_refuses_what_jointed_arms_cannot_take(flags, match, tmp_path):
     assert not (tmp_path / "a").exists()
 
 
-def test_analyze_at_is_for_jointed_arms_only(tmp_path):
-    code, _, stderr = run_cli(["analyze", "contact_wall", "--at", "1.0",
-                               "--out", str(tmp_path / "a")])
-    assert code == 2 and "--at = 1.0: applies to arms with many joints only" in stderr
+def test_analyze_at_linearises_the_single_link_pair_there_too(tmp_path):
+    # --at on the paper's pair: 1 s into contact_wall, before the slave meets the wall,
+    # the loop is linearised there (in free motion); out of the run, refused
+    code, stdout, stderr = run_cli(["analyze", "contact_wall", "--at", "1.0", "--points", "40",
+                                    "--out", str(tmp_path / "a")])
+    assert code == 0, stderr
+    own = json.loads((tmp_path / "a" / "stability.json").read_text())["own_loop"]
+    assert own["at"] == 1.0 and own["contact"] is False
+    assert "own loop in MuJoCo: " in stdout and " at t = 1 s (no contact)" in stdout
+    code, _, stderr = run_cli(["analyze", "contact_wall", "--at", "12.0",
+                               "--out", str(tmp_path / "b")])
+    assert code == 2 and "--at = 12.0: must be a time of the run" in stderr
+    assert not (tmp_path / "b").exists()
 
 
 def test_render_adds_a_recording_to_a_jointed_run_and_leaves_the_rest_as_it_was(jointed_run,

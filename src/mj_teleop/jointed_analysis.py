@@ -35,10 +35,10 @@ from mj_teleop.simulate_jointed import arm_plant
 from mj_teleop.trajectory import Trajectory
 
 __all__ = ["REST_DRIFT", "REST_SWING", "REST_WINDOW", "SLIDE", "SLIP", "SLOW_MODE",
-           "JointTwoPorts", "JointedVerdict",
+           "JointTwoPorts", "JointedVerdict", "OwnLoop",
            "analysis_tick", "four_channel_gains", "free_growth", "free_loop",
-           "joint_twoport", "joint_twoports", "jointed_verdict", "linearised_loop", "start_arms",
-           "wave_config"]
+           "joint_twoport", "joint_twoports", "jointed_verdict", "linearised_loop", "own_loop",
+           "start_arms", "wave_config"]
 
 
 def linearised_loop(scene: Scene, traj: Trajectory, k: int) -> JointedLoop:
@@ -351,3 +351,75 @@ def _slides(loop: JointedLoop, dt: float, roots: list[complex]) -> list[complex]
         if scale > 0 and abs(float(loop.J_n @ q_s)) < SLIDE * scale:
             out.append(root)
     return out
+
+
+@dataclass(frozen=True)
+class OwnLoop:
+    """The scene's own-loop verdict where its run rests (``own_loop``), for any arms.
+
+    ``verdict``: ``jointed_verdict``'s at the kept tick at ``at`` s (``None`` when no run
+    was made: ``verdict.reason`` says why); ``contact``: the slave in contact there;
+    ``diverged``: the run's divergence, if it diverged (then ``verdict.grows`` is True).
+    """
+
+    verdict: JointedVerdict
+    at: float | None = None
+    contact: bool | None = None
+    diverged: str | None = None
+
+    @property
+    def grows(self) -> bool | None:
+        return self.verdict.grows
+
+    def to_json_dict(self) -> dict[str, Any]:
+        """``stability.json``'s own-loop entries (the same keys for every arm)."""
+        v = self.verdict
+        osc = v.oscillation
+        return {"model": "sampled", "at": self.at, "contact": self.contact,
+                "grows": v.grows, "reason": v.reason,
+                "oscillation": None if osc is None else [osc.real, osc.imag],
+                "roots": [[r.real, r.imag] for r in v.roots]}
+
+
+def own_loop(scene: Scene, at: float | None = None) -> OwnLoop:
+    """The scene's own loop linearised where its run rests, for every arm: the run (the
+    paper's pair through ``paper_pair.as_mjcf_pair``, its n = 1 case, whose arrays are
+    the single-link loop's to 1e-12), the kept tick ``analysis_tick(scene, traj, at)``
+    and ``jointed_verdict`` there (the control tick's sampled map with MuJoCo's contact
+    rows).  What the linearisation cannot model is said without simulating: a kind it
+    does not write, a channel that is not two constant delays, a delay under one tick,
+    and on the paper's pair observers that believe another arm (``[controller.nominal]``,
+    which the n-joint plant does not take yet)."""
+    from mj_teleop.simulate import run_or_diverged
+
+    c = scene.controller
+    reason = ""
+    if c.kind not in JOINTED_KINDS:
+        reason = (f"controller.kind = {c.kind!r}: the linearised loop is written for "
+                  f"{', '.join(JOINTED_KINDS)}")
+    elif not np.all(np.asarray(scene.channel.model) == "constant"):
+        reason = "the channel is not constant: no fixed delays"
+    elif min(scene.T1_ticks, scene.T2_ticks) < 1:
+        reason = "a delay under one control tick: the sampled loop holds at least one"
+    elif not scene.arms.jointed and c.nominal is not None:
+        reason = ("[controller.nominal]: the observers believe another arm, which the "
+                  "linearised loop of the n = 1 pair does not take yet")
+    if reason:
+        return OwnLoop(JointedVerdict((), None, reason=reason))
+    if scene.arms.jointed:
+        return _own_loop(scene, at, run_or_diverged)
+    import tempfile
+
+    from mj_teleop.paper_pair import as_mjcf_pair
+
+    with tempfile.TemporaryDirectory(prefix="mj-teleop-pair-") as folder:
+        return _own_loop(as_mjcf_pair(scene, folder), at, run_or_diverged)
+
+
+def _own_loop(scene: Scene, at: float | None, run_or_diverged: Any) -> OwnLoop:
+    traj, diverged = run_or_diverged(scene)
+    if diverged is not None:
+        return OwnLoop(JointedVerdict((), True, reason=f"the run diverged: {diverged}"),
+                       diverged=str(diverged))
+    k = analysis_tick(scene, traj, at)
+    return OwnLoop(jointed_verdict(scene, traj, k), float(traj.t[k]), bool(traj.contact[k]))

@@ -11,6 +11,7 @@ analyze_scene`` runs it on a scene.  Pure numpy at import.
 from __future__ import annotations
 
 import json
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -60,6 +61,12 @@ class SceneAnalysis:
         ``params.T1``, ``params.T2`` hold it); varying: the channel is not two
         constant delays (jitter, trace, loss or a packet period), so every verdict
         is for that constant delay, not for the time-varying one.
+      own_loop: the scene's own loop where its run rests, linearised on MuJoCo's numbers
+        (``jointed_analysis.OwnLoop.to_json_dict``: the control tick's sampled map with
+        MuJoCo's contact rows; ``at``, ``contact``, ``grows``, ``reason``,
+        ``oscillation``, ``roots``), or None when not asked for.  Where it gives a
+        verdict, that is the scene's own-loop verdict (``stable``); the continuous closed
+        form of ``terminated`` is the paper's idealisation of the same loop.
     """
 
     name: str
@@ -74,12 +81,25 @@ class SceneAnalysis:
     terminated: Mapping[str, TerminatedLoop]
     delay: str = "nominal"
     varying: bool = False
+    own_loop: Mapping[str, Any] | None = None
 
     @property
     def stable(self) -> bool | None:
-        """Is this scene's own loop stable: True, False, or None (undetermined:
-        the roots of some termination could not be located)."""
+        """Is this scene's own loop stable: True, False, or None (undetermined).  MuJoCo's
+        verdict where the run rests (``own_loop``) where it gives one, else the closed
+        form's over every termination (None: the roots of some termination could not be
+        located)."""
+        if self.stable_from == "sampled":
+            return not self.own_loop["grows"]
         return combined_stable(self.terminated.values())
+
+    @property
+    def stable_from(self) -> str:
+        """Which model gave ``stable``: ``"sampled"`` (MuJoCo's, ``own_loop``) or
+        ``"closed form"`` (``terminated``)."""
+        if self.own_loop is not None and self.own_loop["grows"] is not None:
+            return "sampled"
+        return "closed form"
 
     def summary_lines(self) -> list[str]:
         """Two lines: Llewellyn's verdict (noting a varying channel's stand-in delay) and
@@ -91,9 +111,36 @@ class SceneAnalysis:
             note = (f" [{self.delay} delay T1 = {p.T1:.4g} s, T2 = {p.T2:.4g} s: the channel "
                     "varies, and this is the loop with that constant delay; absolute stability "
                     "under a time-varying delay is not what it proves]")
-        return [f"{name}: {self.result.summary()}{note}",
-                f"{name}, this scene's own loop: "
-                + "; ".join(loop.summary() for loop in self.terminated.values())]
+        lines = [f"{name}: {self.result.summary()}{note}",
+                 f"{name}, this scene's own loop"
+                 + (", the continuous closed form" if self.own_loop is not None else "")
+                 + ": " + "; ".join(loop.summary() for loop in self.terminated.values())]
+        if self.own_loop is not None:
+            lines.append(f"{name}, this scene's own loop in MuJoCo: {self._own_line()}")
+        return lines
+
+    def _own_line(self) -> str:
+        """``own_loop`` in words, and how far the closed form of the same termination is."""
+        own = self.own_loop
+        where = ("" if own["at"] is None else
+                 f" at t = {own['at']:g} s ({'in' if own['contact'] else 'no'} contact)")
+        if own["grows"] is None:
+            return (f"no verdict{where} ({own['reason']}); the verdict is the closed "
+                    "form's")
+        if own["reason"]:  # a verdict with a reason: the run itself diverged
+            return f"{'grows' if own['grows'] else 'settles'}{where} ({own['reason']})"
+        text = (f"{'grows' if own['grows'] else 'settles'}{where}, the control tick's "
+                "sampled map with MuJoCo's contact rows")
+        if own["oscillation"] is not None:
+            re, im = own["oscillation"]
+            text += f": rightmost oscillation {re:+.3g} 1/s at {im:.4g} rad/s"
+            loop = self.terminated.get("contact" if own["contact"] else "free")
+            if loop is not None and loop.located and loop.rightmost:
+                r = loop.rightmost[0]
+                gap = abs(r.real - re) / abs(re) if re else math.inf
+                text += (f"; the closed form's {loop.label}: {r.real:+.3g} 1/s at "
+                         f"{r.imag:.4g} rad/s ({gap:.0%} from MuJoCo's rate)")
+        return text
 
     def arrays(self) -> dict[str, np.ndarray]:
         """``hybrid.npz``: the main result's arrays, Z_e and Z_t, each variant's h and η."""
@@ -108,8 +155,9 @@ class SceneAnalysis:
         return arrays
 
     def to_json_dict(self) -> dict[str, Any]:
-        """``stability.json``.  ``stable`` (top level, and in ``terminated_loop``) is
-        the scene's own loop: true, false, or null when undetermined."""
+        """``stability.json``.  ``stable`` (top level) is the scene's own loop: true,
+        false, or null when undetermined; ``stable_from`` which model said it (``stable``);
+        ``terminated_loop.stable`` the closed form's, ``own_loop`` MuJoCo's, if made."""
         info = self.result.to_json_dict()
         info.update({
             "scene": self.name,
@@ -122,12 +170,15 @@ class SceneAnalysis:
                             "w_first_re_h11_negative": v.w_first_re_h11_negative}
                      for name, v in self.variants.items()},
             "stable": self.stable,
+            "stable_from": self.stable_from,
             "delay": {"choice": self.delay, "channel_varies": self.varying,
                       "T1": float(self.params.T1), "T2": float(self.params.T2)},
             "terminated_loop": {
-                "stable": self.stable,
+                "stable": combined_stable(self.terminated.values()),
                 **{k: t.to_json_dict() for k, t in self.terminated.items()}},
         })
+        if self.own_loop is not None:
+            info["own_loop"] = dict(self.own_loop)
         return info
 
     def save(self, folder: str | Path) -> list[Path]:

@@ -39,6 +39,7 @@ this machine's memory, the budget a run has).
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import re
 from typing import Any
 
@@ -107,8 +108,9 @@ def add_analyze_parser(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("--map-points", type=int, default=n, metavar="N",
                    help=f"grid points per map axis (default {n})")
     p.add_argument("--at", type=float, default=None, metavar="T",
-                   help="arms with many joints: the time (s) of the run to linearise at "
-                        "(default: just before the operator's release, or the run's end)")
+                   help="the time (s) of the run to linearise the scene's own loop at, "
+                        "on MuJoCo's numbers (default: just before the operator's release, "
+                        "or the run's end)")
     p.set_defaults(func=analyze_main)
     return p
 
@@ -143,65 +145,58 @@ def _analyze_jointed(args: argparse.Namespace, scene: Any) -> int:
 
     from mj_teleop.cli._common import output_dir
     from mj_teleop.files import atomic_write_text
-    from mj_teleop.jointed_analysis import analysis_tick, joint_twoports, jointed_verdict
+    from mj_teleop.jointed_analysis import joint_twoports, own_loop
     from mj_teleop.runfolder import OutputFolder, write_status
-    from mj_teleop.simulate import run_or_diverged
 
     if args.map:
         raise SceneError(f"--map: not for arms with many joints (arms.model = "
                          f"{scene.arms.model!r}): their analysis is each joint's two-port and "
                          "the own-loop roots of the linearised loop of the scene's "
                          "controller.kind")
-    if args.at is not None and not 0.0 <= args.at < scene.sim.duration:
-        raise SceneError(f"--at = {args.at!r}: must be a time of the run, from 0 to below "
-                         f"sim.duration = {scene.sim.duration:g} s")
-    model = args.model or next(iter(get_spec(scene.controller.kind).linear_models), None)
+    _check_at(args, scene)
+    model = _linear_model(args, scene)
     with renamed_parameters(FLAGS):  # before any allocation
         check_analysis_size(args.points, None)
         w = frequency_grid(*resolve_band(args), args.points, dt=scene.sim.tick,
                            dt_name=scene.sim.tick_key)
     folder = OutputFolder(output_dir(args, scene.name, "-analyze"), "analyze")
-    joints, no_twoport = None, ""
-    if model is None:
-        no_twoport = (f"controller.kind = {scene.controller.kind!r} has no linear model; "
-                      f"give --model one of {', '.join(LINEAR_MODELS)} for each joint's "
-                      "two-port")
-    else:
-        with renamed_parameters(FLAGS):
-            joints = joint_twoports(scene, w, model, args.delay)
-    traj, diverged = run_or_diverged(scene)
-    if diverged is not None:
-        verdict, at = None, None
-        result = {"arms": scene.arms.model, "kind": scene.controller.kind, "grows": True,
-                  "reason": f"the run diverged: {diverged}", "at": None, "roots": []}
-    else:
-        k = analysis_tick(scene, traj, args.at)
-        at = float(traj.t[k])
-        verdict = jointed_verdict(scene, traj, k)
-        result = {"arms": scene.arms.model, "kind": scene.controller.kind, "at": at,
-                  "contact": bool(traj.contact[k]), "grows": verdict.grows,
-                  "reason": verdict.reason,
-                  "oscillation": (None if verdict.oscillation is None else
-                                  [verdict.oscillation.real, verdict.oscillation.imag]),
-                  "roots": [[r.real, r.imag] for r in verdict.roots]}
-    result["joints"] = _joints_summary(joints, model, no_twoport)
+    with renamed_parameters(FLAGS):
+        joints = joint_twoports(scene, w, model, args.delay)
+    own = own_loop(scene, args.at)
+    verdict, at = own.verdict, own.at
+    result = {"scene": scene.name, "arms": scene.arms.model, "kind": scene.controller.kind,
+              **own.to_json_dict()}
+    result["joints"] = _joints_summary(joints, model)
     with folder as tmp:
-        if joints is not None:
-            for i, (name, report) in enumerate(zip(joints.names, joints.analyses,
-                                                   strict=True)):
-                report.save(tmp / _joint_folder(i, name))
+        for i, (name, report) in enumerate(zip(joints.names, joints.analyses, strict=True)):
+            report.save(tmp / _joint_folder(i, name))
         atomic_write_text(tmp / "stability.json", json.dumps(result, indent=2) + "\n")
         write_status(tmp, "analyze", "ok")
-    _print_jointed(scene, result, verdict, joints, no_twoport, at)
-    print(f"wrote {folder.out}/stability.json" + ("" if joints is None else
-                                                  f" and {folder.out}/joints/"))
+    _print_jointed(scene, result, verdict, joints, at)
+    print(f"wrote {folder.out}/stability.json and {folder.out}/joints/")
     return 0
 
 
-def _joints_summary(joints: Any, model: str | None, reason: str) -> dict:
-    """``stability.json``'s ``joints``: each joint's two-port verdicts, or why none."""
-    if joints is None:
-        return {"model": None, "reason": reason, "each": []}
+def _check_at(args: argparse.Namespace, scene: Any) -> None:
+    if args.at is not None and not 0.0 <= args.at < scene.sim.duration:
+        raise SceneError(f"--at = {args.at!r}: must be a time of the run, from 0 to below "
+                         f"sim.duration = {scene.sim.duration:g} s")
+
+
+def _linear_model(args: argparse.Namespace, scene: Any) -> str:
+    """``--model``, or the scene's kind's first linear model; a kind without one (tdpa)
+    is refused before anything is computed, on every arm."""
+    model = args.model or next(iter(get_spec(scene.controller.kind).linear_models),
+                               scene.controller.kind)
+    if model not in LINEAR_MODELS:  # an architecture without a linear model
+        raise SceneError(f"controller.kind = {model!r}: this architecture has no linear model "
+                         f"for the analysis; give --model one of {', '.join(LINEAR_MODELS)} "
+                         "(mj-teleop identify still measures its hybrid matrix)")
+    return model
+
+
+def _joints_summary(joints: Any, model: str) -> dict:
+    """``stability.json``'s ``joints``: each joint's two-port verdicts."""
     growth = joints.free_growth
     return {"model": model, "reason": "",
             "n_joint_free_growth": growth if np.isfinite(growth) else None,
@@ -218,25 +213,22 @@ def _joint_folder(i: int, name: str) -> str:
     return f"joints/{i}-" + re.sub(r"[^A-Za-z0-9._-]", "_", name)
 
 
-def _print_jointed(scene: Any, result: dict, verdict: Any, joints: Any, no_twoport: str,
+def _print_jointed(scene: Any, result: dict, verdict: Any, joints: Any,
                    at: float | None) -> None:
     """The command's lines: each joint's two-port, the coupled free loop, the verdict."""
-    if joints is None:
-        print(f"each joint's two-port: none ({no_twoport})")
-    else:
-        for report in joints.analyses:
-            for line in report.summary_lines():
-                print(line)
-        g = joints.free_growth
-        if np.isfinite(g):
-            print(f"the {len(joints.names)}-joint free loop (the full inertia, the tick): "
-                  f"rightmost root {g:+.3g} 1/s, {'grows' if g > 0 else 'decays'}")
+    for report in joints.analyses:
+        for line in report.summary_lines():
+            print(line)
+    g = joints.free_growth
+    if np.isfinite(g):
+        print(f"the {len(joints.names)}-joint free loop (the full inertia, the tick): "
+              f"rightmost root {g:+.3g} 1/s, {'grows' if g > 0 else 'decays'}")
     where = ("" if at is None else
              f" at t = {at:g} s ({'in' if result['contact'] else 'no'} contact)")
     word = {True: "grows", False: "settles", None: "no verdict"}[result["grows"]]
-    print(f"{scene.arms.model} {scene.controller.kind}, the linearised loop{where}: {word}"
-          + (f" ({result['reason']})" if result["reason"] else ""))
-    if verdict is not None and verdict.oscillation is not None:
+    print(f"{scene.name} ({scene.arms.model}, {scene.controller.kind}), the linearised "
+          f"loop{where}: {word}" + (f" ({result['reason']})" if result["reason"] else ""))
+    if verdict.oscillation is not None:
         r = verdict.oscillation
         print(f"  rightmost oscillation: {r.real:+.3g} 1/s at {r.imag:.4g} rad/s")
 
@@ -249,17 +241,9 @@ def analyze_main(args: argparse.Namespace) -> int:
     scene = load_scene(args.scene, args.overrides)
     if scene.arms.jointed:
         return _analyze_jointed(args, scene)
-    if args.at is not None:
-        raise SceneError(f"--at = {args.at!r}: applies to arms with many joints only "
-                         "(arms.model other than 'single'); the single-link analysis has "
-                         "no operating point to choose")
+    _check_at(args, scene)
     folder = OutputFolder(output_dir(args, scene.name, "-analyze"), "analyze")
-    model = args.model or next(iter(get_spec(scene.controller.kind).linear_models),
-                               scene.controller.kind)
-    if model not in LINEAR_MODELS:  # an architecture without a linear model
-        raise SceneError(f"controller.kind = {model!r}: this architecture has no linear model "
-                         f"for the analysis; give --model one of {', '.join(LINEAR_MODELS)} "
-                         "(mj-teleop identify still measures its hybrid matrix)")
+    model = _linear_model(args, scene)
     with renamed_parameters(FLAGS):  # before any allocation
         check_analysis_size(args.points, args.map_points if args.map else None)
     with renamed_parameters(FLAGS):
@@ -273,6 +257,11 @@ def analyze_main(args: argparse.Namespace) -> int:
     with renamed_parameters(FLAGS):
         report: SceneAnalysis = analyze_scene(scene, w, model, args.delay)
         smap = None
+    from mj_teleop.jointed_analysis import own_loop
+
+    # the scene's own loop where its run rests, on MuJoCo's numbers (the n = 1 pair)
+    report = dataclasses.replace(report, own_loop=own_loop(scene, args.at).to_json_dict())
+    with renamed_parameters(FLAGS):
         if args.map:
             (xk, xv), (yk, yv) = map_axes
             smap = stability_map(scene, xk, xv, yk, yv, w, model)
