@@ -312,3 +312,24 @@ def test_console_script_help_exits_0(argv):
     proc = subprocess.run([exe, *argv], capture_output=True, text=True, timeout=60)
     assert proc.returncode == 0, proc.stderr
     assert "usage: mj-teleop" in proc.stdout
+
+
+@pytest.mark.parametrize(("command", "argv"), [
+    ("run", ["-q", "--no-plot"]), ("analyze", ["--points", "20"])])
+def test_the_out_help_names_the_folder_the_command_writes_by_default(command, argv,
+                                                                       tmp_path, monkeypatch):
+    # issue 30: analyze's --out help named runs/<scene name> where it wrote
+    # runs/<scene name>-analyze (identify's and serve's likewise: one suffix now gives
+    # both the help and the folder, _common.add_scene_arguments)
+    import re
+
+    from mj_teleop.cli import build_parser
+
+    sub = build_parser()._subparsers._group_actions[0].choices[command]
+    action = next(a for a in sub._actions if "--out" in a.option_strings)
+    shown = re.fullmatch(r"output folder \(default: runs/<scene name>(.*)\)", action.help)
+    assert shown, action.help
+    monkeypatch.chdir(tmp_path)
+    code, _, err = run_cli([command, "contact_wall", *argv, "--set", "sim.duration=1.0"])
+    assert code == 0, err
+    assert [p.name for p in (tmp_path / "runs").iterdir()] == [f"contact_wall{shown.group(1)}"]

@@ -77,7 +77,7 @@ def add_analyze_parser(subparsers: Any) -> argparse.ArgumentParser:
         "analyze", help="Llewellyn's absolute stability and transparency of a scene (section 4)",
         description="Hybrid matrix (29), Llewellyn's criteria (section 4.1) and transmitted "
                     "impedance (30)-(33) of the scene's linear closed loop.")
-    add_scene_arguments(p)
+    add_scene_arguments(p, "-analyze")
     p.add_argument("--model", choices=list(LINEAR_MODELS), default=None,
                    help="closed-loop model (default: the scene's controller.kind)")
     p.add_argument("--w-min", type=float, default=None, metavar="W",
@@ -159,7 +159,7 @@ def _analyze_jointed(args: argparse.Namespace, scene: Any) -> int:
         check_analysis_size(args.points, None)
         w = frequency_grid(*resolve_band(args), args.points, dt=scene.sim.tick,
                            dt_name=scene.sim.tick_key)
-    folder = OutputFolder(output_dir(args, scene.name, "-analyze"), "analyze")
+    folder = OutputFolder(output_dir(args, scene.name), "analyze")
     with renamed_parameters(FLAGS):
         joints = joint_twoports(scene, w, model, args.delay)
     own = own_loop(scene, args.at)
@@ -242,7 +242,7 @@ def analyze_main(args: argparse.Namespace) -> int:
     if scene.arms.jointed:
         return _analyze_jointed(args, scene)
     _check_at(args, scene)
-    folder = OutputFolder(output_dir(args, scene.name, "-analyze"), "analyze")
+    folder = OutputFolder(output_dir(args, scene.name), "analyze")
     model = _linear_model(args, scene)
     with renamed_parameters(FLAGS):  # before any allocation
         check_analysis_size(args.points, args.map_points if args.map else None)

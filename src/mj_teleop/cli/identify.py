@@ -26,7 +26,7 @@ def add_identify_parser(sub: Any) -> None:
 
     p = sub.add_parser("identify", help="measure the hybrid matrix from MuJoCo runs and "
                                         "compare it with the analysis")
-    add_scene_arguments(p)
+    add_scene_arguments(p, "-identify")
     p.add_argument("--w-min", type=float, default=0.05, help="rad/s (default 0.05)")
     p.add_argument("--w-max", type=float, default=5.0,
                    help="rad/s (default 5; below the Nyquist rate pi/sim.dt, or "
@@ -53,7 +53,7 @@ def identify_main(args: argparse.Namespace) -> int:
     with renamed_parameters(FLAGS):  # validate first
         period, k = multisine_lines(args.w_min, args.w_max, args.lines, scene.sim.tick)
         check_size(scene, period, args.periods, len(k))
-    folder = OutputFolder(output_dir(args, scene.name, "-identify"), "identify")
+    folder = OutputFolder(output_dir(args, scene.name), "identify")
     result = identify(scene, args.model, args.w_min, args.w_max, args.lines, args.periods,
                       args.amplitude)
     summary = result.summary()

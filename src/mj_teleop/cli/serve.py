@@ -19,7 +19,7 @@ EXIT_OK, EXIT_DIVERGED = 0, 3
 def add_serve_parser(sub) -> None:
     """Add ``serve`` to the CLI's subparsers; it runs ``serve_main``."""
     p = sub.add_parser("serve", help="run one side in real time against a peer over UDP")
-    add_scene_arguments(p)
+    add_scene_arguments(p, "_serve")
     p.add_argument("--side", required=True, choices=("master", "slave"),
                    help="the side simulated here (the peer is the other)")
     p.add_argument("--listen", required=True, metavar="HOST:PORT",
@@ -86,7 +86,7 @@ def serve_main(args: argparse.Namespace) -> int:
             scene = scene.with_overrides([f"sim.duration={args.duration!r}"])
     check_side(scene, args.side, timeout, "--timeout")
     joints = served_joints(scene)
-    out = output_dir(args, scene.name, "_serve")
+    out = output_dir(args, scene.name)
     folder = runfolder.OutputFolder(out, "serve")
     if args.rt_priority is not None:
         _realtime(args.rt_priority)
