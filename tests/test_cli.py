@@ -333,3 +333,23 @@ def test_the_out_help_names_the_folder_the_command_writes_by_default(command, ar
     code, _, err = run_cli([command, "contact_wall", *argv, "--set", "sim.duration=1.0"])
     assert code == 0, err
     assert [p.name for p in (tmp_path / "runs").iterdir()] == [f"contact_wall{shown.group(1)}"]
+
+
+@pytest.mark.parametrize(("scene", "overrides"), [
+    ("contact_wall_trace", ["sim.duration=2.0"]),
+    ("contact_wall", ["sim.duration=2.0", "controller.kind=wave"])])
+def test_the_run_header_describes_the_channel_that_ran(scene, overrides, tmp_path):
+    # issue 30: over a trace the header said "T1 = 0.1 s" while the held delays reached
+    # 0.14 s, and it gave theta to kinds that have none
+    argv = ["run", scene, "-q", "--no-plot", "--out", str(tmp_path / "r")]
+    code, stdout, err = run_cli([*argv, *(a for kv in overrides for a in ("--set", kv))])
+    assert code == 0, err
+    header = stdout.splitlines()[0]
+    traj = Trajectory.load(tmp_path / "r" / "trajectory.npz")
+    if scene == "contact_wall_trace":
+        m2s, s2m = traj["delay_m2s"], traj["delay_s2m"]
+        assert (f"trace, delay mean/max m→s {m2s.mean():.3g}/{m2s.max():.3g} s, "
+                f"s→m {s2m.mean():.3g}/{s2m.max():.3g} s") in header
+        assert "T1 = " not in header and "theta = (0.6, 0.6)" in header
+    else:
+        assert "T1 = 0.1 s, T2 = 0.1 s" in header and "theta" not in header

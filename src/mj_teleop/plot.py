@@ -133,10 +133,45 @@ def contact_spans(t: np.ndarray, contact: np.ndarray) -> list[tuple[float, float
     return [(float(t[a]), float(t[b])) for a, b in zip(starts, stops, strict=True)]
 
 
-def _title(scene: Scene, name: str | None = None) -> str:
-    c, ch = scene.controller, scene.channel
-    theta = "" if c.kind == "pd" else f", θ = {c.theta_m:g}/{c.theta_s:g}"
-    return f"{name or scene.name}: {c.kind}{theta}, T1 = {ch.T1:g} s, T2 = {ch.T2:g} s"
+def uses_theta(scene: Scene) -> bool:
+    """Whether the scene's law weighs the estimated force by θ (smc, or tdpa over smc)."""
+    c = scene.controller
+    return c.kind == "smc" or (c.kind == "tdpa" and getattr(c.options, "base", "") == "smc")
+
+
+def channel_text(scene: Scene, traj: Trajectory | None = None) -> str:
+    """The channel that runs, in words: two constant delays as T1, T2; over jitter, a
+    trace, loss or a packet period each direction's model and the delay its receiver
+    held, mean/max over the run's kept ticks (``delay_m2s``, ``delay_s2m``; the scene's
+    T1, T2 when there is no trajectory)."""
+    from mj_teleop.scene.analysis import channel_varies_in
+
+    ch = scene.channel
+    if not channel_varies_in(scene):
+        return f"T1 = {ch.T1:g} s, T2 = {ch.T2:g} s"
+    models = [str(m) for m in np.broadcast_to(np.asarray(ch.model, dtype=object), (2,))]
+    same = models[0] == models[1]
+    held = traj is not None and len(traj) and all(
+        f"delay_{d}" in traj.columns for d in ("m2s", "s2m"))
+    parts = []
+    for d, label, T, model in (("m2s", "m→s", ch.T1, models[0]),
+                               ("s2m", "s→m", ch.T2, models[1])):
+        label = label if same else f"{label} ({model})"
+        if held:
+            a = np.asarray(traj[f"delay_{d}"], dtype=float)
+            parts.append(f"{label} {a.mean():.3g}/{a.max():.3g} s")
+        else:
+            parts.append(f"{label} T = {T:g} s")
+    what = "delay mean/max" if held else "about"
+    return (f"{models[0]}, " if same else "") + f"{what} " + ", ".join(parts)
+
+
+def _title(scene: Scene, name: str | None = None, traj: Trajectory | None = None) -> str:
+    """``name`` (or the scene's), the law, θ where it has one and the channel that ran
+    (``channel_text``)."""
+    c = scene.controller
+    theta = f", θ = {c.theta_m:g}/{c.theta_s:g}" if uses_theta(scene) else ""
+    return f"{name or scene.name}: {c.kind}{theta}, {channel_text(scene, traj)}"
 
 
 def plot_run(traj: Trajectory, scene: Scene, fig: Any = None, *, ncols: int = 1,
@@ -196,7 +231,7 @@ def plot_run(traj: Trajectory, scene: Scene, fig: Any = None, *, ncols: int = 1,
                           ha="right", fontsize=fontsize * 0.85, color="0.35",
                           annotation_clip=False)
     if title:
-        fig.suptitle(_title(scene, name), fontsize=fontsize * 1.1,
+        fig.suptitle(_title(scene, name, traj), fontsize=fontsize * 1.1,
                      y=1.0 - 0.35 * fontsize / 72 / fig.get_figheight(), va="top")
     if joints:
         _joint_legend(fig, joints, fontsize, title)

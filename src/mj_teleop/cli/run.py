@@ -57,9 +57,11 @@ def run_main(args: argparse.Namespace) -> int:
             _write_plot(traj, scene, tmp, out)
         written = p.write(traj, scene, folder=tmp)
         runfolder.write_status(tmp, "run", "ok")
+    from mj_teleop.plot import channel_text, uses_theta
+
     c = scene.controller
-    print(f"mj-teleop run {scene.name}: {c.kind}, T1 = {scene.channel.T1} s, "
-          f"T2 = {scene.channel.T2} s, theta = ({c.theta_m}, {c.theta_s}), "
+    theta = f", theta = ({c.theta_m}, {c.theta_s})" if uses_theta(scene) else ""
+    print(f"mj-teleop run {scene.name}: {c.kind}, {channel_text(scene, traj)}{theta}, "
           f"{scene.sim.duration} s at dt = {scene.sim.dt} s"
           + (f", control every {scene.sim.tick} s" if scene.sim.substeps > 1 else ""))
     print(metrics.summary_table(m))
