@@ -101,3 +101,22 @@ def test_a_scene_that_keeps_every_other_tick_is_identified_as_one_that_keeps_all
     every = identify(scene, **kw)
     other = identify(scene.with_overrides(["sim.log_every=2"]), **kw)
     np.testing.assert_array_equal(other.h_measured, every.h_measured)
+
+
+def test_identify_refuses_a_growing_free_loop_of_the_paper_pair_before_any_run(monkeypatch):
+    # free_motion with T1 = T2 = 0.25 s: the delayed coupling grows in free motion
+    # (+0.0133 1/s in the n = 1 pair's sampled map), a factor of 813 over the default
+    # band's 502.656 s experiment; refused before either experiment runs
+    import mj_teleop as mt
+    from mj_teleop import identify as module
+    from mj_teleop.errors import SceneError
+
+    def no_run(*args, **kwargs):
+        raise AssertionError("an experiment ran")
+
+    monkeypatch.setattr(module.simulate, "run", no_run)
+    scene = mt.load_scene("free_motion", ["channel.T1=0.25", "channel.T2=0.25"])
+    with pytest.raises(SceneError, match=r"free_motion\.toml: identify's experiments .* "
+                                         r"rightmost root is \+0\.0133 1/s, a factor of 8\d\d "
+                                         r"over each 502\.656 s experiment"):
+        module.identify(scene)

@@ -23,6 +23,7 @@ Bounds, from what was measured (planar2, 1-5 rad/s, two analysed periods; the on
 from __future__ import annotations
 
 import json
+import re
 
 import numpy as np
 import pytest
@@ -178,12 +179,31 @@ def test_the_cross_coupling_is_the_inertias(planar2):
             assert min(measured.values()) > 0.02
 
 
+def test_identify_refuses_a_free_loop_that_grows_before_any_experiment(tmp_path,
+                                                                       monkeypatch):
+    # The shipped scene: its free loop grows (+0.183 1/s, above), so it has no frequency
+    # response; it was measured for 40 s with the default band, then reported diverged.
+    # Refused with exit 2, nothing run, nothing written.
+    from mj_teleop import identify_jointed
+
+    def no_experiment(*args, **kwargs):
+        raise AssertionError("an experiment ran")
+
+    monkeypatch.setattr(identify_jointed, "joint_experiment", no_experiment)
+    out = tmp_path / "id"
+    code, _, stderr = run_cli(["identify", SCENE, "--out", str(out)])
+    assert code == 2 and not out.exists()
+    assert re.search(r"planar2_wall\.toml: identify's experiments run the loop in free motion "
+                     r".*grows: its sampled map's rightmost root is \+0\.18\d 1/s", stderr)
+    assert "lower controller.K_m, K_s or the delays" in stderr
+
+
 @pytest.mark.slow
 def test_identify_command_writes_each_joints_report(tmp_path):
-    # The shipped scene: its free loop grows, and the command says so.
     out = tmp_path / "id"
     code, stdout, stderr = run_cli(["identify", SCENE, "--out", str(out), "--lines", "2",
-                                    "--periods", "2", "--w-min", "4", "--w-max", "8"])
+                                    "--periods", "2", "--w-min", "4", "--w-max", "8",
+                                    *(a for kv in STABLE for a in ("--set", kv))])
     assert code == 0, stderr
     names = ["slave_shoulder", "slave_elbow"]
     assert sorted(p.name for p in out.iterdir()) == sorted(
@@ -191,8 +211,7 @@ def test_identify_command_writes_each_joints_report(tmp_path):
          *(f"identify_{n}.png" for n in names)])
     summary = json.loads((out / "identify.json").read_text())
     assert [j["name"] for j in summary["joints"]] == names
-    assert summary["free_loop_growth"] == pytest.approx(0.183, abs=0.01)
-    assert "the free loop grows" in stdout
+    assert summary["free_loop_growth"] == pytest.approx(-0.103, abs=0.01)
     for joint in summary["joints"]:
         assert joint["h11"]["lines_used"] >= 1
         assert set(joint["max_rel_error_sampled"]) == {"h11", "h21", "h12", "h22"}

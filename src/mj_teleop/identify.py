@@ -320,9 +320,12 @@ def identify(scene: Scene, model: str | None = None, w_min: float = 0.05, w_max:
         from mj_teleop.identify_jointed import identify_joints
 
         return identify_joints(scene, model, w_min, w_max, n_lines, periods, amplitude)
+    from mj_teleop.jointed_analysis import refuse_growing_free_loop
+
     dt = scene.sim.tick
     period, k = multisine_lines(w_min, w_max, n_lines, dt, scene.sim.tick_key)
     check_size(scene, period, periods, len(k))
+    refuse_growing_free_loop(scene, round((periods + 1) * period, 9))  # before any run
     freqs_hz = k / period
     n_per = int(round(period / dt))
 

@@ -71,7 +71,12 @@ from mj_teleop.identify import (
     line_spectra,
     multisine_lines,
 )
-from mj_teleop.jointed_analysis import free_growth, free_loop, joint_twoport
+from mj_teleop.jointed_analysis import (
+    free_growth,
+    free_loop,
+    joint_twoport,
+    refuse_growing_free_loop,
+)
 from mj_teleop.observer import MomentumObserver
 from mj_teleop.operator import profile_values
 from mj_teleop.scene import LIMITS, Scene, blocks
@@ -401,6 +406,7 @@ def identify_joints(scene: Scene, model: str | None = None, w_min: float = 0.05,
     resp_a, resp_b = np.empty((2, nj, N, 2, nj), dtype=complex)
     h_coupled, h_sampled, samp_a, samp_b, growth = _n_joint_models(
         loop, nj, dt, w, min(scene.T1_ticks, scene.T2_ticks) >= 1)
+    refuse_growing_free_loop(scene, sc.sim.duration, growth)  # before any experiment
     joints = []
     for i in range(nj):
         tau = np.zeros((sc.sim.n_steps, nj))

@@ -34,11 +34,11 @@ from mj_teleop.scene import Scene, blocks
 from mj_teleop.simulate_jointed import arm_plant
 from mj_teleop.trajectory import Trajectory
 
-__all__ = ["REST_DRIFT", "REST_SWING", "REST_WINDOW", "SLIDE", "SLIP", "SLOW_MODE",
-           "JointTwoPorts", "JointedVerdict", "OwnLoop",
+__all__ = ["GROWTH_FACTOR", "REST_DRIFT", "REST_SWING", "REST_WINDOW", "SLIDE", "SLIP",
+           "SLOW_MODE", "JointTwoPorts", "JointedVerdict", "OwnLoop",
            "analysis_tick", "four_channel_gains", "free_growth", "free_loop",
            "joint_twoport", "joint_twoports", "jointed_verdict", "linearised_loop", "own_loop",
-           "start_arms", "wave_config"]
+           "refuse_growing_free_loop", "start_arms", "wave_config"]
 
 
 def linearised_loop(scene: Scene, traj: Trajectory, k: int) -> JointedLoop:
@@ -423,3 +423,58 @@ def _own_loop(scene: Scene, at: float | None, run_or_diverged: Any) -> OwnLoop:
                        diverged=str(diverged))
     k = analysis_tick(scene, traj, at)
     return OwnLoop(jointed_verdict(scene, traj, k), float(traj.t[k]), bool(traj.contact[k]))
+
+
+#: An identification is refused when its free loop would grow more than this factor over
+#: the experiment's length (``refuse_growing_free_loop``).
+GROWTH_FACTOR = 10.0
+
+
+def refuse_growing_free_loop(scene: Scene, duration: float, growth: float | None = None
+                             ) -> None:
+    """Refuse, before anything is simulated, an identification whose free loop (the wall
+    off, the slave free, the operator a torque source: ``identify``'s experiments, each
+    ``duration`` s) grows more than ``GROWTH_FACTOR`` over an experiment: it has no
+    frequency response to measure.  ``growth``: the sampled free loop's rightmost root
+    (1/s, ``free_growth``), computed here if not given, on the paper's pair through its
+    n = 1 case.  Not checked: a channel that is not two constant delays, a kind the
+    sampled loop does not write, a delay under one tick, ``[controller.nominal]`` on the
+    paper's pair.  (``paper_table2``'s grows at +0.0038 1/s: 1.15x over ``paper
+    --quick``'s Fig. 6 experiment, 6.6x over the full one's 503 s; measured, as the paper
+    does.  ``planar2_wall``'s, +0.183 1/s, is 7.6e39x over the default band's 503 s.)
+
+    Raises:
+      SceneError: naming the root, the factor and what to change.
+    """
+    from mj_teleop.errors import SceneError
+
+    if not np.all(np.asarray(scene.channel.model) == "constant"):
+        return
+    if growth is None:
+        growth = _free_growth(scene)
+    if math.isfinite(growth) and growth * duration > math.log(GROWTH_FACTOR):
+        raise SceneError(
+            f"{scene.path or scene.name}: identify's experiments run the loop in free "
+            f"motion (the wall off, the operator a torque source), and that loop grows: its "
+            f"sampled map's rightmost root is {growth:+.3g} 1/s, a factor of "
+            f"{math.exp(min(growth * duration, 700.0)):.3g} over each {duration:g} s "
+            "experiment, so it has no frequency response to measure; make it decay first "
+            "(lower controller.K_m, K_s or the delays channel.T1, T2; mj-teleop analyze "
+            "prints this root as the free loop's), or shorten the experiment (--w-min, "
+            "--periods)")
+
+
+def _free_growth(scene: Scene) -> float:
+    c = scene.controller
+    if (c.kind not in JOINTED_KINDS or min(scene.T1_ticks, scene.T2_ticks) < 1
+            or (not scene.arms.jointed and c.nominal is not None)):
+        return math.nan
+    if scene.arms.jointed:
+        _, params, arms = start_arms(scene)
+        return free_growth(free_loop(scene, params, *arms), scene.sim.tick)
+    import tempfile
+
+    from mj_teleop.paper_pair import as_mjcf_pair
+
+    with tempfile.TemporaryDirectory(prefix="mj-teleop-pair-") as folder:
+        return _free_growth(as_mjcf_pair(scene, folder))

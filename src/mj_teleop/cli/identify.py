@@ -97,8 +97,6 @@ def _print_joints(scene: Any, result: Any, summary: dict, names: list[str], out:
           f"{result.w[0]:.3g}-{result.w[-1]:.3g} rad/s"
           + ("" if growth is None else f"; the sampled free loop's rightmost root "
              f"{growth:+.3g} 1/s"))
-    if growth is not None and growth > 0:
-        print("  the free loop grows: what was measured is not its frequency response")
     for joint in summary["joints"]:
         sliding = (f", max |s|/phi = {joint['max_sliding_over_phi']:.3g}"
                    if joint["max_sliding_over_phi"] is not None else "")
