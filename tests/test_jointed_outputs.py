@@ -152,9 +152,27 @@ def test_a_joint_column_of_its_own_gives_that_joints_single_link_numbers(traj):
 
 
 def test_the_summary_table_prints_every_jointed_metric_once(traj):
+    # a metric a line, then the per-joint ones as a table: a line a name, a column a joint
+    # (issue 30: OpenArm's 7 joints printed 97 lines)
+    import re
+
     m = metrics.compute(traj)
     lines = metrics.summary_table(m).splitlines()
-    assert [line.split()[0] for line in lines] == list(m)
+    split = [line.split()[0] for line in lines].index("per")
+    per_joint = [k for k in m if re.fullmatch(r".+_j\d+", k)]
+    assert [line.split()[0] for line in lines[:split]] == [k for k in m if k not in per_joint]
+    assert lines[split].split() == ["per", "joint", *(f"j{i}" for i in range(JOINTS))]
+    printed = {}
+    for line in lines[split + 1:]:
+        name, *cells = line.split()
+        assert len(cells) == JOINTS, line
+        printed.update({f"{name}_j{i}": c for i, c in enumerate(cells)})
+    assert set(printed) == set(per_joint) and len(lines) == split + 1 + len(per_joint) // JOINTS
+    for k, text in printed.items():
+        if m[k] is None:
+            assert text == "-", k
+        else:
+            assert float(text) == pytest.approx(m[k], rel=1e-4, abs=1e-6), k
 
 
 def test_to_xarray_puts_the_joint_columns_on_a_joint_dimension(traj):

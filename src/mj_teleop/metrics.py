@@ -172,6 +172,7 @@ Pure numpy.
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass
 
 import numpy as np
@@ -306,20 +307,41 @@ def _compute_joints(traj: Trajectory) -> dict[str, float | None]:
     return out
 
 
+def _cell(v: float | bool | str | None) -> str:
+    """One metric's value as ``summary_table`` prints it (None as a dash)."""
+    if v is None:
+        return "-"
+    if isinstance(v, float) and (v == 0 or 1e-3 <= abs(v) < 1e4):
+        return f"{v:.6f}"
+    if isinstance(v, float) and math.isfinite(v):
+        return f"{v:.4e}"
+    return str(v)
+
+
 def summary_table(metrics: dict[str, float | bool | str | None]) -> str:
-    """A short aligned table for stdout."""
-    width = max(len(k) for k in metrics)
-    lines = []
+    """A short aligned table for stdout: a metric a line; on arms with many joints the
+    per-joint metrics (``<name>_j<i>``) after the rest, under a ``per joint`` line naming
+    the joints, one line a name with a column a joint."""
+    joint = re.compile(r"^(.+)_j(\d+)$")
+    rows: dict[str, dict[int, str]] = {}
+    scalars = []
     for k, v in metrics.items():
-        if v is None:
-            text = "-"
-        elif isinstance(v, float) and (v == 0 or 1e-3 <= abs(v) < 1e4):
-            text = f"{v:.6f}"
-        elif isinstance(v, float) and math.isfinite(v):
-            text = f"{v:.4e}"
+        match = joint.match(k)
+        if match is None:
+            scalars.append(k)
         else:
-            text = str(v)
-        lines.append(f"  {k:<{width}}  {text}")
+            rows.setdefault(match.group(1), {})[int(match.group(2))] = _cell(v)
+    width = max([len(k) for k in scalars] + [len(n) for n in rows]
+                + ([len("per joint")] if rows else []))
+    lines = [f"  {k:<{width}}  {_cell(metrics[k])}" for k in scalars]
+    if rows:
+        joints = sorted({i for r in rows.values() for i in r})
+        col = max(len(c) for r in rows.values() for c in r.values()) + 2
+        lines.append(f"  {'per joint':<{width}}  "
+                     + "".join(f"j{i}".ljust(col) for i in joints).rstrip())
+        lines += [f"  {name:<{width}}  " + "".join(r.get(i, "").ljust(col)
+                                                  for i in joints).rstrip()
+                  for name, r in rows.items()]
     return "\n".join(lines)
 
 
