@@ -61,7 +61,8 @@ def test_run_writes_the_trajectory_the_metrics_and_the_plot(jointed_run):
     assert png[:8] == b"\x89PNG\r\n\x1a\n"
     width, height = int.from_bytes(png[16:20], "big"), int.from_bytes(png[20:24], "big")
     assert (width, height) == (900, 1296)  # 7.5 x 10.8 in at 120 dpi: five panels
-    assert "pos_err_rms_j1" in stdout and "f_tip_e_peak" in stdout
+    assert re.search(r"\n  per joint +j0 +j1\n", stdout) and "f_tip_e_peak" in stdout
+    assert re.search(r"\n  pos_err_rms +\S+ +\S+\n", stdout)
     assert load_scene(out / "scene.toml").arms.model == "planar2"
 
 
@@ -265,8 +266,29 @@ def test_metric_names_of_mixed_points_hold_each_key_once():
 
     single, jointed = metric_names(), metric_names([JOINTS])
     assert "pos_err_rms_j1" in jointed and "x_s_max" not in jointed
-    both = metric_names([1, JOINTS])
+    both = metric_names([0, JOINTS])
     assert len(both) == len(set(both)) and set(both) == set(single) | set(jointed)
+
+
+def test_a_sweep_of_a_one_joint_mjcf_pair_tabulates_every_metric_its_run_has(tmp_path):
+    # issue 30: a one-joint MJCF pair's sweep took the single-link pair's metric names
+    # (n = 1): four metrics came out None and the per-joint and tip ones were dropped.
+    # The paper's pair written as a user's MJCF (paper_pair) is such a pair.
+    from mj_teleop import simulate
+    from mj_teleop.paper_pair import as_mjcf_pair
+    from mj_teleop.sweep import sweep
+
+    scene = as_mjcf_pair(mt.load_scene("contact_wall", ["sim.duration=3.0"]), tmp_path)
+    m = metrics.compute(simulate.run(scene))
+    result = sweep(scene, {"channel.T1": [0.1]})
+    (row,) = result.rows
+    assert row["status"] == "ok"
+    assert [k for k in m if k in row] == list(m), set(m) - set(row)
+    for key, value in m.items():
+        if value is None:
+            assert row[key] in (None, ""), key
+        elif isinstance(value, float):
+            assert float(row[key]) == value, key
 
 
 def test_compare_runs_each_kind_on_every_joint(tmp_path):

@@ -37,28 +37,30 @@ STATUSES = ("ok", "diverged", "error")
 INFO_COLUMNS = ("status", "error", "diverged_at", "wall_time", "hash")
 
 
-def metric_names(joints: Sequence[int] = (1,)) -> list[str]:
+def metric_names(joints: Sequence[int] = (0,)) -> list[str]:
     """The keys of ``metrics.json``, in order (a row of a failed point has them empty).
 
-    ``joints``: the points' numbers of paired joints (``scene_joints``); with arms of
-    many joints the keys are those of each, in order, each key once.
+    ``joints``: the points' ``scene_joints``: 0 for the single-link pair, n for arms of n
+    paired joints (one included: a user's one-joint MJCF pair has the arms' metrics, per
+    joint and at the tips); the keys of each, in order, each key once.
     """
     from mj_teleop import metrics
     from mj_teleop.trajectory import ARM_COLUMNS, COLUMNS, JOINT_COLUMNS, Trajectory
 
     names: dict[str, None] = {}
     for n in joints:
-        cols = {c: np.zeros((3, n) if n > 1 and c in JOINT_COLUMNS else 3) for c in COLUMNS}
-        if n > 1:
+        cols = {c: np.zeros((3, n) if n > 0 and c in JOINT_COLUMNS else 3) for c in COLUMNS}
+        if n > 0:
             cols.update({c: np.zeros((3, n if c in ("h_m", "h_s") else 3)) for c in ARM_COLUMNS})
         names.update(dict.fromkeys(metrics.compute(Trajectory(columns=cols))))
     return list(names)
 
 
 def scene_joints(scene: Scene) -> int:
-    """The scene's paired joints: 1 for the single-link pair, n for ``arms.model``'s arms."""
+    """The scene's paired joints for ``metric_names``: 0 for the single-link pair (its
+    metrics have no joint axis), n for ``arms.model``'s arms."""
     if not scene.arms.jointed:
-        return 1
+        return 0
     from mj_teleop.scene.blocks import arm_model
 
     return arm_model(scene).n
