@@ -322,7 +322,7 @@ def test_analyze_writes_null_when_the_own_loop_is_undetermined(tmp_path, monkeyp
     # where MuJoCo's linearised loop gives no verdict, the scene's is the closed form's
     from mj_teleop import jointed_analysis
 
-    monkeypatch.setattr(jointed_analysis, "own_loop", lambda scene, at=None:
+    monkeypatch.setattr(jointed_analysis, "own_loop", lambda scene, at=None, progress=None:
                         jointed_analysis.OwnLoop(jointed_analysis.JointedVerdict(
                             (), None, reason="a reason")))
     out = tmp_path / "none"

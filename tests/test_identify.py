@@ -120,3 +120,21 @@ def test_identify_refuses_a_growing_free_loop_of_the_paper_pair_before_any_run(m
                                          r"rightmost root is \+0\.0133 1/s, a factor of 8\d\d "
                                          r"over each 502\.656 s experiment"):
         module.identify(scene)
+
+
+@pytest.mark.parametrize("scene", ["contact_wall", "planar2_wall"])
+def test_identify_reports_its_progress_over_every_experiment(scene):
+    # issue 30: identify ran minutes with no progress; its bar runs over every experiment
+    # (two; two a joint on arms), up and to the end
+    import mj_teleop as mt
+    from mj_teleop import identify as module
+
+    calls = []
+    s = mt.load_scene(scene, [] if scene == "contact_wall" else  # planar2: a free loop
+                      ["controller.K_m=10", "controller.K_s=10"])   # that decays
+    module.identify(s, None, 4.0, 8.0, 2, 2, progress=lambda d, t: calls.append((d, t)))
+    total = calls[-1][1]
+    experiments = 2 * (1 if scene == "contact_wall" else 2)
+    assert total % experiments == 0 and calls[-1] == (total, total)
+    assert {t for _, t in calls} == {total}
+    assert all(a < b for (a, _), (b, _) in zip(calls, calls[1:], strict=False))

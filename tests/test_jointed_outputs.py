@@ -443,9 +443,10 @@ def _frames(path) -> list[np.ndarray]:
 def test_a_jointed_video_draws_the_arms_moving_and_is_the_same_bytes_twice(tmp_path):
     # 2 s at 10 frames a second: 20 frames (t = 0 ... 1.9 s, the last tick 1.999 s) of
     # the whole arms, the same bytes when made twice.  Drawn (before the lossy encoding),
-    # the arms pushed move (frames differ outside the time's corner); the arms left alone
+    # the arms pushed move (frames differ below the caption); the arms left alone
     # do not (every frame the first there).
     from mj_teleop.render.jointed import JointedView
+    from mj_teleop.render.overlay import Caption
 
     pushed = ["sim.duration=2.0", "human.t_start=0.0", "arms.wall_position=[0.36, 0.0, 0.1]"]
     still = ["sim.duration=2.0", "human.value=0.0"]
@@ -466,8 +467,9 @@ def test_a_jointed_video_draws_the_arms_moving_and_is_the_same_bytes_twice(tmp_p
         traj = mt.run(scene)
         with JointedView(scene, 320, 180, traj) as view:
             out = [f.astype(int) for f in view.frames(traj, 10.0)]
+        band = Caption(scene, 320, 180).band_h
         for f in out:
-            f[:30, :120] = 0  # the time's corner
+            f[:band] = 0  # the caption (the time, the forces, the energy)
         return out
 
     resting, moving = drawn(still), drawn(pushed)
@@ -482,6 +484,7 @@ def test_a_jointed_frame_larger_than_the_models_offscreen_buffer_is_drawn_whole(
     # shipped models have: drawn at it, the frame is the 640 x 360 one, pixel for pixel
     # to antialiasing (each 2 x 2 block's mean), not a 640 x 480 corner and garbage.
     from mj_teleop.render.jointed import JointedView
+    from mj_teleop.render.overlay import Caption
 
     scene = load_scene(name, ["sim.duration=1.0"])
     traj = mt.run(scene)
@@ -490,7 +493,7 @@ def test_a_jointed_frame_larger_than_the_models_offscreen_buffer_is_drawn_whole(
     for w, h in ((1280, 720), (640, 360)):
         with JointedView(scene, w, h, traj) as view:
             frame = view.draw(traj, k).astype(float)
-        frame[:40 * h // 360, :160 * w // 640] = 0  # the time's corner (its font's size)
+        frame[:Caption(scene, 640, 360).band_h * h // 360] = 0  # the caption (its font's size)
         frames.append(frame)
     big, small = frames
     halved = big.reshape(360, 2, 640, 2, 3).mean(axis=(1, 3))
@@ -519,3 +522,27 @@ def test_the_library_writers_of_the_single_link_pair_refuse_a_jointed_scene(traj
         write_video(traj, scene, tmp_path / "v.mp4")  # VideoSettings' default layout
     assert not (tmp_path / "v.mp4").exists()
     assert list(tmp_path.iterdir()) == []
+
+
+def test_a_jointed_videos_caption_is_the_single_link_videos(monkeypatch):
+    # issue 30: the jointed video's caption was "t = ..." alone; it is the single-link
+    # one's (overlay.Caption): kind, theta, delays, the held delays, the wall's force at
+    # the tool (its magnitude, N) and the channel energy, at the frame's tick
+    from mj_teleop.metrics import channel_energy
+    from mj_teleop.render import overlay
+    from mj_teleop.render.jointed import JointedView
+
+    seen = []
+    monkeypatch.setattr(overlay.Caption, "draw", lambda self, frame, text: seen.append(text))
+    scene = load_scene(SCENE, ["sim.duration=2.0", "human.t_start=0.0",
+                               "arms.wall_position=[0.36, 0.0, 0.1]"])
+    traj = mt.run(scene)
+    k = int(np.flatnonzero(traj.contact)[-1])
+    with JointedView(scene, 320, 180, traj) as view:
+        view.draw(traj, k)
+    force = float(np.linalg.norm(traj.f_tip_e[k]))
+    assert force > 0.1
+    assert seen == [f"t = {traj.t[k]:6.3f} s   smc  theta = (0.6, 0.6)  T1 = 0.1 s  T2 = 0.1 s"
+                    f"   |f_e| = +{force:.3f} N   delay m->s +{traj.delay_m2s[k]:.3f} s  "
+                    f"s->m +{traj.delay_s2m[k]:.3f} s   E_ch = "
+                    f"{overlay.signed(channel_energy(traj)[k])} J"]

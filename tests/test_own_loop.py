@@ -75,3 +75,14 @@ def test_the_closed_form_alone_would_miss_the_runs_rate():
     closed = analyze_scene(scene, w).terminated["contact"].growth_rate
     rate = metrics["contact_growth_rate"]
     assert abs(closed - rate) > 3 * RATE * abs(rate), (closed, rate)
+
+
+@pytest.mark.parametrize("scene", ["contact_wall", "planar2_wall"])
+def test_the_own_loops_run_reports_its_progress(scene):
+    # analyze's run (issue 30: analyze openarm_table was silent for 88 s) reports its
+    # progress to the end, on the paper's pair through its n = 1 case too
+    s = mt.load_scene(scene, ["sim.duration=2.0"])
+    calls = []
+    own_loop(s, progress=lambda d, t: calls.append((d, t)))
+    assert calls and calls[-1] == (s.sim.n_steps, s.sim.n_steps)
+    assert all(a < b for (a, _), (b, _) in zip(calls, calls[1:], strict=False))

@@ -295,9 +295,21 @@ def experiment_scene(scene: Scene, period: float, periods: int, human: dict) -> 
     )
 
 
+def experiments(progress: Any, i: int, count: int) -> Any:
+    """Experiment ``i`` of ``count`` (each as long) as a part of one progress bar: its
+    ``progress(done, total)`` calls as the whole's, or None without a bar."""
+    if progress is None:
+        return None
+
+    def part(done: int, total: int) -> None:
+        progress(i * total + done, count * total)
+
+    return part
+
+
 def identify(scene: Scene, model: str | None = None, w_min: float = 0.05, w_max: float = 5.0,
-             n_lines: int = 20, periods: int = 3, amplitude: float = 0.005
-             ) -> Identification | JointedIdentification:
+             n_lines: int = 20, periods: int = 3, amplitude: float = 0.005,
+             progress: Any = None) -> Identification | JointedIdentification:
     """Run experiments A and B and estimate h(jω) at the multisine's lines.
 
     Args:
@@ -310,6 +322,8 @@ def identify(scene: Scene, model: str | None = None, w_min: float = 0.05, w_max:
       w_min, w_max: band (rad/s). n_lines: about how many lines.
       periods: analysed periods (segments) after one settling period.
       amplitude: torque per line (N·m).
+      progress: called as ``progress(ticks_done, ticks_total)`` over every experiment
+        together (two, or two a joint), now and then.
 
     Returns:
       An ``Identification``; for a scene of arms with many joints (``arms.model`` other
@@ -319,7 +333,8 @@ def identify(scene: Scene, model: str | None = None, w_min: float = 0.05, w_max:
     if scene.arms.jointed:
         from mj_teleop.identify_jointed import identify_joints
 
-        return identify_joints(scene, model, w_min, w_max, n_lines, periods, amplitude)
+        return identify_joints(scene, model, w_min, w_max, n_lines, periods, amplitude,
+                               progress)
     from mj_teleop.jointed_analysis import refuse_growing_free_loop
 
     dt = scene.sim.tick
@@ -333,13 +348,13 @@ def identify(scene: Scene, model: str | None = None, w_min: float = 0.05, w_max:
     sc_a = experiment_scene(scene, period, periods,
                             dict(profile="multisine", frequencies=tuple(freqs_hz),
                                  amplitude=amplitude, offset=0.0))
-    tr_a = simulate.run(sc_a)
+    tr_a = simulate.run(sc_a, progress=experiments(progress, 0, 2))
     # Experiment B: the same multisine (the operator's, same phases) on the slave,
     # no human torque.
     sc_b = experiment_scene(scene, period, periods, dict(profile="constant", value=0.0))
     t = np.arange(sc_b.sim.n_steps) * dt
     env = profile_values(sc_a.human, t, seed=scene.sim.seed)
-    tr_b = simulate.run(sc_b, env_torque=env)
+    tr_b = simulate.run(sc_b, env_torque=env, progress=experiments(progress, 1, 2))
 
     (vm_a, vs_a), coh_a = line_spectra(tr_a.f_h, (tr_a.v_m, tr_a.v_s), n_per, dt, k)
     (vm_b, vs_b), coh_b = line_spectra(tr_b.f_e, (tr_b.v_m, tr_b.v_s), n_per, dt, k)

@@ -67,6 +67,7 @@ from mj_teleop.identify import (
     Identification,
     check_size,
     experiment_scene,
+    experiments,
     hybrid_from_responses,
     line_spectra,
     multisine_lines,
@@ -278,7 +279,8 @@ def sampled_responses(loop: JointedLoop, dt: float, w: np.ndarray) -> np.ndarray
 
 
 def joint_experiment(scene: Scene, f_h: np.ndarray | None = None,
-                     f_e: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, float]:
+                     f_e: np.ndarray | None = None, progress: Any = None
+                     ) -> tuple[np.ndarray, np.ndarray, float]:
     """Run the scene's loop with joint torques in place of the operator's force: ``f_h``
     (ticks, n) on the master's joints (its coordinates, as ``run_jointed``'s f_h column),
     ``f_e`` (ticks, n) on the slave's (positive opposing +q, eq. (2)), None: none.
@@ -286,6 +288,8 @@ def joint_experiment(scene: Scene, f_h: np.ndarray | None = None,
     The tick is ``run_jointed``'s (module docstring) with the scene's controllers, channel
     and momentum observers.  Returns ``(v_m, v_s, s_max)``: the joints' velocities at
     each tick's start (ticks, n), and max |s| of the laws' sliding variables.
+    ``progress``: called as ``progress(ticks_done, ticks_total)`` every 1000 ticks and at
+    the end.
 
     Raises:
       DivergenceError: a velocity non-finite or past its bound, or a MuJoCo warning.
@@ -360,6 +364,8 @@ def joint_experiment(scene: Scene, f_h: np.ndarray | None = None,
             if warned:
                 raise DivergenceError((k + 1) * dt, f"MuJoCo warning: {warned[0].strip()}",
                                       math.nan)
+            if progress is not None and ((k + 1) % 1000 == 0 or k + 1 == n):
+                progress(k + 1, n)
     for name, v in (("v_m", vel_m), ("v_s", vel_s)):
         bad = ~(np.abs(v) < LIMITS["v"])  # NaN too
         if bad.any():
@@ -370,7 +376,7 @@ def joint_experiment(scene: Scene, f_h: np.ndarray | None = None,
 
 def identify_joints(scene: Scene, model: str | None = None, w_min: float = 0.05,
                     w_max: float = 5.0, n_lines: int = 20, periods: int = 3,
-                    amplitude: float = 0.005) -> JointedIdentification:
+                    amplitude: float = 0.005, progress: Any = None) -> JointedIdentification:
     """Experiments A_i and B_i on every paired joint i, h_i at the multisine's lines, and
     the models (module docstring); arguments as ``identify``'s (``model``: the one-joint
     model, default the architecture's ``identify_model``).
@@ -412,8 +418,9 @@ def identify_joints(scene: Scene, model: str | None = None, w_min: float = 0.05,
         tau = np.zeros((sc.sim.n_steps, nj))
         tau[:, i] = torque
         coh, sliding = [], 0.0
-        for resp, kw in ((resp_a, {"f_h": tau}), (resp_b, {"f_e": tau})):
-            v_m, v_s, s_max = joint_experiment(sc, **kw)
+        for e, (resp, kw) in enumerate(((resp_a, {"f_h": tau}), (resp_b, {"f_e": tau}))):
+            v_m, v_s, s_max = joint_experiment(sc, **kw, progress=experiments(
+                progress, 2 * i + e, 2 * nj))
             sliding = max(sliding, s_max)
             h1, c = line_spectra(torque, [*v_m.T, *v_s.T], n_per, dt, k)
             resp[i] = np.stack(h1, axis=-1).reshape(N, 2, nj)

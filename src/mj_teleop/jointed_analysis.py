@@ -381,7 +381,7 @@ class OwnLoop:
                 "roots": [[r.real, r.imag] for r in v.roots]}
 
 
-def own_loop(scene: Scene, at: float | None = None) -> OwnLoop:
+def own_loop(scene: Scene, at: float | None = None, progress: Any = None) -> OwnLoop:
     """The scene's own loop linearised where its run rests, for every arm: the run (the
     paper's pair through ``paper_pair.as_mjcf_pair``, its n = 1 case, whose arrays are
     the single-link loop's to 1e-12), the kept tick ``analysis_tick(scene, traj, at)``
@@ -389,7 +389,9 @@ def own_loop(scene: Scene, at: float | None = None) -> OwnLoop:
     rows).  What the linearisation cannot model is said without simulating: a kind it
     does not write, a channel that is not two constant delays, a delay under one tick,
     and on the paper's pair observers that believe another arm (``[controller.nominal]``,
-    which the n-joint plant does not take yet)."""
+    which the n-joint plant does not take yet).  ``progress``: the run's, as ``run``'s."""
+    from functools import partial
+
     from mj_teleop.simulate import run_or_diverged
 
     c = scene.controller
@@ -407,13 +409,14 @@ def own_loop(scene: Scene, at: float | None = None) -> OwnLoop:
     if reason:
         return OwnLoop(JointedVerdict((), None, reason=reason))
     if scene.arms.jointed:
-        return _own_loop(scene, at, run_or_diverged)
+        return _own_loop(scene, at, partial(run_or_diverged, progress=progress))
     import tempfile
 
     from mj_teleop.paper_pair import as_mjcf_pair
 
     with tempfile.TemporaryDirectory(prefix="mj-teleop-pair-") as folder:
-        return _own_loop(as_mjcf_pair(scene, folder), at, run_or_diverged)
+        return _own_loop(as_mjcf_pair(scene, folder), at,
+                         partial(run_or_diverged, progress=progress))
 
 
 def _own_loop(scene: Scene, at: float | None, run_or_diverged: Any) -> OwnLoop:

@@ -269,12 +269,13 @@ def _run_jointed(scene: Scene, progress: Any, controllers: Any, env_torque: Any,
     return run_jointed(scene, progress, controllers)
 
 
-def run_or_diverged(scene: Scene) -> tuple[Trajectory, DivergenceError | None]:
+def run_or_diverged(scene: Scene, progress: Callable[[int, int], None] | None = None
+                    ) -> tuple[Trajectory, DivergenceError | None]:
     """``run``, with a divergence returned instead of raised: ``(trajectory, None)``, or
     the trajectory up to the bad tick and the ``DivergenceError`` (what a sweep's point
     and a comparison's cell record)."""
     try:
-        return run(scene), None
+        return run(scene, progress=progress), None
     except DivergenceError as exc:
         return exc.trajectory, exc
 

@@ -143,7 +143,7 @@ def _analyze_jointed(args: argparse.Namespace, scene: Any) -> int:
     verdict or why none, and each joint's summary."""
     import json
 
-    from mj_teleop.cli._common import output_dir
+    from mj_teleop.cli._common import output_dir, progress
     from mj_teleop.files import atomic_write_text
     from mj_teleop.jointed_analysis import joint_twoports, own_loop
     from mj_teleop.runfolder import OutputFolder, write_status
@@ -162,7 +162,8 @@ def _analyze_jointed(args: argparse.Namespace, scene: Any) -> int:
     folder = OutputFolder(output_dir(args, scene.name), "analyze")
     with renamed_parameters(FLAGS):
         joints = joint_twoports(scene, w, model, args.delay)
-    own = own_loop(scene, args.at)
+    with progress(args, f"analyze {scene.name}: the run") as bar:
+        own = own_loop(scene, args.at, bar)
     verdict, at = own.verdict, own.at
     result = {"scene": scene.name, "arms": scene.arms.model, "kind": scene.controller.kind,
               **own.to_json_dict()}
@@ -235,7 +236,7 @@ def _print_jointed(scene: Any, result: dict, verdict: Any, joints: Any,
 
 def analyze_main(args: argparse.Namespace) -> int:
     """Run ``mj-teleop analyze``; every input is checked before anything is computed."""
-    from mj_teleop.cli._common import output_dir
+    from mj_teleop.cli._common import output_dir, progress
     from mj_teleop.runfolder import OutputFolder, write_status
 
     scene = load_scene(args.scene, args.overrides)
@@ -260,7 +261,9 @@ def analyze_main(args: argparse.Namespace) -> int:
     from mj_teleop.jointed_analysis import own_loop
 
     # the scene's own loop where its run rests, on MuJoCo's numbers (the n = 1 pair)
-    report = dataclasses.replace(report, own_loop=own_loop(scene, args.at).to_json_dict())
+    with progress(args, f"analyze {scene.name}: the run") as bar:
+        own = own_loop(scene, args.at, bar)
+    report = dataclasses.replace(report, own_loop=own.to_json_dict())
     with renamed_parameters(FLAGS):
         if args.map:
             (xk, xv), (yk, yv) = map_axes

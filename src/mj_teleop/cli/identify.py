@@ -42,7 +42,7 @@ def add_identify_parser(sub: Any) -> None:
 
 def identify_main(args: argparse.Namespace) -> int:
     """Run ``mj-teleop identify``; every input is checked before anything runs."""
-    from mj_teleop.cli._common import output_dir
+    from mj_teleop.cli._common import output_dir, progress
     from mj_teleop.runfolder import OutputFolder, write_status
 
     if args.periods < 2:
@@ -54,8 +54,9 @@ def identify_main(args: argparse.Namespace) -> int:
         period, k = multisine_lines(args.w_min, args.w_max, args.lines, scene.sim.tick)
         check_size(scene, period, args.periods, len(k))
     folder = OutputFolder(output_dir(args, scene.name), "identify")
-    result = identify(scene, args.model, args.w_min, args.w_max, args.lines, args.periods,
-                      args.amplitude)
+    with progress(args, f"identify {scene.name}") as bar:
+        result = identify(scene, args.model, args.w_min, args.w_max, args.lines,
+                          args.periods, args.amplitude, progress=bar)
     summary = result.summary()
     with folder as tmp:
         paths = result.save(tmp)

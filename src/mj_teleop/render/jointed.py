@@ -6,8 +6,10 @@ draws MuJoCo's model offscreen (the arms' own meshes and colours, the plate)
 through a free camera framed once on the arms' sweep over the run and the wall,
 with two arrows: the operator's force at the master's tip (``f_tip_h``) and the
 wall's force on the slave at the contact's mean point (``-f_tip_e``), scaled
-``ARROW_M_PER_N``; the time is written in a corner.  The layout is the 3D view
-only (the single-link video's split panels draw one joint).
+``ARROW_M_PER_N``; across the top the single-link video's caption (``overlay.Caption``:
+the time, kind, θ, delays, the held delays, the wall's force at the tool and the channel
+energy).  The layout is the 3D view only (the single-link video's split panels draw one
+joint).
 """
 
 from __future__ import annotations
@@ -74,6 +76,13 @@ class JointedView:
         self._buf = np.empty((height, width, 3), dtype=np.uint8)
         self._mjv.flags[mujoco.mjtRndFlag.mjRND_HAZE] = 0
         self._cam = self._frame_camera(traj)
+        # the single-link video's caption band: kind, theta, delays, the held delays, the
+        # wall's force at the tool and the channel energy at the frame's tick
+        from mj_teleop.metrics import channel_energy
+        from mj_teleop.render.overlay import Caption
+
+        self._caption = Caption(scene, width, height)
+        self._energy = channel_energy(traj) if len(traj) else np.zeros(0)
 
     def __enter__(self) -> JointedView:
         return self
@@ -112,7 +121,7 @@ class JointedView:
         self.plant.set_pose(traj["x_m"][k], traj["x_s"][k], float(traj["wall_x"][k]))
 
     def draw(self, traj: Trajectory, k: int) -> np.ndarray:
-        """Kept tick ``k``: the arms, the plate, the two force arrows and the time."""
+        """Kept tick ``k``: the arms, the plate, the two force arrows and the caption."""
         self._pose(traj, k)
         self._gl.make_current()
         mujoco.mjv_updateScene(self.model, self.data, self._opt, None, self._cam,
@@ -124,11 +133,14 @@ class JointedView:
             if contact is not None:
                 self._arrow(contact[0], -np.asarray(traj["f_tip_e"][k]), WALL_RGBA)
         mujoco.mjr_render(self._rect, self._mjv, self._con)
-        mujoco.mjr_overlay(int(mujoco.mjtFont.mjFONT_NORMAL.value),
-                           int(mujoco.mjtGridPos.mjGRID_TOPLEFT.value), self._rect,
-                           f"t = {float(traj['t'][k]):.2f} s", "", self._con)
         mujoco.mjr_readPixels(self._buf, None, self._rect, self._con)
-        return self._buf[::-1]
+        frame = self._buf[::-1]
+        held = [float(traj[c][k]) if c in traj.columns else None
+                for c in ("delay_m2s", "delay_s2m")]
+        self._caption.draw(frame, self._caption.text(
+            float(traj["t"][k]), float(np.linalg.norm(traj["f_tip_e"][k])), *held,
+            float(self._energy[k])))
+        return frame
 
     def frames(self, traj: Trajectory, fps: float) -> Iterator[np.ndarray]:
         """The video's frames, one per ``1/fps`` of the run."""

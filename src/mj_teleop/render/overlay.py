@@ -92,16 +92,26 @@ class Caption:
         #: Rows of the band.
         self.band_h = int(size * 1.6)
         self.width = width
+        from mj_teleop.plot import uses_theta
+
         c, ch = scene.controller, scene.channel
-        self.head = (f"{c.kind}  theta = ({c.theta_m:g}, {c.theta_s:g})  "
-                     f"T1 = {ch.T1:g} s  T2 = {ch.T2:g} s")
+        theta = f"  theta = ({c.theta_m:g}, {c.theta_s:g})" if uses_theta(scene) else ""
+        models = [str(m) for m in np.broadcast_to(np.asarray(ch.model, dtype=object), (2,))]
+        channel = "" if models == ["constant"] * 2 else "  " + "/".join(dict.fromkeys(models))
+        # (a run folder's scene is read back as "scene": the name would differ between
+        # `run --video` and `render` of its folder, so the caption leaves it out)
+        self.head = f"{c.kind}{theta}  T1 = {ch.T1:g} s  T2 = {ch.T2:g} s{channel}"
+        #: The wall force's label and unit: the joint's torque on the single-link pair,
+        #: the force at the slave's tool (its magnitude) on arms with many joints.
+        self.force = ("|f_e| = ", " N") if scene.arms.jointed else ("f_e = ", " N m")
 
     def text(self, t: float, f_e: float, delay_m2s: float | None = None,
              delay_s2m: float | None = None, energy: float | None = None) -> str:
         """The caption at sim time ``t``; the delays and the energy only when given."""
         delays = ("" if delay_m2s is None or delay_s2m is None else
                   f"   delay m->s {signed(delay_m2s)} s  s->m {signed(delay_s2m)} s")
-        return (f"t = {t:6.3f} s   {self.head}   f_e = {signed(f_e)} N m{delays}"
+        label, unit = self.force
+        return (f"t = {t:6.3f} s   {self.head}   {label}{signed(f_e)}{unit}{delays}"
                 + ("" if energy is None else f"   E_ch = {signed(energy)} J"))
 
     def draw(self, frame: np.ndarray, text: str) -> None:
