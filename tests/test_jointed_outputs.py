@@ -307,6 +307,19 @@ def test_compare_runs_each_kind_on_every_joint(tmp_path):
     assert len(fig.axes[0].lines) == 2 * JOINTS  # x_m, x_s: a line a joint
     assert [ln.get_label() for ln in fig.axes[0].lines] == ["x_m j0", "x_m j1", "x_s j0",
                                                             "x_s j1"]
+    # a colour a joint, a style a signal, one legend for the figure outside every panel
+    # (issue 30: OpenArm's 28 entries a panel's legend, repeated colours, over the data)
+    lines = fig.axes[0].lines
+    assert lines[0].get_color() == lines[2].get_color() != lines[1].get_color()
+    assert (lines[0].get_linestyle(), lines[2].get_linestyle()) == ("-", "--")
+    assert all(ax.get_legend() is None for ax in fig.axes) and len(fig.legends) == 1
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    renderer = FigureCanvasAgg(fig).get_renderer()
+    box = fig.legends[0].get_window_extent(renderer)
+    assert [t.get_text() for t in fig.legends[0].get_texts()] == [
+        "j0", "j1", "x_m, f_h", "x_s, f_e"]
+    assert not any(box.overlaps(ax.get_window_extent(renderer)) for ax in fig.axes)
 
 
 def test_analyze_of_jointed_arms_writes_the_linearised_loops_verdict(tmp_path):

@@ -42,6 +42,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from mj_teleop import metrics
 from mj_teleop.scene import Scene, load_scene
 from mj_teleop.trajectory import Trajectory
@@ -162,19 +164,27 @@ class Comparison:
         return buf.getvalue()
 
     def figure(self, scene_name: str, fig: Any = None) -> Any:
-        """The kinds side by side on one scene: positions, torques, channel energy."""
+        """The kinds side by side on one scene: positions, torques, channel energy.
+
+        On arms with many joints a colour a joint and a line style a signal (x_m solid,
+        x_s dashed; f_h, f_e likewise), with one legend for the figure below the panels
+        (issue 30: a legend an axes, 28 entries on OpenArm, covered a panel)."""
         from matplotlib.figure import Figure
+        from matplotlib.lines import Line2D
 
         from mj_teleop.plot import CONTACT_RGBA, contact_spans, decimate_minmax
 
         kinds = self.kinds
+        joints = max((tr["x_m"].shape[1] for (name, _), tr in self.trajectories.items()
+                      if name == scene_name and tr["x_m"].ndim == 2), default=0)
         if fig is None:
-            fig = Figure(figsize=(3.2 * len(kinds), 6.4), dpi=100)
+            fig = Figure(figsize=(3.2 * len(kinds), 6.4 + (0.6 if joints else 0.0)), dpi=100)
         fig.clear()
         axes = fig.subplots(3, len(kinds), sharex=True, squeeze=False)
         panels = (("rad", (("x_m", "x_m"), ("x_s", "x_s"))),
                   ("N·m", (("f_h", "f_h"), ("f_e", "f_e"))),
                   ("J", (("energy", "channel energy"),)))
+        colours = _joint_colours(joints)
         for j, kind in enumerate(kinds):
             traj = self.trajectories[(scene_name, kind)]
             t = traj["t"]
@@ -185,10 +195,13 @@ class Comparison:
                 ax = axes[i, j]
                 for a, b in spans:
                     ax.axvspan(a, b, color=CONTACT_RGBA, lw=0)
-                for col, label in lines:
-                    for y, text in _joint_lines(cols[col], label):
+                for n_line, (col, label) in enumerate(lines):
+                    for q, (y, text) in enumerate(_joint_lines(cols[col], label)):
                         td, yd = decimate_minmax(t, y, 400)
-                        ax.plot(td, yd, lw=0.9, label=text)
+                        style = ({} if not joints else
+                                 {"color": "0.2" if col == "energy" else colours[q],
+                                  "ls": "--" if n_line else "-"})
+                        ax.plot(td, yd, lw=0.9, label=text, **style)
                 ax.grid(True, lw=0.4, alpha=0.5)
                 ax.tick_params(labelsize=7)
                 if j == 0:
@@ -198,11 +211,21 @@ class Comparison:
                                if r["scene"] == scene_name and r["kind"] == kind)
                     ax.set_title(kind + ("" if row["status"] == "ok" else " (diverged)"),
                                  fontsize=9)
-                if j == len(kinds) - 1:
+                if j == len(kinds) - 1 and not joints:
                     ax.legend(fontsize=6, loc="upper right", frameon=False)
             axes[-1, j].set_xlabel("t (s)", fontsize=8)
+        bottom = 0.08
+        if joints:
+            handles = [Line2D([], [], color=colours[q], lw=1.5, label=f"j{q}")
+                       for q in range(joints)]
+            handles += [Line2D([], [], color="0.2", lw=0.9, ls="-", label="x_m, f_h"),
+                        Line2D([], [], color="0.2", lw=0.9, ls="--", label="x_s, f_e")]
+            fig.legend(handles=handles, loc="lower center", ncol=min(len(handles), 9),
+                       fontsize=7, frameon=False)
+            rows = -(-len(handles) // 9)
+            bottom = 0.08 + 0.05 * rows
         fig.suptitle(f"{scene_name}: kinds side by side (shaded: in contact)", fontsize=10)
-        fig.subplots_adjust(left=0.06, right=0.99, bottom=0.08, top=0.9, wspace=0.3,
+        fig.subplots_adjust(left=0.06, right=0.99, bottom=bottom, top=0.9, wspace=0.3,
                             hspace=0.2)
         return fig
 
@@ -223,6 +246,17 @@ class Comparison:
             atomic_write_bytes(path, png_bytes(self.figure(label)))
             written.append(path)
         return written
+
+
+def _joint_colours(n: int) -> list[Any]:
+    """A colour a joint: matplotlib's tab10 up to 10 joints, else n from its turbo map."""
+    if n == 0:
+        return []
+    import matplotlib
+
+    if n <= 10:
+        return [matplotlib.colormaps["tab10"](q) for q in range(n)]
+    return [matplotlib.colormaps["turbo"](x) for x in np.linspace(0.05, 0.95, n)]
 
 
 def _joint_lines(y: Any, label: str) -> list[tuple[Any, str]]:
