@@ -517,7 +517,8 @@ def test_a_jointed_frame_larger_than_the_models_offscreen_buffer_is_drawn_whole(
 
 @pytest.mark.parametrize("flags, match", [
     (["--video-layout", "split"], r"a video of arms with many joints is the 3D view only"),
-    (["--camera", "top"], r"--camera top: a video of arms with many joints uses"),
+    (["--camera", "side"], r"--camera side: a video of arms with many joints frames its own "
+                           r"cameras on the run: 'overview' \(.*\), 'top' \(from straight above"),
 ])
 def test_a_jointed_video_refuses_what_it_does_not_draw(flags, match, tmp_path):
     out = tmp_path / "v"
@@ -559,3 +560,21 @@ def test_a_jointed_videos_caption_is_the_single_link_videos(monkeypatch):
                     f"   |f_e| = +{force:.3f} N   delay m->s +{traj.delay_m2s[k]:.3f} s  "
                     f"s->m +{traj.delay_s2m[k]:.3f} s   E_ch = "
                     f"{overlay.signed(channel_energy(traj)[k])} J"]
+
+
+def test_a_jointed_video_draws_through_the_top_camera_from_above(tmp_path):
+    # issue 30: --camera top was refused on arms with many joints; it looks straight down
+    # (the camera's forward axis is -z), framed on the run as the overview is
+    from mj_teleop.render.jointed import JointedView
+
+    scene = load_scene(str(SCENES_DIR / "openarm_table.toml"), ["sim.duration=0.6"])
+    traj = mt.run(scene)
+    frames = {}
+    for camera in ("overview", "top"):
+        with JointedView(scene, 320, 180, traj, camera) as view:
+            frames[camera] = view.draw(traj, len(traj) - 1).astype(int)
+            cam = view._cam
+        if camera == "top":
+            assert (cam.azimuth, cam.elevation) == (90.0, -90.0)
+    assert (frames["top"][40:] > 30).any(axis=2).mean() > 0.01  # the arms are drawn
+    assert np.abs(frames["top"] - frames["overview"]).mean() > 5

@@ -33,7 +33,8 @@ def _output_flags(p: argparse.ArgumentParser) -> None:
     p.add_argument("--height", type=int, default=720, help="video height in pixels (default 720)")
     p.add_argument("--fps", type=float, default=30.0, help="video frames per second (default 30)")
     p.add_argument("--camera", default="overview",
-                   help="model camera for the video (default overview; also: top)")
+                   help="camera for the video (default overview; also: top); on arms with "
+                        "many joints both are framed on the run")
     # Checked by render.check_video_settings (LAYOUTS there), so that the parser loads no GL.
     p.add_argument("--video-layout", default=None, metavar="LAYOUT",
                    help="split (default): the 3D view above the plot's panels, with a cursor "

@@ -25,8 +25,12 @@ from mj_teleop.render.view3d import add_arrow, free_contexts
 from mj_teleop.scene import Scene
 from mj_teleop.trajectory import Trajectory
 
-__all__ = ["ARROW_M_PER_N", "HAND_RGBA", "WALL_RGBA", "JointedView", "frame_ticks"]
+__all__ = ["ARROW_M_PER_N", "CAMERAS", "HAND_RGBA", "WALL_RGBA", "JointedView", "frame_ticks"]
 
+#: The cameras a video of arms with many joints is drawn through, framed on the run
+#: (``--camera``), as the single-link model's two.
+CAMERAS = {"overview": "from the front and a little above (the default)",
+           "top": "from straight above, looking down"}
 #: Force-arrow length per newton (m/N): 5 N -> 20 cm.
 ARROW_M_PER_N = 0.04
 ARROW_WIDTH = 0.008
@@ -50,7 +54,8 @@ class JointedView:
     row first) that the next frame overwrites.
     """
 
-    def __init__(self, scene: Scene, width: int, height: int, traj: Trajectory):
+    def __init__(self, scene: Scene, width: int, height: int, traj: Trajectory,
+                 camera: str = "overview"):
         _, ctx_cls = gl_backend()
         from mj_teleop.simulate_jointed import arm_plant
 
@@ -75,7 +80,7 @@ class JointedView:
         self._rect = mujoco.MjrRect(0, 0, width, height)
         self._buf = np.empty((height, width, 3), dtype=np.uint8)
         self._mjv.flags[mujoco.mjtRndFlag.mjRND_HAZE] = 0
-        self._cam = self._frame_camera(traj)
+        self._cam = self._frame_camera(traj, camera)
         # the single-link video's caption band: kind, theta, delays, the held delays, the
         # wall's force at the tool and the channel energy at the frame's tick
         from mj_teleop.metrics import channel_energy
@@ -90,9 +95,10 @@ class JointedView:
     def __exit__(self, *exc) -> None:
         self.close()
 
-    def _frame_camera(self, traj: Trajectory) -> mujoco.MjvCamera:
+    def _frame_camera(self, traj: Trajectory, camera: str = "overview") -> mujoco.MjvCamera:
         """A free camera looking at the centre of the arms' bodies over the run and the
-        plate, from the front and a little above, far enough that all of it fits."""
+        plate, far enough that all of it fits: from the front and a little above
+        (``camera = "overview"``) or from straight above (``"top"``, ``CAMERAS``)."""
         m, d = self.model, self.data
         points = []
         arm_bodies = [b for b in range(1, m.nbody) if m.body_rootid[b] != m.body_rootid[
@@ -115,6 +121,8 @@ class JointedView:
         cam.azimuth = (90.0 if model == "planar2" else 180.0 if model == "openarm"
                        else _thin_azimuth(pts))
         cam.elevation = -15.0
+        if camera == "top":  # looking down -z, the scene's x to the right
+            cam.azimuth, cam.elevation = 90.0, -90.0
         return cam
 
     def _pose(self, traj: Trajectory, k: int) -> None:

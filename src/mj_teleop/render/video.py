@@ -55,7 +55,8 @@ def write_video(traj: Trajectory, scene: Scene, path: str | Path,
         from mj_teleop.render.jointed import JointedView
 
         with atomic_output(path, suffix=".mp4") as tmp, \
-                JointedView(scene, settings.width, settings.height, traj) as view:
+                JointedView(scene, settings.width, settings.height, traj,
+                            settings.camera) as view:
             _encode(tmp, settings, view.frames(traj, settings.fps), total, progress)
         return path
     with atomic_output(path, suffix=".mp4") as tmp:
@@ -66,8 +67,9 @@ def write_video(traj: Trajectory, scene: Scene, path: str | Path,
 
 
 def check_jointed_settings(scene: Scene, settings: VideoSettings) -> None:
-    """A video of arms with many joints is the 3D view through its framed camera: the
-    split layout and the single-link model's named cameras are refused (``SceneError``)."""
+    """A video of arms with many joints is the 3D view through a camera framed on the run
+    (``render.jointed.CAMERAS``): the split layout and any other camera are refused
+    (``SceneError``)."""
     from mj_teleop.errors import SceneError
 
     where = f"{scene.path or scene.name}: arms.model = {scene.arms.model!r}"
@@ -75,9 +77,12 @@ def check_jointed_settings(scene: Scene, settings: VideoSettings) -> None:
         raise SceneError(f"{where}: a video of arms with many joints is the 3D view only; "
                          f"--video-layout {settings.layout} draws the single-link pair "
                          "(use --video-layout 3d)")
-    if settings.camera != "overview":
+    from mj_teleop.render.jointed import CAMERAS
+
+    if settings.camera not in CAMERAS:
         raise SceneError(f"{where}: --camera {settings.camera}: a video of arms with many "
-                         "joints uses its own framed camera, 'overview' (the default)")
+                         "joints frames its own cameras on the run: "
+                         + ", ".join(f"{k!r} ({v})" for k, v in CAMERAS.items()))
 
 
 def _encode(tmp: Path, settings: VideoSettings, frames: Iterator[np.ndarray], total: int,
