@@ -1,5 +1,6 @@
-"""The compiled tick of arms with many joints (``compiled_tick``, ``run``'s path for smc
-and pd) against the reference loop (``run_jointed`` with one scalar law a joint):
+"""The compiled tick of arms with many joints (``compiled_tick``, ``run``'s path for every
+shipped kind; the paper's pair through its n = 1 case too) against the reference loop
+(``run_jointed`` with one scalar law a joint):
 identical arrays over every channel and option the fast path takes, and the same stop,
 at the same tick with the same rows, when a value leaves its bound."""
 
@@ -161,3 +162,26 @@ def test_a_sub_stepped_run_is_compiled_as_the_reference_loop(monkeypatch, arms, 
     fast = _run_compiled(monkeypatch, scene)
     assert fast.contact.any()
     _same(fast, _reference(scene))
+
+
+#: The paper's pair (its n = 1 case, paper_pair.as_mjcf_pair) over contact_wall_jitter's
+#: jittery, lossy channel, short: every kind, and sub-stepped.
+_PAPER = ["sim.duration=4.0"]
+
+
+@pytest.mark.parametrize("case", ["smc", "pd", *sorted(_KINDS), "smc S=5", "wave pd S=2"])
+def test_every_shipped_kind_runs_compiled_on_the_paper_pair(monkeypatch, tmp_path, case):
+    # issue 29's acceptance on the single-link pair: the compiled tick is the reference
+    # loop's arrays bit for bit for every kind, over a jittery lossy channel, sub-stepped
+    from mj_teleop.paper_pair import as_mjcf_pair
+
+    kind, _, steps = case.partition(" S=")
+    sets = _KINDS.get(kind, [f'controller.kind="{kind}"'])
+    single = mt.load_scene("contact_wall_jitter", [*_PAPER, *sets])
+    if steps:
+        single = single.with_overrides([f"sim.control_dt={int(steps) * single.sim.dt!r}"])
+    scene = as_mjcf_pair(single, tmp_path)
+    assert scene.arms.jointed and simulate_jointed.compiles(scene)
+    fast = _run_compiled(monkeypatch, scene)
+    assert fast.contact.any() and (fast.packets["packet_fate_m2s"] != 0).any()  # the
+    _same(fast, _reference(scene))  # network lost, dropped or delayed some
