@@ -5,10 +5,11 @@ operator in joint space (``arms.push_joints = [1]``: a torque on the master's jo
 the implicit hand impedance, as on the single-link plant) and the wall placed where the
 single-link plant places it, runs through the n-joint loop (``simulate_jointed``: the
 compiled tick for every shipped kind, sub-stepped too, which ``tests/test_compiled_tick.py``
-checks bit for bit against the reference loop on this pair) to the single-link loop's (``simulate.run``) arrays: every shared column within 1e-12 of
-its peak, over the golden cases (``tests/golden``) and the hand in contact, S = 1 and
-sub-stepped.  Measured on mujoco 4.1.0: the worst is 7.6e-13 (f_e of
-``contact_wall_jitter[tdpa,wave,bound]``); the others 1e-14 to 4e-13."""
+checks bit for bit against the reference loop on this pair) to the single-link loop's
+(``simulate.run``) arrays: every shared column within 1e-12 of its peak, over the golden
+cases (``tests/golden``) and the hand in contact, S = 1 and sub-stepped.  Measured on
+mujoco 4.1.0: the worst is 7.6e-13 (f_e of ``contact_wall_jitter[tdpa,wave,bound]``); the
+others 1e-14 to 4e-13."""
 
 from __future__ import annotations
 
