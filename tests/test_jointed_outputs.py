@@ -402,7 +402,9 @@ def test_analyze_of_jointed_arms_refuses_a_kind_without_a_linear_model_before_ru
 
 
 @pytest.mark.parametrize("flags, match", [
-    (["--map"], r"--map: not for arms with many joints"),
+    (["--map", "--map-x", "plant.m_m"],
+     r"--map-x = 'plant\.m_m': on arms with many joints \(arms\.model = 'planar2'\) each "
+     r"joint's arm is MuJoCo's"),
     (["--at", "12.0"], r"--at = 12\.0: must be a time of the run, from 0 to below "
                        r"sim\.duration = 12 s"),
 ])
@@ -578,3 +580,33 @@ def test_a_jointed_video_draws_through_the_top_camera_from_above(tmp_path):
             assert (cam.azimuth, cam.elevation) == (90.0, -90.0)
     assert (frames["top"][40:] > 30).any(axis=2).mean() > 0.01  # the arms are drawn
     assert np.abs(frames["top"] - frames["overview"]).mean() > 5
+
+
+def test_analyze_maps_each_joint_as_the_single_link_pairs_map(tmp_path):
+    # issue 30: --map on every arm. On the paper's pair written as a user's MJCF (its
+    # n = 1 case) the one joint's map over theta x L is the single-link scene's map:
+    # the same verdict at every point, min eta to 1e-9 (M_11 is Table 1's m to rounding)
+    from mj_teleop.analysis import frequency_grid
+    from mj_teleop.jointed_analysis import joint_maps
+    from mj_teleop.paper_pair import as_mjcf_pair
+    from mj_teleop.scene.analysis import stability_map
+
+    single = load_scene("contact_wall")
+    pair = as_mjcf_pair(single, tmp_path)
+    w = frequency_grid(1e-3, 5.0, 200, dt=single.sim.tick, dt_name="sim.dt")
+    x, y = np.linspace(0.0, 0.95, 5), np.linspace(2.0, 40.0, 4)
+    want = stability_map(single, "controller.theta", x, "controller.L", y, w, "smc")
+    (got,) = joint_maps(pair, "controller.theta", x, "controller.L", y, w, "smc")
+    assert want.stable.any() and not want.stable.all()  # the map has both sides
+    np.testing.assert_array_equal(got.stable, want.stable)
+    np.testing.assert_allclose(got.min_eta, want.min_eta, rtol=1e-9)
+    # and the command writes each joint's map beside its two-port
+    out = tmp_path / "a"
+    code, stdout, stderr = run_cli(["analyze", SCENE, "--map", "--map-points", "3",
+                                    "--points", "50", "--out", str(out),
+                                    *(a for kv in SHORT for a in ("--set", kv))])
+    assert code == 0, stderr
+    for i, name in enumerate(["slave_shoulder", "slave_elbow"]):
+        with np.load(out / "joints" / f"{i}-{name}" / "map.npz") as z:
+            assert z["stable"].shape == (3, 3)
+        assert f"joint {i} ({name}) map: " in stdout

@@ -36,9 +36,10 @@ from mj_teleop.trajectory import Trajectory
 
 __all__ = ["GROWTH_FACTOR", "REST_DRIFT", "REST_SWING", "REST_WINDOW", "SLIDE", "SLIP",
            "SLOW_MODE", "JointTwoPorts", "JointedVerdict", "OwnLoop",
-           "analysis_tick", "four_channel_gains", "free_growth", "free_loop",
-           "joint_twoport", "joint_twoports", "jointed_verdict", "linearised_loop", "own_loop",
-           "refuse_growing_free_loop", "start_arms", "wave_config"]
+           "analysis_tick", "check_joint_map_key", "four_channel_gains", "free_growth",
+           "free_loop", "joint_maps", "joint_numbers", "joint_twoport", "joint_twoports",
+           "jointed_verdict", "linearised_loop", "own_loop", "refuse_growing_free_loop",
+           "start_arms", "wave_config"]
 
 
 def linearised_loop(scene: Scene, traj: Trajectory, k: int) -> JointedLoop:
@@ -119,27 +120,42 @@ def wave_config(options: Any) -> tuple[float, float, str, str, str]:
     return (o.b, o.filter_cutoff, o.local, o.master_local, o.force)
 
 
+def joint_numbers(scene: Scene, params: Any, M_m: np.ndarray, M_s: np.ndarray,
+                  c_m: np.ndarray, c_s: np.ndarray, i: int) -> dict[str, float | None]:
+    """Joint i's two-port numbers by scene key, as ``blocks.numbers`` gives the
+    single-link pair's (what ``joint_twoport`` is made of and a stability map varies):
+    ``plant.*`` the joint's arm (the arms' M_ii at the start and its damping c_i, or its
+    nominal arm with ``arms.computed_torque``), ``controller.nominal.*`` the nominal arm
+    and ``controller.*`` the gains, L, θ, K_sw and φ of its ``ControllerParams``
+    (``params``, ``blocks.joint_controller_params``); the scene's delays."""
+    m, s = params.master, params.slave
+    arm = ((m.m_nom, m.c_nom, s.m_nom, s.c_nom) if scene.arms.computed_torque
+           else (float(M_m[i, i]), float(c_m[i]), float(M_s[i, i]), float(c_s[i])))
+    return {"plant.m_m": arm[0], "plant.c_m": arm[1], "plant.m_s": arm[2],
+            "plant.c_s": arm[3], "controller.K_m": m.K, "controller.B_m": m.B,
+            "controller.K_s": s.K, "controller.B_s": s.B, "controller.L_h": m.L,
+            "controller.L_e": s.L, "controller.theta_m": m.theta,
+            "controller.theta_s": s.theta, "controller.K1": m.K_sw, "controller.K2": s.K_sw,
+            "controller.phi": params.phi, "channel.T1": scene.channel.T1,
+            "channel.T2": scene.channel.T2, "controller.nominal.m_m": m.m_nom,
+            "controller.nominal.c_m": m.c_nom, "controller.nominal.m_s": s.m_nom,
+            "controller.nominal.c_s": s.c_nom}
+
+
 def joint_twoport(scene: Scene, params: Any, M_m: np.ndarray, M_s: np.ndarray,
                   c_m: np.ndarray, c_s: np.ndarray, i: int) -> TwoPortParams:
     """Joint i as section 4's one-joint two-port: the arms M_ii (the diagonal at the
     start) and their damping c_i, the nominal arm, gains, θ, κ = K_sw/φ of its
-    ``ControllerParams`` (``params``, ``blocks.joint_controller_params``), the delays.
+    ``ControllerParams`` (``params``, ``blocks.joint_controller_params``), the delays
+    (``joint_numbers``, made into ``TwoPortParams`` as the single-link pair's are).
 
     The momentum observers see the true M; the two-port's observers see the nominal arm,
     so with ``arms.m_nom`` unlike M_ii the observer rows differ too.  With
     ``arms.computed_torque`` the joint is its nominal arm (m̂_i, ĉ_i), exactly for the
     loop's own motion; an outside torque at joint i still enters its arm as m̂_i (M⁻¹)_ii
     of itself (the observer sees all of it), which the two-port does not hold."""
-    m, s = params.master, params.slave
-    arm = ((m.m_nom, m.c_nom, s.m_nom, s.c_nom) if scene.arms.computed_torque
-           else (float(M_m[i, i]), float(c_m[i]), float(M_s[i, i]), float(c_s[i])))
-    return TwoPortParams(
-        m_m=arm[0], c_m=arm[1], m_s=arm[2], c_s=arm[3],
-        mh_m=m.m_nom, ch_m=m.c_nom, mh_s=s.m_nom, ch_s=s.c_nom,
-        K_m=m.K, B_m=m.B, K_s=s.K, B_s=s.B, L_h=m.L, L_e=s.L,
-        theta_m=m.theta, theta_s=s.theta, T1=scene.channel.T1, T2=scene.channel.T2,
-        kappa_m=m.K_sw / params.phi, kappa_s=s.K_sw / params.phi,
-        options=scene.controller.options)
+    return blocks.twoport_from_numbers(joint_numbers(scene, params, M_m, M_s, c_m, c_s, i),
+                                       scene.controller.options)
 
 
 def free_loop(scene: Scene, params: list, M_m: np.ndarray, M_s: np.ndarray,
@@ -228,6 +244,38 @@ def joint_twoports(scene: Scene, w: np.ndarray, model: str, delay: str = "nomina
             and min(scene.T1_ticks, scene.T2_ticks) >= 1):
         growth = free_growth(free_loop(scene, params, M_m, M_s, c_m, c_s), scene.sim.tick)
     return JointTwoPorts(names, tuple(analyses), float(growth))
+
+
+def check_joint_map_key(scene: Scene, key: str, flag: str) -> None:
+    """``SceneError`` for a key ``joint_maps`` does not vary: the arm's own numbers
+    (``plant.*``, ``controller.nominal.*``), which on arms with many joints are MuJoCo's."""
+    from mj_teleop.errors import SceneError
+
+    if key.startswith(("plant.", "controller.nominal.")):
+        raise SceneError(f"{flag} = {key!r}: on arms with many joints (arms.model = "
+                         f"{scene.arms.model!r}) each joint's arm is MuJoCo's, not a scene "
+                         "key: map a [channel] or [controller] key")
+
+
+def joint_maps(scene: Scene, x_key: str, x: np.ndarray, y_key: str, y: np.ndarray,
+               w: np.ndarray, model: str) -> tuple[Any, ...]:
+    """Each paired joint's stability map (``analysis.maps.StabilityMap``): Llewellyn's
+    verdict over a grid of two scene keys on joint i's two-port (``joint_numbers``), as
+    ``scene.analysis.stability_map`` maps the single-link pair's; a key sets its number
+    on every joint.  The arm's own numbers are MuJoCo's: ``plant.*`` and
+    ``controller.nominal.*`` are not axes here (``arms.m_nom`` is the nominal arm).
+
+    Raises:
+      SceneError: such a key, or one ``stability_map`` refuses.
+    """
+    from mj_teleop.scene.analysis import numbers_map
+
+    check_joint_map_key(scene, x_key, "x_key")
+    check_joint_map_key(scene, y_key, "y_key")
+    _, params, arms = start_arms(scene)
+    return tuple(numbers_map(joint_numbers(scene, params[i], *arms, i),
+                             scene.controller.options, x_key, x, y_key, y, w, model)
+                 for i in range(len(params)))
 
 
 #: A rest point: over the two ``REST_WINDOW``-second windows before the tick, each

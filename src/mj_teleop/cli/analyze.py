@@ -27,9 +27,11 @@ whole-multiple-of-``dt`` rule for delays (a ``--set`` delay is still checked).
 
 Arms with many joints (``arms.model`` other than ``single``): each paired joint's
 two-port in free motion, as above, in ``joints/<i>-<name>/`` (``--model`` as above;
-``--map`` refused), and the 2n-joint loop linearised where the run rests (``--at T``):
-``stability.json`` holds its verdict or why none, and each joint's summary
-(``jointed_analysis``).
+``--map`` each joint's map there, over [channel] and [controller] keys), and the 2n-joint
+loop linearised where the run rests (``--at T``): ``stability.json`` holds its verdict
+or why none, and each joint's summary (``jointed_analysis``).  On every arm, the paper's
+pair included, the scene's own-loop verdict is that linearised loop's
+(``jointed_analysis.own_loop``).
 
 Size: ``analysis.check_analysis_size`` refuses, with the estimate and before
 anything is computed, a grid or map above ``budget.memory_budget()`` (half
@@ -145,23 +147,21 @@ def _analyze_jointed(args: argparse.Namespace, scene: Any) -> int:
 
     from mj_teleop.cli._common import output_dir, progress
     from mj_teleop.files import atomic_write_text
-    from mj_teleop.jointed_analysis import joint_twoports, own_loop
+    from mj_teleop.jointed_analysis import joint_maps, joint_twoports, own_loop
     from mj_teleop.runfolder import OutputFolder, write_status
 
-    if args.map:
-        raise SceneError(f"--map: not for arms with many joints (arms.model = "
-                         f"{scene.arms.model!r}): their analysis is each joint's two-port and "
-                         "the own-loop roots of the linearised loop of the scene's "
-                         "controller.kind")
     _check_at(args, scene)
     model = _linear_model(args, scene)
     with renamed_parameters(FLAGS):  # before any allocation
-        check_analysis_size(args.points, None)
+        check_analysis_size(args.points, args.map_points if args.map else None)
         w = frequency_grid(*resolve_band(args), args.points, dt=scene.sim.tick,
                            dt_name=scene.sim.tick_key)
+    map_axes = _map_axes(args, scene) if args.map else None
     folder = OutputFolder(output_dir(args, scene.name), "analyze")
     with renamed_parameters(FLAGS):
         joints = joint_twoports(scene, w, model, args.delay)
+        maps = (joint_maps(scene, *map_axes[0], *map_axes[1], w, model)
+                if map_axes is not None else ())
     with progress(args, f"analyze {scene.name}: the run") as bar:
         own = own_loop(scene, args.at, bar)
     verdict, at = own.verdict, own.at
@@ -171,11 +171,29 @@ def _analyze_jointed(args: argparse.Namespace, scene: Any) -> int:
     with folder as tmp:
         for i, (name, report) in enumerate(zip(joints.names, joints.analyses, strict=True)):
             report.save(tmp / _joint_folder(i, name))
+            if maps:
+                maps[i].save(tmp / _joint_folder(i, name))
         atomic_write_text(tmp / "stability.json", json.dumps(result, indent=2) + "\n")
         write_status(tmp, "analyze", "ok")
     _print_jointed(scene, result, verdict, joints, at)
+    for i, m in enumerate(maps):
+        print(f"joint {i} ({joints.names[i]}) map: {int(m.stable.sum())} of {m.stable.size} "
+              f"points of {m.x_key} x {m.y_key} absolutely stable")
     print(f"wrote {folder.out}/stability.json and {folder.out}/joints/")
     return 0
+
+
+def _map_axes(args: argparse.Namespace, scene: Any) -> tuple:
+    """``((x_key, x), (y_key, y))`` of ``--map``, every flag checked (on arms with many
+    joints a key of the arm's own numbers is refused too)."""
+    if not (isinstance(args.map_points, int) and args.map_points >= 2):
+        raise SceneError(f"--map-points = {args.map_points!r}: need a whole number >= 2")
+    if scene.arms.jointed:
+        from mj_teleop.jointed_analysis import check_joint_map_key
+
+        for axis in "xy":
+            check_joint_map_key(scene, getattr(args, f"map_{axis}"), f"--map-{axis}")
+    return (_map_axis(args, "x"), _map_axis(args, "y"))
 
 
 def _check_at(args: argparse.Namespace, scene: Any) -> None:
@@ -251,9 +269,7 @@ def analyze_main(args: argparse.Namespace) -> int:
         w = frequency_grid(*resolve_band(args), args.points, dt=scene.sim.tick,
                            dt_name=scene.sim.tick_key)
     if args.map:
-        if not (isinstance(args.map_points, int) and args.map_points >= 2):
-            raise SceneError(f"--map-points = {args.map_points!r}: need a whole number >= 2")
-        map_axes = (_map_axis(args, "x"), _map_axis(args, "y"))
+        map_axes = _map_axes(args, scene)
 
     with renamed_parameters(FLAGS):
         report: SceneAnalysis = analyze_scene(scene, w, model, args.delay)

@@ -36,7 +36,7 @@ from mj_teleop.scene.blocks import link_params, numbers, twoport_from_numbers
 from mj_teleop.scene.schema import SECTIONS, Scene
 
 __all__ = ["MAP_ALIASES", "analysis_delay", "analysis_delays", "analyze_scene",
-           "channel_varies_in", "check_map_axis", "loads", "map_keys",
+           "channel_varies_in", "check_map_axis", "loads", "map_keys", "numbers_map",
            "scene_terminated_loops", "stability_map", "wall_operating_point"]
 
 
@@ -189,11 +189,18 @@ def stability_map(scene: Scene, x_key: str, x: np.ndarray, y_key: str, y: np.nda
                   w: np.ndarray, model: str | None = None) -> StabilityMap:
     """Llewellyn's verdict at every (x, y) of a grid of two scene keys (the y key set
     first, then the x key, on the scene's numbers)."""
+    return numbers_map(numbers(scene), scene.controller.options, x_key, x, y_key, y, w,
+                       model or scene.controller.kind)
+
+
+def numbers_map(base: dict[str, Any], options: Any, x_key: str, x: np.ndarray, y_key: str,
+                y: np.ndarray, w: np.ndarray, model: str) -> StabilityMap:
+    """``stability_map`` on a two-port's numbers by scene key (``blocks.numbers``, or a
+    joint's: ``jointed_analysis.joint_numbers``)."""
     check_map_axis(x_key, x, "x_key")
     check_map_axis(y_key, y, "y_key")
-    base, options = numbers(scene), scene.controller.options
 
     def params_at(xv: float, yv: float) -> TwoPortParams:
         return twoport_from_numbers(_with_key(_with_key(base, y_key, yv), x_key, xv), options)
 
-    return _stability_map(params_at, x_key, x, y_key, y, w, model or scene.controller.kind)
+    return _stability_map(params_at, x_key, x, y_key, y, w, model)
