@@ -417,6 +417,7 @@ class OwnLoop:
 
     @property
     def grows(self) -> bool | None:
+        """The verdict's: True (grows), False (settles) or None (no verdict: ``reason``)."""
         return self.verdict.grows
 
     def to_json_dict(self) -> dict[str, Any]:
