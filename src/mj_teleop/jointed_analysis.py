@@ -432,49 +432,44 @@ class OwnLoop:
 
 def own_loop(scene: Scene, at: float | None = None, progress: Any = None) -> OwnLoop:
     """The scene's own loop linearised where its run rests, for every arm: the run (the
-    paper's pair through ``paper_pair.as_mjcf_pair``, its n = 1 case, whose arrays are
+    paper's pair through its n = 1 case, ``paper_pair.n_joint_case``, whose arrays are
     the single-link loop's to 1e-12), the kept tick ``analysis_tick(scene, traj, at)``
     and ``jointed_verdict`` there (the control tick's sampled map with MuJoCo's contact
-    rows).  What the linearisation cannot model is said without simulating: a kind it
-    does not write, a channel that is not two constant delays, a delay under one tick,
-    and on the paper's pair observers that believe another arm (``[controller.nominal]``,
-    which the n-joint plant does not take yet).  ``progress``: the run's, as ``run``'s."""
-    from functools import partial
-
+    rows).  What the linearisation cannot model is said without simulating
+    (``unmodelled``).  ``progress``: the run's, as ``run``'s."""
+    from mj_teleop.paper_pair import n_joint_case
     from mj_teleop.simulate import run_or_diverged
 
-    c = scene.controller
-    reason = ""
-    if c.kind not in JOINTED_KINDS:
-        reason = (f"controller.kind = {c.kind!r}: the linearised loop is written for "
-                  f"{', '.join(JOINTED_KINDS)}")
-    elif not np.all(np.asarray(scene.channel.model) == "constant"):
-        reason = "the channel is not constant: no fixed delays"
-    elif min(scene.T1_ticks, scene.T2_ticks) < 1:
-        reason = "a delay under one control tick: the sampled loop holds at least one"
-    elif not scene.arms.jointed and c.nominal is not None:
-        reason = ("[controller.nominal]: the observers believe another arm, which the "
-                  "linearised loop of the n = 1 pair does not take yet")
+    reason = unmodelled(scene)
     if reason:
         return OwnLoop(JointedVerdict((), None, reason=reason))
-    if scene.arms.jointed:
-        return _own_loop(scene, at, partial(run_or_diverged, progress=progress))
-    import tempfile
+    with n_joint_case(scene) as arms:
+        traj, diverged = run_or_diverged(arms, progress=progress)
+        if diverged is not None:
+            return OwnLoop(JointedVerdict((), True, reason=f"the run diverged: {diverged}"),
+                           diverged=str(diverged))
+        k = analysis_tick(arms, traj, at)
+        return OwnLoop(jointed_verdict(arms, traj, k), float(traj.t[k]),
+                       bool(traj.contact[k]))
 
-    from mj_teleop.paper_pair import as_mjcf_pair
 
-    with tempfile.TemporaryDirectory(prefix="mj-teleop-pair-") as folder:
-        return _own_loop(as_mjcf_pair(scene, folder), at,
-                         partial(run_or_diverged, progress=progress))
-
-
-def _own_loop(scene: Scene, at: float | None, run_or_diverged: Any) -> OwnLoop:
-    traj, diverged = run_or_diverged(scene)
-    if diverged is not None:
-        return OwnLoop(JointedVerdict((), True, reason=f"the run diverged: {diverged}"),
-                       diverged=str(diverged))
-    k = analysis_tick(scene, traj, at)
-    return OwnLoop(jointed_verdict(scene, traj, k), float(traj.t[k]), bool(traj.contact[k]))
+def unmodelled(scene: Scene) -> str:
+    """Why the sampled loop (``analysis.jointed``) does not model the scene, or "": a
+    kind it does not write, a channel that is not two constant delays, a delay under one
+    control tick, and on the paper's pair observers that believe another arm
+    (``[controller.nominal]``, which its n = 1 case does not take yet)."""
+    c = scene.controller
+    if c.kind not in JOINTED_KINDS:
+        return (f"controller.kind = {c.kind!r}: the linearised loop is written for "
+                f"{', '.join(JOINTED_KINDS)}")
+    if not np.all(np.asarray(scene.channel.model) == "constant"):
+        return "the channel is not constant: no fixed delays"
+    if min(scene.T1_ticks, scene.T2_ticks) < 1:
+        return "a delay under one control tick: the sampled loop holds at least one"
+    if not scene.arms.jointed and c.nominal is not None:
+        return ("[controller.nominal]: the observers believe another arm, which the "
+                "linearised loop of the n = 1 pair does not take yet")
+    return ""
 
 
 #: An identification is refused when its free loop would grow more than this factor over
@@ -489,21 +484,25 @@ def refuse_growing_free_loop(scene: Scene, duration: float, growth: float | None
     ``duration`` s) grows more than ``GROWTH_FACTOR`` over an experiment: it has no
     frequency response to measure.  ``growth``: the sampled free loop's rightmost root
     (1/s, ``free_growth``), computed here if not given, on the paper's pair through its
-    n = 1 case.  Not checked: a channel that is not two constant delays, a kind the
-    sampled loop does not write, a delay under one tick, ``[controller.nominal]`` on the
-    paper's pair.  (``paper_table2``'s grows at +0.0038 1/s: 1.15x over ``paper
-    --quick``'s Fig. 6 experiment, 6.6x over the full one's 503 s; measured, as the paper
-    does.  ``planar2_wall``'s, +0.183 1/s, is 7.6e39x over the default band's 503 s.)
+    n = 1 case.  Not checked where the sampled loop does not model the scene
+    (``unmodelled``: a varying channel, among others).  (``paper_table2``'s grows at
+    +0.0038 1/s: 1.15x over ``paper --quick``'s Fig. 6 experiment, 6.6x over the full
+    one's 503 s; measured, as the paper does.  ``planar2_wall``'s, +0.183 1/s, is
+    7.6e39x over the default band's 503 s.)
 
     Raises:
       SceneError: naming the root, the factor and what to change.
     """
     from mj_teleop.errors import SceneError
 
-    if not np.all(np.asarray(scene.channel.model) == "constant"):
+    if unmodelled(scene):
         return
     if growth is None:
-        growth = _free_growth(scene)
+        from mj_teleop.paper_pair import n_joint_case
+
+        with n_joint_case(scene) as arms:
+            _, params, start = start_arms(arms)
+            growth = free_growth(free_loop(arms, params, *start), arms.sim.tick)
     if math.isfinite(growth) and growth * duration > math.log(GROWTH_FACTOR):
         raise SceneError(
             f"{scene.path or scene.name}: identify's experiments run the loop in free "
@@ -512,21 +511,5 @@ def refuse_growing_free_loop(scene: Scene, duration: float, growth: float | None
             f"{math.exp(min(growth * duration, 700.0)):.3g} over each {duration:g} s "
             "experiment, so it has no frequency response to measure; make it decay first "
             "(lower controller.K_m, K_s or the delays channel.T1, T2; mj-teleop analyze "
-            "prints this root as the free loop's), or shorten the experiment (--w-min, "
-            "--periods)")
-
-
-def _free_growth(scene: Scene) -> float:
-    c = scene.controller
-    if (c.kind not in JOINTED_KINDS or min(scene.T1_ticks, scene.T2_ticks) < 1
-            or (not scene.arms.jointed and c.nominal is not None)):
-        return math.nan
-    if scene.arms.jointed:
-        _, params, arms = start_arms(scene)
-        return free_growth(free_loop(scene, params, *arms), scene.sim.tick)
-    import tempfile
-
-    from mj_teleop.paper_pair import as_mjcf_pair
-
-    with tempfile.TemporaryDirectory(prefix="mj-teleop-pair-") as folder:
-        return _free_growth(as_mjcf_pair(scene, folder))
+            "prints this root as the free loop's), or shorten the experiment (a higher "
+            "--w-min, fewer --periods)")

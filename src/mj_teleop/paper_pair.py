@@ -14,13 +14,16 @@ sampled map) is the paper's pair's.
 
 from __future__ import annotations
 
+import contextlib
+import tempfile
+from collections.abc import Iterator
 from pathlib import Path
 
 from mj_teleop.plant.engine import TIP_RADIUS, Plant
 from mj_teleop.scene import Scene, blocks
 from mj_teleop.scene.schema import WallConfig
 
-__all__ = ["as_mjcf_pair", "paper_pair_mjcf"]
+__all__ = ["as_mjcf_pair", "n_joint_case", "paper_pair_mjcf"]
 
 
 def _inertial(plant: Plant, body: str) -> str:
@@ -81,3 +84,15 @@ def as_mjcf_pair(single: Scene, folder: str | Path) -> Scene:
         "arms.wall_half_size=0.05", f"wall.angle={WallConfig().angle!r}"])
 
 
+
+
+@contextlib.contextmanager
+def n_joint_case(scene: Scene) -> Iterator[Scene]:
+    """``with n_joint_case(scene) as arms:`` the scene as arms with many joints: itself,
+    or for the paper's pair its n = 1 case (``as_mjcf_pair``) in a temporary folder,
+    removed when the block ends."""
+    if scene.arms.jointed:
+        yield scene
+        return
+    with tempfile.TemporaryDirectory(prefix="mj-teleop-pair-") as folder:
+        yield as_mjcf_pair(scene, folder)
