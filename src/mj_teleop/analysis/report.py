@@ -102,8 +102,9 @@ class SceneAnalysis:
         return "closed form"
 
     def summary_lines(self) -> list[str]:
-        """Two lines: Llewellyn's verdict (noting a varying channel's stand-in delay) and
-        this scene's own terminated loops."""
+        """Llewellyn's verdict (noting a varying channel's stand-in delay) and this
+        scene's own terminated loops in closed form; with ``own_loop``, a third line:
+        MuJoCo's verdict and how far the closed form's rate is from it."""
         name = f"{self.name} ({self.model})"
         note = ""
         if self.varying:
