@@ -340,7 +340,6 @@ def identify(scene: Scene, model: str | None = None, w_min: float = 0.05, w_max:
     dt = scene.sim.tick
     period, k = multisine_lines(w_min, w_max, n_lines, dt, scene.sim.tick_key)
     check_size(scene, period, periods, len(k))
-    refuse_growing_free_loop(scene, round((periods + 1) * period, 9))  # before any run
     freqs_hz = k / period
     n_per = int(round(period / dt))
 
@@ -348,6 +347,7 @@ def identify(scene: Scene, model: str | None = None, w_min: float = 0.05, w_max:
     sc_a = experiment_scene(scene, period, periods,
                             dict(profile="multisine", frequencies=tuple(freqs_hz),
                                  amplitude=amplitude, offset=0.0))
+    refuse_growing_free_loop(scene, sc_a.sim.duration)  # before any run
     tr_a = simulate.run(sc_a, progress=experiments(progress, 0, 2))
     # Experiment B: the same multisine (the operator's, same phases) on the slave,
     # no human torque.

@@ -324,18 +324,17 @@ def analysis_tick(scene: Scene, traj: Trajectory, at: float | None = None) -> in
 
 
 def jointed_verdict(scene: Scene, traj: Trajectory, k: int) -> JointedVerdict:
-    """The linearised loop's verdict at kept tick ``k``, or no verdict and why: a kind it
-    does not model; the channel not constant; the arms not at rest there (the
+    """The linearised loop's verdict at kept tick ``k``, or no verdict and why: what it
+    does not model (``unmodelled``: a kind, a channel that is not constant, a delay under
+    one tick); the arms not at rest there (the
     linearisation is about a rest point); smc's sliding variables out of the boundary
     layer over the second before (sat is not linear there).  The roots are those of
     the sampled loop (``analysis.jointed.sampled_roots``: the control tick's own map,
     as MuJoCo integrates it); a real root right of ``SLOW_MODE`` grows."""
     c = scene.controller
-    if c.kind not in JOINTED_KINDS:
-        return JointedVerdict((), None, reason=f"controller.kind = {c.kind!r}: the n-joint "
-                              f"loop is written for {', '.join(JOINTED_KINDS)}")
-    if not np.all(np.asarray(scene.channel.model) == "constant"):
-        return JointedVerdict((), None, reason="the channel is not constant: no fixed delays")
+    reason = unmodelled(scene)
+    if reason:
+        return JointedVerdict((), None, reason=reason)
     t, w = traj.t, REST_WINDOW
     last = (t > t[k] - w) & (t <= t[k])
     prior = (t > t[k] - 2 * w) & (t <= t[k] - w)
@@ -405,20 +404,14 @@ def _slides(loop: JointedLoop, dt: float, roots: list[complex]) -> list[complex]
 class OwnLoop:
     """The scene's own-loop verdict where its run rests (``own_loop``), for any arms.
 
-    ``verdict``: ``jointed_verdict``'s at the kept tick at ``at`` s (``None`` when no run
-    was made: ``verdict.reason`` says why); ``contact``: the slave in contact there;
-    ``diverged``: the run's divergence, if it diverged (then ``verdict.grows`` is True).
+    ``verdict``: ``jointed_verdict``'s at the kept tick at ``at`` s (``at`` None when no
+    run was made, or the run diverged: ``verdict.reason`` says which, and a divergence
+    grows); ``contact``: the slave in contact there.
     """
 
     verdict: JointedVerdict
     at: float | None = None
     contact: bool | None = None
-    diverged: str | None = None
-
-    @property
-    def grows(self) -> bool | None:
-        """The verdict's: True (grows), False (settles) or None (no verdict: ``reason``)."""
-        return self.verdict.grows
 
     def to_json_dict(self) -> dict[str, Any]:
         """``stability.json``'s own-loop entries (the same keys for every arm)."""
@@ -446,8 +439,7 @@ def own_loop(scene: Scene, at: float | None = None, progress: Any = None) -> Own
     with n_joint_case(scene) as arms:
         traj, diverged = run_or_diverged(arms, progress=progress)
         if diverged is not None:
-            return OwnLoop(JointedVerdict((), True, reason=f"the run diverged: {diverged}"),
-                           diverged=str(diverged))
+            return OwnLoop(JointedVerdict((), True, reason=f"the run diverged: {diverged}"))
         k = analysis_tick(arms, traj, at)
         return OwnLoop(jointed_verdict(arms, traj, k), float(traj.t[k]),
                        bool(traj.contact[k]))

@@ -139,6 +139,12 @@ def uses_theta(scene: Scene) -> bool:
     return c.kind == "smc" or (c.kind == "tdpa" and getattr(c.options, "base", "") == "smc")
 
 
+def channel_models(scene: Scene) -> list[str]:
+    """``channel.model`` of each direction (master→slave, slave→master)."""
+    return [str(m) for m in np.broadcast_to(np.asarray(scene.channel.model, dtype=object),
+                                            (2,))]
+
+
 def channel_text(scene: Scene, traj: Trajectory | None = None) -> str:
     """The channel that runs, in words: two constant delays as T1, T2; over jitter, a
     trace, loss or a packet period each direction's model and the delay its receiver
@@ -149,7 +155,7 @@ def channel_text(scene: Scene, traj: Trajectory | None = None) -> str:
     ch = scene.channel
     if not channel_varies_in(scene):
         return f"T1 = {ch.T1:g} s, T2 = {ch.T2:g} s"
-    models = [str(m) for m in np.broadcast_to(np.asarray(ch.model, dtype=object), (2,))]
+    models = channel_models(scene)
     same = models[0] == models[1]
     held = traj is not None and len(traj) and all(
         f"delay_{d}" in traj.columns for d in ("m2s", "s2m"))

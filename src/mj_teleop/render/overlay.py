@@ -92,11 +92,11 @@ class Caption:
         #: Rows of the band.
         self.band_h = int(size * 1.6)
         self.width = width
-        from mj_teleop.plot import uses_theta
+        from mj_teleop.plot import channel_models, uses_theta
 
         c, ch = scene.controller, scene.channel
         theta = f"  theta = ({c.theta_m:g}, {c.theta_s:g})" if uses_theta(scene) else ""
-        models = [str(m) for m in np.broadcast_to(np.asarray(ch.model, dtype=object), (2,))]
+        models = channel_models(scene)
         channel = "" if models == ["constant"] * 2 else "  " + "/".join(dict.fromkeys(models))
         # (a run folder's scene is read back as "scene": the name would differ between
         # `run --video` and `render` of its folder, so the caption leaves it out)
