@@ -346,7 +346,7 @@ def test_a_video_of_a_users_pair_draws_both_arms_and_the_plate_whole(tmp_path):
     assert mjcf_spec((str(ARM3 / "leader.xml"),), ()).visual.global_.offwidth < 1280
     out = tmp_path / "run"
     code, _, stderr = run_cli(["run", str(SCENE), "--out", str(out), "--video",
-                               "--set", "sim.duration=0.5"])
+                               "--video-layout", "3d", "--set", "sim.duration=0.5"])
     assert code == 0, stderr
     with av.open(str(out / "run.mp4")) as c:
         frame = next(c.decode(video=0)).to_ndarray(format="rgb24").astype(int)

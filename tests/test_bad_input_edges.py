@@ -106,7 +106,7 @@ def test_run_refuses_a_split_video_too_narrow_before_it_runs(tmp_path):
 def test_a_3d_video_has_no_minimum_size(single, jointed, tmp_path, size):
     w, h = size.split("x")
     draws(single, tmp_path, ["--width", w, "--height", h, "--video-layout", "3d"])
-    draws(jointed, tmp_path, ["--width", w, "--height", h])
+    draws(jointed, tmp_path, ["--width", w, "--height", h, "--video-layout", "3d"])
 
 
 def test_the_api_checks_the_settings_it_is_given(single, tmp_path):
@@ -138,7 +138,8 @@ def test_a_side_beyond_the_gls_offscreen_buffer_is_refused(single, jointed):
 def test_a_jointed_frame_is_not_held_to_the_single_link_models_buffer(jointed, tmp_path):
     # The jointed view makes its buffer the frame's size: teleop.xml's 1920 x 1080 is not
     # its limit (it was refused with the hint to edit teleop.xml, which it does not read).
-    video = draws(jointed, tmp_path, ["--width", "2048", "--height", "16", "--fps", "10"])
+    video = draws(jointed, tmp_path, ["--width", "2048", "--height", "16", "--fps", "10",
+                                      "--video-layout", "3d"])
     import av
 
     with av.open(str(video)) as c:

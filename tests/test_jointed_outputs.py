@@ -11,6 +11,7 @@ and the contact metrics are numbers, not nulls.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import re
@@ -21,11 +22,11 @@ from conftest import SCENES_DIR, run_cli
 
 import mj_teleop as mt
 from mj_teleop import metrics
-from mj_teleop.errors import SceneError
 from mj_teleop.scene import load_scene
 from mj_teleop.trajectory import ARM_COLUMNS, COLUMNS, JOINT_COLUMNS, UNITS, Trajectory
 
 SCENE = str(SCENES_DIR / "planar2_wall.toml")
+ARM3 = SCENES_DIR.parent / "tests" / "data" / "arm3" / "arm3_wall.toml"
 JOINTS = 2  # planar2: shoulder, elbow
 SHORT = ["sim.duration=1.0", "arms.wall_position=[0.36, 0.0, 0.1]", "human.t_start=0.0"]
 CARTESIAN = ("tip_m", "tip_s", "f_tip_h", "f_tip_e")
@@ -469,8 +470,8 @@ def test_a_jointed_video_draws_the_arms_moving_and_is_the_same_bytes_twice(tmp_p
     for name in ("a", "b"):
         out = tmp_path / name
         code, _, stderr = run_cli(["run", SCENE, "--video", "--width", "320", "--height",
-                                   "180", "--fps", "10", "-q", "--out", str(out),
-                                   *overrides(pushed)])
+                                   "180", "--fps", "10", "--video-layout", "3d", "-q",
+                                   "--out", str(out), *overrides(pushed)])
         assert code == 0, stderr
         paths[name] = out / "run.mp4"
     assert paths["a"].read_bytes() == paths["b"].read_bytes()
@@ -517,27 +518,113 @@ def test_a_jointed_frame_larger_than_the_models_offscreen_buffer_is_drawn_whole(
     assert np.abs(halved - small).mean() < 0.5, np.abs(halved - small).mean()
 
 
-@pytest.mark.parametrize("flags, match", [
-    (["--video-layout", "split"], r"a video of arms with many joints is the 3D view only"),
-    (["--camera", "side"], r"--camera side: a video of arms with many joints frames its own "
-                           r"cameras on the run: 'overview' \(.*\), 'top' \(from straight above"),
-])
-def test_a_jointed_video_refuses_what_it_does_not_draw(flags, match, tmp_path):
+def test_a_jointed_video_refuses_a_camera_it_does_not_frame(tmp_path):
     out = tmp_path / "v"
-    code, _, stderr = run_cli(["run", SCENE, "--video", *flags, "--out", str(out),
+    code, _, stderr = run_cli(["run", SCENE, "--video", "--camera", "side", "--out", str(out),
                                *overrides(SHORT)])
-    assert code == 2 and re.search(match, stderr), stderr
+    assert code == 2 and re.search(
+        r"--camera side: a video of arms with many joints frames its own cameras on the "
+        r"run: 'overview' \(.*\), 'top' \(from straight above", stderr), stderr
     assert not out.exists()
 
 
-def test_the_library_writers_of_the_single_link_pair_refuse_a_jointed_scene(traj, tmp_path):
-    from mj_teleop.render import write_video
+def test_a_jointed_video_is_split_by_default_with_the_plots_panels_under_the_view(tmp_path):
+    # issue 30: the split layout on every arm, the default as for the single-link pair.
+    # The CLI's video is the frame size asked for; drawn, its lower rows are plot_run's
+    # panels (panels.Panels, made here on their own) but for the cursor, which sits at
+    # each frame's time and so moves between frames.
+    from mj_teleop import render
+    from mj_teleop.render.jointed import JointedView
+    from mj_teleop.render.panels import CURSOR_RGB, Panels
+
+    out = tmp_path / "v"
+    w, h = render.SPLIT_MIN_WIDTH, 720
+    code, _, stderr = run_cli(["run", SCENE, "--video", "--width", str(w), "--height",
+                               str(h), "--fps", "5", "-q", "--out", str(out),
+                               *overrides(SHORT)])
+    assert code == 0, stderr
+    frames = _frames(out / "run.mp4")
+    assert len(frames) == 5 and frames[0].shape == (h, w, 3)
+    scene = load_scene(SCENE, SHORT)
+    traj = mt.run(scene)
+    rows = h - render.split_view_height(h)
+    panels = Panels(traj, scene, w, rows).image
+    with JointedView(scene, w, h, traj, layout="split") as view:
+        drawn = [view.draw(traj, k)[h - rows:].copy() for k in (0, len(traj) - 1)]
+    cursor = [np.all(f == CURSOR_RGB, axis=2) for f in drawn]
+    for f, c in zip(drawn, cursor, strict=True):
+        assert c.sum() > 100  # a 2-pixel line down each panel
+        assert np.array_equal(f[~c], panels[~c])
+    assert not np.array_equal(cursor[0], cursor[1])
+
+
+def _silhouette(frame: np.ndarray) -> np.ndarray:
+    """The pixels something is drawn on (the background is black)."""
+    return frame.astype(int).sum(axis=2) > 30
+
+
+def test_a_jointed_frame_draws_the_ghosts_where_the_packets_put_the_arms():
+    # issue 30: ghosts of the delayed arms on every arm. With each packet's pose set to
+    # the arm's own, the ghosts lie on the arms: they only tint pixels the arms cover.
+    # With the packets' poses moved by 0.3 rad a joint, the frame has drawn pixels
+    # where the arms are not, and the ghost-less frame (_ghosts a no-op) has none there.
+    from mj_teleop.render.jointed import JointedView
 
     scene = load_scene(SCENE, SHORT)
-    with pytest.raises(SceneError, match=r"the 3D view only; --video-layout split"):
-        write_video(traj, scene, tmp_path / "v.mp4")  # VideoSettings' default layout
-    assert not (tmp_path / "v.mp4").exists()
-    assert list(tmp_path.iterdir()) == []
+    traj = mt.run(scene)
+    k = len(traj) - 1
+    cols = {c: traj[c].copy() for c in traj.columns}
+    with JointedView(scene, 320, 180, traj) as view:
+        band = view._caption.band_h
+        real = view._ghosts
+        view._ghosts = lambda traj, k: None
+        bare = view.draw(traj, k).copy()
+        view._ghosts = real
+        cols["x_s_T"][k], cols["x_m_T"][k] = traj["x_m"][k], traj["x_s"][k]
+        on_arms = view.draw(dataclasses.replace(traj, columns=cols), k).copy()
+        cols["x_s_T"][k], cols["x_m_T"][k] = traj["x_m"][k] + 0.3, traj["x_s"][k] + 0.3
+        moved = view.draw(dataclasses.replace(traj, columns=cols), k).copy()
+    arms = _silhouette(bare)
+    arms[:band] = True
+    changed = np.abs(on_arms.astype(int) - bare).sum(axis=2) > 0
+    assert changed.any() and not (changed & ~_dilate(arms)).any()
+    assert (_silhouette(moved) & ~_dilate(arms)).sum() > 200
+
+
+def _dilate(mask: np.ndarray, r: int = 2) -> np.ndarray:
+    """``mask`` grown by ``r`` pixels (antialiased edges)."""
+    out = mask.copy()
+    for dy in range(-r, r + 1):
+        for dx in range(-r, r + 1):
+            out |= np.roll(np.roll(mask, dy, axis=0), dx, axis=1)
+    return out
+
+
+def test_the_wall_arrow_is_not_hidden_by_a_tool_wider_than_it():
+    # issue 30: on arm3 the wall's force on the tool points back along the hand, whose
+    # capsule is wider than the arrow: drawn from the contact point only its head showed.
+    # Moved toward the camera on its line of action it shows whole: the pixels the arrow
+    # changes (the frame with it against the frame without) at 640 x 480 were 25 from
+    # the contact point and 219 cleared (measured on mujoco 4.1.0).
+    from mj_teleop.render import jointed
+    from mj_teleop.render.jointed import JointedView
+
+    scene = load_scene(str(ARM3))
+    traj = mt.run(scene)
+    k = len(traj) - 1
+    assert traj.contact[k] and np.linalg.norm(traj.f_tip_e[k]) > 4.0
+    shown = {}
+    with JointedView(scene, 640, 480, traj) as view:
+        for name, clear in (("at the contact", lambda p, f: p), ("cleared", view._clear)):
+            view._clear = clear
+            with_arrow = view.draw(traj, k).astype(int)
+            rgba, jointed.WALL_RGBA = jointed.WALL_RGBA, (0.0, 0.0, 0.0, 0.0)
+            try:
+                without = view.draw(traj, k).astype(int)
+            finally:
+                jointed.WALL_RGBA = rgba
+            shown[name] = int((np.abs(with_arrow - without).sum(axis=2) > 60).sum())
+    assert shown["cleared"] > 4 * shown["at the contact"], shown
 
 
 def test_a_jointed_videos_caption_is_the_single_link_videos(monkeypatch):
@@ -610,3 +697,54 @@ def test_analyze_maps_each_joint_as_the_single_link_pairs_map(tmp_path):
         with np.load(out / "joints" / f"{i}-{name}" / "map.npz") as z:
             assert z["stable"].shape == (3, 3)
         assert f"joint {i} ({name}) map: " in stdout
+
+
+def test_plot_titles_name_the_scene_and_a_run_folder_keeps_its_name(tmp_path):
+    # issue 30: a plot's title named the output folder, and `plot RUN_DIR` the folder
+    # (its scene.toml reads back as "scene"). The run's status records the scene's name:
+    # load_run gives it back, `render` adding a video keeps it, and both plots are titled
+    # with it; a folder written before (no name recorded) is named after the folder, as
+    # its plot was titled before.
+    import matplotlib.image
+
+    from mj_teleop import plot, runfolder
+
+    out = tmp_path / "some-folder"
+    code, _, stderr = run_cli(["run", "contact_wall", "-q", "--out", str(out),
+                               "--set", "sim.duration=0.6"])
+    assert code == 0, stderr
+    scene, traj = runfolder.load_run(out)
+    assert scene.name == "contact_wall"
+    assert plot._title(scene, None, traj).startswith("contact_wall: smc")
+    fig = plot.plot_run(traj, scene)
+    assert fig.get_suptitle().startswith("contact_wall: smc")
+    before = matplotlib.image.imread(out / "plot.png")
+    code, _, stderr = run_cli(["render", str(out), "--rrd"])
+    assert code == 0, stderr
+    assert runfolder.read_status(out)["scene"] == "contact_wall"
+    code, _, stderr = run_cli(["plot", str(out)])
+    assert code == 0, stderr
+    assert np.array_equal(matplotlib.image.imread(out / "plot.png"), before)
+    status = runfolder.read_status(out)
+    del status["scene"]
+    (out / "status.json").write_text(json.dumps(status), encoding="utf-8")
+    assert runfolder.load_run(out)[0].name == "some-folder"
+
+
+@pytest.mark.parametrize("value", [5, "", "a\nb", "x" * 201, ["contact_wall"]])
+def test_a_tampered_scene_name_in_a_run_folders_status_is_refused_naming_it(tmp_path, value):
+    from mj_teleop import runfolder
+    from mj_teleop.errors import RunFolderError
+
+    out = tmp_path / "run"
+    code, _, stderr = run_cli(["run", "contact_wall", "-q", "--no-plot", "--out", str(out),
+                               "--set", "sim.duration=0.6"])
+    assert code == 0, stderr
+    status = runfolder.read_status(out)
+    status["scene"] = value
+    (out / "status.json").write_text(json.dumps(status), encoding="utf-8")
+    with pytest.raises(RunFolderError, match=r'status.json: "scene" is .*; expected the '
+                                             r"name of the scene the run was made from"):
+        runfolder.load_run(out)
+    code, _, stderr = run_cli(["plot", str(out)])
+    assert code != 0 and '"scene" is' in stderr and "Traceback" not in stderr, stderr

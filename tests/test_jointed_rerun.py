@@ -4,11 +4,13 @@ them.
 
 Read back with rerun's own chunk reader (``rerun.chunk.RrdReader``) and CLI (``rerun rrd
 verify``, run with its analytics off in a private config folder).  The checks against
-something independent: each body's logged pose is MuJoCo's ``xpos``/``xquat`` with a
-fresh plant put at the tick's pose; the geoms and colours are those ``mjv_updateScene``
-gives the video; the wall's arrow starts on the plate's face, which slides by wall_x
-along the wall's normal.  One CLI run of planar2_wall (0.5 s, the plate moved to meet the
-slave at once, as in test_jointed_outputs.py) is shared.
+something independent: each body's pose, composed from the logged transforms of its
+entity path as the viewer composes them, is MuJoCo's ``xpos``/``xquat`` with a fresh
+plant put at the tick's pose (the ghosts' at x_s^T, x_m^T); every body is in exactly one
+place, the one its name says; the geoms and colours are those ``mjv_updateScene`` gives
+the video; the wall's arrow starts on the plate's face, which slides by wall_x along the
+wall's normal.  One CLI run of planar2_wall (0.5 s, the plate moved to meet the slave at
+once, as in test_jointed_outputs.py) is shared.
 """
 
 from __future__ import annotations
@@ -26,6 +28,7 @@ from conftest import SCENES_DIR, console_script, run_cli
 from mj_teleop import recording
 from mj_teleop import recording_jointed as rj
 from mj_teleop.scene import load_scene
+from mj_teleop.simulate_jointed import arm_plant
 from mj_teleop.trajectory import AXES, Trajectory
 
 pytest.importorskip("rerun")
@@ -129,6 +132,84 @@ def test_the_file_holds_exactly_the_listed_entities(rec, scene):
     assert sum(p.startswith("signals/") for p in want) == 2 * 20 + 4 * 3 + 7
     assert recording.entity_paths() == recording.entity_paths(
         scene=load_scene("contact_wall"))  # the single-link pair's list, unchanged
+    world = sorted(p for p in want if p.startswith("world"))
+    assert world == sorted([
+        "world", "world/master", "world/slave", "world/wall_mount", "world/wall_mount/plate",
+        "world/wall_mount/plate/wall_plate", "world/operator_force", "world/contact_force",
+        *(f"world/{side}/link/{side}_base" for side in ("master", "slave")),
+        *(f"world/{side}/{part}/{side}_link{i}{geom}" for side in ("master", "slave")
+          for part in ("link", "ghost") for i in (1, 2) for geom in ("", f"/{side}_link{i}_geom"))])
+
+
+def _places(rec: Recording, model: mujoco.MjModel) -> dict[str, list[str]]:
+    """Each body's name -> the entities of the recording that are that body: an arm's
+    link or ``world/fixed/<body>`` by its name, the plate's two by theirs."""
+    found = {model.body(b).name: [] for b in range(1, model.nbody)}
+    for entity in rec.entities():
+        parts = entity.strip("/").split("/")
+        if entity in ("/world/wall_mount", "/world/wall_mount/plate"):
+            found[{"wall_mount": "wall_mount", "plate": "wall"}[parts[-1]]].append(entity)
+        elif (parts[1:3] in (["master", "link"], ["slave", "link"]) and len(parts) == 4
+              or parts[1:2] == ["fixed"] and len(parts) == 3):
+            found[parts[-1]].append(entity)
+    return found
+
+
+def test_every_body_is_in_exactly_one_place_its_arms(rec, scene):
+    plant = arm_plant(scene)
+    m = plant.model
+    found = _places(rec, m)
+    assert all(len(e) == 1 for e in found.values()), found
+    for name, (entity,) in found.items():  # planar2 names its bodies by their arm
+        side = name.split("_")[0]
+        want = (f"/world/{side}/link/{name}" if side in ("master", "slave")
+                else "/world/wall_mount" if name == "wall_mount" else "/world/wall_mount/plate")
+        assert entity == want
+    assert rj.WorldLayout.of(plant).places == ("", *("master",) * 3, *("slave",) * 3,
+                                              "wall_mount", "wall_mount")
+
+
+def _pair_on_a_stand(folder: Path) -> Path:
+    """planar2's arms (its own wall and contact pair removed) mounted on one stand, and a
+    table: two bodies of neither arm, fixed to the world."""
+    import re
+
+    text = (SCENES_DIR.parent / "models" / "planar2.xml").read_text(encoding="utf-8")
+    text = re.sub(r'\s*<body name="wall".*?</body>', "", text, count=1, flags=re.S)
+    text = re.sub(r"\s*<contact>.*?</contact>", "", text, count=1, flags=re.S)
+    text = text.replace('<body name="master_base"', '<body name="stand" pos="0 0 -0.05">'
+                        '<geom name="stand_geom" type="box" size="0.5 0.05 0.02"/>'
+                        '<body name="master_base"')
+    text = text.replace("</worldbody>", '</body><body name="table" pos="0 0 -0.3">'
+                        '<geom name="table_top" type="box" size="0.6 0.3 0.01"/></body>'
+                        "</worldbody>")
+    path = folder / "stand.xml"
+    path.write_text(text, encoding="utf-8")
+    return path
+
+
+def test_bodies_of_neither_arm_are_fixed_and_recorded(tmp_path):
+    items = [*SHORT[1:], "sim.duration=0.02", 'arms.model="mjcf"',
+             f'arms.file="{_pair_on_a_stand(tmp_path)}"', 'arms.master_joints="master_"',
+             'arms.slave_joints="slave_"', 'arms.master_tip="master_tip"',
+             'arms.slave_tip="slave_tip"', "arms.q0=[0.6, 0.6]"]
+    scene = load_scene(SCENE, items)
+    layout = rj.WorldLayout.of(arm_plant(scene))
+    names = [layout.model.body(b).name for b in range(layout.model.nbody)]
+    assert [names[b] for b in layout.bodies("fixed")] == ["stand", "table"]
+    assert [names[b] for b in layout.bodies("master")] == [
+        "master_base", "master_link1", "master_link2"]
+    assert sorted(b for p in rj.PLACES for b in layout.bodies(p)) == list(
+        range(1, layout.model.nbody))
+    out = tmp_path / "run"
+    code, _, stderr = run_cli(["run", SCENE, "--rrd", "--no-plot", "-q", "--out", str(out),
+                               *overrides(items)])
+    assert code == 0, stderr
+    stand = Recording(out / "run.rrd")
+    assert stand.entities() == {"/" + p for p in recording.entity_paths(scene=scene)}
+    assert {"/world/fixed/stand", "/world/fixed/table/table_top"} <= stand.entities()
+    found = _places(stand, layout.model)
+    assert all(len(e) == 1 for e in found.values()), found
 
 
 def test_every_signal_reads_back_as_its_column_at_every_tick(rec, traj):
@@ -158,12 +239,32 @@ def _pose(rec: Recording, entity: str, k: int) -> tuple[np.ndarray, np.ndarray]:
     return out[0], out[1]
 
 
-def _mujoco_at(scene, traj: Trajectory, k: int):
-    """A fresh plant put at tick k's joints and plate (MuJoCo's own forward kinematics)."""
-    from mj_teleop.simulate_jointed import arm_plant
+def _quat_matrix(xyzw: np.ndarray) -> np.ndarray:
+    out = np.zeros(9)
+    mujoco.mju_quat2Mat(out, np.asarray(xyzw, dtype=float)[[3, 0, 1, 2]])
+    return out.reshape(3, 3)
 
+
+def _world(rec: Recording, entity: str, k: int) -> tuple[np.ndarray, np.ndarray]:
+    """Where the viewer puts ``entity`` at tick k: the transforms logged on its path, from
+    ``world`` down, composed (position, rotation matrix); an entity without one is the
+    identity."""
+    pos, rot = np.zeros(3), np.eye(3)
+    parts = entity.split("/")
+    for i in range(1, len(parts) + 1):
+        prefix = "/".join(parts[:i])
+        if "Transform3D:translation" in rec.data["/" + prefix]:
+            t, q = _pose(rec, prefix, k)
+            pos, rot = pos + rot @ t, rot @ _quat_matrix(q)
+    return pos, rot
+
+
+def _mujoco_at(scene, traj: Trajectory, k: int, ghost: bool = False):
+    """A fresh plant put at tick k's joints and plate (MuJoCo's own forward kinematics);
+    ``ghost``: at the delayed joints, the master at x_s^T and the slave at x_m^T."""
     plant = arm_plant(scene)
-    plant.set_pose(traj.x_m[k], traj.x_s[k], float(traj.wall_x[k]))
+    x_m, x_s = (traj.x_s_T[k], traj.x_m_T[k]) if ghost else (traj.x_m[k], traj.x_s[k])
+    plant.set_pose(x_m, x_s, float(traj.wall_x[k]))
     return plant
 
 
@@ -172,12 +273,19 @@ def test_each_bodys_logged_pose_is_mujocos_at_that_tick(rec, scene, traj, frac):
     k = int(frac * (len(traj) - 1))
     plant = _mujoco_at(scene, traj, k)
     m, d = plant.model, plant.data
+    layout = rj.WorldLayout.of(plant)
     moved = 0
     for b in range(1, m.nbody):
-        translation, xyzw = _pose(rec, rj.body_path(m, b), k)
-        np.testing.assert_array_equal(translation, d.xpos[b].astype(np.float32), err_msg=b)
-        np.testing.assert_array_equal(xyzw, d.xquat[b][[1, 2, 3, 0]].astype(np.float32))
-        moved += m.body_weldid[b] != 0
+        entity = layout.body_path(b)
+        pos, rot = _world(rec, entity, k)
+        np.testing.assert_allclose(pos, d.xpos[b], rtol=0, atol=1e-6, err_msg=entity)
+        np.testing.assert_allclose(rot, d.xmat[b].reshape(3, 3), rtol=0, atol=1e-6)
+        if layout.frame(b) == 0:  # in the world's frame: MuJoCo's own numbers, as logged
+            translation, xyzw = _pose(rec, entity, k)
+            np.testing.assert_array_equal(translation, d.xpos[b].astype(np.float32))
+            np.testing.assert_array_equal(xyzw, d.xquat[b][[1, 2, 3, 0]].astype(np.float32))
+        moved += "Transform3D:translation" in rec.data["/" + entity] and \
+            rec.rows(entity, "Transform3D:translation")[0] is not None
     assert moved == 5  # four links and the plate
     # ... and the slave's tip, which the run logged from MuJoCo's site, is there too.
     np.testing.assert_allclose(plant.tips()[1], traj.tip_s[k], rtol=0, atol=1e-12)
@@ -187,16 +295,32 @@ def test_the_plate_slides_by_wall_x_along_the_normal(rec, scene, traj):
     normal = np.asarray(scene.arms.wall_normal, dtype=float)
     normal /= np.linalg.norm(normal)
     assert np.ptp(traj.wall_x) > 1e-4  # the slave pushes the plate
-    mount, _ = _pose(rec, "world/bodies/wall_mount", 0)
+    assert rec.rows("world/wall_mount", "Transform3D:translation")[0] is None  # static
+    mount, axes = _world(rec, "world/wall_mount", 0)
+    np.testing.assert_allclose(axes[:, 0], normal, rtol=0, atol=1e-6)  # its x: the normal
     for k in (0, len(traj) // 2, len(traj) - 1):
-        plate, _ = _pose(rec, "world/bodies/wall", k)
+        slide, xyzw = _pose(rec, "world/wall_mount/plate", k)  # in the mount's frame
+        np.testing.assert_allclose(slide, [traj.wall_x[k], 0.0, 0.0], rtol=0, atol=1e-6)
+        np.testing.assert_allclose(np.abs(xyzw), [0.0, 0.0, 0.0, 1.0], rtol=0, atol=1e-6)
+        plate, _ = _world(rec, "world/wall_mount/plate", k)
         np.testing.assert_allclose(plate - mount, traj.wall_x[k] * normal, rtol=0, atol=1e-6)
 
 
-def _quat_matrix(xyzw: np.ndarray) -> np.ndarray:
-    out = np.zeros(9)
-    mujoco.mju_quat2Mat(out, np.asarray(xyzw, dtype=float)[[3, 0, 1, 2]])
-    return out.reshape(3, 3)
+@pytest.mark.parametrize("frac", [0.0, 0.6, 1.0])
+def test_the_ghosts_are_the_arms_at_the_joints_each_side_receives(rec, scene, traj, frac):
+    k = int(frac * (len(traj) - 1))
+    assert np.abs(traj.x_m_T[k] - traj.x_m[k]).max() > 1e-4 or frac == 0.0
+    plant = _mujoco_at(scene, traj, k, ghost=True)
+    m, d = plant.model, plant.data
+    ghosts = {e for e in rec.entities() if "/ghost/" in e and e.count("/") == 4}
+    want = {f"/world/{side}/ghost/{side}_link{i}" for side in ("master", "slave")
+            for i in (1, 2)}
+    assert ghosts == want  # the links the joints move (the bases stay with the arms)
+    for entity in sorted(ghosts):
+        b = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, entity.split("/")[-1])
+        pos, rot = _world(rec, entity[1:], k)
+        np.testing.assert_allclose(pos, d.xpos[b], rtol=0, atol=1e-6, err_msg=entity)
+        np.testing.assert_allclose(rot, d.xmat[b].reshape(3, 3), rtol=0, atol=1e-6)
 
 
 def _check_geoms_are_what_the_video_draws(rec: Recording, scene, traj: Trajectory) -> int:
@@ -212,21 +336,29 @@ def _check_geoms_are_what_the_video_draws(rec: Recording, scene, traj: Trajector
     drawn = {int(g.objid): np.round(255 * np.asarray(g.rgba, dtype=float)).astype(int)
              for g in mjv.geoms[:mjv.ngeom] if g.objtype == mujoco.mjtObj.mjOBJ_GEOM}
     assert sorted(drawn) == rj.drawn_geoms(m)
+    layout = rj.WorldLayout.of(plant)
+    ghost = _mujoco_at(scene, traj, k, ghost=True).data
     shapes = ("Mesh3D:albedo_factor", "Boxes3D:colors", "Capsules3D:colors")
+    ghosts = 0
     for g, rgba in drawn.items():
-        entity = rj.geom_path(m, g)
-        found = [c for c in shapes if c in rec.data["/" + entity]]
-        assert len(found) == 1, entity
-        colour = rec.rows(entity, found[0])[1][0]
-        packed = colour if isinstance(colour, int) else colour[0]
-        assert [(packed >> s) & 0xFF for s in (24, 16, 8, 0)] == list(rgba), entity
         body = int(m.geom_bodyid[g])
-        pos_b, q_b = _pose(rec, rj.body_path(m, body), k)
-        pos_g, q_g = _pose(rec, entity, 0)
-        world = pos_b + _quat_matrix(q_b) @ pos_g
-        np.testing.assert_allclose(world, d.geom_xpos[g], rtol=0, atol=1e-6, err_msg=entity)
-        np.testing.assert_allclose(_quat_matrix(q_b) @ _quat_matrix(q_g),
-                                   d.geom_xmat[g].reshape(3, 3), rtol=0, atol=1e-6)
+        for data, is_ghost in ((d, False), (ghost, True)):
+            if is_ghost and body not in layout.ghost_bodies(layout.places[body]):
+                continue
+            entity = layout.geom_path(g, is_ghost)
+            found = [c for c in shapes if c in rec.data["/" + entity]]
+            assert len(found) == 1, entity
+            colour = rec.rows(entity, found[0])[1][0]
+            packed = colour if isinstance(colour, int) else colour[0]
+            other = (217, 102, 38) if layout.places[body] == "master" else (51, 115, 204)
+            want = [*other, 90] if is_ghost else list(rgba)  # the other arm's colour
+            assert [(packed >> s) & 0xFF for s in (24, 16, 8, 0)] == want, entity
+            pos, rot = _world(rec, entity, k)
+            np.testing.assert_allclose(pos, data.geom_xpos[g], rtol=0, atol=1e-6,
+                                       err_msg=entity)
+            np.testing.assert_allclose(rot, data.geom_xmat[g].reshape(3, 3), rtol=0, atol=1e-6)
+            ghosts += is_ghost
+    assert 0 < ghosts < len(drawn)
     return len(drawn)
 
 
@@ -287,9 +419,8 @@ def test_render_of_the_saved_run_writes_the_same_recording(run_dir, tmp_path):
     assert code == 0, stderr
     assert f"wrote {out}" in stdout
     again, first = Recording(out).exact(), Recording(run_dir / "run.rrd").exact()
-    # the caption names the scene file: scene.toml in the folder, planar2_wall.toml first
-    assert again.pop(("/scene", "TextDocument:text")) != first.pop(("/scene",
-                                                                  "TextDocument:text"))
+    # the scene's caption too: the run folder keeps the scene's name (issue 30)
+    assert "# Scene `planar2_wall`" in str(again[("/scene", "TextDocument:text")])
     assert again == first
 
 
@@ -309,7 +440,65 @@ def test_an_openarm_recording_holds_both_arms_where_mujoco_puts_them(tmp_path):
     k = len(traj) - 1
     plant = _mujoco_at(scene, traj, k)
     m, d = plant.model, plant.data
-    for b in range(1, m.nbody):
-        translation, _ = _pose(rec, rj.body_path(m, b), k)
-        np.testing.assert_array_equal(translation, d.xpos[b].astype(np.float32))
+    layout = rj.WorldLayout.of(plant)
+    assert [len(layout.bodies(p)) for p in rj.PLACES] == [10, 10, 2, 0]
+    found = _places(rec, m)
+    assert all(len(e) == 1 for e in found.values()), found
+    for b in range(1, m.nbody):  # the master is OpenArm's left arm, the slave its right
+        name = m.body(b).name
+        side = ("master" if name.startswith("openarm_left_") else
+                "slave" if name.startswith("openarm_right_") else "wall_mount")
+        assert layout.places[b] == side, name
+        pos, _ = _world(rec, layout.body_path(b), k)
+        np.testing.assert_allclose(pos, d.xpos[b], rtol=0, atol=1e-6)
+    ghost = _mujoco_at(scene, traj, k, ghost=True).data
+    for side in ("master", "slave"):
+        for b in layout.ghost_bodies(side):
+            pos, _ = _world(rec, layout.body_path(b, ghost=True), k)
+            np.testing.assert_allclose(pos, ghost.xpos[b], rtol=0, atol=1e-6)
     assert _check_geoms_are_what_the_video_draws(rec, scene, traj) == 59  # 58 meshes, plate
+
+
+def _views(container) -> list[tuple]:
+    """A blueprint container's views in order, each (where: the kinds of the containers
+    it is in, its class, name, origin, contents)."""
+    out = []
+    for item in container.contents:
+        if hasattr(item, "kind"):
+            out += [((str(item.kind), *where), *rest) for where, *rest in _views(item)]
+        else:
+            out.append(((), type(item).__name__, item.name, item.origin, item.contents))
+    return out
+
+
+def _columns(blueprint) -> list[tuple]:
+    """``_views`` of a blueprint, each view's place led by the column it is in."""
+    return [((column, *where), *rest)
+            for column, item in enumerate(blueprint.root_container.contents)
+            for where, *rest in _views(item)]
+
+
+@pytest.mark.parametrize("video", [False, True])
+def test_the_blueprint_has_the_single_link_pairs_views_in_their_places(video):
+    single = _columns(recording.blueprint(video))
+    jointed = _columns(rj.blueprint(video))
+    names = ["arms", *["video"] * video, "position tracking", "force reflection",
+             "force estimation", "velocity", "control", "sliding variables", "wall",
+             "channel", "channel energy", "scene"]
+    assert [v[2] for v in single] == names
+    # the same views in the same places, and the extras after the shared ones
+    plots = names.index("force estimation") + 1
+    assert [v[2] for v in jointed] == [*names[:plots], "tip forces", *names[plots:],
+                                       "compensation", "tips"]
+    assert [v[0] for v in jointed[plots:plots + 2]] == [v[0] for v in single[plots - 1:plots + 1]]
+    assert jointed[plots][3] == "signals/tip_force"
+    assert [v[3] for v in jointed[-2:]] == ["signals/compensation", "signals/tip_position"]
+    assert jointed[-1][0] == single[-1][0]  # among the tabs
+    shared = jointed[:plots] + jointed[plots + 1:-2]
+    for (where, kind, name, origin, contents), (w2, k2, n2, o2, c2) in zip(single, shared,
+                                                                          strict=True):
+        assert (where, kind, name, origin) == (w2, k2, n2, o2)
+        if name in ("position tracking", "force reflection", "force estimation"):
+            assert c2 == [f"{c}/**" for c in contents], name  # a line a joint
+        else:
+            assert c2 == contents, name

@@ -193,8 +193,9 @@ def plot_run(traj: Trajectory, scene: Scene, fig: Any = None, *, ncols: int = 1,
         (the video's split layout).
       fontsize: the text size, in points.
       title: whether to put the scene, controller and delays above the panels.
-      name: the name the title gives the run, instead of ``scene.name`` (a scene read
-        back from a run folder is called after its file, "scene").
+      name: the name the title gives the run, instead of ``scene.name`` (which
+        ``runfolder.load_run`` reads back from the folder's status: the scene's own
+        name; the folder's for a folder that records none).
 
     Shaded: the ticks in contact (the ``contact`` column).  All panels share
     the time axis, from the first to the last tick.

@@ -22,8 +22,9 @@ Entities:
     video                      the MP4, if one was made, in step with sim_time
 
 A scene of arms with many joints (``arms.model`` other than ``single``) is
-recorded by ``recording_jointed`` in the same file: its entities (every joint's
-series, the whole arms' bodies and geoms, the force arrows) are listed there.
+recorded by ``recording_jointed`` in the same file, the same world and blueprint:
+its entities (every joint's series, the whole arms' bodies and geoms under
+``world/<side>/link`` and ``.../ghost``, the force arrows) are listed there.
 
 Nothing is sent anywhere: the stream's only sink is the file (no viewer is
 spawned, no port is opened).  Rerun's usage analytics live in its viewer,
@@ -33,6 +34,7 @@ target folder and renamed when complete.
 
 from __future__ import annotations
 
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -64,6 +66,8 @@ _COLOURS = {"_m": _BLUE, "_s": _ORANGE, "f_h": _BLUE, "f_e": _ORANGE}
 
 #: The channel energy E_k (J): the trajectory's ``channel_energy`` column.
 ENERGY_PATH = "signals/energy/channel_energy"
+#: A ghost's alpha (0-255): the delayed counterpart, translucent.
+GHOST_OPACITY = 90
 
 
 def signal_path(column: str) -> str:
@@ -194,7 +198,7 @@ def _log_world(rec, traj: Trajectory, scene: Scene, t: np.ndarray) -> None:
         base = m.body(f"{side}_base").pos
         rec.log(f"world/{side}", rr.Transform3D(translation=base), static=True)
         for child, column, colour in (("link", own, (*rgb, 255)),
-                                      ("ghost", other, (*other_rgb, 90))):
+                                      ("ghost", other, (*other_rgb, GHOST_OPACITY))):
             entity = f"world/{side}/{child}"
             rec.log(entity, rr.Mesh3D(vertex_positions=verts, triangle_indices=faces,
                                       vertex_normals=normals, albedo_factor=colour), static=True)
@@ -248,31 +252,43 @@ def _log_video(rec, video: Path) -> None:
                      columns=rr.VideoFrameReference.columns_nanos(ts))
 
 
-def blueprint(video: bool = False):
-    """Opens on the 3D view; position tracking, force reflection and force estimation beside it."""
+def blueprint(video: bool = False, contents: Callable[[str], str] = signal_path,
+              extra_plots: Sequence[tuple[str, str]] = (),
+              extra_tabs: Sequence[tuple[str, str]] = ()):
+    """Opens on the 3D view (and the video); position tracking, force reflection and force
+    estimation beside it, the other groups as tabs.  The recording of arms with many
+    joints (``recording_jointed.blueprint``) has the same views in the same places.
+
+    Args:
+      video: whether the recording holds the video.
+      contents: what a plot shows of a column (default ``signal_path``: its one series;
+        ``signals/<group>/<column>/**`` shows a line a joint).
+      extra_plots: ``(name, group)``: a plot of ``signals/<group>`` each, after the three.
+      extra_tabs: ``(name, group)``: a tab of ``signals/<group>`` each, after the others.
+    """
     import rerun.blueprint as rrb
+
+    def plot(name: str, *columns: str):
+        return rrb.TimeSeriesView(name=name, contents=[contents(c) for c in columns])
+
+    def group(name: str, of: str):
+        return rrb.TimeSeriesView(name=name, origin=f"signals/{of}")
 
     left = [rrb.Spatial3DView(name="arms", origin="world")]
     if video:
         left.append(rrb.Spatial2DView(name="video", origin="video"))
     plots = [
-        rrb.TimeSeriesView(name="position tracking",
-                           contents=["signals/position/x_m", "signals/position/x_s",
-                                     "signals/position/x_m_T", "signals/position/x_s_T"]),
-        rrb.TimeSeriesView(name="force reflection",
-                           contents=["signals/force/f_h", "signals/force/f_e"]),
-        rrb.TimeSeriesView(name="force estimation",
-                           contents=["signals/force/f_h", "signals/force/f_h_hat",
-                                     "signals/force/f_e", "signals/force/f_e_hat"]),
+        plot("position tracking", "x_m", "x_s", "x_m_T", "x_s_T"),
+        plot("force reflection", "f_h", "f_e"),
+        plot("force estimation", "f_h", "f_h_hat", "f_e", "f_e_hat"),
+        *(group(*p) for p in extra_plots),
     ]
     rest = rrb.Tabs(
-        rrb.TimeSeriesView(name="velocity", origin="signals/velocity"),
-        rrb.TimeSeriesView(name="control", origin="signals/control"),
-        rrb.TimeSeriesView(name="sliding variables", origin="signals/sliding"),
-        rrb.TimeSeriesView(name="wall", origin="signals/wall"),
-        rrb.TimeSeriesView(name="channel", origin="signals/channel"),
-        rrb.TimeSeriesView(name="channel energy", origin="signals/energy"),
+        *(group(*g) for g in (("velocity", "velocity"), ("control", "control"),
+                              ("sliding variables", "sliding"), ("wall", "wall"),
+                              ("channel", "channel"), ("channel energy", "energy"))),
         rrb.TextDocumentView(name="scene", origin="scene"),
+        *(group(*g) for g in extra_tabs),
     )
     return rrb.Blueprint(
         rrb.Horizontal(rrb.Vertical(*left), rrb.Vertical(*plots, rest)),

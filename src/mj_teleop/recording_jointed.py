@@ -4,13 +4,19 @@ signals, both whole arms in 3D, the force arrows.
 ``recording.write_rrd`` writes it for a scene whose ``arms.model`` is not
 ``single``, in the same file layout as the single-link pair (one
 ``sim_time`` timeline in seconds, whole columns through ``send_columns``, the
-scene text and the optional video), every tick kept.  The world is playback,
-as in the video (``render/jointed.py``): each kept tick's joints and plate are
-put into the scene's ``ArmPlant`` (``set_pose``) and MuJoCo's body poses are
-logged, each body one ``send_columns`` call; the geoms the video draws are
-logged once, static, in their bodies' frames.  A tick costs one ``mj_forward``
-and, in contact, the contact point: 36 µs a tick on planar2 (0.44 s for the 12 s of
-``planar2_wall``), about 70 µs on OpenArm, so no tick is dropped.
+scene text and the optional video), every tick kept, and with the single-link
+pair's world (``world/master``, ``world/slave``, their ``link`` and ``ghost``,
+``world/wall_mount/plate``) and blueprint (``recording.blueprint``).  The world is
+playback, as in the video (``render/jointed.py``): each kept tick's joints and plate are
+put into the scene's ``ArmPlant`` (``set_pose``) and MuJoCo's body poses are logged,
+each body one ``send_columns`` call; then a second pass puts the master at x_s^T and
+the slave at x_m^T (what each side receives) for the ghosts, kinematics only
+(``mj_kinematics``: a ghost makes no contact).  The geoms the video draws are logged
+once, static, in their bodies' frames (twice for the ghosts' bodies), a ghost in the
+other arm's colour.  A tick costs an ``mj_forward``, the contact point in contact and
+an ``mj_kinematics``: 26 µs on planar2 (0.32 s for the 12 s of ``planar2_wall``) and
+51 µs on OpenArm (0.21 s for the 8 s of ``openarm_table``), best of 3 with the other
+core busy; so no tick is dropped.
 
 Entities (``jointed_entity_paths``; ``recording.entity_paths(scene=...)``):
 
@@ -26,14 +32,25 @@ Entities (``jointed_entity_paths``; ``recording.entity_paths(scene=...)``):
                                them (wall_x, contact, channel_energy, the channel's
                                delays and new-packet flags)
     world                      right-handed, z up (MuJoCo's world frame)
-    world/bodies/<body>        each body of the model but the world: its pose
-                               (xpos, xquat) a tick, static for bodies fixed to the
-                               world (the bases, ``wall_mount``); ``wall`` is the
-                               plate, sliding by wall_x along the wall's normal
-    world/bodies/<body>/<geom> each geom the video draws (``drawn_geoms``): its pose
+    world/master, world/slave  the identity, static: the arms' bodies are posed in
+                               the world's frame (``WorldLayout``: an arm is the subtree
+                               holding its joints, base included)
+    world/<side>/link/<body>   each body of the master's (slave's) arm: its pose (xpos,
+                               xquat) a tick, static for a body fixed to the world (the
+                               base)
+    world/<side>/ghost/<body>  each body of the arm that its joints move, posed at the
+                               other side's delayed joints (x_s^T on the master's side,
+                               x_m^T on the slave's)
+    world/wall_mount           the plate's mount (its pose, static; x along the wall's
+                               normal)
+    world/wall_mount/plate     the plate, in the mount's frame: (wall_x, 0, 0) a tick
+    world/fixed/<body>         any other body (none in planar2 or OpenArm): its pose
+    <body entity>/<geom>       each geom the video draws (``drawn_geoms``): its pose
                                in the body and its shape (Mesh3D, Boxes3D,
                                Capsules3D, Cylinders3D, Ellipsoids3D), static, in
-                               MuJoCo's colour
+                               MuJoCo's colour; a ghost's in the other arm's colour
+                               (the slave's on the master) at alpha
+                               ``recording.GHOST_OPACITY`` (90 of 255)
     world/operator_force       f_tip_h at the master's tip (Arrows3D, ARROW_M_PER_N)
     world/contact_force        the wall's force on the slave, -f_tip_e, at the
                                contact's force-weighted mean point (the slave's tip
@@ -44,17 +61,21 @@ Entities (``jointed_entity_paths``; ``recording.entity_paths(scene=...)``):
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+from typing import NamedTuple
+
 import mujoco
 import numpy as np
 
+from mj_teleop import recording
+from mj_teleop.recording import _BLUE, _ORANGE, GHOST_OPACITY, TIMELINE, _colour, signal_path
 from mj_teleop.recording import GROUPS as SINGLE_GROUPS
-from mj_teleop.recording import TIMELINE, _colour, signal_path
 from mj_teleop.scene import Scene
 from mj_teleop.trajectory import ARM_COLUMNS, AXES, COLUMNS, JOINT_COLUMNS, Trajectory
 
-__all__ = ["CARTESIAN", "GROUPS", "PER_JOINT", "axis_path", "blueprint", "body_path",
-           "drawn_geoms", "geom_path", "geom_rgba", "joint_path", "jointed_entity_paths",
-           "log_signals", "log_world", "world_poses"]
+__all__ = ["CARTESIAN", "GROUPS", "PER_JOINT", "PLACES", "PLATE_PATHS", "Playback",
+           "WorldLayout", "axis_path", "blueprint", "drawn_geoms", "geom_rgba", "joint_path",
+           "jointed_entity_paths", "log_signals", "log_world", "world_poses"]
 
 #: The per-joint columns ((ticks, n)) and the Cartesian ones ((ticks, 3), world frame).
 PER_JOINT: tuple[str, ...] = (*JOINT_COLUMNS, "h_m", "h_s")
@@ -76,19 +97,107 @@ def axis_path(column: str, axis: str) -> str:
     return f"signals/{GROUPS[column]}/{column}/{axis}"
 
 
-def body_path(model: mujoco.MjModel, body: int) -> str:
-    """``world/bodies/<name>`` of a body (``body_<id>`` when unnamed)."""
+#: Where a body is drawn (``WorldLayout``): in an arm (``world/master/link/<body>``,
+#: ``world/slave/link/<body>``), in the plate (``PLATE_PATHS``), or fixed
+#: (``world/fixed/<body>``: any other body).
+PLACES: tuple[str, ...] = ("master", "slave", "wall_mount", "fixed")
+#: The plate's bodies (the names ``plant.jointed`` gives them; a user's model may not
+#: hold them) and their entities, the single-link pair's: the mount, fixed to the world,
+#: and the plate in the mount's frame, sliding by wall_x along its x (the wall's normal).
+PLATE_PATHS: dict[str, str] = {"wall_mount": "world/wall_mount",
+                               "wall": "world/wall_mount/plate"}
+
+
+def _part(name: str) -> str:
     import rerun as rr
 
-    return f"world/bodies/{rr.escape_entity_path_part(model.body(body).name or f'body_{body}')}"
+    return rr.escape_entity_path_part(name)
 
 
-def geom_path(model: mujoco.MjModel, geom: int) -> str:
-    """``world/bodies/<body>/<geom>`` of a geom (``geom_<id>`` when unnamed)."""
-    import rerun as rr
+@dataclass(frozen=True, eq=False)
+class WorldLayout:
+    """Where the recording draws each body of an ``ArmPlant``'s model (``of``).
 
-    name = model.geom(geom).name or f"geom_{geom}"
-    return f"{body_path(model, int(model.geom_bodyid[geom]))}/{rr.escape_entity_path_part(name)}"
+    ``places[b]`` is body b's place (``PLACES``; ``""`` for the world): ``"master"``
+    (``"slave"``) for the bodies of the master's (slave's) arm, the subtree of the
+    highest body whose subtree holds the master's (slave's) joints and none of the
+    other's, its base included; ``"wall_mount"`` for the plate's two bodies; ``"fixed"``
+    for every other (a stand both arms are mounted on, a table: fixed to the world in
+    every model the testbed knows, and held where the model puts them in playback,
+    which poses the arms' joints and the plate only)."""
+
+    model: mujoco.MjModel
+    places: tuple[str, ...]
+
+    @classmethod
+    def of(cls, plant) -> WorldLayout:
+        """The layout of ``plant``'s model (its ``dofs_m``, ``dofs_s``: the arms' joints)."""
+        m = plant.model
+        holds = np.zeros((m.nbody, 2), dtype=bool)  # body b's subtree holds a side's joint
+        for side, dofs in enumerate((plant.dofs_m, plant.dofs_s)):
+            for b in m.dof_bodyid[np.asarray(dofs, dtype=int)]:
+                while not holds[b, side]:
+                    holds[b, side] = True
+                    b = m.body_parentid[b]
+        places = [""]
+        for b in range(1, m.nbody):
+            place, a = "wall_mount" if m.body(b).name in PLATE_PATHS else "fixed", b
+            while a and place == "fixed":  # the nearest ancestor holding one side's only
+                if holds[a, 0] != holds[a, 1]:
+                    place = "master" if holds[a, 0] else "slave"
+                a = m.body_parentid[a]
+            places.append(place)
+        return cls(m, tuple(places))
+
+    def bodies(self, place: str) -> list[int]:
+        """The bodies at ``place`` (one of ``PLACES``), in model order."""
+        return [b for b, p in enumerate(self.places) if p == place]
+
+    def ghost_bodies(self, side: str) -> list[int]:
+        """The bodies of ``side``'s arm (``"master"``, ``"slave"``) its ghost draws: those
+        its joints move (not welded to the world: a base would sit on its own ghost);
+        none for the other places."""
+        if side not in ("master", "slave"):
+            return []
+        return [b for b in self.bodies(side) if self.model.body_weldid[b] != 0]
+
+    def frame(self, body: int) -> int:
+        """The body whose frame ``body``'s entity pose is in: the mount for the plate,
+        else the world (0): the entities above it are the identity."""
+        return int(self.model.body_parentid[body]) if self.model.body(body).name == "wall" else 0
+
+    def body_path(self, body: int, ghost: bool = False) -> str:
+        """A body's entity: ``world/<side>/link/<body>`` in an arm
+        (``world/<side>/ghost/<body>``: its ghost's), ``PLATE_PATHS`` for the plate's,
+        ``world/fixed/<body>`` for the rest (``body_<id>`` when unnamed).
+
+        Raises:
+          ValueError: ``ghost`` for a body no ghost draws (``ghost_bodies``).
+        """
+        place = self.places[body]
+        if ghost and body not in self.ghost_bodies(place):
+            raise ValueError(f"body {body} ({self.model.body(body).name!r}) has no ghost")
+        name = _part(self.model.body(body).name or f"body_{body}")
+        if place in ("master", "slave"):
+            return f"world/{place}/{'ghost' if ghost else 'link'}/{name}"
+        if place == "wall_mount":
+            return PLATE_PATHS[self.model.body(body).name]
+        return f"world/fixed/{name}"
+
+    def geom_path(self, geom: int, ghost: bool = False) -> str:
+        """A geom's entity, below its body's (``body_path``; ``geom_<id>`` when unnamed)."""
+        name = self.model.geom(geom).name or f"geom_{geom}"
+        return f"{self.body_path(int(self.model.geom_bodyid[geom]), ghost)}/{_part(name)}"
+
+    def paths(self) -> list[str]:
+        """Every entity the bodies and the geoms the video draws make, the ghosts' after."""
+        m, drawn = self.model, drawn_geoms(self.model)
+        ghosts = [b for side in ("master", "slave") for b in self.ghost_bodies(side)]
+        return [*(self.body_path(b) for b in range(1, m.nbody)),
+                *(self.geom_path(g) for g in drawn),
+                *(self.body_path(b, ghost=True) for b in ghosts),
+                *(self.geom_path(g, ghost=True) for g in drawn
+                  if int(m.geom_bodyid[g]) in ghosts)]
 
 
 _G = mujoco.mjtGeom
@@ -112,12 +221,10 @@ def jointed_entity_paths(scene: Scene, video: bool = False, plant=None) -> list[
         from mj_teleop.simulate_jointed import arm_plant
 
         plant = arm_plant(scene)
-    m = plant.model
     paths = [signal_path(c) for c in COLUMNS[1:] if c not in PER_JOINT]
     paths += [joint_path(c, i) for c in PER_JOINT for i in range(plant.n)]
     paths += [axis_path(c, a) for c in CARTESIAN for a in AXES]
-    paths += ["world", *(body_path(m, b) for b in range(1, m.nbody)),
-              *(geom_path(m, g) for g in drawn_geoms(m)),
+    paths += ["world", "world/master", "world/slave", *WorldLayout.of(plant).paths(),
               "world/operator_force", "world/contact_force", "scene"]
     if video:
         paths.append("video")
@@ -152,13 +259,30 @@ def log_signals(rec, traj: Trajectory, t: np.ndarray) -> None:
                              columns=rr.Scalars.columns(scalars=np.ascontiguousarray(column)))
 
 
-def world_poses(traj: Trajectory, scene: Scene, plant=None) -> tuple:
-    """Playback of ``traj`` in the scene's ``ArmPlant``: ``(plant, xpos, xquat,
-    contact)``, every body's world position (ticks, nbody, 3) and orientation (ticks,
-    nbody, 4; MuJoCo's w, x, y, z) with the arms at each tick's x_m, x_s and the plate
-    at wall_x (``ArmPlant.set_pose``), and where the wall's force acts (ticks, 3): the
-    contact's force-weighted mean point (``ArmPlant.contact_point``) on the ticks in
-    contact, else the slave's tip.
+class Playback(NamedTuple):
+    """A run played back in its scene's ``ArmPlant`` (``world_poses``): every body's world
+    pose a tick, at the run's joints and at the delayed ones, and where the wall's force
+    acts.  Positions (ticks, nbody, 3) in m, orientations (ticks, nbody, 4) MuJoCo's
+    w, x, y, z."""
+
+    #: The plant played back in (its model names the bodies).
+    plant: object
+    #: The arms at each tick's x_m, x_s and the plate at wall_x.
+    xpos: np.ndarray
+    xquat: np.ndarray
+    #: The wall's force's point (ticks, 3): the contact's force-weighted mean point
+    #: (``ArmPlant.contact_point``) in contact, else the slave's tip.
+    contact: np.ndarray
+    #: The ghosts' pass: the master at x_s_T (what it receives of the slave: the
+    #: master's coordinates are the plant's logical ones), the slave at x_m_T.
+    ghost_xpos: np.ndarray
+    ghost_xquat: np.ndarray
+
+
+def world_poses(traj: Trajectory, scene: Scene, plant=None) -> Playback:
+    """Playback of ``traj`` in the scene's ``ArmPlant`` (``plant``; built when None): two
+    passes a tick: ``ArmPlant.set_pose`` at the tick's x_m, x_s and wall_x, and the
+    kinematics at x_s_T, x_m_T and wall_x for the ghosts (``Playback``).
 
     Raises:
       ValueError: ``traj`` lacks the arms' columns (``trajectory.ARM_COLUMNS``).
@@ -174,8 +298,10 @@ def world_poses(traj: Trajectory, scene: Scene, plant=None) -> tuple:
     m, d = plant.model, plant.data
     n = len(traj)
     xpos, xquat = np.empty((n, m.nbody, 3)), np.empty((n, m.nbody, 4))
+    ghost_xpos, ghost_xquat = np.empty_like(xpos), np.empty_like(xquat)
     contact = np.array(traj["tip_s"], dtype=np.float64)
     x_m, x_s = np.asarray(traj["x_m"]), np.asarray(traj["x_s"])
+    x_m_T, x_s_T = np.asarray(traj["x_m_T"]), np.asarray(traj["x_s_T"])
     wall_x, touching = np.asarray(traj["wall_x"]), np.asarray(traj["contact"])
     for k in range(n):
         plant.set_pose(x_m[k], x_s[k], float(wall_x[k]))
@@ -184,7 +310,15 @@ def world_poses(traj: Trajectory, scene: Scene, plant=None) -> tuple:
             point = plant.contact_point()
             if point is not None:
                 contact[k] = point[0]
-    return plant, xpos, xquat, contact
+    # the ghosts' poses need no contact: the joints and the plate set, then kinematics
+    g = mujoco.MjData(m)
+    for k in range(n):
+        g.qpos[plant.q_m] = plant.signs * x_s_T[k]
+        g.qpos[plant.q_s] = x_m_T[k]
+        g.qpos[plant.wall_q] = wall_x[k]
+        mujoco.mj_kinematics(m, g)
+        ghost_xpos[k], ghost_xquat[k] = g.xpos, g.xquat
+    return Playback(plant, xpos, xquat, contact, ghost_xpos, ghost_xquat)
 
 
 def _xyzw(wxyz: np.ndarray) -> np.ndarray:
@@ -202,13 +336,17 @@ def geom_rgba(model: mujoco.MjModel, geom: int) -> tuple[int, int, int, int]:
     return tuple(int(round(255 * float(c))) for c in rgba)
 
 
-def _shape(model: mujoco.MjModel, geom: int):
-    """The rerun archetype of a geom, in the geom's frame."""
+def _shape(model: mujoco.MjModel, geom: int, ghost: tuple[int, int, int] | None = None):
+    """The rerun archetype of a geom, in the geom's frame (``ghost``: the colour of its
+    ghost, the other arm's, at ``recording.GHOST_OPACITY``, as the single-link pair's
+    ghost and the video's)."""
     import rerun as rr
     import trimesh
 
     kind = mujoco.mjtGeom(int(model.geom_type[geom]))
     size, colour = model.geom_size[geom], geom_rgba(model, geom)
+    if ghost is not None:
+        colour = (*ghost, GHOST_OPACITY)
     solid = rr.components.FillMode.Solid
     if kind == _G.mjGEOM_MESH:
         mesh = int(model.geom_dataid[geom])
@@ -231,33 +369,72 @@ def _shape(model: mujoco.MjModel, geom: int):
     return rr.Ellipsoids3D(half_sizes=[half], colors=[colour], fill_mode=solid)
 
 
-def log_world(rec, traj: Trajectory, poses: tuple, t: np.ndarray) -> None:
-    """The bodies' poses, their geoms and the two force arrows (``world_poses``' output)."""
+def _quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Hamilton products a b of (..., 4) w, x, y, z quaternions."""
+    aw, ax, ay, az = np.moveaxis(a, -1, 0)
+    bw, bx, by, bz = np.moveaxis(b, -1, 0)
+    return np.stack([aw * bw - ax * bx - ay * by - az * bz, aw * bx + ax * bw + ay * bz - az * by,
+                     aw * by - ax * bz + ay * bw + az * bx, aw * bz + ax * by - ay * bx + az * bw],
+                    axis=-1)
+
+
+def _in_frame(pos: np.ndarray, quat: np.ndarray, frame_pos: np.ndarray,
+              frame_quat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """World poses (ticks, 3), (ticks, 4) as poses in the frames (ticks, 3), (ticks, 4)."""
+    inverse = frame_quat * np.array([1.0, -1.0, -1.0, -1.0])
+    offset = np.concatenate([np.zeros((len(pos), 1)), pos - frame_pos], axis=1)
+    return _quat_mul(_quat_mul(inverse, offset), frame_quat)[:, 1:], _quat_mul(inverse, quat)
+
+
+def _log_pose(rec, entity: str, pos: np.ndarray, quat: np.ndarray, fixed: bool,
+              index: list) -> None:
+    """A body's pose (ticks, 3), (ticks, 4; w, x, y, z): static when ``fixed``, else a tick."""
+    import rerun as rr
+
+    if fixed:
+        rec.log(entity, rr.Transform3D(translation=pos[0], quaternion=_xyzw(quat[0])),
+                static=True)
+    else:
+        rec.send_columns(entity, indexes=index, columns=rr.Transform3D.columns(
+            translation=np.ascontiguousarray(pos), quaternion=_xyzw(quat)))
+
+
+def log_world(rec, traj: Trajectory, poses: Playback, t: np.ndarray) -> None:
+    """The bodies' poses, their geoms, the ghosts and the two force arrows
+    (``world_poses``' output), where ``WorldLayout`` puts them."""
     import rerun as rr
 
     from mj_teleop.render.jointed import ARROW_M_PER_N, ARROW_WIDTH, HAND_RGBA, WALL_RGBA
 
-    plant, xpos, xquat, contact = poses
-    m = plant.model
+    m = poses.plant.model
+    layout = WorldLayout.of(poses.plant)
     index = [rr.TimeColumn(TIMELINE, duration=t)]
     rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+    for side in ("master", "slave"):  # the arms' bodies are posed in the world's frame
+        rec.log(f"world/{side}", rr.Transform3D(translation=[0.0, 0.0, 0.0],
+                                                quaternion=[0.0, 0.0, 0.0, 1.0]), static=True)
     for b in range(1, m.nbody):
-        entity = body_path(m, b)
-        if m.body_weldid[b] == 0:  # fixed to the world
-            rec.log(entity, rr.Transform3D(translation=xpos[0, b], quaternion=_xyzw(xquat[0, b])),
-                    static=True)
-        else:
-            rec.send_columns(entity, indexes=index, columns=rr.Transform3D.columns(
-                translation=np.ascontiguousarray(xpos[:, b]), quaternion=_xyzw(xquat[:, b])))
+        pos, quat = poses.xpos[:, b], poses.xquat[:, b]
+        parent = layout.frame(b)
+        if parent:
+            pos, quat = _in_frame(pos, quat, poses.xpos[:, parent], poses.xquat[:, parent])
+        _log_pose(rec, layout.body_path(b), pos, quat, m.body_weldid[b] == 0, index)
+    ghosts = {b for side in ("master", "slave") for b in layout.ghost_bodies(side)}
+    for b in sorted(ghosts):
+        _log_pose(rec, layout.body_path(b, ghost=True), poses.ghost_xpos[:, b],
+                  poses.ghost_xquat[:, b], False, index)
     for g in drawn_geoms(m):
-        entity = geom_path(m, g)
-        rec.log(entity, rr.Transform3D(translation=m.geom_pos[g],
-                                       quaternion=_xyzw(m.geom_quat[g])), static=True)
-        rec.log(entity, _shape(m, g), static=True)
+        for ghost in (False, True) if int(m.geom_bodyid[g]) in ghosts else (False,):
+            entity = layout.geom_path(g, ghost)
+            rec.log(entity, rr.Transform3D(translation=m.geom_pos[g],
+                                           quaternion=_xyzw(m.geom_quat[g])), static=True)
+            side = layout.places[int(m.geom_bodyid[g])]
+            rec.log(entity, _shape(m, g, (_ORANGE if side == "master" else _BLUE)
+                                   if ghost else None), static=True)
     touching = np.asarray(traj["contact"], dtype=bool)[:, None]
     for entity, rgba, origins, vectors in (
             ("world/operator_force", HAND_RGBA, traj["tip_m"], traj["f_tip_h"]),
-            ("world/contact_force", WALL_RGBA, contact,
+            ("world/contact_force", WALL_RGBA, poses.contact,
              np.where(touching, -np.asarray(traj["f_tip_e"]), 0.0))):
         colour = tuple(int(round(255 * c)) for c in rgba)
         rec.log(entity, rr.Arrows3D.from_fields(colors=[colour], radii=[0.5 * ARROW_WIDTH]),
@@ -268,30 +445,9 @@ def log_world(rec, traj: Trajectory, poses: tuple, t: np.ndarray) -> None:
 
 
 def blueprint(video: bool = False):
-    """Opens on the 3D view; position tracking, force reflection, force estimation and
-    the tip forces beside it, a line a joint (or axis)."""
-    import rerun.blueprint as rrb
-
-    def paths(*columns: str) -> list[str]:
-        return [f"signals/{GROUPS[c]}/{c}/**" for c in columns]
-
-    left = [rrb.Spatial3DView(name="arms", origin="world")]
-    if video:
-        left.append(rrb.Spatial2DView(name="video", origin="video"))
-    plots = [
-        rrb.TimeSeriesView(name="position tracking",
-                           contents=paths("x_m", "x_s", "x_m_T", "x_s_T")),
-        rrb.TimeSeriesView(name="force reflection", contents=paths("f_h", "f_e")),
-        rrb.TimeSeriesView(name="force estimation",
-                           contents=paths("f_h", "f_h_hat", "f_e", "f_e_hat")),
-        rrb.TimeSeriesView(name="tip forces", origin="signals/tip_force"),
-    ]
-    rest = rrb.Tabs(*(rrb.TimeSeriesView(name=name, origin=f"signals/{group}") for name, group in (
-        ("velocity", "velocity"), ("control", "control"), ("compensation", "compensation"),
-        ("sliding variables", "sliding"), ("tips", "tip_position"), ("wall", "wall"),
-        ("channel", "channel"), ("channel energy", "energy"))),
-        rrb.TextDocumentView(name="scene", origin="scene"))
-    return rrb.Blueprint(
-        rrb.Horizontal(rrb.Vertical(*left), rrb.Vertical(*plots, rest)),
-        collapse_panels=True,
-    )
+    """``recording.blueprint``'s views, each plot a line a joint (or axis), and after
+    them the tip forces beside the plots and the compensation and the tips as tabs."""
+    return recording.blueprint(
+        video, contents=lambda c: f"signals/{GROUPS[c]}/{c}/**",
+        extra_plots=(("tip forces", "tip_force"),),
+        extra_tabs=(("compensation", "compensation"), ("tips", "tip_position")))

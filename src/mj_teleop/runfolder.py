@@ -39,6 +39,7 @@ from.  ``read_metrics`` reads ``metrics.json`` (``compare --runs``), ``read_stat
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import errno
 import fcntl
 import json
@@ -303,8 +304,10 @@ def add_files(folder: Path, names: Sequence[str]) -> None:
     """Record files added to a finished folder (``render``'s video) in its status."""
     data = read_status(folder)
     files = sorted(set(data.get("files", [])) | set(names))
+    kept = {k: v for k, v in data.items() if k not in (
+        "mj_teleop", "command", "status", "message", "files", "versions")}
     write_status(folder, data.get("command", "run"), data.get("status", "ok"),
-                 data.get("message", ""), files)
+                 data.get("message", ""), files, **kept)
 
 
 @contextlib.contextmanager
@@ -598,6 +601,33 @@ def capture_files(folder: Path, scene: Any) -> tuple[dict[str, tuple[str, str]],
     return captured, names
 
 
+def scene_name(folder: Path | str) -> str | None:
+    """The name of the scene a run folder was made from, as its ``status.json`` records
+    it (``"scene"``; ``write_status(..., scene=scene.name)``), or None for a folder that
+    records none (written before it was recorded, or by a command that does not):
+    ``load_run`` then names the scene after the folder.
+
+    Raises:
+      RunFolderError: the field is there but not a name: not text, empty, longer than
+        ``NAME_MAX`` characters or holding a control character.
+    """
+    from mj_teleop._text import excerpt
+
+    name = read_status(Path(folder)).get("scene")
+    if name is None:
+        return None
+    if not (isinstance(name, str) and name.strip() and len(name) <= NAME_MAX
+            and name.isprintable()):
+        raise RunFolderError(f"{Path(folder) / STATUS}: \"scene\" is {excerpt(name)}; "
+                             f"expected the name of the scene the run was made from (text, "
+                             f"1 to {NAME_MAX} printable characters)")
+    return name
+
+
+#: The longest scene name a run folder's status records.
+NAME_MAX = 200
+
+
 def load_run(run_dir: Path | str) -> tuple[Any, Any]:
     """Read a run folder's scene and trajectory, refusing a damaged folder.
 
@@ -632,6 +662,9 @@ def load_run(run_dir: Path | str) -> tuple[Any, Any]:
     except SceneError as exc:
         raise RunFolderError(f"{run_dir}: its {SCENE} does not load: {exc}") from None
     traj = Trajectory.load(npz, joint_shape)
+    name = scene_name(run_dir)  # a folder that records none: named after the folder
+    scene = dataclasses.replace(scene, name=name if name is not None
+                                else run_dir.absolute().name)
     text = toml.read_text(encoding="utf-8")
     if traj.scene_toml and traj.scene_toml != text:
         raise RunFolderError(f"{toml}: is not the scene {npz.name} was made from (edited or "

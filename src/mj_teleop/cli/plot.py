@@ -47,14 +47,13 @@ def plot_main(args: argparse.Namespace) -> int:
         print(f"mj-teleop: note: {args.run_dir} is a diverged run; plotting the part that was "
               "kept", file=sys.stderr)
     inside = os.path.abspath(out.parent) == os.path.abspath(args.run_dir)
-    name = args.run_dir.resolve().name
     if not inside:  # the run folder is only read: no lock beside it (it may be read-only)
         with runfolder.output_errors("--out", out):
-            write_plot(traj, scene, out, name=name)
+            write_plot(traj, scene, out)
     else:
         flag = "--out" if args.out is not None else "RUN_DIR"
         with runfolder.folder_lock(args.run_dir, "RUN_DIR"), runfolder.output_errors(flag, out):
-            write_plot(traj, scene, out, name=name)
+            write_plot(traj, scene, out)
             if runfolder.read_status(args.run_dir):
                 runfolder.add_files(args.run_dir, [out.name])
     print(f"wrote {out}")

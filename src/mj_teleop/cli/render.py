@@ -97,8 +97,8 @@ def plan(args: argparse.Namespace, out: Path, scene=None) -> Plan:
         from mj_teleop import render
 
         jointed = scene is not None and scene.arms.jointed
-        if p.layout is None:  # arms with many joints: the 3D view
-            p = dataclasses.replace(p, layout="3d" if jointed else render.DEFAULT_LAYOUT)
+        if p.layout is None:
+            p = dataclasses.replace(p, layout=render.DEFAULT_LAYOUT)
         render.check_video_settings(p.width, p.height, p.fps, p.camera, layout=p.layout,
                                     jointed=jointed)
         if jointed:

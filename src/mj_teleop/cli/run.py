@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 from pathlib import Path
 
@@ -46,17 +45,17 @@ def run_main(args: argparse.Namespace) -> int:
             # The folder holds the partial trajectory, the scene and a status; no metrics.
             runfolder.write_run(tmp, scene, exc.trajectory)
             if not args.no_plot and len(exc.trajectory):
-                _write_plot(exc.trajectory, scene, tmp, out)
-            runfolder.write_status(tmp, "run", "diverged", str(exc))
+                _write_plot(exc.trajectory, scene, tmp)
+            runfolder.write_status(tmp, "run", "diverged", str(exc), scene=scene.name)
             print(f"mj-teleop: error: {exc} ({len(exc.trajectory)} ticks in "
                   f"{out / runfolder.TRAJECTORY})", file=sys.stderr)
             return EXIT_DIVERGED
         m = metrics.compute(traj)
         runfolder.write_run(tmp, scene, traj, m)
         if not args.no_plot:
-            _write_plot(traj, scene, tmp, out)
+            _write_plot(traj, scene, tmp)
         written = p.write(traj, scene, folder=tmp)
-        runfolder.write_status(tmp, "run", "ok")
+        runfolder.write_status(tmp, "run", "ok", scene=scene.name)
     from mj_teleop.plot import channel_text, uses_theta
 
     c = scene.controller
@@ -72,7 +71,7 @@ def run_main(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def _write_plot(traj, scene, folder: Path, out: Path) -> None:
+def _write_plot(traj, scene, folder: Path) -> None:
     from mj_teleop.plot import PLOT_NAME, write_plot
 
-    write_plot(traj, scene, folder / PLOT_NAME, name=Path(os.path.abspath(out)).name)
+    write_plot(traj, scene, folder / PLOT_NAME)

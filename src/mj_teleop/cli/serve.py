@@ -141,7 +141,6 @@ def _write(args: argparse.Namespace, folder, tmp, scene, result, stats: dict,
 
     signal = interrupts.consume()
     traj, tick = result.trajectory, scene.sim.tick
-    out = folder.out
     m = metrics.compute(traj)
     # the direction this side sends is measured at the peer, not here: unknown
     other = "s2m" if direction == "m2s" else "m2s"
@@ -170,11 +169,11 @@ def _write(args: argparse.Namespace, folder, tmp, scene, result, stats: dict,
             write_telemetry_plot,
         )
 
-        write_plot(traj, scene, tmp / PLOT_NAME, name=out.name)
+        write_plot(traj, scene, tmp / PLOT_NAME)
         write_telemetry_plot(arrays, tick, direction, tmp / TELEMETRY_PLOT_NAME)
     status = ("ok" if not result.stopped else "diverged"
               if result.stopped.startswith("diverged") else "interrupted")
-    runfolder.write_status(tmp, "serve", status, result.stopped)
+    runfolder.write_status(tmp, "serve", status, result.stopped, scene=scene.name)
     return signal, m
 
 

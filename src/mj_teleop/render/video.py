@@ -38,8 +38,8 @@ def write_video(traj: Trajectory, scene: Scene, path: str | Path,
     Rendering (this thread, plus Mesa's) and encoding (a worker thread, libx264's
     own threads) overlap through a short queue of frame copies.
 
-    A scene of arms with many joints draws both whole arms in 3D (``render.jointed``:
-    the 3D layout only).  Returns the path.  Raises ``RenderError`` if GL is
+    A scene of arms with many joints draws both whole arms in 3D (``render.jointed``),
+    in either layout.  Returns the path.  Raises ``RenderError`` if GL is
     unavailable, ``SceneError`` for settings the renderer, the encoder or a jointed
     video does not take (``check_video_settings``), before anything is written.
     """
@@ -56,7 +56,7 @@ def write_video(traj: Trajectory, scene: Scene, path: str | Path,
 
         with atomic_output(path, suffix=".mp4") as tmp, \
                 JointedView(scene, settings.width, settings.height, traj,
-                            settings.camera) as view:
+                            settings.camera, settings.layout) as view:
             _encode(tmp, settings, view.frames(traj, settings.fps), total, progress)
         return path
     with atomic_output(path, suffix=".mp4") as tmp:
@@ -67,17 +67,12 @@ def write_video(traj: Trajectory, scene: Scene, path: str | Path,
 
 
 def check_jointed_settings(scene: Scene, settings: VideoSettings) -> None:
-    """A video of arms with many joints is the 3D view through a camera framed on the run
-    (``render.jointed.CAMERAS``): the split layout and any other camera are refused
-    (``SceneError``)."""
+    """A video of arms with many joints is drawn through a camera framed on the run
+    (``render.jointed.CAMERAS``): any other camera is refused (``SceneError``)."""
     from mj_teleop.errors import SceneError
+    from mj_teleop.render.jointed import CAMERAS
 
     where = f"{scene.path or scene.name}: arms.model = {scene.arms.model!r}"
-    if settings.layout != "3d":
-        raise SceneError(f"{where}: a video of arms with many joints is the 3D view only; "
-                         f"--video-layout {settings.layout} draws the single-link pair "
-                         "(use --video-layout 3d)")
-    from mj_teleop.render.jointed import CAMERAS
 
     if settings.camera not in CAMERAS:
         raise SceneError(f"{where}: --camera {settings.camera}: a video of arms with many "

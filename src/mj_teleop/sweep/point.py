@@ -121,5 +121,5 @@ def write_point_run(folder: Path, scene: Scene, result: Mapping[str, Any]) -> Pa
         else:  # the point raised before it had a trajectory
             atomic_write_text(tmp / runfolder.SCENE, to_toml(scene))
         runfolder.write_status(tmp, "sweep", result.get("status", "error"),
-                               result.get("error") or "")
+                               result.get("error") or "", scene=scene.name)
     return folder
