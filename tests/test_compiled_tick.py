@@ -185,3 +185,42 @@ def test_every_shipped_kind_runs_compiled_on_the_paper_pair(monkeypatch, tmp_pat
     fast = _run_compiled(monkeypatch, scene)
     assert fast.contact.any() and (fast.packets["packet_fate_m2s"] != 0).any()  # the
     _same(fast, _reference(scene))  # network lost, dropped or delayed some
+
+
+@pytest.mark.parametrize("overrides", [
+    [],  # the operator at the tip (idle), smc
+    ['controller.kind="wave"'],  # a wave's filter and local PD
+    ["sim.control_dt=0.005"],  # sub-stepped
+    ["arms.push=[]", "arms.push_joints=[1.0, 0.3]", 'human.kind="impedance"',
+     "human.K_h=20.0", "human.B_h=2.0"],  # the hand in joint space, made idle
+])
+def test_identifications_joint_torques_run_alike_in_both_loops_and_are_what_is_applied(
+        overrides):
+    # run_jointed's joint_torques (identify_jointed's experiments: the one tick, issue
+    # 29): the compiled tick and the reference loop give the same arrays bit for bit;
+    # the master's torques are the logged f_h, the operator's force is not applied, and
+    # each momentum observer settles on its arm's torque (a constant step here: f_hat
+    # is L/(s+L) of it, e^{-L t} of the step left, 0.5 s after it with L = 12/s: 0.25 %;
+    # not sub-stepped: over sub-steps the observer sees the tick's mean torque, and its
+    # error is the tick's: 3.4 % for wave at control_dt = 0.005 s)
+    scene = mt.load_scene("planar2_wall").with_overrides(
+        ["sim.duration=2.0", "wall.enabled=false", "human.value=3.0", *overrides])
+    n, t = scene.sim.n_steps, np.arange(scene.sim.n_steps) * scene.sim.tick
+    tau_h = np.zeros((n, 2))
+    tau_e = np.zeros((n, 2))
+    tau_h[t >= 1.0] = [0.2, -0.1]
+    tau_e[t >= 1.0] = [-0.15, 0.05]
+    fast = simulate_jointed.run_jointed(scene, joint_torques=(tau_h, tau_e))
+    laws = simulate_jointed.jointed_controllers(scene, ArmPlant(blocks.arms_params(scene)),
+                                                vector=False)
+    _same(fast, simulate_jointed.run_jointed(scene, controllers=laws,
+                                             joint_torques=(tau_h, tau_e)))
+    np.testing.assert_array_equal(fast.f_h, tau_h)
+    assert not fast.f_tip_h.any()
+    if scene.sim.substeps > 1:
+        return
+    late = fast.t >= 1.5
+    L = scene.controller.L_h
+    for est, true in ((fast.f_h_hat, tau_h), (fast.f_e_hat, tau_e)):
+        err = np.abs(est[late] - true[late]).max() / np.abs(true[late]).max()
+        assert err < 2 * np.exp(-L * 0.5), err

@@ -431,3 +431,28 @@ def test_a_signal_while_submit_starts_a_worker_is_raised_once_it_is_recorded(mon
     for proc in left:
         proc.kill()
     assert not left
+
+
+def test_a_plain_progress_bar_shows_its_eta_once_a_second_has_passed(monkeypatch):
+    # issue 30: identify on OpenArm ran minutes with a bar and no estimate. A plain bar
+    # (run, identify, analyze) adds the ETA from its rate since the first call, once
+    # ETA_AFTER seconds have passed; the clock here is a fake one.
+    from mj_teleop import progress
+
+    now = [100.0]
+    monkeypatch.setattr(progress.time, "monotonic", lambda: now[0])
+    buf = io.StringIO()
+    bar = ProgressBar("identify", stream=buf, min_interval=0.0)
+    bar(0, 1000)
+    now[0] += 0.5
+    bar(10, 1000)
+    assert "ETA" not in buf.getvalue()
+    now[0] += 1.5  # 2 s for 100 ticks: 900 left take 18 s
+    bar(100, 1000)
+    assert buf.getvalue().split("\r")[-1].startswith("identify [###") \
+        and ", ETA 0:18" in buf.getvalue().split("\r")[-1]
+    now[0] += 7200.0
+    bar(101, 1000)
+    assert ", ETA 17:48:24" in buf.getvalue().split("\r")[-1]  # 899 x 7202 s / 101
+    bar(1000, 1000)
+    assert "ETA" not in buf.getvalue().split("\r")[-1]

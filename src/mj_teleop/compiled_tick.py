@@ -229,10 +229,28 @@ def _set_impedance(Kc, Bc, gains, bias, b2, act2):
 
 
 @njit(cache=True)
+def _joint_torques(tau_h, tau_e, dm, ds, signs, d_applied, joint_hand, act_h, d_ctrl, f_h,
+                   f_tip_h):
+    """``command``'s operator when ``torqued``: ``tau_h`` on the master's joints (f_h, or
+    left to ``advance`` with a hand in joint space, whose ctrl is then 0), ``-tau_e`` on
+    the slave's, no force at the tip."""
+    for j in range(tau_h.size):
+        d_applied[ds[j]] = -tau_e[j]
+        d_applied[dm[j]] = signs[j] * tau_h[j]
+    if joint_hand:
+        d_ctrl[act_h] = 0.0
+    else:
+        for j in range(tau_h.size):
+            f_h[j] = tau_h[j]
+    for a in range(3):
+        f_tip_h[a] = 0.0
+
+
+@njit(cache=True)
 def command(i_rm, i_rs, force_k, hist, init, f_hat, x, v, lp, ls, gains, bias, b2, h,
             compensate, ctrl, ctrl_limit, jac, dm, push, signs, S2, act2, d_ctrl,
             d_applied, f_h, f_tip_h, tip_m, tip_s, tips, impedance, K_h, B_h, p0, qvel,
-            joint_hand, act_h):
+            joint_hand, act_h, torqued, tau_h, tau_e, ds):
     """The motors' ctrl toward the received packets (index ``i_rm`` of the master's
     history for the slave, ``i_rs`` of the slave's for the master; -1: the initial
     packet): each entry's law's impedance command (``_law_command``), a side's K, B
@@ -245,8 +263,9 @@ def command(i_rm, i_rs, force_k, hist, init, f_hat, x, v, lp, ls, gains, bias, b
     ``d_ctrl``, ``d_applied`` and ``ctrl``, ``f_h``, ``f_tip_h``, ``tips`` (the tips
     now).  ``joint_hand``: the operator is the hand actuator ``act_h`` in joint space
     instead, ``force_k`` its ctrl (``ArmPlant.finish_stacked``'s ``c_h``), ``f_tip_h``
-    zeros and ``f_h`` left to ``advance``.  Returns 0, or 2 when a ctrl is non-finite or
-    past ``ctrl_limit``."""
+    zeros and ``f_h`` left to ``advance``.  ``torqued``: ``run_jointed``'s joint torques
+    ``tau_h``, ``tau_e`` in place of the operator (``_joint_torques``).  Returns 0, or 2
+    when a ctrl is non-finite or past ``ctrl_limit``."""
     n2 = ctrl.size
     nj = n2 // 2
     i_rm, i_rs = _slot(i_rm, hist), _slot(i_rs, hist)
@@ -272,12 +291,17 @@ def command(i_rm, i_rs, force_k, hist, init, f_hat, x, v, lp, ls, gains, bias, b
             return 2
     for i in range(n2):
         d_ctrl[act2[i]] = S2[i] * ctrl[i]
+    for a in range(3):  # the tips now
+        tips[a] = tip_m[a]
+        tips[3 + a] = tip_s[a]
+    if torqued:
+        _joint_torques(tau_h, tau_e, dm, ds, signs, d_applied, joint_hand, act_h, d_ctrl,
+                       f_h, f_tip_h)
+        return 0
     if joint_hand:
         d_ctrl[act_h] = force_k
         for a in range(3):
             f_tip_h[a] = 0.0
-            tips[a] = tip_m[a]
-            tips[3 + a] = tip_s[a]
         return 0
     if impedance:  # along push: (K_h (x_d - (p - p0)·push) - B_h (J q̇)·push) push
         vel = 0.0
@@ -301,9 +325,6 @@ def command(i_rm, i_rs, force_k, hist, init, f_hat, x, v, lp, ls, gains, bias, b
         t = t + jac[2, dm[j]] * f_tip_h[2]
         f_h[j] = signs[j] * t
         d_applied[dm[j]] = signs[j] * f_h[j]
-    for a in range(3):
-        tips[a] = tip_m[a]
-        tips[3 + a] = tip_s[a]
     return 0
 
 
@@ -356,7 +377,7 @@ def wall_contact(geom, efc_address, dim, frame, efc_J, efc_force, wall_geom, ds,
 def advance(r, qvel, actuator_force, d2, act2, S2, b2, v, f_e, f_wall, M_m, M_s, h,
             damp, dt, alpha, one_alpha, side, f_hat, f_used, u, compensate, lp, ls, sub,
             ua_mean, u_lim, x, i_rm, i_rs, hist, init, f_h, f_tip_h, tips, row, joint_hand,
-            act_h, hand_w, b2_h, hand_acc):
+            act_h, hand_w, b2_h, hand_acc, torqued, tau_h):
     """After ``mj_step2`` (and ``sub`` - 1 more steps: ``ua_mean``, ``substep``'s mean,
     is then the applied torque): the motors' applied torque ua = force + b2 (v' - v), the
     observers' f_hat (eqs. (5)-(7) per joint: the momentum observer), u = ua - g, each
@@ -364,8 +385,8 @@ def advance(r, qvel, actuator_force, d2, act2, S2, b2, v, f_e, f_wall, M_m, M_s,
     is already there; the kept row ``r`` (-1: none) of ``ROW_NAMES``.  ``joint_hand``:
     the hand's torque along ``hand_w``, f_h = w (its actuator's force + b2_h (w·v' -
     w·v)), as ``ArmPlant.finish_stacked``'s (with sub-steps their mean, ``hand_acc[1]``,
-    ``substep``'s).  Returns 0, or 3 when a u or
-    the f_hat used is non-finite or past ``u_lim`` (the row is then not written)."""
+    ``substep``'s); with ``torqued`` (``command``'s) plus ``tau_h``.  Returns 0, or 3 when
+    a u or the f_hat used is non-finite or past ``u_lim`` (the row is then not written)."""
     n2 = v.size
     nj = n2 // 2
     i_rm, i_rs = _slot(i_rm, hist), _slot(i_rs, hist)
@@ -391,6 +412,8 @@ def advance(r, qvel, actuator_force, d2, act2, S2, b2, v, f_e, f_wall, M_m, M_s,
             f_hand = actuator_force[act_h] + b2_h * (w_v1 - w_v)
         for j in range(nj):
             f_h[j] = hand_w[j] * f_hand
+            if torqued:
+                f_h[j] = f_h[j] + tau_h[j]
     for i in range(n2):
         base = 0 if i < nj else nj
         M = M_m if i < nj else M_s

@@ -307,7 +307,34 @@ def experiments(progress: Any, i: int, count: int) -> Any:
     return part
 
 
-def identify(scene: Scene, model: str | None = None, w_min: float = 0.05, w_max: float = 5.0,
+#: The multisine's default lowest line (rad/s): the paper's band from 0.05 rad/s on the
+#: single-link pair; from 0.5 rad/s on arms with many joints, which run two experiments a
+#: joint (a tenth as long: OpenArm's 14 took 6 min 41 s from 0.05 rad/s, and take 28 s
+#: from 0.5 rad/s in the compiled tick).
+W_MIN = {"single": 0.05, "jointed": 0.5}
+
+
+def default_w_min(scene: Scene) -> float:
+    """``W_MIN`` for the scene's arms."""
+    return W_MIN["jointed" if scene.arms.jointed else "single"]
+
+
+def experiment_plan(scene: Scene, w_min: float | None, periods: int) -> tuple[int, float]:
+    """How many experiments ``identify`` runs on ``scene`` and how long each is (s of
+    simulated time): two (two a paired joint on arms with many joints), each ``periods``
+    + 1 periods of the multisine's fundamental 2π/w_min (whole ticks)."""
+    w = default_w_min(scene) if w_min is None else w_min
+    period = round(2 * math.pi / w / scene.sim.tick) * scene.sim.tick
+    joints = 1
+    if scene.arms.jointed:
+        from mj_teleop.scene.blocks import arm_model
+
+        joints = arm_model(scene).n
+    return 2 * joints, round((periods + 1) * period, 9)
+
+
+def identify(scene: Scene, model: str | None = None, w_min: float | None = None,
+             w_max: float = 5.0,
              n_lines: int = 20, periods: int = 3, amplitude: float = 0.005,
              progress: Any = None) -> Identification | JointedIdentification:
     """Run experiments A and B and estimate h(jω) at the multisine's lines.
@@ -319,7 +346,8 @@ def identify(scene: Scene, model: str | None = None, w_min: float = 0.05, w_max:
         for ``smc``, the loop the simulator runs inside the boundary layer;
         ``pd`` for ``pd``).  An architecture with none is measured only
         (``model`` is then ``"none"`` and the errors are empty).
-      w_min, w_max: band (rad/s). n_lines: about how many lines.
+      w_min, w_max: band (rad/s); ``w_min`` None: ``default_w_min(scene)`` (0.05, or
+        0.5 on arms with many joints). n_lines: about how many lines.
       periods: analysed periods (segments) after one settling period.
       amplitude: torque per line (N·m).
       progress: called as ``progress(ticks_done, ticks_total)`` over every experiment
@@ -330,6 +358,8 @@ def identify(scene: Scene, model: str | None = None, w_min: float = 0.05, w_max:
       than ``single``) a ``JointedIdentification``, one ``Identification`` a paired
       joint (``identify_jointed.identify_joints``, with the same arguments).
     """
+    if w_min is None:
+        w_min = default_w_min(scene)
     if scene.arms.jointed:
         from mj_teleop.identify_jointed import identify_joints
 

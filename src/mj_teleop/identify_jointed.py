@@ -31,10 +31,10 @@ Also measured: how far the other joints move (``cross_coupling``), and reported,
 sampled free loop's rightmost root (``free_growth``): a free loop that grows (planar2_wall
 as shipped does) has no frequency response, whatever the spectra say.
 
-The experiment's tick (``joint_experiment``) is ``run_jointed``'s five steps with the
-scene's own controllers (``jointed_controllers``), channel (``make_channel``) and
-momentum observers; fed a run's f_h it gives that run's velocities bit for bit
-(``tests/test_identify_jointed.py``).
+The experiment (``joint_experiment``) is ``run_jointed`` itself, the one loop (the
+compiled tick where the kind compiles), with the scene's own controllers, channel and
+momentum observers and the multisine as ``joint_torques`` in place of the operator; fed
+a run's f_h it gives that run's velocities bit for bit (``tests/test_identify_jointed.py``).
 """
 
 from __future__ import annotations
@@ -57,11 +57,7 @@ from mj_teleop.analysis.jointed import (
     sampled_map,
     unknowns,
 )
-from mj_teleop.channel import make_channel
 from mj_teleop.controllers import get_spec
-from mj_teleop.controllers.base import MASTER, SLAVE
-from mj_teleop.controllers.computed_torque import motor_command
-from mj_teleop.errors import DivergenceError
 from mj_teleop.identify import (
     NO_MODEL,
     Identification,
@@ -78,10 +74,9 @@ from mj_teleop.jointed_analysis import (
     joint_twoport,
     refuse_growing_free_loop,
 )
-from mj_teleop.observer import MomentumObserver
 from mj_teleop.operator import profile_values
-from mj_teleop.scene import LIMITS, Scene, blocks
-from mj_teleop.simulate_jointed import arm_plant, joint_nominal, jointed_controllers
+from mj_teleop.scene import Scene, blocks
+from mj_teleop.simulate_jointed import arm_plant, run_jointed
 
 __all__ = ["JointedIdentification", "coupled_responses", "free_growth", "free_loop",
            "identify_joints",
@@ -285,93 +280,25 @@ def joint_experiment(scene: Scene, f_h: np.ndarray | None = None,
     (ticks, n) on the master's joints (its coordinates, as ``run_jointed``'s f_h column),
     ``f_e`` (ticks, n) on the slave's (positive opposing +q, eq. (2)), None: none.
 
-    The tick is ``run_jointed``'s (module docstring) with the scene's controllers, channel
-    and momentum observers.  Returns ``(v_m, v_s, s_max)``: the joints' velocities at
-    each tick's start (ticks, n), and max |s| of the laws' sliding variables.
-    ``progress``: called as ``progress(ticks_done, ticks_total)`` every 1000 ticks and at
-    the end.
+    The tick is ``run_jointed``'s, the one loop (compiled where the kind compiles), with
+    the scene's controllers, channel and momentum observers (its ``joint_torques``).
+    Returns ``(v_m, v_s, s_max)``: the joints' velocities at each tick's start (ticks,
+    n; the scene keeps every tick), and max |s| of the laws' sliding variables.
+    ``progress``: called as ``progress(ticks_done, ticks_total)`` now and then.
 
     Raises:
-      DivergenceError: a velocity non-finite or past its bound, or a MuJoCo warning.
+      DivergenceError: a state, command or torque non-finite or past its bound, or a
+        MuJoCo warning (``run_jointed``'s).
     """
-    # Long: run_jointed's five steps, each a few lines, and what is kept of them.
-    plant = arm_plant(scene)
-    if plant.joint_hand:  # the torques f_h are the operator: its hand (arms.push_joints) idle
-        plant.set_hand(0.0, 0.0)
-    con_m, con_s = jointed_controllers(scene, plant)
-    n, dt, nj = scene.sim.n_steps, scene.sim.tick, plant.n
-    zero = np.zeros((n, nj))
-    f_h = zero if f_h is None else np.asarray(f_h, dtype=float)
-    f_e = zero if f_e is None else np.asarray(f_e, dtype=float)
-    c = scene.controller
-    obs_h = MomentumObserver(plant.damping_m, c.L_h, dt, side=MASTER)
-    obs_e = MomentumObserver(plant.damping_s, c.L_e, dt, side=SLAVE)
-    compensate, applied = plant.params.compensate, plant.data.qfrc_applied
-    computed = plant.params.computed_torque
-    if computed:
-        nominal = joint_nominal(scene, plant)
-    x_m, v_m, x_s, v_s, *_ = plant.begin()
-    link_s, link_m = make_channel(blocks.link_params(scene), con_m.initial_packet(x_m, v_m),
-                                  con_s.initial_packet(x_s, v_s))
-    vel_m, vel_s = np.empty((n, nj)), np.empty((n, nj))
-    gains: dict[float, tuple] = {}  # the (K, B) now in each side's motors
-    none = np.zeros(nj)
-    s_max = 0.0
-    with plant.capture_warnings() as warned:
-        for k in range(n):
-            # 1. The arms now; 2. the channel; 3. the commands, plus the compensation.
-            x_m, v_m, x_s, v_s, _, M_m, M_s, h_m, h_s = plant.begin()
-            vel_m[k], vel_s[k] = v_m, v_s
-            fh_hat, fe_hat = obs_h.f_hat, obs_e.f_hat
-            s_max = max(s_max, float(np.abs(con_m.s).max()), float(np.abs(con_s.s).max()))
-            rm = link_s.transmit(con_m.send(x_m, v_m, fh_hat))
-            rs = link_m.transmit(con_s.send(x_s, v_s, fe_hat))
-            cmd_m = con_m.command(x_m, v_m, rs, fh_hat)
-            cmd_s = con_s.command(x_s, v_s, rm, fe_hat)
-            g_m, g_s = (h_m, h_s) if compensate else (none, none)
-            K, B, xr, vr, ff = cmd_m
-            law_m = K * xr + B * vr + ff
-            K, B, xr, vr, ff = cmd_s
-            law_s = K * xr + B * vr + ff
-            if computed:  # run_jointed's computed torque (controllers.computed_torque)
-                c_m, bK, bB = motor_command(M_m, nominal[0], nominal[2], cmd_m[0], cmd_m[1],
-                                            law_m, x_m, v_m)
-                plant.set_impedance(MASTER, bK, bB)
-                c_s, bK, bB = motor_command(M_s, nominal[1], nominal[3], cmd_s[0], cmd_s[1],
-                                            law_s, x_s, v_s)
-                plant.set_impedance(SLAVE, bK, bB)
-                c_m, c_s = c_m + g_m, c_s + g_s
-            else:
-                for side, (K, B, *_) in ((MASTER, cmd_m), (SLAVE, cmd_s)):
-                    if side not in gains or not (np.array_equal(gains[side][0], K)
-                                                 and np.array_equal(gains[side][1], B)):
-                        plant.set_impedance(side, K, B)
-                        gains[side] = (K, B)
-                c_m, c_s = law_m + g_m, law_s + g_s
-            # 4. The torques on the joints; physics (finish writes the master's entries).
-            applied[plant.dofs_s] = -f_e[k]
-            ua_m, ua_s, *_ = plant.finish(c_m, c_s, f_h[k], v_m, v_s)
-            # 5. Observers (the motors' whole torque), laws (the law's torque).
-            v_m1, v_s1 = plant.velocities()
-            obs_h.update(M_m, h_m, v_m, v_m1, ua_m)
-            obs_e.update(M_s, h_s, v_s, v_s1, ua_s)
-            if computed:  # the law's own torque, its impedance at the new velocity
-                con_m.update(v_m1, law_m - cmd_m[0] * x_m - cmd_m[1] * v_m1, fh_hat)
-                con_s.update(v_s1, law_s - cmd_s[0] * x_s - cmd_s[1] * v_s1, fe_hat)
-            else:
-                con_m.update(v_m1, ua_m - g_m, fh_hat)
-                con_s.update(v_s1, ua_s - g_s, fe_hat)
-            if warned:
-                raise DivergenceError((k + 1) * dt, f"MuJoCo warning: {warned[0].strip()}",
-                                      math.nan)
-            if progress is not None and ((k + 1) % 1000 == 0 or k + 1 == n):
-                progress(k + 1, n)
-    for name, v in (("v_m", vel_m), ("v_s", vel_s)):
-        bad = ~(np.abs(v) < LIMITS["v"])  # NaN too
-        if bad.any():
-            k, j = np.argwhere(bad)[0]
-            raise DivergenceError(k * dt, f"{name}[{j}]", float(v[k, j]))
-    return vel_m, vel_s, s_max
+    from mj_teleop.scene.blocks import arm_model
+
+    shape = (scene.sim.n_steps, arm_model(scene).n)
+    zero = np.zeros(shape)
+    torques = (zero if f_h is None else f_h, zero if f_e is None else f_e)
+    traj = run_jointed(scene, progress, joint_torques=torques)
+    s_max = max(float(np.abs(traj["s_m"]).max(initial=0.0)),
+                float(np.abs(traj["s_s"]).max(initial=0.0)))
+    return np.asarray(traj["v_m"]), np.asarray(traj["v_s"]), s_max
 
 
 def identify_joints(scene: Scene, model: str | None = None, w_min: float = 0.05,

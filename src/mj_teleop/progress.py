@@ -18,8 +18,13 @@ class ProgressBar:
     Redraws at most every ``min_interval`` seconds (and always on the last call).
     With ``counts=True`` (a sweep's points) the line also shows done / total,
     the failures passed as ``bar(done, total, failed=n)``, the rate and the ETA,
-    both measured from the first call.
+    both measured from the first call.  Without, the line shows the ETA once
+    ``ETA_AFTER`` seconds have passed since the first call (a rate measured over less
+    would mostly time a start-up: a compile, a model load).
     """
+
+    #: Seconds after the first call before a plain bar shows its ETA.
+    ETA_AFTER = 1.0
 
     WIDTH = 30
 
@@ -67,19 +72,25 @@ class ProgressBar:
         text = f"\r{self.label} [{bar}] {100 * frac:5.1f}%"
         if self.counts:
             text += self._counts(now, done, total, failed)
+        elif done < total and now - self._start[0] >= self.ETA_AFTER and done > self._start[1]:
+            text += f", ETA {_clock(self._eta(now, done, total))}    "
         self.stream.write(text)
         self.stream.flush()
         self._shown = True
+
+    def _eta(self, now: float, done: int, total: int) -> float:
+        """Seconds left at the rate since the first call (which made some progress)."""
+        t0, d0 = self._start
+        return (total - done) * (now - t0) / (done - d0)
 
     def _counts(self, now: float, done: int, total: int, failed: int | None) -> str:
         t0, d0 = self._start or (now, done)
         text = f" {done}/{total}"
         if failed:
             text += f", {failed} failed"
-        rate = (done - d0) / (now - t0) if now > t0 and done > d0 else None
-        if rate is not None:
-            eta = (total - done) / rate
-            text += f", {rate:.3g}/s, ETA {int(eta) // 60}:{int(eta) % 60:02d}"
+        if now > t0 and done > d0:
+            rate = (done - d0) / (now - t0)
+            text += f", {rate:.3g}/s, ETA {_clock(self._eta(now, done, total))}"
         return text + " " * 4  # wipe a longer previous line
 
     def close(self) -> None:
@@ -88,3 +99,11 @@ class ProgressBar:
             self.stream.write("\n")
             self.stream.flush()
             self._shown = False
+
+
+def _clock(seconds: float) -> str:
+    """``seconds`` as m:ss (h:mm:ss from an hour)."""
+    s = int(seconds)
+    if s >= 3600:
+        return f"{s // 3600}:{s // 60 % 60:02d}:{s % 60:02d}"
+    return f"{s // 60}:{s % 60:02d}"

@@ -97,7 +97,8 @@ def joint_nominal(scene: Scene, plant: ArmPlant) -> tuple[np.ndarray, ...]:
 
 
 def run_jointed(scene: Scene, progress: Callable[[int, int], None] | None = None,
-                controllers: tuple | None = None) -> Trajectory:
+                controllers: tuple | None = None,
+                joint_torques: tuple[np.ndarray, np.ndarray] | None = None) -> Trajectory:
     """Simulate the scene's arms with many joints for ``scene.sim.duration`` seconds.
 
     ``controllers``: optional (master, slave) laws (the interface of
@@ -105,6 +106,12 @@ def run_jointed(scene: Scene, progress: Callable[[int, int], None] | None = None
     (``joint_arrays = True``: a ``JointwiseController``, ``controllers.vector``'s, a
     user's) as it is, a one-joint law over floats as n copies of it, one a joint
     (``jointwise.per_joint``).
+
+    ``joint_torques``: ``(tau_h, tau_e)``, each (ticks, n), in place of the operator
+    (identification's experiments, ``identify_jointed``): tau_h on the master's joints
+    (its coordinates, logged as f_h) and -tau_e on the slave's (tau_e opposing +q, as
+    eq. (2)'s environment torque); the operator idle (its force not applied, a hand in
+    joint space with no impedance and no ctrl).
 
     Raises:
       DivergenceError: with ``.trajectory`` holding the run up to the bad tick.
@@ -115,9 +122,10 @@ def run_jointed(scene: Scene, progress: Callable[[int, int], None] | None = None
     plant = arm_plant(scene, visuals=False)
     if controllers is not None:  # a one-joint law runs on every joint, a copy a joint
         controllers = per_joint(controllers, plant.n, "run: controllers")
+    tau_h, tau_e = _joint_torques(joint_torques, scene, plant)
     computed = plant.params.computed_torque  # compiled_tick does not write it: this loop
     if controllers is None and compiles(scene) and not computed:
-        return _run_compiled(scene, plant, progress)
+        return _run_compiled(scene, plant, progress, tau_h, tau_e)
     con_m, con_s = controllers if controllers is not None else jointed_controllers(scene, plant)
     n, dt, every = scene.sim.n_steps, scene.sim.tick, scene.sim.log_every
     force, push, hand = _operator(scene, plant)
@@ -141,6 +149,7 @@ def run_jointed(scene: Scene, progress: Callable[[int, int], None] | None = None
     tx_s, tx_m = link_s.transmit, link_m.transmit
     update_h, update_e = obs_h.update, obs_e.update
     x_lim, v_lim, u_lim = _BOUNDS["x"], _BOUNDS["v"], _BOUNDS["u"]
+    torqued, applied, dofs_s = tau_h is not None, plant.data.qfrc_applied, plant.dofs_s
     gK_m = gB_m = gK_s = gB_s = None  # the gains now in the motors' biases
     work, u_m, u_s = 0.0, zero, zero
     x_pm, x_ps = x_m, x_s
@@ -190,16 +199,21 @@ def run_jointed(scene: Scene, progress: Callable[[int, int], None] | None = None
                                             "ctrl of the slave's motors": c_s}, CTRL_LIMIT))
             # 4. The operator's force at the master's tip, or its hand in joint space
             # (its actuator's ctrl, f_h what it applied); physics.
-            if joint_hand:
-                f_tip_h, f_h = zero3, None
+            if torqued:  # identification's torques in place of the operator
+                f_tip_h, f_h, c_h = zero3, tau_h[k], 0.0
+                applied[dofs_s] = -tau_e[k]
+            elif joint_hand:
+                f_tip_h, f_h, c_h = zero3, None, force[k]
             else:
                 f_tip_h = (force[k] * push if hand is None
                            else plant.hand_force(*hand, force[k], push))
-                f_h = operator_torque(f_tip_h)
+                f_h, c_h = operator_torque(f_tip_h), force[k]
             if k % every == 0:  # the tips where the tick starts, before the step moves them
                 r = k // every
                 tips(cols["tip_m"][r], cols["tip_s"][r])
-            ua_m, ua_s, f_e, f_tip_e, f_h = finish(c_m, c_s, f_h, v_m, v_s, force[k])
+            ua_m, ua_s, f_e, f_tip_e, f_h = finish(c_m, c_s, f_h, v_m, v_s, c_h)
+            if torqued and joint_hand:  # the idle hand's torque (0) and the torques
+                f_h = f_h + tau_h[k]
             # 5. Observers (on the motors' whole torque) and laws (on the law's torque).
             v_m1, v_s1 = velocities()
             update_h(M_m, h_m, v_m, v_m1, ua_m)
@@ -258,8 +272,37 @@ def _operator(scene: Scene, plant: ArmPlant) -> tuple:
     return values, push, (op.K_h, op.B_h, plant.tips()[0])
 
 
+def _joint_torques(joint_torques: tuple | None, scene: Scene, plant: ArmPlant
+                   ) -> tuple[np.ndarray | None, np.ndarray | None]:
+    """``run_jointed``'s ``joint_torques`` checked: two float arrays (ticks, n), or
+    ``(None, None)``; given, the operator's hand in joint space is made idle
+    (``ArmPlant.set_hand(0, 0)``).
+
+    Raises:
+      ArgumentError: not a pair of (ticks, n) arrays of finite numbers.
+    """
+    if joint_torques is None:
+        return None, None
+    shape = (scene.sim.n_steps, plant.n)
+    try:
+        tau_h, tau_e = (np.ascontiguousarray(t, dtype=np.float64) for t in joint_torques)
+    except (TypeError, ValueError):
+        raise ArgumentError("run_jointed: joint_torques must be (tau_h, tau_e), two arrays "
+                            f"of shape {shape} (ticks, joints)") from None
+    for name, t in (("tau_h", tau_h), ("tau_e", tau_e)):
+        if t.shape != shape or not np.isfinite(t).all():
+            raise ArgumentError(f"run_jointed: joint_torques' {name} has shape {t.shape}"
+                                f"{'' if t.shape != shape else ' and a non-finite value'}; "
+                                f"expected {shape} (ticks, joints) of finite N·m")
+    if plant.joint_hand:
+        plant.set_hand(0.0, 0.0)
+    return tau_h, tau_e
+
+
 def _run_compiled(scene: Scene, plant: ArmPlant,
-                  progress: Callable[[int, int], None] | None) -> Trajectory:
+                  progress: Callable[[int, int], None] | None,
+                  tau_h: np.ndarray | None = None, tau_e: np.ndarray | None = None
+                  ) -> Trajectory:
     """``run_jointed``'s loop for every kind that ``compiles`` with both arms stacked
     ([master; slave], 2n), its arithmetic in ``compiled_tick``'s four compiled calls a
     tick, each joint's law read off its scalar law (``_compiled_laws``): the same
@@ -335,6 +378,9 @@ def _run_compiled(scene: Scene, plant: ArmPlant,
     sub, step, substep = plant.params.substeps, mujoco.mj_step, ct.substep
     v_p, ua_sum, fe_sum, fw_sum = np.zeros(n2), np.zeros(n2), np.zeros(nj), np.zeros(3)
     hand_acc = np.zeros(2)  # the hand's w·v and its torque's sum over the sub-steps
+    # identification's joint torques in place of the operator (run_jointed's)
+    torqued = tau_h is not None
+    t_h = t_e = np.zeros(nj)  # this tick's rows of them (zeros, unread, without)
 
     def contact() -> None:  # the plate's contact over the step just taken, into f_e, f_wall
         if d.ncon:
@@ -379,12 +425,15 @@ def _run_compiled(scene: Scene, plant: ArmPlant,
             else:
                 i_rm, i_rs = tx_s(k), tx_m(k)
             # 3.-4. Each joint's command; the operator's force at the master's tip.
-            if not joint_hand:
+            if torqued:
+                t_h, t_e = tau_h[k], tau_e[k]
+            elif not joint_hand:
                 mj_jac(m, d, jac, None, tip_m, body_m)
             code = command(i_rm, i_rs, force[k], hist, init, f_hat, x, v, lp, ls, gains, bias,
                            b2, h, compensate, ctrl, CTRL_LIMIT, jac, dm, push, signs, S2,
                            act2, d_ctrl, d_applied, f_h, f_tip_h, tip_m, tip_s, tips,
-                           impedance, K_h, B_h, p0, qvel, joint_hand, act_h)
+                           impedance, K_h, B_h, p0, qvel, joint_hand, act_h, torqued, t_h,
+                           t_e, ds)
             if code:
                 stop(k, code)
             step2(m, d)
@@ -405,7 +454,7 @@ def _run_compiled(scene: Scene, plant: ArmPlant,
                            M_s, h, damp, dt, alpha, one_alpha, side, f_hat, f_used, u,
                            compensate, lp, ls, sub, ua_sum, u_lim, x, i_rm, i_rs, hist, init,
                            f_h, f_tip_h, tips, buf[r] if kept else no_row, joint_hand, act_h,
-                           hand_w, b2_h, hand_acc)
+                           hand_w, b2_h, hand_acc, torqued, t_h)
             if code:
                 stop(k, code)
             if kept:

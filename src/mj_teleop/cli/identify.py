@@ -4,13 +4,20 @@ from __future__ import annotations
 
 import argparse
 import math
+import sys
 from typing import Any
 
 import numpy as np
 
 from mj_teleop.analysis import LINEAR_MODELS
 from mj_teleop.errors import SceneError, renamed_parameters
-from mj_teleop.identify import check_size, identify, multisine_lines
+from mj_teleop.identify import (
+    check_size,
+    default_w_min,
+    experiment_plan,
+    identify,
+    multisine_lines,
+)
 from mj_teleop.scene import load_scene
 
 __all__ = ["add_identify_parser", "FLAGS", "identify_main"]
@@ -27,7 +34,9 @@ def add_identify_parser(sub: Any) -> None:
     p = sub.add_parser("identify", help="measure the hybrid matrix from MuJoCo runs and "
                                         "compare it with the analysis")
     add_scene_arguments(p, "-identify")
-    p.add_argument("--w-min", type=float, default=0.05, help="rad/s (default 0.05)")
+    p.add_argument("--w-min", type=float, default=None,
+                   help="rad/s (default 0.05; 0.5 on arms with many joints, which run two "
+                        "experiments a joint)")
     p.add_argument("--w-max", type=float, default=5.0,
                    help="rad/s (default 5; below the Nyquist rate pi/sim.dt, or "
                         "pi/sim.control_dt when set)")
@@ -50,10 +59,19 @@ def identify_main(args: argparse.Namespace) -> int:
     if not (math.isfinite(args.amplitude) and args.amplitude > 0):
         raise SceneError(f"--amplitude = {args.amplitude}: must be finite and > 0 N*m")
     scene = load_scene(args.scene, args.overrides)
+    if args.w_min is None:
+        args.w_min = default_w_min(scene)
     with renamed_parameters(FLAGS):  # validate first
         period, k = multisine_lines(args.w_min, args.w_max, args.lines, scene.sim.tick)
         check_size(scene, period, args.periods, len(k))
     folder = OutputFolder(output_dir(args, scene.name), "identify")
+    if not getattr(args, "quiet", False):  # what it will simulate, before it does (the bar
+        # adds its ETA)
+        count, seconds = experiment_plan(scene, args.w_min, args.periods)
+        ticks = count * round(seconds / scene.sim.tick)
+        print(f"mj-teleop identify {scene.name}: {count} experiments of {seconds:g} s "
+              f"simulated ({ticks:,} control ticks), the band from --w-min {args.w_min:g} "
+              "rad/s", file=sys.stderr)
     with progress(args, f"identify {scene.name}") as bar:
         result = identify(scene, args.model, args.w_min, args.w_max, args.lines,
                           args.periods, args.amplitude, progress=bar)
