@@ -645,8 +645,9 @@ def test_a_jointed_videos_caption_is_the_single_link_videos(monkeypatch):
         view.draw(traj, k)
     force = float(np.linalg.norm(traj.f_tip_e[k]))
     assert force > 0.1
-    assert seen == [f"t = {traj.t[k]:6.3f} s   smc  theta = (0.6, 0.6)  T1 = 0.1 s  T2 = 0.1 s"
-                    f"   |f_e| = +{force:.3f} N   delay m->s +{traj.delay_m2s[k]:.3f} s  "
+    assert seen == [f"t = {traj.t[k]:6.3f} s   planar2_wall: smc  theta = (0.6, 0.6)  "
+                    f"T1 = 0.1 s  T2 = 0.1 s   |f_e| = +{force:.3f} N   "
+                    f"delay m->s +{traj.delay_m2s[k]:.3f} s  "
                     f"s->m +{traj.delay_s2m[k]:.3f} s   E_ch = "
                     f"{overlay.signed(channel_energy(traj)[k])} J"]
 

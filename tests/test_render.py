@@ -329,6 +329,16 @@ def test_caption_shows_plus_zero_for_a_tiny_negative_force(split, monkeypatch):
     assert "f_e = +0.000 N m" in seen[0] and "-0.000" not in seen[0]
 
 
+def test_the_caption_names_the_scene_as_the_plots_title_does():
+    # issue 30: "the caption with scene, kind and delays"; a run folder records the name,
+    # so a video made by `run` and one made by `render` of its folder caption alike
+    from mj_teleop.render.overlay import Caption
+
+    scene = load_scene("contact_wall")
+    assert Caption(scene, 640, 360).text(1.0, 0.5).startswith(
+        "t =  1.000 s   contact_wall: smc  theta = (0.6, 0.6)  T1 = 0.1 s  T2 = 0.1 s")
+
+
 def test_caption_shows_each_directions_current_delay(split, monkeypatch):
     fr, traj = split
     seen = []

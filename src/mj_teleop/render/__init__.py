@@ -6,8 +6,8 @@ into a ``Plant(plant_params(scene))`` frame by frame; frame k shows sim time k /
 What a frame shows: the master (blue) and the slave (orange) arms with their
 wall; a translucent ghost of each arm's delayed counterpart; the contact
 force as an arrow at the slave's tip; the arms' names under their bases; and
-a caption (time, controller, theta, T1, T2, f_e, each direction's current
-delay, the channel energy E_ch).
+a caption (time, the scene's name, controller, theta, T1, T2, f_e, each direction's
+current delay, the channel energy E_ch).
 
 Layouts (``VideoSettings.layout``): ``"split"`` (the default) puts the 3D view
 in the top half, its camera moved to frame the run, and plot.py's four

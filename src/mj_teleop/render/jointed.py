@@ -14,8 +14,8 @@ through a free camera framed once on the arms' sweep over the run and the wall, 
   through the contact's mean point, moved toward the camera until the slave's geoms no
   longer cover it (``_clear``: a tool wider than the arrow hid it);
 * the arms' names under their bases and, across the top, the single-link video's
-  caption (``overlay.Caption``: the time, kind, θ, delays, the held delays, the wall's
-  force at the tool and the channel energy).
+  caption (``overlay.Caption``: the time, the scene, kind, θ, delays, the held delays,
+  the wall's force at the tool and the channel energy).
 
 Layouts, as the single-link pair's (``settings.LAYOUTS``): ``"split"`` (the default)
 puts the 3D view in the top rows and ``plot.plot_run``'s panels below, a cursor at the

@@ -98,9 +98,10 @@ class Caption:
         theta = f"  theta = ({c.theta_m:g}, {c.theta_s:g})" if uses_theta(scene) else ""
         models = channel_models(scene)
         channel = "" if models == ["constant"] * 2 else "  " + "/".join(dict.fromkeys(models))
-        # (a run folder's scene is read back as "scene": the name would differ between
-        # `run --video` and `render` of its folder, so the caption leaves it out)
-        self.head = f"{c.kind}{theta}  T1 = {ch.T1:g} s  T2 = {ch.T2:g} s{channel}"
+        # the scene's name, as the plot's title: a run folder records it, so `run --video`
+        # and `render` of its folder caption alike
+        self.head = (f"{scene.name}: {c.kind}{theta}  T1 = {ch.T1:g} s  T2 = {ch.T2:g} s"
+                     f"{channel}")
         #: The wall force's label and unit: the joint's torque on the single-link pair,
         #: the force at the slave's tool (its magnitude) on arms with many joints.
         self.force = ("|f_e| = ", " N") if scene.arms.jointed else ("f_e = ", " N m")
