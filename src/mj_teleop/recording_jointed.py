@@ -68,6 +68,7 @@ import mujoco
 import numpy as np
 
 from mj_teleop import recording
+from mj_teleop.plant.jointed import ArmPlant
 from mj_teleop.recording import _BLUE, _ORANGE, GHOST_OPACITY, TIMELINE, _colour, signal_path
 from mj_teleop.recording import GROUPS as SINGLE_GROUPS
 from mj_teleop.scene import Scene
@@ -97,10 +98,10 @@ def axis_path(column: str, axis: str) -> str:
     return f"signals/{GROUPS[column]}/{column}/{axis}"
 
 
-#: Where a body is drawn (``WorldLayout``): in an arm (``world/master/link/<body>``,
-#: ``world/slave/link/<body>``), in the plate (``PLATE_PATHS``), or fixed
-#: (``world/fixed/<body>``: any other body).
-PLACES: tuple[str, ...] = ("master", "slave", "wall_mount", "fixed")
+#: Where a body is drawn (``WorldLayout``, by ``ArmPlant.body_places``): in an arm
+#: (``world/master/link/<body>``, ``world/slave/link/<body>``), in the plate
+#: (``PLATE_PATHS``), or fixed (``world/fixed/<body>``: any other body).
+PLACES: tuple[str, ...] = ArmPlant.PLACES
 #: The plate's bodies (the names ``plant.jointed`` gives them; a user's model may not
 #: hold them) and their entities, the single-link pair's: the mount, fixed to the world,
 #: and the plate in the mount's frame, sliding by wall_x along its x (the wall's normal).
@@ -118,36 +119,19 @@ def _part(name: str) -> str:
 class WorldLayout:
     """Where the recording draws each body of an ``ArmPlant``'s model (``of``).
 
-    ``places[b]`` is body b's place (``PLACES``; ``""`` for the world): ``"master"``
-    (``"slave"``) for the bodies of the master's (slave's) arm, the subtree of the
-    highest body whose subtree holds the master's (slave's) joints and none of the
-    other's, its base included; ``"wall_mount"`` for the plate's two bodies; ``"fixed"``
-    for every other (a stand both arms are mounted on, a table: fixed to the world in
-    every model the testbed knows, and held where the model puts them in playback,
-    which poses the arms' joints and the plate only)."""
+    ``places[b]`` is body b's place (``ArmPlant.body_places``: ``"master"``,
+    ``"slave"``, ``"wall_mount"``, ``"fixed"``; ``""`` for the world).  A fixed body (a
+    stand both arms are mounted on, a table: fixed to the world in every model the
+    testbed knows) is held where the model puts it in playback, which poses the arms'
+    joints and the plate only."""
 
     model: mujoco.MjModel
     places: tuple[str, ...]
 
     @classmethod
     def of(cls, plant) -> WorldLayout:
-        """The layout of ``plant``'s model (its ``dofs_m``, ``dofs_s``: the arms' joints)."""
-        m = plant.model
-        holds = np.zeros((m.nbody, 2), dtype=bool)  # body b's subtree holds a side's joint
-        for side, dofs in enumerate((plant.dofs_m, plant.dofs_s)):
-            for b in m.dof_bodyid[np.asarray(dofs, dtype=int)]:
-                while not holds[b, side]:
-                    holds[b, side] = True
-                    b = m.body_parentid[b]
-        places = [""]
-        for b in range(1, m.nbody):
-            place, a = "wall_mount" if m.body(b).name in PLATE_PATHS else "fixed", b
-            while a and place == "fixed":  # the nearest ancestor holding one side's only
-                if holds[a, 0] != holds[a, 1]:
-                    place = "master" if holds[a, 0] else "slave"
-                a = m.body_parentid[a]
-            places.append(place)
-        return cls(m, tuple(places))
+        """The layout of ``plant``'s model: its bodies' places (``ArmPlant.body_places``)."""
+        return cls(plant.model, plant.body_places())
 
     def bodies(self, place: str) -> list[int]:
         """The bodies at ``place`` (one of ``PLACES``), in model order."""

@@ -707,6 +707,37 @@ class ArmPlant:
         p = np.asarray(points)
         return float(np.linalg.norm(p - p.mean(axis=0), axis=1).max())
 
+    #: What ``body_places`` calls each body: in the master's or the slave's arm, in the
+    #: plate (its mount, fixed to the world, and the plate sliding on it), or fixed (any
+    #: other body: a stand both arms are mounted on, a table).
+    PLACES: tuple[str, ...] = ("master", "slave", "wall_mount", "fixed")
+
+    def body_places(self) -> tuple[str, ...]:
+        """Each body's place (``PLACES``; ``""`` for the world), the one answer to "whose
+        body is it" that the video and the recording draw by: ``"master"`` (``"slave"``)
+        for the subtree of the highest body whose subtree holds the master's (slave's)
+        joints and none of the other's, its base included; ``"wall_mount"`` for the
+        plate's two bodies (``wall_mount``, ``wall``); ``"fixed"`` for every other.  An
+        arm's bodies its joints move are those of its place not welded to the world
+        (``model.body_weldid`` not 0)."""
+        m = self.model
+        holds = np.zeros((m.nbody, 2), dtype=bool)  # body b's subtree holds a side's joint
+        for side, dofs in enumerate((self.dofs_m, self.dofs_s)):
+            for b in m.dof_bodyid[np.asarray(dofs, dtype=int)]:
+                while not holds[b, side]:
+                    holds[b, side] = True
+                    b = m.body_parentid[b]
+        places = [""]
+        for b in range(1, m.nbody):
+            place = "wall_mount" if m.body(b).name in ("wall_mount", "wall") else "fixed"
+            a = b
+            while a and place == "fixed":  # the nearest ancestor holding one side's only
+                if holds[a, 0] != holds[a, 1]:
+                    place = "master" if holds[a, 0] else "slave"
+                a = m.body_parentid[a]
+            places.append(place)
+        return tuple(places)
+
     def contact_point(self) -> tuple[np.ndarray, int] | None:
         """The force-weighted mean of the plate's contact points (world, m) and the slave's
         body there, at the pose last put in ``data`` (None: no contact)."""

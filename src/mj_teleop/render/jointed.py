@@ -92,14 +92,16 @@ class JointedView:
         p = self.plant
         self._ghost_q = (p.q_m, p.q_s, p.wall_q, p.signs)
         # each geom's ghost colour: the other arm's (the master's ghost shows the slave's
-        # delayed pose), as the single-link video's; none for the plate's and the world's
-        self._slave_body = _bodies_of(m, p.dofs_s)
-        master_body = _bodies_of(m, p.dofs_m)
+        # delayed pose), as the single-link video's, for the bodies an arm's joints move
+        # (ArmPlant.body_places, as the recording's ghosts); none for the plate's and the
+        # world's
+        places = p.body_places()
+        self._slave_body = {b for b, place in enumerate(places) if place == "slave"}
         self._ghost_rgb = np.full((m.ngeom, 3), np.nan, dtype=np.float32)
         for g in range(m.ngeom):
             b = int(m.geom_bodyid[g])
-            if b in master_body or b in self._slave_body:
-                self._ghost_rgb[g] = SLAVE_RGBA if b in master_body else MASTER_RGBA
+            if places[b] in ("master", "slave") and m.body_weldid[b] != 0:
+                self._ghost_rgb[g] = SLAVE_RGBA if places[b] == "master" else MASTER_RGBA
         # A brighter headlight than the models' own light (which grazes the plate).
         m.vis.headlight.ambient[:] = 0.35
         m.vis.headlight.diffuse[:] = 0.6
@@ -301,19 +303,6 @@ class JointedView:
     def close(self) -> None:
         """Free the MuJoCo render context and the GL context; a second call does nothing."""
         self._gl, self._con = free_contexts(self._gl, self._con)
-
-
-def _bodies_of(m: mujoco.MjModel, dofs) -> set[int]:
-    """The bodies of the arm whose joints are ``dofs``: each dof's body and its subtree."""
-    roots = {int(m.dof_bodyid[i]) for i in dofs}
-    out = set()
-    for b in range(1, m.nbody):
-        a = b
-        while a > 0 and a not in roots:
-            a = int(m.body_parentid[a])
-        if a > 0:
-            out.add(b)
-    return out
 
 
 def _copy_geom(dst: mujoco.MjvGeom, src: mujoco.MjvGeom) -> None:
