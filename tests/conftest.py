@@ -205,3 +205,50 @@ def linear_model_named() -> Iterator[Callable[..., None]]:
     yield add
     for kind in kinds:
         controllers.unregister(kind)
+
+
+def tutorials_damped() -> type:
+    """The class ``Damped`` as docs/tutorials/own-controller.md defines it: the page's
+    python blocks run in order until one has defined it."""
+    import re
+
+    text = (SCENES_DIR.parent / "docs" / "tutorials" / "own-controller.md").read_text(
+        encoding="utf-8")
+    namespace: dict = {"__name__": "__docs__"}
+    for body in re.findall(r"^```python\n(.*?)^```", text, re.M | re.S):
+        exec(compile(body, "own-controller.md", "exec"), namespace)
+        if "Damped" in namespace:
+            return namespace["Damped"]
+    raise AssertionError("own-controller.md defines no class Damped")
+
+
+def free_udp_ports(n: int) -> list[int]:
+    """``n`` free UDP ports on loopback (bound, read, released)."""
+    import socket
+
+    socks = [socket.socket(socket.AF_INET, socket.SOCK_DGRAM) for _ in range(n)]
+    for s in socks:
+        s.bind(("127.0.0.1", 0))
+    ports = [s.getsockname()[1] for s in socks]
+    for s in socks:
+        s.close()
+    return ports
+
+
+def wait_until_bound(port: int, seconds: float = 60.0) -> None:
+    """Wait until something has bound UDP ``port`` on loopback (a served side, once its
+    start-up is done): until binding it here fails."""
+    import socket
+    import time
+
+    end = time.monotonic() + seconds
+    while time.monotonic() < end:
+        probe = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        try:
+            probe.bind(("127.0.0.1", port))
+        except OSError:
+            return
+        finally:
+            probe.close()
+        time.sleep(0.05)
+    raise AssertionError(f"nothing bound port {port} in {seconds} s")

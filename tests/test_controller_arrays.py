@@ -5,12 +5,12 @@ the tutorial's own class, the scene's compiled pd run and the run's own log."""
 
 from __future__ import annotations
 
-import re
 import threading
 from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import tutorials_damped
 
 import mj_teleop as mt
 from mj_teleop.controllers.base import StatePacket
@@ -22,18 +22,6 @@ ROOT = Path(__file__).resolve().parent.parent
 ARM3 = str(ROOT / "tests" / "data" / "arm3" / "arm3_wall.toml")
 
 
-def _tutorials_damped() -> type:
-    """The class ``Damped`` as docs/tutorials/own-controller.md defines it: the page's
-    python blocks run in order until one has defined it."""
-    text = (ROOT / "docs" / "tutorials" / "own-controller.md").read_text(encoding="utf-8")
-    namespace: dict = {"__name__": "__docs__"}
-    for body in re.findall(r"^```python\n(.*?)^```", text, re.M | re.S):
-        exec(compile(body, "own-controller.md", "exec"), namespace)
-        if "Damped" in namespace:
-            return namespace["Damped"]
-    raise AssertionError("own-controller.md defines no class Damped")
-
-
 def _finite(traj: mt.Trajectory) -> bool:
     return all(np.isfinite(col).all() for col in traj.columns.values() if col.dtype.kind == "f")
 
@@ -43,7 +31,7 @@ def _finite(traj: mt.Trajectory) -> bool:
 def test_the_tutorials_one_joint_law_runs_on_every_arm(name, joints):
     # It crashed on every jointed scene ("truth value of an array is ambiguous"): its
     # command tests abs(v) > 0.05, a float's test.
-    Damped = _tutorials_damped()
+    Damped = tutorials_damped()
     scene = mt.load_scene(name, ["sim.duration=1.0"])
     traj = mt.run(scene, controllers=(Damped(0.85, 0.45), Damped(0.85, 0.45)))
     assert traj.joints == joints

@@ -16,7 +16,6 @@ import csv
 import json
 import re
 import shutil
-import socket
 import subprocess
 import sys
 from pathlib import Path
@@ -24,7 +23,7 @@ from typing import NamedTuple
 
 import numpy as np
 import pytest
-from conftest import SCENES_DIR, run_cli
+from conftest import SCENES_DIR, free_udp_ports, run_cli, tutorials_damped, wait_until_bound
 
 import mj_teleop as mt
 from mj_teleop import runfolder
@@ -44,16 +43,6 @@ REFUSED = {"analyze_tdpa": r"tdpa.*no linear model"}
 
 def _sets(*items: str) -> list[str]:
     return [a for s in (*SHORT, *items) for a in ("--set", s)]
-
-
-def _ports(n: int) -> list[int]:
-    socks = [socket.socket(socket.AF_INET, socket.SOCK_DGRAM) for _ in range(n)]
-    for s in socks:
-        s.bind(("127.0.0.1", 0))
-    ports = [s.getsockname()[1] for s in socks]
-    for s in socks:
-        s.close()
-    return ports
 
 
 def _frames(path: Path) -> list[np.ndarray]:
@@ -148,31 +137,6 @@ FEATURES = {
 }
 
 
-class Damped:
-    """The own-controller tutorial's law (docs/tutorials/own-controller.md), as written."""
-
-    class Packet(NamedTuple):
-        x: float
-        v: float
-        f_hat: float
-
-    def __init__(self, K, B):
-        self.K, self.B, self.s = K, B, 0.0
-
-    def initial_packet(self, x, v):
-        return self.Packet(x, v, 0.0)
-
-    def send(self, x, v, f_hat):
-        return self.Packet(x, v, f_hat)
-
-    def command(self, x, v, received, f_hat):
-        B = 2 * self.B if abs(v) > 0.05 else self.B
-        return (self.K, B, received.x, received.v, 0.0)
-
-    def update(self, v_new, u_applied, f_hat):
-        pass
-
-
 @pytest.fixture(scope="module")
 def run_dirs(tmp_path_factory) -> dict[str, Path]:
     """A finished run folder of each arm (the plot and render cells read one)."""
@@ -187,7 +151,7 @@ def run_dirs(tmp_path_factory) -> dict[str, Path]:
 
 def _serve_cell(arm: str, out: Path) -> None:
     """A served slave over UDP on loopback, fed by the example peer for its 1 s."""
-    serve_port, peer_port = _ports(2)
+    serve_port, peer_port = free_udp_ports(2)
     joints = _joints(arm)
     served = subprocess.Popen(
         [sys.executable, "-m", "mj_teleop.cli", "serve", ARMS[arm], "--side", "slave",
@@ -196,7 +160,7 @@ def _serve_cell(arm: str, out: Path) -> None:
          "--timeout", "2.0", "--wait", "60"],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
-        _bound(serve_port)
+        wait_until_bound(serve_port)
         peer = subprocess.run(
             [sys.executable, str(ROOT / "examples" / "udp_peer.py"), "--listen",
              f"127.0.0.1:{peer_port}", "--peer", f"127.0.0.1:{serve_port}", "--duration",
@@ -213,25 +177,10 @@ def _serve_cell(arm: str, out: Path) -> None:
     assert np.isfinite(np.asarray(traj["x_s"], dtype=float)).all()
 
 
-def _bound(port: int, seconds: float = 60.0) -> None:
-    import time
-
-    end = time.monotonic() + seconds
-    while time.monotonic() < end:
-        probe = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        try:
-            probe.bind(("127.0.0.1", port))
-        except OSError:
-            return
-        finally:
-            probe.close()
-        time.sleep(0.05)
-    raise AssertionError(f"nothing bound port {port} in {seconds} s")
-
-
 def _api_cell(arm: str) -> None:
     """The tutorial's own law through ``mt.run``, on this arm: a column a joint."""
     scene = mt.load_scene(ARMS[arm], list(SHORT))
+    Damped = tutorials_damped()
     traj = mt.run(scene, controllers=(Damped(0.85, 0.45), Damped(0.85, 0.45)))
     assert traj.complete and traj.joints == _joints(arm)
     assert np.isfinite(traj.x_s).all() and np.abs(traj.x_s - traj.x_s[0]).max() > 0

@@ -24,6 +24,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import free_udp_ports, wait_until_bound
 
 import mj_teleop as mt
 from mj_teleop import runfolder
@@ -31,17 +32,6 @@ from mj_teleop.serve import load_ticks, replay
 
 ROOT = Path(__file__).resolve().parents[1]
 PEER = ROOT / "examples" / "udp_peer.py"
-
-
-def _ports(n: int) -> list[int]:
-    """``n`` free UDP ports on loopback (bound, read, released)."""
-    socks = [socket.socket(socket.AF_INET, socket.SOCK_DGRAM) for _ in range(n)]
-    for s in socks:
-        s.bind(("127.0.0.1", 0))
-    ports = [s.getsockname()[1] for s in socks]
-    for s in socks:
-        s.close()
-    return ports
 
 
 def _serve(out: Path, serve_port: int, peer_port: int, *extra: str,
@@ -52,22 +42,6 @@ def _serve(out: Path, serve_port: int, peer_port: int, *extra: str,
          "--listen", f"127.0.0.1:{serve_port}", "--peer", f"127.0.0.1:{peer_port}",
          "--offset", "0", "--out", str(out), "--no-plot", *extra],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
-
-
-def _bound(port: int, seconds: float = 60.0) -> None:
-    """Wait until something has bound UDP ``port`` on loopback (the served side, once its
-    start-up is done): until binding it here fails."""
-    end = time.monotonic() + seconds
-    while time.monotonic() < end:
-        probe = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        try:
-            probe.bind(("127.0.0.1", port))
-        except OSError:
-            return
-        finally:
-            probe.close()
-        time.sleep(0.05)
-    raise AssertionError(f"nothing bound port {port} in {seconds} s")
 
 
 def _held(out: Path) -> dict[str, np.ndarray]:
@@ -96,12 +70,12 @@ def _loopback_session(folder: Path, scene: str, joints: int):
     peer's own start-up, not a measurement.  (A timeout of 2 s: on a loaded machine the
     peer itself can stall a quarter second.)"""
     folder.mkdir()
-    serve_port, peer_port = _ports(2)
+    serve_port, peer_port = free_udp_ports(2)
     out, log = folder / "served", folder / "sent.npz"
     flags, prefix = _realtime()
     served = _serve(out, serve_port, peer_port, "--duration", "5", "--timeout", "2.0",
                     "--wait", "60", *flags, scene=scene)
-    _bound(serve_port)
+    wait_until_bound(serve_port)
     peer = subprocess.Popen([*prefix, sys.executable, str(PEER),
                              "--listen", f"127.0.0.1:{peer_port}",
                              "--peer", f"127.0.0.1:{serve_port}", "--duration", "9",
@@ -243,10 +217,10 @@ def test_bad_datagrams_are_dropped_counted_and_never_reach_the_law(tmp_path):
     # joints where one is expected, every 10 ms; and a flood from a third socket.  Each
     # kind is counted; every packet the slave held is one of the good ones (x = 0.2
     # sin t, never the bad ones' 0.1 nor NaN); the deadline misses are reported.
-    serve_port, peer_port = _ports(2)
+    serve_port, peer_port = free_udp_ports(2)
     out = tmp_path / "served"
     served = _serve(out, serve_port, peer_port, "--duration", "3")
-    _bound(serve_port)
+    wait_until_bound(serve_port)
     peer = _fake_peer(tmp_path, peer_port, serve_port, 5.0, bad=True)
     flood = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     # into the run: once the peer sends, not 1.5 s after starting it (a start-up that
@@ -277,10 +251,10 @@ def test_silence_holds_the_side_safe_and_a_signal_ends_the_run_with_its_folder(t
     # long the peer took to start) ends the run there, the folder written, status
     # "interrupted", exit 143.  (A timeout of 1 s: on a loaded machine the peer itself
     # can stall a quarter second.)
-    serve_port, peer_port = _ports(2)
+    serve_port, peer_port = free_udp_ports(2)
     out = tmp_path / "served"
     served = _serve(out, serve_port, peer_port, "--duration", "20", "--timeout", "1.0")
-    _bound(serve_port)  # its start-up done: it waits for the peer's first packet
+    wait_until_bound(serve_port)  # its start-up done: it waits for the peer's first packet
     peer = _fake_peer(tmp_path, peer_port, serve_port, 2.0, bad=False)
     peer.wait(timeout=60)  # not a sleep: the peer's start-up under load took seconds
     served.send_signal(signal.SIGTERM)
