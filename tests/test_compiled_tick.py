@@ -194,12 +194,14 @@ def test_every_shipped_kind_runs_compiled_on_the_paper_pair(monkeypatch, tmp_pat
     ["arms.push=[]", "arms.push_joints=[1.0, 0.3]", 'human.kind="impedance"',
      "human.K_h=20.0", "human.B_h=2.0"],  # the hand in joint space, made idle
 ])
-def test_identifications_joint_torques_run_alike_in_both_loops_and_are_what_is_applied(
+def test_identifications_torques_run_alike_in_both_loops_and_are_what_is_applied(
         overrides):
-    # run_jointed's joint_torques (identify_jointed's experiments: the one tick, issue
-    # 29): the compiled tick and the reference loop give the same arrays bit for bit;
-    # the master's torques are the logged f_h, the operator's force is not applied, and
-    # each momentum observer settles on its arm's torque (a constant step here: f_hat
+    # run_jointed's hand_torque and env_torque (identify_jointed's experiments, on the one
+    # tick, issue 29; env_torque is mt.run's on every arm): the compiled tick and the
+    # reference loop give the same arrays bit for bit; the master's torques are the
+    # logged f_h, the operator's force is not applied, the environment's is in f_e (the
+    # wall's contact is not: contact stays False), and each momentum observer settles on
+    # its arm's torque (a constant step here: f_hat
     # is L/(s+L) of it, e^{-L t} of the step left, 0.5 s after it with L = 12/s: 0.25 %;
     # not sub-stepped: over sub-steps the observer sees the tick's mean torque, and its
     # error is the tick's: 3.4 % for wave at control_dt = 0.005 s)
@@ -210,13 +212,14 @@ def test_identifications_joint_torques_run_alike_in_both_loops_and_are_what_is_a
     tau_e = np.zeros((n, 2))
     tau_h[t >= 1.0] = [0.2, -0.1]
     tau_e[t >= 1.0] = [-0.15, 0.05]
-    fast = simulate_jointed.run_jointed(scene, joint_torques=(tau_h, tau_e))
+    fast = simulate_jointed.run_jointed(scene, hand_torque=tau_h, env_torque=tau_e)
     laws = simulate_jointed.jointed_controllers(scene, ArmPlant(blocks.arms_params(scene)),
                                                 vector=False)
-    _same(fast, simulate_jointed.run_jointed(scene, controllers=laws,
-                                             joint_torques=(tau_h, tau_e)))
+    _same(fast, simulate_jointed.run_jointed(scene, controllers=laws, hand_torque=tau_h,
+                                             env_torque=tau_e))
     np.testing.assert_array_equal(fast.f_h, tau_h)
-    assert not fast.f_tip_h.any()
+    np.testing.assert_array_equal(fast.f_e, tau_e)  # no contact: f_e is 0 + tau_e
+    assert not fast.f_tip_h.any() and not fast.contact.any()
     if scene.sim.substeps > 1:
         return
     late = fast.t >= 1.5
@@ -224,3 +227,32 @@ def test_identifications_joint_torques_run_alike_in_both_loops_and_are_what_is_a
     for est, true in ((fast.f_h_hat, tau_h), (fast.f_e_hat, tau_e)):
         err = np.abs(est[late] - true[late]).max() / np.abs(true[late]).max()
         assert err < 2 * np.exp(-L * 0.5), err
+
+
+@pytest.mark.parametrize("overrides", [[], ["sim.control_dt=0.005", "sim.log_every=2"]])
+def test_an_environment_torque_in_contact_adds_to_the_walls_and_leaves_contact_alone(
+        overrides):
+    # mt.run's env_torque on arms with many joints, with the slave on the plate and the
+    # operator pushing: both loops alike; f_e is the wall's contact torque (the run
+    # without it, the same until the torque starts) plus the torque, and contact is the
+    # wall's alone
+    scene = mt.load_scene("planar2_wall").with_overrides(
+        ["sim.duration=2.0", "arms.wall_position=[0.36, 0.0, 0.1]", "human.t_start=0.0",
+         *overrides])
+    n, t = scene.sim.n_steps, np.arange(scene.sim.n_steps) * scene.sim.tick
+    tau_e = np.zeros((n, 2))
+    tau_e[t >= 1.5] = [0.01, -0.02]
+    fast = mt.run(scene, env_torque=tau_e)
+    laws = simulate_jointed.jointed_controllers(scene, ArmPlant(blocks.arms_params(scene)),
+                                                vector=False)
+    _same(fast, simulate_jointed.run_jointed(scene, controllers=laws, env_torque=tau_e))
+    plain = mt.run(scene)
+    before = fast.t < 1.5
+    assert fast.contact[before].any()
+    _same(fast.__class__({c: v[before] for c, v in fast.columns.items()}),
+          plain.__class__({c: v[before] for c, v in plain.columns.items()}))
+    # after the torque starts the wall's own torque moves with the arm; the contact flag
+    # still comes from the wall alone: the rows where f_e minus the torque is non-zero
+    kept = tau_e[::scene.sim.log_every][:len(fast)]
+    wall = fast.f_e - kept
+    np.testing.assert_array_equal(fast.contact, wall.any(axis=1))

@@ -212,10 +212,19 @@ def test_arms_keys_are_checked_at_load_naming_the_field(overrides, match):
     assert "contact_wall.toml" in str(info.value)
 
 
-def test_a_jointed_run_refuses_the_single_link_extra_torque():
+@pytest.mark.parametrize("torque, match", [
+    (lambda n: np.zeros(n), r"run: env_torque has shape \(\d+,\); expected \(\d+, 2\) \(a row "
+                            r"a tick, a column a joint\)"),
+    (lambda n: np.full((n, 2), np.nan), r"run: env_torque has shape .* and a non-finite value"),
+    (lambda n: np.full((n, 2), 1e9), r"run: env_torque exceeds the torque bound"),
+    (lambda n: "abc", r"run: env_torque = 'abc': expected an array of shape"),
+])
+def test_a_jointed_runs_environment_torque_is_checked_naming_it(torque, match):
+    # issue 29: the single-link pair's env_torque (identification's input) on every arm,
+    # a column a joint; a wrong one is refused before the run, naming what it expects
     scene = _scene("planar2", "sim.duration=0.01", "human.t_start=0.0")
-    with pytest.raises(mt.errors.ArgumentError, match="env_torque applies to the single-link"):
-        mt.run(scene, env_torque=np.zeros(scene.sim.n_steps))
+    with pytest.raises(mt.errors.ArgumentError, match=match):
+        mt.run(scene, env_torque=torque(scene.sim.n_steps))
 
 
 @pytest.mark.parametrize("arms, kind", [("planar2", "smc"), ("planar2", "pd"),

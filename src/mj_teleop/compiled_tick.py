@@ -229,13 +229,11 @@ def _set_impedance(Kc, Bc, gains, bias, b2, act2):
 
 
 @njit(cache=True)
-def _joint_torques(tau_h, tau_e, dm, ds, signs, d_applied, joint_hand, act_h, d_ctrl, f_h,
-                   f_tip_h):
+def _hand_torque(tau_h, dm, signs, d_applied, joint_hand, act_h, d_ctrl, f_h, f_tip_h):
     """``command``'s operator when ``torqued``: ``tau_h`` on the master's joints (f_h, or
-    left to ``advance`` with a hand in joint space, whose ctrl is then 0), ``-tau_e`` on
-    the slave's, no force at the tip."""
+    left to ``advance`` with a hand in joint space, whose ctrl is then 0), no force at
+    the tip."""
     for j in range(tau_h.size):
-        d_applied[ds[j]] = -tau_e[j]
         d_applied[dm[j]] = signs[j] * tau_h[j]
     if joint_hand:
         d_ctrl[act_h] = 0.0
@@ -250,7 +248,7 @@ def _joint_torques(tau_h, tau_e, dm, ds, signs, d_applied, joint_hand, act_h, d_
 def command(i_rm, i_rs, force_k, hist, init, f_hat, x, v, lp, ls, gains, bias, b2, h,
             compensate, ctrl, ctrl_limit, jac, dm, push, signs, S2, act2, d_ctrl,
             d_applied, f_h, f_tip_h, tip_m, tip_s, tips, impedance, K_h, B_h, p0, qvel,
-            joint_hand, act_h, torqued, tau_h, tau_e, ds):
+            joint_hand, act_h, torqued, tau_h, env, tau_e, ds):
     """The motors' ctrl toward the received packets (index ``i_rm`` of the master's
     history for the slave, ``i_rs`` of the slave's for the master; -1: the initial
     packet): each entry's law's impedance command (``_law_command``), a side's K, B
@@ -263,8 +261,9 @@ def command(i_rm, i_rs, force_k, hist, init, f_hat, x, v, lp, ls, gains, bias, b
     ``d_ctrl``, ``d_applied`` and ``ctrl``, ``f_h``, ``f_tip_h``, ``tips`` (the tips
     now).  ``joint_hand``: the operator is the hand actuator ``act_h`` in joint space
     instead, ``force_k`` its ctrl (``ArmPlant.finish_stacked``'s ``c_h``), ``f_tip_h``
-    zeros and ``f_h`` left to ``advance``.  ``torqued``: ``run_jointed``'s joint torques
-    ``tau_h``, ``tau_e`` in place of the operator (``_joint_torques``).  Returns 0, or 2
+    zeros and ``f_h`` left to ``advance``.  ``torqued``, ``env``: ``run_jointed``'s
+    ``hand_torque`` row ``tau_h`` in place of the operator (``_hand_torque``), its
+    ``env_torque`` row ``tau_e`` as -tau_e on the slave's joints ``ds``.  Returns 0, or 2
     when a ctrl is non-finite or past ``ctrl_limit``."""
     n2 = ctrl.size
     nj = n2 // 2
@@ -294,9 +293,11 @@ def command(i_rm, i_rs, force_k, hist, init, f_hat, x, v, lp, ls, gains, bias, b
     for a in range(3):  # the tips now
         tips[a] = tip_m[a]
         tips[3 + a] = tip_s[a]
+    if env:
+        for j in range(nj):
+            d_applied[ds[j]] = -tau_e[j]
     if torqued:
-        _joint_torques(tau_h, tau_e, dm, ds, signs, d_applied, joint_hand, act_h, d_ctrl,
-                       f_h, f_tip_h)
+        _hand_torque(tau_h, dm, signs, d_applied, joint_hand, act_h, d_ctrl, f_h, f_tip_h)
         return 0
     if joint_hand:
         d_ctrl[act_h] = force_k

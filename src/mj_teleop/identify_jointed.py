@@ -33,8 +33,9 @@ as shipped does) has no frequency response, whatever the spectra say.
 
 The experiment (``joint_experiment``) is ``run_jointed`` itself, the one loop (the
 compiled tick where the kind compiles), with the scene's own controllers, channel and
-momentum observers and the multisine as ``joint_torques`` in place of the operator; fed
-a run's f_h it gives that run's velocities bit for bit (``tests/test_identify_jointed.py``).
+momentum observers and the multisine as its ``hand_torque`` (in place of the operator)
+or its ``env_torque``; fed a run's f_h it gives that run's velocities bit for bit
+(``tests/test_identify_jointed.py``).
 """
 
 from __future__ import annotations
@@ -281,7 +282,8 @@ def joint_experiment(scene: Scene, f_h: np.ndarray | None = None,
     ``f_e`` (ticks, n) on the slave's (positive opposing +q, eq. (2)), None: none.
 
     The tick is ``run_jointed``'s, the one loop (compiled where the kind compiles), with
-    the scene's controllers, channel and momentum observers (its ``joint_torques``).
+    the scene's controllers, channel and momentum observers (its ``hand_torque`` in place
+    of the operator, its ``env_torque``).
     Returns ``(v_m, v_s, s_max)``: the joints' velocities at each tick's start (ticks,
     n; the scene keeps every tick), and max |s| of the laws' sliding variables.
     ``progress``: called as ``progress(ticks_done, ticks_total)`` now and then.
@@ -292,10 +294,9 @@ def joint_experiment(scene: Scene, f_h: np.ndarray | None = None,
     """
     from mj_teleop.scene.blocks import arm_model
 
-    shape = (scene.sim.n_steps, arm_model(scene).n)
-    zero = np.zeros(shape)
-    torques = (zero if f_h is None else f_h, zero if f_e is None else f_e)
-    traj = run_jointed(scene, progress, joint_torques=torques)
+    zero = np.zeros((scene.sim.n_steps, arm_model(scene).n))
+    traj = run_jointed(scene, progress, hand_torque=zero if f_h is None else f_h,
+                       env_torque=f_e)
     s_max = max(float(np.abs(traj["s_m"]).max(initial=0.0)),
                 float(np.abs(traj["s_s"]).max(initial=0.0)))
     return np.asarray(traj["v_m"]), np.asarray(traj["v_s"]), s_max

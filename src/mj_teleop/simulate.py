@@ -139,7 +139,8 @@ def run(scene: Scene, progress: Callable[[int, int], None] | None = None,
       env_torque: optional, one value per tick: an environment torque on the
         slave besides the wall's (N·m, positive opposing +x like f_e, eq. (2)),
         applied through ``qfrc_applied``; the ``f_e`` column then holds the
-        contact torque plus this one.  For identification experiments.
+        contact torque plus this one.  For identification experiments.  On arms with
+        many joints a row a tick, a column a joint (``run_jointed``'s).
       controllers: optional ``(master, slave)`` objects implementing the
         controller interface (``mj_teleop.controllers.base.Controller``), used
         instead of the scene's ``controller.kind``.
@@ -262,11 +263,10 @@ def _run_jointed(scene: Scene, progress: Any, controllers: Any, env_torque: Any,
                  where: str) -> Trajectory:
     """A scene of arms with many joints: ``simulate_jointed``'s loop, its arguments
     checked here first."""
-    from mj_teleop.simulate_jointed import check_arguments, run_jointed
+    from mj_teleop.simulate_jointed import run_jointed
 
-    check_arguments(env_torque, where)
     _arguments(scene, progress, (), where)
-    return run_jointed(scene, progress, controllers)
+    return run_jointed(scene, progress, controllers, env_torque=env_torque)
 
 
 def run_or_diverged(scene: Scene, progress: Callable[[int, int], None] | None = None

@@ -32,10 +32,12 @@ non-finite or out-of-bound value, or a MuJoCo warning, as the one-joint loop doe
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import Any
 
 import mujoco
 import numpy as np
 
+from mj_teleop._text import excerpt
 from mj_teleop.channel import ConstantLink, make_channel
 from mj_teleop.controllers import specs
 from mj_teleop.controllers.base import MASTER, SLAVE, check_controllers
@@ -53,7 +55,7 @@ from mj_teleop.simulate import RunLog, channel_columns
 from mj_teleop.sums import dot
 from mj_teleop.trajectory import ARM_COLUMNS, COLUMNS, JOINT_COLUMNS, Trajectory
 
-__all__ = ["COMPILED_KINDS", "arm_plant", "check_arguments", "compiles", "joint_nominal",
+__all__ = ["COMPILED_KINDS", "arm_plant", "compiles", "joint_nominal",
            "jointed_controllers", "run_jointed"]
 
 _CHUNK = 1000  # ticks between progress calls and signal checks
@@ -97,8 +99,8 @@ def joint_nominal(scene: Scene, plant: ArmPlant) -> tuple[np.ndarray, ...]:
 
 
 def run_jointed(scene: Scene, progress: Callable[[int, int], None] | None = None,
-                controllers: tuple | None = None,
-                joint_torques: tuple[np.ndarray, np.ndarray] | None = None) -> Trajectory:
+                controllers: tuple | None = None, hand_torque: np.ndarray | None = None,
+                env_torque: np.ndarray | None = None) -> Trajectory:
     """Simulate the scene's arms with many joints for ``scene.sim.duration`` seconds.
 
     ``controllers``: optional (master, slave) laws (the interface of
@@ -107,11 +109,13 @@ def run_jointed(scene: Scene, progress: Callable[[int, int], None] | None = None
     user's) as it is, a one-joint law over floats as n copies of it, one a joint
     (``jointwise.per_joint``).
 
-    ``joint_torques``: ``(tau_h, tau_e)``, each (ticks, n), in place of the operator
-    (identification's experiments, ``identify_jointed``): tau_h on the master's joints
-    (its coordinates, logged as f_h) and -tau_e on the slave's (tau_e opposing +q, as
-    eq. (2)'s environment torque); the operator idle (its force not applied, a hand in
-    joint space with no impedance and no ctrl).
+    Identification's inputs (``identify_jointed``), each (ticks, n) N·m:
+    ``hand_torque`` on the master's joints in place of the operator (its coordinates,
+    logged as f_h; the operator idle: its force not applied, a hand in joint space with
+    no impedance and no ctrl); ``env_torque`` on the slave's besides the wall's, as the
+    single-link ``run``'s: positive opposing +q like f_e (eq. (2)), applied through
+    ``qfrc_applied``, the f_e column then the contact torque plus it (``contact`` still
+    the wall's alone).
 
     Raises:
       DivergenceError: with ``.trajectory`` holding the run up to the bad tick.
@@ -122,7 +126,10 @@ def run_jointed(scene: Scene, progress: Callable[[int, int], None] | None = None
     plant = arm_plant(scene, visuals=False)
     if controllers is not None:  # a one-joint law runs on every joint, a copy a joint
         controllers = per_joint(controllers, plant.n, "run: controllers")
-    tau_h, tau_e = _joint_torques(joint_torques, scene, plant)
+    tau_h = _joint_torques(hand_torque, "hand_torque", scene, plant)
+    tau_e = _joint_torques(env_torque, "env_torque", scene, plant)
+    if tau_h is not None and plant.joint_hand:  # the operator's hand idle
+        plant.set_hand(0.0, 0.0)
     computed = plant.params.computed_torque  # compiled_tick does not write it: this loop
     if controllers is None and compiles(scene) and not computed:
         return _run_compiled(scene, plant, progress, tau_h, tau_e)
@@ -150,6 +157,7 @@ def run_jointed(scene: Scene, progress: Callable[[int, int], None] | None = None
     update_h, update_e = obs_h.update, obs_e.update
     x_lim, v_lim, u_lim = _BOUNDS["x"], _BOUNDS["v"], _BOUNDS["u"]
     torqued, applied, dofs_s = tau_h is not None, plant.data.qfrc_applied, plant.dofs_s
+    env = tau_e is not None
     gK_m = gB_m = gK_s = gB_s = None  # the gains now in the motors' biases
     work, u_m, u_s = 0.0, zero, zero
     x_pm, x_ps = x_m, x_s
@@ -199,9 +207,10 @@ def run_jointed(scene: Scene, progress: Callable[[int, int], None] | None = None
                                             "ctrl of the slave's motors": c_s}, CTRL_LIMIT))
             # 4. The operator's force at the master's tip, or its hand in joint space
             # (its actuator's ctrl, f_h what it applied); physics.
+            if env:  # an environment torque besides the wall's
+                applied[dofs_s] = -tau_e[k]
             if torqued:  # identification's torques in place of the operator
                 f_tip_h, f_h, c_h = zero3, tau_h[k], 0.0
-                applied[dofs_s] = -tau_e[k]
             elif joint_hand:
                 f_tip_h, f_h, c_h = zero3, None, force[k]
             else:
@@ -214,6 +223,9 @@ def run_jointed(scene: Scene, progress: Callable[[int, int], None] | None = None
             ua_m, ua_s, f_e, f_tip_e, f_h = finish(c_m, c_s, f_h, v_m, v_s, c_h)
             if torqued and joint_hand:  # the idle hand's torque (0) and the torques
                 f_h = f_h + tau_h[k]
+            touching = f_e.any()  # the wall's contact, whatever the environment adds
+            if env:
+                f_e = f_e + tau_e[k]
             # 5. Observers (on the motors' whole torque) and laws (on the law's torque).
             v_m1, v_s1 = velocities()
             update_h(M_m, h_m, v_m, v_m1, ua_m)
@@ -240,7 +252,7 @@ def run_jointed(scene: Scene, progress: Callable[[int, int], None] | None = None
                 cols["f_h_hat"][r], cols["f_e_hat"][r] = fh_hat, fe_hat
                 cols["s_m"][r], cols["s_s"][r] = s_m, s_s
                 cols["wall_x"][r], cols["channel_energy"][r] = wall_x, -work
-                cols["contact"][r] = f_e.any()
+                cols["contact"][r] = touching
                 cols["f_tip_h"][r], cols["f_tip_e"][r] = f_tip_h, f_tip_e
                 cols["h_m"][r], cols["h_s"][r] = g_m, g_s
                 log.n = r + 1
@@ -272,31 +284,30 @@ def _operator(scene: Scene, plant: ArmPlant) -> tuple:
     return values, push, (op.K_h, op.B_h, plant.tips()[0])
 
 
-def _joint_torques(joint_torques: tuple | None, scene: Scene, plant: ArmPlant
-                   ) -> tuple[np.ndarray | None, np.ndarray | None]:
-    """``run_jointed``'s ``joint_torques`` checked: two float arrays (ticks, n), or
-    ``(None, None)``; given, the operator's hand in joint space is made idle
-    (``ArmPlant.set_hand(0, 0)``).
+def _joint_torques(torque: Any, name: str, scene: Scene, plant: ArmPlant
+                   ) -> np.ndarray | None:
+    """``run_jointed``'s ``hand_torque`` or ``env_torque`` (``name``) checked: a float
+    array (ticks, n) within the torque bound, or None.
 
     Raises:
-      ArgumentError: not a pair of (ticks, n) arrays of finite numbers.
+      ArgumentError: not (ticks, n) finite numbers within ``LIMITS["torque"]``.
     """
-    if joint_torques is None:
-        return None, None
+    if torque is None:
+        return None
     shape = (scene.sim.n_steps, plant.n)
     try:
-        tau_h, tau_e = (np.ascontiguousarray(t, dtype=np.float64) for t in joint_torques)
+        tau = np.ascontiguousarray(torque, dtype=np.float64)
     except (TypeError, ValueError):
-        raise ArgumentError("run_jointed: joint_torques must be (tau_h, tau_e), two arrays "
-                            f"of shape {shape} (ticks, joints)") from None
-    for name, t in (("tau_h", tau_h), ("tau_e", tau_e)):
-        if t.shape != shape or not np.isfinite(t).all():
-            raise ArgumentError(f"run_jointed: joint_torques' {name} has shape {t.shape}"
-                                f"{'' if t.shape != shape else ' and a non-finite value'}; "
-                                f"expected {shape} (ticks, joints) of finite N·m")
-    if plant.joint_hand:
-        plant.set_hand(0.0, 0.0)
-    return tau_h, tau_e
+        raise ArgumentError(f"run: {name} = {excerpt(torque)}: expected an array of shape "
+                            f"{shape} (a row a tick, a column a joint, N·m)") from None
+    if tau.shape != shape or not np.isfinite(tau).all():
+        raise ArgumentError(f"run: {name} has shape {tau.shape}"
+                            f"{'' if tau.shape != shape else ' and a non-finite value'}; "
+                            f"expected {shape} (a row a tick, a column a joint) of finite "
+                            "N·m")
+    if np.abs(tau).max(initial=0.0) > LIMITS["torque"]:
+        raise ArgumentError(f"run: {name} exceeds the torque bound {LIMITS['torque']:g} N·m")
+    return tau
 
 
 def _run_compiled(scene: Scene, plant: ArmPlant,
@@ -379,8 +390,9 @@ def _run_compiled(scene: Scene, plant: ArmPlant,
     v_p, ua_sum, fe_sum, fw_sum = np.zeros(n2), np.zeros(n2), np.zeros(nj), np.zeros(3)
     hand_acc = np.zeros(2)  # the hand's w·v and its torque's sum over the sub-steps
     # identification's joint torques in place of the operator (run_jointed's)
-    torqued = tau_h is not None
+    torqued, env = tau_h is not None, tau_e is not None
     t_h = t_e = np.zeros(nj)  # this tick's rows of them (zeros, unread, without)
+    touching = np.zeros(scene.sim.n_logged, dtype=bool) if env else None
 
     def contact() -> None:  # the plate's contact over the step just taken, into f_e, f_wall
         if d.ncon:
@@ -395,7 +407,7 @@ def _run_compiled(scene: Scene, plant: ArmPlant,
 
     def stop(k: int, code: int) -> None:  # as run_jointed names the tick's first bad value
         log.n = min(log.n, -(-k // every))
-        _unstack(buf, layout, cols, log.n)
+        _unstack(buf, layout, cols, log.n, touching)
         if code == 1:
             bad = (_first_bad({"x_m": x[:nj], "x_s": x[nj:]}, x_lim)
                    or _first_bad({"v_m": v[:nj], "v_s": v[nj:]}, v_lim))
@@ -425,15 +437,17 @@ def _run_compiled(scene: Scene, plant: ArmPlant,
             else:
                 i_rm, i_rs = tx_s(k), tx_m(k)
             # 3.-4. Each joint's command; the operator's force at the master's tip.
+            if env:
+                t_e = tau_e[k]
             if torqued:
-                t_h, t_e = tau_h[k], tau_e[k]
+                t_h = tau_h[k]
             elif not joint_hand:
                 mj_jac(m, d, jac, None, tip_m, body_m)
             code = command(i_rm, i_rs, force[k], hist, init, f_hat, x, v, lp, ls, gains, bias,
                            b2, h, compensate, ctrl, CTRL_LIMIT, jac, dm, push, signs, S2,
                            act2, d_ctrl, d_applied, f_h, f_tip_h, tip_m, tip_s, tips,
                            impedance, K_h, B_h, p0, qvel, joint_hand, act_h, torqued, t_h,
-                           t_e, ds)
+                           env, t_e, ds)
             if code:
                 stop(k, code)
             step2(m, d)
@@ -450,6 +464,10 @@ def _run_compiled(scene: Scene, plant: ArmPlant,
                             ua_sum, fe_sum, fw_sum, joint_hand, act_h, hand_w, b2_h, hand_acc)
             kept = k % every == 0
             r = k // every if kept else -1
+            if env:  # the wall's contact, then the environment's torque besides it
+                if kept:
+                    touching[r] = f_e.any()
+                f_e += t_e
             code = advance(r, qvel, actuator_force, d2, act2, S2, b2, v, f_e, f_wall, M_m,
                            M_s, h, damp, dt, alpha, one_alpha, side, f_hat, f_used, u,
                            compensate, lp, ls, sub, ua_sum, u_lim, x, i_rm, i_rs, hist, init,
@@ -461,13 +479,13 @@ def _run_compiled(scene: Scene, plant: ArmPlant,
                 wall_col[r], energy_col[r] = work[1], -work[0]
                 log.n = r + 1
             if warned:
-                _unstack(buf, layout, cols, log.n)
+                _unstack(buf, layout, cols, log.n, touching)
                 log.diverged_warning(warned[0], k + 1)
             if (k + 1) % _CHUNK == 0 or k + 1 == n:
                 raise_if_pending()
                 if progress is not None:
                     progress(k + 1, n)
-    _unstack(buf, layout, cols, log.n)
+    _unstack(buf, layout, cols, log.n, touching)
     return log.trajectory(complete=True, ticks=n)
 
 
@@ -544,8 +562,9 @@ _PAIRS = {"x": ("x_m", "x_s"), "v": ("v_m", "v_s"), "u": ("u_m", "u_s"),
 
 
 def _unstack(buf: np.ndarray, layout: list[tuple[str, int]], cols: dict[str, np.ndarray],
-             rows: int) -> None:
-    """The buffer's first ``rows`` rows into the log's columns (and ``contact`` from f_e)."""
+             rows: int, touching: np.ndarray | None = None) -> None:
+    """The buffer's first ``rows`` rows into the log's columns, and ``contact`` from f_e
+    (from ``touching`` with an environment torque, which f_e then holds too)."""
     at = 0
     for name, width in layout:
         block = buf[:rows, at:at + width]
@@ -556,7 +575,8 @@ def _unstack(buf: np.ndarray, layout: list[tuple[str, int]], cols: dict[str, np.
             cols[_PAIRS[name][1]][:rows] = block[:, half:]
         else:
             cols[name][:rows] = block
-    cols["contact"][:rows] = cols["f_e"][:rows].any(axis=1)
+    cols["contact"][:rows] = (cols["f_e"][:rows].any(axis=1) if touching is None
+                              else touching[:rows])
 
 
 def _first_bad(values: dict[str, np.ndarray], bound: float) -> tuple[str, float] | None:
@@ -603,9 +623,3 @@ class _Log(RunLog):
         return Trajectory(columns=cols, scene_toml=to_toml(self.scene), complete=complete,
                           packets=packets)
 
-
-def check_arguments(env_torque, where: str) -> None:
-    """What the one-joint ``run`` takes that a jointed run does not."""
-    if env_torque is not None:
-        raise ArgumentError(f"{where}: env_torque applies to the single-link pair "
-                            "(arms.model = 'single'); a jointed run has no extra torque input")
