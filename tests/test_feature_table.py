@@ -240,6 +240,11 @@ def test_a_feature_works_or_refuses_at_start_on_every_arm(feature, arm, run_dirs
             assert len(maps) == joints, maps
     elif cell.check == "identify":
         assert runfolder.read_status(out)["command"] == "identify"
+        # what it simulates, said before it starts: two experiments a joint, each one
+        # settling and two analysed periods of 2 pi / 6 rad/s (whole ticks)
+        period = round(2 * np.pi / 6 / mt.load_scene(ARMS[arm]).sim.tick) \
+            * mt.load_scene(ARMS[arm]).sim.tick
+        assert f"{2 * joints} experiments of {round(3 * period, 9):g} s simulated" in stderr
         report = json.loads((out / "identify.json").read_text(encoding="utf-8"))
         assert len(report.get("joints", [report])) == joints
         assert np.load(out / "identify.npz")["w"].size > 0

@@ -240,7 +240,7 @@ def check_size(scene: Scene, period: float, periods: int, lines: int) -> None:
       SceneError: naming ``w_min`` (the period is 2π/w_min), ``periods`` and
         ``n_lines``, with the estimate.
     """
-    sim = dataclasses.replace(scene.sim, duration=round((periods + 1) * period, 9))
+    sim = dataclasses.replace(scene.sim, duration=experiment_duration(period, periods))
     need = trajectory_bytes(sim) + sim.n_steps * lines * 16
     budget = memory_budget()
     if need > budget:
@@ -289,7 +289,7 @@ def experiment_scene(scene: Scene, period: float, periods: int, human: dict) -> 
     at the tick's rate) and the given human section."""
     return scene.replace(
         wall=dataclasses.replace(scene.wall, enabled=False),
-        sim=dataclasses.replace(scene.sim, duration=round((periods + 1) * period, 9),
+        sim=dataclasses.replace(scene.sim, duration=experiment_duration(period, periods),
                                 log_every=1),
         human=dataclasses.replace(scene.human, kind="force", **human),
     )
@@ -319,18 +319,22 @@ def default_w_min(scene: Scene) -> float:
     return W_MIN["jointed" if scene.arms.jointed else "single"]
 
 
-def experiment_plan(scene: Scene, w_min: float | None, periods: int) -> tuple[int, float]:
+def experiment_duration(period: float, periods: int) -> float:
+    """An experiment's length (s): one settling period and ``periods`` analysed ones of
+    the multisine's ``period`` (``multisine_lines``')."""
+    return round((periods + 1) * period, 9)
+
+
+def experiment_plan(scene: Scene, period: float, periods: int) -> tuple[int, float]:
     """How many experiments ``identify`` runs on ``scene`` and how long each is (s of
-    simulated time): two (two a paired joint on arms with many joints), each ``periods``
-    + 1 periods of the multisine's fundamental 2π/w_min (whole ticks)."""
-    w = default_w_min(scene) if w_min is None else w_min
-    period = round(2 * math.pi / w / scene.sim.tick) * scene.sim.tick
+    simulated time, ``experiment_duration``): two, or two a paired joint on arms with
+    many joints."""
     joints = 1
     if scene.arms.jointed:
         from mj_teleop.scene.blocks import arm_model
 
         joints = arm_model(scene).n
-    return 2 * joints, round((periods + 1) * period, 9)
+    return 2 * joints, experiment_duration(period, periods)
 
 
 def identify(scene: Scene, model: str | None = None, w_min: float | None = None,

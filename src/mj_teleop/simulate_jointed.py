@@ -389,7 +389,8 @@ def _run_compiled(scene: Scene, plant: ArmPlant,
     sub, step, substep = plant.params.substeps, mujoco.mj_step, ct.substep
     v_p, ua_sum, fe_sum, fw_sum = np.zeros(n2), np.zeros(n2), np.zeros(nj), np.zeros(3)
     hand_acc = np.zeros(2)  # the hand's w·v and its torque's sum over the sub-steps
-    # identification's joint torques in place of the operator (run_jointed's)
+    # run_jointed's hand_torque (in place of the operator) and env_torque (besides the
+    # wall's; the contact column is then the wall's, kept in touching)
     torqued, env = tau_h is not None, tau_e is not None
     t_h = t_e = np.zeros(nj)  # this tick's rows of them (zeros, unread, without)
     touching = np.zeros(scene.sim.n_logged, dtype=bool) if env else None

@@ -67,7 +67,7 @@ def identify_main(args: argparse.Namespace) -> int:
     folder = OutputFolder(output_dir(args, scene.name), "identify")
     if not getattr(args, "quiet", False):  # what it will simulate, before it does (the bar
         # adds its ETA)
-        count, seconds = experiment_plan(scene, args.w_min, args.periods)
+        count, seconds = experiment_plan(scene, period, args.periods)
         ticks = count * round(seconds / scene.sim.tick)
         print(f"mj-teleop identify {scene.name}: {count} experiments of {seconds:g} s "
               f"simulated ({ticks:,} control ticks), the band from --w-min {args.w_min:g} "
