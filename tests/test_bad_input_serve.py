@@ -28,9 +28,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import run_cli
+from conftest import free_udp_ports, run_cli
 from test_bad_input import snapshot
-from test_serve import _ports
 
 from mj_teleop import runfolder
 from mj_teleop.bridge import MAX_JOINTS, Peer
@@ -133,7 +132,7 @@ def test_bad_input_is_refused_before_the_side_waits_for_its_peer(case, tmp_path,
     if scene == "{chain}":
         scene = str(_chain_scene(tmp_path, MAX_JOINTS + 1))
     monkeypatch.chdir(tmp_path)  # the default folder, runs/..., would be here
-    listen, peer = _ports(2)
+    listen, peer = free_udp_ports(2)
     # (a case's own --peer comes after _serve's: argparse keeps the last)
     flags = [f.format(tmp=tmp_path, listen=listen) for f in flags]
     before = snapshot(tmp_path)
@@ -180,7 +179,7 @@ def test_a_peer_whose_packets_are_all_refused_is_named_by_the_cause(case, tmp_pa
     # The Peer counts each refused datagram by its reason; the message says which (and
     # what to change), not "no packet from it": that is for a peer that sent nothing.
     monkeypatch.chdir(tmp_path)
-    listen, peer_port, other = _ports(3)
+    listen, peer_port, other = free_udp_ports(3)
     side, scene, names = "slave", "contact_wall", []
     if case == "both masters":
         side, names = "master", ["came from a master", "both sides are masters"]
@@ -225,7 +224,7 @@ def test_a_peer_commanding_x_beyond_runs_bound_stops_the_side_as_a_divergence(
     # bound (1e3 rad) as run stops: exit 3, status "diverged" naming it, every row kept
     # before that tick finite and holding x = 0, and everything it sent finite.
     monkeypatch.chdir(tmp_path)
-    listen, peer_port = _ports(2)
+    listen, peer_port = free_udp_ports(2)
     thread = _sender(peer_port, listen, 6.0, x=lambda k: 0.0 if k < 50 else 1e12)
     out = tmp_path / "served"
     code, text, _ = _serve("contact_wall", "slave", listen, peer_port, "--duration", "4",
@@ -252,7 +251,7 @@ def test_metrics_json_is_json_whatever_the_peers_clock_says(tmp_path, monkeypatc
     # `Infinity` (not JSON).  The file parses with a strict reader; the delays that no
     # float holds are null.  (And the run itself is not disturbed: exit 0.)
     monkeypatch.chdir(tmp_path)
-    listen, peer_port = _ports(2)
+    listen, peer_port = free_udp_ports(2)
     thread = _sender(peer_port, listen, 5.0, clock=lambda: -1.7e308)
     out = tmp_path / "served"
     code, text, _ = _serve("contact_wall", "slave", listen, peer_port, "--duration", "1",
@@ -276,7 +275,7 @@ def test_a_listen_address_in_use_is_said_as_itself_and_writes_nothing(tmp_path, 
     listen = taken.getsockname()[1]
     before = snapshot(tmp_path)
     with taken:
-        code, text, seconds = _serve("contact_wall", "slave", listen, _ports(1)[0],
+        code, text, seconds = _serve("contact_wall", "slave", listen, free_udp_ports(1)[0],
                                      "--wait", str(WAIT), "--out", str(tmp_path / "o"))
     assert code == 2, text
     assert text.startswith(f"mj-teleop: error: listen address 127.0.0.1:{listen}: cannot "
@@ -288,7 +287,7 @@ def test_a_listen_address_in_use_is_said_as_itself_and_writes_nothing(tmp_path, 
 def test_a_signal_while_waiting_for_the_peer_writes_nothing(tmp_path):
     # The folder is entered before the wait (its lock and temporary beside it): SIGTERM
     # while waiting takes them back, and the parents made for --out n1/n2/o too.
-    listen, peer = _ports(2)
+    listen, peer = free_udp_ports(2)
     env = dict(os.environ, MUJOCO_GL=os.environ.get("MUJOCO_GL", "egl"))
     before = snapshot(tmp_path)
     proc = subprocess.Popen(

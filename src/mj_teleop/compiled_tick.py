@@ -229,10 +229,17 @@ def _set_impedance(Kc, Bc, gains, bias, b2, act2):
 
 
 @njit(cache=True)
-def _hand_torque(tau_h, dm, signs, d_applied, joint_hand, act_h, d_ctrl, f_h, f_tip_h):
-    """``command``'s operator when ``torqued``: ``tau_h`` on the master's joints (f_h, or
-    left to ``advance`` with a hand in joint space, whose ctrl is then 0), no force at
-    the tip."""
+def _torques(torqued, tau_h, env, tau_e, dm, ds, signs, d_applied, joint_hand, act_h, d_ctrl,
+             f_h, f_tip_h):
+    """``command``'s identification inputs: with ``env`` -``tau_e`` on the slave's joints
+    ``ds``; with ``torqued`` the operator replaced by ``tau_h`` on the master's joints
+    (f_h, or left to ``advance`` with a hand in joint space, whose ctrl is then 0), no
+    force at the tip.  Returns ``torqued`` (the operator is done)."""
+    if env:
+        for j in range(tau_e.size):
+            d_applied[ds[j]] = -tau_e[j]
+    if not torqued:
+        return False
     for j in range(tau_h.size):
         d_applied[dm[j]] = signs[j] * tau_h[j]
     if joint_hand:
@@ -242,6 +249,7 @@ def _hand_torque(tau_h, dm, signs, d_applied, joint_hand, act_h, d_ctrl, f_h, f_
             f_h[j] = tau_h[j]
     for a in range(3):
         f_tip_h[a] = 0.0
+    return True
 
 
 @njit(cache=True)
@@ -255,16 +263,15 @@ def command(i_rm, i_rs, force_k, hist, init, f_hat, x, v, lp, ls, gains, bias, b
     into its motors' biases (``bias``, MuJoCo's ``actuator_biasprm``, and ``b2``, as
     ``ArmPlant.set_impedance``) when they differ from ``gains`` (those now there),
     ctrl = K x_ref + B v_ref + tau_ff (+ h); the operator's force ``force_k`` along
-    ``push`` (``impedance``: (K_h (force_k - (p - p0)·push) - B_h (J q̇)·push) push
-    at the tip p, ``ArmPlant.hand_force``) and its joint torques (``jac`` the master tip's Jacobian,
-    ``qvel`` MuJoCo's); written into
-    ``d_ctrl``, ``d_applied`` and ``ctrl``, ``f_h``, ``f_tip_h``, ``tips`` (the tips
-    now).  ``joint_hand``: the operator is the hand actuator ``act_h`` in joint space
-    instead, ``force_k`` its ctrl (``ArmPlant.finish_stacked``'s ``c_h``), ``f_tip_h``
-    zeros and ``f_h`` left to ``advance``.  ``torqued``, ``env``: ``run_jointed``'s
-    ``hand_torque`` row ``tau_h`` in place of the operator (``_hand_torque``), its
-    ``env_torque`` row ``tau_e`` as -tau_e on the slave's joints ``ds``.  Returns 0, or 2
-    when a ctrl is non-finite or past ``ctrl_limit``."""
+    ``push`` (``impedance``: (K_h (force_k - (p - p0)·push) - B_h (J q̇)·push) push at
+    the tip p, ``ArmPlant.hand_force``) and its joint torques (``jac`` the master tip's
+    Jacobian, ``qvel`` MuJoCo's); written into ``d_ctrl``, ``d_applied`` and ``ctrl``,
+    ``f_h``, ``f_tip_h``, ``tips`` (the tips now).  ``joint_hand``: the operator is the
+    hand actuator ``act_h`` in joint space, ``force_k`` its ctrl (``finish_stacked``'s
+    ``c_h``), ``f_tip_h`` zeros, ``f_h`` left to ``advance``.  ``torqued``, ``env``:
+    ``run_jointed``'s ``hand_torque`` row ``tau_h`` in place of the operator, its
+    ``env_torque`` row ``tau_e`` (``_torques``).  Returns 0, or 2 when a ctrl is
+    non-finite or past ``ctrl_limit``."""
     n2 = ctrl.size
     nj = n2 // 2
     i_rm, i_rs = _slot(i_rm, hist), _slot(i_rs, hist)
@@ -293,11 +300,8 @@ def command(i_rm, i_rs, force_k, hist, init, f_hat, x, v, lp, ls, gains, bias, b
     for a in range(3):  # the tips now
         tips[a] = tip_m[a]
         tips[3 + a] = tip_s[a]
-    if env:
-        for j in range(nj):
-            d_applied[ds[j]] = -tau_e[j]
-    if torqued:
-        _hand_torque(tau_h, dm, signs, d_applied, joint_hand, act_h, d_ctrl, f_h, f_tip_h)
+    if (env or torqued) and _torques(torqued, tau_h, env, tau_e, dm, ds, signs, d_applied,
+                                     joint_hand, act_h, d_ctrl, f_h, f_tip_h):
         return 0
     if joint_hand:
         d_ctrl[act_h] = force_k
