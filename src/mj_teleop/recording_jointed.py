@@ -127,11 +127,14 @@ class WorldLayout:
 
     model: mujoco.MjModel
     places: tuple[str, ...]
+    moving: dict[str, tuple[int, ...]]
 
     @classmethod
     def of(cls, plant) -> WorldLayout:
-        """The layout of ``plant``'s model: its bodies' places (``ArmPlant.body_places``)."""
-        return cls(plant.model, plant.body_places())
+        """The layout of ``plant``'s model: its bodies' places (``ArmPlant.body_places``)
+        and those each arm's joints move (``ArmPlant.moving_bodies``)."""
+        return cls(plant.model, plant.body_places(),
+                   {side: plant.moving_bodies(side) for side in ("master", "slave")})
 
     def bodies(self, place: str) -> list[int]:
         """The bodies at ``place`` (one of ``PLACES``), in model order."""
@@ -141,9 +144,7 @@ class WorldLayout:
         """The bodies of ``side``'s arm (``"master"``, ``"slave"``) its ghost draws: those
         its joints move (not welded to the world: a base would sit on its own ghost);
         none for the other places."""
-        if side not in ("master", "slave"):
-            return []
-        return [b for b in self.bodies(side) if self.model.body_weldid[b] != 0]
+        return list(self.moving.get(side, ()))
 
     def frame(self, body: int) -> int:
         """The body whose frame ``body``'s entity pose is in: the mount for the plate,

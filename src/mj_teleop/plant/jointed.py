@@ -738,6 +738,13 @@ class ArmPlant:
             places.append(place)
         return tuple(places)
 
+    def moving_bodies(self, side: str) -> tuple[int, ...]:
+        """The bodies of ``side``'s arm (``"master"``, ``"slave"``: ``body_places``) that
+        its joints move (not welded to the world): what a ghost of the arm draws."""
+        m = self.model
+        return tuple(b for b, place in enumerate(self.body_places())
+                     if place == side and m.body_weldid[b] != 0)
+
     def contact_point(self) -> tuple[np.ndarray, int] | None:
         """The force-weighted mean of the plate's contact points (world, m) and the slave's
         body there, at the pose last put in ``data`` (None: no contact)."""

@@ -95,13 +95,14 @@ class JointedView:
         # delayed pose), as the single-link video's, for the bodies an arm's joints move
         # (ArmPlant.body_places, as the recording's ghosts); none for the plate's and the
         # world's
-        places = p.body_places()
-        self._slave_body = {b for b, place in enumerate(places) if place == "slave"}
+        self._slave_body = {b for b, place in enumerate(p.body_places()) if place == "slave"}
+        moving = {"master": set(p.moving_bodies("master")),
+                  "slave": set(p.moving_bodies("slave"))}
         self._ghost_rgb = np.full((m.ngeom, 3), np.nan, dtype=np.float32)
         for g in range(m.ngeom):
             b = int(m.geom_bodyid[g])
-            if places[b] in ("master", "slave") and m.body_weldid[b] != 0:
-                self._ghost_rgb[g] = SLAVE_RGBA if places[b] == "master" else MASTER_RGBA
+            if b in moving["master"] or b in moving["slave"]:
+                self._ghost_rgb[g] = SLAVE_RGBA if b in moving["master"] else MASTER_RGBA
         # A brighter headlight than the models' own light (which grazes the plate).
         m.vis.headlight.ambient[:] = 0.35
         m.vis.headlight.diffuse[:] = 0.6
