@@ -164,6 +164,34 @@ def test_a_sub_stepped_run_is_compiled_as_the_reference_loop(monkeypatch, arms, 
     _same(fast, _reference(scene))
 
 
+#: arms.computed_torque (each joint's motor command P (u - Ĉ q̇) + Ĉ q̇ + h, the biases
+#: set every tick): the operator in joint space, so that the slave reaches planar2's wall
+_COMPUTED = ["arms.computed_torque=true", "arms.push=[]", "arms.push_joints=[1.0, 0.3]",
+             "human.value=-4.0", "sim.duration=3.0"]
+
+
+@pytest.mark.parametrize("name, overrides", [
+    ("planar2_wall_jitter", [*_COMPUTED, 'controller.kind="pd"']),
+    ("planar2_wall", [*_COMPUTED, 'controller.kind="pd"', "sim.control_dt=0.005",
+                      "sim.log_every=2"]),
+    ("planar2_wall", [*_COMPUTED, 'controller.kind="four_channel"']),
+    ("planar2_wall", [*_COMPUTED, 'controller.kind="tdpa"']),
+    ("planar2_wall", ["arms.computed_torque=true", "sim.duration=3.0",
+                      'controller.kind="wave"']),
+    ("openarm_table", ["arms.computed_torque=true", "sim.duration=3.0",
+                       'controller.kind="pd"']),
+], ids=["planar2 pd jitter", "planar2 pd S=5", "planar2 four_channel", "planar2 tdpa",
+        "planar2 wave at the tip", "openarm pd"])
+def test_computed_torque_runs_compiled_as_the_reference_loop(monkeypatch, name, overrides):
+    # the compiled tick (the spy sees it) computes each side's P c - P_o (K q + W q̇) and
+    # the biases as controllers.computed_torque.motor_command does, the law's own torque
+    # as u: the reference's arrays bit for bit, in contact
+    scene = mt.load_scene(name).with_overrides(overrides)
+    fast = _run_compiled(monkeypatch, scene)
+    assert fast.contact.any()
+    _same(fast, _reference(scene))
+
+
 #: The paper's pair (its n = 1 case, paper_pair.as_mjcf_pair) over contact_wall_jitter's
 #: jittery, lossy channel, short: every kind, and sub-stepped.
 _PAPER = ["sim.duration=4.0"]

@@ -209,6 +209,65 @@ def _tdpa_command(i, lp, ls, x_i, v_i, src, K, B, x_ref, v_ref, tau_ff):
 
 
 @njit(cache=True)
+def _law_commands(i_rm, i_rs, hist, init, f_hat, x, v, lp, ls, h, compensate, ctrl, Kc, Bc,
+                  computed, law):
+    """``command``'s laws: each entry's impedance command toward its received packet
+    (``_law_command``, tdpa's over it), its K, B into ``Kc``, ``Bc`` and its ctrl
+    K x_ref + B v_ref + tau_ff (+ h), or with ``computed`` that torque, K and B into
+    ``law`` (``_computed_torque`` makes the ctrl)."""
+    n2 = ctrl.size
+    nj = n2 // 2
+    i_rm, i_rs = _slot(i_rm, hist), _slot(i_rs, hist)
+    for i in range(n2):
+        # the master (i < n) holds the slave's packet, the slave the master's
+        if i < nj:
+            src = hist[i_rs, :, nj + i] if i_rs >= 0 else init[:, nj + i]
+        else:
+            src = hist[i_rm, :, i - nj] if i_rm >= 0 else init[:, i - nj]
+        ls[_S_LOG, i] = ls[_TD_S, i] if lp[_TDPA, i] > 0 else ls[_S, i]
+        K, B, x_ref, v_ref, tau = _law_command(i, lp, ls, x[i], src, f_hat[i])
+        if lp[_TDPA, i] > 0:
+            K, B, x_ref, v_ref, tau = _tdpa_command(i, lp, ls, x[i], v[i], src, K, B,
+                                                    x_ref, v_ref, tau)
+        Kc[i], Bc[i] = K, B
+        if computed:
+            law[0, i], law[1, i], law[2, i] = K * x_ref + B * v_ref + tau, K, B
+        else:
+            g = h[i] if compensate else 0.0
+            ctrl[i] = K * x_ref + B * v_ref + tau + g
+
+
+@njit(cache=True)
+def _computed_torque(law, x, v, M_m, M_s, nominal, h, compensate, ctrl, Kc, Bc):
+    """Each side's computed-torque command (``controllers.computed_torque.motor_command``,
+    expression by expression, its products P c and P (K q + W q̇) summed left to right as
+    ``sums.matvec``): ctrl = P c - (P e - p e) (+ h), e = K q + W q̇, W = B + ĉ,
+    P = M M̂⁻¹ and p its diagonal, c the law's torque (``law[0]``, its K and B
+    ``law[1]``, ``law[2]``); ``Kc``, ``Bc`` become the biases' p K and p W - ĉ."""
+    nj = x.size // 2
+    P = np.empty((nj, nj))
+    e = np.empty(nj)
+    for side in range(2):
+        lo = side * nj
+        M = M_m if side == 0 else M_s
+        for i in range(nj):
+            for j in range(nj):
+                P[i, j] = M[i, j] / nominal[0, lo + j]
+        for j in range(nj):
+            e[j] = law[1, lo + j] * x[lo + j] + (law[2, lo + j] + nominal[1, lo + j]) * v[lo + j]
+        for i in range(nj):
+            pc = P[i, 0] * law[0, lo]
+            pe = P[i, 0] * e[0]
+            for j in range(1, nj):
+                pc = pc + P[i, j] * law[0, lo + j]
+                pe = pe + P[i, j] * e[j]
+            g = h[lo + i] if compensate else 0.0
+            ctrl[lo + i] = pc - (pe - P[i, i] * e[i]) + g
+            Kc[lo + i] = P[i, i] * law[1, lo + i]
+            Bc[lo + i] = P[i, i] * (law[2, lo + i] + nominal[1, lo + i]) - nominal[1, lo + i]
+
+
+@njit(cache=True)
 def _set_impedance(Kc, Bc, gains, bias, b2, act2):
     """``run_jointed``'s ``ArmPlant.set_impedance`` of a side whose K or B differ from
     ``gains`` (those in its motors' biases now): -K, -B into ``bias``, -B into ``b2``."""
@@ -256,7 +315,8 @@ def _torques(torqued, tau_h, env, tau_e, dm, ds, signs, d_applied, joint_hand, a
 def command(i_rm, i_rs, force_k, hist, init, f_hat, x, v, lp, ls, gains, bias, b2, h,
             compensate, ctrl, ctrl_limit, jac, dm, push, signs, S2, act2, d_ctrl,
             d_applied, f_h, f_tip_h, tip_m, tip_s, tips, impedance, K_h, B_h, p0, qvel,
-            joint_hand, act_h, torqued, tau_h, env, tau_e, ds):
+            joint_hand, act_h, torqued, tau_h, env, tau_e, ds, computed, M_m, M_s, nominal,
+            law):
     """The motors' ctrl toward the received packets (index ``i_rm`` of the master's
     history for the slave, ``i_rs`` of the slave's for the master; -1: the initial
     packet): each entry's law's impedance command (``_law_command``), a side's K, B
@@ -270,27 +330,19 @@ def command(i_rm, i_rs, force_k, hist, init, f_hat, x, v, lp, ls, gains, bias, b
     hand actuator ``act_h`` in joint space, ``force_k`` its ctrl (``finish_stacked``'s
     ``c_h``), ``f_tip_h`` zeros, ``f_h`` left to ``advance``.  ``torqued``, ``env``:
     ``run_jointed``'s ``hand_torque`` row ``tau_h`` in place of the operator, its
-    ``env_torque`` row ``tau_e`` (``_torques``).  Returns 0, or 2 when a ctrl is
-    non-finite or past ``ctrl_limit``."""
+    ``env_torque`` row ``tau_e`` (``_torques``).  ``computed`` (``arms.computed_torque``):
+    each side's ctrl and biases are ``controllers.computed_torque.motor_command``'s
+    (``_computed_torque``, ``nominal`` the stacked m̂, ĉ), the law's torque, K and B kept
+    in ``law`` for ``advance``.  Returns 0, or 2 when a ctrl is non-finite or past
+    ``ctrl_limit``."""
     n2 = ctrl.size
     nj = n2 // 2
-    i_rm, i_rs = _slot(i_rm, hist), _slot(i_rs, hist)
     Kc = np.empty(n2)
     Bc = np.empty(n2)
-    for i in range(n2):
-        # the master (i < n) holds the slave's packet, the slave the master's
-        if i < nj:
-            src = hist[i_rs, :, nj + i] if i_rs >= 0 else init[:, nj + i]
-        else:
-            src = hist[i_rm, :, i - nj] if i_rm >= 0 else init[:, i - nj]
-        ls[_S_LOG, i] = ls[_TD_S, i] if lp[_TDPA, i] > 0 else ls[_S, i]
-        K, B, x_ref, v_ref, tau = _law_command(i, lp, ls, x[i], src, f_hat[i])
-        if lp[_TDPA, i] > 0:
-            K, B, x_ref, v_ref, tau = _tdpa_command(i, lp, ls, x[i], v[i], src, K, B,
-                                                    x_ref, v_ref, tau)
-        Kc[i], Bc[i] = K, B
-        g = h[i] if compensate else 0.0
-        ctrl[i] = K * x_ref + B * v_ref + tau + g
+    _law_commands(i_rm, i_rs, hist, init, f_hat, x, v, lp, ls, h, compensate, ctrl, Kc, Bc,
+                  computed, law)
+    if computed:
+        _computed_torque(law, x, v, M_m, M_s, nominal, h, compensate, ctrl, Kc, Bc)
     _set_impedance(Kc, Bc, gains, bias, b2, act2)
     for i in range(n2):
         if not (-ctrl_limit < ctrl[i] < ctrl_limit):
@@ -382,7 +434,7 @@ def wall_contact(geom, efc_address, dim, frame, efc_J, efc_force, wall_geom, ds,
 def advance(r, qvel, actuator_force, d2, act2, S2, b2, v, f_e, f_wall, M_m, M_s, h,
             damp, dt, alpha, one_alpha, side, f_hat, f_used, u, compensate, lp, ls, sub,
             ua_mean, u_lim, x, i_rm, i_rs, hist, init, f_h, f_tip_h, tips, row, joint_hand,
-            act_h, hand_w, b2_h, hand_acc, torqued, tau_h):
+            act_h, hand_w, b2_h, hand_acc, torqued, tau_h, computed, law):
     """After ``mj_step2`` (and ``sub`` - 1 more steps: ``ua_mean``, ``substep``'s mean,
     is then the applied torque): the motors' applied torque ua = force + b2 (v' - v), the
     observers' f_hat (eqs. (5)-(7) per joint: the momentum observer), u = ua - g, each
@@ -390,8 +442,10 @@ def advance(r, qvel, actuator_force, d2, act2, S2, b2, v, f_e, f_wall, M_m, M_s,
     is already there; the kept row ``r`` (-1: none) of ``ROW_NAMES``.  ``joint_hand``:
     the hand's torque along ``hand_w``, f_h = w (its actuator's force + b2_h (w·v' -
     w·v)), as ``ArmPlant.finish_stacked``'s (with sub-steps their mean, ``hand_acc[1]``,
-    ``substep``'s); with ``torqued`` (``command``'s) plus ``tau_h``.  Returns 0, or 3 when
-    a u or the f_hat used is non-finite or past ``u_lim`` (the row is then not written)."""
+    ``substep``'s); with ``torqued`` (``command``'s) plus ``tau_h``.  ``computed``: u is the
+    law's own torque, its impedance at the new velocity (``law``: ``command``'s torque, K,
+    B).  Returns 0, or 3 when a u or the f_hat used is non-finite or past ``u_lim`` (the
+    row is then not written)."""
     n2 = v.size
     nj = n2 // 2
     i_rm, i_rs = _slot(i_rm, hist), _slot(i_rs, hist)
@@ -429,8 +483,10 @@ def advance(r, qvel, actuator_force, d2, act2, S2, b2, v, f_e, f_wall, M_m, M_s,
         implied = mv + h[i] + damp[i] * v1[i] - ua[i]
         f_used[i] = f_hat[i]
         f_hat[i] = alpha[i] * f_hat[i] + one_alpha[i] * (side[i] * implied)
-        g = h[i] if compensate else 0.0
-        u[i] = ua[i] - g
+        if computed:
+            u[i] = law[0, i] - law[1, i] * x[i] - law[2, i] * v1[i]
+        else:
+            u[i] = ua[i] - (h[i] if compensate else 0.0)
         _law_update(i, lp, ls, v1[i], u[i], f_used[i])
     for i in range(n2):
         if not abs(u[i]) < u_lim:
@@ -561,3 +617,4 @@ def _write_row(row, x, v, u, f_h, f_e, f_used, s_now, h, compensate, f_tip_h, f_
         row[at + 3 + a] = f_wall[a]
         row[at + 6 + a] = tips[a]
         row[at + 9 + a] = tips[3 + a]
+

@@ -130,9 +130,9 @@ def run_jointed(scene: Scene, progress: Callable[[int, int], None] | None = None
     tau_e = _joint_torques(env_torque, "env_torque", scene, plant)
     if tau_h is not None and plant.joint_hand:  # the operator's hand idle
         plant.set_hand(0.0, 0.0)
-    computed = plant.params.computed_torque  # compiled_tick does not write it: this loop
-    if controllers is None and compiles(scene) and not computed:
+    if controllers is None and compiles(scene):
         return _run_compiled(scene, plant, progress, tau_h, tau_e)
+    computed = plant.params.computed_torque
     con_m, con_s = controllers if controllers is not None else jointed_controllers(scene, plant)
     n, dt, every = scene.sim.n_steps, scene.sim.tick, scene.sim.log_every
     force, push, hand = _operator(scene, plant)
@@ -345,6 +345,11 @@ def _run_compiled(scene: Scene, plant: ArmPlant,
     gains = np.full((2, n2), np.nan)  # the K, B in the motors' biases: set at tick 0
     zero2 = np.zeros(n2)
     compensate = bool(plant.params.compensate)
+    # arms.computed_torque: each joint's nominal m̂, ĉ stacked; the law's torque, K, B
+    computed = bool(plant.params.computed_torque)
+    nominal = (np.array(joint_nominal(scene, plant)).reshape(2, n2) if computed
+               else np.zeros((2, n2)))
+    law = np.zeros((3, n2))
     x0, v0, *_ = plant.begin_stacked()
     # The packets travel as the tick they were sent at (-1: the initial one); their
     # fields are rows of ``hist``, a ring as deep as the constant channel's delay.
@@ -448,7 +453,7 @@ def _run_compiled(scene: Scene, plant: ArmPlant,
                            b2, h, compensate, ctrl, CTRL_LIMIT, jac, dm, push, signs, S2,
                            act2, d_ctrl, d_applied, f_h, f_tip_h, tip_m, tip_s, tips,
                            impedance, K_h, B_h, p0, qvel, joint_hand, act_h, torqued, t_h,
-                           env, t_e, ds)
+                           env, t_e, ds, computed, M_m, M_s, nominal, law)
             if code:
                 stop(k, code)
             step2(m, d)
@@ -473,7 +478,7 @@ def _run_compiled(scene: Scene, plant: ArmPlant,
                            M_s, h, damp, dt, alpha, one_alpha, side, f_hat, f_used, u,
                            compensate, lp, ls, sub, ua_sum, u_lim, x, i_rm, i_rs, hist, init,
                            f_h, f_tip_h, tips, buf[r] if kept else no_row, joint_hand, act_h,
-                           hand_w, b2_h, hand_acc, torqued, t_h)
+                           hand_w, b2_h, hand_acc, torqued, t_h, computed, law)
             if code:
                 stop(k, code)
             if kept:

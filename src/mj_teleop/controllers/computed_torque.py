@@ -30,12 +30,18 @@ So the torque applied over a step is ctrl - P_d K q - (P_d W - Ĉ) q̇', q̇' th
 new velocity, and the joint's whole velocity term is implicit only for P_o = 0 (a
 diagonal M).  ``analysis.jointed._arms`` models exactly that split.
 
+The products P c and P (K q + W q̇) sum left to right (``sums.matvec``), as the compiled
+tick (``compiled_tick.command``) does, bit for bit; BLAS's order would differ in the
+last bits from one machine to the next.
+
 Pure numpy.
 """
 
 from __future__ import annotations
 
 import numpy as np
+
+from mj_teleop.sums import matvec
 
 __all__ = ["inertia_ratio", "motor_command"]
 
@@ -61,5 +67,5 @@ def motor_command(M: np.ndarray, m_nom: np.ndarray, c_nom: np.ndarray, K: np.nda
     p = np.diag(P).copy()
     W = B + c_nom
     explicit = K * q + W * v
-    ctrl = P @ c - (P @ explicit - p * explicit)  # P c - P_o (K q + W q̇)
+    ctrl = matvec(P, c) - (matvec(P, explicit) - p * explicit)  # P c - P_o (K q + W q̇)
     return ctrl, p * K, p * W - c_nom
