@@ -42,6 +42,7 @@ import argparse
 import cProfile
 import io
 import pstats
+import tempfile
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -50,14 +51,19 @@ import mujoco
 import numpy as np
 
 import mj_teleop as mt
+from mj_teleop import paper_pair
 from mj_teleop.plant.arms import contact_torque
 from mj_teleop.plant.jointed import ArmPlant
 from mj_teleop.scene.blocks import arms_params, joint_gains
 
 ROOT = Path(__file__).resolve().parents[1]
 #: Each arms' scene, and its default duration (s).
-SCENES = {"planar2": "planar2_wall", "openarm": "openarm_table"}
-DURATIONS = {"planar2": 10.0, "openarm": 5.0}
+#: ``pair`` is the paper's ``contact_wall`` as its n = 1 case (``paper_pair.as_mjcf_pair``:
+#: the single-link pair written as an MJCF pair, run through the compiled tick).
+SCENES = {"planar2": "planar2_wall", "openarm": "openarm_table", "pair": "contact_wall"}
+DURATIONS = {"planar2": 10.0, "openarm": 5.0, "pair": 10.0}
+#: Where ``pair``'s MJCF file is written, for the benchmark's life.
+_PAIR_FOLDER = tempfile.TemporaryDirectory(prefix="bench-jointed-pair-")
 #: The openarm scene from planar2_wall's when scenes/openarm_table.toml is absent.
 OPENARM_OVERRIDES = ['arms.model="openarm"', "arms.push=[0.0, 0.0, -1.0]",
                      "arms.wall_position=[]", "arms.wall_normal=[]", "sim.dt=0.002",
@@ -73,6 +79,9 @@ def load(arms: str, duration: float, kind: str | None = None) -> mt.Scene:
         sets.append(f'controller.kind="{kind}"')
         if base:
             sets.append(f'controller.base="{base}"')
+    if arms == "pair":
+        single = mt.load_scene(ROOT / "scenes" / f"{name}.toml", sets)
+        return paper_pair.as_mjcf_pair(single, _PAIR_FOLDER.name)
     if (ROOT / "scenes" / f"{name}.toml").exists():
         return mt.load_scene(ROOT / "scenes" / f"{name}.toml", sets)
     scene = mt.load_scene(ROOT / "scenes" / "planar2_wall.toml")

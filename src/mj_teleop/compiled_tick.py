@@ -24,6 +24,12 @@ PD, observer force) or tdpa over any of them:
   law's ``update`` (smc's discrete (25)/(27), a wave's sent wave, tdpa's energies), the
   bounds, and the kept row.
 
+The loop calls them through ``tick_state``, ``tick_command``, ``tick_substep`` and
+``tick_advance``, which take one table of every array's address and shape
+(``Arrays``) instead of forty-odd arrays: a compiled call from Python costs about
+0.06 µs an array argument, and the four had taken some 150, so planar2's tick fell
+from 18.4 to 11.0 µs and OpenArm's from 32.8 to 25.0 (``scripts/bench_jointed.py``).
+
 Each expression is the reference's, in its order: products rounded one by one, sums
 left to right as ``mj_teleop.sums`` defines them, no fused multiply-add (numba does
 not contract without ``fastmath``), so a run gives the reference's arrays bit for bit
@@ -37,10 +43,12 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from numba import carray, njit, types
+from numba.extending import intrinsic
 
-__all__ = ["FIELDS", "KINDS", "LP", "LS", "ROW_NAMES", "advance", "command", "read_state",
-           "row_width", "substep", "wall_contact"]
+__all__ = ["ARRAYS", "FIELDS", "KINDS", "LP", "LS", "ROW_NAMES", "SCALARS", "Arrays", "advance",
+           "command", "read_state", "row_width", "substep", "tick_advance", "tick_command",
+           "tick_state", "tick_substep", "wall_contact"]
 
 #: The packet's fields, rows of the history ring: every kind's x, v, f_hat, then a
 #: wave's ``w`` and tdpa's ``e_in`` (0 for a kind that has not that field).
@@ -618,3 +626,186 @@ def _write_row(row, x, v, u, f_h, f_e, f_used, s_now, h, compensate, f_tip_h, f_
         row[at + 6 + a] = tips[a]
         row[at + 9 + a] = tips[3 + a]
 
+
+# --- The tick's arrays, one table ----------------------------------------------------
+# A compiled call's cost from Python grows with its arguments (numba reads each one's
+# type and unboxes it: about 0.06 µs an array, 2.6 µs for forty-five), and the kernels
+# above take forty-odd each.  The loop's calls (``tick_state``, ``tick_command``,
+# ``tick_substep``, ``tick_advance``) take instead one table, every array's address
+# and shape (``Arrays``), and hand the kernels views of those same arrays: the same
+# expressions on the same memory, the call's cost one argument's.
+
+#: The arrays of ``Arrays``'s table, in its order: (name, ndim, kind: "f" float64, "i"
+#: int64).  MuJoCo's are views of mjData and mjModel (their addresses fixed as long as
+#: the data lives); ``scalars`` holds ``SCALARS``.
+ARRAYS = (
+    ("qpos", 1, "f"), ("qvel", 1, "f"), ("qfrc_bias", 1, "f"), ("actuator_force", 1, "f"),
+    ("d_ctrl", 1, "f"), ("d_applied", 1, "f"), ("bias", 2, "f"), ("tip_m", 1, "f"),
+    ("tip_s", 1, "f"), ("M_full", 2, "f"), ("jac", 2, "f"),
+    ("q2", 1, "i"), ("d2", 1, "i"), ("dm", 1, "i"), ("ds", 1, "i"), ("act2", 1, "i"),
+    ("S2", 1, "f"), ("signs", 1, "f"), ("b2", 1, "f"),
+    ("x", 1, "f"), ("v", 1, "f"), ("h", 1, "f"), ("M_m", 2, "f"), ("M_s", 2, "f"),
+    ("x_p", 1, "f"), ("u", 1, "f"), ("work", 1, "f"), ("f_hat", 1, "f"), ("f_used", 1, "f"),
+    ("ctrl", 1, "f"), ("gains", 2, "f"), ("lp", 2, "f"), ("ls", 2, "f"), ("hist", 3, "f"),
+    ("init", 2, "f"), ("nominal", 2, "f"), ("law", 2, "f"),
+    ("damp", 1, "f"), ("alpha", 1, "f"), ("one_alpha", 1, "f"), ("side", 1, "f"),
+    ("force", 1, "f"), ("push", 1, "f"), ("p0", 1, "f"), ("hand_w", 1, "f"),
+    ("hand_acc", 1, "f"), ("tau_h", 2, "f"), ("tau_e", 2, "f"),
+    ("f_h", 1, "f"), ("f_e", 1, "f"), ("f_tip_h", 1, "f"), ("f_wall", 1, "f"), ("tips", 1, "f"),
+    ("v_p", 1, "f"), ("ua_sum", 1, "f"), ("fe_sum", 1, "f"), ("fw_sum", 1, "f"),
+    ("buf", 2, "f"), ("scalars", 1, "f"),
+)
+(_QPOS, _QVEL, _QFRC_BIAS, _ACTUATOR_FORCE, _D_CTRL, _D_APPLIED, _BIAS, _TIP_M, _TIP_S,
+ _M_FULL, _JAC, _Q2, _D2, _DM, _DS, _ACT2, _S2A, _SIGNS, _B2, _XA, _VA, _HA, _M_MA, _M_SA,
+ _X_P, _UA, _WORK, _F_HAT, _F_USED, _CTRL, _GAINS, _LPA, _LSA, _HIST, _INIT, _NOMINAL, _LAW,
+ _DAMP, _ALPHA, _ONE_ALPHA, _SIDE, _FORCE, _PUSH, _P0, _HAND_W, _HAND_ACC, _TAU_H, _TAU_E,
+ _F_H, _F_EA, _F_TIP_H, _F_WALL, _TIPS, _V_P, _UA_SUM, _FE_SUM, _FW_SUM, _BUF,
+ _SCALARS) = range(len(ARRAYS))
+#: The loop's numbers, the entries of ``scalars`` (flags 1.0 or 0.0): the bounds, the
+#: tick, the hand's impedance and its actuator's damping, the plate's qpos address and the
+#: hand's actuator, the sub-steps, and the options.
+SCALARS = ("x_lim", "v_lim", "u_lim", "ctrl_limit", "dt", "K_h", "B_h", "b2_h", "wall_q",
+           "act_h", "sub", "compensate", "impedance", "joint_hand", "torqued", "env",
+           "computed")
+(_X_LIM, _V_LIM, _U_LIM, _CTRL_LIMIT, _DT_S, _K_H, _B_H, _B2_H, _WALL_Q, _ACT_H, _SUB,
+ _COMPENSATE, _IMPEDANCE, _JOINT_HAND, _TORQUED, _ENV, _COMPUTED) = range(len(SCALARS))
+
+
+class Arrays:
+    """The table of the tick's arrays (``ARRAYS``, given by name): each one's address and
+    shape, a row each (int64 (len(ARRAYS), 4)), which the loop's compiled calls take.
+
+    It keeps every array alive as long as it lives; each must be C-contiguous, writeable
+    and of its entry's dtype and ndim (refused otherwise, naming it), and must not be
+    replaced, only written in place, while the table is used.
+    """
+
+    def __init__(self, **arrays: np.ndarray):
+        names = [name for name, _, _ in ARRAYS]
+        if sorted(arrays) != sorted(names):
+            raise ValueError(f"Arrays: missing {sorted(set(names) - set(arrays))}, "
+                             f"unknown {sorted(set(arrays) - set(names))}")
+        self.table = np.zeros((len(ARRAYS), 4), dtype=np.int64)
+        for i, (name, ndim, kind) in enumerate(ARRAYS):
+            a = arrays[name]
+            dtype = np.float64 if kind == "f" else np.int64
+            if not (isinstance(a, np.ndarray) and a.dtype == dtype and a.ndim == ndim
+                    and a.flags.c_contiguous and a.flags.writeable):
+                raise ValueError(f"Arrays: {name} must be a writeable C-contiguous {ndim}-D "
+                                 f"{np.dtype(dtype).name} array, not {_describe(a)}")
+            self.table[i, 0] = a.ctypes.data
+            self.table[i, 1:1 + ndim] = a.shape
+        self._arrays = arrays
+
+    @staticmethod
+    def scalars(**values: float) -> np.ndarray:
+        """The ``scalars`` entry: ``SCALARS`` by name, flags as 1.0 or 0.0."""
+        if sorted(values) != sorted(SCALARS):
+            raise ValueError(f"Arrays.scalars: missing {sorted(set(SCALARS) - set(values))}"
+                             f", unknown {sorted(set(values) - set(SCALARS))}")
+        return np.array([float(values[name]) for name in SCALARS])
+
+
+def _describe(a: object) -> str:
+    if not isinstance(a, np.ndarray):
+        return type(a).__name__
+    return (f"{a.ndim}-D {a.dtype}" + ("" if a.flags.c_contiguous else ", not contiguous")
+            + ("" if a.flags.writeable else ", read-only"))
+
+
+@intrinsic
+def _float_at(typingctx, address):
+    """A float64 pointer at ``address`` (an int64)."""
+    def codegen(context, builder, signature, args):
+        return builder.inttoptr(args[0], context.get_value_type(types.CPointer(types.float64)))
+    return types.CPointer(types.float64)(types.int64), codegen
+
+
+@intrinsic
+def _int_at(typingctx, address):
+    """An int64 pointer at ``address`` (an int64)."""
+    def codegen(context, builder, signature, args):
+        return builder.inttoptr(args[0], context.get_value_type(types.CPointer(types.int64)))
+    return types.CPointer(types.int64)(types.int64), codegen
+
+
+@njit(cache=True)
+def _f1(t, i):
+    return carray(_float_at(t[i, 0]), (t[i, 1],))
+
+
+@njit(cache=True)
+def _f2(t, i):
+    return carray(_float_at(t[i, 0]), (t[i, 1], t[i, 2]))
+
+
+@njit(cache=True)
+def _f3(t, i):
+    return carray(_float_at(t[i, 0]), (t[i, 1], t[i, 2], t[i, 3]))
+
+
+@njit(cache=True)
+def _i1(t, i):
+    return carray(_int_at(t[i, 0]), (t[i, 1],))
+
+
+@njit(cache=True)
+def tick_state(t, k):
+    """``read_state`` of tick ``k`` on the arrays of table ``t`` (``Arrays``)."""
+    s = _f1(t, _SCALARS)
+    return read_state(k, _f1(t, _QPOS), _f1(t, _QVEL), _f1(t, _QFRC_BIAS), _f2(t, _M_FULL),
+                      _i1(t, _Q2), _i1(t, _D2), _i1(t, _DM), _i1(t, _DS), _f1(t, _S2A),
+                      _f1(t, _SIGNS), int(s[_WALL_Q]), _f1(t, _XA), _f1(t, _VA), _f1(t, _HA),
+                      _f2(t, _M_MA), _f2(t, _M_SA), _f1(t, _X_P), _f1(t, _UA), _f1(t, _WORK),
+                      _f1(t, _F_HAT), _f2(t, _LSA), _f3(t, _HIST), s[_X_LIM], s[_V_LIM])
+
+
+@njit(cache=True)
+def tick_command(t, k, i_rm, i_rs):
+    """``command`` of tick ``k`` (the packets ``i_rm``, ``i_rs`` held) on table ``t``: the
+    operator's ``force[k]``, identification's rows ``tau_h[k]``, ``tau_e[k]``."""
+    s = _f1(t, _SCALARS)
+    torqued, env = s[_TORQUED] != 0.0, s[_ENV] != 0.0
+    tau_h = _f2(t, _TAU_H)[k if torqued else 0]
+    tau_e = _f2(t, _TAU_E)[k if env else 0]
+    return command(i_rm, i_rs, _f1(t, _FORCE)[k], _f3(t, _HIST), _f2(t, _INIT),
+                   _f1(t, _F_HAT), _f1(t, _XA), _f1(t, _VA), _f2(t, _LPA), _f2(t, _LSA),
+                   _f2(t, _GAINS), _f2(t, _BIAS), _f1(t, _B2), _f1(t, _HA),
+                   s[_COMPENSATE] != 0.0, _f1(t, _CTRL), s[_CTRL_LIMIT], _f2(t, _JAC),
+                   _i1(t, _DM), _f1(t, _PUSH), _f1(t, _SIGNS), _f1(t, _S2A), _i1(t, _ACT2),
+                   _f1(t, _D_CTRL), _f1(t, _D_APPLIED), _f1(t, _F_H), _f1(t, _F_TIP_H),
+                   _f1(t, _TIP_M), _f1(t, _TIP_S), _f1(t, _TIPS), s[_IMPEDANCE] != 0.0,
+                   s[_K_H], s[_B_H], _f1(t, _P0), _f1(t, _QVEL), s[_JOINT_HAND] != 0.0,
+                   int(s[_ACT_H]), torqued, tau_h, env, tau_e, _i1(t, _DS),
+                   s[_COMPUTED] != 0.0,
+                   _f2(t, _M_MA), _f2(t, _M_SA), _f2(t, _NOMINAL), _f2(t, _LAW))
+
+
+@njit(cache=True)
+def tick_substep(t, j):
+    """``substep`` ``j`` on table ``t``."""
+    s = _f1(t, _SCALARS)
+    substep(j, int(s[_SUB]), _f1(t, _QVEL), _f1(t, _ACTUATOR_FORCE), _i1(t, _D2),
+            _i1(t, _ACT2), _f1(t, _S2A), _f1(t, _B2), _f1(t, _V_P), _f1(t, _F_EA),
+            _f1(t, _F_WALL), _f1(t, _UA_SUM), _f1(t, _FE_SUM), _f1(t, _FW_SUM),
+            s[_JOINT_HAND] != 0.0, int(s[_ACT_H]), _f1(t, _HAND_W), s[_B2_H],
+            _f1(t, _HAND_ACC))
+
+
+@njit(cache=True)
+def tick_advance(t, k, r, i_rm, i_rs):
+    """``advance`` of tick ``k`` on table ``t``, its kept row ``buf[r]`` (-1: none)."""
+    s = _f1(t, _SCALARS)
+    torqued = s[_TORQUED] != 0.0
+    tau_h = _f2(t, _TAU_H)[k if torqued else 0]
+    row = _f2(t, _BUF)[max(r, 0)]
+    return advance(r, _f1(t, _QVEL), _f1(t, _ACTUATOR_FORCE), _i1(t, _D2), _i1(t, _ACT2),
+                   _f1(t, _S2A), _f1(t, _B2), _f1(t, _VA), _f1(t, _F_EA), _f1(t, _F_WALL),
+                   _f2(t, _M_MA), _f2(t, _M_SA), _f1(t, _HA), _f1(t, _DAMP), s[_DT_S],
+                   _f1(t, _ALPHA), _f1(t, _ONE_ALPHA), _f1(t, _SIDE), _f1(t, _F_HAT),
+                   _f1(t, _F_USED), _f1(t, _UA), s[_COMPENSATE] != 0.0, _f2(t, _LPA),
+                   _f2(t, _LSA), int(s[_SUB]), _f1(t, _UA_SUM), s[_U_LIM], _f1(t, _XA), i_rm,
+                   i_rs, _f3(t, _HIST), _f2(t, _INIT), _f1(t, _F_H), _f1(t, _F_TIP_H),
+                   _f1(t, _TIPS), row, s[_JOINT_HAND] != 0.0, int(s[_ACT_H]),
+                   _f1(t, _HAND_W), s[_B2_H], _f1(t, _HAND_ACC), torqued, tau_h,
+                   s[_COMPUTED] != 0.0, _f2(t, _LAW))

@@ -369,36 +369,52 @@ def _run_compiled(scene: Scene, plant: ArmPlant,
     wall_col, energy_col = cols["wall_x"], cols["channel_energy"]
     # MuJoCo's arrays, bound once (views that live as long as the data).
     m, d = plant.model, plant.data
-    qpos, qvel, qfrc_bias, d_ctrl = d.qpos, d.qvel, d.qfrc_bias, d.ctrl
-    d_applied, actuator_force, bias = d.qfrc_applied, d.actuator_force, m.actuator_biasprm
+    qvel = d.qvel
     M_full, jac = np.zeros((m.nv, m.nv)), np.zeros((3, m.nv))
-    body_m, tip_m, tip_s = plant.tip_m[0], plant.tip_m[1](), plant.tip_s[1]()
-    q2, d2, act2 = plant._q2, plant._d2, plant._act2
-    dm, ds, S2, signs = plant.dofs_m, plant.dofs_s, plant._S2, plant.signs
-    b2, wall_q, wall_geom, dense = plant._b2_2, plant.wall_q, plant.wall_geom, plant._dense
+    body_m, tip_m = plant.tip_m[0], plant.tip_m[1]()
+    ds, wall_geom, dense = plant.dofs_s, plant.wall_geom, plant._dense
     step1, step2, full_m, mj_jac = (mujoco.mj_step1, mujoco.mj_step2, mujoco.mj_fullM,
                                     mujoco.mj_jac)
-    read_state, command, advance, wall_contact = (ct.read_state, ct.command, ct.advance,
-                                                  ct.wall_contact)
+    tick_state, tick_command, tick_advance, tick_substep, wall_contact = (
+        ct.tick_state, ct.tick_command, ct.tick_advance, ct.tick_substep, ct.wall_contact)
     x_lim, v_lim, u_lim = _BOUNDS["x"], _BOUNDS["v"], _BOUNDS["u"]
     # The tick's state, written in place by the compiled calls.
     x, v, h, x_p, u, f_hat, f_used = (np.zeros(n2) for _ in range(7))
     x_p[:] = x0
     ctrl = zero2.copy()
-    M_m, M_s = np.zeros((nj, nj)), np.zeros((nj, nj))
     work = np.zeros(2)  # the ports' work so far, the plate's displacement now
-    f_h, f_e, f_tip_h, f_wall, tips = (np.zeros(nj), np.zeros(nj), np.zeros(3),
-                                       np.zeros(3), np.zeros(6))
-    no_row = np.zeros(0)
+    f_e, f_wall = np.zeros(nj), np.zeros(3)
     # sim.substeps: the held command's sub-steps, summed as ArmPlant.finish_stacked does
-    sub, step, substep = plant.params.substeps, mujoco.mj_step, ct.substep
-    v_p, ua_sum, fe_sum, fw_sum = np.zeros(n2), np.zeros(n2), np.zeros(nj), np.zeros(3)
-    hand_acc = np.zeros(2)  # the hand's w·v and its torque's sum over the sub-steps
+    sub, step = plant.params.substeps, mujoco.mj_step
+    v_p = np.zeros(n2)
     # run_jointed's hand_torque (in place of the operator) and env_torque (besides the
     # wall's; the contact column is then the wall's, kept in touching)
     torqued, env = tau_h is not None, tau_e is not None
-    t_h = t_e = np.zeros(nj)  # this tick's rows of them (zeros, unread, without)
     touching = np.zeros(scene.sim.n_logged, dtype=bool) if env else None
+    scalars = ct.Arrays.scalars(
+        x_lim=x_lim, v_lim=v_lim, u_lim=u_lim, ctrl_limit=CTRL_LIMIT, dt=dt, K_h=K_h,
+        B_h=B_h, b2_h=b2_h, wall_q=plant.wall_q, act_h=act_h, sub=sub, compensate=compensate,
+        impedance=impedance, joint_hand=joint_hand, torqued=torqued, env=env,
+        computed=computed)
+    # Every array the compiled calls take, by address: one argument a call (ct.Arrays,
+    # which keeps them alive: bound here for the whole loop).
+    arrays = ct.Arrays(
+        qpos=d.qpos, qvel=qvel, qfrc_bias=d.qfrc_bias, actuator_force=d.actuator_force,
+        d_ctrl=d.ctrl, d_applied=d.qfrc_applied, bias=m.actuator_biasprm, tip_m=tip_m,
+        tip_s=plant.tip_s[1](), M_full=M_full, jac=jac,
+        q2=plant._q2.astype(np.int64), d2=plant._d2, dm=plant.dofs_m, ds=ds,
+        act2=plant._act2, S2=plant._S2, signs=plant.signs, b2=plant._b2_2, x=x, v=v, h=h,
+        M_m=np.zeros((nj, nj)), M_s=np.zeros((nj, nj)), x_p=x_p, u=u, work=work,
+        f_hat=f_hat, f_used=f_used, ctrl=ctrl, gains=gains, lp=lp, ls=ls, hist=hist,
+        init=init, nominal=nominal, law=law, damp=damp, alpha=alpha, one_alpha=one_alpha,
+        side=side, force=np.ascontiguousarray(force, dtype=float),
+        push=np.array(push, dtype=float), p0=np.array(p0, dtype=float),
+        hand_w=np.array(hand_w, dtype=float), hand_acc=np.zeros(2),
+        tau_h=tau_h if torqued else np.zeros((1, nj)),
+        tau_e=tau_e if env else np.zeros((1, nj)), f_h=np.zeros(nj), f_e=f_e,
+        f_tip_h=np.zeros(3), f_wall=f_wall, tips=np.zeros(6), v_p=v_p, ua_sum=np.zeros(n2),
+        fe_sum=np.zeros(nj), fw_sum=np.zeros(3), buf=buf, scalars=scalars)
+    table = arrays.table
 
     def contact() -> None:  # the plate's contact over the step just taken, into f_e, f_wall
         if d.ncon:
@@ -430,9 +446,7 @@ def _run_compiled(scene: Scene, plant: ArmPlant,
             # 1. Both arms now, their inertia and bias torques; the packets sent.
             step1(m, d)
             full_m(m, d, M_full)
-            code = read_state(k, qpos, qvel, qfrc_bias, M_full, q2, d2, dm, ds, S2, signs,
-                              wall_q, x, v, h, M_m, M_s, x_p, u, work, f_hat, ls, hist,
-                              x_lim, v_lim)
+            code = tick_state(table, k)
             if code:
                 stop(k, code)
             # 2. The channel: which tick's packet each side holds now.
@@ -443,17 +457,9 @@ def _run_compiled(scene: Scene, plant: ArmPlant,
             else:
                 i_rm, i_rs = tx_s(k), tx_m(k)
             # 3.-4. Each joint's command; the operator's force at the master's tip.
-            if env:
-                t_e = tau_e[k]
-            if torqued:
-                t_h = tau_h[k]
-            elif not joint_hand:
+            if not (torqued or joint_hand):
                 mj_jac(m, d, jac, None, tip_m, body_m)
-            code = command(i_rm, i_rs, force[k], hist, init, f_hat, x, v, lp, ls, gains, bias,
-                           b2, h, compensate, ctrl, CTRL_LIMIT, jac, dm, push, signs, S2,
-                           act2, d_ctrl, d_applied, f_h, f_tip_h, tip_m, tip_s, tips,
-                           impedance, K_h, B_h, p0, qvel, joint_hand, act_h, torqued, t_h,
-                           env, t_e, ds, computed, M_m, M_s, nominal, law)
+            code = tick_command(table, k, i_rm, i_rs)
             if code:
                 stop(k, code)
             step2(m, d)
@@ -466,19 +472,14 @@ def _run_compiled(scene: Scene, plant: ArmPlant,
                     if j:
                         step(m, d)
                         contact()
-                    substep(j, sub, qvel, actuator_force, d2, act2, S2, b2, v_p, f_e, f_wall,
-                            ua_sum, fe_sum, fw_sum, joint_hand, act_h, hand_w, b2_h, hand_acc)
+                    tick_substep(table, j)
             kept = k % every == 0
             r = k // every if kept else -1
             if env:  # the wall's contact, then the environment's torque besides it
                 if kept:
                     touching[r] = f_e.any()
-                f_e += t_e
-            code = advance(r, qvel, actuator_force, d2, act2, S2, b2, v, f_e, f_wall, M_m,
-                           M_s, h, damp, dt, alpha, one_alpha, side, f_hat, f_used, u,
-                           compensate, lp, ls, sub, ua_sum, u_lim, x, i_rm, i_rs, hist, init,
-                           f_h, f_tip_h, tips, buf[r] if kept else no_row, joint_hand, act_h,
-                           hand_w, b2_h, hand_acc, torqued, t_h, computed, law)
+                f_e += tau_e[k]
+            code = tick_advance(table, k, r, i_rm, i_rs)
             if code:
                 stop(k, code)
             if kept:
