@@ -48,7 +48,7 @@ from numba.extending import intrinsic
 
 __all__ = ["ARRAYS", "FIELDS", "KINDS", "LP", "LS", "ROW_NAMES", "SCALARS", "Arrays", "advance",
            "command", "read_state", "row_width", "substep", "tick_advance", "tick_command",
-           "tick_state", "tick_substep", "wall_contact"]
+           "tick_contact", "tick_state", "tick_substep", "wall_contact"]
 
 #: The packet's fields, rows of the history ring: every kind's x, v, f_hat, then a
 #: wave's ``w`` and tdpa's ``e_in`` (0 for a kind that has not that field).
@@ -637,7 +637,10 @@ def _write_row(row, x, v, u, f_h, f_e, f_used, s_now, h, compensate, f_tip_h, f_
 
 #: The arrays of ``Arrays``'s table, in its order: (name, ndim, kind: "f" float64, "i"
 #: int64).  MuJoCo's are views of mjData and mjModel (their addresses fixed as long as
-#: the data lives); ``scalars`` holds ``SCALARS``.
+#: the data lives); ``scalars`` holds ``SCALARS``; ``mj`` is where mjData keeps a step's
+#: contacts (``plant.layout.contact_table``: the data's address, the offsets of its
+#: ncon, nefc, contact, efc_J, efc_force, mjContact's size and the offsets of its geom,
+#: efc_address, dim, frame, then nv).
 ARRAYS = (
     ("qpos", 1, "f"), ("qvel", 1, "f"), ("qfrc_bias", 1, "f"), ("actuator_force", 1, "f"),
     ("d_ctrl", 1, "f"), ("d_applied", 1, "f"), ("bias", 2, "f"), ("tip_m", 1, "f"),
@@ -653,22 +656,23 @@ ARRAYS = (
     ("hand_acc", 1, "f"), ("tau_h", 2, "f"), ("tau_e", 2, "f"),
     ("f_h", 1, "f"), ("f_e", 1, "f"), ("f_tip_h", 1, "f"), ("f_wall", 1, "f"), ("tips", 1, "f"),
     ("v_p", 1, "f"), ("ua_sum", 1, "f"), ("fe_sum", 1, "f"), ("fw_sum", 1, "f"),
-    ("buf", 2, "f"), ("scalars", 1, "f"),
+    ("buf", 2, "f"), ("scalars", 1, "f"), ("mj", 1, "i"),
 )
 (_QPOS, _QVEL, _QFRC_BIAS, _ACTUATOR_FORCE, _D_CTRL, _D_APPLIED, _BIAS, _TIP_M, _TIP_S,
  _M_FULL, _JAC, _Q2, _D2, _DM, _DS, _ACT2, _S2A, _SIGNS, _B2, _XA, _VA, _HA, _M_MA, _M_SA,
  _X_P, _UA, _WORK, _F_HAT, _F_USED, _CTRL, _GAINS, _LPA, _LSA, _HIST, _INIT, _NOMINAL, _LAW,
  _DAMP, _ALPHA, _ONE_ALPHA, _SIDE, _FORCE, _PUSH, _P0, _HAND_W, _HAND_ACC, _TAU_H, _TAU_E,
  _F_H, _F_EA, _F_TIP_H, _F_WALL, _TIPS, _V_P, _UA_SUM, _FE_SUM, _FW_SUM, _BUF,
- _SCALARS) = range(len(ARRAYS))
+ _SCALARS, _MJ) = range(len(ARRAYS))
 #: The loop's numbers, the entries of ``scalars`` (flags 1.0 or 0.0): the bounds, the
 #: tick, the hand's impedance and its actuator's damping, the plate's qpos address and the
 #: hand's actuator, the sub-steps, and the options.
 SCALARS = ("x_lim", "v_lim", "u_lim", "ctrl_limit", "dt", "K_h", "B_h", "b2_h", "wall_q",
            "act_h", "sub", "compensate", "impedance", "joint_hand", "torqued", "env",
-           "computed")
+           "computed", "wall_geom", "dense")
 (_X_LIM, _V_LIM, _U_LIM, _CTRL_LIMIT, _DT_S, _K_H, _B_H, _B2_H, _WALL_Q, _ACT_H, _SUB,
- _COMPENSATE, _IMPEDANCE, _JOINT_HAND, _TORQUED, _ENV, _COMPUTED) = range(len(SCALARS))
+ _COMPENSATE, _IMPEDANCE, _JOINT_HAND, _TORQUED, _ENV, _COMPUTED, _WALL_GEOM,
+ _DENSE) = range(len(SCALARS))
 
 
 class Arrays:
@@ -713,20 +717,18 @@ def _describe(a: object) -> str:
             + ("" if a.flags.writeable else ", read-only"))
 
 
-@intrinsic
-def _float_at(typingctx, address):
-    """A float64 pointer at ``address`` (an int64)."""
-    def codegen(context, builder, signature, args):
-        return builder.inttoptr(args[0], context.get_value_type(types.CPointer(types.float64)))
-    return types.CPointer(types.float64)(types.int64), codegen
+def _pointer_at(dtype):
+    """An intrinsic: a pointer to ``dtype`` at an address (an int64)."""
+    @intrinsic
+    def at(typingctx, address):
+        def codegen(context, builder, signature, args):
+            return builder.inttoptr(args[0], context.get_value_type(types.CPointer(dtype)))
+        return types.CPointer(dtype)(types.int64), codegen
+    return at
 
 
-@intrinsic
-def _int_at(typingctx, address):
-    """An int64 pointer at ``address`` (an int64)."""
-    def codegen(context, builder, signature, args):
-        return builder.inttoptr(args[0], context.get_value_type(types.CPointer(types.int64)))
-    return types.CPointer(types.int64)(types.int64), codegen
+_float_at, _int_at, _int32_at = (_pointer_at(t) for t in (types.float64, types.int64,
+                                                          types.int32))
 
 
 @njit(cache=True)
@@ -779,6 +781,37 @@ def tick_command(t, k, i_rm, i_rs):
                    int(s[_ACT_H]), torqued, tau_h, env, tau_e, _i1(t, _DS),
                    s[_COMPUTED] != 0.0,
                    _f2(t, _M_MA), _f2(t, _M_SA), _f2(t, _NOMINAL), _f2(t, _LAW))
+
+
+@njit(cache=True)
+def tick_contact(t):
+    """``wall_contact`` of the step just taken on table ``t``, into its f_e and f_wall,
+    the contacts read where mjData keeps them (``mj``): 0, or 1 when ``ArmPlant`` must
+    (the contacts' dimensions differ, or the constraint Jacobian is sparse)."""
+    s, mj = _f1(t, _SCALARS), _i1(t, _MJ)
+    f_e, f_wall = _f1(t, _F_EA), _f1(t, _F_WALL)
+    ncon = _int32_at(mj[0] + mj[1])[0]
+    if ncon == 0:
+        f_e[:] = 0.0
+        f_wall[:] = 0.0
+        return 0
+    if s[_DENSE] == 0.0:
+        return 1
+    nefc, at, size = _int32_at(mj[0] + mj[2])[0], _int_at(mj[0] + mj[3])[0], mj[6]
+    geom, frame = np.empty((ncon, 2), np.int32), np.empty((ncon, 9))
+    efc_address, dim = np.empty(ncon, np.int32), np.empty(ncon, np.int32)
+    for c in range(ncon):
+        g = _int32_at(at + c * size + mj[7])
+        geom[c, 0], geom[c, 1] = g[0], g[1]
+        efc_address[c] = _int32_at(at + c * size + mj[8])[0]
+        dim[c] = _int32_at(at + c * size + mj[9])[0]
+        f = _float_at(at + c * size + mj[10])
+        for a in range(9):
+            frame[c, a] = f[a]
+    efc_J = carray(_float_at(_int_at(mj[0] + mj[4])[0]), (nefc, mj[11]))
+    efc_force = carray(_float_at(_int_at(mj[0] + mj[5])[0]), (nefc,))
+    return wall_contact(geom, efc_address, dim, frame, efc_J, efc_force,
+                        int(s[_WALL_GEOM]), _i1(t, _DS), f_e, f_wall)
 
 
 @njit(cache=True)

@@ -50,6 +50,7 @@ from mj_teleop.observer import MomentumObserver
 from mj_teleop.operator import hand_commands, profile_values
 from mj_teleop.plant import CTRL_LIMIT
 from mj_teleop.plant.jointed import ArmPlant, unit
+from mj_teleop.plant.layout import contact_table
 from mj_teleop.scene import LIMITS, Scene, blocks, to_toml
 from mj_teleop.simulate import RunLog, channel_columns
 from mj_teleop.sums import dot
@@ -375,8 +376,8 @@ def _run_compiled(scene: Scene, plant: ArmPlant,
     ds, wall_geom, dense = plant.dofs_s, plant.wall_geom, plant._dense
     step1, step2, full_m, mj_jac = (mujoco.mj_step1, mujoco.mj_step2, mujoco.mj_fullM,
                                     mujoco.mj_jac)
-    tick_state, tick_command, tick_advance, tick_substep, wall_contact = (
-        ct.tick_state, ct.tick_command, ct.tick_advance, ct.tick_substep, ct.wall_contact)
+    tick_state, tick_command, tick_advance, tick_substep, tick_contact = (
+        ct.tick_state, ct.tick_command, ct.tick_advance, ct.tick_substep, ct.tick_contact)
     x_lim, v_lim, u_lim = _BOUNDS["x"], _BOUNDS["v"], _BOUNDS["u"]
     # The tick's state, written in place by the compiled calls.
     x, v, h, x_p, u, f_hat, f_used = (np.zeros(n2) for _ in range(7))
@@ -395,7 +396,7 @@ def _run_compiled(scene: Scene, plant: ArmPlant,
         x_lim=x_lim, v_lim=v_lim, u_lim=u_lim, ctrl_limit=CTRL_LIMIT, dt=dt, K_h=K_h,
         B_h=B_h, b2_h=b2_h, wall_q=plant.wall_q, act_h=act_h, sub=sub, compensate=compensate,
         impedance=impedance, joint_hand=joint_hand, torqued=torqued, env=env,
-        computed=computed)
+        computed=computed, wall_geom=wall_geom, dense=dense)
     # Every array the compiled calls take, by address: one argument a call (ct.Arrays,
     # which keeps them alive: bound here for the whole loop).
     arrays = ct.Arrays(
@@ -413,19 +414,13 @@ def _run_compiled(scene: Scene, plant: ArmPlant,
         tau_h=tau_h if torqued else np.zeros((1, nj)),
         tau_e=tau_e if env else np.zeros((1, nj)), f_h=np.zeros(nj), f_e=f_e,
         f_tip_h=np.zeros(3), f_wall=f_wall, tips=np.zeros(6), v_p=v_p, ua_sum=np.zeros(n2),
-        fe_sum=np.zeros(nj), fw_sum=np.zeros(3), buf=buf, scalars=scalars)
+        fe_sum=np.zeros(nj), fw_sum=np.zeros(3), buf=buf, scalars=scalars,
+        mj=contact_table(m, d))
     table = arrays.table
 
     def contact() -> None:  # the plate's contact over the step just taken, into f_e, f_wall
-        if d.ncon:
-            con = d.contact
-            if not dense or wall_contact(con.geom, con.efc_address, con.dim, con.frame,
-                                         d.efc_J.reshape(d.nefc, m.nv), d.efc_force,
-                                         wall_geom, ds, f_e, f_wall):
-                f_e[:], f_wall[:] = plant._wall_contact()
-        else:
-            f_e[:] = 0.0
-            f_wall[:] = 0.0
+        if tick_contact(table):
+            f_e[:], f_wall[:] = plant._wall_contact()
 
     def stop(k: int, code: int) -> None:  # as run_jointed names the tick's first bad value
         log.n = min(log.n, -(-k // every))
