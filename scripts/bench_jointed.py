@@ -28,6 +28,10 @@ columns included, as ``bench.py`` times it) and, from its progress calls (every
 run of each is profiled (cProfile, by tottime and by cumtime): where the tick's
 time goes (cProfile's own cost per call inflates the many small calls).
 
+Beside the floor, the C-level rate: the same steps in MuJoCo's own loop
+(``mujoco.rollout``, the recorded controls open loop), which a loop calling MuJoCo's C
+functions from compiled code could approach; it is checked to end where the floor does.
+
 ``--kinds``: each arms' scene once per ``controller.kind`` (``tdpa`` over its default
 base, or ``tdpa:smc`` for ``controller.base = "smc"``), all interleaved; the column
 ``/smc`` is the loop's best per-tick cost over the first kind's (smc's) on the same
@@ -49,6 +53,7 @@ from pathlib import Path
 
 import mujoco
 import numpy as np
+from mujoco import rollout
 
 import mj_teleop as mt
 from mj_teleop import paper_pair
@@ -143,6 +148,28 @@ def time_floor(scene: mt.Scene, controls: Controls) -> tuple[float, np.ndarray]:
     return (time.perf_counter() - t0) / len(controls.ctrl), d.qpos.copy()
 
 
+def time_rollout(scene: mt.Scene, controls: Controls) -> tuple[float, bool]:
+    """Per-tick cost of the same steps in MuJoCo's own C loop (``mujoco.rollout``: the
+    recorded ctrl and applied torques as open-loop controls, each held ``substeps``
+    steps), and whether it ends where the floor does (the same physics, bit for bit)."""
+    plant = floor_plant(scene, controls)
+    m, d = plant.model, plant.data
+    spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+    start = np.empty(mujoco.mj_stateSize(m, spec))
+    mujoco.mj_getState(m, d, start, spec)
+    sub = scene.sim.substeps
+    control = np.repeat(np.hstack([controls.ctrl, controls.applied]), sub, axis=0)[None]
+    control_spec = mujoco.mjtState.mjSTATE_CTRL | mujoco.mjtState.mjSTATE_QFRC_APPLIED
+    t0 = time.perf_counter()
+    state, _ = rollout.rollout(m, d, start[None], control, control_spec=control_spec)
+    cost = (time.perf_counter() - t0) / len(controls.ctrl)
+    end = np.empty_like(start)
+    _, q_floor = time_floor(scene, controls)
+    qpos = slice(1, 1 + m.nq)  # FULLPHYSICS: time, then qpos
+    end[:] = state[0, -1]
+    return cost, bool(np.array_equal(end[qpos], q_floor))
+
+
 def replay(scene: mt.Scene, controls: Controls) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The floor again, untimed: the slave's x each tick, whether it touched the plate
     (the run's ``contact``: a nonzero contact torque), and the final qpos."""
@@ -194,6 +221,8 @@ class Case:
     loops: list[float] = field(default_factory=list)
     ticks: list[float] = field(default_factory=list)
     floors: list[float] = field(default_factory=list)
+    rollouts: list[float] = field(default_factory=list)
+    same_rollout: bool = True
 
 
 def prepare(arms: str, duration: float, kind: str | None = None) -> Case:
@@ -240,11 +269,14 @@ def main() -> None:
             case.loops.append(whole)
             case.ticks.append(alone)
             case.floors.append(time_floor(case.scene, case.controls)[0])
+            cost, case.same_rollout = time_rollout(case.scene, case.controls)
+            case.rollouts.append(cost)
     print(f"best of {args.repeat}, interleaved; us per control tick")
     print(f"{'arms':8} {'kind':16} {'ticks':>6} {'loop':>8} {'loop':>8} {'floor':>7} "
-          f"{'ratio':>6} {'ratio':>6} {'/smc':>6}  {'contact':>11}  {'max|dx_s|':>9}")
+          f"{'ratio':>6} {'ratio':>6} {'/smc':>6}  {'contact':>11}  {'max|dx_s|':>9} "
+          f"{'C':>6}")
     print(f"{'':8} {'':16} {'':>6} {'(run)':>8} {'(ticks)':>8} {'':>7} {'(run)':>6} "
-          f"{'(tick)':>6} {'(tick)':>6}  {'loop/floor':>11}  {'rad':>9}")
+          f"{'(tick)':>6} {'(tick)':>6}  {'loop/floor':>11}  {'rad':>9} {'rollout':>6}")
     first = {}
     for c in cases:
         loop, alone, floor = min(c.loops), min(c.ticks), min(c.floors)
@@ -252,12 +284,16 @@ def main() -> None:
         print(f"{c.arms:8} {c.kind:16} {c.scene.sim.n_steps:6d} {loop * 1e6:8.1f} "
               f"{alone * 1e6:8.1f} {floor * 1e6:7.1f} {loop / floor:6.2f} {alone / floor:6.2f}"
               f" {alone / own:6.2f}  {c.contact_loop:5.3f}/{c.contact_floor:5.3f}"
-              f"  {c.x_err:9.2g}")
+              f"  {c.x_err:9.2g} {min(c.rollouts) * 1e6:6.1f}")
     for c in cases:
         if not c.same_final:
             print(f"  ({c.arms}: the timed floor ended elsewhere than its untimed replay)")
+        if not c.same_rollout:
+            print(f"  ({c.arms}: MuJoCo's rollout ended elsewhere than the floor)")
     print("loop (run): mj_teleop.run whole, plant build and trajectory columns included;"
-          " (ticks): its ticks alone, between its progress calls; ratios to the floor")
+          " (ticks): its ticks alone, between its progress calls; ratios to the floor;"
+          " C rollout: the floor's steps in MuJoCo's own C loop (mujoco.rollout), us a"
+          " tick, beside the floor called from Python")
     if args.no_profile:
         return
     for c in cases:

@@ -4,31 +4,33 @@
 law object a side, ``ArmPlant``'s methods.  Its per-tick cost is some fifty small
 array operations, each a microsecond or two, three to six times MuJoCo's own step on
 these arms.  The functions here do that arithmetic on both arms stacked ([master;
-slave], 2n) in four compiled calls a tick, each writing into arrays the loop owns,
+slave], 2n) in four or five compiled calls a tick, each writing into arrays the loop owns,
 for every shipped law: each stacked entry's law is a column of ``lp`` (its numbers,
 ``LP``) and of ``ls`` (its state, ``LS``), read off the scalar laws' own objects by
 the loop (``simulate_jointed``), so joint i runs its kind's scalar law expression by
 expression: smc (eqs. (22)/(26), (25)/(27)), pd, four_channel, wave (filter, local
 PD, observer force) or tdpa over any of them:
 
-* ``read_state``: eq. (1)-(2)'s x, ẋ, the inertia and bias torques from MuJoCo's
+* ``tick_state``: eq. (1)-(2)'s x, ẋ, the inertia and bias torques from MuJoCo's
   arrays after ``mj_step1``, the ports' work over the tick before, and the bounds;
-* ``command``: each law's impedance command toward the received packet (its
+* ``tick_command``: each law's impedance command toward the received packet (its
   ``command``), the gains that changed into the motors' biases, the motors' ctrl and
   the operator's joint torques Jᵀ f at the master's tip (or its hand's ctrl in joint
   space, ``arms.push_joints``);
-* ``wall_contact``: the plate's contact torque on the slave, Jᵀ f over its contact
-  rows, and its force in the world (``ArmPlant._wall_contact``'s dense case);
-* ``advance``: the torque the motors applied (``ArmPlant.finish_stacked``), and the
+* ``tick_contact`` (``wall_contact``): the plate's contact torque on the slave, Jᵀ f
+  over its contact rows, and its force in the world (``ArmPlant._wall_contact``'s
+  dense case), the contacts read where mjData keeps them (``plant.layout``);
+* ``tick_substep``: a sub-step's applied torques and contact, summed for their means;
+* ``tick_advance``: the torque the motors applied (``ArmPlant.finish_stacked``), and the
   hand's in joint space, the momentum observers (``observer.MomentumObserver``), each
   law's ``update`` (smc's discrete (25)/(27), a wave's sent wave, tdpa's energies), the
   bounds, and the kept row.
 
-The loop calls them through ``tick_state``, ``tick_command``, ``tick_substep`` and
-``tick_advance``, which take one table of every array's address and shape
-(``Arrays``) instead of forty-odd arrays: a compiled call from Python costs about
-0.06 µs an array argument, and the four had taken some 150, so planar2's tick fell
-from 18.4 to 11.0 µs and OpenArm's from 32.8 to 25.0 (``scripts/bench_jointed.py``).
+Each takes one table of every array's address and shape (``Arrays``) and reads its
+arrays by name from it, instead of forty-odd arrays as arguments: a compiled call from
+Python costs about 0.06 µs an array argument, and the four had taken some 150, so
+planar2's tick fell from 18.4 to 11.0 µs and OpenArm's from 32.8 to 25.0
+(``scripts/bench_jointed.py``).
 
 Each expression is the reference's, in its order: products rounded one by one, sums
 left to right as ``mj_teleop.sums`` defines them, no fused multiply-add (numba does
@@ -46,9 +48,9 @@ import numpy as np
 from numba import carray, njit, types
 from numba.extending import intrinsic
 
-__all__ = ["ARRAYS", "FIELDS", "KINDS", "LP", "LS", "ROW_NAMES", "SCALARS", "Arrays", "advance",
-           "command", "read_state", "row_width", "substep", "tick_advance", "tick_command",
-           "tick_contact", "tick_state", "tick_substep", "wall_contact"]
+__all__ = ["ARRAYS", "FIELDS", "KINDS", "LP", "LS", "ROW_NAMES", "SCALARS", "Arrays", "row_width",
+           "tick_advance", "tick_command", "tick_contact", "tick_state", "tick_substep",
+           "wall_contact"]
 
 #: The packet's fields, rows of the history ring: every kind's x, v, f_hat, then a
 #: wave's ``w`` and tdpa's ``e_in`` (0 for a kind that has not that field).
@@ -92,15 +94,21 @@ def row_width(name: str, n: int) -> int:
 
 
 @njit(cache=True)
-def read_state(k, qpos, qvel, qfrc_bias, M_full, q2, d2, dm, ds, S2, signs, wall_q,
-               x, v, h, M_m, M_s, x_p, u, work, f_hat, ls, hist, x_lim, v_lim):
+def tick_state(t, k):
     """After ``mj_step1``: x, v, h (2n, the master's in its coordinates), each arm's
     inertia M_m, M_s (n, n) from the full matrix, the plate's displacement (returned
     in ``work[1]``), and ``work[0]`` += u · (x - x_p) (u, x_p the tick before's, then
     x_p = x); the packets of tick ``k``, ``FIELDS`` of both sides (a wave's w_out and
     tdpa's e_in from ``ls``), into row ``k % len(hist)`` of ``hist``.  Returns 0, or 1
     when an x or v is non-finite or past its bound."""
-    n2 = x.size
+    # the arrays and numbers of table t (``Arrays``)
+    sc, qpos, qvel = _f1(t, _SCALARS), _f1(t, _QPOS), _f1(t, _QVEL)
+    qfrc_bias, M_full, q2 = _f1(t, _QFRC_BIAS), _f2(t, _M_FULL), _i1(t, _Q2)
+    d2, dm, ds, S2 = _i1(t, _D2), _i1(t, _DM), _i1(t, _DS), _f1(t, _S2A)
+    signs, wall_q, x, v = _f1(t, _SIGNS), int(sc[_WALL_Q]), _f1(t, _XA), _f1(t, _VA)
+    h, M_m, M_s, x_p = _f1(t, _HA), _f2(t, _M_MA), _f2(t, _M_SA), _f1(t, _X_P)
+    u, work, f_hat, ls = _f1(t, _UA), _f1(t, _WORK), _f1(t, _F_HAT), _f2(t, _LSA)
+    hist, x_lim, v_lim, n2 = _f3(t, _HIST), sc[_X_LIM], sc[_V_LIM], x.size
     nj = n2 // 2
     for i in range(n2):
         x[i] = S2[i] * qpos[q2[i]]
@@ -219,7 +227,7 @@ def _tdpa_command(i, lp, ls, x_i, v_i, src, K, B, x_ref, v_ref, tau_ff):
 @njit(cache=True)
 def _law_commands(i_rm, i_rs, hist, init, f_hat, x, v, lp, ls, h, compensate, ctrl, Kc, Bc,
                   computed, law):
-    """``command``'s laws: each entry's impedance command toward its received packet
+    """``tick_command``'s laws: each entry's impedance command toward its received packet
     (``_law_command``, tdpa's over it), its K, B into ``Kc``, ``Bc`` and its ctrl
     K x_ref + B v_ref + tau_ff (+ h), or with ``computed`` that torque, K and B into
     ``law`` (``_computed_torque`` makes the ctrl)."""
@@ -298,9 +306,9 @@ def _set_impedance(Kc, Bc, gains, bias, b2, act2):
 @njit(cache=True)
 def _torques(torqued, tau_h, env, tau_e, dm, ds, signs, d_applied, joint_hand, act_h, d_ctrl,
              f_h, f_tip_h):
-    """``command``'s identification inputs: with ``env`` -``tau_e`` on the slave's joints
+    """``tick_command``'s identification inputs: with ``env`` -``tau_e`` on the slave's joints
     ``ds``; with ``torqued`` the operator replaced by ``tau_h`` on the master's joints
-    (f_h, or left to ``advance`` with a hand in joint space, whose ctrl is then 0), no
+    (f_h, or left to ``tick_advance`` with a hand in joint space, whose ctrl is then 0), no
     force at the tip.  Returns ``torqued`` (the operator is done)."""
     if env:
         for j in range(tau_e.size):
@@ -320,11 +328,7 @@ def _torques(torqued, tau_h, env, tau_e, dm, ds, signs, d_applied, joint_hand, a
 
 
 @njit(cache=True)
-def command(i_rm, i_rs, force_k, hist, init, f_hat, x, v, lp, ls, gains, bias, b2, h,
-            compensate, ctrl, ctrl_limit, jac, dm, push, signs, S2, act2, d_ctrl,
-            d_applied, f_h, f_tip_h, tip_m, tip_s, tips, impedance, K_h, B_h, p0, qvel,
-            joint_hand, act_h, torqued, tau_h, env, tau_e, ds, computed, M_m, M_s, nominal,
-            law):
+def tick_command(t, k, i_rm, i_rs):
     """The motors' ctrl toward the received packets (index ``i_rm`` of the master's
     history for the slave, ``i_rs`` of the slave's for the master; -1: the initial
     packet): each entry's law's impedance command (``_law_command``), a side's K, B
@@ -336,17 +340,31 @@ def command(i_rm, i_rs, force_k, hist, init, f_hat, x, v, lp, ls, gains, bias, b
     Jacobian, ``qvel`` MuJoCo's); written into ``d_ctrl``, ``d_applied`` and ``ctrl``,
     ``f_h``, ``f_tip_h``, ``tips`` (the tips now).  ``joint_hand``: the operator is the
     hand actuator ``act_h`` in joint space, ``force_k`` its ctrl (``finish_stacked``'s
-    ``c_h``), ``f_tip_h`` zeros, ``f_h`` left to ``advance``.  ``torqued``, ``env``:
+    ``c_h``), ``f_tip_h`` zeros, ``f_h`` left to ``tick_advance``.  ``torqued``, ``env``:
     ``run_jointed``'s ``hand_torque`` row ``tau_h`` in place of the operator, its
     ``env_torque`` row ``tau_e`` (``_torques``).  ``computed`` (``arms.computed_torque``):
     each side's ctrl and biases are ``controllers.computed_torque.motor_command``'s
     (``_computed_torque``, ``nominal`` the stacked m̂, ĉ), the law's torque, K and B kept
-    in ``law`` for ``advance``.  Returns 0, or 2 when a ctrl is non-finite or past
+    in ``law`` for ``tick_advance``.  Returns 0, or 2 when a ctrl is non-finite or past
     ``ctrl_limit``."""
-    n2 = ctrl.size
-    nj = n2 // 2
-    Kc = np.empty(n2)
-    Bc = np.empty(n2)
+    # Long: the table's arrays by name (``Arrays``), then the tick's arithmetic.
+    sc = _f1(t, _SCALARS)
+    torqued, env = sc[_TORQUED] != 0.0, sc[_ENV] != 0.0
+    tau_h = _f2(t, _TAU_H)[k if torqued else 0]
+    tau_e = _f2(t, _TAU_E)[k if env else 0]
+    force_k, hist, init = _f1(t, _FORCE)[k], _f3(t, _HIST), _f2(t, _INIT)
+    f_hat, x, v, lp = _f1(t, _F_HAT), _f1(t, _XA), _f1(t, _VA), _f2(t, _LPA)
+    ls, gains, bias, b2 = _f2(t, _LSA), _f2(t, _GAINS), _f2(t, _BIAS), _f1(t, _B2)
+    h, compensate, ctrl = _f1(t, _HA), sc[_COMPENSATE] != 0.0, _f1(t, _CTRL)
+    ctrl_limit, jac, dm, push = sc[_CTRL_LIMIT], _f2(t, _JAC), _i1(t, _DM), _f1(t, _PUSH)
+    signs, S2, act2, d_ctrl = _f1(t, _SIGNS), _f1(t, _S2A), _i1(t, _ACT2), _f1(t, _D_CTRL)
+    d_applied, f_h, f_tip_h = _f1(t, _D_APPLIED), _f1(t, _F_H), _f1(t, _F_TIP_H)
+    tip_m, tip_s, tips = _f1(t, _TIP_M), _f1(t, _TIP_S), _f1(t, _TIPS)
+    impedance, K_h, B_h, p0 = sc[_IMPEDANCE] != 0.0, sc[_K_H], sc[_B_H], _f1(t, _P0)
+    qvel, joint_hand, act_h = _f1(t, _QVEL), sc[_JOINT_HAND] != 0.0, int(sc[_ACT_H])
+    ds, computed, M_m, M_s = _i1(t, _DS), sc[_COMPUTED] != 0.0, _f2(t, _M_MA), _f2(t, _M_SA)
+    nominal, law, n2 = _f2(t, _NOMINAL), _f2(t, _LAW), ctrl.size
+    nj, Kc, Bc = n2 // 2, np.empty(n2), np.empty(n2)
     _law_commands(i_rm, i_rs, hist, init, f_hat, x, v, lp, ls, h, compensate, ctrl, Kc, Bc,
                   computed, law)
     if computed:
@@ -439,27 +457,37 @@ def wall_contact(geom, efc_address, dim, frame, efc_J, efc_force, wall_geom, ds,
 
 
 @njit(cache=True)
-def advance(r, qvel, actuator_force, d2, act2, S2, b2, v, f_e, f_wall, M_m, M_s, h,
-            damp, dt, alpha, one_alpha, side, f_hat, f_used, u, compensate, lp, ls, sub,
-            ua_mean, u_lim, x, i_rm, i_rs, hist, init, f_h, f_tip_h, tips, row, joint_hand,
-            act_h, hand_w, b2_h, hand_acc, torqued, tau_h, computed, law):
-    """After ``mj_step2`` (and ``sub`` - 1 more steps: ``ua_mean``, ``substep``'s mean,
+def tick_advance(t, k, r, i_rm, i_rs):
+    """After ``mj_step2`` (and ``sub`` - 1 more steps: ``ua_mean``, ``tick_substep``'s mean,
     is then the applied torque): the motors' applied torque ua = force + b2 (v' - v), the
     observers' f_hat (eqs. (5)-(7) per joint: the momentum observer), u = ua - g, each
     entry's law's ``update`` (``_law_update``), the packet sent this tick into ``hist``
     is already there; the kept row ``r`` (-1: none) of ``ROW_NAMES``.  ``joint_hand``:
     the hand's torque along ``hand_w``, f_h = w (its actuator's force + b2_h (w·v' -
     w·v)), as ``ArmPlant.finish_stacked``'s (with sub-steps their mean, ``hand_acc[1]``,
-    ``substep``'s); with ``torqued`` (``command``'s) plus ``tau_h``.  ``computed``: u is the
-    law's own torque, its impedance at the new velocity (``law``: ``command``'s torque, K,
-    B).  Returns 0, or 3 when a u or the f_hat used is non-finite or past ``u_lim`` (the
-    row is then not written)."""
-    n2 = v.size
+    ``tick_substep``'s); with ``torqued`` (``tick_command``'s) plus ``tau_h``.
+    ``computed``: u is the law's own torque, its impedance at the new velocity (``law``:
+    ``tick_command``'s torque, K, B).  Returns 0, or 3 when a u or the f_hat used is
+    non-finite or past ``u_lim`` (the row is then not written)."""
+    # Long: the table's arrays by name (``Arrays``), then the tick's arithmetic.
+    sc = _f1(t, _SCALARS)
+    torqued = sc[_TORQUED] != 0.0
+    tau_h, row = _f2(t, _TAU_H)[k if torqued else 0], _f2(t, _BUF)[max(r, 0)]
+    qvel, actuator_force, d2 = _f1(t, _QVEL), _f1(t, _ACTUATOR_FORCE), _i1(t, _D2)
+    act2, S2, b2, v = _i1(t, _ACT2), _f1(t, _S2A), _f1(t, _B2), _f1(t, _VA)
+    f_e, f_wall, M_m, M_s = _f1(t, _F_EA), _f1(t, _F_WALL), _f2(t, _M_MA), _f2(t, _M_SA)
+    h, damp, dt, alpha = _f1(t, _HA), _f1(t, _DAMP), sc[_DT_S], _f1(t, _ALPHA)
+    one_alpha, side, f_hat = _f1(t, _ONE_ALPHA), _f1(t, _SIDE), _f1(t, _F_HAT)
+    f_used, u, compensate = _f1(t, _F_USED), _f1(t, _UA), sc[_COMPENSATE] != 0.0
+    lp, ls, sub, ua_mean = _f2(t, _LPA), _f2(t, _LSA), int(sc[_SUB]), _f1(t, _UA_SUM)
+    u_lim, x, hist, init = sc[_U_LIM], _f1(t, _XA), _f3(t, _HIST), _f2(t, _INIT)
+    f_h, f_tip_h, tips = _f1(t, _F_H), _f1(t, _F_TIP_H), _f1(t, _TIPS)
+    joint_hand, act_h, hand_w = sc[_JOINT_HAND] != 0.0, int(sc[_ACT_H]), _f1(t, _HAND_W)
+    b2_h, hand_acc, computed = sc[_B2_H], _f1(t, _HAND_ACC), sc[_COMPUTED] != 0.0
+    law, n2 = _f2(t, _LAW), v.size
     nj = n2 // 2
     i_rm, i_rs = _slot(i_rm, hist), _slot(i_rs, hist)
-    v1 = np.empty(n2)
-    ua = np.empty(n2)
-    acc = np.empty(n2)
+    v1, ua, acc = np.empty(n2), np.empty(n2), np.empty(n2)
     for i in range(n2):
         v1[i] = S2[i] * qvel[d2[i]]
         if sub > 1:
@@ -509,15 +537,21 @@ def advance(r, qvel, actuator_force, d2, act2, S2, b2, v, f_e, f_wall, M_m, M_s,
 
 
 @njit(cache=True)
-def substep(j, sub, qvel, actuator_force, d2, act2, S2, b2, v_p, f_e, f_wall, ua_sum,
-            fe_sum, fw_sum, joint_hand, act_h, hand_w, b2_h, hand_acc):
+def tick_substep(t, j):
     """Sub-step ``j`` of ``sub`` (``ArmPlant.finish_stacked``): the motors' torque over it,
     force + b2 (v' - v_p) (v_p the velocity before it, then v'), and the plate's f_e,
     f_wall (``wall_contact``'s), summed left to right from the first; after the last,
     the means: ``ua_sum`` and f_e, f_wall divided by ``sub``.  ``joint_hand``: the hand's
     torque along ``hand_w`` too, its force + b2_h (w·v' - w·v_p), summed into
     ``hand_acc[1]`` (``hand_acc[0]``: w·v_p), its mean after the last."""
-    n2 = v_p.size
+    # the arrays and numbers of table t (``Arrays``)
+    sc = _f1(t, _SCALARS)
+    sub, qvel, actuator_force = int(sc[_SUB]), _f1(t, _QVEL), _f1(t, _ACTUATOR_FORCE)
+    d2, act2, S2, b2 = _i1(t, _D2), _i1(t, _ACT2), _f1(t, _S2A), _f1(t, _B2)
+    v_p, f_e, f_wall, ua_sum = _f1(t, _V_P), _f1(t, _F_EA), _f1(t, _F_WALL), _f1(t, _UA_SUM)
+    fe_sum, fw_sum, joint_hand = _f1(t, _FE_SUM), _f1(t, _FW_SUM), sc[_JOINT_HAND] != 0.0
+    act_h, hand_w, b2_h = int(sc[_ACT_H]), _f1(t, _HAND_W), sc[_B2_H]
+    hand_acc, n2 = _f1(t, _HAND_ACC), v_p.size
     nj = n2 // 2
     if joint_hand and j == 0:  # w·v where the tick starts (sums.dot: left to right)
         w_v = hand_w[0] * v_p[0]
@@ -585,7 +619,7 @@ def _law_update(i, lp, ls, v_new, u_applied, f_hat_i):
 @njit(cache=True)
 def _write_row(row, x, v, u, f_h, f_e, f_used, s_now, h, compensate, f_tip_h, f_wall,
                tips, i_rm, i_rs, hist, init):
-    """The kept row, in ``ROW_NAMES``' order (``advance``'s)."""
+    """The kept row, in ``ROW_NAMES``' order (``tick_advance``'s)."""
     n2 = x.size
     nj = n2 // 2
     at = 0
@@ -731,56 +765,24 @@ _float_at, _int_at, _int32_at = (_pointer_at(t) for t in (types.float64, types.i
                                                           types.int32))
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _f1(t, i):
     return carray(_float_at(t[i, 0]), (t[i, 1],))
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _f2(t, i):
     return carray(_float_at(t[i, 0]), (t[i, 1], t[i, 2]))
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _f3(t, i):
     return carray(_float_at(t[i, 0]), (t[i, 1], t[i, 2], t[i, 3]))
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _i1(t, i):
     return carray(_int_at(t[i, 0]), (t[i, 1],))
-
-
-@njit(cache=True)
-def tick_state(t, k):
-    """``read_state`` of tick ``k`` on the arrays of table ``t`` (``Arrays``)."""
-    s = _f1(t, _SCALARS)
-    return read_state(k, _f1(t, _QPOS), _f1(t, _QVEL), _f1(t, _QFRC_BIAS), _f2(t, _M_FULL),
-                      _i1(t, _Q2), _i1(t, _D2), _i1(t, _DM), _i1(t, _DS), _f1(t, _S2A),
-                      _f1(t, _SIGNS), int(s[_WALL_Q]), _f1(t, _XA), _f1(t, _VA), _f1(t, _HA),
-                      _f2(t, _M_MA), _f2(t, _M_SA), _f1(t, _X_P), _f1(t, _UA), _f1(t, _WORK),
-                      _f1(t, _F_HAT), _f2(t, _LSA), _f3(t, _HIST), s[_X_LIM], s[_V_LIM])
-
-
-@njit(cache=True)
-def tick_command(t, k, i_rm, i_rs):
-    """``command`` of tick ``k`` (the packets ``i_rm``, ``i_rs`` held) on table ``t``: the
-    operator's ``force[k]``, identification's rows ``tau_h[k]``, ``tau_e[k]``."""
-    s = _f1(t, _SCALARS)
-    torqued, env = s[_TORQUED] != 0.0, s[_ENV] != 0.0
-    tau_h = _f2(t, _TAU_H)[k if torqued else 0]
-    tau_e = _f2(t, _TAU_E)[k if env else 0]
-    return command(i_rm, i_rs, _f1(t, _FORCE)[k], _f3(t, _HIST), _f2(t, _INIT),
-                   _f1(t, _F_HAT), _f1(t, _XA), _f1(t, _VA), _f2(t, _LPA), _f2(t, _LSA),
-                   _f2(t, _GAINS), _f2(t, _BIAS), _f1(t, _B2), _f1(t, _HA),
-                   s[_COMPENSATE] != 0.0, _f1(t, _CTRL), s[_CTRL_LIMIT], _f2(t, _JAC),
-                   _i1(t, _DM), _f1(t, _PUSH), _f1(t, _SIGNS), _f1(t, _S2A), _i1(t, _ACT2),
-                   _f1(t, _D_CTRL), _f1(t, _D_APPLIED), _f1(t, _F_H), _f1(t, _F_TIP_H),
-                   _f1(t, _TIP_M), _f1(t, _TIP_S), _f1(t, _TIPS), s[_IMPEDANCE] != 0.0,
-                   s[_K_H], s[_B_H], _f1(t, _P0), _f1(t, _QVEL), s[_JOINT_HAND] != 0.0,
-                   int(s[_ACT_H]), torqued, tau_h, env, tau_e, _i1(t, _DS),
-                   s[_COMPUTED] != 0.0,
-                   _f2(t, _M_MA), _f2(t, _M_SA), _f2(t, _NOMINAL), _f2(t, _LAW))
 
 
 @njit(cache=True)
@@ -814,31 +816,3 @@ def tick_contact(t):
                         int(s[_WALL_GEOM]), _i1(t, _DS), f_e, f_wall)
 
 
-@njit(cache=True)
-def tick_substep(t, j):
-    """``substep`` ``j`` on table ``t``."""
-    s = _f1(t, _SCALARS)
-    substep(j, int(s[_SUB]), _f1(t, _QVEL), _f1(t, _ACTUATOR_FORCE), _i1(t, _D2),
-            _i1(t, _ACT2), _f1(t, _S2A), _f1(t, _B2), _f1(t, _V_P), _f1(t, _F_EA),
-            _f1(t, _F_WALL), _f1(t, _UA_SUM), _f1(t, _FE_SUM), _f1(t, _FW_SUM),
-            s[_JOINT_HAND] != 0.0, int(s[_ACT_H]), _f1(t, _HAND_W), s[_B2_H],
-            _f1(t, _HAND_ACC))
-
-
-@njit(cache=True)
-def tick_advance(t, k, r, i_rm, i_rs):
-    """``advance`` of tick ``k`` on table ``t``, its kept row ``buf[r]`` (-1: none)."""
-    s = _f1(t, _SCALARS)
-    torqued = s[_TORQUED] != 0.0
-    tau_h = _f2(t, _TAU_H)[k if torqued else 0]
-    row = _f2(t, _BUF)[max(r, 0)]
-    return advance(r, _f1(t, _QVEL), _f1(t, _ACTUATOR_FORCE), _i1(t, _D2), _i1(t, _ACT2),
-                   _f1(t, _S2A), _f1(t, _B2), _f1(t, _VA), _f1(t, _F_EA), _f1(t, _F_WALL),
-                   _f2(t, _M_MA), _f2(t, _M_SA), _f1(t, _HA), _f1(t, _DAMP), s[_DT_S],
-                   _f1(t, _ALPHA), _f1(t, _ONE_ALPHA), _f1(t, _SIDE), _f1(t, _F_HAT),
-                   _f1(t, _F_USED), _f1(t, _UA), s[_COMPENSATE] != 0.0, _f2(t, _LPA),
-                   _f2(t, _LSA), int(s[_SUB]), _f1(t, _UA_SUM), s[_U_LIM], _f1(t, _XA), i_rm,
-                   i_rs, _f3(t, _HIST), _f2(t, _INIT), _f1(t, _F_H), _f1(t, _F_TIP_H),
-                   _f1(t, _TIPS), row, s[_JOINT_HAND] != 0.0, int(s[_ACT_H]),
-                   _f1(t, _HAND_W), s[_B2_H], _f1(t, _HAND_ACC), torqued, tau_h,
-                   s[_COMPUTED] != 0.0, _f2(t, _LAW))
