@@ -257,6 +257,25 @@ def test_identifications_torques_run_alike_in_both_loops_and_are_what_is_applied
         assert err < 2 * np.exp(-L * 0.5), err
 
 
+@pytest.mark.parametrize("hold", [
+    lambda a: a.copy(order="F"),       # Fortran order
+    lambda a: a.astype(np.float32),    # another dtype
+    lambda a: a.tolist(),              # a list of rows
+])
+def test_a_torque_input_runs_however_the_caller_holds_it(hold):
+    # hand_torque and env_torque as a user may hold them, and read-only: the same run as
+    # a plain array (the compiled tick takes its own C-ordered, writeable copy)
+    scene = mt.load_scene("planar2_wall").with_overrides(["sim.duration=1.0"])
+    n, t = scene.sim.n_steps, np.arange(scene.sim.n_steps) * scene.sim.tick
+    tau = np.zeros((n, 2))
+    tau[t >= 0.5] = [0.25, -0.5]  # exact in float32 too
+    ro = tau.copy()
+    ro.flags.writeable = False
+    plain = simulate_jointed.run_jointed(scene, hand_torque=tau, env_torque=tau)
+    for held in (hold(tau), ro):
+        _same(simulate_jointed.run_jointed(scene, hand_torque=held, env_torque=held), plain)
+
+
 @pytest.mark.parametrize("overrides", [[], ["sim.control_dt=0.005", "sim.log_every=2"]])
 def test_an_environment_torque_in_contact_adds_to_the_walls_and_leaves_contact_alone(
         overrides):

@@ -297,7 +297,9 @@ def _joint_torques(torque: Any, name: str, scene: Scene, plant: ArmPlant
         return None
     shape = (scene.sim.n_steps, plant.n)
     try:
-        tau = np.ascontiguousarray(torque, dtype=np.float64)
+        # a copy of its own: the compiled tick takes it by address (compiled_tick.Arrays:
+        # C order, writeable), whatever the caller's array is (read-only, Fortran order)
+        tau = np.array(torque, dtype=np.float64, order="C")
     except (TypeError, ValueError):
         raise ArgumentError(f"run: {name} = {excerpt(torque)}: expected an array of shape "
                             f"{shape} (a row a tick, a column a joint, N·m)") from None
