@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import socket
 import subprocess
 import sys
 import time
@@ -27,20 +26,10 @@ from pathlib import Path
 import numpy as np
 
 import mj_teleop as mt
-from mj_teleop.bridge import Peer
+from mj_teleop.bridge import Peer, free_udp_ports
 from mj_teleop.serve import PeerLink, replay, run_side, wait_for_peer
 
 ROOT = Path(__file__).resolve().parents[1]
-
-
-def free_ports(n: int) -> list[int]:
-    socks = [socket.socket(socket.AF_INET, socket.SOCK_DGRAM) for _ in range(n)]
-    for s in socks:
-        s.bind(("127.0.0.1", 0))
-    ports = [s.getsockname()[1] for s in socks]
-    for s in socks:
-        s.close()
-    return ports
 
 
 def main() -> int:
@@ -61,7 +50,7 @@ def main() -> int:
         from mj_teleop.scene.blocks import arm_model
 
         joints = arm_model(scene).n
-    mine, theirs = free_ports(2)
+    mine, theirs = free_udp_ports(2)
     peer_proc = subprocess.Popen(
         [sys.executable, str(ROOT / "examples" / "udp_peer.py"), "--listen",
          f"127.0.0.1:{theirs}", "--peer", f"127.0.0.1:{mine}", "--duration",

@@ -222,19 +222,6 @@ def tutorials_damped() -> type:
     raise AssertionError("own-controller.md defines no class Damped")
 
 
-def free_udp_ports(n: int) -> list[int]:
-    """``n`` free UDP ports on loopback (bound, read, released)."""
-    import socket
-
-    socks = [socket.socket(socket.AF_INET, socket.SOCK_DGRAM) for _ in range(n)]
-    for s in socks:
-        s.bind(("127.0.0.1", 0))
-    ports = [s.getsockname()[1] for s in socks]
-    for s in socks:
-        s.close()
-    return ports
-
-
 def wait_until_bound(port: int, seconds: float = 60.0) -> None:
     """Wait until something has bound UDP ``port`` on loopback (a served side, once its
     start-up is done): until binding it here fails."""

@@ -28,11 +28,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import free_udp_ports, run_cli
+from conftest import run_cli
 from test_bad_input import snapshot
 
 from mj_teleop import runfolder
-from mj_teleop.bridge import MAX_JOINTS, Peer
+from mj_teleop.bridge import MAX_JOINTS, Peer, free_udp_ports
 
 #: The --wait of the cases refused before the session: they must end in a fraction of it.
 WAIT = 30.0

@@ -23,10 +23,11 @@ from typing import NamedTuple
 
 import numpy as np
 import pytest
-from conftest import SCENES_DIR, free_udp_ports, run_cli, tutorials_damped, wait_until_bound
+from conftest import SCENES_DIR, run_cli, tutorials_damped, wait_until_bound
 
 import mj_teleop as mt
 from mj_teleop import runfolder
+from mj_teleop.bridge import free_udp_ports
 
 ROOT = SCENES_DIR.parent
 #: The four arms: a scene each, and its short run (a push from 0.1 s, held).

@@ -24,10 +24,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import free_udp_ports, wait_until_bound
+from conftest import wait_until_bound
 
 import mj_teleop as mt
 from mj_teleop import runfolder
+from mj_teleop.bridge import free_udp_ports
 from mj_teleop.serve import load_ticks, replay
 
 ROOT = Path(__file__).resolve().parents[1]

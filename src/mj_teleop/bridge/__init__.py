@@ -37,6 +37,7 @@ from mj_teleop.bridge.peer import (
     Polled,
     Received,
     format_address,
+    free_udp_ports,
     parse_address,
 )
 from mj_teleop.bridge.telemetry import (
@@ -55,6 +56,6 @@ __all__ = [
     "DIRECTIONS", "HEADER_SIZE", "LAYOUT", "MAGIC", "MAX_JOINTS", "VERSION", "Arrival", "Fate",
     "Flag", "Kind", "OffsetEstimate", "Packet", "Peer", "PeerError", "PeerStats", "Polled",
     "Reason", "Received", "State", "Telemetry", "clock_offset", "deadline", "decode", "encode",
-    "format_address", "layout_table", "offset_track", "one_way_delay", "parse_address",
-    "round_trips", "sequence_stats", "size",
+    "format_address", "free_udp_ports", "layout_table", "offset_track", "one_way_delay",
+    "parse_address", "round_trips", "sequence_stats", "size",
 ]

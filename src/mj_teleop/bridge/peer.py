@@ -55,8 +55,8 @@ from typing import NamedTuple
 from mj_teleop.bridge.packet import MAX_JOINTS, Packet, Reason, decode, encode
 from mj_teleop.errors import MjTeleopError, os_error_text
 
-__all__ = ["Arrival", "Fate", "format_address", "parse_address", "Peer", "PeerError",
-           "PeerStats", "Polled", "Received"]
+__all__ = ["Arrival", "Fate", "format_address", "free_udp_ports", "parse_address", "Peer",
+           "PeerError", "PeerStats", "Polled", "Received"]
 
 #: poll()'s default bound on the datagrams one call reads.
 MAX_DATAGRAMS = 4096
@@ -87,6 +87,20 @@ def parse_address(text: str, what: str = "address") -> tuple[str, int]:
         raise ValueError(f"{what} {text!r}: expected HOST:PORT with a port 0 to 65535, "
                          "e.g. 127.0.0.1:9000 or [::1]:9000")
     return host, int(port)
+
+
+def free_udp_ports(n: int, host: str = "127.0.0.1") -> list[int]:
+    """``n`` distinct UDP ports free on ``host`` now (each bound to port 0, read, and
+    released): for a test or a benchmark that serves on loopback.  Another process may
+    take one before it is used."""
+    socks = [socket.socket(socket.AF_INET, socket.SOCK_DGRAM) for _ in range(n)]
+    try:
+        for s in socks:
+            s.bind((host, 0))
+        return [s.getsockname()[1] for s in socks]
+    finally:
+        for s in socks:
+            s.close()
 
 
 def format_address(address: tuple) -> str:
