@@ -148,10 +148,10 @@ def time_floor(scene: mt.Scene, controls: Controls) -> tuple[float, np.ndarray]:
     return (time.perf_counter() - t0) / len(controls.ctrl), d.qpos.copy()
 
 
-def time_rollout(scene: mt.Scene, controls: Controls) -> tuple[float, bool]:
+def time_rollout(scene: mt.Scene, controls: Controls) -> tuple[float, np.ndarray]:
     """Per-tick cost of the same steps in MuJoCo's own C loop (``mujoco.rollout``: the
     recorded ctrl and applied torques as open-loop controls, each held ``substeps``
-    steps), and whether it ends where the floor does (the same physics, bit for bit)."""
+    steps), and the final qpos (to check it ends where the floor does, bit for bit)."""
     plant = floor_plant(scene, controls)
     m, d = plant.model, plant.data
     spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
@@ -163,11 +163,7 @@ def time_rollout(scene: mt.Scene, controls: Controls) -> tuple[float, bool]:
     t0 = time.perf_counter()
     state, _ = rollout.rollout(m, d, start[None], control, control_spec=control_spec)
     cost = (time.perf_counter() - t0) / len(controls.ctrl)
-    end = np.empty_like(start)
-    _, q_floor = time_floor(scene, controls)
-    qpos = slice(1, 1 + m.nq)  # FULLPHYSICS: time, then qpos
-    end[:] = state[0, -1]
-    return cost, bool(np.array_equal(end[qpos], q_floor))
+    return cost, state[0, -1, 1:1 + m.nq]  # FULLPHYSICS: time, then qpos
 
 
 def replay(scene: mt.Scene, controls: Controls) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -268,9 +264,11 @@ def main() -> None:
             whole, alone, _ = time_loop(case.scene)
             case.loops.append(whole)
             case.ticks.append(alone)
-            case.floors.append(time_floor(case.scene, case.controls)[0])
-            cost, case.same_rollout = time_rollout(case.scene, case.controls)
+            floor, q_floor = time_floor(case.scene, case.controls)
+            case.floors.append(floor)
+            cost, q_rollout = time_rollout(case.scene, case.controls)
             case.rollouts.append(cost)
+            case.same_rollout &= bool(np.array_equal(q_rollout, q_floor))
     print(f"best of {args.repeat}, interleaved; us per control tick")
     print(f"{'arms':8} {'kind':16} {'ticks':>6} {'loop':>8} {'loop':>8} {'floor':>7} "
           f"{'ratio':>6} {'ratio':>6} {'/smc':>6}  {'contact':>11}  {'max|dx_s|':>9} "

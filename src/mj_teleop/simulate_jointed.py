@@ -318,8 +318,8 @@ def _run_compiled(scene: Scene, plant: ArmPlant,
                   tau_h: np.ndarray | None = None, tau_e: np.ndarray | None = None
                   ) -> Trajectory:
     """``run_jointed``'s loop for every kind that ``compiles`` with both arms stacked
-    ([master; slave], 2n), its arithmetic in ``compiled_tick``'s four compiled calls a
-    tick, each joint's law read off its scalar law (``_compiled_laws``): the same
+    ([master; slave], 2n), its arithmetic in ``compiled_tick``'s compiled calls
+    (``tick_*``), each joint's law read off its scalar law (``_compiled_laws``): the same
     numbers as ``run_jointed`` with one scalar law a joint, array for array
     (``tests/test_compiled_tick.py``).  MuJoCo's calls, the channel and the log stay
     here."""

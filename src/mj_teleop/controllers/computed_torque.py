@@ -31,7 +31,7 @@ new velocity, and the joint's whole velocity term is implicit only for P_o = 0 (
 diagonal M).  ``analysis.jointed._arms`` models exactly that split.
 
 The products P c and P (K q + W q̇) sum left to right (``sums.matvec``), as the compiled
-tick (``compiled_tick.command``) does, bit for bit; BLAS's order would differ in the
+tick (``compiled_tick.tick_command``) does, bit for bit; BLAS's order would differ in the
 last bits from one machine to the next.
 
 Pure numpy.
