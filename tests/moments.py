@@ -11,7 +11,7 @@ A moment (``hold``):
 
 ``"module:name"`` / ``"module:Class.method"``
     before that function's ``nth`` call (a name bound in that module is replaced,
-    so ``"mj_teleop.simulate:raise_if_pending"`` is simulate's own copy);
+    so ``"mj_teleop.simulate_jointed:raise_if_pending"`` is that module's own copy);
 ``"after:module:name"``
     just after that call returned (``"after:mj_teleop.runfolder:OutputFolder._swap"``:
     the folder is in place);

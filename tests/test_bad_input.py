@@ -819,7 +819,7 @@ def _signal_during(argv: list[str], cwd: Path, hold: str, sig: int,
 def test_an_interrupt_takes_back_the_parent_folders_a_run_made(tmp_path):
     code, stderr = _signal_during(
         ["run", CONTACT, "--out", "n1/n2/r", "-q", *SHORT], tmp_path,
-        "mj_teleop.simulate:raise_if_pending", signal.SIGINT)
+        "mj_teleop.simulate_jointed:raise_if_pending", signal.SIGINT)
     assert code == 130 and "interrupted" in stderr, stderr
     assert list(tmp_path.iterdir()) == []
 

@@ -70,8 +70,12 @@ CASES: dict[str, Case] = {
         ["{scene}: wall.angle = 0.2", "arms.wall_position and arms.wall_normal"]),
     "controller.nominal on planar2": Case(
         planar2_text() + "[controller.nominal]\nc_s = 0.1\n", RUN,
-        ["{scene}: controller.nominal.c_s = 0.1", "not yet for arms with many joints",
-         "damping in the MJCF"]),
+        ["{scene}: controller.nominal = {'c_s': 0.1}: lacks m_m, c_m, m_s",
+         "gives all of m_m, c_m, m_s, c_s", "the MJCF's damping"]),
+    "controller.nominal with arms.m_nom": Case(
+        planar2_text(m_nom="[0.1, 0.1]")
+        + "\n[controller.nominal]\nm_m = 0.1\nc_m = 0.1\nm_s = 0.1\nc_s = 0.1\n", RUN,
+        ["{scene}: arms.m_nom = [0.1, 0.1]", "both set the laws' nominal inertia; set one"]),
 }
 
 
@@ -142,12 +146,11 @@ def test_a_direction_at_the_bound_is_the_unit_direction_bit_for_bit():
 
 @pytest.mark.parametrize("override, key", [
     ("plant.m_s=0.01", "plant.m_s"), ("plant.c_m=0.5", "plant.c_m"),
-    ("plant.link_length=0.2", "plant.link_length"), ("wall.angle=0.1", "wall.angle"),
-    ("controller.nominal.m_m=0.0018", "controller.nominal.m_m")])
+    ("plant.link_length=0.2", "plant.link_length"), ("wall.angle=0.1", "wall.angle")])
 @pytest.mark.parametrize("arms", ["planar2_wall", "openarm_table"])
 def test_a_single_link_key_set_on_arms_with_many_joints_is_refused(arms, override, key):
-    with pytest.raises(SceneError, match=rf"{arms}\.toml: {key} = .*(no effect|not yet) "
-                                         r"(on|for) arms with many joints"):
+    with pytest.raises(SceneError, match=rf"{arms}\.toml: {key} = .*no effect "
+                                         r"on arms with many joints"):
         mt.load_scene(arms, [override])
 
 
@@ -242,3 +245,23 @@ def test_the_loaders_refuse_what_is_not_theirs_with_the_librarys_error(call, nam
         call()
     for part in names:
         assert part in str(info.value), str(info.value)
+
+
+def test_a_whole_nominal_table_on_arms_with_many_joints_is_what_the_observers_believe():
+    # [controller.nominal] on planar2: every joint of a side believes m̂, ĉ.  The slave's
+    # estimate is then eqs. (5)-(7) on that constant inertia, computed here from the run's
+    # own logged columns (f̂_k+1 = α f̂_k + (1 - α)(-(m̂ Δv/dt + ĉ v_k+1 - u_k)), the motors'
+    # compensation h cancelling the bias term), to rounding; on the arm's own M(q) it is
+    # not.
+    nominal = ["controller.nominal.m_m=0.02", "controller.nominal.c_m=0.05",
+               "controller.nominal.m_s=0.03", "controller.nominal.c_s=0.04"]
+    scene = mt.load_scene("planar2_wall", ["sim.duration=5.0", *nominal])
+    traj = mt.run(scene)
+    assert traj.contact.any()
+    dt, alpha = scene.sim.tick, np.exp(-scene.controller.L_e * scene.sim.tick)
+    v, u, f = traj.v_s, traj.u_s, traj.f_e_hat
+    implied = 0.03 * np.diff(v, axis=0) / dt + 0.04 * v[1:] - u[:-1]
+    want = alpha * f[:-1] + (1 - alpha) * -implied
+    assert np.abs(f[1:] - want).max() <= 1e-9 * np.abs(f).max()
+    own = mt.run(mt.load_scene("planar2_wall", ["sim.duration=5.0"]))
+    assert np.abs(own.f_e_hat - f).max() > 0.01 * np.abs(f).max()

@@ -33,7 +33,7 @@ DURING_THE_WORK = {
     "parsing": ("argparse:ArgumentParser.parse_args", 1, []),
     "importing": ("import:mj_teleop.simulate", 1, []),  # (by the parser, before the work)
     "importing in the work": ("import:av", 1, VIDEO),  # PyAV: when the video is first made
-    "simulating": ("mj_teleop.simulate:raise_if_pending", 1, []),
+    "simulating": ("mj_teleop.simulate_jointed:raise_if_pending", 1, []),
     "writing": ("mj_teleop.runfolder:write_run", 1, []),
     "rendering": ("mj_teleop.render.frames:FrameRenderer.render", 5, VIDEO),
     "before the swap": ("mj_teleop.runfolder:OutputFolder._swap", 1, []),

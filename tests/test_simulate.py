@@ -18,7 +18,7 @@ from conftest import zoh_lowpass
 from scipy import signal
 
 import mj_teleop as mt
-from mj_teleop.scene.blocks import link_params, plant_params
+from mj_teleop.scene.blocks import link_params
 from mj_teleop.trajectory import CHANNEL_COLUMNS, COLUMNS, PACKET_ARRAYS
 
 SCENES = sorted((Path(__file__).resolve().parents[1] / "scenes").glob("*.toml"))
@@ -267,27 +267,35 @@ FINE = ["sim.dt=0.0002", "sim.control_dt=0.001"]  # S = 5 physics steps per cont
 
 
 def _recording_mj_step(monkeypatch, plant_ids):
-    """Wrap mujoco.mj_step: per physics step, the command MuJoCo was given (ctrl, and the
-    motors' bias K, B) and, after the step, the slave's contact torque."""
+    """Wrap MuJoCo's physics steps (``mj_step``, and ``mj_step2``, which ends the step
+    ``mj_step1`` began: the loop reads the arms between the two): per physics step, the
+    command MuJoCo was given (ctrl, and the motors' bias K, B) and, after the step, the
+    slave's contact torque."""
     import mujoco
 
-    seen, real = [], mujoco.mj_step
+    seen = []
 
-    def step(m, d, *args, **kwargs):
-        seen.append((d.ctrl.copy(), m.actuator_biasprm[:, 1:3].copy()))
-        real(m, d, *args, **kwargs)
-        seen[-1] += (-float(d.qfrc_constraint[plant_ids]),)
+    def recording(real):
+        def step(m, d, *args, **kwargs):
+            seen.append((d.ctrl.copy(), m.actuator_biasprm[:, 1:3].copy()))
+            real(m, d, *args, **kwargs)
+            seen[-1] += (-float(d.qfrc_constraint[plant_ids]),)
+        return step
 
-    monkeypatch.setattr(mujoco, "mj_step", step)
+    for name in ("mj_step", "mj_step2"):
+        monkeypatch.setattr(mujoco, name, recording(getattr(mujoco, name)))
     return seen
 
 
-def test_control_dt_holds_the_command_over_each_five_physics_steps(monkeypatch):
-    from mj_teleop.plant import Plant
+def test_control_dt_holds_the_command_over_each_five_physics_steps(monkeypatch, tmp_path):
+    from mj_teleop.paper_pair import as_mjcf_pair
+    from mj_teleop.simulate_jointed import arm_plant
 
     scene = mt.load_scene("contact_wall", ["sim.duration=3.0", *FINE])
     assert scene.sim.substeps == 5 and scene.sim.n_steps == 3000 and scene.T1_ticks == 100
-    seen = _recording_mj_step(monkeypatch, Plant(plant_params(scene)).ds)
+    # the run is the n = 1 case of the one loop: the slave's joint in that pair's model
+    slave = arm_plant(as_mjcf_pair(scene, tmp_path), visuals=False).dofs_s[0]
+    seen = _recording_mj_step(monkeypatch, slave)
     traj = mt.run(scene)
     assert len(seen) == 5 * len(traj) == 15000
     ctrl = np.array([c for c, _, _ in seen]).reshape(len(traj), 5, -1)

@@ -76,8 +76,9 @@ def test_exports_without_the_extra_name_the_extra(traj, monkeypatch):
 
 
 def test_run_loads_mujoco_on_first_use():
-    code = ("import sys, mj_teleop as mt; assert 'mujoco' not in sys.modules; mt.run; "
-            "assert 'mujoco' in sys.modules")
+    code = ("import sys, mj_teleop as mt; assert 'mujoco' not in sys.modules; "
+            "mt.run(mt.load_scene('contact_wall', ['sim.duration=0.01', "
+            "'human.t_start=0.0'])); assert 'mujoco' in sys.modules")
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr
 

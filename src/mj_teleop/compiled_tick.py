@@ -460,7 +460,9 @@ def wall_contact(geom, efc_address, dim, frame, efc_J, efc_force, wall_geom, ds,
 def tick_advance(t, k, r, i_rm, i_rs):
     """After ``mj_step2`` (and ``sub`` - 1 more steps: ``ua_mean``, ``tick_substep``'s mean,
     is then the applied torque): the motors' applied torque ua = force + b2 (v' - v), the
-    observers' f_hat (eqs. (5)-(7) per joint: the momentum observer), u = ua - g, each
+    observers' f_hat (eqs. (5)-(7) per joint: the momentum observer on the inertia it
+    believes, ``Mo_m``, ``Mo_s``: the arms' M_m, M_s themselves, or ``[controller.nominal]``'s
+    constant diagonal, and the damping ``damp``), u = ua - g, each
     entry's law's ``update`` (``_law_update``), the packet sent this tick into ``hist``
     is already there; the kept row ``r`` (-1: none) of ``ROW_NAMES``.  ``joint_hand``:
     the hand's torque along ``hand_w``, f_h = w (its actuator's force + b2_h (w·v' -
@@ -475,7 +477,7 @@ def tick_advance(t, k, r, i_rm, i_rs):
     tau_h, row = _f2(t, _TAU_H)[k if torqued else 0], _f2(t, _BUF)[max(r, 0)]
     qvel, actuator_force, d2 = _f1(t, _QVEL), _f1(t, _ACTUATOR_FORCE), _i1(t, _D2)
     act2, S2, b2, v = _i1(t, _ACT2), _f1(t, _S2A), _f1(t, _B2), _f1(t, _VA)
-    f_e, f_wall, M_m, M_s = _f1(t, _F_EA), _f1(t, _F_WALL), _f2(t, _M_MA), _f2(t, _M_SA)
+    f_e, f_wall, M_m, M_s = _f1(t, _F_EA), _f1(t, _F_WALL), _f2(t, _MO_MA), _f2(t, _MO_SA)
     h, damp, dt, alpha = _f1(t, _HA), _f1(t, _DAMP), sc[_DT_S], _f1(t, _ALPHA)
     one_alpha, side, f_hat = _f1(t, _ONE_ALPHA), _f1(t, _SIDE), _f1(t, _F_HAT)
     f_used, u, compensate = _f1(t, _F_USED), _f1(t, _UA), sc[_COMPENSATE] != 0.0
@@ -671,7 +673,9 @@ def _write_row(row, x, v, u, f_h, f_e, f_used, s_now, h, compensate, f_tip_h, f_
 
 #: The arrays of ``Arrays``'s table, in its order: (name, ndim, kind: "f" float64, "i"
 #: int64).  MuJoCo's are views of mjData and mjModel (their addresses fixed as long as
-#: the data lives); ``scalars`` holds ``SCALARS``; ``mj`` is where mjData keeps a step's
+#: the data lives); ``scalars`` holds ``SCALARS``; ``Mo_m``, ``Mo_s`` the inertia the
+#: observers believe (``M_m``, ``M_s`` themselves, or a constant diagonal); ``mj`` is
+#: where mjData keeps a step's
 #: contacts (``plant.layout.contact_table``: the data's address, the offsets of its
 #: ncon, nefc, contact, efc_J, efc_force, mjContact's size and the offsets of its geom,
 #: efc_address, dim, frame, then nv).
@@ -682,7 +686,8 @@ ARRAYS = (
     ("q2", 1, "i"), ("d2", 1, "i"), ("dm", 1, "i"), ("ds", 1, "i"), ("act2", 1, "i"),
     ("S2", 1, "f"), ("signs", 1, "f"), ("b2", 1, "f"),
     ("x", 1, "f"), ("v", 1, "f"), ("h", 1, "f"), ("M_m", 2, "f"), ("M_s", 2, "f"),
-    ("x_p", 1, "f"), ("u", 1, "f"), ("work", 1, "f"), ("f_hat", 1, "f"), ("f_used", 1, "f"),
+    ("Mo_m", 2, "f"), ("Mo_s", 2, "f"), ("x_p", 1, "f"), ("u", 1, "f"), ("work", 1, "f"),
+    ("f_hat", 1, "f"), ("f_used", 1, "f"),
     ("ctrl", 1, "f"), ("gains", 2, "f"), ("lp", 2, "f"), ("ls", 2, "f"), ("hist", 3, "f"),
     ("init", 2, "f"), ("nominal", 2, "f"), ("law", 2, "f"),
     ("damp", 1, "f"), ("alpha", 1, "f"), ("one_alpha", 1, "f"), ("side", 1, "f"),
@@ -694,7 +699,8 @@ ARRAYS = (
 )
 (_QPOS, _QVEL, _QFRC_BIAS, _ACTUATOR_FORCE, _D_CTRL, _D_APPLIED, _BIAS, _TIP_M, _TIP_S,
  _M_FULL, _JAC, _Q2, _D2, _DM, _DS, _ACT2, _S2A, _SIGNS, _B2, _XA, _VA, _HA, _M_MA, _M_SA,
- _X_P, _UA, _WORK, _F_HAT, _F_USED, _CTRL, _GAINS, _LPA, _LSA, _HIST, _INIT, _NOMINAL, _LAW,
+ _MO_MA, _MO_SA, _X_P, _UA, _WORK, _F_HAT, _F_USED, _CTRL, _GAINS, _LPA, _LSA, _HIST, _INIT,
+ _NOMINAL, _LAW,
  _DAMP, _ALPHA, _ONE_ALPHA, _SIDE, _FORCE, _PUSH, _P0, _HAND_W, _HAND_ACC, _TAU_H, _TAU_E,
  _F_H, _F_EA, _F_TIP_H, _F_WALL, _TIPS, _V_P, _UA_SUM, _FE_SUM, _FW_SUM, _BUF,
  _SCALARS, _MJ) = range(len(ARRAYS))

@@ -334,8 +334,10 @@ def identify_joints(scene: Scene, model: str | None = None, w_min: float = 0.05,
                                             (c_m, c_s))
     if model is None:
         model = get_spec(scene.controller.kind).identify_model or NO_MODEL
+    # the model's observers see the arm's own M: none for observers that believe another
     loop = (free_loop(sc, params, M_m, M_s, c_m, c_s)
-            if scene.controller.kind in JOINTED_KINDS else None)
+            if scene.controller.kind in JOINTED_KINDS and scene.controller.nominal is None
+            else None)
     nj, N = plant.n, len(k)
     resp_a, resp_b = np.empty((2, nj, N, 2, nj), dtype=complex)
     h_coupled, h_sampled, samp_a, samp_b, growth = _n_joint_models(

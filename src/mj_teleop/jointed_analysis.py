@@ -448,8 +448,7 @@ def own_loop(scene: Scene, at: float | None = None, progress: Any = None) -> Own
 def unmodelled(scene: Scene) -> str:
     """Why the sampled loop (``analysis.jointed``) does not model the scene, or "": a
     kind it does not write, a channel that is not two constant delays, a delay under one
-    control tick, and on the paper's pair observers that believe another arm
-    (``[controller.nominal]``, which its n = 1 case does not take yet)."""
+    control tick, and observers that believe another inertia (``[controller.nominal]``)."""
     c = scene.controller
     if c.kind not in JOINTED_KINDS:
         return (f"controller.kind = {c.kind!r}: the linearised loop is written for "
@@ -458,9 +457,9 @@ def unmodelled(scene: Scene) -> str:
         return "the channel is not constant: no fixed delays"
     if min(scene.T1_ticks, scene.T2_ticks) < 1:
         return "a delay under one control tick: the sampled loop holds at least one"
-    if not scene.arms.jointed and c.nominal is not None:
-        return ("[controller.nominal]: the observers believe another arm, which the "
-                "linearised loop of the n = 1 pair does not take yet")
+    if c.nominal is not None:
+        return ("[controller.nominal]: the observers believe another inertia (m̂, not the "
+                "arm's M(q)), which the linearised loop does not take yet")
     return ""
 
 

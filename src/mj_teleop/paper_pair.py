@@ -15,13 +15,14 @@ sampled map) is the paper's pair's.
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 
 from mj_teleop.plant.engine import TIP_RADIUS, Plant
 from mj_teleop.scene import Scene, blocks
-from mj_teleop.scene.schema import WallConfig
+from mj_teleop.scene.schema import PlantConfig, WallConfig
 
 __all__ = ["as_mjcf_pair", "n_joint_case", "paper_pair_mjcf"]
 
@@ -69,7 +70,9 @@ def as_mjcf_pair(single: Scene, folder: str | Path) -> Scene:
     """``single`` (a single-link scene) with its arms a user's MJCF pair in ``folder``:
     the operator in joint space, the wall's face where the single-link plant puts it
     (the slave's tip sphere touching it at ``wall.angle``, its normal the plant's), the
-    single-link keys the MJCF now holds at their defaults."""
+    single-link keys the MJCF now holds (``[plant]``, ``wall.angle``) at their defaults;
+    ``[controller.nominal]`` as it is (left out: the MJCF's inertia and damping, which are
+    ``[plant]``'s)."""
     plant = Plant(blocks.plant_params(single))
     path = Path(folder) / "paper_pair.xml"
     path.write_text(paper_pair_mjcf(plant), encoding="utf-8")
@@ -81,7 +84,8 @@ def as_mjcf_pair(single: Scene, folder: str | Path) -> Scene:
         'arms.slave_joints=["slave_hinge"]', 'arms.master_tip="master_tip_site"',
         'arms.slave_tip="slave_tip_site"', f"arms.wall_position={face.tolist()}",
         f"arms.wall_normal={normal.tolist()}", "arms.push_joints=[1.0]",
-        "arms.wall_half_size=0.05", f"wall.angle={WallConfig().angle!r}"])
+        "arms.wall_half_size=0.05", f"wall.angle={WallConfig().angle!r}",
+        *(f"plant.{k}={v!r}" for k, v in dataclasses.asdict(PlantConfig()).items())])
 
 
 

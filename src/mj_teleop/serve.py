@@ -567,8 +567,12 @@ def _run_side_jointed(scene: Scene, side: str, link: Any, *, realtime: bool,
     one side (its ``ArmPlant``, its momentum observer and its law over arrays), a packet
     holding every joint; the other arm is left in MuJoCo without motor torques."""
     # Long: the five steps of the jointed tick for one side, then the pacing.
-    from mj_teleop.observer import MomentumObserver
-    from mj_teleop.simulate_jointed import _operator, arm_plant, jointed_controllers
+    from mj_teleop.simulate_jointed import (
+        _operator,
+        arm_plant,
+        joint_observers,
+        jointed_controllers,
+    )
     from mj_teleop.trajectory import ARM_COLUMNS, JOINT_COLUMNS
 
     dt = scene.sim.tick
@@ -578,9 +582,9 @@ def _run_side_jointed(scene: Scene, side: str, link: Any, *, realtime: bool,
     plant = arm_plant(scene, visuals=False)
     laws = jointed_controllers(scene, plant)
     me, other = (laws[0], laws[1]) if master_side else (laws[1], laws[0])
-    c = scene.controller
-    observer = (MomentumObserver(plant.damping_m, c.L_h, dt, side=MASTER) if master_side
-                else MomentumObserver(plant.damping_s, c.L_e, dt, side=SLAVE))
+    observers, believe = joint_observers(scene, plant)  # run_jointed's: the inertia they believe
+    observer = observers[0] if master_side else observers[1]
+    M_believed = None if believe is None else believe[0 if master_side else 1]
     force, push, hand = _operator(scene, plant)
     if plant.joint_hand and not master_side:  # the operator is the master side's
         plant.set_hand(0.0, 0.0)
@@ -647,7 +651,7 @@ def _run_side_jointed(scene: Scene, side: str, link: Any, *, realtime: bool,
                 v_m1, v_s1 = plant.velocities()
                 ua, v1, f_ext = ((u_m, v_m1, f_h) if master_side else (u_s, v_s1, f_e))
                 # 5. Observer (the motor's whole torque) and law (the law's torque).
-                observer.update(M, h, v, v1, ua)
+                observer.update(M if M_believed is None else M_believed, h, v, v1, ua)
                 u = ua - g
                 me.update(v1, u, f_hat)
                 _check(k * dt, ("u", u, LIMITS["torque"]),

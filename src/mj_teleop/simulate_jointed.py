@@ -56,7 +56,7 @@ from mj_teleop.simulate import RunLog, channel_columns
 from mj_teleop.sums import dot
 from mj_teleop.trajectory import ARM_COLUMNS, COLUMNS, JOINT_COLUMNS, Trajectory
 
-__all__ = ["COMPILED_KINDS", "arm_plant", "compiles", "joint_nominal",
+__all__ = ["COMPILED_KINDS", "arm_plant", "compiles", "joint_nominal", "joint_observers",
            "jointed_controllers", "run_jointed"]
 
 _CHUNK = 1000  # ticks between progress calls and signal checks
@@ -101,7 +101,7 @@ def joint_nominal(scene: Scene, plant: ArmPlant) -> tuple[np.ndarray, ...]:
 
 def run_jointed(scene: Scene, progress: Callable[[int, int], None] | None = None,
                 controllers: tuple | None = None, hand_torque: np.ndarray | None = None,
-                env_torque: np.ndarray | None = None) -> Trajectory:
+                env_torque: np.ndarray | None = None, reference: bool = False) -> Trajectory:
     """Simulate the scene's arms with many joints for ``scene.sim.duration`` seconds.
 
     ``controllers``: optional (master, slave) laws (the interface of
@@ -118,6 +118,9 @@ def run_jointed(scene: Scene, progress: Callable[[int, int], None] | None = None
     ``qfrc_applied``, the f_e column then the contact torque plus it (``contact`` still
     the wall's alone).
 
+    ``reference``: the plain tick below (the spec) even where the compiled one runs
+    (every shipped kind, ``compiles``; a law given as ``controllers`` always runs here).
+
     Raises:
       DivergenceError: with ``.trajectory`` holding the run up to the bad tick.
     """
@@ -131,16 +134,14 @@ def run_jointed(scene: Scene, progress: Callable[[int, int], None] | None = None
     tau_e = _joint_torques(env_torque, "env_torque", scene, plant)
     if tau_h is not None and plant.joint_hand:  # the operator's hand idle
         plant.set_hand(0.0, 0.0)
-    if controllers is None and compiles(scene):
+    if controllers is None and not reference and compiles(scene):
         return _run_compiled(scene, plant, progress, tau_h, tau_e)
     computed = plant.params.computed_torque
     con_m, con_s = controllers if controllers is not None else jointed_controllers(scene, plant)
-    n, dt, every = scene.sim.n_steps, scene.sim.tick, scene.sim.log_every
+    n, every = scene.sim.n_steps, scene.sim.log_every
     force, push, hand = _operator(scene, plant)
     joint_hand, zero3 = plant.joint_hand, np.zeros(3)
-    c = scene.controller
-    obs_h = MomentumObserver(plant.damping_m, c.L_h, dt, side=MASTER)
-    obs_e = MomentumObserver(plant.damping_s, c.L_e, dt, side=SLAVE)
+    (obs_h, obs_e), believe = joint_observers(scene, plant)
     zero = np.zeros(plant.n)
     compensate = plant.params.compensate
     if computed:
@@ -229,6 +230,8 @@ def run_jointed(scene: Scene, progress: Callable[[int, int], None] | None = None
                 f_e = f_e + tau_e[k]
             # 5. Observers (on the motors' whole torque) and laws (on the law's torque).
             v_m1, v_s1 = velocities()
+            if believe is not None:  # [controller.nominal]: the observers' own inertia
+                M_m, M_s = believe
             update_h(M_m, h_m, v_m, v_m1, ua_m)
             update_e(M_s, h_s, v_s, v_s1, ua_s)
             if computed:  # the law's own torque, its impedance at the new velocity
@@ -264,6 +267,22 @@ def run_jointed(scene: Scene, progress: Callable[[int, int], None] | None = None
                 if progress is not None:
                     progress(k + 1, n)
     return log.trajectory(complete=True, ticks=n)
+
+
+def joint_observers(scene: Scene, plant: ArmPlant
+               ) -> tuple[list[MomentumObserver], tuple[np.ndarray, np.ndarray] | None]:
+    """The human's and the environment's momentum observers (eqs. (5)-(7) per joint) and
+    the inertia they believe: None for the arms' own M(q) (then each joint's damping is
+    the MJCF's), or with ``[controller.nominal]`` the constant diagonals diag(m̂_m),
+    diag(m̂_s) (their damping ĉ_m, ĉ_s), as the paper's observers believe the nominal
+    arm."""
+    c, dt = scene.controller, scene.sim.tick
+    damping, believe = (plant.damping_m, plant.damping_s), None
+    if c.nominal is not None:
+        (m_m, m_s), damping = blocks.believed(scene, plant.n)
+        believe = (np.diag(m_m), np.diag(m_s))
+    return [MomentumObserver(damping[0], c.L_h, dt, side=MASTER),
+            MomentumObserver(damping[1], c.L_e, dt, side=SLAVE)], believe
 
 
 def _operator(scene: Scene, plant: ArmPlant) -> tuple:
@@ -337,9 +356,9 @@ def _run_compiled(scene: Scene, plant: ArmPlant,
         push = np.zeros(3)
     act_h, b2_h = plant.act_h, plant.b2_h
     hand_w = plant.hand_w if joint_hand else np.zeros(nj)
-    c = scene.controller
-    obs = [MomentumObserver(plant.damping_m, c.L_h, dt, side=MASTER),
-           MomentumObserver(plant.damping_s, c.L_e, dt, side=SLAVE)]
+    obs, believe = joint_observers(scene, plant)
+    M_m, M_s = np.zeros((nj, nj)), np.zeros((nj, nj))  # the arms', from tick_state
+    Mo_m, Mo_s = believe if believe is not None else (M_m, M_s)  # the observers'
     alpha = np.concatenate([o.alpha for o in obs])
     one_alpha = 1.0 - alpha
     side = np.concatenate([np.full(nj, o.side) for o in obs])
@@ -407,7 +426,7 @@ def _run_compiled(scene: Scene, plant: ArmPlant,
         tip_s=plant.tip_s[1](), M_full=M_full, jac=jac,
         q2=plant._q2.astype(np.int64), d2=plant._d2, dm=plant.dofs_m, ds=ds,
         act2=plant._act2, S2=plant._S2, signs=plant.signs, b2=plant._b2_2, x=x, v=v, h=h,
-        M_m=np.zeros((nj, nj)), M_s=np.zeros((nj, nj)), x_p=x_p, u=u, work=work,
+        M_m=M_m, M_s=M_s, Mo_m=Mo_m, Mo_s=Mo_s, x_p=x_p, u=u, work=work,
         f_hat=f_hat, f_used=f_used, ctrl=ctrl, gains=gains, lp=lp, ls=ls, hist=hist,
         init=init, nominal=nominal, law=law, damp=damp, alpha=alpha, one_alpha=one_alpha,
         side=side, force=np.ascontiguousarray(force, dtype=float),

@@ -94,7 +94,8 @@ def make_jointwise(make: Callable[[ControllerParams], tuple[Any, Any]],
 def per_joint(pair: tuple[Any, Any], n: int, where: str) -> tuple[Any, Any]:
     """``pair`` (checked by ``check_controllers``) for an arm with ``n`` joints: a side
     that is a law over arrays as it is, a one-joint law as a ``JointwiseController`` of
-    ``n`` independent copies of it (``copy.deepcopy``; the object given stays untouched).
+    ``n`` independent copies of it (``copy.deepcopy``; the object given stays untouched),
+    for n = 1 the object itself (the paper's pair, its n = 1 case, runs the law it is given).
 
     Raises:
       ArgumentError: ``where``, naming the side whose law cannot be deep-copied.
@@ -107,7 +108,8 @@ def per_joint(pair: tuple[Any, Any], n: int, where: str) -> tuple[Any, Any]:
             out.append(c)
             continue
         try:
-            copies = [copy.deepcopy(c) for _ in range(n)]
+            # one joint: the law itself, as the single-link pair runs it
+            copies = [c] if n == 1 else [copy.deepcopy(c) for _ in range(n)]
         except Exception as exc:  # whatever the object's own copying raises, named
             raise ArgumentError(
                 f"{where}: the {side} ({type(c).__name__}) is a one-joint law (no "

@@ -55,7 +55,7 @@ if TYPE_CHECKING:
     from mj_teleop.analysis.twoport import TwoPortParams
     from mj_teleop.scene.schema import Scene
 
-__all__ = ["arm_model", "arms_params", "controller_params", "controllers_for",
+__all__ = ["arm_model", "arms_params", "believed", "controller_params", "controllers_for",
            "joint_controller_params", "joint_gains", "link_params", "numbers",
            "observer_params", "operator_params", "plant_params", "twoport_from_numbers",
            "twoport_params"]
@@ -142,15 +142,29 @@ def joint_controller_params(scene: Scene, m_nom: tuple[np.ndarray, np.ndarray],
                             c_nom: tuple[np.ndarray, np.ndarray]) -> list[ControllerParams]:
     """Joint i's ``ControllerParams``: its gains (``joint_gains``), the shared L, θ, K_sw,
     φ, and its nominal inertia and damping (master's, slave's: ``m_nom``, ``c_nom``; the
-    scene's ``arms.m_nom`` on both sides when given)."""
+    scene's ``arms.m_nom`` on both sides when given, ``[controller.nominal]`` on every
+    joint of a side when given: ``believed``)."""
     c, gains = scene.controller, joint_gains(scene)
+    n = len(gains["K_m"])
     m_m, m_s = (scene.arms.m_nom, scene.arms.m_nom) if scene.arms.m_nom else m_nom
+    if c.nominal is not None:
+        (m_m, m_s), c_nom = believed(scene, n)
     return [ControllerParams(
         master=SideParams(K=gains["K_m"][i], B=gains["B_m"][i], L=c.L_h, theta=c.theta_m,
                           K_sw=c.K1, m_nom=float(m_m[i]), c_nom=float(c_nom[0][i])),
         slave=SideParams(K=gains["K_s"][i], B=gains["B_s"][i], L=c.L_e, theta=c.theta_s,
                          K_sw=c.K2, m_nom=float(m_s[i]), c_nom=float(c_nom[1][i])),
-        phi=c.phi, dt=scene.sim.tick, options=c.options) for i in range(len(gains["K_m"]))]
+        phi=c.phi, dt=scene.sim.tick, options=c.options) for i in range(n)]
+
+
+def believed(scene: Scene, n: int) -> tuple[tuple[np.ndarray, np.ndarray],
+                                            tuple[np.ndarray, np.ndarray]]:
+    """``[controller.nominal]`` on ``n`` paired joints: ``((m̂_m, m̂_s), (ĉ_m, ĉ_s))``,
+    each side's value on every joint (what the observers, eqs. (5)-(7), and the laws
+    believe; for the paper's pair, n = 1, the single-link scene's own)."""
+    nom = scene.controller.nominal
+    return ((np.full(n, nom.m_m), np.full(n, nom.m_s)),
+            (np.full(n, nom.c_m), np.full(n, nom.c_s)))
 
 
 def observer_params(scene: Scene) -> tuple[ObserverParams, ObserverParams]:

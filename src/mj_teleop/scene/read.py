@@ -154,8 +154,26 @@ def from_dict(data: Mapping[str, Any], path: Path | None = None, name: str = "sc
         if not isinstance(table, Mapping):
             raise SceneError(f"{src}: [{sec}] must be a table, got {table!r}")
         built[sec] = _build(cls, table, src, sec, built)
+    _check_nominal_table(data, built, src)
     built = _resolved_files(built, path)
     return Scene(**built, path=path, name=name)  # validated in Scene.__post_init__
+
+
+def _check_nominal_table(data: Mapping[str, Any], built: Mapping[str, Any], src: str) -> None:
+    """On arms with many joints ``[controller.nominal]`` gives all four keys: a key left
+    out is the single-link ``[plant]``'s on the paired pair (``_build``), which an MJCF
+    arm does not have."""
+    raw = (data.get("controller") or {}).get("nominal")
+    if not built["arms"].jointed or not isinstance(raw, Mapping):
+        return
+    missing = [g.name for g in dataclasses.fields(NominalConfig) if g.name not in raw]
+    if missing:
+        raise SceneError(
+            f"{src}: controller.nominal = {excerpt(dict(raw))}: lacks {', '.join(missing)}; "
+            f"on arms with many joints (arms.model = {built['arms'].model!r}) it gives all "
+            "of m_m, c_m, m_s, c_s (kg·m², N·m·s/rad: what the observers and the laws "
+            "believe, one value a side for every joint of that side), or leave it out for "
+            "each joint's own (the diagonal of M(q0), the MJCF's damping)")
 
 def _resolved_files(built: dict[str, Any], path: Path | None) -> dict[str, Any]:
     """``built`` with ``human.file`` and the channel's trace files made absolute against

@@ -265,9 +265,10 @@ class ArmsConfig:
     ``[wall]``'s spring and damper (N/m, N·s/m) any slave link can touch:
     wall_position (m, the face's centre), wall_normal (away from the slave; empty:
     the model's; a direction, at least ``MIN_DIRECTION_LENGTH`` long, as ``push``),
-    wall_friction (Coulomb, 0: frictionless, else at least MuJoCo's 1e-5).  ``[plant]``,
-    ``wall.angle`` and ``[controller.nominal]`` are the single-link pair's: set here they
-    are refused (``validate``).  The operator's
+    wall_friction (Coulomb, 0: frictionless, else at least MuJoCo's 1e-5).  ``[plant]`` and
+    ``wall.angle`` are the single-link pair's: set here they are refused (``validate``);
+    ``[controller.nominal]`` (all four keys) is what every joint of a side believes, its
+    observers and its laws (not with ``m_nom``).  The operator's
     ``[human]`` profile is a force (N) at the master's tip along ``push``, or with
     ``push_joints`` (a direction in the master's joint space, one number a paired
     joint, divided by its length; ``push`` and it exclusive) a torque (N·m) along it,

@@ -367,9 +367,9 @@ _SINGLE_LINK_KEYS = {
 def _refuse_single_link_keys(scene: Scene, bad: Callable[..., SceneError]) -> None:
     """A single-link key set (unlike its default) on arms with many joints, which do not
     read it: refused, naming what applies instead, as an ``[arms]`` key on the single-link
-    pair is.  A key at its default passes (a run folder's scene.toml writes them all); a
-    ``[controller.nominal]`` table given at all is refused: not yet for arms with many
-    joints."""
+    pair is.  A key at its default passes (a run folder's scene.toml writes them all).
+    ``[controller.nominal]`` (every joint of a side believes its m̂, ĉ) and ``arms.m_nom``
+    (the laws' nominal inertia, one a joint) are exclusive."""
     from mj_teleop.scene.schema import PlantConfig, WallConfig
 
     model = f"arms.model = {scene.arms.model!r}"
@@ -380,15 +380,11 @@ def _refuse_single_link_keys(scene: Scene, bad: Callable[..., SceneError]) -> No
         if value != getattr(default, key):
             raise bad(where, value, f"has no effect on arms with many joints ({model}): "
                       f"{instead}; remove it (or set it to its default, {getattr(default, key)})")
-    nominal = scene.controller.nominal
-    if nominal is not None:  # the key the user changed from the plant's (which fills the rest)
-        given = [k for k, v in dataclasses.asdict(nominal).items()
-                 if v != getattr(scene.plant, k)] or ["m_m"]
-        raise bad(f"controller.nominal.{given[0]}", getattr(nominal, given[0]),
-                  f"[controller.nominal] is not yet for arms with many joints ({model}): "
-                  "the laws' nominal inertia is arms.m_nom (one a joint; empty: the diagonal "
-                  "of M(q0)) and their nominal damping each joint's damping in the MJCF; "
-                  "remove [controller.nominal]")
+    if scene.controller.nominal is not None and scene.arms.m_nom:
+        raise bad("arms.m_nom", list(scene.arms.m_nom),
+                  "and [controller.nominal] both set the laws' nominal inertia; set one "
+                  "(arms.m_nom: the laws' alone, one a joint; [controller.nominal]: what "
+                  "the observers and the laws believe, one value a side for every joint)")
 
 
 #: What each key a user's MJCF pair must give is (``_validate_mjcf``).
