@@ -1,7 +1,9 @@
 """One side of the loop in real time against a peer (issue 20): ``mj-teleop serve``.
 
 ``run_side(scene, side, link)`` simulates one side of Fig. 1, its arm in MuJoCo with
-its observer and its law exactly as ``simulate.reference_run`` runs them, while the
+its observer and its law exactly as the one loop's plain tick
+(``simulate_jointed.run_jointed``) runs them, for every arm (the paper's pair as its
+n = 1 case), while the
 other side's packets come through ``link`` instead of the modelled channel: a
 ``PeerLink`` (the UDP bridge, ``mj_teleop.bridge.Peer``, paced by the monotonic clock
 at the control tick) or a ``ReplayLink`` (the packets a real run held, tick by tick,
@@ -27,7 +29,8 @@ slave side), its u, f and s unknown here (0).  Per tick it adds the held packet'
 arrival, the echo of this side's packet: the clock offset's round trips,
 ``bridge.telemetry``).
 
-Arms with many joints (``[arms]``) are served alike, every field an array a joint.
+Every field is an array a joint (one entry on the paper's pair, whose side is given
+back in the pair's 1-D columns).
 
 Pure numpy and the loop's blocks; the socket is ``bridge``'s.
 """
@@ -49,9 +52,8 @@ from mj_teleop.channel import make_link
 from mj_teleop.controllers.base import MASTER, SLAVE
 from mj_teleop.errors import ArgumentError, Interrupted
 from mj_teleop.interrupts import raise_if_pending
-from mj_teleop.plant import CTRL_LIMIT, Plant
+from mj_teleop.plant import CTRL_LIMIT
 from mj_teleop.scene import LIMITS, Scene, blocks, to_toml
-from mj_teleop.simulate import human_command, make_observers
 from mj_teleop.trajectory import BOOL_COLUMNS, COLUMNS, Trajectory
 
 __all__ = ["SIDES", "TELEMETRY", "TIMEOUT", "PeerLink", "ReplayLink", "SideRun", "check_side",
@@ -174,78 +176,34 @@ def run_side(scene: Scene, side: str, link: Any, *, realtime: bool = True,
     tick to the clock (False: as fast as it goes, for a replay).  SIGINT and SIGTERM end
     it at the tick they arrive, the run so far kept (``stopped`` says which).
 
-    A scene of arms with many joints runs ``run_jointed``'s tick for the side (its
-    ``ArmPlant``, momentum observer and law over arrays), a packet holding every joint.
+    Every arm runs ``run_jointed``'s tick for the side (its ``ArmPlant``, momentum
+    observer and law over arrays), a packet holding every joint; the paper's pair as its
+    n = 1 case (``paper_pair.as_mjcf_pair``), given back in the pair's columns.
 
     Raises:
       ArgumentError: what ``check_side`` refuses.
     """
-    # Long: the five steps of the tick for one side, each a few lines, then the pacing.
     check_side(scene, side, timeout)
-    if scene.arms.jointed:
-        return _run_side_jointed(scene, side, link, realtime=realtime, clock=clock,
-                                 timeout=timeout, modelled=modelled, duration=duration)
-    dt = scene.sim.tick
-    n = scene.sim.n_steps if duration is None else max(1, int(round(duration / dt)))
-    master_side = side == "master"
-    flag = MASTER if master_side else SLAVE
-    plant = Plant(blocks.plant_params(scene))
-    laws = blocks.controllers_for(scene)
-    me, other = (laws[0], laws[1]) if master_side else (laws[1], laws[0])
-    observers = make_observers(blocks.observer_params(scene))
-    observer = observers[0] if master_side else observers[1]
-    human = human_command(scene, np.arange(n) * dt) if master_side else np.zeros(n)
-    x_m, v_m, x_s, v_s, _ = plant.state()
-    x0, v0 = (x_s, v_s) if master_side else (x_m, v_m)  # the other arm at the start
-    inbox = _Inbox(scene, master_side, link, tuple(other.initial_packet(x0, v0)), modelled,
-                   me.Packet)
-    # the other arm in MuJoCo is not simulated here: no stiffness, no damping, no ctrl
-    plant.set_impedance(-flag, 0.0, 0.0)
-    cols = {name: np.zeros(n, dtype=bool if name in BOOL_COLUMNS else float)
-            for name in COLUMNS}
-    mine = ("_m", "h") if master_side else ("_s", "e")
-    theirs = ("_s", "e") if master_side else ("_m", "h")
-    work, prev = 0.0, None
-    row = _row_setter(cols, mine, theirs)
-    ticks = _Ticks(n, None, dt, clock, realtime)
-    held_bounds = _held_bounds(theirs)
-    motor = f"ctrl of {side}_motor"
-    with ticks.running(), plant.capture_warnings() as warned:
-        for k in range(n):
-            t_tick = clock()
-            # 1. This arm now; its packet to the peer.
-            x_m, v_m, x_s, v_s, wall_x = plant.state()
-            x, v = (x_m, v_m) if master_side else (x_s, v_s)
-            _check(k * dt, ("x", x, LIMITS["x"]), ("v", v, LIMITS["v"]))
-            if prev is not None:
-                work += prev[0] * (x - prev[1])
-            f_hat, s_now = observer.f_hat, me.s
-            sent = me.Packet._make(me.send(x, v, f_hat))
-            # 2. What the peer's packets say (through the modelled channel if asked).
-            received, fresh, silent = inbox.exchange(sent, k, dt)
-            _check_held(k * dt, held_bounds, received)
-            # 3. The command; safe hold after the timeout's silence.
-            hold = silent > timeout
-            K, B, x_ref, v_ref, tau_ff = me.command(x, v, received, f_hat)
-            if hold:
-                K, v_ref, tau_ff = 0.0, 0.0, 0.0
-            plant.set_impedance(flag, K, B)
-            ctrl = K * x_ref + B * v_ref + tau_ff
-            _check(k * dt, (motor, ctrl, CTRL_LIMIT))  # MuJoCo would zero it
-            # 4. The operator (master side) and physics.
-            u_m, u_s, f_h, f_e, _, v_m1, _, v_s1, _ = plant.step(
-                ctrl if master_side else 0.0, 0.0 if master_side else ctrl, human[k])
-            if warned:
-                _warned(k * dt, warned)
-            u, f_ext, v1 = (u_m, f_h, v_m1) if master_side else (u_s, f_e, v_s1)
-            # 5. Observer and law; the kept tick.
-            observer.update(v, v1, u)
-            me.update(v1, u, f_hat)
-            _check(k * dt, ("u", u, LIMITS["torque"]), ("f_hat", f_hat, LIMITS["torque"]))
-            prev = (u, x)
-            row(k, x, v, u, f_ext, f_hat, s_now, received, wall_x, -work, sent)
-            ticks.end(k, t_tick, inbox.held_seq, silent, inbox.held, fresh, hold)
-    return ticks.result(scene, cols, side, link)
+    from mj_teleop.paper_pair import n_joint_case
+
+    with n_joint_case(scene) as arms:  # the paper's pair: its n = 1 case
+        served = _run_side_jointed(arms, side, link, realtime=realtime, clock=clock,
+                                   timeout=timeout, modelled=modelled, duration=duration)
+    return served if scene.arms.jointed else _pair_side(served, scene)
+
+
+def _pair_side(served: SideRun, scene: Scene) -> SideRun:
+    """A served side of the paper's pair's n = 1 case as the pair's: its trajectory in
+    the pair's 1-D columns (``simulate.pair_trajectory``), its held values 1-D, the
+    motor named as the pair's."""
+    from mj_teleop.simulate import pair_trajectory
+
+    stopped = served.stopped
+    for name in SIDES:
+        stopped = stopped.replace(f"ctrl of the {name}'s motors", f"ctrl of {name}_motor")
+    return SideRun(trajectory=pair_trajectory(served.trajectory, scene),
+                   ticks={k: v.reshape(len(v)) for k, v in served.ticks.items()},
+                   side=served.side, stopped=stopped, telemetry=served.telemetry)
 
 
 class _Inbox:
@@ -292,7 +250,9 @@ def _check(t: float, *values: tuple[str, Any, float]) -> None:
                 continue
         elif np.all(np.abs(np.asarray(value, dtype=float)) < bound):
             continue
-        raise _Diverged(f"at t = {t:.6g} s: {name} = {np.asarray(value).tolist()!r} "
+        shown = np.asarray(value, dtype=float)  # one entry (the pair's joint): a number
+        shown = shown.item() if shown.size == 1 else shown.tolist()
+        raise _Diverged(f"at t = {t:.6g} s: {name} = {shown!r} "
                         f"(non-finite or beyond {bound:g})")
 
 

@@ -61,19 +61,12 @@ from mj_teleop._text import excerpt
 from mj_teleop.channel import DIRECTIONS, packet_fates
 from mj_teleop.controllers.base import check_controllers
 from mj_teleop.errors import ArgumentError, DivergenceError, SceneError
-from mj_teleop.observer import ForceObserver, ObserverParams
 from mj_teleop.operator import hand_commands
 from mj_teleop.scene import LIMITS, Scene, blocks, to_toml
 from mj_teleop.trajectory import COLUMNS, Trajectory
 
 __all__ = ["RunLog", "channel_columns", "human_command", "pair_trajectory", "reference_run",
            "run", "run_or_diverged", "warning_tick"]
-
-def make_observers(params: tuple[ObserverParams, ObserverParams]
-                   ) -> tuple[ForceObserver, ForceObserver]:
-    """The human- and environment-torque observers (eqs. (5)-(7) and their slave twin)."""
-    return ForceObserver.from_params(params[0]), ForceObserver.from_params(params[1])
-
 
 def human_command(scene: Scene, t: np.ndarray) -> np.ndarray:
     """The human hand actuator's ctrl per tick: f_h(t), or K_h x_d(t) for an impedance."""

@@ -9,7 +9,6 @@ builds the parameters directly and never needs a scene file.
     arm_model(scene)          -> plant.ArmModel             (the pair; a user's MJCF resolved)
     arms_params(scene)        -> plant.ArmsParams           (arms with many joints)
     joint_controller_params(scene, m_nom, c_nom) -> one ControllerParams a joint
-    observer_params(scene)    -> (ObserverParams, ObserverParams)   eqs. (5)-(7)
     controller_params(scene)  -> controllers.ControllerParams       eqs. (14)-(28), ...
     controllers_for(scene)    -> the (master, slave) pair of the scene's kind
     operator_params(scene)    -> operator.OperatorParams (its trace read)
@@ -38,9 +37,7 @@ from mj_teleop.channel import (
     trace_path,
 )
 from mj_teleop.controllers import Controller, ControllerParams, SideParams, make_controllers
-from mj_teleop.controllers.base import MASTER, SLAVE
 from mj_teleop.errors import SceneError
-from mj_teleop.observer import ObserverParams
 from mj_teleop.operator import OperatorParams
 from mj_teleop.plant.params import (
     ARM_MODELS,
@@ -57,7 +54,7 @@ if TYPE_CHECKING:
 
 __all__ = ["arm_model", "arms_params", "believed", "controller_params", "controllers_for",
            "joint_controller_params", "joint_gains", "link_params", "numbers",
-           "observer_params", "operator_params", "plant_params", "twoport_from_numbers",
+           "operator_params", "plant_params", "twoport_from_numbers",
            "twoport_params"]
 
 
@@ -165,14 +162,6 @@ def believed(scene: Scene, n: int) -> tuple[tuple[np.ndarray, np.ndarray],
     nom = scene.controller.nominal
     return ((np.full(n, nom.m_m), np.full(n, nom.m_s)),
             (np.full(n, nom.c_m), np.full(n, nom.c_s)))
-
-
-def observer_params(scene: Scene) -> tuple[ObserverParams, ObserverParams]:
-    """The human- and environment-torque observers (eqs. (5)-(7) and their slave twin),
-    on the nominal arms, at the control tick."""
-    c, nom, dt = scene.controller, scene.nominal, scene.sim.tick
-    return (ObserverParams(nom.m_m, nom.c_m, c.L_h, dt, side=MASTER),
-            ObserverParams(nom.m_s, nom.c_s, c.L_e, dt, side=SLAVE))
 
 
 def controller_params(scene: Scene) -> ControllerParams:
