@@ -77,20 +77,25 @@ OPENARM_OVERRIDES = ['arms.model="openarm"', "arms.push=[0.0, 0.0, -1.0]",
 
 
 def load(arms: str, duration: float, kind: str | None = None) -> mt.Scene:
-    name = SCENES[arms]
+    """``arms`` (a key of ``SCENES``, or any scene's name or path) for ``duration`` s,
+    ``kind`` its controller's; a single-link scene as its n = 1 case (what ``mt.run``
+    runs), so the floor steps the model the run steps."""
+    name = SCENES.get(arms, arms)
     sets = [f"sim.duration={duration}"]
     if kind is not None:
         kind, _, base = kind.partition(":")
         sets.append(f'controller.kind="{kind}"')
         if base:
             sets.append(f'controller.base="{base}"')
-    if arms == "pair":
-        single = mt.load_scene(ROOT / "scenes" / f"{name}.toml", sets)
-        return paper_pair.as_mjcf_pair(single, _PAIR_FOLDER.name)
-    if (ROOT / "scenes" / f"{name}.toml").exists():
-        return mt.load_scene(ROOT / "scenes" / f"{name}.toml", sets)
-    scene = mt.load_scene(ROOT / "scenes" / "planar2_wall.toml")
-    return scene.with_overrides([*OPENARM_OVERRIDES, *sets])
+    path = ROOT / "scenes" / f"{name}.toml"
+    if name == "openarm_table" and not path.exists():
+        scene = mt.load_scene(ROOT / "scenes" / "planar2_wall.toml")
+        return scene.with_overrides([*OPENARM_OVERRIDES, *sets])
+    scene = mt.load_scene(path if path.exists() else name, sets)
+    if not scene.arms.jointed:
+        return paper_pair.as_mjcf_pair(scene, _PAIR_FOLDER.name,
+                                       f"{Path(str(name)).stem}.xml")
+    return scene
 
 
 @dataclass
@@ -248,7 +253,8 @@ def profile(case: Case, top: int) -> str:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--arms", nargs="+", choices=sorted(SCENES), default=["planar2", "openarm"])
+    ap.add_argument("--arms", nargs="+", default=["planar2", "openarm"],
+                    help=f"{', '.join(sorted(SCENES))} or any scene's name or path")
     ap.add_argument("--duration", type=float, default=None,
                     help="s (default: 10 for planar2, 5 for openarm)")
     ap.add_argument("--repeat", type=int, default=5)
@@ -257,7 +263,7 @@ def main() -> None:
                     help="controller kinds to time on each arms (tdpa:BASE for tdpa over BASE)")
     ap.add_argument("--no-profile", action="store_true")
     args = ap.parse_args()
-    cases = [prepare(a, args.duration or DURATIONS[a], k) for a in args.arms
+    cases = [prepare(a, args.duration or DURATIONS.get(a, 10.0), k) for a in args.arms
              for k in (args.kinds or [None])]
     for _ in range(args.repeat):  # interleaved: loop, floor, arms after arms
         for case in cases:

@@ -16,13 +16,14 @@ PD, observer force) or tdpa over any of them:
 * ``tick_command``: each law's impedance command toward the received packet (its
   ``command``), the gains that changed into the motors' biases, the motors' ctrl and
   the operator's joint torques Jᵀ f at the master's tip (or its hand's ctrl in joint
-  space, ``arms.push_joints``);
+  space, ``arms.push_joints``); the loop calls the two as one, ``tick_begin``;
 * ``tick_contact`` (``wall_contact``): the plate's contact torque on the slave, Jᵀ f
   over its contact rows, and its force in the world (``ArmPlant._wall_contact``'s
   dense case), the contacts read where mjData keeps them (``plant.layout``);
 * ``tick_substep``: a sub-step's applied torques and contact, summed for their means;
-* ``tick_advance``: the torque the motors applied (``ArmPlant.finish_stacked``), and the
-  hand's in joint space, the momentum observers (``observer.MomentumObserver``), each
+* ``tick_advance``: the plate's contact over a single step (``tick_contact``), the
+  torque the motors applied (``ArmPlant.finish_stacked``), and the hand's in joint
+  space, the momentum observers (``observer.MomentumObserver``), each
   law's ``update`` (smc's discrete (25)/(27), a wave's sent wave, tdpa's energies), the
   bounds, and the kept row.
 
@@ -49,8 +50,8 @@ from numba import carray, njit, types
 from numba.extending import intrinsic
 
 __all__ = ["ARRAYS", "FIELDS", "KINDS", "LP", "LS", "ROW_NAMES", "SCALARS", "Arrays", "row_width",
-           "tick_advance", "tick_command", "tick_contact", "tick_state", "tick_substep",
-           "wall_contact"]
+           "tick_advance", "tick_begin", "tick_command", "tick_contact", "tick_state",
+           "tick_substep", "wall_contact"]
 
 #: The packet's fields, rows of the history ring: every kind's x, v, f_hat, then a
 #: wave's ``w`` and tdpa's ``e_in`` (0 for a kind that has not that field).
@@ -412,6 +413,18 @@ def tick_command(t, k, i_rm, i_rs):
 
 
 @njit(cache=True)
+def tick_begin(t, k, i_rm, i_rs):
+    """``tick_state`` then, when the arms are in bounds, ``tick_command`` toward the
+    packets of ticks ``i_rm``, ``i_rs``: one call where the loop knows which packets each
+    side holds before it reads the arms (always: the channel moves ticks, not states).
+    Returns 0, 1 (``tick_state``'s) or 2 (``tick_command``'s)."""
+    code = tick_state(t, k)
+    if code:
+        return code
+    return tick_command(t, k, i_rm, i_rs)
+
+
+@njit(cache=True)
 def wall_contact(geom, efc_address, dim, frame, efc_J, efc_force, wall_geom, ds, f_e,
                  f_wall):
     """The plate's contacts (MuJoCo's ``contact`` arrays, a dense ``efc_J``): f_e =
@@ -457,7 +470,7 @@ def wall_contact(geom, efc_address, dim, frame, efc_J, efc_force, wall_geom, ds,
 
 
 @njit(cache=True)
-def tick_advance(t, k, r, i_rm, i_rs):
+def tick_advance(t, k, r, i_rm, i_rs, contact):
     """After ``mj_step2`` (and ``sub`` - 1 more steps: ``ua_mean``, ``tick_substep``'s mean,
     is then the applied torque): the motors' applied torque ua = force + b2 (v' - v), the
     observers' f_hat (eqs. (5)-(7) per joint: the momentum observer on the inertia it
@@ -469,10 +482,27 @@ def tick_advance(t, k, r, i_rm, i_rs):
     w·v)), as ``ArmPlant.finish_stacked``'s (with sub-steps their mean, ``hand_acc[1]``,
     ``tick_substep``'s); with ``torqued`` (``tick_command``'s) plus ``tau_h``.
     ``computed``: u is the law's own torque, its impedance at the new velocity (``law``:
-    ``tick_command``'s torque, K, B).  Returns 0, or 3 when a u or the f_hat used is
-    non-finite or past ``u_lim`` (the row is then not written)."""
+    ``tick_command``'s torque, K, B).  ``contact``: first the plate's contact over the
+    step just taken (``tick_contact``; 4 is returned, nothing done, when ``ArmPlant`` must
+    read it: then again with ``contact`` 0, f_e and f_wall set); with ``env`` the kept
+    row's ``touched`` (the wall's contact alone), then f_e += ``tau_e[k]``.  Returns 0,
+    or 3 when a u or the f_hat used is non-finite or past ``u_lim`` (the row is then not
+    written); a kept row also writes the plate's displacement and the channel energy
+    (``wall_col``, ``energy_col``: ``work[1]``, ``-work[0]``)."""
     # Long: the table's arrays by name (``Arrays``), then the tick's arithmetic.
+    if contact and tick_contact(t):
+        return 4
     sc = _f1(t, _SCALARS)
+    if sc[_ENV] != 0.0:  # the wall's contact, then the environment's torque besides it
+        f_e, tau_e = _f1(t, _F_EA), _f2(t, _TAU_E)[k]
+        if r >= 0:
+            touched = 0
+            for j in range(f_e.size):
+                if f_e[j] != 0.0:
+                    touched = 1
+            _i1(t, _TOUCHED)[r] = touched
+        for j in range(f_e.size):
+            f_e[j] = f_e[j] + tau_e[j]
     torqued = sc[_TORQUED] != 0.0
     tau_h, row = _f2(t, _TAU_H)[k if torqued else 0], _f2(t, _BUF)[max(r, 0)]
     qvel, actuator_force, d2 = _f1(t, _QVEL), _f1(t, _ACTUATOR_FORCE), _i1(t, _D2)
@@ -535,6 +565,9 @@ def tick_advance(t, k, r, i_rm, i_rs):
     if r >= 0:
         _write_row(row, x, v, u, f_h, f_e, f_used, ls[_S_LOG], h, compensate, f_tip_h,
                    f_wall, tips, i_rm, i_rs, hist, init)
+        work = _f1(t, _WORK)
+        _f1(t, _WALL_COL)[r] = work[1]
+        _f1(t, _ENERGY_COL)[r] = -work[0]
     return 0
 
 
@@ -695,7 +728,8 @@ ARRAYS = (
     ("hand_acc", 1, "f"), ("tau_h", 2, "f"), ("tau_e", 2, "f"),
     ("f_h", 1, "f"), ("f_e", 1, "f"), ("f_tip_h", 1, "f"), ("f_wall", 1, "f"), ("tips", 1, "f"),
     ("v_p", 1, "f"), ("ua_sum", 1, "f"), ("fe_sum", 1, "f"), ("fw_sum", 1, "f"),
-    ("buf", 2, "f"), ("scalars", 1, "f"), ("mj", 1, "i"),
+    ("buf", 2, "f"), ("wall_col", 1, "f"), ("energy_col", 1, "f"), ("touched", 1, "i"),
+    ("scalars", 1, "f"), ("mj", 1, "i"),
 )
 (_QPOS, _QVEL, _QFRC_BIAS, _ACTUATOR_FORCE, _D_CTRL, _D_APPLIED, _BIAS, _TIP_M, _TIP_S,
  _M_FULL, _JAC, _Q2, _D2, _DM, _DS, _ACT2, _S2A, _SIGNS, _B2, _XA, _VA, _HA, _M_MA, _M_SA,
@@ -703,7 +737,7 @@ ARRAYS = (
  _NOMINAL, _LAW,
  _DAMP, _ALPHA, _ONE_ALPHA, _SIDE, _FORCE, _PUSH, _P0, _HAND_W, _HAND_ACC, _TAU_H, _TAU_E,
  _F_H, _F_EA, _F_TIP_H, _F_WALL, _TIPS, _V_P, _UA_SUM, _FE_SUM, _FW_SUM, _BUF,
- _SCALARS, _MJ) = range(len(ARRAYS))
+ _WALL_COL, _ENERGY_COL, _TOUCHED, _SCALARS, _MJ) = range(len(ARRAYS))
 #: The loop's numbers, the entries of ``scalars`` (flags 1.0 or 0.0): the bounds, the
 #: tick, the hand's impedance and its actuator's damping, the plate's qpos address and the
 #: hand's actuator, the sub-steps, and the options.

@@ -14,11 +14,19 @@ sampled map) is the paper's pair's.
 
 from __future__ import annotations
 
+import atexit
 import contextlib
 import dataclasses
+import functools
+import hashlib
+import os
+import shutil
 import tempfile
 from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
+
+import numpy as np
 
 from mj_teleop.plant.engine import TIP_RADIUS, Plant
 from mj_teleop.scene import Scene, blocks
@@ -66,19 +74,28 @@ def paper_pair_mjcf(plant: Plant) -> str:
             f'{arm("slave", p.c_s, 1)}\n  </worldbody>\n</mujoco>\n')
 
 
-def as_mjcf_pair(single: Scene, folder: str | Path) -> Scene:
-    """``single`` (a single-link scene) with its arms a user's MJCF pair in ``folder``:
-    the operator in joint space, the wall's face where the single-link plant puts it
-    (the slave's tip sphere touching it at ``wall.angle``, its normal the plant's), the
-    single-link keys the MJCF now holds (``[plant]``, ``wall.angle``) at their defaults;
-    ``[controller.nominal]`` as it is (left out: the MJCF's inertia and damping, which are
-    ``[plant]``'s)."""
-    plant = Plant(blocks.plant_params(single))
-    path = Path(folder) / "paper_pair.xml"
-    path.write_text(paper_pair_mjcf(plant), encoding="utf-8")
-    angle = single.wall.angle
+def as_mjcf_pair(single: Scene, folder: str | Path, name: str = "paper_pair.xml") -> Scene:
+    """``single`` (a single-link scene) with its arms a user's MJCF pair, the file
+    ``name`` in ``folder``: the operator in joint space, the wall's face where the
+    single-link plant puts it (the slave's tip sphere touching it at ``wall.angle``, its
+    normal the plant's), the single-link keys the MJCF now holds (``[plant]``,
+    ``wall.angle``) at their defaults; ``[controller.nominal]`` as it is (left out: the
+    MJCF's inertia and damping, which are ``[plant]``'s)."""
+    text, face, normal = _pair_model(blocks.plant_params(single))
+    path = Path(folder) / name
+    path.write_text(text, encoding="utf-8")
+    return _pair_scene(single, path, face, normal)
+
+
+def _pair_model(params) -> tuple[str, np.ndarray, np.ndarray]:
+    """The pair's MJCF text, the wall face's centre and its normal, for ``PlantParams``."""
+    plant = Plant(params)
+    angle = params.wall.angle
     normal = plant.wall_normal_at(angle)
-    face = plant.tip_at("slave", angle) + TIP_RADIUS * normal
+    return paper_pair_mjcf(plant), plant.tip_at("slave", angle) + TIP_RADIUS * normal, normal
+
+
+def _pair_scene(single: Scene, path: Path, face: np.ndarray, normal: np.ndarray) -> Scene:
     return single.with_overrides([
         'arms.model="mjcf"', f'arms.file="{path}"', 'arms.master_joints=["master_hinge"]',
         'arms.slave_joints=["slave_hinge"]', 'arms.master_tip="master_tip_site"',
@@ -88,15 +105,48 @@ def as_mjcf_pair(single: Scene, folder: str | Path) -> Scene:
         *(f"plant.{k}={v!r}" for k, v in dataclasses.asdict(PlantConfig()).items())])
 
 
+#: This process's folder of the pairs' MJCF files (``_folder``): its pid and path.
+_FOLDER: dict[str, Any] = {}
+
+
+def _folder() -> Path:
+    """A folder of this process's own for the cached pairs' files, removed at its exit
+    (by this process only: a forked worker inherits the name, not the removal)."""
+    pid = os.getpid()
+    if _FOLDER.get("pid") != pid or not os.path.isdir(_FOLDER["path"]):
+        path = tempfile.mkdtemp(prefix="mj-teleop-pair-")
+        _FOLDER.update(pid=pid, path=path)
+        atexit.register(_remove, path, pid)
+    return Path(_FOLDER["path"])
+
+
+def _remove(path: str, pid: int) -> None:
+    if os.getpid() == pid:
+        shutil.rmtree(path, ignore_errors=True)
+
+
+@functools.lru_cache(maxsize=64)
+def _cached_pair(single: Scene, folder: Path) -> Scene:
+    """``as_mjcf_pair`` of ``single`` in ``folder``, its file named by its text's
+    SHA-256 (the same plant, the same file), the scene kept for the next run of it."""
+    text, face, normal = _pair_model(blocks.plant_params(single))
+    path = folder / f"paper_pair-{hashlib.sha256(text.encode()).hexdigest()[:16]}.xml"
+    if not path.is_file():
+        path.write_text(text, encoding="utf-8")
+    return _pair_scene(single, path, face, normal)
 
 
 @contextlib.contextmanager
 def n_joint_case(scene: Scene) -> Iterator[Scene]:
     """``with n_joint_case(scene) as arms:`` the scene as arms with many joints: itself,
-    or for the paper's pair its n = 1 case (``as_mjcf_pair``) in a temporary folder,
-    removed when the block ends."""
+    or for the paper's pair its n = 1 case (``as_mjcf_pair``), its file in a folder of
+    this process's, the scene cached for the next run of the same one (a file gone from
+    under it is written again)."""
     if scene.arms.jointed:
         yield scene
         return
-    with tempfile.TemporaryDirectory(prefix="mj-teleop-pair-") as folder:
-        yield as_mjcf_pair(scene, folder)
+    pair = _cached_pair(scene, _folder())
+    if not Path(pair.arms.file).is_file():  # the folder was emptied under us
+        _cached_pair.cache_clear()
+        pair = _cached_pair(scene, _folder())
+    yield pair

@@ -381,14 +381,16 @@ def _run_compiled(scene: Scene, plant: ArmPlant,
     hist = np.zeros((depth, len(ct.FIELDS), n2))
     init = np.zeros((len(ct.FIELDS), n2))
     init[0], init[1] = x0, v0
-    if inline:
-        (push_s, pop_s), (push_m, pop_m) = link_s.fifo(), link_m.fifo()
+    # Two constant delays: the packet held at tick k is tick k - T's (-1, the initial one,
+    # before), the links' record a closed form of T (``ConstantLink.record``), so the
+    # loop computes it and calls no link.
+    T_s, T_m = (link_s.T, link_m.T) if inline else (0, 0)
     tx_s, tx_m = link_s.transmit, link_m.transmit
     log = _Log(scene, nj, (link_s, link_m))
     cols = log.cols
     layout = [(name, ct.row_width(name, nj)) for name in ct.ROW_NAMES]
     buf = np.zeros((scene.sim.n_logged, sum(w for _, w in layout)))
-    wall_col, energy_col = cols["wall_x"], cols["channel_energy"]
+    wall_col, energy_col = cols["wall_x"], cols["channel_energy"]  # tick_advance's
     # MuJoCo's arrays, bound once (views that live as long as the data).
     m, d = plant.model, plant.data
     qvel = d.qvel
@@ -397,8 +399,8 @@ def _run_compiled(scene: Scene, plant: ArmPlant,
     ds, wall_geom, dense = plant.dofs_s, plant.wall_geom, plant._dense
     step1, step2, full_m, mj_jac = (mujoco.mj_step1, mujoco.mj_step2, mujoco.mj_fullM,
                                     mujoco.mj_jac)
-    tick_state, tick_command, tick_advance, tick_substep, tick_contact = (
-        ct.tick_state, ct.tick_command, ct.tick_advance, ct.tick_substep, ct.tick_contact)
+    tick_begin, tick_advance, tick_substep, tick_contact = (
+        ct.tick_begin, ct.tick_advance, ct.tick_substep, ct.tick_contact)
     x_lim, v_lim, u_lim = _BOUNDS["x"], _BOUNDS["v"], _BOUNDS["u"]
     # The tick's state, written in place by the compiled calls.
     x, v, h, x_p, u, f_hat, f_used = (np.zeros(n2) for _ in range(7))
@@ -408,11 +410,13 @@ def _run_compiled(scene: Scene, plant: ArmPlant,
     f_e, f_wall = np.zeros(nj), np.zeros(3)
     # sim.substeps: the held command's sub-steps, summed as ArmPlant.finish_stacked does
     sub, step = plant.params.substeps, mujoco.mj_step
+    one_step = sub == 1  # tick_advance reads the one step's contact itself
     v_p = np.zeros(n2)
     # run_jointed's hand_torque (in place of the operator) and env_torque (besides the
-    # wall's; the contact column is then the wall's, kept in touching)
+    # wall's; the contact column is then the wall's, kept in touched)
     torqued, env = tau_h is not None, tau_e is not None
-    touching = np.zeros(scene.sim.n_logged, dtype=bool) if env else None
+    jac_needed = not (torqued or joint_hand)  # the operator's Jᵀ f at the master's tip
+    touched = np.zeros(scene.sim.n_logged, dtype=np.int64)  # with env: tick_advance's
     scalars = ct.Arrays.scalars(
         x_lim=x_lim, v_lim=v_lim, u_lim=u_lim, ctrl_limit=CTRL_LIMIT, dt=dt, K_h=K_h,
         B_h=B_h, b2_h=b2_h, wall_q=plant.wall_q, act_h=act_h, sub=sub, compensate=compensate,
@@ -435,8 +439,8 @@ def _run_compiled(scene: Scene, plant: ArmPlant,
         tau_h=tau_h if torqued else np.zeros((1, nj)),
         tau_e=tau_e if env else np.zeros((1, nj)), f_h=np.zeros(nj), f_e=f_e,
         f_tip_h=np.zeros(3), f_wall=f_wall, tips=np.zeros(6), v_p=v_p, ua_sum=np.zeros(n2),
-        fe_sum=np.zeros(nj), fw_sum=np.zeros(3), buf=buf, scalars=scalars,
-        mj=contact_table(m, d))
+        fe_sum=np.zeros(nj), fw_sum=np.zeros(3), buf=buf, wall_col=wall_col,
+        energy_col=energy_col, touched=touched, scalars=scalars, mj=contact_table(m, d))
     table = arrays.table
 
     def contact() -> None:  # the plate's contact over the step just taken, into f_e, f_wall
@@ -444,8 +448,8 @@ def _run_compiled(scene: Scene, plant: ArmPlant,
             f_e[:], f_wall[:] = plant._wall_contact()
 
     def stop(k: int, code: int) -> None:  # as run_jointed names the tick's first bad value
-        log.n = min(log.n, -(-k // every))
-        _unstack(buf, layout, cols, log.n, touching)
+        log.n = -(-k // every)  # the rows of the ticks before k, every one written
+        _unstack(buf, layout, cols, log.n, touched if env else None)
         if code == 1:
             bad = (_first_bad({"x_m": x[:nj], "x_s": x[nj:]}, x_lim)
                    or _first_bad({"v_m": v[:nj], "v_s": v[nj:]}, v_lim))
@@ -458,57 +462,51 @@ def _run_compiled(scene: Scene, plant: ArmPlant,
         log.diverged(k, bad)
 
     with plant.capture_warnings() as warned:
-        for k in range(n):
-            # 1. Both arms now, their inertia and bias torques; the packets sent.
-            step1(m, d)
-            full_m(m, d, M_full)
-            code = tick_state(table, k)
-            if code:
-                stop(k, code)
-            # 2. The channel: which tick's packet each side holds now.
-            if inline:
-                push_s(k)
-                push_m(k)
-                i_rm, i_rs = pop_s(), pop_m()
-            else:
-                i_rm, i_rs = tx_s(k), tx_m(k)
-            # 3.-4. Each joint's command; the operator's force at the master's tip.
-            if not (torqued or joint_hand):
-                mj_jac(m, d, jac, None, tip_m, body_m)
-            code = tick_command(table, k, i_rm, i_rs)
-            if code:
-                stop(k, code)
-            step2(m, d)
-            # 5. The wall's contact (each sub-step's, their means), observers, laws; the
-            # kept row.
-            contact()
-            if sub > 1:
-                v_p[:] = v
-                for j in range(sub):
-                    if j:
-                        step(m, d)
-                        contact()
-                    tick_substep(table, j)
-            kept = k % every == 0
-            r = k // every if kept else -1
-            if env:  # the wall's contact, then the environment's torque besides it
-                if kept:
-                    touching[r] = f_e.any()
-                f_e += tau_e[k]
-            code = tick_advance(table, k, r, i_rm, i_rs)
-            if code:
-                stop(k, code)
-            if kept:
-                wall_col[r], energy_col[r] = work[1], -work[0]
-                log.n = r + 1
-            if warned:
-                _unstack(buf, layout, cols, log.n, touching)
-                log.diverged_warning(warned[0], k + 1)
-            if (k + 1) % _CHUNK == 0 or k + 1 == n:
-                raise_if_pending()
-                if progress is not None:
-                    progress(k + 1, n)
-    _unstack(buf, layout, cols, log.n, touching)
+        for k0 in range(0, n, _CHUNK):
+            for k in range(k0, min(n, k0 + _CHUNK)):
+                # 2. The channel (it moves ticks, not states: known before 1): which
+                # tick's packet each side holds now.
+                if inline:
+                    i_rm = k - T_s if k >= T_s else -1
+                    i_rs = k - T_m if k >= T_m else -1
+                else:
+                    i_rm, i_rs = tx_s(k), tx_m(k)
+                # 1. Both arms now, their inertia and bias torques; the packets sent;
+                # 3.-4. each joint's command, the operator's force at the master's tip.
+                step1(m, d)
+                full_m(m, d, M_full)
+                if jac_needed:
+                    mj_jac(m, d, jac, None, tip_m, body_m)
+                code = tick_begin(table, k, i_rm, i_rs)
+                if code:
+                    stop(k, code)
+                step2(m, d)
+                # 5. The wall's contact (each sub-step's, their means; with one step
+                # tick_advance's own), observers, laws; the kept row.
+                if sub > 1:
+                    contact()
+                    v_p[:] = v
+                    for j in range(sub):
+                        if j:
+                            step(m, d)
+                            contact()
+                        tick_substep(table, j)
+                r = k // every if k % every == 0 else -1
+                code = tick_advance(table, k, r, i_rm, i_rs, one_step)
+                if code == 4:  # the contact ArmPlant reads (a sparse Jacobian, ...)
+                    f_e[:], f_wall[:] = plant._wall_contact()
+                    code = tick_advance(table, k, r, i_rm, i_rs, False)
+                if code:
+                    stop(k, code)
+                if warned:
+                    log.n = k // every + 1  # the rows of the ticks to k, every one written
+                    _unstack(buf, layout, cols, log.n, touched if env else None)
+                    log.diverged_warning(warned[0], k + 1)
+            raise_if_pending()
+            if progress is not None:
+                progress(min(n, k0 + _CHUNK), n)
+    log.n = scene.sim.n_logged
+    _unstack(buf, layout, cols, log.n, touched if env else None)
     return log.trajectory(complete=True, ticks=n)
 
 
@@ -599,7 +597,7 @@ def _unstack(buf: np.ndarray, layout: list[tuple[str, int]], cols: dict[str, np.
         else:
             cols[name][:rows] = block
     cols["contact"][:rows] = (cols["f_e"][:rows].any(axis=1) if touching is None
-                              else touching[:rows])
+                              else touching[:rows] != 0)
 
 
 def _first_bad(values: dict[str, np.ndarray], bound: float) -> tuple[str, float] | None:
