@@ -334,12 +334,10 @@ def test_an_impedance_operator_held_on_the_wall_balances_it_through_the_coupling
 
 @pytest.mark.parametrize("arms", ["planar2", "openarm"])
 def test_the_plates_contact_time_constant_is_the_physics_steps_whatever_the_sub_steps(arms):
-    # Both plants make the tip-plate contact as stiff as the physics step allows: MuJoCo's
+    # The plant makes the tip-plate contact as stiff as the physics step allows: MuJoCo's
     # time constant 2 sim.dt, so sub-stepping (sim.control_dt = S sim.dt) refines the
     # contact rather than softening it S times (the n-joint plate took 2 dt S until issue
     # 29 found it: with S = 5, 33 % off in s_s against the single-link loop).
-    from mj_teleop.plant import Plant
-
     for S in (1, 2, 5):
         scene = _scene(arms)
         dt = scene.sim.dt
@@ -348,11 +346,7 @@ def test_the_plates_contact_time_constant_is_the_physics_steps_whatever_the_sub_
         assert scene.sim.substeps == S
         plant = ArmPlant(blocks.arms_params(scene), visuals=False)
         plate = mujoco.mj_name2id(plant.model, mujoco.mjtObj.mjOBJ_GEOM, "wall_plate")
-        single = Plant(blocks.plant_params(mt.load_scene(
-            "contact_wall", [f"sim.dt={dt!r}", f"sim.control_dt={S * dt!r}",
-                             "channel.T1=0", "channel.T2=0"])))
         assert plant.model.geom_solref[plate, 0] == 2.0 * dt
-        assert single.model.pair_solref[0, 0] == 2.0 * dt
 
 
 def test_the_single_link_two_port_of_a_jointed_scene_is_refused_naming_the_per_joint_one():

@@ -26,9 +26,6 @@ import pytest
 
 import mj_teleop as mt
 from mj_teleop.paper_pair import as_mjcf_pair
-from mj_teleop.plant.engine import Plant
-from mj_teleop.scene import blocks
-from mj_teleop.simulate_jointed import arm_plant
 
 GOLDEN = Path(__file__).resolve().parent / "golden"
 _spec = importlib.util.spec_from_file_location("make_golden", GOLDEN / "make_golden.py")
@@ -134,30 +131,3 @@ def test_the_paper_pair_and_a_users_mjcf_of_it_give_the_single_link_loops_arrays
         assert diff[worst] <= TOLERANCE, (worst, diff[worst])
     # the run does what the case is about: the wall is met where the scene has one
     assert saved["contact"].any() == (single.wall.enabled and case not in NO_CONTACT)
-
-
-def test_one_step_of_the_hand_and_motors_is_the_single_link_plants_bit_for_bit(tmp_path):
-    # The n = 1 case of the hand in joint space (the actuator on the tendon w·x, w = 1)
-    # and the motors' biases: from the same state and commands, one physics step of the
-    # n-joint plant gives the single-link Plant's new velocity, its applied motor torque
-    # and its hand's torque (actuator_force + b2 (v' - v)) exactly, 200 random states.
-    single = mt.load_scene("contact_wall").with_overrides([
-        "human.kind=impedance", "human.K_h=1.5", "human.B_h=0.05", "human.value=0.2"])
-    plant = Plant(blocks.plant_params(single))
-    arms = arm_plant(as_mjcf_pair(single, tmp_path), visuals=False)
-    assert arms.joint_hand and arms.b2_h == plant.b2_h == -0.05
-    rng = np.random.default_rng(0)
-    for side in (+1.0, -1.0):
-        plant.set_impedance(side, 0.85, 0.45)
-        arms.set_impedance(side, np.array([0.85]), np.array([0.45]))
-    zero = np.zeros(1)
-    for _ in range(200):
-        x, v, c_m, c_h = rng.normal(0.0, (0.1, 0.5, 1.0, 1.0))
-        plant.set_state(x, 0.0, v, 0.0)
-        arms.set_pose(np.array([x]), zero, 0.0)
-        arms.data.qvel[arms.dofs_m] = v
-        u_m, _, f_h, *_, v_m1, _, _, _ = plant.step(c_m, 0.0, c_h, None, v, 0.0)
-        x_a, v_a, *_ = arms.begin()
-        assert (x_a[0], v_a[0]) == (x, v)
-        ua_m, _, _, _, fa_h = arms.finish(np.array([c_m]), zero, None, v_a, zero, c_h)
-        assert (float(arms.data.qvel[arms.dofs_m[0]]), ua_m[0], fa_h[0]) == (v_m1, u_m, f_h)

@@ -425,8 +425,8 @@ class OwnLoop:
 
 def own_loop(scene: Scene, at: float | None = None, progress: Any = None) -> OwnLoop:
     """The scene's own loop linearised where its run rests, for every arm: the run (the
-    paper's pair through its n = 1 case, ``paper_pair.n_joint_case``, whose arrays are
-    the single-link loop's to 1e-12), the kept tick ``analysis_tick(scene, traj, at)``
+    paper's pair through its n = 1 case, ``paper_pair.n_joint_case``, as ``run`` runs
+    it), the kept tick ``analysis_tick(scene, traj, at)``
     and ``jointed_verdict`` there (the control tick's sampled map with MuJoCo's contact
     rows).  What the linearisation cannot model is said without simulating
     (``unmodelled``).  ``progress``: the run's, as ``run``'s."""

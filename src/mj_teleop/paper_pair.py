@@ -5,11 +5,12 @@ every arm"): ``models/teleop.xml``'s master and slave written as a user's MJCF p
 ``folder`` (``arms.model = "mjcf"``): Table 1's inertia as the single-link ``Plant``
 builds it, each joint's damping, the operator in joint space (``arms.push_joints =
 [1]``: the torque on the master's joint, or the hand's implicit impedance, as on the
-single-link plant) and the wall's face where the single-link plant places it.  Run
-through the n-joint loop it gives the single-link loop's arrays within 1e-12 of each
-column's peak (``tests/test_one_plant.py``), so what the n-joint path reads from
-MuJoCo (``jointed_analysis``: the contact's own constraint rows, the control tick's
-sampled map) is the paper's pair's.
+single-link plant) and the wall's face where the single-link plant places it.  It is
+what ``mt.run`` runs for the paper's pair (``n_joint_case``, its file and scene cached
+per scene): the deleted single-link loop's arrays within 1e-12 of each column's peak
+(``tests/test_one_plant.py``), and what the n-joint path reads from MuJoCo
+(``jointed_analysis``: the contact's own constraint rows, the control tick's sampled
+map) is the paper's pair's.
 """
 
 from __future__ import annotations

@@ -118,7 +118,7 @@ class ConstantLink:
 
     def fifo(self) -> tuple[Callable[[Any], None], Callable[[], Any]]:
         """``(push, pop)``, the FIFO ``transmit`` uses, for a loop that pushes the tick's
-        sample and pops what arrives itself (``simulate.run``'s fast path).  The link's
+        sample and pops what arrives itself.  The link's
         own tick count is then not advanced: ``record(n)`` takes the ticks run."""
         return self._buf.append, self._buf.popleft
 

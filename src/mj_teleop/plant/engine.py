@@ -1,32 +1,23 @@
-"""The plant in MuJoCo: the master and slave arms of eqs. (1)-(2) and the wall, and
-MuJoCo's half of every control tick.
+"""The paper's single-link pair in MuJoCo: the master and slave arms of eqs. (1)-(2) and
+the wall, as ``models/teleop.xml`` with the scene's numbers.
 
-``Plant(params)`` (``PlantParams``) loads ``models/teleop.xml``, applies the
-numbers (inertia, damping, the wall's pose and compliance, dt) and resolves
-every name to an id once.  It is the only module that steps MuJoCo: the loop
-(``simulate``) reads the arms with ``state``, sets each motor's impedance with
-``set_impedance`` and steps with ``step``, which returns the torques actually
-applied over the tick; it imports no MuJoCo itself.
+``Plant(params)`` (``PlantParams``) loads ``models/teleop.xml``, applies the numbers
+(inertia, damping, the wall's pose and compliance, dt) and resolves every name to an
+id once.  No run steps it (issue 29, one loop for every arm): it is the pair's model,
+the source of its n = 1 MJCF pair (``paper_pair.as_mjcf_pair`` copies each link's
+inertia and damping and places the plate where its wall is) and the scene its video
+draws (``render``), with the geometry's one home (``wall_normal_at``, ``tip_at``).
 
-Two facts the rest of the package relies on:
-
-* **Inertia.** The links' mass and inertia are scaled so that the inertia
-  about each joint equals the params' m exactly (the mesh only sets the
-  shape), so MuJoCo's mass matrix is diag(m_m, m_s) plus the wall plate.
-* **Torque applied over a step.** Each motor is a general actuator with an
-  affine bias b0 + b1 x + b2 v (b1 = -K, b2 = -B).  Under ``implicitfast``
-  MuJoCo integrates M (v' - v)/dt = u + f - c v' with the bias's velocity
-  term at the *new* velocity v', while ``actuator_force`` is evaluated at the
-  old one.  The torque actually applied is therefore
-  ``actuator_force + b2 * (v' - v)`` (``step``, the one home of the formula);
-  the observers use that, and the human's torque f_h is measured the same way.
+**Inertia.** The links' mass and inertia are scaled so that the inertia about each
+joint equals the params' m exactly (the mesh only sets the shape), so MuJoCo's mass
+matrix is diag(m_m, m_s) plus the wall plate.
 """
 
 from __future__ import annotations
 
 import contextlib
 import math
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 
 import mujoco
 import numpy as np
@@ -43,8 +34,6 @@ PLATE_HALF_THICKNESS = 0.003
 MESH_LENGTH = 0.1
 #: MuJoCo zeroes a control that is non-finite or beyond this, and only warns.
 CTRL_LIMIT = float(mujoco.mjMAXVAL)
-#: ``set_impedance``'s sides (the controllers' ``MASTER``, ``SLAVE`` flags).
-_MASTER, _SLAVE = +1.0, -1.0
 
 
 class Plant:
@@ -57,16 +46,11 @@ class Plant:
       qm, qs, qw: qpos addresses of the master and slave hinges and the wall slide.
       dm, ds, dw: their dof addresses.
       act_m, act_s, act_h: actuator ids of the master motor, slave motor, human hand.
-      b2_m, b2_s, b2_h: the velocity coefficients of their biases (-B_m, -B_s, -B_h)
-        as built (``set_impedance`` changes the motors').
-
-    The tick's calls (``state``, ``step``) are functions bound once, with every
-    array and id they touch, because the closed loop calls them at every tick.
+      b2_m, b2_s, b2_h: the velocity coefficients of their biases (-B_m, -B_s, -B_h).
     """
 
     def __init__(self, params: PlantParams):
-        # Long: builds the model, then binds every id and array the tick touches, one lookup
-        # a line.
+        # Long: builds the model, then resolves every id, one lookup a line.
         self.params = params
         spec = mujoco.MjSpec.from_file(str(model_path()))
         ell = params.link_length
@@ -141,90 +125,6 @@ class Plant:
         mujoco.mj_setConst(m, d)
         mujoco.mj_resetData(m, d)
         mujoco.mj_forward(m, d)
-        # The motors' velocity coefficients now in their biases (set_impedance keeps them).
-        self._b2 = [self.b2_m, self.b2_s]
-        self.state: Callable[[], tuple[float, float, float, float, float]] = self._bind_state()
-        self.step: Callable[..., tuple[float, ...]] = self._bind_step(params.substeps)
-
-    # -- MuJoCo's half of the control tick ------------------------------------------
-
-    def _bind_state(self) -> Callable[[], tuple[float, float, float, float, float]]:
-        qpos, qvel = self.data.qpos, self.data.qvel
-        qm, qs, qw, dm, ds = self.qm, self.qs, self.qw, self.dm, self.ds
-
-        def state() -> tuple[float, float, float, float, float]:
-            """(x_m, v_m, x_s, v_s, wall_x): the arms' angles (rad) and velocities (rad/s)
-            and the wall plate's displacement (m), as Python floats."""
-            q, v = qpos.tolist(), qvel.tolist()
-            return q[qm], v[dm], q[qs], v[ds], q[qw]
-
-        return state
-
-    def set_impedance(self, side: float, K: float, B: float) -> None:
-        """The motor's impedance (N·m/rad, N·m·s/rad) in its affine bias, integrated
-        implicitly by MuJoCo: ``side`` +1 the master's, -1 the slave's (``MASTER``,
-        ``SLAVE`` of ``controllers.base``)."""
-        act = self.act_m if side == _MASTER else self.act_s
-        bias = self.model.actuator_biasprm
-        bias[act, 1], bias[act, 2] = -K, -B
-        self._b2[0 if side == _MASTER else 1] = -B
-
-    def _bind_step(self, sub: int) -> Callable[..., tuple[float, ...]]:
-        m, d = self.model, self.data
-        ctrl, qpos, qvel, act_force = d.ctrl, d.qpos, d.qvel, d.actuator_force
-        qfrc_con, qfrc_app = d.qfrc_constraint, d.qfrc_applied
-        am, as_, ah, dm, ds = self.act_m, self.act_s, self.act_h, self.dm, self.ds
-        qm, qs, qw = self.qm, self.qs, self.qw
-        b2, b2_h = self._b2, self.b2_h
-        mj_step = mujoco.mj_step
-
-        def step(c_m: float, c_s: float, c_h: float, env: float | None = None,
-                 v_m: float | None = None, v_s: float | None = None
-                 ) -> tuple[float, float, float, float, float, float, float, float, float]:
-            """Hold the commands over ``substeps`` physics steps; return the tick's applied
-            torques (u_m, u_s, f_h: their means over the steps, each step's bias damping
-            at its new velocity), the contact torque on the slave f_c (the mean of
-            -qfrc_constraint, positive opposing +x), then the state after the tick as
-            ``state()`` would read it: ``(u_m, u_s, f_h, f_c, x_m, v_m, x_s, v_s, wall_x)``
-            (the loop carries it into the next tick instead of calling ``state()``).
-
-            ``c_m``, ``c_s``: the motors' ctrl (K x_ref + B v_ref + τ_ff); ``c_h``: the
-            hand's; ``env``: a torque on the slave besides the wall's (N·m, as
-            ``qfrc_applied``; None: none); ``v_m``, ``v_s``: the velocities now, as
-            ``state()`` just read them (None: read here; the loop passes them, saving a
-            read a tick)."""
-            ctrl[am], ctrl[as_], ctrl[ah] = c_m, c_s, c_h
-            if env is not None:
-                qfrc_app[ds] = env
-            if v_m is None or v_s is None:
-                v0 = qvel.tolist()
-                v_m, v_s = v0[dm], v0[ds]
-            b2_m, b2_s = b2
-            if sub == 1:
-                mj_step(m, d)
-                v1, fa = qvel.tolist(), act_force.tolist()
-                v_m1, v_s1 = v1[dm], v1[ds]
-                q = qpos.tolist()
-                return (fa[am] + b2_m * (v_m1 - v_m), fa[as_] + b2_s * (v_s1 - v_s),
-                        fa[ah] + b2_h * (v_m1 - v_m), -qfrc_con.item(ds),
-                        q[qm], v_m1, q[qs], v_s1, q[qw])
-            for j in range(sub):  # sums from the first step's values
-                mj_step(m, d)
-                v1, fa = qvel.tolist(), act_force.tolist()
-                u_m = fa[am] + b2_m * (v1[dm] - v_m)
-                u_s = fa[as_] + b2_s * (v1[ds] - v_s)
-                f_h = fa[ah] + b2_h * (v1[dm] - v_m)
-                f_c = -qfrc_con.item(ds)
-                if j == 0:
-                    su_m, su_s, sf_h, sf_c = u_m, u_s, f_h, f_c
-                else:
-                    su_m, su_s, sf_h, sf_c = su_m + u_m, su_s + u_s, sf_h + f_h, sf_c + f_c
-                v_m, v_s = v1[dm], v1[ds]
-            q = qpos.tolist()
-            return (su_m / sub, su_s / sub, sf_h / sub, sf_c / sub,
-                    q[qm], v_m, q[qs], v_s, q[qw])
-
-        return step
 
     @staticmethod
     @contextlib.contextmanager
