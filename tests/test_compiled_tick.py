@@ -303,3 +303,31 @@ def test_an_environment_torque_in_contact_adds_to_the_walls_and_leaves_contact_a
     kept = tau_e[::scene.sim.log_every][:len(fast)]
     wall = fast.f_e - kept
     np.testing.assert_array_equal(fast.contact, wall.any(axis=1))
+
+
+@pytest.mark.parametrize("name", ["contact_wall_jitter", "planar2_wall_jitter"])
+def test_reference_run_is_the_plain_tick_and_run_the_compiled_one_alike(monkeypatch, name):
+    # reference_run never takes the compiled tick (it ran it for the shipped kinds until
+    # issue 29); run does, and gives its arrays bit for bit, on the paper's pair (its
+    # n = 1 case) and on planar2, over a jittery lossy channel and sub-stepped.
+    from mj_teleop import compiled_tick as ct
+
+    scene = mt.load_scene(name, ["sim.duration=4.0", "human.t_start=0.2",
+                                 "sim.control_dt=0.002"])
+    real = ct.tick_begin
+    calls = []
+
+    def counted(*args):
+        calls.append(1)
+        return real(*args)
+
+    monkeypatch.setattr(ct, "tick_begin", counted)
+    ref = mt.reference_run(scene)
+    assert not calls
+    fast = mt.run(scene)
+    assert len(calls) == scene.sim.n_steps
+    assert fast.contact.any()
+    for c in fast.columns:
+        np.testing.assert_array_equal(fast[c], ref[c], err_msg=c)
+    for k, v in fast.packets.items():
+        np.testing.assert_array_equal(v, ref.packets[k], err_msg=k)
