@@ -12,8 +12,9 @@ numpy 2.4.6: the golden cases (``tests/golden``, 3 s) at every 10th kept tick, t
 packets whole, and the hand in contact, ``[controller.nominal]``, ``[plant]`` off its
 defaults and ``wall.angle`` (every 10th tick).  The shipped single-link scene (``mt.run``)
 and the same pair written as a user's MJCF file (``as_mjcf_pair``) each give them within
-1e-12 of each column's peak.  Measured on mujoco 4.1.0: the worst 3.0e-13 (s_s of the
-nominal case); the golden cases' worst 1.6e-13.
+1e-12 of each column's peak.  Measured on mujoco 4.1.0, at the saved samples: the worst
+2.6e-13 (s_s of the nominal case; 3.0e-13 on the whole arrays), the golden cases'
+2.0e-13 (contact_wall_jitter).
 """
 
 from __future__ import annotations
