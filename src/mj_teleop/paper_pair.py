@@ -27,8 +27,6 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from mj_teleop.plant.engine import TIP_RADIUS, Plant
 from mj_teleop.scene import Scene, blocks
 from mj_teleop.scene.schema import PlantConfig, WallConfig
@@ -75,28 +73,26 @@ def paper_pair_mjcf(plant: Plant) -> str:
             f'{arm("slave", p.c_s, 1)}\n  </worldbody>\n</mujoco>\n')
 
 
-def as_mjcf_pair(single: Scene, folder: str | Path, name: str = "paper_pair.xml") -> Scene:
+def as_mjcf_pair(single: Scene, folder: str | Path,
+                 name: str | None = "paper_pair.xml") -> Scene:
     """``single`` (a single-link scene) with its arms a user's MJCF pair, the file
-    ``name`` in ``folder``: the operator in joint space, the wall's face where the
+    ``name`` in ``folder`` (None: named by its text's SHA-256, written only when no such
+    file is there): the operator in joint space, the wall's face where the
     single-link plant puts it (the slave's tip sphere touching it at ``wall.angle``, its
     normal the plant's), the single-link keys the MJCF now holds (``[plant]``,
     ``wall.angle``) at their defaults; ``[controller.nominal]`` as it is (left out: the
     MJCF's inertia and damping, which are ``[plant]``'s)."""
-    text, face, normal = _pair_model(blocks.plant_params(single))
+    plant = Plant(blocks.plant_params(single))
+    text = paper_pair_mjcf(plant)
+    named_by_text = name is None
+    if named_by_text:
+        name = f"paper_pair-{hashlib.sha256(text.encode()).hexdigest()[:16]}.xml"
     path = Path(folder) / name
-    path.write_text(text, encoding="utf-8")
-    return _pair_scene(single, path, face, normal)
-
-
-def _pair_model(params) -> tuple[str, np.ndarray, np.ndarray]:
-    """The pair's MJCF text, the wall face's centre and its normal, for ``PlantParams``."""
-    plant = Plant(params)
-    angle = params.wall.angle
+    if not (named_by_text and path.is_file()):
+        path.write_text(text, encoding="utf-8")
+    angle = single.wall.angle
     normal = plant.wall_normal_at(angle)
-    return paper_pair_mjcf(plant), plant.tip_at("slave", angle) + TIP_RADIUS * normal, normal
-
-
-def _pair_scene(single: Scene, path: Path, face: np.ndarray, normal: np.ndarray) -> Scene:
+    face = plant.tip_at("slave", angle) + TIP_RADIUS * normal
     return single.with_overrides([
         'arms.model="mjcf"', f'arms.file="{path}"', 'arms.master_joints=["master_hinge"]',
         'arms.slave_joints=["slave_hinge"]', 'arms.master_tip="master_tip_site"',
@@ -130,11 +126,7 @@ def _remove(path: str, pid: int) -> None:
 def _cached_pair(single: Scene, folder: Path) -> Scene:
     """``as_mjcf_pair`` of ``single`` in ``folder``, its file named by its text's
     SHA-256 (the same plant, the same file), the scene kept for the next run of it."""
-    text, face, normal = _pair_model(blocks.plant_params(single))
-    path = folder / f"paper_pair-{hashlib.sha256(text.encode()).hexdigest()[:16]}.xml"
-    if not path.is_file():
-        path.write_text(text, encoding="utf-8")
-    return _pair_scene(single, path, face, normal)
+    return as_mjcf_pair(single, folder, None)
 
 
 @contextlib.contextmanager

@@ -195,15 +195,13 @@ def run_side(scene: Scene, side: str, link: Any, *, realtime: bool = True,
 def _pair_side(served: SideRun, scene: Scene) -> SideRun:
     """A served side of the paper's pair's n = 1 case as the pair's: its trajectory in
     the pair's 1-D columns (``simulate.pair_trajectory``), its held values 1-D, the
-    motor named as the pair's."""
-    from mj_teleop.simulate import pair_trajectory
+    motor named as the pair's (``simulate.pair_names``)."""
+    from mj_teleop.simulate import pair_names, pair_trajectory
 
-    stopped = served.stopped
-    for name in SIDES:
-        stopped = stopped.replace(f"ctrl of the {name}'s motors", f"ctrl of {name}_motor")
     return SideRun(trajectory=pair_trajectory(served.trajectory, scene),
                    ticks={k: v.reshape(len(v)) for k, v in served.ticks.items()},
-                   side=served.side, stopped=stopped, telemetry=served.telemetry)
+                   side=served.side, stopped=pair_names(served.stopped),
+                   telemetry=served.telemetry)
 
 
 class _Inbox:

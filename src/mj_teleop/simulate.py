@@ -65,8 +65,8 @@ from mj_teleop.operator import hand_commands
 from mj_teleop.scene import LIMITS, Scene, blocks, to_toml
 from mj_teleop.trajectory import COLUMNS, Trajectory
 
-__all__ = ["RunLog", "channel_columns", "human_command", "pair_trajectory", "reference_run",
-           "run", "run_or_diverged", "warning_tick"]
+__all__ = ["RunLog", "channel_columns", "human_command", "pair_names", "pair_trajectory",
+           "reference_run", "run", "run_or_diverged", "warning_tick"]
 
 def human_command(scene: Scene, t: np.ndarray) -> np.ndarray:
     """The human hand actuator's ctrl per tick: f_h(t), or K_h x_d(t) for an impedance."""
@@ -178,11 +178,17 @@ def pair_trajectory(traj: Trajectory, scene: Scene) -> Trajectory:
                       packets=dict(traj.packets))
 
 
+def pair_names(text: str) -> str:
+    """``text`` (a divergence's signal or message) of the n = 1 case with its motors named
+    as the single-link pair's (``ctrl of the slave's motors``: ``ctrl of slave_motor``)."""
+    for side in ("master", "slave"):
+        text = text.replace(f"ctrl of the {side}'s motors", f"ctrl of {side}_motor")
+    return text
+
+
 def _pair_signal(name: str) -> str:
     """A signal of the n = 1 case as the single-link pair names it (``x_s[0]``: x_s)."""
-    name = name.replace("ctrl of the master's motors", "ctrl of master_motor")
-    name = name.replace("ctrl of the slave's motors", "ctrl of slave_motor")
-    return name.removesuffix("[0]")
+    return pair_names(name).removesuffix("[0]")
 
 
 def run_or_diverged(scene: Scene, progress: Callable[[int, int], None] | None = None
