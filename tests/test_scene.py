@@ -47,6 +47,8 @@ def test_shipped_scene_loads_with_the_values_in_the_file(shipped_scene):
             got = getattr(getattr(scene, section), key)
             if isinstance(value, list):
                 value = tuple(value)
+            if section == "arms" and key in scene.arms.file_keys:  # resolved at load
+                value = str((shipped_scene.parent / value).resolve())
             assert got == value, f"{section}.{key}: file says {value!r}, scene has {got!r}"
     # By bare name too (the CLI's ``mj-teleop run contact_wall``).
     assert load_scene(shipped_scene.stem) == scene

@@ -194,10 +194,14 @@ SCENES = sorted(Path(p).stem for p in glob.glob(str(Path(__file__).parents[1] / 
                                                      / "*.toml")))
 #: Each shipped scene's verdict (None: no contact over the last third).  Every one is the
 #: old bool's, but planar2_wall_jitter's: its shoulder's swing holds at e^-8.9 rad about
-#: the jittered push (rate +0.0004 1/s, the median's pick), a sustained cycle.
+#: the jittered push (rate +0.0004 1/s, the median's pick), a sustained cycle; and
+#: planar2_planar3_jitter's: its tool's swing along the wall's normal falls at -7.5 1/s
+#: to the jitter's own (ln(swing) scatters 1.4 about the fit), where the constant
+#: channel's settles at -0.79 1/s (the slave's tool, issue 32's verdict).
 SHIPPED = {"contact_wall": None, "contact_wall_jitter": "settles", "contact_wall_trace": None,
            "free_motion": None, "openarm_table": "settles", "paper_table2": None,
-           "planar2_wall": "settles", "planar2_wall_jitter": "undetermined"}
+           "planar2_wall": "settles", "planar2_wall_jitter": "undetermined",
+           "planar2_planar3": "settles", "planar2_planar3_jitter": "undetermined"}
 
 
 @pytest.mark.slow

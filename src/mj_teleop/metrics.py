@@ -157,6 +157,21 @@ wall, ``f_tip_h`` the operator's force at the master's tip)::
     f_tip_h_peak, f_tip_h_final   max and last |f_tip_h| (N)
 
 The tips' distance is not a metric: the two arms stand on different bases.
+
+Task space (``arms.coupling = "task"``, issue 32; ``trajectory.TASK_COLUMNS``): the
+position errors are the tools', e = y_m - p_s (m, the master's tool in the slave's
+coordinates minus the slave's), ``pos_err_final`` its norm at the last tick; the
+force-estimate errors are the joints' (N·m, each side over its own joints) and the
+tools' (``tool_f_h_est_err_rms``, ``tool_f_e_est_err_rms``: N, J⁺ᵀ τ̂ against the
+operator's force and the wall's along the axes); ``force_reflection_err_rms`` is
+rms |F_h - κ F_e| over the contact's ticks (N, κ the force scale);
+``sigma_min_m``, ``sigma_min_s`` each tool Jacobian's least singular value over the
+run (m/rad) and ``near_singular_fraction`` the share of ticks where either is below
+``controllers.task.SINGULAR``; ``engaged_fraction`` the clutch's; ``v_s_max_last``
+the largest slave joint speed over the last tenth (rad/s: the null space's drift).
+The contact verdict and its rates are the slave's tool's, one an axis
+(``contact_growth_rate_x``, ...): a redundant arm's joints also move in the null space of
+its tool, a posture's slow return that is no oscillation of the contact.
 ``x_s_max``, ``pos_err_final``, ``f_h_final`` and ``f_e_final`` are per joint
 only.  ``contact_growth_rate_j<i>`` is joint i's rate (as above, on x_s,i);
 ``contact_growth_rate`` is the largest of them (the least damped joint: a mode
@@ -179,6 +194,7 @@ import numpy as np
 
 from mj_teleop import channel
 from mj_teleop.channel import LOST, STALE, loss_bursts
+from mj_teleop.controllers.task import SINGULAR
 from mj_teleop.trajectory import Trajectory
 
 __all__ = ["channel_energy", "channel_energy_from_rows", "channel_energy_scale",
@@ -194,10 +210,18 @@ def compute(traj: Trajectory) -> dict[str, float | bool | str | None]:
     """The metrics of a run (see the module docstring for definitions; a run of arms
     with many joints has the keys of "Arms with many joints" there)."""
     jointed = traj["x_m"].ndim == 2  # (ticks, n): arms with many joints
+    task = "p_m" in traj.columns  # coupled in task space (issue 32)
     out: dict[str, float | bool | str | None] = {
         k: (v + 0.0 if v is not None else None)
-        for k, v in (_compute_joints(traj) if jointed else _compute(traj)).items()}
-    out.update(_settling_joints(traj) if jointed else _settling(traj))
+        for k, v in (_compute_task(traj) if task else _compute_joints(traj) if jointed
+                     else _compute(traj)).items()}
+    if task:  # the slave's tool along the axes (its joints also move in the null space)
+        scene = _task_scene(traj)
+        axes = (["xyz"[a] for a in scene[0]] if scene is not None
+                else [f"a{i}" for i in range(traj["p_s"].shape[1])])
+        out.update(_settling_joints(traj, "p_s", axes))
+    else:
+        out.update(_settling_joints(traj) if jointed else _settling(traj))
     out.update(_energy(traj))
     out.update(channel_metrics(traj))
     return out
@@ -304,6 +328,55 @@ def _compute_joints(traj: Trajectory) -> dict[str, float | None]:
         size = np.linalg.norm(traj[col], axis=1) if col in traj.columns else np.zeros(0)
         out[f"{col}_peak"] = float(np.max(size)) if len(size) else None
         out[f"{col}_final"] = float(size[-1]) if len(size) else None
+    return out
+
+
+def _task_scene(traj: Trajectory) -> tuple[list[int], float] | None:
+    """A task-space run's axes (indices into x, y, z) and force scale, from the scene
+    that made it (``scene_toml``); None without one."""
+    import tomllib
+
+    if not traj.scene_toml:
+        return None
+    arms = tomllib.loads(traj.scene_toml).get("arms", {})
+    return (["xyz".index(a) for a in arms.get("task_axes", "xyz")],
+            float(arms.get("force_scale", 1.0)))
+
+
+def _compute_task(traj: Trajectory) -> dict[str, float | None]:
+    """The metrics of a run coupled in task space (module docstring, "Task space")."""
+    c = traj["contact"].astype(bool)
+    n = len(traj)
+    err = traj["y_m"] - traj["p_s"]
+    e_h, e_e = traj["f_h"] - traj["f_h_hat"], traj["f_e"] - traj["f_e_hat"]
+    out: dict[str, float | None] = {
+        "pos_err_rms_free": _norm_rms(err[~c]),
+        "pos_err_rms_contact": _norm_rms(err[c]),
+        "pos_err_final": float(np.linalg.norm(err[-1])) if n else None,
+        "f_h_est_err_rms": _norm_rms(e_h),
+        "f_e_est_err_rms": _norm_rms(e_e),
+        "contact_fraction": float(np.mean(c)) if n else 0.0,
+        "f_e_peak": float(np.max(np.linalg.norm(traj["f_e"], axis=1))) if n else 0.0,
+        "sigma_min_m": float(np.min(traj["sigma_m"])) if n else None,
+        "sigma_min_s": float(np.min(traj["sigma_s"])) if n else None,
+        "near_singular_fraction": (float(np.mean(np.minimum(traj["sigma_m"], traj["sigma_s"])
+                                                 < SINGULAR)) if n else 0.0),
+        "engaged_fraction": float(np.mean(traj["engaged"])) if n else 0.0,
+        # the last tenth of the run: how fast the slave's joints still move (rad/s)
+        "v_s_max_last": (float(np.max(np.abs(traj["v_s"][-max(1, n // 10):])))
+                         if n else None),
+    }
+    scene = _task_scene(traj)
+    if scene is not None:
+        axes, kappa = scene
+        F_h, F_e = traj["f_tip_h"][:, axes], traj["f_tip_e"][:, axes]
+        out["tool_f_h_est_err_rms"] = _norm_rms(F_h - traj["F_h_hat"])
+        out["tool_f_e_est_err_rms"] = _norm_rms(F_e - traj["F_e_hat"])
+        out["force_reflection_err_rms"] = _norm_rms((F_h - kappa * F_e)[c])
+    for col in ("f_tip_e", "f_tip_h"):
+        size = np.linalg.norm(traj[col], axis=1)
+        out[f"{col}_peak"] = float(np.max(size)) if n else None
+        out[f"{col}_final"] = float(size[-1]) if n else None
     return out
 
 
@@ -506,37 +579,43 @@ def _settling(traj: Trajectory) -> dict[str, float | bool | str | None]:
             "contact_verdict": verdict, "contact_verdict_why": why}
 
 
-def _settling_joints(traj: Trajectory) -> dict[str, float | bool | str | None]:
+def _settling_joints(traj: Trajectory, column: str = "x_s", names: list[str] | None = None
+                     ) -> dict[str, float | bool | str | None]:
     """``contact_growth_rate`` and ``contact_settles`` of a run of arms with many joints:
     each joint's (``contact_growth_rate_j<i>``, ``contact_growth_rate_err_j<i>``), and over
     the arm the fastest-growing joint's rate; the arm settles when every joint does, grows
-    when any joint does, and is undetermined otherwise (module docstring)."""
-    joints = traj["x_s"].shape[1]
+    when any joint does, and is undetermined otherwise (module docstring).  ``column``,
+    ``names``: what is fitted and its entries' names (a task-space run's slave tool,
+    ``p_s``, one an axis: ``x``, ``z``; default each slave joint's angle, ``j<i>``)."""
+    joints = traj[column].shape[1]
+    names = names or [f"j{i}" for i in range(joints)]
     w = _in_contact_window(traj)
     fits: list[GrowthFit | None] = [None] * joints
     if w is None:
         out: dict[str, float | bool | str | None] = dict(_NO_CONTACT)
     else:
-        fits = [oscillation_growth_fit(traj["t"][w], traj["x_s"][w, i]) for i in range(joints)]
+        fits = [oscillation_growth_fit(traj["t"][w], traj[column][w, i])
+                for i in range(joints)]
         verdicts = [_joint_verdict(f) for f in fits]
         fitted = [i for i, f in enumerate(fits) if f is not None]
         top = max(fitted, key=lambda i: fits[i].rate) if fitted else None
         decided = ([i for i, (v, _) in enumerate(verdicts) if v == "grows"]
                    or [i for i, (v, _) in enumerate(verdicts) if v == "undetermined"])
+        each = "joint" if column == "x_s" else "axis"
         if decided:
             verdict = verdicts[decided[0]][0]
-            why = "; ".join(f"j{i}: {verdicts[i][1]}" for i in decided)
+            why = "; ".join(f"{names[i]}: {verdicts[i][1]}" for i in decided)
         else:
             verdict = "settles"
-            why = (f"every joint settles (j{top}, the slowest: {verdicts[top][1]})"
-                   if top is not None else f"every joint: {verdicts[0][1]}")
+            why = (f"every {each} settles ({names[top]}, the slowest: {verdicts[top][1]})"
+                   if top is not None else f"every {each}: {verdicts[0][1]}")
         out = {"contact_growth_rate": fits[top].rate if top is not None else None,
                "contact_settles": _SETTLES[verdict],
                "contact_growth_rate_err": fits[top].err if top is not None else None,
                "contact_verdict": verdict, "contact_verdict_why": why}
-    out.update({f"contact_growth_rate_j{i}": None if f is None else f.rate
+    out.update({f"contact_growth_rate_{names[i]}": None if f is None else f.rate
                 for i, f in enumerate(fits)})
-    out.update({f"contact_growth_rate_err_j{i}": None if f is None else f.err
+    out.update({f"contact_growth_rate_err_{names[i]}": None if f is None else f.err
                 for i, f in enumerate(fits)})
     return out
 

@@ -54,10 +54,18 @@ from mj_teleop.plant.layout import contact_table
 from mj_teleop.scene import LIMITS, Scene, blocks, to_toml
 from mj_teleop.simulate import RunLog, channel_columns
 from mj_teleop.sums import dot
-from mj_teleop.trajectory import ARM_COLUMNS, COLUMNS, JOINT_COLUMNS, Trajectory
+from mj_teleop.trajectory import (
+    ARM_COLUMNS,
+    BOOL_COLUMNS,
+    COLUMNS,
+    TASK_COLUMNS,
+    Trajectory,
+    Widths,
+    column_shape,
+)
 
 __all__ = ["COMPILED_KINDS", "arm_plant", "compiles", "joint_nominal", "joint_observers",
-           "jointed_controllers", "run_jointed"]
+           "jointed_controllers", "run_jointed", "task_controllers"]
 
 _CHUNK = 1000  # ticks between progress calls and signal checks
 _BOUNDS = {"x": LIMITS["x"], "v": LIMITS["v"], "u": LIMITS["torque"]}
@@ -134,15 +142,21 @@ def run_jointed(scene: Scene, progress: Callable[[int, int], None] | None = None
     tau_e = _joint_torques(env_torque, "env_torque", scene, plant)
     if tau_h is not None and plant.joint_hand:  # the operator's hand idle
         plant.set_hand(0.0, 0.0)
+    task = scene.arms.task
+    if task and controllers is not None:
+        raise ArgumentError("run: controllers: a scene with arms.coupling = 'task' runs "
+                            "[controller]'s kind per task axis (controllers.task); give "
+                            "laws only for joint coupling")
     if controllers is None and not reference and compiles(scene):
         return _run_compiled(scene, plant, progress, tau_h, tau_e)
     computed = plant.params.computed_torque
-    con_m, con_s = controllers if controllers is not None else jointed_controllers(scene, plant)
+    con_m, con_s = controllers if controllers is not None else (
+        task_controllers(scene, plant) if task else jointed_controllers(scene, plant))
     n, every = scene.sim.n_steps, scene.sim.log_every
     force, push, hand = _operator(scene, plant)
     joint_hand, zero3 = plant.joint_hand, np.zeros(3)
     (obs_h, obs_e), believe = joint_observers(scene, plant)
-    zero = np.zeros(plant.n)
+    zero_m, zero_s = np.zeros(plant.n_m), np.zeros(plant.n)
     compensate = plant.params.compensate
     if computed:
         nm_m, nm_s, nc_m, nc_s = joint_nominal(scene, plant)
@@ -151,7 +165,7 @@ def run_jointed(scene: Scene, progress: Callable[[int, int], None] | None = None
                                   con_s.initial_packet(x_s, v_s))
     fields = con_m.Packet._fields
     ix, iv, i_f = fields.index("x"), fields.index("v"), fields.index("f_hat")
-    log = _Log(scene, plant.n, (link_s, link_m))
+    log = _Log(scene, plant, (link_s, link_m))
     cols = log.cols
     begin, finish, velocities, tips = plant.begin, plant.finish, plant.velocities, plant.tips
     operator_torque, set_impedance = plant.operator_torque, plant.set_impedance
@@ -161,7 +175,7 @@ def run_jointed(scene: Scene, progress: Callable[[int, int], None] | None = None
     torqued, applied, dofs_s = tau_h is not None, plant.data.qfrc_applied, plant.dofs_s
     env = tau_e is not None
     gK_m = gB_m = gK_s = gB_s = None  # the gains now in the motors' biases
-    work, u_m, u_s = 0.0, zero, zero
+    work, u_m, u_s = 0.0, zero_m, zero_s
     x_pm, x_ps = x_m, x_s
     with plant.capture_warnings() as warned:
         for k in range(n):
@@ -182,7 +196,7 @@ def run_jointed(scene: Scene, progress: Callable[[int, int], None] | None = None
             # 3. Each joint's impedance command, plus the compensation.
             K_m, B_m, xr_m, vr_m, ff_m = con_m.command(x_m, v_m, rs, fh_hat)
             K_s, B_s, xr_s, vr_s, ff_s = con_s.command(x_s, v_s, rm, fe_hat)
-            g_m, g_s = (h_m, h_s) if compensate else (zero, zero)
+            g_m, g_s = (h_m, h_s) if compensate else (zero_m, zero_s)
             if computed:  # P = M(q) M̂⁻¹ moves with q: the biases are set every tick
                 law_m = K_m * xr_m + B_m * vr_m + ff_m
                 law_s = K_s * xr_s + B_s * vr_s + ff_s
@@ -259,6 +273,8 @@ def run_jointed(scene: Scene, progress: Callable[[int, int], None] | None = None
                 cols["contact"][r] = touching
                 cols["f_tip_h"][r], cols["f_tip_e"][r] = f_tip_h, f_tip_e
                 cols["h_m"][r], cols["h_s"][r] = g_m, g_s
+                if task:
+                    _log_task(cols, r, con_m, con_s)
                 log.n = r + 1
             if warned:
                 log.diverged_warning(warned[0], k + 1)
@@ -314,7 +330,7 @@ def _joint_torques(torque: Any, name: str, scene: Scene, plant: ArmPlant
     """
     if torque is None:
         return None
-    shape = (scene.sim.n_steps, plant.n)
+    shape = (scene.sim.n_steps, plant.n_m if name == "hand_torque" else plant.n)
     try:
         # a copy of its own: the compiled tick takes it by address (compiled_tick.Arrays:
         # C order, writeable), whatever the caller's array is (read-only, Fortran order)
@@ -514,11 +530,59 @@ def _run_compiled(scene: Scene, plant: ArmPlant,
 COMPILED_KINDS = ("smc", "pd", "four_channel", "wave")
 
 
+def task_controllers(scene: Scene, plant: ArmPlant) -> tuple:
+    """The scene's ``controller.kind`` per task axis (``arms.coupling = "task"``,
+    ``controllers.task``): each axis's gains ``[controller]``'s (N/m, N·s/m), its nominal
+    mass and damping the diagonals of Λ and J⁺ᵀ C J⁺ at the start (``arms.task_m_nom``
+    when given; the master's its virtual arm's, over α κ), smc and pd over arrays, any
+    other kind one scalar law an axis; each side a ``TaskSide`` on the plant's tool."""
+    from mj_teleop.controllers import task
+
+    a = scene.arms
+    axes = task.axes_index(a.task_axes)
+    plant.begin()  # the start's kinematics
+    kin = (lambda: plant.tool_state(+1.0), lambda: plant.tool_state(-1.0))
+    lam, ak = a.task_damping, a.scale * a.force_scale
+    nominal = [task.nominal_axes(J[list(axes)], M, c, lam) for (_, J, M), c in
+               zip((kin[0](), kin[1]()), (plant.damping_m, plant.damping_s), strict=True)]
+    m_nom = (nominal[0][0] / ak, nominal[1][0])
+    c_nom = (nominal[0][1] / ak, nominal[1][1])
+    if a.task_m_nom:
+        m_nom = (np.array(a.task_m_nom), np.array(a.task_m_nom))
+    params = blocks.joint_controller_params(scene, m_nom, c_nom)
+    kind = scene.controller.kind
+    laws = (make_vector(kind, params) if kind in VECTOR_KINDS
+            else make_jointwise(specs()[kind].make, params))
+    x_m, _, x_s, *_ = plant.begin()
+    offset = (tuple(np.asarray(a.task_offset)[list(axes)]) if a.task_offset else None)
+    common = dict(axes=axes, damping=lam, posture_K=a.posture_K, posture_B=a.posture_B,
+                  dt=scene.sim.tick)
+    return task.pair(laws, kin, (
+        task.TaskParams(q0=tuple(x_m), scale=a.scale, force_scale=a.force_scale,
+                        offset=offset, clutch_times=tuple(a.clutch), **common),
+        task.TaskParams(q0=tuple(x_s), **common)))
+
+
+def _log_task(cols: dict[str, np.ndarray], r: int, con_m: Any, con_s: Any) -> None:
+    """Row ``r`` of the task-space columns (``trajectory.TASK_COLUMNS``): the ``TaskSide``s'
+    numbers of the tick."""
+    cols["p_m"][r], cols["p_s"][r] = con_m.p, con_s.p
+    cols["y_m"][r] = con_m.offset + con_m.alpha * con_m.p
+    cols["pd_m"][r], cols["pd_s"][r] = con_m.pd, con_s.pd
+    cols["F_h_hat"][r], cols["F_e_hat"][r] = con_m.f_hat, con_s.f_hat
+    cols["F_m"][r], cols["F_s"][r] = con_m.force, con_s.force
+    cols["sigma_m"][r], cols["sigma_s"][r] = con_m.sigma, con_s.sigma
+    cols["engaged"][r] = con_m.engaged
+
+
 def compiles(scene: Scene) -> bool:
     """Whether the scene's ``controller.kind`` runs in the compiled tick (``_run_compiled``):
     a kind of ``COMPILED_KINDS``, or tdpa over one; any other (a user's) runs in
-    ``run_jointed``'s own loop."""
+    ``run_jointed``'s own loop, and so does the task-space coupling (``arms.coupling =
+    "task"``: not compiled yet)."""
     c = scene.controller
+    if scene.arms.task:
+        return False
     if c.kind == "tdpa":
         return c.options.base in COMPILED_KINDS
     return c.kind in COMPILED_KINDS
@@ -614,24 +678,24 @@ def _first_bad(values: dict[str, np.ndarray], bound: float) -> tuple[str, float]
 
 class _Log(RunLog):
     """The kept ticks in preallocated columns: per-joint ones (rows, n), Cartesian ones
-    (rows, 3); ``n`` rows written so far."""
+    (rows, 3), in task space (``arms.coupling = "task"``) each side's own joints and
+    the axes (``trajectory.Widths``); ``n`` rows written so far."""
 
-    def __init__(self, scene: Scene, n_joints: int, links: tuple):
-        self.scene, self.n_joints, self.links = scene, n_joints, links
+    def __init__(self, scene: Scene, plant: ArmPlant | int, links: tuple):
+        n_s = plant if isinstance(plant, int) else plant.n
+        n_m = plant if isinstance(plant, int) else plant.n_m
+        self.scene, self.n_joints, self.links = scene, n_s, links
         self.every = scene.sim.log_every
         rows = scene.sim.n_logged
+        d = len(scene.arms.task_axes) if scene.arms.task else 0
+        names = (*COLUMNS[1:], *ARM_COLUMNS, *(TASK_COLUMNS if d else ()))
+        wide = Widths(n_m, n_s, d) if d else (n_s,)
         self.cols: dict[str, np.ndarray] = {}
-        for name in (*COLUMNS[1:], *ARM_COLUMNS):
+        for name in names:
             if name.startswith(("delay_", "fresh_")):
                 continue
-            if name == "contact":
-                self.cols[name] = np.zeros(rows, dtype=bool)
-            elif name in ("wall_x", "channel_energy"):
-                self.cols[name] = np.zeros(rows)
-            elif name in JOINT_COLUMNS or name in ("h_m", "h_s"):
-                self.cols[name] = np.zeros((rows, n_joints))
-            else:
-                self.cols[name] = np.zeros((rows, 3))
+            self.cols[name] = np.zeros(column_shape(name, rows, wide),
+                                       dtype=bool if name in BOOL_COLUMNS else float)
         self.n = 0
 
     def trajectory(self, complete: bool, ticks: int) -> Trajectory:

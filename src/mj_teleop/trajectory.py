@@ -57,8 +57,8 @@ from mj_teleop.channel import DIRECTIONS
 from mj_teleop.files import atomic_write_bytes
 
 __all__ = ["ARM_COLUMNS", "AXES", "BOOL_COLUMNS", "CHANNEL_COLUMNS", "COLUMNS", "JOINT_COLUMNS",
-           "open_npz", "PACKET_ARRAYS", "PACKET_FATES",
-           "Trajectory", "UNITS"]
+           "open_npz", "PACKET_ARRAYS", "PACKET_FATES", "TASK_COLUMNS",
+           "Trajectory", "UNITS", "Widths", "column_shape"]
 
 _D = tuple(DIRECTIONS.values())  # ("m2s", "s2m")
 #: The columns the channel's links give (computed from their records, not per tick).
@@ -83,10 +83,44 @@ JOINT_COLUMNS: tuple[str, ...] = (
 ARM_COLUMNS: tuple[str, ...] = ("tip_m", "tip_s", "f_tip_h", "f_tip_e", "h_m", "h_s")
 #: The columns with one entry a joint on arms with many joints (the exports' ``joint``).
 _PER_JOINT: tuple[str, ...] = (*JOINT_COLUMNS, "h_m", "h_s")
+#: Arms coupled in task space (issue 32, ``arms.coupling = "task"``): the per-joint
+#: columns of the master (one a master joint) and of the slave (one a slave joint); the
+#: packets' columns and the laws' sliding variables are one an axis.
+_MASTER_SIDE = ("x_m", "v_m", "u_m", "f_h", "f_h_hat", "h_m")
+_SLAVE_SIDE = ("x_s", "v_s", "u_s", "f_e", "f_e_hat", "h_s")
+#: What a task-space run adds, in file order: the tools along the axes (m; the master's
+#: its own, not scaled), the master's in the slave's coordinates (``y_m`` = o + α p_m,
+#: what it sends; m), their velocities (m/s), the estimates at the tools (N, J⁺ᵀ τ̂:
+#: F_h_hat the operator's on the master, F_e_hat the environment's on the slave, each
+#: positive as f_h, f_e are), the laws' forces at the tools (N, as applied), each
+#: (ticks, d); each tool Jacobian's least singular value (m/rad) and the clutch engaged
+#: (bool), each (ticks,).
+TASK_COLUMNS: tuple[str, ...] = ("p_m", "p_s", "y_m", "pd_m", "pd_s", "F_h_hat", "F_e_hat", "F_m",
+                                 "F_s", "sigma_m", "sigma_s", "engaged")
+_TASK_SCALARS = ("sigma_m", "sigma_s", "engaged")
+
+
+@dataclass(frozen=True)
+class Widths:
+    """The per-entry widths of a task-space run's columns (``TASK_COLUMNS``): the
+    master's joints, the slave's, the task axes."""
+
+    m: int
+    s: int
+    d: int
+
+    @classmethod
+    def of(cls, columns: Mapping[str, np.ndarray]) -> Widths | None:
+        """A trajectory's widths when it is a task-space run's (it has ``p_m``), else
+        None."""
+        if "p_m" not in columns:
+            return None
+        shape = lambda c: columns[c].shape[1] if columns[c].ndim == 2 else 0  # noqa: E731
+        return cls(shape("x_m"), shape("x_s"), shape("p_m"))
 #: The Cartesian columns' axes (world frame; the exports' ``axis``).
 AXES: tuple[str, ...] = ("x", "y", "z")
 #: The boolean columns.
-BOOL_COLUMNS: tuple[str, ...] = ("contact", *(f"fresh_{d}" for d in _D))
+BOOL_COLUMNS: tuple[str, ...] = ("contact", *(f"fresh_{d}" for d in _D), "engaged")
 #: The per-packet arrays (``Trajectory.packets``), per direction.
 PACKET_ARRAYS: tuple[str, ...] = tuple(f"packet_{a}_{d}" for d in _D for a in ("send", "fate"))
 #: ``packet_fate_<d>`` codes.
@@ -101,6 +135,8 @@ UNITS: dict[str, str] = {
     "s_m": "N*m*s", "s_s": "N*m*s", "wall_x": "m", "contact": "1", "channel_energy": "J",
     "delay_m2s": "s", "delay_s2m": "s", "fresh_m2s": "1", "fresh_s2m": "1",
     "tip_m": "m", "tip_s": "m", "f_tip_h": "N", "f_tip_e": "N", "h_m": "N*m", "h_s": "N*m",
+    "p_m": "m", "p_s": "m", "y_m": "m", "pd_m": "m/s", "pd_s": "m/s", "F_h_hat": "N",
+    "F_e_hat": "N", "F_m": "N", "F_s": "N", "sigma_m": "m/rad", "sigma_s": "m/rad", "engaged": "1",
 }
 
 # A fixed timestamp makes the zip bytes depend on the data only.
@@ -157,8 +193,8 @@ class Trajectory:
         missing parent folders are made, and removed again if the write fails."""
         path = Path(path)
         arrays = {c: np.ascontiguousarray(self.columns[c]) for c in COLUMNS}
-        arrays.update({c: np.ascontiguousarray(self.columns[c]) for c in ARM_COLUMNS
-                       if c in self.columns})
+        arrays.update({c: np.ascontiguousarray(self.columns[c])
+                       for c in (*ARM_COLUMNS, *TASK_COLUMNS) if c in self.columns})
         arrays.update({k: np.ascontiguousarray(self.packets[k]) for k in PACKET_ARRAYS
                        if k in self.packets})
         arrays["scene_toml"] = np.array(self.scene_toml)
@@ -258,7 +294,7 @@ class Trajectory:
         arms with many joints the ``ARM_COLUMNS`` the trajectory has."""
         arms = self.columns["x_m"].ndim == 2
         return [*(c for c in COLUMNS if c != "t"),
-                *(c for c in ARM_COLUMNS if arms and c in self.columns)]
+                *(c for c in (*ARM_COLUMNS, *TASK_COLUMNS) if arms and c in self.columns)]
 
     @classmethod
     def load(cls, path: str | Path, joint_shape: tuple[int, ...] | None = None
@@ -284,8 +320,8 @@ class Trajectory:
         path = Path(path)
         with open_npz(path, "trajectory") as z:
             names = set(z.files)
-            cols = {c: _read_column(z, c, path) for c in (*COLUMNS, *ARM_COLUMNS)
-                    if c in names}
+            cols = {c: _read_column(z, c, path)
+                    for c in (*COLUMNS, *ARM_COLUMNS, *TASK_COLUMNS) if c in names}
             packets = {k: z[k] for k in PACKET_ARRAYS if k in names}
             scene_toml = str(z["scene_toml"]) if "scene_toml" in names else ""
             complete = bool(z["complete"]) if "complete" in names else True
@@ -366,7 +402,8 @@ def _check_columns(path: Path, cols: Mapping[str, np.ndarray],
                              "mj-teleop lacks the newer columns: run the scene again)")
     for c, col in cols.items():
         want = np.bool_ if c in BOOL_COLUMNS else np.floating
-        wide = c in JOINT_COLUMNS or c in ARM_COLUMNS
+        wide = (c in JOINT_COLUMNS or c in ARM_COLUMNS
+                or (c in TASK_COLUMNS and c not in _TASK_SCALARS))
         if col.ndim not in ((1, 2) if wide else (1,)) or not np.issubdtype(col.dtype, want):
             kind = "booleans" if c in BOOL_COLUMNS else "floating-point numbers"
             if joint_shape is not None:  # the scene's: the very shape
@@ -387,7 +424,8 @@ def _check_columns(path: Path, cols: Mapping[str, np.ndarray],
     if not n:
         raise RunFolderError(f"{path}: the trajectory has no ticks")
     if joint_shape is None:
-        joint_shape = cols["x_m"].shape[1:]
+        # the slave's joints (the master's may differ: task space)
+        joint_shape = cols["x_s"].shape[1:]
         scene = ""
     else:
         scene = (f" (the scene's arms pair {joint_shape[0]} joints)" if joint_shape
@@ -416,8 +454,16 @@ def _shape_problem(columns: Mapping[str, np.ndarray],
     (ticks, n)."""
     n = len(columns["t"])
     wide = joint_shape if joint_shape is not None else columns["x_m"].shape[1:]
+    widths = Widths.of(columns)
+    if widths is not None:  # a task-space run: each side's joints, the axes
+        if joint_shape is not None and joint_shape != (widths.s,):
+            return (f"column 'x_s' has shape {columns['x_s'].shape}, expected "
+                    f"{(n, *joint_shape)}")
+        absent = [c for c in TASK_COLUMNS if c not in columns]
+        if absent:
+            return f"a task-space run's column(s) {', '.join(absent)} are missing"
     for name, col in columns.items():
-        want = _want(name, n, wide)
+        want = _want(name, n, wide) if widths is None else _task_want(name, n, widths)
         if col.shape != want:
             return f"column {name!r} has shape {col.shape}, expected {want}"
     return None
@@ -429,6 +475,25 @@ def _want(name: str, n: int, wide: tuple[int, ...]) -> tuple[int, ...]:
         return (n, *wide)
     if name in ("h_m", "h_s"):
         return (n, *(wide or (1,)))
+    if name in ARM_COLUMNS:
+        return (n, 3)
+    return (n,)
+
+
+def column_shape(name: str, n: int, wide: tuple[int, ...] | Widths) -> tuple[int, ...]:
+    """Column ``name``'s shape with ``n`` ticks: ``wide`` the per-joint columns' entries
+    (``()``, the single-link pair; ``(n_joints,)``), or a task-space run's ``Widths``."""
+    return _task_want(name, n, wide) if isinstance(wide, Widths) else _want(name, n, wide)
+
+
+def _task_want(name: str, n: int, w: Widths) -> tuple[int, ...]:
+    """Column ``name``'s shape in a task-space run of ``n`` ticks (``Widths``)."""
+    if name in _MASTER_SIDE:
+        return (n, w.m)
+    if name in _SLAVE_SIDE:
+        return (n, w.s)
+    if name in JOINT_COLUMNS or (name in TASK_COLUMNS and name not in _TASK_SCALARS):
+        return (n, w.d)  # the packets' columns, the laws' s, the task columns
     if name in ARM_COLUMNS:
         return (n, 3)
     return (n,)

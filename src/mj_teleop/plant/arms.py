@@ -226,7 +226,7 @@ def mjcf_arms(files: Sequence[tuple[str, str]], offsets: Sequence[Sequence[float
               master_tip: str, slave_tip: str, master_signs: Sequence[float],
               wall_position: Sequence[float], wall_normal: Sequence[float],
               wall_half_size: float, push: Sequence[float],
-              pinned: Mapping[str, str] | None = None) -> ArmModel:
+              pinned: Mapping[str, str] | None = None, task: bool = False) -> ArmModel:
     """A user's pair resolved: ``files`` is ``(("file", path),)`` or ``(("master_file",
     path), ("slave_file", path))`` (absolute paths); joints a list of names or a prefix
     (every hinge and slide joint whose name starts with it, in model order; with two
@@ -239,7 +239,9 @@ def mjcf_arms(files: Sequence[tuple[str, str]], offsets: Sequence[Sequence[float
       MjcfError: naming the key, the value and what is wrong: a file MuJoCo cannot load
         (its message), a name it holds that the wall takes (``RESERVED``), a joint not
         found (the nearest names and the model's hinge and slide joints), a ball or
-        free joint, a joint twice or on both sides, a count mismatch (both lists), a
+        free joint, a joint twice or on both sides, a count mismatch (both lists;
+        with ``task``, the pair coupled at the tool point, the counts may differ and
+        ``master_q0`` is the master's ``qpos0``, in its coordinates), a
         tip not found or not moved by its arm's joints, the master's joints inside the
         slave's subtree or the slave's joints in no one arm.
     """
@@ -272,12 +274,14 @@ def mjcf_arms(files: Sequence[tuple[str, str]], offsets: Sequence[Sequence[float
         raise MjcfError("slave_joints", slave_shown,
                         f"{sorted(both)[0]!r} is also in master_joints; a joint is paired "
                         "on one side only")
-    if len(mj) != len(sj):
+    if len(mj) != len(sj) and not task:
         raise MjcfError("slave_joints", slave_shown,
                         f"{len(sj)} joint{'s' * (len(sj) != 1)} ({', '.join(sj)}), but "
                         f"master_joints has {len(mj)} ({', '.join(mj)}); master and slave "
-                        "joints pair one to one")
-    n = len(sj)
+                        "joints pair one to one under arms.coupling = \"joint\"; arms "
+                        "of different joint counts couple at the tool point with "
+                        "arms.coupling = \"task\"")
+    n = len(mj)
     if master_signs and (len(master_signs) != n or any(s not in (1.0, -1.0)
                                                       for s in master_signs)):
         raise MjcfError("master_signs", list(master_signs),
@@ -294,6 +298,9 @@ def mjcf_arms(files: Sequence[tuple[str, str]], offsets: Sequence[Sequence[float
         master_signs=tuple(float(s) for s in master_signs) or (1.0,) * n,
         master_tip=tips[0][0], slave_tip=tips[1][0], slave_body=tips[1][1],
         q0=tuple(float(m.qpos0[m.jnt_qposadr[j]]) for j in jid),
+        master_q0=tuple(float(sign * m.qpos0[m.jnt_qposadr[mujoco.mj_name2id(
+            m, mujoco.mjtObj.mjOBJ_JOINT, j)]]) for j, sign in zip(
+                mj, tuple(master_signs) or (1.0,) * n, strict=True)) if task else (),
         wall_position=tuple(wall_position), wall_normal=tuple(wall_normal),
         wall_half_size=float(wall_half_size), push=tuple(push), files=paths,
         offsets=tuple(tuple(float(x) for x in o) for o in offsets), assets=assets,

@@ -284,12 +284,13 @@ class ArmPlant:
         # every id the tick touches.
         self.params = params
         self.arms = arms = params.arms
-        self.n = arms.n
+        self.n = arms.n  # the slave's joints; the master's n_m (unlike only in task space)
+        self.n_m = n_m = arms.n_m
         if arms.extra == "openarm":  # the package, even when its model is compiled already
             openarm_package()
         self.model = m = _compiled(dataclasses.replace(
             params, q0=(), K_m=(), B_m=(), K_s=(), B_s=(), computed_torque=False,
-            hand=None), visuals)
+            hand=None, master_q0=()), visuals)
         self.data = d = mujoco.MjData(m)
         m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_AUTORESET)
 
@@ -313,21 +314,22 @@ class ArmPlant:
         self.damping_m = m.dof_damping[self.dofs_m].copy()
         self.damping_s = m.dof_damping[self.dofs_s].copy()
         q0 = np.asarray(params.q0 or arms.q0, dtype=float)
-        d.qpos[self.q_m] = self.signs * q0
+        d.qpos[self.q_m] = self.signs * np.asarray(
+            params.master_q0 or arms.master_q0 or q0, dtype=float)
         d.qpos[self.q_s] = q0
         self._bias = m.actuator_biasprm
         # the velocity coefficients now in the motors' biases, [master; slave]
         # (set_impedance keeps them)
-        self._b2_2 = np.zeros(2 * self.n)
-        self.set_impedance(+1.0, np.asarray(params.K_m or [0.0] * self.n),
-                           np.asarray(params.B_m or [0.0] * self.n))
+        self._b2_2 = np.zeros(n_m + self.n)
+        self.set_impedance(+1.0, np.asarray(params.K_m or [0.0] * n_m),
+                           np.asarray(params.B_m or [0.0] * n_m))
         self.set_impedance(-1.0, np.asarray(params.K_s or [0.0] * self.n),
                            np.asarray(params.B_s or [0.0] * self.n))
         mujoco.mj_forward(m, d)
         self.joint_hand = bool(params.push_joints)
         self.act_h = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, HAND) \
             if self.joint_hand else -1
-        self.hand_w = unit(params.push_joints, "push_joints", self.n) \
+        self.hand_w = unit(params.push_joints, "push_joints", n_m) \
             if self.joint_hand else None
         self.hand_length0 = float(d.ten_length[m.actuator_trnid[self.act_h, 0]]) \
             if self.joint_hand else 0.0
@@ -359,7 +361,8 @@ class ArmPlant:
         act = self.act_m if side > 0 else self.act_s
         self._bias[act, 1] = -K
         self._bias[act, 2] = -B
-        self._b2_2[slice(0, self.n) if side > 0 else slice(self.n, None)] = self._bias[act, 2]
+        self._b2_2[slice(0, self.n_m) if side > 0 else slice(self.n_m, None)] = (
+            self._bias[act, 2])
 
     def set_hand(self, K_h: float, B_h: float) -> None:
         """The human's hand in joint space (``hand_w``), as the single-link ``Plant``'s:
@@ -378,7 +381,7 @@ class ArmPlant:
         h_s)``, the joint coordinates and velocities (n,), the plate's displacement (m),
         each arm's inertia matrix (n, n, the armature on its diagonal) and bias torques
         (n,), the master's in its own coordinates: ``begin_stacked``'s, split."""
-        n = self.n
+        n = self.n_m
         x, v, wall_x, M_m, M_s, h = self.begin_stacked()
         return x[:n], v[:n], x[n:], v[n:], wall_x, M_m, M_s, h[:n], h[n:]
 
@@ -389,6 +392,22 @@ class ArmPlant:
         mujoco.mj_jac(self.model, self.data, self._jac, None, point(), body)
         tau = weighted_rows(self._jac[:, self._dm], force)
         return self.signs * tau if self._mirrored else tau
+
+    def tool_state(self, side: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The tool point of a side (+1 the master's tip, -1 the slave's) at the
+        configuration ``begin`` read: ``(p, J, M)``, its world position (3,, m), its
+        translational Jacobian (3, n_side) and the arm's inertia (n_side, n_side), in
+        that arm's coordinates (the master's times its signs), so ṗ = J ẋ and a force F
+        there is the torques Jᵀ F (task space, ``controllers.task``); copies."""
+        body, point = self.tip_m if side > 0 else self.tip_s
+        dofs = self._dm if side > 0 else self._ds
+        p = point()
+        mujoco.mj_jac(self.model, self.data, self._jac, None, p, body)
+        J = self._jac[:, dofs]
+        M = self._M[self._Mm] if side > 0 else self._M[self._Ms]
+        if side > 0 and self._mirrored:
+            J, M = J * self.signs, self._ss * M
+        return p.copy(), J.copy(), M.copy()
 
     def hand_force(self, K_h: float, B_h: float, p0: np.ndarray, x_d: float,
                    push: np.ndarray) -> np.ndarray:
@@ -415,7 +434,7 @@ class ArmPlant:
         (``finish_stacked``'s, split)."""
         u, _, f_e, f_wall, f_h = self.finish_stacked(np.concatenate((c_m, c_s)), f_h,
                                                      np.concatenate((v_m, v_s)), c_h)
-        return u[:self.n], u[self.n:], f_e, f_wall, f_h
+        return u[:self.n_m], u[self.n_m:], f_e, f_wall, f_h
 
     # -- the tick on both arms stacked ([master; slave], 2n): one home, both loops' -----
 
@@ -448,7 +467,7 @@ class ArmPlant:
         d.ctrl[act2] = S2 * c if mirrored else c
         hand = self.joint_hand
         if hand:
-            n, w, ah, b2_h = self.n, self.hand_w, self.act_h, self.b2_h
+            n, w, ah, b2_h = self.n_m, self.hand_w, self.act_h, self.b2_h
             d.ctrl[ah] = c_h
             w_v = dot(w, v[:n])
         if f_h is not None:
@@ -486,7 +505,7 @@ class ArmPlant:
         """The joints' velocities now (after ``finish``: the step's end), master's in its
         coordinates."""
         v = self._S2 * self.data.qvel[self._d2] if self._mirrored else self.data.qvel[self._d2]
-        return v[:self.n], v[self.n:]
+        return v[:self.n_m], v[self.n_m:]
 
     def _wall_contact(self) -> tuple[np.ndarray, np.ndarray]:
         """The plate's contacts over the step just taken: the wall's torque on the slave,

@@ -106,11 +106,21 @@ class ArmModel:
     assets: tuple[tuple[str, ...], ...] = ()
     sha256: str = ""
     slave_root: str = ""
+    #: The master's start in its coordinates when the arms couple in task space (their
+    #: joint counts may differ); empty: ``q0``, the joints paired one to one.
+    master_q0: tuple[float, ...] = ()
 
     @property
     def n(self) -> int:
-        """The number of paired joints."""
+        """The number of paired joints (the slave's joints; in task space, where the
+        counts may differ, see ``n_m``)."""
         return len(self.slave_joints)
+
+    @property
+    def n_m(self) -> int:
+        """The master's joints: ``n`` but for a pair coupled in task space
+        (``arms.coupling = "task"``), whose arms may have different counts."""
+        return len(self.master_joints)
 
 
 def _openarm_joints(side: str) -> tuple[str, ...]:
@@ -191,6 +201,9 @@ class ArmsParams:
     computed_torque: bool = False
     push_joints: tuple[float, ...] = ()
     hand: tuple[float, float] | None = None
+    #: ``arms.coupling = "task"``: the master's start (its coordinates; empty: the
+    #: model's), its joint count the master's own.
+    master_q0: tuple[float, ...] = ()
 
     @property
     def arms(self) -> ArmModel:

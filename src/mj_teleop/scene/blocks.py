@@ -101,7 +101,7 @@ def arm_model(scene: Scene) -> ArmModel:
         return mjcf_arms(files, offsets, a.master_joints, a.slave_joints, a.master_tip,
                          a.slave_tip, a.master_signs, a.wall_position, a.wall_normal,
                          a.wall_half_size or MJCF_WALL_HALF_SIZE, a.push,
-                         pinned=pins(a.reads_sha256))
+                         pinned=pins(a.reads_sha256), task=a.task)
     except MjcfError as exc:
         raise SceneError(f"{src}: arms.{exc.key} = {excerpt(exc.value, 200)}: "
                          f"{exc.accepted}") from None
@@ -113,7 +113,10 @@ def arms_params(scene: Scene) -> ArmsParams:
     operator in joint space, an impedance operator's (K_h, B_h) its hand's."""
     a, w, s, h = scene.arms, scene.wall, scene.sim, scene.human
     model = arm_model(scene)
-    gains = joint_gains(scene, model.n)
+    # in task space the motors hold no impedance: the laws' torque is Jᵀ F (explicit)
+    gains = joint_gains(scene, model.n) if not a.task else {
+        k: (0.0,) * (model.n_m if k.endswith("_m") else model.n)
+        for k in ("K_m", "B_m", "K_s", "B_s")}
     return ArmsParams(
         model=a.model, gravity=a.gravity, compensate=a.compensate, q0=a.q0 or model.q0,
         wall=WallParams(enabled=w.enabled, angle=w.angle, stiffness=w.stiffness,
@@ -124,7 +127,8 @@ def arms_params(scene: Scene) -> ArmsParams:
         push=() if a.push_joints else tuple(a.push or model.push),
         dt=s.dt, substeps=s.substeps, mjcf=model if a.model == "mjcf" else None,
         computed_torque=a.computed_torque, push_joints=tuple(a.push_joints),
-        hand=(h.K_h, h.B_h) if a.push_joints and h.kind == "impedance" else None, **gains)
+        hand=(h.K_h, h.B_h) if a.push_joints and h.kind == "impedance" else None,
+        master_q0=tuple(a.master_q0), **gains)
 
 
 def joint_gains(scene: Scene, n: int | None = None) -> dict[str, tuple[float, ...]]:
@@ -141,7 +145,10 @@ def joint_controller_params(scene: Scene, m_nom: tuple[np.ndarray, np.ndarray],
     φ, and its nominal inertia and damping (master's, slave's: ``m_nom``, ``c_nom``; the
     scene's ``arms.m_nom`` on both sides when given, ``[controller.nominal]`` on every
     joint of a side when given: ``believed``)."""
-    c, gains = scene.controller, joint_gains(scene)
+    c = scene.controller
+    # in task space (arms.coupling = "task") the entries are the axes, each [controller]'s
+    gains = joint_gains(scene) if not scene.arms.task else {
+        k: (getattr(c, k),) * len(m_nom[0]) for k in ("K_m", "B_m", "K_s", "B_s")}
     n = len(gains["K_m"])
     m_m, m_s = (scene.arms.m_nom, scene.arms.m_nom) if scene.arms.m_nom else m_nom
     if c.nominal is not None:

@@ -288,6 +288,25 @@ class ArmsConfig:
     ``wall_half_size`` (m, 0: ``MJCF_WALL_HALF_SIZE``).  ``wall_position``,
     ``wall_normal`` and ``push`` (or ``push_joints``) have no default for such a pair:
     they are required.
+
+    ``coupling``: ``"joint"`` (the joints paired one to one) or ``"task"`` (issue 32,
+    ``controllers.task``): the arms meet at their tool points (``master_tip``,
+    ``slave_tip``) and may have different joint counts; the packet carries the tool's
+    position, velocity and force estimate along ``task_axes`` (``"xyz"``, or two or one
+    of them for planar arms), each axis running ``[controller]``'s law with its gains in
+    N/m, N·s/m (K_sw in N, phi in N·s) and its nominal mass ``task_m_nom`` (kg, one an
+    axis; empty: the diagonal of Λ = (J M⁻¹ Jᵀ)⁻¹ at the start) and damping (the
+    diagonal of J⁺ᵀ C J⁺ there).  ``master_q0``: the master's start (rad, its
+    coordinates, one a master joint; empty: the model's; ``q0`` is then the slave's).
+    ``scale``: the slave's displacement over the master's; ``force_scale``: the force
+    reflected over the slave's estimate; ``task_offset``: the slave's target minus
+    ``scale`` times the master's tool (m; empty: as they start); ``clutch``: times (s,
+    increasing) at which the clutch is released, engaged, released, ...: released, the
+    master is free (its law's force off) and the slave holds the last target; engaged
+    again, the offset is re-indexed to where both are.  ``posture_K``, ``posture_B``
+    (N·m/rad, N·m·s/rad): each arm's joint-space pull to its start in the dynamically
+    consistent null space of its tool Jacobian (0: none); ``task_damping`` (m): the
+    damped least squares λ of J⁺ = Jᵀ (J Jᵀ + λ² I)⁻¹.
     """
 
     model: str = "single"
@@ -321,6 +340,22 @@ class ArmsConfig:
     slave_tip: str = ""
     master_signs: tuple[float, ...] = ()
     wall_half_size: float = 0.0
+    coupling: str = "joint"
+    master_q0: tuple[float, ...] = ()
+    task_axes: str = "xyz"
+    scale: float = 1.0
+    force_scale: float = 1.0
+    task_offset: tuple[float, ...] = ()
+    clutch: tuple[float, ...] = ()
+    posture_K: float = 0.0
+    posture_B: float = 0.0
+    task_damping: float = 0.01
+    task_m_nom: tuple[float, ...] = ()
+
+    @property
+    def task(self) -> bool:
+        """True for arms coupled at the tool point (``coupling = "task"``)."""
+        return self.coupling == "task"
 
     @property
     def jointed(self) -> bool:

@@ -244,9 +244,12 @@ def _validate_arms(scene: Scene, bad: Callable[..., SceneError]) -> None:
                   f"applies to a user's MJCF only (arms.model = 'mjcf'); arms.model = "
                   f"{a.model!r} is a shipped pair")
     _check_vectors(a, bad)
+    _check_coupling(scene, changed, bad)
     if a.model == "mjcf":
         _validate_mjcf(scene, bad)
     model = arm_model(scene)
+    if a.task:
+        _validate_task(a, model, bad)
     n = model.n
     joints = ", ".join(model.slave_joints)
     for key, (lo, hi, unit) in (("q0", (-math.pi, math.pi, "rad")),
@@ -279,6 +282,96 @@ def _validate_arms(scene: Scene, bad: Callable[..., SceneError]) -> None:
                   "motors as the compensation does); set arms.compensate = true, or "
                   "arms.computed_torque = false")
     _refuse_single_link_keys(scene, bad)
+
+#: ``arms.coupling``'s values: the joints paired one to one, or the tool points.
+COUPLINGS = ("joint", "task")
+#: ``[arms]`` keys of the task-space coupling alone (``coupling = "task"``).
+TASK_KEYS = ("master_q0", "task_axes", "scale", "force_scale", "task_offset", "clutch",
+             "posture_K", "posture_B", "task_damping", "task_m_nom")
+#: What the task-space coupling does not take yet (joint-space only), and why.
+_JOINT_ONLY = {
+    "K_m": "per-joint gains; in task space [controller]'s K_m is every axis's (N/m)",
+    "B_m": "per-joint gains; in task space [controller]'s B_m is every axis's (N·s/m)",
+    "K_s": "per-joint gains; in task space [controller]'s K_s is every axis's (N/m)",
+    "B_s": "per-joint gains; in task space [controller]'s B_s is every axis's (N·s/m)",
+    "m_nom": "per-joint nominal inertia; in task space it is arms.task_m_nom, one an axis",
+    "computed_torque": "the joint-space computed torque",
+    "push_joints": "the operator in joint space; in task space it pushes at the tip "
+                   "(arms.push)",
+}
+
+
+def _check_coupling(scene: Scene, changed: list[str], bad: Callable[..., SceneError]
+                    ) -> None:
+    """``arms.coupling`` known; the task-space keys only with it, and what it does not take
+    refused (``_JOINT_ONLY``, ``[controller.nominal]``)."""
+    a = scene.arms
+    if a.coupling not in COUPLINGS:
+        raise bad("arms.coupling", a.coupling, "must be 'joint' (the joints paired one to "
+                  "one) or 'task' (the arms coupled at their tool points; their joint "
+                  "counts may differ)" + _hint(a.coupling, COUPLINGS))
+    task_only = [k for k in changed if k in TASK_KEYS]
+    if not a.task and task_only:
+        value = getattr(a, task_only[0])
+        raise bad(f"arms.{task_only[0]}", list(value) if isinstance(value, tuple) else value,
+                  "applies to arms coupled in task space only; set arms.coupling = 'task'")
+    if not a.task:
+        return
+    for key in changed:
+        if key in _JOINT_ONLY:
+            value = getattr(scene.arms, key)
+            raise bad(f"arms.{key}", list(value) if isinstance(value, tuple) else value,
+                      f"is joint-space only ({_JOINT_ONLY[key]}); with arms.coupling = "
+                      "'task' leave it unset")
+    if scene.controller.nominal is not None:
+        raise bad("controller.nominal", "a table", "is joint-space only; with arms.coupling "
+                  "= 'task' each axis's nominal mass is arms.task_m_nom (empty: the "
+                  "diagonal of the task-space inertia at the start)")
+
+
+def _validate_task(a: ArmsConfig, model: Any, bad: Callable[..., SceneError]) -> None:
+    """The task-space coupling's keys (``ArmsConfig``): the axes, the scales, the offset,
+    the clutch's times, the posture's gains, the damping, the nominal masses, the
+    master's start."""
+    axes = a.task_axes
+    if not (axes and len(set(axes)) == len(axes) and set(axes) <= set("xyz")
+            and "".join(sorted(axes)) == axes):
+        raise bad("arms.task_axes", axes, "must be world axes in order, each once: 'xyz', "
+                  "or two or one of them for a planar pair (e.g. 'xz')")
+    for key, lo, hi in (("scale", 0.01, 100.0), ("force_scale", 0.01, 100.0),
+                        ("task_damping", 0.0, 1.0), ("posture_K", 0.0, 1e4),
+                        ("posture_B", 0.0, 1e3)):
+        v = getattr(a, key)
+        if not (math.isfinite(v) and lo <= v <= hi) or (key.endswith("scale") and v == 0):
+            raise bad(f"arms.{key}", v, f"must be from {lo:g} to {hi:g}")
+    if a.task_offset and len(a.task_offset) != 3:
+        raise bad("arms.task_offset", list(a.task_offset),
+                  "must be [x, y, z] (m), or empty (the arms' tools as they start)")
+    if not all(math.isfinite(v) and abs(v) <= 10.0 for v in a.task_offset):
+        raise bad("arms.task_offset", list(a.task_offset),
+                  "must be three finite numbers of at most 10 (m)")
+    times = a.clutch
+    if not all(math.isfinite(t) and t >= 0.0 for t in times) or any(
+            t1 <= t0 for t0, t1 in zip(times, times[1:], strict=False)):
+        raise bad("arms.clutch", list(times), "must be times (s, >= 0, increasing): "
+                  "release, engage, release, ...")
+    if a.task_m_nom and (len(a.task_m_nom) != len(axes)
+                         or not all(math.isfinite(v) and 1e-6 <= v <= 1e4
+                                    for v in a.task_m_nom)):
+        raise bad("arms.task_m_nom", list(a.task_m_nom),
+                  f"must be {len(axes)} masses (kg, from 1e-6 to 1e4), one for each of "
+                  f"arms.task_axes = {axes!r}, or empty (the diagonal of the task-space "
+                  "inertia at the start)")
+    if a.master_q0 and (len(a.master_q0) != model.n_m or not all(
+            math.isfinite(v) and abs(v) <= math.pi for v in a.master_q0)):
+        raise bad("arms.master_q0", list(a.master_q0),
+                  f"must be {model.n_m} angles (rad, at most pi), one for each master joint "
+                  f"({', '.join(model.master_joints)}), or empty (the model's)")
+    if len(axes) > model.n or len(axes) > model.n_m:
+        raise bad("arms.task_axes", axes,
+                  f"{len(axes)} axes, but the master has {model.n_m} joints and the slave "
+                  f"{model.n}: each arm needs at least as many joints as axes")
+
 
 #: ``[arms]``'s points (m, world) and its directions (divided by their length).
 _POINTS = ("wall_position", "master_pos", "slave_pos")
@@ -338,7 +431,8 @@ def _check_q0_in_range(a: ArmsConfig, model: Any, bad: Callable[..., SceneError]
         return
     for i, q in enumerate(a.q0):
         for joint, sign in ((model.slave_joints[i], 1.0),
-                            (model.master_joints[i], model.master_signs[i])):
+                            *(() if a.task else ((model.master_joints[i],
+                                                  model.master_signs[i]),))):
             if joint not in ranges:
                 continue
             lo, hi, unit = ranges[joint]

@@ -1,0 +1,252 @@
+"""Unlike arms in task space (issue 32): the paper's laws per Cartesian axis of the tool.
+
+With ``arms.coupling = "task"`` master and slave meet at their tool points, not
+joint by joint, so their joint counts may differ.  Each side is a ``TaskSide``:
+a law over arrays (any architecture, ``controllers.vector``'s or one scalar law
+per axis, ``controllers.jointwise``) whose "joints" are the task axes, wrapped
+by the arm's kinematics:
+
+* the state it sends and compares is the tool point's position p and velocity
+  ṗ = J q̇ along the axes (J the tool's translational Jacobian, d × n);
+* its force estimate is the damped pseudo-inverse of the per-joint momentum
+  observers' (eqs. (5)-(7), unchanged):  F̂ = J⁺ᵀ τ̂ with
+  J⁺ = Jᵀ (J Jᵀ + λ² I)⁻¹ (damped least squares, λ = ``arms.task_damping``), so
+  away from a singularity F̂ is the force at the tool whose torques Jᵀ F̂ the
+  observers see;
+* the law's impedance command along the axes, eqs. (22)-(28) written on the tool
+  point's error, is the task force F = K (p_ref - p) + B (ṗ_ref - ṗ) + τ_ff, and
+  the motors' torque is Jᵀ F (explicit: the motors hold no impedance), plus, for a
+  redundant arm, a posture task τ₀ = K_p (q₀ - q) - B_p q̇ in the dynamically
+  consistent null space:  τ = Jᵀ F + (I - Jᵀ J̄ᵀ) τ₀,  J̄ = M⁻¹ Jᵀ Λ,
+  Λ = (J M⁻¹ Jᵀ + λ² I)⁻¹ (Khatib's operational-space formulation);
+* each axis's nominal mass is the diagonal of Λ at the start (or given) and its
+  nominal damping the diagonal of J⁺ᵀ C J⁺ (C the joints' damping).
+
+The master side stands for a virtual master in the slave's coordinates (the
+scaling sits at the master's side of the packet): its tool y = o + α p (α =
+``scale``, o the offset), its force F̃ = F / κ (κ = ``force_scale``), so the law it
+runs, and the packet it sends, are the slave's units; its motors get κ F̃.  Then in
+steady state y = p_s (the slave's displacement α times the master's) and the force
+at the master's tool is κ times the slave's estimate.  Its nominal mass and damping
+are those of the virtual arm, Λ / (α κ) and C_task / (α κ).  A clutch
+(``clutch_times``) releases the master: its law's force is off and its packet holds
+the last engaged target (y at release, at rest), so the slave holds; engaged again,
+the offset is re-indexed to o = y_held - α p, so y goes on from where the slave was
+told to be, and the law's force is blended in over ``ENGAGE_RAMP``.
+
+The kinematics come from a callable ``(p, J, M)`` of the arm at the tick's start
+(``plant.jointed.ArmPlant.tool_state``): pure numpy here, no MuJoCo.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["ENGAGE_RAMP", "SINGULAR", "TaskParams", "TaskSide", "axes_index", "damped_pinv",
+           "nominal_axes", "null_space_torque", "pair", "task_inertia"]
+
+#: A tool Jacobian's least singular value (m/rad) below which the pose counts as near a
+#: singularity (``TaskSide.sigma``; reported by the run's metrics).
+SINGULAR = 0.02
+#: The time (s) over which the master's law force is blended in after the clutch engages
+#: (0 to 1, linearly): the master is moving then, and its law's damping alone, B ẏ, would
+#: step the force (0.57 N on planar2_planar3 at 1.5 cm/s).
+ENGAGE_RAMP = 0.1
+
+
+def damped_pinv(J: np.ndarray, lam: float) -> np.ndarray:
+    """J⁺ = Jᵀ (J Jᵀ + λ² I)⁻¹ (n × d): the damped least squares inverse of ``J`` (d × n);
+    λ = 0 is the Moore-Penrose inverse of a J of full row rank."""
+    d = J.shape[0]
+    return np.linalg.solve(J @ J.T + lam * lam * np.eye(d), J).T
+
+
+def task_inertia(J: np.ndarray, M: np.ndarray, lam: float = 0.0) -> np.ndarray:
+    """Λ = (J M⁻¹ Jᵀ + λ² I)⁻¹: the inertia the tool point feels along J's rows (kg)."""
+    A = J @ np.linalg.solve(M, J.T)
+    return np.linalg.inv(A + lam * lam * np.eye(len(A)))
+
+
+def null_space_torque(J: np.ndarray, M: np.ndarray, tau0: np.ndarray, lam: float = 0.0
+                      ) -> np.ndarray:
+    """(I - Jᵀ J̄ᵀ) τ₀, J̄ = M⁻¹ Jᵀ Λ: the part of ``tau0`` that gives the tool point no
+    acceleration (the dynamically consistent null space of J)."""
+    Minv_Jt = np.linalg.solve(M, J.T)
+    Lam = np.linalg.inv(J @ Minv_Jt + lam * lam * np.eye(J.shape[0]))
+    Jbar = Minv_Jt @ Lam
+    return tau0 - J.T @ (Jbar.T @ tau0)
+
+
+def nominal_axes(J: np.ndarray, M: np.ndarray, c: np.ndarray, lam: float
+                 ) -> tuple[np.ndarray, np.ndarray]:
+    """Each axis's nominal mass and damping at a pose: the diagonals of Λ (J M⁻¹ Jᵀ's
+    inverse, damped) and of J⁺ᵀ diag(c) J⁺ (the joints' viscous damping ``c`` seen at
+    the tool)."""
+    Jp = damped_pinv(J, lam)
+    return (np.diag(task_inertia(J, M, lam)).copy(),
+            np.einsum("ia,i,ia->a", Jp, c, Jp))
+
+
+@dataclass(frozen=True)
+class TaskParams:
+    """One side's task-space coupling: ``axes`` (indices into x, y, z), the damped
+    least squares λ (m), the posture task's gains (N·m/rad, N·m·s/rad; 0: none) and start
+    ``q0`` (rad, the arm's coordinates); the master's ``scale`` α, ``force_scale`` κ,
+    ``offset`` (m, along the axes; None: as the arms start) and ``clutch_times`` (s,
+    release, engage, ...), the control tick ``dt`` (s)."""
+
+    axes: tuple[int, ...]
+    damping: float
+    posture_K: float
+    posture_B: float
+    q0: tuple[float, ...]
+    dt: float
+    scale: float = 1.0
+    force_scale: float = 1.0
+    offset: tuple[float, ...] | None = None
+    clutch_times: tuple[float, ...] = ()
+
+
+class TaskSide:
+    """One side's law in task space (the module's docstring): ``law`` a law over arrays
+    whose entries are the axes, ``kinematics()`` the tool's ``(p, J, M)`` now (world
+    position (3,), translational Jacobian (3, n), inertia (n, n); the arm's
+    coordinates), ``master``: the virtual master (scale, force scale, offset, clutch).
+
+    After each ``command`` it holds the tick's task-space numbers (the run logs them):
+    ``p``, ``pd`` (the tool along the axes, m, m/s), ``f_hat`` (the estimate at the tool,
+    N), ``force`` (the law's force at the tool, N, as applied), ``sigma`` (J's least
+    singular value, m/rad), ``engaged``.
+    """
+
+    joint_arrays = True  # a law over arrays (controllers.base), of joints outside
+
+    def __init__(self, law, kinematics: Callable[[], tuple], params: TaskParams,
+                 master: bool, p_start: np.ndarray | None = None):
+        self.law, self.kinematics, self.params, self.master = law, kinematics, params, master
+        self.Packet = law.Packet
+        self.axes = np.asarray(params.axes, dtype=int)
+        d = len(self.axes)
+        self.alpha = params.scale if master else 1.0
+        self.kappa = params.force_scale if master else 1.0
+        self._q0 = np.asarray(params.q0, dtype=float)
+        p, J, M = self._read()
+        offset = (np.asarray(params.offset, dtype=float) if params.offset is not None
+                  else (np.zeros(d) if p_start is None else p_start - self.alpha * p))
+        self.offset = offset if master else np.zeros(d)
+        self._times = tuple(params.clutch_times) if master else ()
+        self._k = 0  # the ticks commanded so far (the clutch's clock)
+        self.engaged = True
+        self._engaged_at = -1.0  # when the clutch last engaged (s; < 0: at the start)
+        self._held: tuple[np.ndarray, np.ndarray] | None = None
+        self.p, self.pd = p, np.zeros(d)
+        self.f_hat, self.force = np.zeros(d), np.zeros(d)
+        self.sigma = float(np.linalg.svd(J, compute_uv=False)[-1])
+        self._J, self._Jp = J, damped_pinv(J, params.damping)
+        self._zero_n = np.zeros(J.shape[1])
+        self._F_law = np.zeros(d)
+
+    @property
+    def s(self) -> np.ndarray:
+        """The law's logged internal variable, one an axis."""
+        return self.law.s
+
+    def _read(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        p, J, M = self.kinematics()
+        return p[self.axes], J[self.axes], M
+
+    def _state(self, x: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The tool along the axes now, in packet coordinates (the virtual master's on the
+        master: o + α p, α ṗ), and J, J⁺ refreshed."""
+        p, J, M = self._read()
+        self._J, self._M = J, M
+        self._Jp = damped_pinv(J, self.params.damping)
+        self.p, self.pd = p, J @ v
+        self.sigma = float(np.linalg.svd(J, compute_uv=False)[-1])
+        return self.offset + self.alpha * p, self.alpha * self.pd
+
+    def _estimate(self, f_hat: np.ndarray) -> np.ndarray:
+        """The joints' estimate at the tool, F̂ = J⁺ᵀ τ̂ (N), in packet units (/ κ)."""
+        self.f_hat = self._Jp.T @ f_hat
+        return self.f_hat / self.kappa
+
+    def initial_packet(self, x: np.ndarray, v: np.ndarray) -> tuple:
+        """The law's initial packet at the tool's start."""
+        y, yd = self._state(x, v)
+        return self.law.initial_packet(y, yd)
+
+    def send(self, x: np.ndarray, v: np.ndarray, f_hat: np.ndarray) -> tuple:
+        """The law's packet of the tool (held at the last target while released)."""
+        self._clutch()
+        y, yd = self._state(x, v)
+        f = self._estimate(f_hat)
+        if not self.engaged:
+            y0, _ = self._held
+            return self.law.send(y0, np.zeros_like(yd), np.zeros_like(f))
+        return self.law.send(y, yd, f)
+
+    def _clutch(self) -> None:
+        """The clutch at this tick (the master's): released at odd entries of the times,
+        engaged at even ones; on engaging the offset is re-indexed."""
+        if not self._times:
+            return
+        t = self._k * self.params.dt
+        engaged = sum(1 for s in self._times if s <= t + 1e-12) % 2 == 0
+        if engaged != self.engaged:
+            if not engaged:  # released: hold where the slave was told to be
+                self._held = (self.offset + self.alpha * self._read()[0], None)
+            else:  # engaged: y continues from the held target
+                self.offset = self._held[0] - self.alpha * self._read()[0]
+                self._engaged_at = t
+            self.engaged = engaged
+
+    def command(self, x: np.ndarray, v: np.ndarray, received: tuple, f_hat: np.ndarray
+                ) -> tuple:
+        """``(0, 0, 0, 0, τ)``: the law's command along the axes as the task force
+        F = K (p_ref - y) + B (ṗ_ref - ẏ) + τ_ff, the torque Jᵀ (κ F) + the null-space
+        posture; no impedance in the motors."""
+        self._k += 1
+        y, yd = self.offset + self.alpha * self.p, self.alpha * self.pd
+        f = self.f_hat / self.kappa
+        K, B, xr, vr, ff = self.law.command(y, yd, received, f)
+        F = K * (xr - y) + B * (vr - yd) + ff
+        if not self.engaged:
+            F = np.zeros_like(F)
+        elif self._engaged_at >= 0.0:  # just engaged: blended in
+            blend = ((self._k - 1) * self.params.dt - self._engaged_at) / ENGAGE_RAMP
+            if blend < 1.0:
+                F = max(blend, 0.0) * F
+        self._F_law = F
+        self.force = self.kappa * F
+        tau = self._J.T @ self.force
+        prm = self.params
+        if prm.posture_K or prm.posture_B:
+            tau0 = prm.posture_K * (self._q0 - x) - prm.posture_B * v
+            tau = tau + null_space_torque(self._J, self._M, tau0, prm.damping)
+        z = self._zero_n
+        return (z, z, z, z, tau)
+
+    def update(self, v_new: np.ndarray, u_applied: np.ndarray, f_hat: np.ndarray) -> None:
+        """The law's update along the axes: the tool's new velocity (J at the tick's
+        start), the force it applied and the estimate it used (frozen while released)."""
+        if not self.engaged:
+            return
+        self.law.update(self.alpha * (self._J @ v_new), self._F_law, self.f_hat / self.kappa)
+
+
+def axes_index(axes: str) -> tuple[int, ...]:
+    """``arms.task_axes`` ("xyz", "xz", ...) as indices into a world vector."""
+    return tuple("xyz".index(a) for a in axes)
+
+
+def pair(laws: Sequence, kinematics: Sequence[Callable[[], tuple]],
+         params: Sequence[TaskParams]) -> tuple[TaskSide, TaskSide]:
+    """The (master, slave) ``TaskSide``s of a law pair over the axes: the master's offset
+    (when not given) puts its virtual tool where the slave's starts."""
+    slave = TaskSide(laws[1], kinematics[1], params[1], master=False)
+    master = TaskSide(laws[0], kinematics[0], params[0], master=True,
+                      p_start=slave.p.copy())
+    return master, slave

@@ -1,0 +1,282 @@
+"""Unlike arms in task space (issue 32): a two-link master leads a redundant three-link
+slave (``scenes/planar2_planar3.toml``), coupled at their tool points.
+
+Each check is against something independent of the controller layer: MuJoCo's own
+contact force on the plate and the operator's force at the master's tool (both logged
+by the plant, not estimated), the ZOH low-pass that eqs. (5)-(7) are (``observer``'s
+docstring), the damped least squares formulas written out here, and the arms'
+configuration read back from MuJoCo.
+"""
+
+from __future__ import annotations
+
+import functools
+
+import numpy as np
+import pytest
+
+import mj_teleop as mt
+from mj_teleop import metrics
+from mj_teleop.controllers.task import (
+    SINGULAR,
+    damped_pinv,
+    null_space_torque,
+    task_inertia,
+)
+from mj_teleop.errors import SceneError
+
+#: The scene's task axes (x and z of the vertical plane), as indices into a world vector.
+AX = [0, 2]
+#: The master's tool pushed along its arm's radial direction from its base (-0.8, 0, 0)
+#: at its start (-0.5702, 0, 0.3321): a path that straightens the arm past its reach.
+_RADIAL = np.array([-0.5702 + 0.8, 0.3321]) / np.hypot(-0.5702 + 0.8, 0.3321)
+#: Free motion: no wall, the operator an impedance at the master's tool toward 3 cm along
+#: +x (N/m, N·s/m), so the arms come to rest apart from the wall.
+FREE = ("wall.enabled=false", 'human.kind="impedance"', "human.K_h=200.0", "human.B_h=10.0",
+        "human.value=0.03")
+
+
+@functools.lru_cache(maxsize=16)
+def _run(*overrides: str) -> mt.Trajectory:
+    return mt.run(mt.load_scene("planar2_planar3").with_overrides(list(overrides)))
+
+
+def _low_pass(f: np.ndarray, L: float, dt: float) -> np.ndarray:
+    """The ZOH low-pass L/(s + L) of a torque held over each tick (eqs. (5)-(7)'s discrete
+    form, ``observer``): f̂_0 = 0, f̂_{k+1} = α f̂_k + (1 - α) f_k, α = exp(-L dt)."""
+    a = np.exp(-L * dt)
+    out = np.zeros_like(f)
+    for k in range(len(f) - 1):
+        out[k + 1] = a * out[k] + (1.0 - a) * f[k]
+    return out
+
+
+def _steady(tr: mt.Trajectory, after: float = 6.0) -> np.ndarray:
+    return tr["t"] > after
+
+
+def test_the_tool_estimates_are_the_low_passed_forces_mujoco_applies():
+    """F̂_e = J⁺ᵀ τ̂_e at the slave's tool is L/(s+L) of MuJoCo's contact force on the plate
+    (the contact is at the tool: the capsule's end) within 2 % of its peak, gravity on; the
+    master's F̂_h likewise of the operator's force at its tool."""
+    scene = mt.load_scene("planar2_planar3")
+    tr = _run()
+    dt, c = scene.sim.tick, scene.controller
+    for est, real, L in ((tr["F_e_hat"], tr["f_tip_e"][:, AX], c.L_e),
+                         (tr["F_h_hat"], tr["f_tip_h"][:, AX], c.L_h)):
+        peak = np.abs(real).max()
+        assert peak > 3.0  # the push, and the contact it makes
+        err = np.abs(est - _low_pass(real, L, dt)).max()
+        assert err <= 0.02 * peak, (err, peak)
+    assert tr["contact"][-2000:].all()  # steady contact at the end
+
+
+def test_the_estimate_is_the_damped_pseudo_inverse_of_the_joint_estimates():
+    """At every logged tick F̂ = J⁺ᵀ τ̂ with J⁺ = Jᵀ (J Jᵀ + λ² I)⁻¹, J the tool Jacobian
+    MuJoCo gives at the logged joint angles (read back through the plant)."""
+    from mj_teleop.simulate_jointed import arm_plant
+
+    scene = mt.load_scene("planar2_planar3")
+    tr = _run()
+    plant = arm_plant(scene, visuals=False)
+    m, d = plant.model, plant.data
+    lam = scene.arms.task_damping
+    for k in (0, 1500, 3000, 7999):
+        d.qpos[plant.q_m], d.qpos[plant.q_s] = tr["x_m"][k], tr["x_s"][k]
+        import mujoco
+
+        mujoco.mj_forward(m, d)
+        for side, tau, est in ((1.0, tr["f_h_hat"][k], tr["F_h_hat"][k]),
+                               (-1.0, tr["f_e_hat"][k], tr["F_e_hat"][k])):
+            _, J, _ = plant.tool_state(side)
+            J = J[AX]
+            want = np.linalg.solve(J @ J.T + lam**2 * np.eye(2), J @ tau)
+            np.testing.assert_allclose(est, want, rtol=0, atol=1e-12 * (1 + abs(want).max()))
+
+
+def test_damped_least_squares_and_null_space_formulas():
+    """``damped_pinv``, ``task_inertia`` and ``null_space_torque`` against their
+    definitions: J J⁺ = I at λ = 0 for a J of full row rank; Λ = (J M⁻¹ Jᵀ)⁻¹; a null-space
+    torque gives the tool no acceleration (J M⁻¹ τ = 0) and leaves a torque Jᵀ F as it is
+    projected away."""
+    rng = np.random.default_rng(3)
+    J = rng.normal(size=(2, 3))
+    A = rng.normal(size=(3, 3))
+    M = A @ A.T + 3 * np.eye(3)
+    np.testing.assert_allclose(J @ damped_pinv(J, 0.0), np.eye(2), atol=1e-12)
+    np.testing.assert_allclose(task_inertia(J, M), np.linalg.inv(J @ np.linalg.inv(M) @ J.T),
+                               rtol=1e-12)
+    tau = null_space_torque(J, M, rng.normal(size=3))
+    assert abs(J @ np.linalg.solve(M, tau)).max() < 1e-12
+    F = rng.normal(size=2)
+    assert abs(null_space_torque(J, M, J.T @ F)).max() < 1e-12
+
+
+@pytest.mark.parametrize("kind", ["smc", "pd"])
+def test_steady_contact_balances_the_operator_and_reflects_the_estimate(kind):
+    """In steady contact the master's motors' force at its tool (F_m) balances the
+    operator's (f_tip_h) within 2 %, and equals minus the slave's estimate (F̂_e: the
+    reflected force, force scale 1) within 2 %; the estimate is the wall's force within 2 %."""
+    tr = _run(f'controller.kind="{kind}"')
+    w = _steady(tr)
+    F_h, F_m = tr["f_tip_h"][w][:, AX].mean(0), tr["F_m"][w].mean(0)
+    F_e_hat, F_e = tr["F_e_hat"][w].mean(0), tr["f_tip_e"][w][:, AX].mean(0)
+    size = np.abs(F_h).max()
+    assert size == pytest.approx(4.0)
+    assert np.abs(F_m + F_h).max() <= 0.02 * size
+    assert np.abs(F_m + F_e_hat).max() <= 0.02 * size
+    assert np.abs(F_e_hat - F_e).max() <= 0.02 * size
+
+
+def test_force_scale_scales_the_reflected_force_and_scale_the_motion():
+    """force_scale κ = 2: the slave pushes the wall with half the operator's force and the
+    master reflects κ times its estimate (each within 2 % in steady contact); scale α = 2 in
+    free motion: the slave's tool moves α times as far as the master's (within 0.1 %)."""
+    tr = _run("arms.force_scale=2.0")
+    w = _steady(tr)
+    F_h = tr["f_tip_h"][w][:, AX].mean(0)
+    F_e, F_e_hat, F_m = (tr["f_tip_e"][w][:, AX].mean(0), tr["F_e_hat"][w].mean(0),
+                         tr["F_m"][w].mean(0))
+    assert np.abs(F_e - F_h / 2).max() <= 0.02 * 2.0
+    assert np.abs(F_m + 2.0 * F_e_hat).max() <= 0.02 * 4.0
+    for scale in (1.0, 2.0):
+        tr = _run(*FREE, f"arms.scale={scale}")
+        w = _steady(tr)
+        moved_m = tr["p_m"][w].mean(0) - tr["p_m"][0]
+        moved_s = tr["p_s"][w].mean(0) - tr["p_s"][0]
+        assert moved_m[0] == pytest.approx(0.03, rel=0.05)
+        assert moved_s[0] / moved_m[0] == pytest.approx(scale, rel=1e-3)
+
+
+def test_the_redundant_slave_holds_its_posture_in_the_null_space():
+    """A torque pulse on the slave's joints in the null space of its tool Jacobian (0.2 N·m
+    on the wrist, projected; 0.2 s at t = 1 s) moves the redundant arm's posture, not its
+    tool: with the posture task the arm is back within 0.01 rad of the posture of the same
+    run without the pulse (measured 0.0056), without it the posture is left more than 0.5
+    rad away (measured 0.72-0.78); either way its joints come to rest below 1e-3 rad/s
+    (measured at most 3.4e-4 over the last second), in free motion and in steady contact."""
+    from mj_teleop.simulate_jointed import arm_plant, run_jointed
+
+    for extra in (FREE, ()):
+        scene = mt.load_scene("planar2_planar3").with_overrides(list(extra))
+        plant = arm_plant(scene, visuals=False)
+        plant.begin()
+        _, J, M = plant.tool_state(-1.0)
+        pulse = null_space_torque(J[AX], M, np.array([0.0, 0.0, 0.2]))
+        tau = np.zeros((scene.sim.n_steps, 3))
+        tau[1000:1200] = pulse
+        for posture in (True, False):
+            sc = scene if posture else scene.with_overrides(["arms.posture_K=0.0",
+                                                             "arms.posture_B=0.0"])
+            calm, pushed = run_jointed(sc), run_jointed(sc, env_torque=tau)
+            off = np.abs(pushed["x_s"][-1] - calm["x_s"][-1]).max()
+            assert off < 0.01 if posture else off > 0.5, (extra, posture, off)
+            assert np.abs(pushed["v_s"][-1000:]).max() < 1e-3
+
+
+def test_reengaging_the_clutch_leaves_no_force_step():
+    """The clutch released from 3 to 4 s while the operator's hand moves the master on (a
+    ramp to 3 cm over 2.5-4.5 s): released, the master's law force is off and the slave
+    holds; engaged, the offset is re-indexed and the law's force blended in over
+    ``ENGAGE_RAMP``, so the master's force changes by less than 0.02 N from one tick to the
+    next around the engagement (without the blend: 0.57 N, its damping on the moving
+    master), and the slave goes on from where it was held."""
+    tr = _run(*FREE, "human.t_start=2.5", "human.rise=2.0", "arms.clutch=[3.0, 4.0]")
+    t = tr["t"]
+    off = (t >= 3.0) & (t < 4.0)
+    assert not tr["engaged"][off].any() and tr["engaged"][~off].all()
+    assert np.abs(tr["F_m"][off]).max() == 0.0
+    k = int(np.flatnonzero(t >= 4.0)[0])
+    step = np.abs(np.diff(tr["F_m"][k - 2:k + 200], axis=0)).max()
+    assert step < 0.02, step
+    held = tr["p_s"][(t >= 3.5) & (t < 4.0)]
+    assert np.ptp(held, axis=0).max() < 1e-4  # the slave holds while released
+    # engaged again the slave follows the master's moves from the held point
+    moved_m = tr["p_m"][-1] - tr["p_m"][k]
+    moved_s = tr["p_s"][-1] - tr["p_s"][k]
+    assert moved_s[0] == pytest.approx(moved_m[0], rel=0.02)
+
+
+def test_a_path_past_the_masters_reach_stays_bounded_and_is_reported():
+    """The operator pulls the master's tool 0.2 m along its arm, past its reach: its tool
+    Jacobian's least singular value falls below ``SINGULAR``; the damped inverse keeps the
+    estimate and the motors' force bounded (below the operator's own force), and the
+    metrics report the pose (``sigma_min_m``, ``near_singular_fraction``)."""
+    push = f"arms.push=[{_RADIAL[0]:.6f}, 0.0, {_RADIAL[1]:.6f}]"
+    tr = _run(*FREE[:-1], "human.value=0.2", "human.rise=3.0", push)
+    m = metrics.compute(tr)
+    assert m["sigma_min_m"] < 0.25 * SINGULAR
+    assert m["near_singular_fraction"] > 0.3
+    hand = np.linalg.norm(tr["f_tip_h"], axis=1).max()
+    assert np.linalg.norm(tr["F_m"], axis=1).max() < hand
+    assert np.linalg.norm(tr["F_h_hat"], axis=1).max() < 2 * hand
+
+
+def test_unlike_joint_counts_under_joint_coupling_are_refused_naming_both(tmp_path):
+    """planar2_planar3's pair under ``coupling = "joint"`` (its task keys removed): refused,
+    naming both joint lists and the task coupling."""
+    from mj_teleop._resources import scenes_dir
+
+    text = (scenes_dir() / "planar2_planar3.toml").read_text()
+    keep = [line for line in text.splitlines()
+            if not line.startswith(("coupling", "task_axes", "master_q0", "posture_"))]
+    path = tmp_path / "scenes" / "joint.toml"
+    path.parent.mkdir()
+    (tmp_path / "models").symlink_to(scenes_dir().parent / "models")
+    path.write_text("\n".join(keep) + "\n")
+    with pytest.raises(SceneError) as err:
+        mt.load_scene(path)
+    text = str(err.value)
+    assert "arms.slave_joints" in text and "slave_shoulder, slave_elbow, slave_wrist" in text
+    assert "master_shoulder, master_elbow" in text and "coupling = \"task\"" in text
+
+
+@pytest.mark.parametrize("override, key, says", [
+    ('arms.coupling="tool"', "arms.coupling", "'joint'"),
+    ('arms.task_axes="zx"', "arms.task_axes", "in order"),
+    ("arms.scale=0.0", "arms.scale", "from 0.01"),
+    ("arms.clutch=[2.0, 1.0]", "arms.clutch", "increasing"),
+    ("arms.task_m_nom=[1.0]", "arms.task_m_nom", "2 masses"),
+    ("arms.master_q0=[0.1]", "arms.master_q0", "2 angles"),
+    ("arms.m_nom=[0.1, 0.1, 0.1]", "arms.m_nom", "joint-space only"),
+])
+def test_bad_task_keys_are_refused_naming_the_key(override, key, says):
+    with pytest.raises(SceneError) as err:
+        mt.load_scene("planar2_planar3").with_overrides([override])
+    assert key in str(err.value) and says in str(err.value)
+
+
+def test_task_keys_under_joint_coupling_are_refused():
+    with pytest.raises(SceneError, match="arms.scale.*coupling = 'task'"):
+        mt.load_scene("planar2_wall").with_overrides(["arms.scale=2.0"])
+
+
+def test_the_jittery_lossy_network_keeps_the_estimate():
+    """planar2_planar3_jitter (0.1 s + up to 20 ms of jitter, 5 % loss each way): the
+    slave's tool estimate is still L/(s+L) of the contact force within 2 % of its peak,
+    and the contact settles to the push."""
+    scene = mt.load_scene("planar2_planar3_jitter")
+    tr = mt.run(scene)
+    real = tr["f_tip_e"][:, AX]
+    err = np.abs(tr["F_e_hat"] - _low_pass(real, scene.controller.L_e, scene.sim.tick)).max()
+    assert err <= 0.02 * np.abs(real).max()
+    assert tr["f_tip_e"][-1000:, 0].mean() == pytest.approx(4.0, rel=0.02)
+
+
+def test_a_task_run_folder_round_trips(tmp_path):
+    """A task-space run folder (its per-side joints, the axes; the MJCF pair copied in)
+    reads back with ``load_run``, every column equal, and its scene reruns to the same
+    arrays."""
+    from mj_teleop.runfolder import load_run, write_run
+
+    scene = mt.load_scene("planar2_planar3").with_overrides(["sim.duration=1.0"])
+    tr = mt.run(scene)
+    out = tmp_path / "run"
+    out.mkdir()
+    write_run(out, scene, tr)
+    scene_back, back = load_run(out)
+    assert set(back.columns) == set(tr.columns)
+    again = mt.run(scene_back)
+    for name, col in tr.columns.items():
+        np.testing.assert_array_equal(back[name], col, err_msg=name)
+        np.testing.assert_array_equal(again[name], col, err_msg=name)
