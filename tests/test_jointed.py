@@ -195,7 +195,7 @@ def test_a_single_link_scene_writes_no_arms_section():
 
 @pytest.mark.parametrize("overrides, match", [
     (["arms.model=\"planar3\""], r"arms\.model = 'planar3': must be one of single, planar2, "
-                                 r"openarm; did you mean 'planar2'"),
+                                 r"openarm, stylus_openarm; did you mean 'planar2'"),
     (["arms.q0=[0.1, 0.2]"], r"arms\.q0 = \[0\.1, 0\.2\]: applies to arms with many joints"),
     (["arms.model=\"planar2\"", "arms.q0=[0.1]"],
      r"arms\.q0 = \[0\.1\]: must be 2 values, one for each joint of planar2 "

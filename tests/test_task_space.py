@@ -36,9 +36,13 @@ FREE = ("wall.enabled=false", 'human.kind="impedance"', "human.K_h=200.0", "huma
         "human.value=0.03")
 
 
+#: The shipped task-space scenes and their axes.
+SCENES = {"planar2_planar3": [0, 2], "stylus_openarm": [0, 1, 2]}
+
+
 @functools.lru_cache(maxsize=16)
-def _run(*overrides: str) -> mt.Trajectory:
-    return mt.run(mt.load_scene("planar2_planar3").with_overrides(list(overrides)))
+def _run(*overrides: str, name: str = "planar2_planar3") -> mt.Trajectory:
+    return mt.run(mt.load_scene(name).with_overrides(list(overrides)))
 
 
 def _low_pass(f: np.ndarray, L: float, dt: float) -> np.ndarray:
@@ -55,25 +59,28 @@ def _steady(tr: mt.Trajectory, after: float = 6.0) -> np.ndarray:
     return tr["t"] > after
 
 
-def test_the_tool_estimates_are_the_low_passed_forces_mujoco_applies():
-    """F̂_e = J⁺ᵀ τ̂_e at the slave's tool is L/(s+L) of MuJoCo's contact force on the plate
-    (the contact is at the tool: the capsule's end) within 2 % of its peak, gravity on; the
-    master's F̂_h likewise of the operator's force at its tool."""
-    scene = mt.load_scene("planar2_planar3")
-    tr = _run()
-    dt, c = scene.sim.tick, scene.controller
-    for est, real, L in ((tr["F_e_hat"], tr["f_tip_e"][:, AX], c.L_e),
-                         (tr["F_h_hat"], tr["f_tip_h"][:, AX], c.L_h)):
+@pytest.mark.parametrize("name", SCENES)
+def test_the_tool_estimates_are_the_low_passed_forces_mujoco_applies(name):
+    """F̂_e at the slave's tool (the damped J⁺ᵀ of the joints' momentum-observer estimates)
+    is L/(s+L) of MuJoCo's contact force on the plate within 2 % of its peak, gravity on:
+    the planar slave's tool (its capsule's end) and OpenArm's hand (a finger pad 2 cm off
+    the tool point: its wrench is estimated, the force exact); the master's F̂_h likewise
+    of the operator's force at its tool."""
+    scene = mt.load_scene(name)
+    tr = _run(name=name)
+    dt, c, ax = scene.sim.tick, scene.controller, SCENES[name]
+    for est, real, L in ((tr["F_e_hat"], tr["f_tip_e"][:, ax], c.L_e),
+                         (tr["F_h_hat"], tr["f_tip_h"][:, ax], c.L_h)):
         peak = np.abs(real).max()
-        assert peak > 3.0  # the push, and the contact it makes
+        assert peak > 1.5  # the push, and the contact it makes
         err = np.abs(est - _low_pass(real, L, dt)).max()
         assert err <= 0.02 * peak, (err, peak)
     assert tr["contact"][-2000:].all()  # steady contact at the end
 
 
 def test_the_estimate_is_the_damped_pseudo_inverse_of_the_joint_estimates():
-    """At every logged tick F̂ = J⁺ᵀ τ̂ with J⁺ = Jᵀ (J Jᵀ + λ² I)⁻¹, J the tool Jacobian
-    MuJoCo gives at the logged joint angles (read back through the plant)."""
+    """At the logged ticks F̂ is the force of Ŵ = J⁺ᵀ τ̂ with J⁺ = Jᵀ (J Jᵀ + λ² I)⁻¹, J the
+    tool's Jacobian rows (``mj_jac``) at the logged joint angles."""
     from mj_teleop.simulate_jointed import arm_plant
 
     scene = mt.load_scene("planar2_planar3")
@@ -86,11 +93,13 @@ def test_the_estimate_is_the_damped_pseudo_inverse_of_the_joint_estimates():
         import mujoco
 
         mujoco.mj_forward(m, d)
-        for side, tau, est in ((1.0, tr["f_h_hat"][k], tr["F_h_hat"][k]),
-                               (-1.0, tr["f_e_hat"][k], tr["F_e_hat"][k])):
-            _, J, _ = plant.tool_state(side)
-            J = J[AX]
-            want = np.linalg.solve(J @ J.T + lam**2 * np.eye(2), J @ tau)
+        # the master's two joints: its tool's force along x, z; the slave's three: its
+        # wrench in the plane (x, z and the moment about y), the force its first two
+        for side, tau, est, rows in ((1.0, tr["f_h_hat"][k], tr["F_h_hat"][k], [0, 2]),
+                                     (-1.0, tr["f_e_hat"][k], tr["F_e_hat"][k], [0, 2, 4])):
+            _, J, _, _ = plant.tool_state(side)
+            J = J[rows]
+            want = np.linalg.solve(J @ J.T + lam**2 * np.eye(len(rows)), J @ tau)[:2]
             np.testing.assert_allclose(est, want, rtol=0, atol=1e-12 * (1 + abs(want).max()))
 
 
@@ -112,20 +121,25 @@ def test_damped_least_squares_and_null_space_formulas():
     assert abs(null_space_torque(J, M, J.T @ F)).max() < 1e-12
 
 
+@pytest.mark.parametrize("name", SCENES)
 @pytest.mark.parametrize("kind", ["smc", "pd"])
-def test_steady_contact_balances_the_operator_and_reflects_the_estimate(kind):
+def test_steady_contact_balances_the_operator_and_reflects_the_estimate(kind, name):
     """In steady contact the master's motors' force at its tool (F_m) balances the
-    operator's (f_tip_h) within 2 %, and equals minus the slave's estimate (F̂_e: the
-    reflected force, force scale 1) within 2 %; the estimate is the wall's force within 2 %."""
-    tr = _run(f'controller.kind="{kind}"')
+    operator's (f_tip_h) within 2 %, and equals minus κ times the slave's estimate (F̂_e:
+    the reflected force; κ = 1 on planar2_planar3, 0.1 on stylus_openarm) within 2 %; the
+    estimate is the wall's force within 2 %, and that is the operator's over κ."""
+    scene = mt.load_scene(name)
+    kappa, ax = scene.arms.force_scale, SCENES[name]
+    tr = _run(f'controller.kind="{kind}"', name=name)
     w = _steady(tr)
-    F_h, F_m = tr["f_tip_h"][w][:, AX].mean(0), tr["F_m"][w].mean(0)
-    F_e_hat, F_e = tr["F_e_hat"][w].mean(0), tr["f_tip_e"][w][:, AX].mean(0)
+    F_h, F_m = tr["f_tip_h"][w][:, ax].mean(0), tr["F_m"][w].mean(0)
+    F_e_hat, F_e = tr["F_e_hat"][w].mean(0), tr["f_tip_e"][w][:, ax].mean(0)
     size = np.abs(F_h).max()
-    assert size == pytest.approx(4.0)
+    assert size == pytest.approx(scene.human.value)
     assert np.abs(F_m + F_h).max() <= 0.02 * size
-    assert np.abs(F_m + F_e_hat).max() <= 0.02 * size
-    assert np.abs(F_e_hat - F_e).max() <= 0.02 * size
+    assert np.abs(F_m + kappa * F_e_hat).max() <= 0.02 * size
+    assert np.abs(F_e_hat - F_e).max() <= 0.02 * size / kappa
+    assert np.abs(F_e - F_h / kappa).max() <= 0.02 * size / kappa
 
 
 def test_force_scale_scales_the_reflected_force_and_scale_the_motion():
@@ -161,7 +175,7 @@ def test_the_redundant_slave_holds_its_posture_in_the_null_space():
         scene = mt.load_scene("planar2_planar3").with_overrides(list(extra))
         plant = arm_plant(scene, visuals=False)
         plant.begin()
-        _, J, M = plant.tool_state(-1.0)
+        _, J, M, _ = plant.tool_state(-1.0)
         pulse = null_space_torque(J[AX], M, np.array([0.0, 0.0, 0.2]))
         tau = np.zeros((scene.sim.n_steps, 3))
         tau[1000:1200] = pulse
@@ -280,3 +294,39 @@ def test_a_task_run_folder_round_trips(tmp_path):
     for name, col in tr.columns.items():
         np.testing.assert_array_equal(back[name], col, err_msg=name)
         np.testing.assert_array_equal(again[name], col, err_msg=name)
+
+
+def test_the_rerun_recording_and_the_video_of_a_task_space_run(tmp_path):
+    """``mj-teleop run planar2_planar3 --rrd --video``: the recording holds exactly the
+    listed entities (the packets and the task columns one a task axis, the ghost tool
+    points instead of ghost arms), each task column reads back at every tick, and the
+    ghost points are where the packets put the tools (the slave's target x_m^T; the
+    slave's tool mapped back to the master's workspace); the video is written."""
+    pytest.importorskip("rerun")
+    from conftest import run_cli
+    from rrd_reader import Recording
+
+    from mj_teleop import recording
+    from mj_teleop import recording_jointed as rj
+    from mj_teleop.render.jointed import tool_ghosts
+    from mj_teleop.runfolder import load_run
+
+    out = tmp_path / "run"
+    code, _, err = run_cli(["run", "planar2_planar3", "--set", "sim.duration=1.0",
+                            "--set", "arms.scale=2.0", "--rrd", "--video", "--width", "320",
+                            "--height", "240", "-q", "--out", str(out)])
+    assert code == 0, err
+    assert (out / "run.mp4").stat().st_size > 0
+    scene, traj = load_run(out)
+    rec = Recording(out / "run.rrd")
+    assert rec.entities() == {"/" + p for p in recording.entity_paths(scene=scene, video=True)}
+    for i, axis in enumerate("xz"):
+        for c in ("p_s", "y_m", "F_e_hat", "x_m_T"):
+            np.testing.assert_array_equal(rec.series(rj.axis_path(c, axis))[1],
+                                          traj[c][:, i], err_msg=f"{c} {axis}")
+    k = len(traj) // 2
+    ghosts = tool_ghosts(traj, scene, k)
+    np.testing.assert_array_equal(ghosts[0][AX], traj["x_m_T"][k])
+    # the master's ghost: its tool moved by the slave's offset from its target, over α
+    np.testing.assert_allclose(ghosts[1][AX] - traj["p_m"][k],
+                               (traj["x_s_T"][k] - traj["y_m"][k]) / 2.0, atol=1e-15)

@@ -201,7 +201,8 @@ SCENES = sorted(Path(p).stem for p in glob.glob(str(Path(__file__).parents[1] / 
 SHIPPED = {"contact_wall": None, "contact_wall_jitter": "settles", "contact_wall_trace": None,
            "free_motion": None, "openarm_table": "settles", "paper_table2": None,
            "planar2_wall": "settles", "planar2_wall_jitter": "undetermined",
-           "planar2_planar3": "settles", "planar2_planar3_jitter": "undetermined"}
+           "planar2_planar3": "settles", "planar2_planar3_jitter": "undetermined",
+           "stylus_openarm": "settles"}
 
 
 @pytest.mark.slow

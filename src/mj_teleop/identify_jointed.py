@@ -310,9 +310,11 @@ def identify_joints(scene: Scene, model: str | None = None, w_min: float = 0.05,
     model, default the architecture's ``identify_model``).
 
     Raises:
-      SceneError: a band, lines or size ``identify`` refuses.
+      SceneError: a band, lines or size ``identify`` refuses; a scene coupled in task
+        space (``blocks.joint_space_only``).
       DivergenceError: an experiment blew up (``joint_experiment``).
     """
+    blocks.joint_space_only(scene, "identify")
     dt = scene.sim.tick
     period, k = multisine_lines(w_min, w_max, n_lines, dt, scene.sim.tick_key)
     check_size(scene, period, periods, len(k))

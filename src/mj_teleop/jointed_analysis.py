@@ -49,6 +49,7 @@ def linearised_loop(scene: Scene, traj: Trajectory, k: int) -> JointedLoop:
 
 def _linearised(scene: Scene, traj: Trajectory, k: int) -> tuple[JointedLoop, Any]:
     """``linearised_loop`` and the ``OperatingPoint`` it was read from (one reading)."""
+    blocks.joint_space_only(scene, "the linearised loop")
     plant = arm_plant(scene, visuals=False)
     start = plant.begin()
     m_nom = (np.diag(start[5]).copy(), np.diag(start[6]).copy())
@@ -205,7 +206,9 @@ class JointTwoPorts:
 def start_arms(scene: Scene) -> tuple[Any, list, tuple]:
     """``(plant, params, (M_m, M_s, c_m, c_s))``: a fresh ``ArmPlant`` of the scene at its
     start, each paired joint's ``TwoPortParams`` (its gains, and the arms' M_ii and
-    damping there as its arm), and the arms' inertia (n, n) and joint damping (n,)."""
+    damping there as its arm), and the arms' inertia (n, n) and joint damping (n,).
+    Refuses a scene coupled in task space (``blocks.joint_space_only``)."""
+    blocks.joint_space_only(scene, "analyze")
     plant = arm_plant(scene, visuals=False)
     start = plant.begin()
     M_m, M_s = start[5].copy(), start[6].copy()
@@ -433,6 +436,7 @@ def own_loop(scene: Scene, at: float | None = None, progress: Any = None) -> Own
     from mj_teleop.paper_pair import n_joint_case
     from mj_teleop.simulate import run_or_diverged
 
+    blocks.joint_space_only(scene, "the own-loop verdict")
     reason = unmodelled(scene)
     if reason:
         return OwnLoop(JointedVerdict((), None, reason=reason))

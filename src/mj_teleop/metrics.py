@@ -556,10 +556,10 @@ _NO_CONTACT = {"contact_growth_rate": None, "contact_settles": None,
                "contact_verdict_why": "the slave is not in contact for most of the last third"}
 
 
-def _joint_verdict(fit: GrowthFit | None) -> tuple[str, str]:
+def _joint_verdict(fit: GrowthFit | None, unit: str = "rad") -> tuple[str, str]:
     if fit is None:
         return "settles", (f"no oscillation left: fewer than {GROWTH_MIN_SWINGS} half swings "
-                           f"of at least {GROWTH_FLOOR:g} rad")
+                           f"of at least {GROWTH_FLOOR:g} {unit}")
     return fit.verdict()
 
 
@@ -596,7 +596,7 @@ def _settling_joints(traj: Trajectory, column: str = "x_s", names: list[str] | N
     else:
         fits = [oscillation_growth_fit(traj["t"][w], traj[column][w, i])
                 for i in range(joints)]
-        verdicts = [_joint_verdict(f) for f in fits]
+        verdicts = [_joint_verdict(f, "rad" if column == "x_s" else "m") for f in fits]
         fitted = [i for i, f in enumerate(fits) if f is not None]
         top = max(fitted, key=lambda i: fits[i].rate) if fitted else None
         decided = ([i for i, (v, _) in enumerate(verdicts) if v == "grows"]

@@ -18,6 +18,21 @@ line style the signal (each panel's legend), and a fifth panel:
                                                    operator's at the master's, the
                                                    wall's on the slave
 
+A run coupled in task space (issue 32, ``trajectory.TASK_COLUMNS``) draws the tool
+points instead, a line an axis (the colour naming it, "x", "z" in the legend):
+
+    (a) y_m, p_s, x_m^T                            the master's tool in the slave's
+                                                   coordinates, the slave's, and the
+                                                   target the slave holds (m, from
+                                                   the slave tool's start)
+    (b) F_h and κ F_e                              force reflection at the tools (N)
+    (c) F̂_h against F_h                            the master's tool estimate, J⁺ᵀ f̂_h
+    (d) F̂_e against F_e                            the slave's, J⁺ᵀ f̂_e
+    (e) σ_min of each tool Jacobian                near a singularity (m/rad)
+
+with F_h, F_e the operator's force at the master's tool and the wall's force on the
+slave (``f_tip_h``, ``f_tip_e`` along the axes) and κ the force scale.
+
 ``plot_run`` draws on a ``matplotlib.figure.Figure`` (its own, or the
 caller's) through the Agg canvas: no pyplot, no global backend switch
 (STYLE.md §14).  ``write_plot`` writes the PNG atomically, with the PNG's
@@ -43,7 +58,8 @@ from mj_teleop.scene import Scene
 from mj_teleop.trajectory import Trajectory
 
 __all__ = ["CONTACT_RGBA", "contact_spans", "decimate_minmax", "DPI", "JOINT_COLOURS",
-           "JOINT_PANELS", "PANELS", "PLOT_NAME", "plot_run", "rgb_array", "write_plot"]
+           "JOINT_PANELS", "PANELS", "PLOT_NAME", "TASK_PANELS", "plot_run", "rgb_array",
+           "write_plot"]
 
 #: Size and resolution of ``plot.png``: 7.5 x 9 in at 120 dpi is 900 x 1080 pixels.
 FIGSIZE = (7.5, 9.0)
@@ -91,6 +107,22 @@ JOINT_PANELS: tuple[tuple[str, str, tuple[tuple[str, str, str, str], ...]], ...]
 )
 #: The Cartesian columns a panel of ``JOINT_PANELS`` draws as their magnitude.
 TIP_COLUMNS = ("f_tip_h", "f_tip_e")
+#: A task-space run's panels (module docstring): a line an axis; ``F_h``, ``F_e`` and
+#: ``kF_e`` are the tips' forces along the axes (κ F_e: times the force scale).
+TASK_PANELS: tuple[tuple[str, str, tuple[tuple[str, str, str, str], ...]], ...] = (
+    ("tool tracking (from the slave tool's start)", "displacement (m)", (
+        ("y_m", r"$y_m$ (master, scaled)", "0.2", "-"), ("p_s", r"$p_s$", "0.2", "--"),
+        ("x_m_T", r"$y_m^T$ (at the slave)", "0.2", ":"))),
+    ("force reflection at the tools", "force (N)", (
+        ("F_h", r"$F_h$", "0.2", "-"), ("kF_e", r"$\kappa F_e$", "0.2", "--"))),
+    ("human force estimation at the tool", "force (N)", (
+        ("F_h", r"$F_h$", "0.2", "-"), ("F_h_hat", r"$\hat F_h$", "0.2", ":"))),
+    ("environment force estimation at the tool", "force (N)", (
+        ("F_e", r"$F_e$", "0.2", "--"), ("F_e_hat", r"$\hat F_e$", "0.2", ":"))),
+    ("the tool Jacobians' least singular values", "m/rad", (
+        ("sigma_m", r"$\sigma_m$ (master)", MASTER, "-"),
+        ("sigma_s", r"$\sigma_s$ (slave)", SLAVE, "-"))),
+)
 
 
 def decimate_minmax(t: np.ndarray, y: np.ndarray, bins: int) -> tuple[np.ndarray, np.ndarray]:
@@ -203,7 +235,8 @@ def plot_run(traj: Trajectory, scene: Scene, fig: Any = None, *, ncols: int = 1,
     from matplotlib.figure import Figure
 
     joints = traj["x_m"].shape[1] if traj["x_m"].ndim == 2 else 0  # 0: the single-link pair
-    panels = _panels(traj, joints)
+    task = "y_m" in traj.columns  # coupled in task space: a line an axis
+    panels = TASK_PANELS if task else _panels(traj, joints)
     if fig is None:
         fig = Figure(figsize=JOINT_FIGSIZE if joints else FIGSIZE, dpi=DPI)
     fig.clear()
@@ -216,7 +249,9 @@ def plot_run(traj: Trajectory, scene: Scene, fig: Any = None, *, ncols: int = 1,
     width_px = fig.get_figwidth() * fig.dpi / ncols
     bins = max(16, int(width_px))
     spans = contact_spans(t, traj["contact"]) if len(t) else []
-    series = {col: _series(traj, col, joints) for _, _, lines in panels for col, *_ in lines}
+    series = ({col: _task_series(traj, scene, col) for _, _, lines in panels
+               for col, *_ in lines} if task else
+              {col: _series(traj, col, joints) for _, _, lines in panels for col, *_ in lines})
     # A panel whose lines are flat to within MIN_SPAN of the run's scale for that unit (f_e and
     # its estimate in free motion: 0 and 1e-17 noise) is drawn flat, not blown up to the noise.
     scale: dict[str, float] = {}
@@ -240,9 +275,15 @@ def plot_run(traj: Trajectory, scene: Scene, fig: Any = None, *, ncols: int = 1,
     if title:
         fig.suptitle(_title(scene, name, traj), fontsize=fontsize * 1.1,
                      y=1.0 - 0.35 * fontsize / 72 / fig.get_figheight(), va="top")
-    if joints:
+    if task:
+        from mj_teleop.controllers.task import axes_index
+
+        axes_used = axes_index(scene.arms.task_axes)
+        _joint_legend(fig, len(axes_used), fontsize, title,
+                      [(i, f"axis {'xyz'[i]}") for i in axes_used])
+    elif joints:
         _joint_legend(fig, joints, fontsize, title)
-    _fixed_layout(fig, fontsize, ncols, title, len(panels), joints > 0)
+    _fixed_layout(fig, fontsize, ncols, title, len(panels), joints > 0 or task)
     return fig
 
 
@@ -264,6 +305,26 @@ def _series(traj: Trajectory, col: str, joints: int) -> list[tuple[int | None, n
     if not joints:
         return [(None, traj[col])]
     return [(i, traj[col][:, i]) for i in range(joints)]
+
+
+def _task_series(traj: Trajectory, scene: Scene, col: str
+                 ) -> list[tuple[int | None, np.ndarray]]:
+    """A task-space panel's line spec: ``[(axis, its column), ...]`` (the axis's index
+    into x, y, z: its colour), the scalars (σ) as one line; ``F_h``, ``F_e``, ``kF_e`` the
+    tips' forces along the axes (times the force scale for ``kF_e``)."""
+    from mj_teleop.controllers.task import axes_index
+
+    axes = axes_index(scene.arms.task_axes)
+    if col in ("sigma_m", "sigma_s"):
+        return [(None, traj[col])]
+    if col in ("F_h", "F_e", "kF_e"):
+        y = traj["f_tip_h" if col == "F_h" else "f_tip_e"][:, list(axes)]
+        y = scene.arms.force_scale * y if col == "kF_e" else y
+    elif col in ("y_m", "p_s", "x_m_T"):  # the slave's coordinates, from its tool's start
+        y = traj[col] - traj["p_s"][:1]
+    else:
+        y = traj[col]
+    return [(a, y[:, i]) for i, a in enumerate(axes)]
 
 
 def _draw_panel(ax: Any, panel: tuple, t: np.ndarray, series: dict, spans: list,
@@ -306,13 +367,16 @@ def _draw_panel(ax: Any, panel: tuple, t: np.ndarray, series: dict, spans: list,
     ax.margins(x=0)
 
 
-def _joint_legend(fig: Any, joints: int, fontsize: float, title: bool) -> None:
-    """The joints' colours, "joint 0", "joint 1", ..., under the title."""
+def _joint_legend(fig: Any, joints: int, fontsize: float, title: bool,
+                  names: list[tuple[int, str]] | None = None) -> None:
+    """The joints' colours, "joint 0", "joint 1", ..., under the title (``names``: each
+    colour's index and name instead, a task-space run's axes)."""
     from matplotlib.lines import Line2D
 
     em = fontsize / 72.0 / fig.get_figheight()
+    names = names or [(i, f"joint {i}") for i in range(joints)]
     handles = [Line2D([], [], color=JOINT_COLOURS[i % len(JOINT_COLOURS)], lw=2.0,
-                      label=f"joint {i}") for i in range(joints)]
+                      label=label) for i, label in names]
     fig.legend(handles=handles, loc="upper center", ncols=joints, frameon=False,
                fontsize=fontsize * 0.9, bbox_to_anchor=(0.5, 1.0 - (2.0 if title else 0.3) * em),
                handlelength=1.6, columnspacing=1.2, borderaxespad=0.0, borderpad=0.1)

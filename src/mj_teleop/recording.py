@@ -119,7 +119,7 @@ def write_rrd(traj: Trajectory, scene: Scene, path: str | Path,
                                               if jointed else blueprint(video is not None)))
         t = np.asarray(traj["t"], dtype=np.float64)
         if jointed:
-            recording_jointed.log_signals(rec, traj, t)
+            recording_jointed.log_signals(rec, traj, t, scene)
             recording_jointed.log_world(rec, traj, poses, t)
         else:
             _log_signals(rec, traj, t)

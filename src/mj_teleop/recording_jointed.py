@@ -72,9 +72,18 @@ from mj_teleop.plant.jointed import ArmPlant
 from mj_teleop.recording import _BLUE, _ORANGE, GHOST_OPACITY, TIMELINE, _colour, signal_path
 from mj_teleop.recording import GROUPS as SINGLE_GROUPS
 from mj_teleop.scene import Scene
-from mj_teleop.trajectory import ARM_COLUMNS, AXES, COLUMNS, JOINT_COLUMNS, Trajectory
+from mj_teleop.trajectory import (
+    ARM_COLUMNS,
+    AXES,
+    COLUMNS,
+    JOINT_COLUMNS,
+    TASK_COLUMNS,
+    Trajectory,
+    Widths,
+    column_shape,
+)
 
-__all__ = ["CARTESIAN", "GROUPS", "PER_JOINT", "PLACES", "PLATE_PATHS", "Playback",
+__all__ = ["CARTESIAN", "GROUPS", "PER_JOINT", "PLACES", "PLATE_PATHS", "TOOL_GHOSTS", "Playback",
            "WorldLayout", "axis_path", "blueprint", "drawn_geoms", "geom_rgba", "joint_path",
            "jointed_entity_paths", "log_signals", "log_world", "world_poses"]
 
@@ -85,7 +94,31 @@ CARTESIAN: tuple[str, ...] = tuple(c for c in ARM_COLUMNS if c not in PER_JOINT)
 #: Which plot group each column is logged under (the single-link pair's, and more).
 GROUPS: dict[str, str] = {**SINGLE_GROUPS, "h_m": "compensation", "h_s": "compensation",
                           "tip_m": "tip_position", "tip_s": "tip_position",
-                          "f_tip_h": "tip_force", "f_tip_e": "tip_force"}
+                          "f_tip_h": "tip_force", "f_tip_e": "tip_force",
+                          "p_m": "tool_position", "p_s": "tool_position",
+                          "y_m": "tool_position", "pd_m": "tool_velocity",
+                          "pd_s": "tool_velocity", "F_h_hat": "tool_force",
+                          "F_e_hat": "tool_force", "F_m": "tool_force", "F_s": "tool_force",
+                          "sigma_m": "singularity", "sigma_s": "singularity",
+                          "engaged": "clutch"}
+#: A task-space run (issue 32): the columns one a task axis (the packets' and the laws'),
+#: the scalar task columns, and the ghost tool points (the slave's target: the master's
+#: colour; the slave's tool at the master: the slave's).
+_PER_AXIS = ("x_m_T", "x_s_T", "v_m_T", "v_s_T", "f_h_hat_T", "f_e_hat_T", "s_m", "s_s")
+_TASK_SCALARS = ("sigma_m", "sigma_s", "engaged")
+TOOL_GHOSTS = ("world/slave/tool_ghost", "world/master/tool_ghost")
+
+
+def _task_axes(scene: Scene | None) -> list[str]:
+    """A task-space scene's axes' names ("x", "z")."""
+    return list(scene.arms.task_axes) if scene is not None else list(AXES)
+
+
+def _signal_path(column: str) -> str:
+    """A one-a-tick column's series: ``recording.signal_path``, or a task column's
+    (``signals/singularity/sigma_m``)."""
+    return f"signals/{GROUPS[column]}/{column}" if column in _TASK_SCALARS else (
+        signal_path(column))
 
 
 def joint_path(column: str, joint: int) -> str:
@@ -128,13 +161,17 @@ class WorldLayout:
     model: mujoco.MjModel
     places: tuple[str, ...]
     moving: dict[str, tuple[int, ...]]
+    #: Coupled in task space (issue 32): the packets hold tool points, so the ghosts are
+    #: points (``TOOL_GHOSTS``), not arms.
+    task: bool = False
 
     @classmethod
-    def of(cls, plant) -> WorldLayout:
+    def of(cls, plant, task: bool = False) -> WorldLayout:
         """The layout of ``plant``'s model: its bodies' places (``ArmPlant.body_places``)
-        and those each arm's joints move (``ArmPlant.moving_bodies``)."""
+        and those each arm's joints move (``ArmPlant.moving_bodies``); ``task``: a
+        task-space run's (no ghost arms)."""
         return cls(plant.model, plant.body_places(),
-                   {side: plant.moving_bodies(side) for side in ("master", "slave")})
+                   {side: plant.moving_bodies(side) for side in ("master", "slave")}, task)
 
     def bodies(self, place: str) -> list[int]:
         """The bodies at ``place`` (one of ``PLACES``), in model order."""
@@ -143,8 +180,8 @@ class WorldLayout:
     def ghost_bodies(self, side: str) -> list[int]:
         """The bodies of ``side``'s arm (``"master"``, ``"slave"``) its ghost draws: those
         its joints move (not welded to the world: a base would sit on its own ghost);
-        none for the other places."""
-        return list(self.moving.get(side, ()))
+        none for the other places, nor in task space."""
+        return [] if self.task else list(self.moving.get(side, ()))
 
     def frame(self, body: int) -> int:
         """The body whose frame ``body``'s entity pose is in: the mount for the plate,
@@ -207,10 +244,21 @@ def jointed_entity_paths(scene: Scene, video: bool = False, plant=None) -> list[
 
         plant = arm_plant(scene)
     paths = [signal_path(c) for c in COLUMNS[1:] if c not in PER_JOINT]
-    paths += [joint_path(c, i) for c in PER_JOINT for i in range(plant.n)]
+    task = scene.arms.task
+    wide = Widths(plant.n_m, plant.n, len(scene.arms.task_axes)) if task else (plant.n,)
+    paths += [joint_path(c, i) for c in PER_JOINT
+              for i in range(column_shape(c, 1, wide)[1])]
     paths += [axis_path(c, a) for c in CARTESIAN for a in AXES]
-    paths += ["world", "world/master", "world/slave", *WorldLayout.of(plant).paths(),
-              "world/operator_force", "world/contact_force", "scene"]
+    if task:  # the packets' columns one an axis, and the task columns
+        axes = _task_axes(scene)
+        paths = [p for p in paths if not any(p.startswith(f"signals/{GROUPS[c]}/{c}/")
+                                             for c in _PER_AXIS)]
+        paths += [axis_path(c, a) for c in _PER_AXIS for a in axes]
+        paths += [axis_path(c, a) if c not in _TASK_SCALARS else _signal_path(c)
+                  for c in TASK_COLUMNS for a in (axes if c not in _TASK_SCALARS else "-")]
+    paths += ["world", "world/master", "world/slave", *WorldLayout.of(plant, task).paths(),
+              *(TOOL_GHOSTS if task else ()), "world/operator_force", "world/contact_force",
+              "scene"]
     if video:
         paths.append("video")
     return paths
@@ -222,21 +270,28 @@ def _shade(rgb: tuple[int, int, int], i: int, n: int) -> tuple[int, int, int]:
     return tuple(int(round(c + (255 - c) * a)) for c in rgb)
 
 
-def log_signals(rec, traj: Trajectory, t: np.ndarray) -> None:
-    """Every column as scalar series on ``sim_time``: per joint, per axis, or one."""
+def log_signals(rec, traj: Trajectory, t: np.ndarray, scene: Scene | None = None) -> None:
+    """Every column as scalar series on ``sim_time``: per joint, per axis, or one (a
+    task-space run's packets and laws one a task axis, ``scene.arms.task_axes``, and its
+    task columns)."""
     import rerun as rr
 
     index = [rr.TimeColumn(TIMELINE, duration=t)]
-    for c in (*COLUMNS[1:], *ARM_COLUMNS):
+    task = "y_m" in traj.columns
+    axes = _task_axes(scene) if task else ()
+    for c in (*COLUMNS[1:], *ARM_COLUMNS, *(TASK_COLUMNS if task else ())):
         values = np.asarray(traj[c], dtype=np.float64)
         width = 1.0 if c.endswith("_T") or "hat" in c else 2.0
-        if c in PER_JOINT or c in CARTESIAN:
+        if task and (c in _PER_AXIS or (c in TASK_COLUMNS and c not in _TASK_SCALARS)):
+            series = [(axis_path(c, a), f"{c} {a}", _shade(_colour(c), i, len(axes)),
+                       values[:, i]) for i, a in enumerate(axes)]
+        elif c in PER_JOINT or c in CARTESIAN:
             parts = [f"j{i}" for i in range(values.shape[1])] if c in PER_JOINT else AXES
             series = [(joint_path(c, i) if c in PER_JOINT else axis_path(c, p),
                        f"{c} {p}", _shade(_colour(c), i, len(parts)), values[:, i])
                       for i, p in enumerate(parts)]
         else:
-            series = [(signal_path(c), c, _colour(c), values)]
+            series = [(_signal_path(c), c, _colour(c), values)]
         for entity, name, colour, column in series:
             rec.log(entity, rr.SeriesLines(colors=[colour], names=[name], widths=[width]),
                     static=True)
@@ -262,6 +317,9 @@ class Playback(NamedTuple):
     #: master's coordinates are the plant's logical ones), the slave at x_m_T.
     ghost_xpos: np.ndarray
     ghost_xquat: np.ndarray
+    #: A task-space run's ghost tool points (ticks, 2, 3), at the slave and at the
+    #: master (``render.jointed.tool_ghosts``); None for joint coupling.
+    tool_ghosts: np.ndarray | None = None
 
 
 def world_poses(traj: Trajectory, scene: Scene, plant=None) -> Playback:
@@ -295,6 +353,12 @@ def world_poses(traj: Trajectory, scene: Scene, plant=None) -> Playback:
             point = plant.contact_point()
             if point is not None:
                 contact[k] = point[0]
+    if "y_m" in traj.columns:  # task space: the ghosts are tool points, not arms
+        from mj_teleop.render.jointed import tool_ghosts
+
+        points = np.stack([tool_ghosts(traj, scene, k) for k in range(n)]) if n else (
+            np.zeros((0, 2, 3)))
+        return Playback(plant, xpos, xquat, contact, xpos, xquat, points)
     # the ghosts' poses need no contact: the joints and the plate set, then kinematics
     g = mujoco.MjData(m)
     for k in range(n):
@@ -392,7 +456,7 @@ def log_world(rec, traj: Trajectory, poses: Playback, t: np.ndarray) -> None:
     from mj_teleop.render.jointed import ARROW_M_PER_N, ARROW_WIDTH, HAND_RGBA, WALL_RGBA
 
     m = poses.plant.model
-    layout = WorldLayout.of(poses.plant)
+    layout = WorldLayout.of(poses.plant, poses.tool_ghosts is not None)
     index = [rr.TimeColumn(TIMELINE, duration=t)]
     rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
     for side in ("master", "slave"):  # the arms' bodies are posed in the world's frame
@@ -416,6 +480,14 @@ def log_world(rec, traj: Trajectory, poses: Playback, t: np.ndarray) -> None:
             side = layout.places[int(m.geom_bodyid[g])]
             rec.log(entity, _shape(m, g, (_ORANGE if side == "master" else _BLUE)
                                    if ghost else None), static=True)
+    if poses.tool_ghosts is not None:  # task space: the tool points the packets hold
+        from mj_teleop.render.jointed import TOOL_GHOST_RADIUS
+
+        for j, (entity, colour) in enumerate(zip(TOOL_GHOSTS, (_BLUE, _ORANGE), strict=True)):
+            rec.log(entity, rr.Points3D.from_fields(
+                colors=[(*colour, GHOST_OPACITY)], radii=[TOOL_GHOST_RADIUS]), static=True)
+            rec.send_columns(entity, indexes=index, columns=rr.Points3D.columns(
+                positions=np.ascontiguousarray(poses.tool_ghosts[:, j], dtype=np.float64)))
     touching = np.asarray(traj["contact"], dtype=bool)[:, None]
     for entity, rgba, origins, vectors in (
             ("world/operator_force", HAND_RGBA, traj["tip_m"], traj["f_tip_h"]),

@@ -143,6 +143,7 @@ def check_side(scene: Scene, side: str, timeout: float = TIMEOUT,
     if side not in SIDES:
         raise ArgumentError(f"serve: side = {side!r}: must be one of {', '.join(SIDES)}")
     check_timeout(timeout, timeout_name)
+    blocks.joint_space_only(scene, "serve")
     if scene.arms.computed_torque:
         raise ArgumentError(f"serve: {scene.path or scene.name}: arms.computed_torque = true "
                             "is not served yet (a served side runs the bias compensation "

@@ -543,7 +543,7 @@ def task_controllers(scene: Scene, plant: ArmPlant) -> tuple:
     plant.begin()  # the start's kinematics
     kin = (lambda: plant.tool_state(+1.0), lambda: plant.tool_state(-1.0))
     lam, ak = a.task_damping, a.scale * a.force_scale
-    nominal = [task.nominal_axes(J[list(axes)], M, c, lam) for (_, J, M), c in
+    nominal = [task.nominal_axes(J[list(axes)], M, c, lam) for (_, J, M, _), c in
                zip((kin[0](), kin[1]()), (plant.damping_m, plant.damping_s), strict=True)]
     m_nom = (nominal[0][0] / ak, nominal[1][0])
     c_nom = (nominal[0][1] / ak, nominal[1][1])
@@ -560,7 +560,8 @@ def task_controllers(scene: Scene, plant: ArmPlant) -> tuple:
     return task.pair(laws, kin, (
         task.TaskParams(q0=tuple(x_m), scale=a.scale, force_scale=a.force_scale,
                         offset=offset, clutch_times=tuple(a.clutch), **common),
-        task.TaskParams(q0=tuple(x_s), **common)))
+        task.TaskParams(q0=tuple(x_s), orientation_K=a.orientation_K,
+                        orientation_B=a.orientation_B, **common)))
 
 
 def _log_task(cols: dict[str, np.ndarray], r: int, con_m: Any, con_s: Any) -> None:

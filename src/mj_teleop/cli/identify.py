@@ -18,7 +18,7 @@ from mj_teleop.identify import (
     identify,
     multisine_lines,
 )
-from mj_teleop.scene import load_scene
+from mj_teleop.scene import blocks, load_scene
 
 __all__ = ["add_identify_parser", "FLAGS", "identify_main"]
 
@@ -59,6 +59,7 @@ def identify_main(args: argparse.Namespace) -> int:
     if not (math.isfinite(args.amplitude) and args.amplitude > 0):
         raise SceneError(f"--amplitude = {args.amplitude}: must be finite and > 0 N*m")
     scene = load_scene(args.scene, args.overrides)
+    blocks.joint_space_only(scene, "identify")  # before the plan is printed
     if args.w_min is None:
         args.w_min = default_w_min(scene)
     with renamed_parameters(FLAGS):  # validate first

@@ -9,10 +9,16 @@ by the arm's kinematics:
 * the state it sends and compares is the tool point's position p and velocity
   ṗ = J q̇ along the axes (J the tool's translational Jacobian, d × n);
 * its force estimate is the damped pseudo-inverse of the per-joint momentum
-  observers' (eqs. (5)-(7), unchanged):  F̂ = J⁺ᵀ τ̂ with
+  observers' (eqs. (5)-(7), unchanged):  Ŵ = J_w⁺ᵀ τ̂ with
   J⁺ = Jᵀ (J Jᵀ + λ² I)⁻¹ (damped least squares, λ = ``arms.task_damping``), so
-  away from a singularity F̂ is the force at the tool whose torques Jᵀ F̂ the
-  observers see;
+  away from a singularity Ŵ is the wrench at the tool whose torques J_wᵀ Ŵ the
+  observers see, F̂ its force along the axes.  J_w is the wrench's Jacobian
+  (``wrench_rows``): the axes' translational rows, and the rotational rows the arm
+  moves when it has a joint for every row (OpenArm's seven for all six, the planar
+  three-link arm's three for x, z and the turn about y), so a contact anywhere on the
+  hand is its force and its moment about the tool, the force exact; an arm with fewer
+  joints (the stylus's three, the planar two-link's two) estimates the force alone,
+  exact for a force at the tool point;
 * the law's impedance command along the axes, eqs. (22)-(28) written on the tool
   point's error, is the task force F = K (p_ref - p) + B (ṗ_ref - ṗ) + τ_ff, and
   the motors' torque is Jᵀ F (explicit: the motors hold no impedance), plus, for a
@@ -20,7 +26,15 @@ by the arm's kinematics:
   consistent null space:  τ = Jᵀ F + (I - Jᵀ J̄ᵀ) τ₀,  J̄ = M⁻¹ Jᵀ Λ,
   Λ = (J M⁻¹ Jᵀ + λ² I)⁻¹ (Khatib's operational-space formulation);
 * each axis's nominal mass is the diagonal of Λ at the start (or given) and its
-  nominal damping the diagonal of J⁺ᵀ C J⁺ (C the joints' damping).
+  nominal damping the diagonal of J⁺ᵀ C J⁺ (C the joints' damping);
+* the slave may hold its tool's orientation (``orientation_K``, ``orientation_B``, for
+  an arm with joints for its position and its turns: OpenArm's seven), a moment
+  M_o = K_o e_o - B_o ω about the tool (e_o the turn from the start orientation,
+  ½ Σ_i r_i × r0_i of the tool frame's axes; ω = J_rot q̇) added as J_rotᵀ M_o, its
+  posture then in the null space of the position and orientation rows together.  Left
+  free, the orientation is part of the null space, and a posture task turns the hand
+  about the tool point: a contact off the tool point (a finger pad 2 cm away) is then
+  pressed by the posture too (1.2 N of OpenArm's 22.6 N on the table).
 
 The master side stands for a virtual master in the slave's coordinates (the
 scaling sits at the master's side of the packet): its tool y = o + α p (α =
@@ -35,7 +49,8 @@ the offset is re-indexed to o = y_held - α p, so y goes on from where the slave
 told to be, and the law's force is blended in over ``ENGAGE_RAMP``.
 
 The kinematics come from a callable ``(p, J, M)`` of the arm at the tick's start
-(``plant.jointed.ArmPlant.tool_state``): pure numpy here, no MuJoCo.
+(``plant.jointed.ArmPlant.tool_state``: J its 6 × n Jacobian, and the tool body's
+orientation): pure numpy here, no MuJoCo.
 """
 
 from __future__ import annotations
@@ -46,7 +61,7 @@ from dataclasses import dataclass
 import numpy as np
 
 __all__ = ["ENGAGE_RAMP", "SINGULAR", "TaskParams", "TaskSide", "axes_index", "damped_pinv",
-           "nominal_axes", "null_space_torque", "pair", "task_inertia"]
+           "nominal_axes", "null_space_torque", "pair", "task_inertia", "wrench_rows"]
 
 #: A tool Jacobian's least singular value (m/rad) below which the pose counts as near a
 #: singularity (``TaskSide.sigma``; reported by the run's metrics).
@@ -55,6 +70,15 @@ SINGULAR = 0.02
 #: (0 to 1, linearly): the master is moving then, and its law's damping alone, B ẏ, would
 #: step the force (0.57 N on planar2_planar3 at 1.5 cm/s).
 ENGAGE_RAMP = 0.1
+
+
+def wrench_rows(J: np.ndarray, axes: Sequence[int]) -> np.ndarray:
+    """The rows of a tool's 6 × n Jacobian (translation, rotation) that its wrench estimate
+    uses: the task ``axes``, then every rotational row the arm moves (not zero), when the
+    arm has at least as many joints as those rows; else the axes alone."""
+    moved = [3 + i for i in range(3) if np.abs(J[3 + i]).max() > 1e-9]
+    rows = [*axes, *moved]
+    return np.array(rows if J.shape[1] >= len(rows) else list(axes), dtype=int)
 
 
 def damped_pinv(J: np.ndarray, lam: float) -> np.ndarray:
@@ -94,7 +118,8 @@ def nominal_axes(J: np.ndarray, M: np.ndarray, c: np.ndarray, lam: float
 class TaskParams:
     """One side's task-space coupling: ``axes`` (indices into x, y, z), the damped
     least squares λ (m), the posture task's gains (N·m/rad, N·m·s/rad; 0: none) and start
-    ``q0`` (rad, the arm's coordinates); the master's ``scale`` α, ``force_scale`` κ,
+    ``q0`` (rad, the arm's coordinates), the orientation hold's (N·m/rad, N·m·s/rad; 0:
+    the orientation free); the master's ``scale`` α, ``force_scale`` κ,
     ``offset`` (m, along the axes; None: as the arms start) and ``clutch_times`` (s,
     release, engage, ...), the control tick ``dt`` (s)."""
 
@@ -104,6 +129,8 @@ class TaskParams:
     posture_B: float
     q0: tuple[float, ...]
     dt: float
+    orientation_K: float = 0.0
+    orientation_B: float = 0.0
     scale: float = 1.0
     force_scale: float = 1.0
     offset: tuple[float, ...] | None = None
@@ -112,9 +139,10 @@ class TaskParams:
 
 class TaskSide:
     """One side's law in task space (the module's docstring): ``law`` a law over arrays
-    whose entries are the axes, ``kinematics()`` the tool's ``(p, J, M)`` now (world
-    position (3,), translational Jacobian (3, n), inertia (n, n); the arm's
-    coordinates), ``master``: the virtual master (scale, force scale, offset, clutch).
+    whose entries are the axes, ``kinematics()`` the tool's ``(p, J, M, R)`` now (world
+    position (3,), Jacobian (6, n): translation then rotation, inertia (n, n); the arm's
+    coordinates; the orientation (3, 3)), ``master``: the virtual master (scale, force
+    scale, offset, clutch).
 
     After each ``command`` it holds the tick's task-space numbers (the run logs them):
     ``p``, ``pd`` (the tool along the axes, m, m/s), ``f_hat`` (the estimate at the tool,
@@ -134,6 +162,9 @@ class TaskSide:
         self.kappa = params.force_scale if master else 1.0
         self._q0 = np.asarray(params.q0, dtype=float)
         p, J, M = self._read()
+        self._rows = wrench_rows(self._J6, self.axes)
+        self._R0 = self._R.copy()  # the orientation held (orientation_K)
+        self._orient = bool(params.orientation_K or params.orientation_B)
         offset = (np.asarray(params.offset, dtype=float) if params.offset is not None
                   else (np.zeros(d) if p_start is None else p_start - self.alpha * p))
         self.offset = offset if master else np.zeros(d)
@@ -145,7 +176,7 @@ class TaskSide:
         self.p, self.pd = p, np.zeros(d)
         self.f_hat, self.force = np.zeros(d), np.zeros(d)
         self.sigma = float(np.linalg.svd(J, compute_uv=False)[-1])
-        self._J, self._Jp = J, damped_pinv(J, params.damping)
+        self._J, self._Jp = J, damped_pinv(self._J6[self._rows], params.damping)
         self._zero_n = np.zeros(J.shape[1])
         self._F_law = np.zeros(d)
 
@@ -155,7 +186,8 @@ class TaskSide:
         return self.law.s
 
     def _read(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        p, J, M = self.kinematics()
+        p, J, M, R = self.kinematics()
+        self._J6, self._R = J, R
         return p[self.axes], J[self.axes], M
 
     def _state(self, x: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -163,14 +195,15 @@ class TaskSide:
         master: o + α p, α ṗ), and J, J⁺ refreshed."""
         p, J, M = self._read()
         self._J, self._M = J, M
-        self._Jp = damped_pinv(J, self.params.damping)
+        self._Jp = damped_pinv(self._J6[self._rows], self.params.damping)
         self.p, self.pd = p, J @ v
         self.sigma = float(np.linalg.svd(J, compute_uv=False)[-1])
         return self.offset + self.alpha * p, self.alpha * self.pd
 
     def _estimate(self, f_hat: np.ndarray) -> np.ndarray:
-        """The joints' estimate at the tool, F̂ = J⁺ᵀ τ̂ (N), in packet units (/ κ)."""
-        self.f_hat = self._Jp.T @ f_hat
+        """The joints' estimate at the tool, Ŵ = J_w⁺ᵀ τ̂, its force along the axes (N), in
+        packet units (/ κ)."""
+        self.f_hat = (self._Jp.T @ f_hat)[:len(self.axes)]
         return self.f_hat / self.kappa
 
     def initial_packet(self, x: np.ndarray, v: np.ndarray) -> tuple:
@@ -223,9 +256,15 @@ class TaskSide:
         self.force = self.kappa * F
         tau = self._J.T @ self.force
         prm = self.params
+        J_null = self._J
+        if self._orient:  # the tool's orientation held: M_o = K_o e_o - B_o ω
+            J_rot = self._J6[3:]
+            turn = 0.5 * np.cross(self._R.T, self._R0.T).sum(axis=0)
+            tau = tau + J_rot.T @ (prm.orientation_K * turn - prm.orientation_B * (J_rot @ v))
+            J_null = np.vstack((self._J, J_rot))
         if prm.posture_K or prm.posture_B:
             tau0 = prm.posture_K * (self._q0 - x) - prm.posture_B * v
-            tau = tau + null_space_torque(self._J, self._M, tau0, prm.damping)
+            tau = tau + null_space_torque(J_null, self._M, tau0, prm.damping)
         z = self._zero_n
         return (z, z, z, z, tau)
 

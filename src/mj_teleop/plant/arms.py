@@ -43,12 +43,13 @@ from mj_teleop._text import MAX_MODEL_BYTES, check_regular_file, read_user_file
 from mj_teleop.errors import DependencyNotInstalled, SceneError
 from mj_teleop.plant.params import ArmModel
 
-__all__ = ["HAND", "MJCF_PREFIXES", "OPENARM_EXTRA", "OPENARM_TCP", "RESERVED", "MjcfError",
+__all__ = ["HAND", "MJCF_PREFIXES", "OPENARM_EXTRA", "OPENARM_TCP", "RESERVED", "STYLUS_BASE",
+           "STYLUS_PREFIX", "MjcfError",
            "absolute_refs", "absolute_rewrites", "add_table", "arm_dofs", "contact_torque",
            "joint_ranges",
            "mjcf_arms",
            "mjcf_motors", "mjcf_spec", "openarm_package", "openarm_spec", "planar2_spec",
-           "torque_motors"]
+           "shipped_spec", "stylus_openarm_spec", "stylus_spec", "torque_motors"]
 
 #: What installs the OpenArm model.
 OPENARM_EXTRA = "pip install 'mj-teleop[openarm]'"
@@ -97,6 +98,48 @@ def openarm_spec(friction: bool = False) -> mujoco.MjSpec:
         spec.body(f"openarm_{side}_ee_base_link").add_site(name=f"openarm_{side}_tcp",
                                                            pos=list(OPENARM_TCP))
     return spec
+
+
+#: Where the stylus's base stands beside OpenArm's follower (m, world; ``stylus_openarm``):
+#: its tool at its start (0.0, 0.8, -1.8) rad is then at (0.5108, 0.30, -0.4161), in
+#: front of the follower's, and its geoms touch nothing (``models/stylus.xml``).
+STYLUS_BASE = (0.35, 0.30, -0.45)
+#: The prefix of the stylus's names in ``stylus_openarm``.
+STYLUS_PREFIX = "leader/"
+
+
+def stylus_spec() -> mujoco.MjSpec:
+    """The desktop haptic stylus of ``models/stylus.xml`` (three actuated joints, the
+    gimbal left out), as a spec."""
+    return mujoco.MjSpec.from_file(str(models_dir() / "stylus.xml"))
+
+
+def stylus_openarm_spec(friction: bool = False) -> mujoco.MjSpec:
+    """The stylus leading OpenArm's follower (issue 32): ``openarm_spec`` without its left
+    arm (the leader of ``openarm``: its bodies, its motors, its gripper's constraint), the
+    stylus attached at ``STYLUS_BASE`` under ``STYLUS_PREFIX``.
+
+    Raises:
+      DependencyNotInstalled: ``openarm-mujoco`` is missing.
+    """
+    spec = openarm_spec(friction)
+    spec.delete(spec.equality("openarm_left_ee_finger_joint_mimic"))
+    for act in list(spec.actuators):
+        if act.name.startswith("left_"):
+            spec.delete(act)
+    spec.delete(spec.body("openarm_left_base_link"))
+    frame = spec.worldbody.add_frame(name="leader_attachment", pos=list(STYLUS_BASE))
+    stylus = stylus_spec()
+    stylus.option = spec.option  # OpenArm's options (the scene sets the step, gravity)
+    spec.attach(stylus, prefix=STYLUS_PREFIX, frame=frame)
+    return spec
+
+
+def shipped_spec(name: str) -> mujoco.MjSpec:
+    """A shipped pair's spec, as its file or package gives it (``ARM_MODELS[name]``)."""
+    if name == "planar2":
+        return planar2_spec()
+    return stylus_openarm_spec() if name == "stylus_openarm" else openarm_spec()
 
 
 def openarm_package():
@@ -421,7 +464,7 @@ def joint_ranges(arms: ArmModel) -> dict[str, tuple[float, float, str]]:
         keys = (key, "slave_file")[:len(arms.files)]
         m = _pair_model(tuple(zip(keys, arms.files, strict=True)), arms.offsets, arms.sha256)
     else:
-        m = (openarm_spec() if arms.extra == "openarm" else planar2_spec()).compile()
+        m = shipped_spec(arms.name).compile()
     out = {}
     for name in (*arms.master_joints, *arms.slave_joints):
         j = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, name)

@@ -44,6 +44,7 @@ from mj_teleop.plant.arms import (
     openarm_package,
     openarm_spec,
     planar2_spec,
+    stylus_openarm_spec,
 )
 from mj_teleop.plant.params import MIN_DIRECTION_LENGTH, ArmsParams
 from mj_teleop.sums import dot, matvec, weighted_rows
@@ -90,9 +91,11 @@ def _spec(params: ArmsParams) -> mujoco.MjSpec:
         spec.delete(spec.pair("slave_wall"))
         spec.delete(spec.body("wall"))
         return spec
-    spec = openarm_spec()
-    for side in ("left", "right"):
-        spec.delete(spec.equality(f"openarm_{side}_ee_finger_joint_mimic"))
+    # OpenArm's pair, or its follower led by the stylus (its left arm deleted)
+    spec = stylus_openarm_spec() if params.model == "stylus_openarm" else openarm_spec()
+    for eq in list(spec.equalities):
+        if eq.name.endswith("_ee_finger_joint_mimic"):
+            spec.delete(eq)
     for act in list(spec.actuators):
         if "finger" in act.name:
             spec.delete(act)
@@ -338,6 +341,7 @@ class ArmPlant:
             self.set_hand(*(params.hand or (0.0, 0.0)))
         self._M = np.zeros((m.nv, m.nv))
         self._jac = np.zeros((3, m.nv))
+        self._jac6 = np.zeros((6, m.nv))  # tool_state's: translation, rotation
         self._ix_m = np.ix_(self.dofs_m, self.dofs_m)
         self._ix_s = np.ix_(self.dofs_s, self.dofs_s)
         # Fast reads: a slice where the dofs (qpos addresses) run in order, else the list.
@@ -393,21 +397,25 @@ class ArmPlant:
         tau = weighted_rows(self._jac[:, self._dm], force)
         return self.signs * tau if self._mirrored else tau
 
-    def tool_state(self, side: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def tool_state(self, side: float) -> tuple[np.ndarray, ...]:
         """The tool point of a side (+1 the master's tip, -1 the slave's) at the
-        configuration ``begin`` read: ``(p, J, M)``, its world position (3,, m), its
-        translational Jacobian (3, n_side) and the arm's inertia (n_side, n_side), in
-        that arm's coordinates (the master's times its signs), so ṗ = J ẋ and a force F
-        there is the torques Jᵀ F (task space, ``controllers.task``); copies."""
+        configuration ``begin`` read: ``(p, J, M, R)``, its world position (3,, m), its
+        Jacobian (6, n_side: the translational rows, then the rotational), the arm's
+        inertia (n_side, n_side), in that arm's coordinates (the master's times its
+        signs), so ṗ = J[:3] ẋ and a wrench (F, τ) there is the torques Jᵀ (F, τ), and
+        the orientation of the tool's body (3, 3, world) (task space,
+        ``controllers.task``); copies."""
         body, point = self.tip_m if side > 0 else self.tip_s
         dofs = self._dm if side > 0 else self._ds
         p = point()
-        mujoco.mj_jac(self.model, self.data, self._jac, None, p, body)
-        J = self._jac[:, dofs]
+        jac6 = self._jac6
+        mujoco.mj_jac(self.model, self.data, jac6[:3], jac6[3:], p, body)
+        J = jac6[:, dofs]
         M = self._M[self._Mm] if side > 0 else self._M[self._Ms]
         if side > 0 and self._mirrored:
             J, M = J * self.signs, self._ss * M
-        return p.copy(), J.copy(), M.copy()
+        R = self.data.xmat[body].reshape(3, 3)
+        return p.copy(), J.copy(), M.copy(), R.copy()
 
     def hand_force(self, K_h: float, B_h: float, p0: np.ndarray, x_d: float,
                    push: np.ndarray) -> np.ndarray:

@@ -154,6 +154,18 @@ ARM_MODELS: dict[str, ArmModel] = {
         # the plate's face 2 cm under the follower's tool point at q0
         wall_position=(0.3998, -0.3377, -0.3525), wall_normal=(0.0, 0.0, -1.0),
         wall_half_size=0.15, push=(0.0, 0.0, -1.0), extra="openarm"),
+    # issue 32: the stylus of models/stylus.xml (three joints) leads OpenArm's follower
+    # (seven) in task space (arms.coupling = "task"); the follower and its table are
+    # openarm's
+    "stylus_openarm": ArmModel(
+        name="stylus_openarm",
+        master_joints=tuple(f"leader/stylus_{j}" for j in ("yaw", "shoulder", "elbow")),
+        slave_joints=_openarm_joints("right"),
+        master_signs=(1.0, 1.0, 1.0), master_tip="leader/stylus_tip",
+        slave_tip="openarm_right_tcp", slave_body="openarm_right_ee_base_link",
+        q0=(0.3, 0.4, 0.0, 1.0, 0.0, 0.3, 0.0), master_q0=(0.0, 0.8, -1.8),
+        wall_position=(0.3998, -0.3377, -0.3525), wall_normal=(0.0, 0.0, -1.0),
+        wall_half_size=0.15, push=(0.0, 0.0, -1.0), extra="openarm"),
 }
 
 

@@ -8,7 +8,10 @@ through a free camera framed once on the arms' sweep over the run and the wall, 
 * the ghosts of the delayed arms, as the single-link video's: each arm drawn again,
   translucent (``GHOST_ALPHA``), casting no shadow and in the other arm's colour, where
   the packet it holds puts the other (the master at x_s^T, the slave at x_m^T: what
-  each side receives);
+  each side receives); arms coupled in task space (issue 32: the packets hold tool
+  points, not joints) get a translucent sphere (``TOOL_GHOST_RADIUS``) at each tool
+  point a packet holds: the master's target at the slave (x_m^T), and the slave's tool
+  at the master, mapped back by the scale and offset (p_m + (x_s^T - y_m) / scale);
 * two arrows, scaled ``ARROW_M_PER_N``: the operator's force at the master's tip
   (``f_tip_h``) and the wall's force on the slave (``-f_tip_e``) on its line of action
   through the contact's mean point, moved toward the camera until the slave's geoms no
@@ -37,17 +40,21 @@ from mj_teleop.render.view3d import (
     MASTER_RGBA,
     SLAVE_RGBA,
     add_arrow,
+    add_sphere,
     free_contexts,
 )
 from mj_teleop.scene import Scene
 from mj_teleop.trajectory import Trajectory
 
-__all__ = ["ARROW_M_PER_N", "CAMERAS", "HAND_RGBA", "WALL_RGBA", "JointedView", "frame_ticks"]
+__all__ = ["ARROW_M_PER_N", "CAMERAS", "HAND_RGBA", "TOOL_GHOST_RADIUS", "WALL_RGBA", "JointedView",
+           "frame_ticks", "tool_ghosts"]
 
 #: The cameras a video of arms with many joints is drawn through, framed on the run
 #: (``--camera``), as the single-link model's two.
 CAMERAS = {"overview": "from the front and a little above (the default)",
            "top": "from straight above, looking down"}
+#: The radius (m) of a task-space run's ghost tool points.
+TOOL_GHOST_RADIUS = 0.012
 #: Force-arrow length per newton (m/N): 5 N -> 20 cm.
 ARROW_M_PER_N = 0.04
 ARROW_WIDTH = 0.008
@@ -123,6 +130,7 @@ class JointedView:
         self._buf = np.empty((height, width, 3), dtype=np.uint8)
         self._mjv.flags[mujoco.mjtRndFlag.mjRND_HAZE] = 0
         self._cam = self._frame_camera(traj, camera)
+        self._scene = scene  # a task-space run's ghosts (tool_ghosts)
         # the single-link video's caption band: kind, theta, delays, the held delays, the
         # wall's force at the tool and the channel energy at the frame's tick
         from mj_teleop.metrics import channel_energy
@@ -183,7 +191,10 @@ class JointedView:
         self._gl.make_current()
         mujoco.mjv_updateScene(self.model, self.data, self._opt, None, self._cam,
                                int(mujoco.mjtCatBit.mjCAT_ALL.value), self._mjv)
-        self._ghosts(traj, k)
+        if "y_m" in traj.columns:  # task space: the packets hold tool points
+            self._tool_ghosts(traj, k)
+        else:
+            self._ghosts(traj, k)
         tip_m = self.plant.tips()[0]
         self._arrow(tip_m, np.asarray(traj["f_tip_h"][k]), HAND_RGBA)
         if traj["contact"][k]:
@@ -235,6 +246,14 @@ class JointedView:
             out.transparent = 1
             kept += 1
         scn.ngeom = kept
+
+    def _tool_ghosts(self, traj: Trajectory, k: int) -> None:
+        """A task-space run's ghosts (``tool_ghosts``): a sphere at the master's tool
+        target the slave holds (the master's colour) and one at the slave's tool the
+        master holds (the slave's)."""
+        at_slave, at_master = tool_ghosts(traj, self._scene, k)
+        add_sphere(self._mjv, at_slave, TOOL_GHOST_RADIUS, (*MASTER_RGBA, GHOST_ALPHA))
+        add_sphere(self._mjv, at_master, TOOL_GHOST_RADIUS, (*SLAVE_RGBA, GHOST_ALPHA))
 
     def _clear(self, point: np.ndarray, force: np.ndarray) -> np.ndarray:
         """The wall arrow's start: ``point`` moved toward the camera until the arrow from
@@ -304,6 +323,20 @@ class JointedView:
     def close(self) -> None:
         """Free the MuJoCo render context and the GL context; a second call does nothing."""
         self._gl, self._con = free_contexts(self._gl, self._con)
+
+
+def tool_ghosts(traj: Trajectory, scene: Scene, k: int) -> np.ndarray:
+    """A task-space run's ghost tool points at kept tick ``k`` (2, 3; world, m): the
+    master's target the slave holds (x_m^T) and the slave's tool the master holds, in
+    the master's workspace (p_m + (x_s^T - y_m) / scale), each along the task axes, its
+    other coordinates its own tool's (``tip_s``, ``tip_m``)."""
+    from mj_teleop.controllers.task import axes_index
+
+    axes = list(axes_index(scene.arms.task_axes))
+    out = np.array([traj["tip_s"][k], traj["tip_m"][k]], dtype=np.float64)
+    out[0, axes] = traj["x_m_T"][k]
+    out[1, axes] = traj["p_m"][k] + (traj["x_s_T"][k] - traj["y_m"][k]) / scene.arms.scale
+    return out
 
 
 def _copy_geom(dst: mujoco.MjvGeom, src: mujoco.MjvGeom) -> None:

@@ -173,6 +173,20 @@ def add_arrow(mjv: mujoco.MjvScene, start: np.ndarray, end: np.ndarray, width: f
     g.category = int(mujoco.mjtCatBit.mjCAT_DECOR)
 
 
+def add_sphere(mjv: mujoco.MjvScene, centre: np.ndarray, radius: float, rgba: tuple) -> None:
+    """A decoration sphere of ``radius`` (m) at ``centre`` (world) in ``mjv``'s geoms,
+    casting no shadow (a ghost: where a packet puts a tool point)."""
+    if mjv.ngeom >= mjv.maxgeom:  # pragma: no cover - maxgeom leaves room for 16
+        raise RenderError("renderer scene is full")
+    g = mjv.geoms[mjv.ngeom]
+    mjv.ngeom += 1
+    mujoco.mjv_initGeom(g, int(mujoco.mjtGeom.mjGEOM_SPHERE), np.full(3, radius),
+                        np.asarray(centre, dtype=float), np.eye(3).ravel(),
+                        np.array(rgba, dtype=np.float32))
+    g.category = int(mujoco.mjtCatBit.mjCAT_DECOR)
+    g.castshadow = 0
+
+
 def free_contexts(gl, con) -> tuple[None, None]:
     """Free a MuJoCo render context and its GL context (either may be None already);
     returns (None, None) to store back."""

@@ -131,6 +131,18 @@ def arms_params(scene: Scene) -> ArmsParams:
         master_q0=tuple(a.master_q0), **gains)
 
 
+def joint_space_only(scene: Scene, what: str) -> None:
+    """Refuse a scene coupled in task space (``arms.coupling = "task"``, issue 32) for
+    ``what`` (a command or function that works on joint coupling only, for now): a
+    ``SceneError`` naming the scene, the key and what does run it."""
+    if scene.arms.task:
+        raise SceneError(f"{scene.path or scene.name}: arms.coupling = 'task': {what} is not "
+                         "done in task space yet (its loop is linearised, identified and "
+                         "served joint by joint); `mj-teleop run` runs the scene (video, "
+                         "plot, sweeps, compare), and arms.coupling = 'joint' pairs alike "
+                         "arms joint by joint")
+
+
 def joint_gains(scene: Scene, n: int | None = None) -> dict[str, tuple[float, ...]]:
     """Each joint's K_m, B_m, K_s, B_s: ``[arms]``'s list, or ``[controller]``'s value on
     every joint (``n``: the pair's joints, when known)."""

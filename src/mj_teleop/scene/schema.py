@@ -305,8 +305,10 @@ class ArmsConfig:
     master is free (its law's force off) and the slave holds the last target; engaged
     again, the offset is re-indexed to where both are.  ``posture_K``, ``posture_B``
     (N·m/rad, N·m·s/rad): each arm's joint-space pull to its start in the dynamically
-    consistent null space of its tool Jacobian (0: none); ``task_damping`` (m): the
-    damped least squares λ of J⁺ = Jᵀ (J Jᵀ + λ² I)⁻¹.
+    consistent null space of its tool Jacobian (0: none); ``orientation_K``,
+    ``orientation_B`` (N·m/rad, N·m·s/rad): the slave holds its tool's start orientation
+    (0: free, part of the null space; it needs joints for the axes and three turns);
+    ``task_damping`` (m): the damped least squares λ of J⁺ = Jᵀ (J Jᵀ + λ² I)⁻¹.
     """
 
     model: str = "single"
@@ -351,6 +353,8 @@ class ArmsConfig:
     posture_B: float = 0.0
     task_damping: float = 0.01
     task_m_nom: tuple[float, ...] = ()
+    orientation_K: float = 0.0
+    orientation_B: float = 0.0
 
     @property
     def task(self) -> bool:
@@ -553,6 +557,6 @@ SECTIONS: dict[str, type] = {
 HUMAN_KINDS = ("force", "impedance")
 
 #: ``arms.model``: the single-link pair, a shipped pair with many joints, or a user's MJCF.
-ARM_KINDS = ("single", "planar2", "openarm", "mjcf")
+ARM_KINDS = ("single", "planar2", "openarm", "stylus_openarm", "mjcf")
 
 PROFILES = ("constant", "step", "ramp", "sine", "multisine", "chirp", "trace")

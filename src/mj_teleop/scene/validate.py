@@ -248,8 +248,7 @@ def _validate_arms(scene: Scene, bad: Callable[..., SceneError]) -> None:
     if a.model == "mjcf":
         _validate_mjcf(scene, bad)
     model = arm_model(scene)
-    if a.task:
-        _validate_task(a, model, bad)
+    _validate_task(a, model, bad)
     n = model.n
     joints = ", ".join(model.slave_joints)
     for key, (lo, hi, unit) in (("q0", (-math.pi, math.pi, "rad")),
@@ -287,7 +286,8 @@ def _validate_arms(scene: Scene, bad: Callable[..., SceneError]) -> None:
 COUPLINGS = ("joint", "task")
 #: ``[arms]`` keys of the task-space coupling alone (``coupling = "task"``).
 TASK_KEYS = ("master_q0", "task_axes", "scale", "force_scale", "task_offset", "clutch",
-             "posture_K", "posture_B", "task_damping", "task_m_nom")
+             "posture_K", "posture_B", "task_damping", "task_m_nom", "orientation_K",
+             "orientation_B")
 #: What the task-space coupling does not take yet (joint-space only), and why.
 _JOINT_ONLY = {
     "K_m": "per-joint gains; in task space [controller]'s K_m is every axis's (N/m)",
@@ -332,7 +332,16 @@ def _check_coupling(scene: Scene, changed: list[str], bad: Callable[..., SceneEr
 def _validate_task(a: ArmsConfig, model: Any, bad: Callable[..., SceneError]) -> None:
     """The task-space coupling's keys (``ArmsConfig``): the axes, the scales, the offset,
     the clutch's times, the posture's gains, the damping, the nominal masses, the
-    master's start."""
+    master's start; under joint coupling, a shipped pair of unlike arms refused (a
+    user's: ``mjcf_arms`` refuses it)."""
+    if not a.task:
+        if model.n_m != model.n:
+            raise bad("arms.coupling", a.coupling,
+                      f"{a.model}'s master has {model.n_m} joints "
+                      f"({', '.join(model.master_joints)}) and its slave {model.n} "
+                      f"({', '.join(model.slave_joints)}): joint coupling pairs them one "
+                      "to one; couple them at the tool points with arms.coupling = \"task\"")
+        return
     axes = a.task_axes
     if not (axes and len(set(axes)) == len(axes) and set(axes) <= set("xyz")
             and "".join(sorted(axes)) == axes):
@@ -340,7 +349,8 @@ def _validate_task(a: ArmsConfig, model: Any, bad: Callable[..., SceneError]) ->
                   "or two or one of them for a planar pair (e.g. 'xz')")
     for key, lo, hi in (("scale", 0.01, 100.0), ("force_scale", 0.01, 100.0),
                         ("task_damping", 0.0, 1.0), ("posture_K", 0.0, 1e4),
-                        ("posture_B", 0.0, 1e3)):
+                        ("posture_B", 0.0, 1e3), ("orientation_K", 0.0, 1e4),
+                        ("orientation_B", 0.0, 1e3)):
         v = getattr(a, key)
         if not (math.isfinite(v) and lo <= v <= hi) or (key.endswith("scale") and v == 0):
             raise bad(f"arms.{key}", v, f"must be from {lo:g} to {hi:g}")
@@ -367,6 +377,12 @@ def _validate_task(a: ArmsConfig, model: Any, bad: Callable[..., SceneError]) ->
         raise bad("arms.master_q0", list(a.master_q0),
                   f"must be {model.n_m} angles (rad, at most pi), one for each master joint "
                   f"({', '.join(model.master_joints)}), or empty (the model's)")
+    if (a.orientation_K or a.orientation_B) and model.n < len(axes) + 3:
+        raise bad("arms.orientation_K" if a.orientation_K else "arms.orientation_B",
+                  a.orientation_K or a.orientation_B,
+                  f"holding the slave's orientation needs a joint for each of its "
+                  f"{len(axes)} axes and 3 turns, {len(axes) + 3}; the slave has {model.n} "
+                  f"({', '.join(model.slave_joints)}): set it to 0 (the orientation free)")
     if len(axes) > model.n or len(axes) > model.n_m:
         raise bad("arms.task_axes", axes,
                   f"{len(axes)} axes, but the master has {model.n_m} joints and the slave "
