@@ -175,20 +175,25 @@ class Comparison:
         from mj_teleop.plot import CONTACT_RGBA, contact_spans, decimate_minmax
 
         kinds = self.kinds
-        joints = max((tr["x_m"].shape[1] for (name, _), tr in self.trajectories.items()
+        task = any("y_m" in tr.columns for (name, _), tr in self.trajectories.items()
+                   if name == scene_name)  # task space: the tools, a line an axis
+        joints = max((_compared(tr)[0]["x_s"].shape[1] if task else tr["x_m"].shape[1]
+                      for (name, _), tr in self.trajectories.items()
                       if name == scene_name and tr["x_m"].ndim == 2), default=0)
         if fig is None:
             fig = Figure(figsize=(3.2 * len(kinds), 6.4 + (0.6 if joints else 0.0)), dpi=100)
         fig.clear()
         axes = fig.subplots(3, len(kinds), sharex=True, squeeze=False)
-        panels = (("rad", (("x_m", "x_m"), ("x_s", "x_s"))),
-                  ("N·m", (("f_h", "f_h"), ("f_e", "f_e"))),
+        panels = (("m" if task else "rad", (("x_m", "y_m" if task else "x_m"),
+                                            ("x_s", "p_s" if task else "x_s"))),
+                  ("N" if task else "N·m", (("f_h", "F_h" if task else "f_h"),
+                                            ("f_e", "κ F_e" if task else "f_e"))),
                   ("J", (("energy", "channel energy"),)))
         colours = _joint_colours(joints)
         for j, kind in enumerate(kinds):
             traj = self.trajectories[(scene_name, kind)]
             t = traj["t"]
-            cols = {c: traj[c] for c in ("x_m", "x_s", "f_h", "f_e")}
+            cols, _ = _compared(traj)
             cols["energy"] = metrics.channel_energy(traj)
             spans = contact_spans(t, traj["contact"]) if len(t) else []
             for i, (unit, lines) in enumerate(panels):
@@ -216,10 +221,14 @@ class Comparison:
             axes[-1, j].set_xlabel("t (s)", fontsize=8)
         bottom = 0.08
         if joints:
-            handles = [Line2D([], [], color=colours[q], lw=1.5, label=f"j{q}")
+            names = (_compared(next(tr for (name, _), tr in self.trajectories.items()
+                                    if name == scene_name))[1] if task
+                     else [f"j{q}" for q in range(joints)])
+            handles = [Line2D([], [], color=colours[q], lw=1.5, label=names[q])
                        for q in range(joints)]
-            handles += [Line2D([], [], color="0.2", lw=0.9, ls="-", label="x_m, f_h"),
-                        Line2D([], [], color="0.2", lw=0.9, ls="--", label="x_s, f_e")]
+            pair = ("y_m, F_h", "p_s, κ F_e") if task else ("x_m, f_h", "x_s, f_e")
+            handles += [Line2D([], [], color="0.2", lw=0.9, ls="-", label=pair[0]),
+                        Line2D([], [], color="0.2", lw=0.9, ls="--", label=pair[1])]
             fig.legend(handles=handles, loc="lower center", ncol=min(len(handles), 9),
                        fontsize=7, frameon=False)
             rows = -(-len(handles) // 9)
@@ -246,6 +255,26 @@ class Comparison:
             atomic_write_bytes(path, png_bytes(self.figure(label)))
             written.append(path)
         return written
+
+
+def _compared(traj: Any) -> tuple[dict[str, Any], list[str]]:
+    """The figure's columns of a run, ``x_m``, ``x_s``, ``f_h``, ``f_e``, and the names of
+    their entries: the joints', or for a task-space run (issue 32) the tools' along the
+    axes (the master's in the slave's coordinates and the slave's, from the slave tool's
+    start, m; the operator's force and the force scale times the wall's, N)."""
+    if "y_m" not in traj.columns:
+        n = traj["x_m"].shape[1] if traj["x_m"].ndim == 2 else 0
+        return {c: traj[c] for c in ("x_m", "x_s", "f_h", "f_e")}, [f"j{q}" for q in range(n)]
+    import tomllib
+
+    arms = tomllib.loads(traj.scene_toml).get("arms", {}) if traj.scene_toml else {}
+    axes = arms.get("task_axes", "xyz")
+    idx = ["xyz".index(a) for a in axes]
+    start = traj["p_s"][:1]
+    return ({"x_m": traj["y_m"] - start, "x_s": traj["p_s"] - start,
+             "f_h": traj["f_tip_h"][:, idx],
+             "f_e": float(arms.get("force_scale", 1.0)) * traj["f_tip_e"][:, idx]},
+            list(axes))
 
 
 def _joint_colours(n: int) -> list[Any]:

@@ -366,13 +366,13 @@ def _compute_task(traj: Trajectory) -> dict[str, float | None]:
         "v_s_max_last": (float(np.max(np.abs(traj["v_s"][-max(1, n // 10):])))
                          if n else None),
     }
-    scene = _task_scene(traj)
-    if scene is not None:
-        axes, kappa = scene
-        F_h, F_e = traj["f_tip_h"][:, axes], traj["f_tip_e"][:, axes]
-        out["tool_f_h_est_err_rms"] = _norm_rms(F_h - traj["F_h_hat"])
-        out["tool_f_e_est_err_rms"] = _norm_rms(F_e - traj["F_e_hat"])
-        out["force_reflection_err_rms"] = _norm_rms((F_h - kappa * F_e)[c])
+    scene = _task_scene(traj)  # None: a trajectory without its scene (by hand)
+    axes, kappa = scene if scene is not None else (None, 1.0)
+    F_h = traj["f_tip_h"][:, axes] if axes else None
+    F_e = traj["f_tip_e"][:, axes] if axes else None
+    out["tool_f_h_est_err_rms"] = _norm_rms(F_h - traj["F_h_hat"]) if axes else None
+    out["tool_f_e_est_err_rms"] = _norm_rms(F_e - traj["F_e_hat"]) if axes else None
+    out["force_reflection_err_rms"] = _norm_rms((F_h - kappa * F_e)[c]) if axes else None
     for col in ("f_tip_e", "f_tip_h"):
         size = np.linalg.norm(traj[col], axis=1)
         out[f"{col}_peak"] = float(np.max(size)) if n else None

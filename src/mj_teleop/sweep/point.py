@@ -42,13 +42,30 @@ def metric_names(joints: Sequence[int] = (0,)) -> list[str]:
 
     ``joints``: the points' ``scene_joints``: 0 for the single-link pair, n for arms of n
     paired joints (one included: a user's one-joint MJCF pair has the arms' metrics, per
-    joint and at the tips); the keys of each, in order, each key once.
+    joint and at the tips), ``(n_m, n_s, axes)`` for arms coupled in task space; the keys
+    of each, in order, each key once.
     """
     from mj_teleop import metrics
-    from mj_teleop.trajectory import ARM_COLUMNS, COLUMNS, JOINT_COLUMNS, Trajectory
+    from mj_teleop.trajectory import (
+        ARM_COLUMNS,
+        COLUMNS,
+        JOINT_COLUMNS,
+        TASK_COLUMNS,
+        Trajectory,
+        Widths,
+        column_shape,
+    )
 
     names: dict[str, None] = {}
     for n in joints:
+        if isinstance(n, tuple):  # task space: (master's joints, slave's, the axes)
+            n_m, n_s, axes = n
+            wide = Widths(n_m, n_s, len(axes))
+            cols = {c: np.zeros(column_shape(c, 3, wide))
+                    for c in (*COLUMNS, *ARM_COLUMNS, *TASK_COLUMNS)}
+            traj = Trajectory(columns=cols, scene_toml=f'[arms]\ntask_axes = "{axes}"\n')
+            names.update(dict.fromkeys(metrics.compute(traj)))
+            continue
         cols = {c: np.zeros((3, n) if n > 0 and c in JOINT_COLUMNS else 3) for c in COLUMNS}
         if n > 0:
             cols.update({c: np.zeros((3, n if c in ("h_m", "h_s") else 3)) for c in ARM_COLUMNS})
@@ -56,14 +73,16 @@ def metric_names(joints: Sequence[int] = (0,)) -> list[str]:
     return list(names)
 
 
-def scene_joints(scene: Scene) -> int:
+def scene_joints(scene: Scene) -> int | tuple[int, int, str]:
     """The scene's paired joints for ``metric_names``: 0 for the single-link pair (its
-    metrics have no joint axis), n for ``arms.model``'s arms."""
+    metrics have no joint axis), n for ``arms.model``'s arms, and for arms coupled in task
+    space ``(master's joints, slave's, arms.task_axes)``."""
     if not scene.arms.jointed:
         return 0
     from mj_teleop.scene.blocks import arm_model
 
-    return arm_model(scene).n
+    model = arm_model(scene)
+    return (model.n_m, model.n, scene.arms.task_axes) if scene.arms.task else model.n
 
 
 def run_point(scene: Scene, keep_trajectory: bool = False) -> dict[str, Any]:
