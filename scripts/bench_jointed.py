@@ -13,7 +13,8 @@ motor's affine bias the torque it applies over a step is ``c - K x - B v'``
 
     c = u + h + K x + B v'      (u, h, x, v the columns u_s/h_s/x_s/v_s, and _m)
 
-per joint, K, B each joint's gains (``blocks.joint_gains``).  The master's ctrl
+per joint, K, B each joint's gains (``blocks.joint_gains``; none for arms coupled in task
+space, whose motors hold no impedance: ``c = u + h``).  The master's ctrl
 is ``signs * c_m`` and the operator's torque ``signs * f_h`` goes through
 ``qfrc_applied``, as ``ArmPlant.finish`` does.  Only the controller layer
 (channel, observers, laws, M and Jacobians read back, contact torques, logging)
@@ -59,7 +60,7 @@ import mj_teleop as mt
 from mj_teleop import paper_pair
 from mj_teleop.plant.arms import contact_torque
 from mj_teleop.plant.jointed import ArmPlant
-from mj_teleop.scene.blocks import arms_params, joint_gains
+from mj_teleop.scene.blocks import arms_params
 
 ROOT = Path(__file__).resolve().parents[1]
 #: Each arms' scene, and its default duration (s).
@@ -111,7 +112,9 @@ def recorded_controls(scene: mt.Scene, traj: mt.Trajectory, plant: ArmPlant) -> 
     """Each tick's motor ctrl, ``c = u + h + K x + B v'``, and the operator's joint torques."""
     if scene.sim.log_every != 1:
         raise SystemExit("bench_jointed: needs every tick logged (sim.log_every = 1)")
-    g = {k: np.asarray(v, dtype=float) for k, v in joint_gains(scene).items()}
+    # the impedance the motors hold: each joint's gains, none in task space (arms_params)
+    params = arms_params(scene)
+    g = {k: np.asarray(getattr(params, k), dtype=float) for k in ("K_m", "B_m", "K_s", "B_s")}
 
     def motor(side: str) -> np.ndarray:
         x, v = traj[f"x_{side}"], traj[f"v_{side}"]

@@ -425,3 +425,59 @@ def test_a_served_master_applies_the_operator_in_joint_space_as_run_does():
     assert np.abs(torque).max() > 1.0
     np.testing.assert_array_equal(traj.f_h, torque[:, None] * np.array([0.6, 0.8]))
     assert not traj.f_tip_h.any()
+
+
+@pytest.mark.slow
+def test_a_served_task_space_slave_holds_the_tool_points_the_peer_sent(tmp_path):
+    # planar2_planar3 in task space: the example peer plays a tool-point trace (x, z in
+    # the slave's coordinates, 1 cm about its tool's start at 0.5 Hz) to a slave served
+    # 3 s over UDP on loopback.  Every packet it held (two axes a packet) is one the peer
+    # logged sending, the slave's tool follows it, and replayed offline the slave's run is
+    # the served one, bit for bit.  A session whose deadlines the machine did not keep is
+    # tried again, as above.
+    t = np.linspace(0.0, 12.0, 1201)
+    trace = tmp_path / "tool.csv"
+    x = 0.4635 + 0.01 * np.sin(np.pi * t)
+    z = np.full_like(t, -0.0359)
+    trace.write_text("".join(f"{a:.6f},{b:.6f},{c:.6f}\n" for a, b, c in zip(t, x, z, strict=True)))
+    for attempt in range(3):
+        folder = tmp_path / f"try{attempt}"
+        folder.mkdir()
+        serve_port, peer_port = free_udp_ports(2)
+        out, log = folder / "served", folder / "sent.npz"
+        flags, prefix = _realtime()
+        served = _serve(out, serve_port, peer_port, "--duration", "3", "--timeout", "2.0",
+                        "--wait", "60", *flags, scene="planar2_planar3")
+        wait_until_bound(serve_port)
+        peer = subprocess.Popen([*prefix, sys.executable, str(PEER),
+                                 "--listen", f"127.0.0.1:{peer_port}",
+                                 "--peer", f"127.0.0.1:{serve_port}", "--duration", "7",
+                                 "--joints", "2", "--trace", str(trace), "--log", str(log)],
+                                stdout=subprocess.PIPE, text=True)
+        _, err = served.communicate(timeout=60)
+        peer.communicate(timeout=60)
+        assert served.returncode == 0, err
+        missed = json.loads((out / "metrics.json").read_text())["deadline_missed_fraction"]
+        if missed <= 0.01:
+            break
+    else:
+        pytest.skip(f"the machine kept real time in none of 3 sessions ({missed:.1%} of the "
+                    "last one's deadlines missed): no real-time session to check")
+    scene, traj = runfolder.load_run(out)
+    assert scene.arms.task and traj["x_m_T"].shape == (3000, 2)
+    assert traj["x_s"].shape == (3000, 3) and traj["x_m"].shape == (3000, 2)
+    held = _held(out)
+    sent = np.load(log)
+    by_seq = {int(q): i for i, q in enumerate(sent["seq"])}
+    used = held["held_seq"] >= 0
+    assert used.mean() > 0.99
+    rows = [by_seq[int(q)] for q in held["held_seq"][used]]
+    for field in ("x", "v", "f_hat"):
+        np.testing.assert_array_equal(held[f"held_{field}"][used], sent[field][rows])
+    again = replay(scene, "slave", held, timeout=load_ticks(out)[1]).trajectory
+    for name, col in traj.columns.items():
+        np.testing.assert_array_equal(again.columns[name], col, err_msg=name)
+    # the slave's tool followed the trace (1 cm swings) to within 3 mm after its first second
+    late = traj.t > 1.0
+    assert np.ptp(traj["p_s"][late, 0]) > 0.01
+    assert np.abs(traj["p_s"] - traj["y_m"])[late].max() < 3e-3

@@ -330,3 +330,135 @@ def test_the_rerun_recording_and_the_video_of_a_task_space_run(tmp_path):
     # the master's ghost: its tool moved by the slave's offset from its target, over α
     np.testing.assert_allclose(ghosts[1][AX] - traj["p_m"][k],
                                (traj["x_s_T"][k] - traj["y_m"][k]) / 2.0, atol=1e-15)
+
+
+#: A user's four-joint arm (a yaw and three pitches), written for the two-file test.
+_ARM4 = """<mujoco model="arm4">
+  <compiler angle="radian"/>
+  <option timestep="0.002" gravity="0 0 -9.81"/>
+  <default><joint type="hinge" damping="0.05"/>
+    <geom type="capsule" size="0.015" contype="0" conaffinity="0"/></default>
+  <worldbody>
+    <body name="base">
+      <joint name="yaw" axis="0 0 1"/>
+      <inertial pos="0 0 0" mass="0.5" diaginertia="0.001 0.001 0.001"/>
+      <body name="l1" pos="0 0 0.05">
+        <joint name="j1" axis="0 -1 0"/>
+        <inertial pos="0.1 0 0" mass="0.4" diaginertia="0.0001 0.0013 0.0013"/>
+        <geom fromto="0 0 0 0.2 0 0"/>
+        <body name="l2" pos="0.2 0 0">
+          <joint name="j2" axis="0 -1 0"/>
+          <inertial pos="0.08 0 0" mass="0.3" diaginertia="0.0001 0.0006 0.0006"/>
+          <geom fromto="0 0 0 0.16 0 0"/>
+          <body name="l3" pos="0.16 0 0">
+            <joint name="j3" axis="0 -1 0"/>
+            <inertial pos="0.05 0 0" mass="0.2" diaginertia="0.00005 0.0002 0.0002"/>
+            <geom fromto="0 0 0 0.1 0 0"/>
+            <site name="tip" pos="0.1 0 0"/>
+          </body>
+        </body>
+      </body>
+    </body>
+  </worldbody>
+  <actuator><motor joint="yaw"/><motor joint="j1"/><motor joint="j2"/><motor joint="j3"/>
+  </actuator>
+</mujoco>
+"""
+
+
+def test_a_users_two_file_pair_of_three_and_four_joints(tmp_path):
+    """A user's pair in two files, the shipped stylus (three joints) leading a four-joint
+    arm written here (``arms.master_file``, ``arms.slave_file``): the columns are each
+    side's joints and the three axes; the four-joint slave (a force estimate alone: four
+    joints are too few for the wrench) sees L/(s+L) of its contact force within 2 % of
+    the peak (measured 1.2 %); in steady contact the wall takes the operator's force over
+    κ = 0.1 and the master reflects it, each within 2 %."""
+    import shutil
+
+    from mj_teleop._resources import models_dir, scenes_dir
+
+    shutil.copy(models_dir() / "stylus.xml", tmp_path / "stylus.xml")
+    (tmp_path / "arm4.xml").write_text(_ARM4)
+    text = (scenes_dir() / "stylus_openarm.toml").read_text()
+    text = text[:text.index("[arms]")].replace("value = 2.0 ", "value = 0.5 ") + """[arms]
+model = "mjcf"
+master_file = "stylus.xml"
+slave_file = "arm4.xml"
+slave_pos = [0.6, 0.0, 0.0]
+master_tip = "stylus_tip"
+slave_tip = "tip"
+coupling = "task"
+master_q0 = [0.0, 0.8, -1.8]
+q0 = [0.0, 0.5, -0.8, -0.5]
+scale = 2.0
+force_scale = 0.1
+posture_K = 2.0
+posture_B = 0.2
+push = [1.0, 0.0, 0.0]
+wall_position = [1.035, 0.0, 0.027]
+wall_normal = [1.0, 0.0, 0.0]
+"""
+    (tmp_path / "scene.toml").write_text(text)
+    scene = mt.load_scene(tmp_path / "scene.toml")
+    tr = mt.run(scene)
+    assert (tr["x_m"].shape[1], tr["x_s"].shape[1], tr["x_m_T"].shape[1]) == (3, 4, 3)
+    real = tr["f_tip_e"]
+    err = np.abs(tr["F_e_hat"] - _low_pass(real, scene.controller.L_e, scene.sim.tick)).max()
+    assert err <= 0.02 * np.abs(real).max()
+    w = _steady(tr)
+    F_h, F_e, F_m = (tr["f_tip_h"][w].mean(0), tr["f_tip_e"][w].mean(0),
+                     tr["F_m"][w].mean(0))
+    assert np.abs(F_e - F_h / 0.1).max() <= 0.02 * 5.0
+    assert np.abs(F_m + F_h).max() <= 0.02 * 0.5
+
+
+@pytest.mark.parametrize("name", SCENES)
+def test_a_served_side_fed_the_runs_packets_is_that_runs_side(name):
+    """``serve`` in task space (a packet holds the tool point's axes): each side served
+    offline (``serve.replay``) with the packets the one loop's run delivered to it
+    (x_m^T, v_m^T, f̂_h^T at the slave; the slave's at the master) is that run's side, bit
+    for bit: its joints, its law, its estimates at the tool, the contact."""
+    from mj_teleop.serve import replay, served_joints
+
+    scene = mt.load_scene(name).with_overrides(["sim.duration=3.0"])
+    assert served_joints(scene) == len(SCENES[name])
+    tr = mt.reference_run(scene)
+    n = len(tr)
+    for side, T, them, mine in (
+            ("slave", scene.T1_ticks, "m", ("x_s", "v_s", "u_s", "f_e", "f_e_hat", "s_s", "p_s",
+                                            "pd_s", "F_e_hat", "F_s", "sigma_s", "f_tip_e",
+                                            "wall_x", "contact")),
+            ("master", scene.T2_ticks, "s", ("x_m", "v_m", "u_m", "f_h", "f_h_hat", "s_m",
+                                             "p_m", "pd_m", "F_h_hat", "F_m", "sigma_m",
+                                             "y_m", "engaged", "f_tip_h"))):
+        f = "f_h_hat_T" if them == "m" else "f_e_hat_T"
+        ticks = {"held_seq": np.where(np.arange(n) >= T, np.arange(n) - T, -1),
+                 "held_x": tr[f"x_{them}_T"], "held_v": tr[f"v_{them}_T"],
+                 "held_f_hat": tr[f], "held_age": np.zeros(n)}
+        served = replay(scene, side, ticks).trajectory
+        for c in mine:
+            np.testing.assert_array_equal(served[c], tr[c], err_msg=f"{side}: {c}")
+        if side == "slave":  # what it knows of the master: the tool it holds
+            np.testing.assert_array_equal(served["y_m"], tr["x_m_T"])
+
+
+def test_a_served_task_space_side_whose_peer_falls_silent_keeps_only_its_damping():
+    """Past ``timeout`` without a new packet a served task-space side holds safe with its
+    law's damping alone: the force at its tool is -B ẏ (B = ``controller.B_s``), tick for
+    tick, and the ``hold`` column says so."""
+    from mj_teleop.serve import replay
+
+    scene = mt.load_scene("planar2_planar3").with_overrides(["sim.duration=2.0"])
+    tr = mt.reference_run(scene)
+    n, T = len(tr), scene.T1_ticks
+    age = np.where(np.arange(n) >= 1200, 1.0 + 1e-3 * (np.arange(n) - 1200), 0.0)
+    ticks = {"held_seq": np.where(np.arange(n) >= T, np.arange(n) - T, -1),
+             "held_x": tr["x_m_T"], "held_v": tr["v_m_T"], "held_f_hat": tr["f_h_hat_T"],
+             "held_age": age}
+    run = replay(scene, "slave", ticks, timeout=0.5)
+    held = run.ticks["hold"]
+    assert held[1200:].all() and not held[:1200].any()
+    served = run.trajectory
+    np.testing.assert_array_equal(served["F_s"][1200:],
+                                  -scene.controller.B_s * served["pd_s"][1200:])
+    np.testing.assert_array_equal(served["F_s"][:1200], tr["F_s"][:1200])

@@ -170,7 +170,6 @@ class Comparison:
         x_s dashed; f_h, f_e likewise), with one legend for the figure below the panels
         (issue 30: a legend an axes, 28 entries on OpenArm, covered a panel)."""
         from matplotlib.figure import Figure
-        from matplotlib.lines import Line2D
 
         from mj_teleop.plot import CONTACT_RGBA, contact_spans, decimate_minmax
 
@@ -224,15 +223,7 @@ class Comparison:
             names = (_compared(next(tr for (name, _), tr in self.trajectories.items()
                                     if name == scene_name))[1] if task
                      else [f"j{q}" for q in range(joints)])
-            handles = [Line2D([], [], color=colours[q], lw=1.5, label=names[q])
-                       for q in range(joints)]
-            pair = ("y_m, F_h", "p_s, κ F_e") if task else ("x_m, f_h", "x_s, f_e")
-            handles += [Line2D([], [], color="0.2", lw=0.9, ls="-", label=pair[0]),
-                        Line2D([], [], color="0.2", lw=0.9, ls="--", label=pair[1])]
-            fig.legend(handles=handles, loc="lower center", ncol=min(len(handles), 9),
-                       fontsize=7, frameon=False)
-            rows = -(-len(handles) // 9)
-            bottom = 0.08 + 0.05 * rows
+            bottom = _entries_legend(fig, colours, names, task)
         fig.suptitle(f"{scene_name}: kinds side by side (shaded: in contact)", fontsize=10)
         fig.subplots_adjust(left=0.06, right=0.99, bottom=bottom, top=0.9, wspace=0.3,
                             hspace=0.2)
@@ -255,6 +246,21 @@ class Comparison:
             atomic_write_bytes(path, png_bytes(self.figure(label)))
             written.append(path)
         return written
+
+
+def _entries_legend(fig: Any, colours: list[Any], names: list[str], task: bool) -> float:
+    """The figure's one legend below its panels: a colour an entry (``names``: the joints,
+    or a task-space run's axes) and a line style a signal; returns the panels' bottom."""
+    from matplotlib.lines import Line2D
+
+    handles = [Line2D([], [], color=colours[q], lw=1.5, label=label)
+               for q, label in enumerate(names)]
+    pair = ("y_m, F_h", "p_s, κ F_e") if task else ("x_m, f_h", "x_s, f_e")
+    handles += [Line2D([], [], color="0.2", lw=0.9, ls="-", label=pair[0]),
+                Line2D([], [], color="0.2", lw=0.9, ls="--", label=pair[1])]
+    fig.legend(handles=handles, loc="lower center", ncol=min(len(handles), 9),
+               fontsize=7, frameon=False)
+    return 0.08 + 0.05 * -(-len(handles) // 9)
 
 
 def _compared(traj: Any) -> tuple[dict[str, Any], list[str]]:

@@ -143,7 +143,6 @@ def check_side(scene: Scene, side: str, timeout: float = TIMEOUT,
     if side not in SIDES:
         raise ArgumentError(f"serve: side = {side!r}: must be one of {', '.join(SIDES)}")
     check_timeout(timeout, timeout_name)
-    blocks.joint_space_only(scene, "serve")
     if scene.arms.computed_torque:
         raise ArgumentError(f"serve: {scene.path or scene.name}: arms.computed_torque = true "
                             "is not served yet (a served side runs the bias compensation "
@@ -159,7 +158,8 @@ def served_joints(scene: Scene) -> int:
         return 1
     from mj_teleop.bridge.packet import MAX_JOINTS
 
-    n = blocks.arm_model(scene).n
+    # in task space (arms.coupling = "task") a packet holds the tool point's axes
+    n = len(scene.arms.task_axes) if scene.arms.task else blocks.arm_model(scene).n
     if n > MAX_JOINTS:
         raise ArgumentError(f"serve: {scene.path or scene.name}: arms.model = "
                             f"{scene.arms.model!r} pairs {n} joints; a served packet holds at "
@@ -341,10 +341,33 @@ class _Ticks:
                        side=side, stopped=self.stopped, telemetry=link.telemetry)
 
 
-def _row_setter(cols: dict, mine: tuple, theirs: tuple) -> Callable[..., None]:
+def _task_row(cols: dict, k: int, me: Any, received: Any, master_side: bool,
+              kappa: float) -> None:
+    """Tick ``k``'s task columns (``trajectory.TASK_COLUMNS``) on a side served in task
+    space: this side's own (its ``TaskSide``'s), the other's as its packet says (on the
+    slave, the master's tool in the slave's coordinates ``y_m`` and its estimate times
+    the force scale ``kappa``; on the master, the slave's tool); what no packet holds is
+    0."""
+    mine = ("p_m", "pd_m", "F_h_hat", "F_m", "sigma_m") if master_side else (
+        "p_s", "pd_s", "F_e_hat", "F_s", "sigma_s")
+    for name, value in zip(mine, (me.p, me.pd, me.f_hat, me.force, me.sigma), strict=True):
+        cols[name][k] = value
+    if master_side:
+        cols["y_m"][k] = me.offset + me.alpha * me.p
+        cols["engaged"][k] = me.engaged
+        cols["p_s"][k], cols["pd_s"][k], cols["F_e_hat"][k] = (received.x, received.v,
+                                                               received.f_hat)
+    else:
+        cols["y_m"][k] = received.x
+        cols["F_h_hat"][k] = kappa * received.f_hat
+
+
+def _row_setter(cols: dict, mine: tuple, theirs: tuple, task: bool = False
+                ) -> Callable[..., None]:
     """``row(k, ...)``: tick ``k``'s row into ``cols``: this side's own columns, the other
     side's as known here (its x, v, f̂ as held; what the peer holds of this side is
-    unknown here: what was sent)."""
+    unknown here: what was sent); in task space (``task``) the packets hold the tool
+    points, so the other side's joints are unknown here (0)."""
     me, f_me = mine
     them, f_them = theirs
     x_me, v_me, u_me = cols[f"x{me}"], cols[f"v{me}"], cols[f"u{me}"]
@@ -359,9 +382,9 @@ def _row_setter(cols: dict, mine: tuple, theirs: tuple) -> Callable[..., None]:
     def row(k: int, x: float, v: float, u: float, f: float, f_hat: float, s_now: float,
             received: Any, wall_x: float, work: float, sent: Any) -> None:
         x_me[k], v_me[k], u_me[k], f_ext[k], fh_me[k], s_me[k] = x, v, u, f, f_hat, s_now
-        x_them[k] = xT_them[k] = received.x
-        v_them[k] = vT_them[k] = received.v
-        fh_them[k] = fhT_them[k] = received.f_hat
+        xT_them[k], vT_them[k], fhT_them[k] = received.x, received.v, received.f_hat
+        if not task:
+            x_them[k], v_them[k], fh_them[k] = received.x, received.v, received.f_hat
         xT_me[k], vT_me[k], fhT_me[k] = sent.x, sent.v, sent.f_hat
         wall[k], energy[k] = wall_x, work
         if not jointed:  # (a jointed loop sets it from the row of f_e)
@@ -490,8 +513,10 @@ def _check_ticks(scene: Scene, ticks: Any, where: str = "serve.replay: ticks",
     arrays = {k: np.asarray(ticks[k]) for k in _REPLAYED}
     n = arrays["held_seq"].shape[0] if arrays["held_seq"].ndim else 0
     if scene.arms.jointed:
-        joints = blocks.arm_model(scene).n
-        wide, what = (n, joints), f"one a joint of the scene's {joints} joints"
+        joints = served_joints(scene)
+        wide, what = (n, joints), (f"one a task axis of the scene's {joints}"
+                                   if scene.arms.task else
+                                   f"one a joint of the scene's {joints} joints")
     else:
         wide, what = (n,), "the scene's single-link pair"
     for k, a in arrays.items():
@@ -531,15 +556,17 @@ def _run_side_jointed(scene: Scene, side: str, link: Any, *, realtime: bool,
         arm_plant,
         joint_observers,
         jointed_controllers,
+        task_controllers,
     )
-    from mj_teleop.trajectory import ARM_COLUMNS, JOINT_COLUMNS
+    from mj_teleop.trajectory import ARM_COLUMNS, TASK_COLUMNS, Widths, column_shape
 
     dt = scene.sim.tick
     n = scene.sim.n_steps if duration is None else max(1, int(round(duration / dt)))
     master_side = side == "master"
     flag = MASTER if master_side else SLAVE
     plant = arm_plant(scene, visuals=False)
-    laws = jointed_controllers(scene, plant)
+    task = scene.arms.task  # the tool points cross (controllers.task): a packet an axis
+    laws = task_controllers(scene, plant) if task else jointed_controllers(scene, plant)
     me, other = (laws[0], laws[1]) if master_side else (laws[1], laws[0])
     observers, believe = joint_observers(scene, plant)  # run_jointed's: the inertia they believe
     observer = observers[0] if master_side else observers[1]
@@ -547,25 +574,25 @@ def _run_side_jointed(scene: Scene, side: str, link: Any, *, realtime: bool,
     force, push, hand = _operator(scene, plant)
     if plant.joint_hand and not master_side:  # the operator is the master side's
         plant.set_hand(0.0, 0.0)
-    nj, zero = plant.n, np.zeros(plant.n)
+    nj = plant.n_m if master_side else plant.n  # this side's joints
+    zero = np.zeros(nj)
     x_m, v_m, x_s, v_s, *_ = plant.begin()
     inbox = _Inbox(scene, master_side, link,
                    tuple(other.initial_packet(*((x_s, v_s) if master_side else (x_m, v_m)))),
                    modelled, me.Packet)
-    plant.set_impedance(-flag, zero, zero)
-    cols: dict[str, np.ndarray] = {}
-    for name in COLUMNS:
-        if name in JOINT_COLUMNS:
-            cols[name] = np.zeros((n, nj))
-        else:
-            cols[name] = np.zeros(n, dtype=bool if name in BOOL_COLUMNS else float)
-    for name in ARM_COLUMNS:
-        cols[name] = np.zeros((n, nj)) if name in ("h_m", "h_s") else np.zeros((n, 3))
+    idle = np.zeros(plant.n if master_side else plant.n_m)  # the other arm's motors
+    plant.set_impedance(-flag, idle, idle)
+    wide = Widths(plant.n_m, plant.n, len(scene.arms.task_axes)) if task else (nj,)
+    cols = {name: np.zeros(column_shape(name, n, wide),
+                           dtype=bool if name in BOOL_COLUMNS else float)
+            for name in (*COLUMNS, *ARM_COLUMNS, *(TASK_COLUMNS if task else ()))}
+    if task:
+        cols["engaged"][:] = True  # the master's clutch (a served slave knows no other)
     row = _row_setter(cols, ("_m", "h") if master_side else ("_s", "e"),
-                      ("_s", "e") if master_side else ("_m", "h"))
+                      ("_s", "e") if master_side else ("_m", "h"), task)
     compensate = plant.params.compensate
     work, prev = 0.0, None
-    ticks = _Ticks(n, nj, dt, clock, realtime)
+    ticks = _Ticks(n, served_joints(scene), dt, clock, realtime)
     held_bounds = _held_bounds(("_s", "e") if master_side else ("_m", "h"))
     motors = f"ctrl of the {side}'s motors"
     with ticks.running():
@@ -585,8 +612,11 @@ def _run_side_jointed(scene: Scene, side: str, link: Any, *, realtime: bool,
                 _check_held(k * dt, held_bounds, received)
                 # 3. The command per joint, plus the compensation; safe hold.
                 hold = silent > timeout
-                K, B, x_ref, v_ref, ff = me.command(x, v, received, f_hat)
-                if hold:
+                if task:  # the hold is the law's (its damping alone)
+                    K, B, x_ref, v_ref, ff = me.command(x, v, received, f_hat, hold)
+                else:
+                    K, B, x_ref, v_ref, ff = me.command(x, v, received, f_hat)
+                if hold and not task:
                     K, v_ref, ff = zero, zero, zero
                 plant.set_impedance(flag, K, B)
                 g = h if compensate else zero
@@ -603,7 +633,7 @@ def _run_side_jointed(scene: Scene, side: str, link: Any, *, realtime: bool,
                                    else plant.hand_force(*hand, force[k], push))
                     f_h = plant.operator_torque(f_tip_h)
                 tips = plant.tips()
-                c_m, c_s = (ctrl, zero) if master_side else (zero, ctrl)
+                c_m, c_s = (ctrl, idle) if master_side else (idle, ctrl)
                 u_m, u_s, f_e, f_tip_e, f_h = plant.finish(c_m, c_s, f_h, v_m, v_s, c_h)
                 if warned:
                     _warned(k * dt, warned)
@@ -621,6 +651,8 @@ def _run_side_jointed(scene: Scene, side: str, link: Any, *, realtime: bool,
                 cols["tip_m"][k], cols["tip_s"][k] = tips
                 cols["f_tip_h"][k], cols["f_tip_e"][k] = f_tip_h, f_tip_e
                 cols["h_m" if master_side else "h_s"][k] = g
+                if task:
+                    _task_row(cols, k, me, received, master_side, laws[0].kappa)
                 ticks.end(k, t_tick, inbox.held_seq, silent, inbox.held, fresh, hold)
     return ticks.result(scene, cols, side, link)
 

@@ -236,16 +236,18 @@ class TaskSide:
                 self._engaged_at = t
             self.engaged = engaged
 
-    def command(self, x: np.ndarray, v: np.ndarray, received: tuple, f_hat: np.ndarray
-                ) -> tuple:
+    def command(self, x: np.ndarray, v: np.ndarray, received: tuple, f_hat: np.ndarray,
+                hold: bool = False) -> tuple:
         """``(0, 0, 0, 0, τ)``: the law's command along the axes as the task force
         F = K (p_ref - y) + B (ṗ_ref - ẏ) + τ_ff, the torque Jᵀ (κ F) + the null-space
-        posture; no impedance in the motors."""
+        posture; no impedance in the motors.  ``hold`` (a served side whose peer fell
+        silent, ``serve``): the damping alone, F = -B ẏ, as the joint-space hold keeps
+        its damping and drops its stiffness and feedforward."""
         self._k += 1
         y, yd = self.offset + self.alpha * self.p, self.alpha * self.pd
         f = self.f_hat / self.kappa
         K, B, xr, vr, ff = self.law.command(y, yd, received, f)
-        F = K * (xr - y) + B * (vr - yd) + ff
+        F = -B * yd if hold else K * (xr - y) + B * (vr - yd) + ff
         if not self.engaged:
             F = np.zeros_like(F)
         elif self._engaged_at >= 0.0:  # just engaged: blended in
