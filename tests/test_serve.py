@@ -63,8 +63,10 @@ def _realtime() -> tuple[tuple[str, ...], tuple[str, ...]]:
     return ("--rt-priority", "50"), (chrt, "-f", "49")
 
 
-def _loopback_session(folder: Path, scene: str, joints: int):
-    """The example peer plays a 0.5 Hz sine for 9 s to a slave served 5 s, from ``folder``.
+def _loopback_session(folder: Path, scene: str, joints: int, served_s: float = 5.0,
+                      peer_s: float = 9.0, peer_args: tuple[str, ...] = ("--amplitude", "0.2")):
+    """The example peer plays a 0.5 Hz sine for 9 s to a slave served 5 s, from ``folder``
+    (``served_s``, ``peer_s``: other lengths; ``peer_args``: the peer's signal).
     The served side first, the peer once it is bound: started the other way round, a
     loaded machine's 4.5 s start-up of the served side left it the peer's last 4.5 s,
     and the peer ended mid-run (or before it: "no packet in --wait").  --wait 60: the
@@ -74,13 +76,13 @@ def _loopback_session(folder: Path, scene: str, joints: int):
     serve_port, peer_port = free_udp_ports(2)
     out, log = folder / "served", folder / "sent.npz"
     flags, prefix = _realtime()
-    served = _serve(out, serve_port, peer_port, "--duration", "5", "--timeout", "2.0",
-                    "--wait", "60", *flags, scene=scene)
+    served = _serve(out, serve_port, peer_port, "--duration", f"{served_s:g}", "--timeout",
+                    "2.0", "--wait", "60", *flags, scene=scene)
     wait_until_bound(serve_port)
     peer = subprocess.Popen([*prefix, sys.executable, str(PEER),
                              "--listen", f"127.0.0.1:{peer_port}",
-                             "--peer", f"127.0.0.1:{serve_port}", "--duration", "9",
-                             "--joints", str(joints), "--amplitude", "0.2",
+                             "--peer", f"127.0.0.1:{serve_port}", "--duration", f"{peer_s:g}",
+                             "--joints", str(joints), *peer_args,
                              "--log", str(log)], stdout=subprocess.PIPE, text=True)
     _, err = served.communicate(timeout=60)
     peer.communicate(timeout=60)
@@ -441,21 +443,9 @@ def test_a_served_task_space_slave_holds_the_tool_points_the_peer_sent(tmp_path)
     z = np.full_like(t, -0.0359)
     trace.write_text("".join(f"{a:.6f},{b:.6f},{c:.6f}\n" for a, b, c in zip(t, x, z, strict=True)))
     for attempt in range(3):
-        folder = tmp_path / f"try{attempt}"
-        folder.mkdir()
-        serve_port, peer_port = free_udp_ports(2)
-        out, log = folder / "served", folder / "sent.npz"
-        flags, prefix = _realtime()
-        served = _serve(out, serve_port, peer_port, "--duration", "3", "--timeout", "2.0",
-                        "--wait", "60", *flags, scene="planar2_planar3")
-        wait_until_bound(serve_port)
-        peer = subprocess.Popen([*prefix, sys.executable, str(PEER),
-                                 "--listen", f"127.0.0.1:{peer_port}",
-                                 "--peer", f"127.0.0.1:{serve_port}", "--duration", "7",
-                                 "--joints", "2", "--trace", str(trace), "--log", str(log)],
-                                stdout=subprocess.PIPE, text=True)
-        _, err = served.communicate(timeout=60)
-        peer.communicate(timeout=60)
+        out, log, served, err = _loopback_session(
+            tmp_path / f"try{attempt}", "planar2_planar3", 2, served_s=3.0, peer_s=7.0,
+            peer_args=("--trace", str(trace)))
         assert served.returncode == 0, err
         missed = json.loads((out / "metrics.json").read_text())["deadline_missed_fraction"]
         if missed <= 0.01:

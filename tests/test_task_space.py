@@ -193,8 +193,8 @@ def test_reengaging_the_clutch_leaves_no_force_step():
     ramp to 3 cm over 2.5-4.5 s): released, the master's law force is off and the slave
     holds; engaged, the offset is re-indexed and the law's force blended in over
     ``ENGAGE_RAMP``, so the master's force changes by less than 0.02 N from one tick to the
-    next around the engagement (without the blend: 0.57 N, its damping on the moving
-    master), and the slave goes on from where it was held."""
+    next around the engagement (measured 0.0058 N; without the blend 0.57 N, its damping on
+    the moving master), and the slave goes on from where it was held."""
     tr = _run(*FREE, "human.t_start=2.5", "human.rise=2.0", "arms.clutch=[3.0, 4.0]")
     t = tr["t"]
     off = (t >= 3.0) & (t < 4.0)
