@@ -565,7 +565,7 @@ def task_controllers(scene: Scene, plant: ArmPlant) -> tuple:
 
 
 def _log_task(cols: dict[str, np.ndarray], r: int, con_m: Any, con_s: Any) -> None:
-    """Row ``r`` of the task-space columns (``trajectory.TASK_COLUMNS``): the ``TaskSide``s'
+    """Row ``r`` of the task-space columns (``trajectory.TASK_COLUMNS``): each side's ``TaskSide``'s
     numbers of the tick."""
     cols["p_m"][r], cols["p_s"][r] = con_m.p, con_s.p
     cols["y_m"][r] = con_m.offset + con_m.alpha * con_m.p

@@ -285,7 +285,7 @@ def axes_index(axes: str) -> tuple[int, ...]:
 
 def pair(laws: Sequence, kinematics: Sequence[Callable[[], tuple]],
          params: Sequence[TaskParams]) -> tuple[TaskSide, TaskSide]:
-    """The (master, slave) ``TaskSide``s of a law pair over the axes: the master's offset
+    """The (master, slave) ``TaskSide`` pair of a law pair over the axes: the master's offset
     (when not given) puts its virtual tool where the slave's starts."""
     slave = TaskSide(laws[1], kinematics[1], params[1], master=False)
     master = TaskSide(laws[0], kinematics[0], params[0], master=True,
