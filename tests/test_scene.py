@@ -6,9 +6,11 @@ The expected values are written out by hand or read from the raw TOML with
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import re
 import tomllib
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -50,8 +52,18 @@ def test_shipped_scene_loads_with_the_values_in_the_file(shipped_scene):
             if section == "arms" and key in scene.arms.file_keys:  # resolved at load
                 value = str((shipped_scene.parent / value).resolve())
             assert got == value, f"{section}.{key}: file says {value!r}, scene has {got!r}"
-    # By bare name too (the CLI's ``mj-teleop run contact_wall``).
-    assert load_scene(shipped_scene.stem) == scene
+    # By bare name too (the CLI's ``mj-teleop run contact_wall``): the installed package's
+    # copy, whose MJCF file (a user's pair's, resolved next to the scene file) is the
+    # package's copy of the same bytes
+    by_name = load_scene(shipped_scene.stem)
+    keys = scene.arms.file_keys
+    for key in keys:
+        assert (Path(getattr(by_name.arms, key)).read_bytes()
+                == Path(getattr(scene.arms, key)).read_bytes()), key
+    if keys:
+        by_name = by_name.replace(arms=dataclasses.replace(
+            by_name.arms, **{k: getattr(scene.arms, k) for k in keys}))
+    assert by_name == scene
 
 
 def test_shipped_scene_round_trips(shipped_scene, tmp_path):
