@@ -271,16 +271,11 @@ def _compared(traj: Any) -> tuple[dict[str, Any], list[str]]:
     if "y_m" not in traj.columns:
         n = traj["x_m"].shape[1] if traj["x_m"].ndim == 2 else 0
         return {c: traj[c] for c in ("x_m", "x_s", "f_h", "f_e")}, [f"j{q}" for q in range(n)]
-    import tomllib
-
-    arms = tomllib.loads(traj.scene_toml).get("arms", {}) if traj.scene_toml else {}
-    axes = arms.get("task_axes", "xyz")
-    idx = ["xyz".index(a) for a in axes]
+    idx, kappa = metrics.task_scene(traj) or (list(range(traj["p_s"].shape[1])), 1.0)
     start = traj["p_s"][:1]
     return ({"x_m": traj["y_m"] - start, "x_s": traj["p_s"] - start,
-             "f_h": traj["f_tip_h"][:, idx],
-             "f_e": float(arms.get("force_scale", 1.0)) * traj["f_tip_e"][:, idx]},
-            list(axes))
+             "f_h": traj["f_tip_h"][:, idx], "f_e": kappa * traj["f_tip_e"][:, idx]},
+            ["xyz"[i] for i in idx])
 
 
 def _joint_colours(n: int) -> list[Any]:

@@ -200,7 +200,7 @@ from mj_teleop.trajectory import Trajectory
 __all__ = ["channel_energy", "channel_energy_from_rows", "channel_energy_scale",
            "channel_metrics", "compute", "DIRECTIONS", "GrowthFit", "oscillation_growth_fit",
            "oscillation_growth_rate", "TEXT_KEYS", "VERDICTS",
-           "settled_window", "summary_table"]
+           "settled_window", "summary_table", "task_scene"]
 
 def _rms(x: np.ndarray) -> float | None:
     return float(np.sqrt(np.mean(np.square(x)))) if len(x) else None
@@ -216,7 +216,7 @@ def compute(traj: Trajectory) -> dict[str, float | bool | str | None]:
         for k, v in (_compute_task(traj) if task else _compute_joints(traj) if jointed
                      else _compute(traj)).items()}
     if task:  # the slave's tool along the axes (its joints also move in the null space)
-        scene = _task_scene(traj)
+        scene = task_scene(traj)
         axes = (["xyz"[a] for a in scene[0]] if scene is not None
                 else [f"a{i}" for i in range(traj["p_s"].shape[1])])
         out.update(_settling_joints(traj, "p_s", axes))
@@ -331,9 +331,10 @@ def _compute_joints(traj: Trajectory) -> dict[str, float | None]:
     return out
 
 
-def _task_scene(traj: Trajectory) -> tuple[list[int], float] | None:
+def task_scene(traj: Trajectory) -> tuple[list[int], float] | None:
     """A task-space run's axes (indices into x, y, z) and force scale, from the scene
-    that made it (``scene_toml``); None without one."""
+    that made it (``scene_toml``; the metrics and ``compare``'s figure read them); None
+    without one."""
     import tomllib
 
     if not traj.scene_toml:
@@ -366,7 +367,7 @@ def _compute_task(traj: Trajectory) -> dict[str, float | None]:
         "v_s_max_last": (float(np.max(np.abs(traj["v_s"][-max(1, n // 10):])))
                          if n else None),
     }
-    scene = _task_scene(traj)  # None: a trajectory without its scene (by hand)
+    scene = task_scene(traj)  # None: a trajectory without its scene (by hand)
     axes, kappa = scene if scene is not None else (None, 1.0)
     F_h = traj["f_tip_h"][:, axes] if axes else None
     F_e = traj["f_tip_e"][:, axes] if axes else None

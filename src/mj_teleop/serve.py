@@ -348,13 +348,10 @@ def _task_row(cols: dict, k: int, me: Any, received: Any, master_side: bool,
     slave, the master's tool in the slave's coordinates ``y_m`` and its estimate times
     the force scale ``kappa``; on the master, the slave's tool); what no packet holds is
     0."""
-    mine = ("p_m", "pd_m", "F_h_hat", "F_m", "sigma_m") if master_side else (
-        "p_s", "pd_s", "F_e_hat", "F_s", "sigma_s")
-    for name, value in zip(mine, (me.p, me.pd, me.f_hat, me.force, me.sigma), strict=True):
-        cols[name][k] = value
+    from mj_teleop.simulate_jointed import log_task_side
+
+    log_task_side(cols, k, me, master_side)
     if master_side:
-        cols["y_m"][k] = me.offset + me.alpha * me.p
-        cols["engaged"][k] = me.engaged
         cols["p_s"][k], cols["pd_s"][k], cols["F_e_hat"][k] = (received.x, received.v,
                                                                received.f_hat)
     else:

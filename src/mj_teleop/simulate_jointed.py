@@ -65,7 +65,7 @@ from mj_teleop.trajectory import (
 )
 
 __all__ = ["COMPILED_KINDS", "arm_plant", "compiles", "joint_nominal", "joint_observers",
-           "jointed_controllers", "run_jointed", "task_controllers"]
+           "jointed_controllers", "log_task_side", "run_jointed", "task_controllers"]
 
 _CHUNK = 1000  # ticks between progress calls and signal checks
 _BOUNDS = {"x": LIMITS["x"], "v": LIMITS["v"], "u": LIMITS["torque"]}
@@ -564,16 +564,24 @@ def task_controllers(scene: Scene, plant: ArmPlant) -> tuple:
                         orientation_B=a.orientation_B, **common)))
 
 
+def log_task_side(cols: dict[str, np.ndarray], r: int, side: Any, master: bool) -> None:
+    """Row ``r`` of one side's task-space columns (``trajectory.TASK_COLUMNS``): its
+    ``TaskSide``'s numbers of the tick (the master's with its tool in the slave's
+    coordinates, y_m, and its clutch); ``run_jointed`` logs both sides, ``serve`` its
+    own."""
+    end, f = ("m", "h") if master else ("s", "e")
+    cols[f"p_{end}"][r], cols[f"pd_{end}"][r] = side.p, side.pd
+    cols[f"F_{f}_hat"][r], cols[f"F_{end}"][r] = side.f_hat, side.force
+    cols[f"sigma_{end}"][r] = side.sigma
+    if master:
+        cols["y_m"][r] = side.offset + side.alpha * side.p
+        cols["engaged"][r] = side.engaged
+
+
 def _log_task(cols: dict[str, np.ndarray], r: int, con_m: Any, con_s: Any) -> None:
-    """Row ``r`` of the task-space columns (``trajectory.TASK_COLUMNS``): each side's ``TaskSide``'s
-    numbers of the tick."""
-    cols["p_m"][r], cols["p_s"][r] = con_m.p, con_s.p
-    cols["y_m"][r] = con_m.offset + con_m.alpha * con_m.p
-    cols["pd_m"][r], cols["pd_s"][r] = con_m.pd, con_s.pd
-    cols["F_h_hat"][r], cols["F_e_hat"][r] = con_m.f_hat, con_s.f_hat
-    cols["F_m"][r], cols["F_s"][r] = con_m.force, con_s.force
-    cols["sigma_m"][r], cols["sigma_s"][r] = con_m.sigma, con_s.sigma
-    cols["engaged"][r] = con_m.engaged
+    """Row ``r`` of the task-space columns, both sides' (``log_task_side``)."""
+    log_task_side(cols, r, con_m, True)
+    log_task_side(cols, r, con_s, False)
 
 
 def compiles(scene: Scene) -> bool:
