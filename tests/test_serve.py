@@ -49,6 +49,28 @@ def _held(out: Path) -> dict[str, np.ndarray]:
     return load_ticks(out)[0]  # telemetry.npz's tick_* arrays, checked as replay checks them
 
 
+def _held_as_sent(out: Path, log: Path, joints: int) -> dict[str, np.ndarray]:
+    """The served run's held packets (``_held``), each checked field for field to be one
+    the peer logged sending (``log``), more than 99 % of the ticks holding one."""
+    held = _held(out)
+    sent = np.load(log)
+    by_seq = {int(q): i for i, q in enumerate(sent["seq"])}
+    used = held["held_seq"] >= 0
+    assert used.mean() > 0.99
+    rows = [by_seq[int(q)] for q in held["held_seq"][used]]
+    for field in ("x", "v", "f_hat"):
+        want = sent[field][rows] if joints > 1 else sent[field][rows, 0]
+        np.testing.assert_array_equal(held[f"held_{field}"][used], want)
+    return held
+
+
+def _replays_to(scene, held: dict[str, np.ndarray], timeout: float, traj) -> None:
+    """The served slave replayed offline from what it held is ``traj``, bit for bit."""
+    again = replay(scene, "slave", held, timeout=timeout).trajectory
+    for name, col in traj.columns.items():
+        np.testing.assert_array_equal(again.columns[name], col, err_msg=name)
+
+
 def _realtime() -> tuple[tuple[str, ...], tuple[str, ...]]:
     """The served side's flags and the peer's command prefix that put both under
     SCHED_FIFO, where this machine grants it (root, as CI runs): what a user of a
@@ -137,20 +159,10 @@ def test_a_served_slave_holds_what_the_peer_sent_and_is_its_own_offline_replay(
     assert json.loads((out / "status.json").read_text())["status"] == "ok"
     scene, traj = runfolder.load_run(out)
     assert len(traj) == 5000 and traj.complete
-    held = _held(out)
-    sent = np.load(log)
-    by_seq = {int(q): i for i, q in enumerate(sent["seq"])}
-    used = held["held_seq"] >= 0
-    assert used.mean() > 0.99
-    rows = [by_seq[int(q)] for q in held["held_seq"][used]]
-    for field in ("x", "v", "f_hat"):
-        want = sent[field][rows] if joints > 1 else sent[field][rows, 0]
-        np.testing.assert_array_equal(held[f"held_{field}"][used], want)
+    held = _held_as_sent(out, log, joints)
     timeout = load_ticks(out)[1]
     assert timeout == 2.0
-    again = replay(scene, "slave", held, timeout=timeout).trajectory
-    for name, col in traj.columns.items():
-        np.testing.assert_array_equal(again.columns[name], col, err_msg=name)
+    _replays_to(scene, held, timeout, traj)
     # and the slave followed the sine the peer sent (its law did its job), where the
     # peer kept sending: a loaded machine can stall the peer a quarter second, and the
     # held target then jumps (0.26 rad once); the half second after a gap of more than
@@ -456,17 +468,8 @@ def test_a_served_task_space_slave_holds_the_tool_points_the_peer_sent(tmp_path)
     scene, traj = runfolder.load_run(out)
     assert scene.arms.task and traj["x_m_T"].shape == (3000, 2)
     assert traj["x_s"].shape == (3000, 3) and traj["x_m"].shape == (3000, 2)
-    held = _held(out)
-    sent = np.load(log)
-    by_seq = {int(q): i for i, q in enumerate(sent["seq"])}
-    used = held["held_seq"] >= 0
-    assert used.mean() > 0.99
-    rows = [by_seq[int(q)] for q in held["held_seq"][used]]
-    for field in ("x", "v", "f_hat"):
-        np.testing.assert_array_equal(held[f"held_{field}"][used], sent[field][rows])
-    again = replay(scene, "slave", held, timeout=load_ticks(out)[1]).trajectory
-    for name, col in traj.columns.items():
-        np.testing.assert_array_equal(again.columns[name], col, err_msg=name)
+    held = _held_as_sent(out, log, 2)
+    _replays_to(scene, held, load_ticks(out)[1], traj)
     # the slave's tool followed the trace (1 cm swings) to within 3 mm after its first second
     late = traj.t > 1.0
     assert np.ptp(traj["p_s"][late, 0]) > 0.01

@@ -211,12 +211,12 @@ def compute(traj: Trajectory) -> dict[str, float | bool | str | None]:
     with many joints has the keys of "Arms with many joints" there)."""
     jointed = traj["x_m"].ndim == 2  # (ticks, n): arms with many joints
     task = "p_m" in traj.columns  # coupled in task space (issue 32)
+    scene = task_scene(traj) if task else None  # its axes and force scale
     out: dict[str, float | bool | str | None] = {
         k: (v + 0.0 if v is not None else None)
-        for k, v in (_compute_task(traj) if task else _compute_joints(traj) if jointed
-                     else _compute(traj)).items()}
+        for k, v in (_compute_task(traj, scene) if task else _compute_joints(traj)
+                     if jointed else _compute(traj)).items()}
     if task:  # the slave's tool along the axes (its joints also move in the null space)
-        scene = task_scene(traj)
         axes = (["xyz"[a] for a in scene[0]] if scene is not None
                 else [f"a{i}" for i in range(traj["p_s"].shape[1])])
         out.update(_settling_joints(traj, "p_s", axes))
@@ -344,8 +344,10 @@ def task_scene(traj: Trajectory) -> tuple[list[int], float] | None:
             float(arms.get("force_scale", 1.0)))
 
 
-def _compute_task(traj: Trajectory) -> dict[str, float | None]:
-    """The metrics of a run coupled in task space (module docstring, "Task space")."""
+def _compute_task(traj: Trajectory, scene: tuple[list[int], float] | None
+                  ) -> dict[str, float | None]:
+    """The metrics of a run coupled in task space (module docstring, "Task space");
+    ``scene``: its ``task_scene``."""
     c = traj["contact"].astype(bool)
     n = len(traj)
     err = traj["y_m"] - traj["p_s"]
@@ -367,7 +369,6 @@ def _compute_task(traj: Trajectory) -> dict[str, float | None]:
         "v_s_max_last": (float(np.max(np.abs(traj["v_s"][-max(1, n // 10):])))
                          if n else None),
     }
-    scene = task_scene(traj)  # None: a trajectory without its scene (by hand)
     axes, kappa = scene if scene is not None else (None, 1.0)
     F_h = traj["f_tip_h"][:, axes] if axes else None
     F_e = traj["f_tip_e"][:, axes] if axes else None

@@ -341,16 +341,13 @@ class _Ticks:
                        side=side, stopped=self.stopped, telemetry=link.telemetry)
 
 
-def _task_row(cols: dict, k: int, me: Any, received: Any, master_side: bool,
-              kappa: float) -> None:
-    """Tick ``k``'s task columns (``trajectory.TASK_COLUMNS``) on a side served in task
-    space: this side's own (its ``TaskSide``'s), the other's as its packet says (on the
-    slave, the master's tool in the slave's coordinates ``y_m`` and its estimate times
-    the force scale ``kappa``; on the master, the slave's tool); what no packet holds is
-    0."""
-    from mj_teleop.simulate_jointed import log_task_side
-
-    log_task_side(cols, k, me, master_side)
+def _peer_task_row(cols: dict, k: int, received: Any, master_side: bool, kappa: float
+                   ) -> None:
+    """Tick ``k``'s task columns (``trajectory.TASK_COLUMNS``) of the peer of a side served
+    in task space, as its packet says (on the slave, the master's tool in the slave's
+    coordinates ``y_m`` and its estimate times the force scale ``kappa``; on the master,
+    the slave's tool); what no packet holds is 0 (this side's own:
+    ``simulate_jointed.log_task_side``)."""
     if master_side:
         cols["p_s"][k], cols["pd_s"][k], cols["F_e_hat"][k] = (received.x, received.v,
                                                                received.f_hat)
@@ -553,6 +550,7 @@ def _run_side_jointed(scene: Scene, side: str, link: Any, *, realtime: bool,
         arm_plant,
         joint_observers,
         jointed_controllers,
+        log_task_side,
         task_controllers,
     )
     from mj_teleop.trajectory import ARM_COLUMNS, TASK_COLUMNS, Widths, column_shape
@@ -648,8 +646,9 @@ def _run_side_jointed(scene: Scene, side: str, link: Any, *, realtime: bool,
                 cols["tip_m"][k], cols["tip_s"][k] = tips
                 cols["f_tip_h"][k], cols["f_tip_e"][k] = f_tip_h, f_tip_e
                 cols["h_m" if master_side else "h_s"][k] = g
-                if task:
-                    _task_row(cols, k, me, received, master_side, laws[0].kappa)
+                if task:  # this side's task columns, and the peer's as its packet says
+                    log_task_side(cols, k, me, master_side)
+                    _peer_task_row(cols, k, received, master_side, laws[0].kappa)
                 ticks.end(k, t_tick, inbox.held_seq, silent, inbox.held, fresh, hold)
     return ticks.result(scene, cols, side, link)
 

@@ -402,7 +402,7 @@ def _run_compiled(scene: Scene, plant: ArmPlant,
     # loop computes it and calls no link.
     T_s, T_m = (link_s.T, link_m.T) if inline else (0, 0)
     tx_s, tx_m = link_s.transmit, link_m.transmit
-    log = _Log(scene, nj, (link_s, link_m))
+    log = _Log(scene, plant, (link_s, link_m))
     cols = log.cols
     layout = [(name, ct.row_width(name, nj)) for name in ct.ROW_NAMES]
     buf = np.zeros((scene.sim.n_logged, sum(w for _, w in layout)))
@@ -540,7 +540,7 @@ def task_controllers(scene: Scene, plant: ArmPlant) -> tuple:
 
     a = scene.arms
     axes = task.axes_index(a.task_axes)
-    plant.begin()  # the start's kinematics
+    x_m, _, x_s, *_ = plant.begin()  # the start: its joints and its kinematics
     kin = (lambda: plant.tool_state(+1.0), lambda: plant.tool_state(-1.0))
     lam, ak = a.task_damping, a.scale * a.force_scale
     nominal = [task.nominal_axes(J[list(axes)], M, c, lam) for (_, J, M, _), c in
@@ -553,7 +553,6 @@ def task_controllers(scene: Scene, plant: ArmPlant) -> tuple:
     kind = scene.controller.kind
     laws = (make_vector(kind, params) if kind in VECTOR_KINDS
             else make_jointwise(specs()[kind].make, params))
-    x_m, _, x_s, *_ = plant.begin()
     offset = (tuple(np.asarray(a.task_offset)[list(axes)]) if a.task_offset else None)
     common = dict(axes=axes, damping=lam, posture_K=a.posture_K, posture_B=a.posture_B,
                   dt=scene.sim.tick)
@@ -690,9 +689,8 @@ class _Log(RunLog):
     (rows, 3), in task space (``arms.coupling = "task"``) each side's own joints and
     the axes (``trajectory.Widths``); ``n`` rows written so far."""
 
-    def __init__(self, scene: Scene, plant: ArmPlant | int, links: tuple):
-        n_s = plant if isinstance(plant, int) else plant.n
-        n_m = plant if isinstance(plant, int) else plant.n_m
+    def __init__(self, scene: Scene, plant: ArmPlant, links: tuple):
+        n_m, n_s = plant.n_m, plant.n
         self.scene, self.n_joints, self.links = scene, n_s, links
         self.every = scene.sim.log_every
         rows = scene.sim.n_logged

@@ -172,7 +172,7 @@ class TaskSide:
         self._k = 0  # the ticks commanded so far (the clutch's clock)
         self.engaged = True
         self._engaged_at = -1.0  # when the clutch last engaged (s; < 0: at the start)
-        self._held: tuple[np.ndarray, np.ndarray] | None = None
+        self._held: np.ndarray | None = None  # the target sent while released
         self.p, self.pd = p, np.zeros(d)
         self.f_hat, self.force = np.zeros(d), np.zeros(d)
         self.sigma = float(np.linalg.svd(J, compute_uv=False)[-1])
@@ -217,8 +217,7 @@ class TaskSide:
         y, yd = self._state(x, v)
         f = self._estimate(f_hat)
         if not self.engaged:
-            y0, _ = self._held
-            return self.law.send(y0, np.zeros_like(yd), np.zeros_like(f))
+            return self.law.send(self._held, np.zeros_like(yd), np.zeros_like(f))
         return self.law.send(y, yd, f)
 
     def _clutch(self) -> None:
@@ -230,9 +229,9 @@ class TaskSide:
         engaged = sum(1 for s in self._times if s <= t + 1e-12) % 2 == 0
         if engaged != self.engaged:
             if not engaged:  # released: hold where the slave was told to be
-                self._held = (self.offset + self.alpha * self._read()[0], None)
+                self._held = self.offset + self.alpha * self._read()[0]
             else:  # engaged: y continues from the held target
-                self.offset = self._held[0] - self.alpha * self._read()[0]
+                self.offset = self._held - self.alpha * self._read()[0]
                 self._engaged_at = t
             self.engaged = engaged
 
