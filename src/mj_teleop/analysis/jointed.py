@@ -75,7 +75,7 @@ from mj_teleop.analysis.generic import fit_quasi_polynomial
 from mj_teleop.analysis.roots import QuasiPolynomial, _strip_s, rightmost_roots
 from mj_teleop.controllers.computed_torque import inertia_ratio
 
-__all__ = ["CONTINUOUS_KINDS", "JOINTED_KINDS", "ContactRows", "JointedLoop",
+__all__ = ["CONTINUOUS_KINDS", "JOINTED_KINDS", "ContactRows", "JointedLoop", "TaskMaps",
            "jointed_quasi_polynomial",
            "jointed_roots", "sampled_input", "sampled_map", "sampled_roots", "unknowns"]
 
@@ -102,6 +102,28 @@ class ContactRows:
     R: np.ndarray
     K: np.ndarray
     B: np.ndarray
+
+
+@dataclass(frozen=True)
+class TaskMaps:
+    """One side's task layer (``controllers.task.TaskSide``, issue 32) linearised at the
+    operating point (SI units): the law's entries are the d task axes, the arm's n joints.
+
+    ``S`` (d, n): the law's coordinates per joint coordinate (its tool y = o + α p: α J,
+    and ẏ = α J q̇); ``T`` (n, d): the joint torque per law force (κ Jᵀ); ``K``, ``B``
+    (n, n): the rest of the torque's stiffness and damping, -∂τ/∂q at the law's force held
+    there and -∂τ/∂q̇ (the geometric stiffness of Jᵀ(q) κF*, the orientation hold, the
+    posture in the null space, its projector turning with q); ``W`` (d, n): the law's
+    force estimate per joint estimate (the axes' rows of J_w⁺ᵀ, over κ); ``W_q`` (d, n):
+    that estimate's change with q at the joint estimate held there.
+    """
+
+    S: np.ndarray
+    T: np.ndarray
+    K: np.ndarray
+    B: np.ndarray
+    W: np.ndarray
+    W_q: np.ndarray
 
 
 @dataclass(frozen=True)
@@ -156,11 +178,27 @@ class JointedLoop:
     #: pose (None: none, as in free motion): ``jointed_analysis`` measures it.
     K_pm: np.ndarray | None = None
     K_ps: np.ndarray | None = None
+    #: The sides coupled in task space (``arms.coupling = "task"``: ``sampled_map`` only),
+    #: (master, slave), None: joint by joint.  Then the gains, the smc numbers and the
+    #: nominal m̂, ĉ are the law's, one an axis, the arms' own M, D, K_g, J_n, rows their
+    #: joints' (n_m on the master, n on the slave), and the motors hold no impedance: the
+    #: law's force is explicit, F = c - K S q - B S q̇ at the tick's start.
+    task: tuple[TaskMaps, TaskMaps] | None = None
 
     @property
     def n(self) -> int:
-        """The paired joints."""
+        """The slave's joints (the paired joints, joint by joint)."""
         return self.M_s.shape[0]
+
+    @property
+    def n_m(self) -> int:
+        """The master's joints (``n`` joint by joint)."""
+        return self.M_m.shape[0]
+
+    @property
+    def d(self) -> int:
+        """The law's entries: the task axes, or the paired joints."""
+        return len(self.K_s)
 
 
 def unknowns(kind: str) -> dict[str, int]:
@@ -293,6 +331,9 @@ def jointed_quasi_polynomial(loop: JointedLoop) -> QuasiPolynomial:
     if loop.kind not in CONTINUOUS_KINDS:
         raise ValueError(f"the continuous n-joint loop is written for "
                          f"{', '.join(CONTINUOUS_KINDS)}, not {loop.kind!r}")
+    if loop.task is not None:
+        raise ValueError("the continuous loop is written joint by joint; a loop coupled in "
+                         "task space is modelled by sampled_map / sampled_roots")
     if loop.G is not None:
         raise ValueError("the continuous loop is written for one frictionless contact "
                          "point; a contact holding the slave's motions (G) is modelled by "
@@ -330,19 +371,38 @@ def sampled_map(loop: JointedLoop, dt: float) -> tuple[np.ndarray, int]:
 
 
 def sampled_input(loop: JointedLoop, dt: float) -> np.ndarray:
-    """The map's input matrix B (size, 2n): X_{k+1} = A X_k + B f_k for joint torques f
-    = [the master's f_h; the slave's f_e] held over the tick (f_h adding to the master's
+    """The map's input matrix B (size, n_m + n): X_{k+1} = A X_k + B f_k for joint torques
+    f = [the master's f_h; the slave's f_e] held over the tick (f_h adding to the master's
     joints, f_e opposing the slave's, eqs. (1)-(2)), as an operator or an environment
     torque enters ``_sampled_step``'s step."""
     step, size = _sampled_step(loop, dt)
-    n = loop.n
-    B = np.empty((size, 2 * n))
-    zero, f = np.zeros(size), np.zeros((2, n))
-    for j in range(2 * n):
-        f.flat[j] = 1.0
-        B[:, j] = step(zero, f)
-        f.flat[j] = 0.0
+    n_m = loop.n_m
+    B = np.empty((size, n_m + loop.n))
+    zero, f = np.zeros(size), np.zeros(n_m + loop.n)
+    for j in range(f.size):
+        f[j] = 1.0
+        B[:, j] = step(zero, (f[:n_m], f[n_m:]))
+        f[j] = 0.0
     return B
+
+
+def _law_coordinates(loop: JointedLoop):
+    """``(coords, estimate)``: side i's law coordinates of its joints' (``coords(i, a)``:
+    positions or velocities) and the force estimate its law uses (``estimate(i, f, q)``
+    of the joints' estimates f at the joints q); joint by joint both are the joints' own,
+    in task space ``TaskMaps``' S a and W f + W_q q."""
+    if loop.task is None:
+        return (lambda i, a: a), (lambda i, f, q: f)
+    maps = loop.task
+    return ((lambda i, a: maps[i].S @ a),
+            (lambda i, f, q: maps[i].W @ f + maps[i].W_q @ q))
+
+
+def _split_arms(X: np.ndarray, n_m: int, n_s: int, blocks: int) -> list[list[np.ndarray]]:
+    """The arms' first ``blocks`` blocks of a state (q, v, f̂, ...), each [master's (n_m,),
+    slave's (n_s,)], views of X."""
+    N = n_m + n_s
+    return [[X[k * N:k * N + n_m], X[k * N + n_m:(k + 1) * N]] for k in range(blocks)]
 
 
 def _sampled_step(loop: JointedLoop, dt: float):
@@ -363,41 +423,45 @@ def _sampled_step(loop: JointedLoop, dt: float):
     before, held in a shift register (the packet's f̂ is logged, not used by pd or smc).
     four_channel's c = K C x^T + B C v^T + τ (C = C4 at the master, C1 at the slave),
     τ = C6 f̂_h - C2 f̂_e^T at the master, C3 f̂_h^T - C5 f̂_e at the slave, and its
-    packets carry f̂.  The state stacks q, v, f̂, z of both arms ([master; slave], 2n
-    each) and the two registers (T ticks x 2n each, 3n with f̂).  ``f`` (2, n): joint
-    torques from outside the loop (the operator's on the master, the environment's on
-    the slave) held over the step, in v' as dt side f.  The delays must be whole ticks
-    of at least one.
+    packets carry f̂.  The state stacks q, v, f̂ of both arms ([master; slave], n_m + n
+    each), z of both laws (2d) and the two registers (T ticks x 2d each, 3d with f̂).
+    ``f`` ([the master's (n_m,), the slave's (n,)]): joint torques from outside the loop
+    (the operator's on the master, the environment's on the slave) held over the step,
+    in v' as dt side f.  The delays must be whole ticks of at least one.
+
+    In task space (``JointedLoop.task``) the law's x, v, f̂ above are its axes' (S q, S q̇,
+    W f̂ + W_q q, ``TaskMaps``), its force F = c - K S q - B S q̇ explicit, and the arm's
+    torque T F - K_t q - B_t q̇ with no impedance in the motors (``_arms``).
     """
     # Long: one tick's equations, one statement each, read against the docstring.
     if loop.kind == "wave":
         return _wave_step(loop, dt)
-    n = loop.n
+    n_m, n_s, d = loop.n_m, loop.n, loop.d
     T1, T2 = _ticks(loop, dt)
     Kp = [np.diag(loop.K_m), np.diag(loop.K_s)]
     Bd = [np.diag(loop.B_m), np.diag(loop.B_s)]
     advance = _arms(loop, dt, Kp, Bd)
+    coords, estimate = _law_coordinates(loop)
     smc, fc = loop.kind == "smc", loop.kind == "four_channel"
     C1, C2, C3, C4, C5, C6 = loop.channels
     width = 3 if fc else 2  # a packet: x, v (and f̂)
     sides = (1.0, -1.0)
     theta = (loop.theta_m, loop.theta_s)
     kappa = (loop.kappa_m, loop.kappa_s)
-    m_nom = (loop.m_nom_m, loop.m_nom_s) if smc else (np.zeros(n), np.zeros(n))
-    c_nom = (loop.c_nom_m, loop.c_nom_s) if smc else (np.zeros(n), np.zeros(n))
-    base = 8 * n + width * n * (T1 + T2)
+    m_nom = (loop.m_nom_m, loop.m_nom_s) if smc else (np.zeros(d), np.zeros(d))
+    c_nom = (loop.c_nom_m, loop.c_nom_s) if smc else (np.zeros(d), np.zeros(d))
+    arms = 3 * (n_m + n_s)
+    base = arms + 2 * d + width * d * (T1 + T2)
     size = base + _plate_states(loop)
 
     def split(X: np.ndarray):
-        q = X[:2 * n].reshape(2, n)
-        v = X[2 * n:4 * n].reshape(2, n)
-        f = X[4 * n:6 * n].reshape(2, n)
-        z = X[6 * n:8 * n].reshape(2, n)
-        reg_m = X[8 * n:8 * n + width * n * T1].reshape(T1, width, n)
-        reg_s = X[8 * n + width * n * T1:base].reshape(T2, width, n)
+        q, v, f = _split_arms(X, n_m, n_s, 3)
+        z = X[arms:arms + 2 * d].reshape(2, d)
+        reg_m = X[arms + 2 * d:arms + 2 * d + width * d * T1].reshape(T1, width, d)
+        reg_s = X[arms + 2 * d + width * d * T1:base].reshape(T2, width, d)
         return q, v, f, z, (reg_m, reg_s)
 
-    def step(X: np.ndarray, f_in: np.ndarray | None = None) -> np.ndarray:
+    def step(X: np.ndarray, f_in=None) -> np.ndarray:
         q, v, f, z, regs = split(X)
         out = np.zeros_like(X)
         q1, v1, f1, z1, regs1 = split(out)
@@ -405,20 +469,21 @@ def _sampled_step(loop: JointedLoop, dt: float):
         for i in range(2):
             other = regs[1 - i][-1]  # the other side's packet sent T ticks ago
             x_T, v_T = other[0], other[1]
-            s = z[i] + m_nom[i] * v[i]
-            tau = (-sides[i] * theta[i] * f[i] - kappa[i] * s) if smc else np.zeros(n)
+            x, xd, fh = coords(i, q[i]), coords(i, v[i]), estimate(i, f[i], q[i])
+            s = z[i] + m_nom[i] * xd
+            tau = (-sides[i] * theta[i] * fh - kappa[i] * s) if smc else np.zeros(d)
             if fc:
                 gain = C4 if i == 0 else C1
                 x_T, v_T = gain * x_T, gain * v_T
-                tau = (C6 * f[0] - C2 * other[2]) if i == 0 else (C3 * other[2] - C5 * f[1])
+                tau = (C6 * fh - C2 * other[2]) if i == 0 else (C3 * other[2] - C5 * fh)
             c = Kp[i] @ x_T + Bd[i] @ v_T + tau
             u = advance(i, c, q, v, f, f_in, q1, v1, f1, p, p1)
             if smc:
-                z1[i] = z[i] + dt * (c_nom[i] * v1[i] - (u - tau)
-                                     - sides[i] * (1.0 - theta[i]) * f[i])
+                z1[i] = z[i] + dt * (c_nom[i] * coords(i, v1[i]) - (u - tau)
+                                     - sides[i] * (1.0 - theta[i]) * fh)
             reg, reg1 = regs[i], regs1[i]
             reg1[1:] = reg[:-1]
-            reg1[0] = (q[i], v[i], f[i]) if fc else (q[i], v[i])
+            reg1[0] = (x, xd, fh) if fc else (x, xd)
         return out
 
     return step, size
@@ -447,20 +512,26 @@ def _arms(loop: JointedLoop, dt: float, Kp: list[np.ndarray], Bd: list[np.ndarra
             = (M + m_p J_nᵀJ_n) v + dt (ctrl - (P_d K + K_P) q - K_g q - k J_nᵀJ_n q)
         τ = ctrl - (P_d K + K_P) q - (P_d W - Ĉ) v'   (the observer sees it applied)
         u = c - K q - B v'                     (the law's torque, to the law)
+
+    In task space (``TaskMaps``) ``Kp``, ``Bd`` are the law's, one an axis, and the motors
+    hold none: the law's force F = c - Kp S q - Bd S v at the step's start, the motors'
+    ctrl = τ = T F - K_t q - B_t v over the step (the observer sees it applied), u = F.
     """
-    n = loop.n
-    zero = np.zeros((n, n))
+    # Long: each arm's step and observer, joint by joint and in task space, one statement
+    # a line of the docstring.
+    n = (loop.n_m, loop.n)
+    zero = [np.zeros((k, k)) for k in n]
     # the plate held rigid at the contact point (not with MuJoCo's rows: _soft_slave)
     rigid = loop.J_n is not None and loop.rows is None
-    JJ = np.outer(loop.J_n, loop.J_n) if rigid else zero
+    JJ = np.outer(loop.J_n, loop.J_n) if rigid else zero[1]
     m_p, b_w, k_w = loop.wall if rigid else (0.0, 0.0, 0.0)
     M = [loop.M_m, loop.M_s]
     M_eff = [loop.M_m, loop.M_s + m_p * JJ]
-    K_g = [loop.K_gm if loop.K_gm is not None else zero,
-           (loop.K_gs if loop.K_gs is not None else zero) + k_w * JJ]
+    K_g = [loop.K_gm if loop.K_gm is not None else zero[0],
+           (loop.K_gs if loop.K_gs is not None else zero[1]) + k_w * JJ]
     D = [loop.D_m, loop.D_s]
-    damp_w = [zero, b_w * JJ]
-    computed = loop.computed_torque
+    damp_w = [zero[0], b_w * JJ]
+    computed, task = loop.computed_torque, loop.task
     P, _, K_p = _computed_torque(loop)
     if computed:  # the biases' impedance (P_d K, P_d W - Ĉ); the rest of P in ctrl
         c_nom = [np.diag(loop.c_nom_m), np.diag(loop.c_nom_s)]
@@ -470,11 +541,13 @@ def _arms(loop: JointedLoop, dt: float, Kp: list[np.ndarray], Bd: list[np.ndarra
         bK = [P_d[i] @ Kp[i] for i in range(2)]
         bB = [P_d[i] @ W[i] - c_nom[i] for i in range(2)]
         bK = [bK[i] + K_p[i] for i in range(2)]  # the held torque's P(q) u* in the motors
+    elif task is not None:  # torque motors: the law's impedance is explicit
+        bK, bB = zero, zero
     else:
         bK, bB = Kp, Bd
     lhs = [np.linalg.inv(M_eff[i] + dt * (bB[i] + D[i] + damp_w[i])) for i in range(2)]
     if loop.G is not None:  # v' within the contact's allowed motions: N (Nᵀ A N)⁻¹ Nᵀ
-        N = _null_space(loop.G, n)
+        N = _null_space(loop.G, n[1])
         A_s = M_eff[1] + dt * (bB[1] + D[1] + damp_w[1])
         lhs[1] = N @ np.linalg.inv(N.T @ A_s @ N) @ N.T
     sides = (1.0, -1.0)
@@ -484,20 +557,30 @@ def _arms(loop: JointedLoop, dt: float, Kp: list[np.ndarray], Bd: list[np.ndarra
     soft = _soft_slave(loop, dt, bB[1]) if loop.rows is not None else None
 
     def advance(i, c, q, v, f, f_in, q1, v1, f1, p=None, p1=None) -> np.ndarray:
-        ctrl = (P[i] @ c - P_o[i] @ (Kp[i] @ q[i] + W[i] @ v[i])) if computed else c
+        if task is not None:
+            t = task[i]
+            F = c - Kp[i] @ (t.S @ q[i]) - Bd[i] @ (t.S @ v[i])
+            ctrl = t.T @ F - t.K @ q[i] - t.B @ v[i]
+        elif computed:
+            ctrl = P[i] @ c - P_o[i] @ (Kp[i] @ q[i] + W[i] @ v[i])
+        else:
+            ctrl = c
         rhs = ctrl - bK[i] @ q[i] - K_g[i] @ q[i]
         if f_in is not None:
             rhs = rhs + sides[i] * f_in[i]
         if i == 1 and soft is not None:
             soft(rhs, q, v, q1, v1, p, p1)
         else:
-            v1[i] = lhs[i] @ (M_eff[i] @ v[i] + dt * rhs)
-            q1[i] = q[i] + dt * v1[i]
-        u = c - Kp[i] @ q[i] - Bd[i] @ v1[i]
-        applied = ctrl - bK[i] @ q[i] - bB[i] @ v1[i] if computed else u
+            v1[i][:] = lhs[i] @ (M_eff[i] @ v[i] + dt * rhs)
+            q1[i][:] = q[i] + dt * v1[i]
+        if task is not None:
+            u, applied = F, ctrl
+        else:
+            u = c - Kp[i] @ q[i] - Bd[i] @ v1[i]
+            applied = ctrl - bK[i] @ q[i] - bB[i] @ v1[i] if computed else u
         alpha = np.exp(-L[i] * dt)
         implied = M[i] @ ((v1[i] - v[i]) / dt) + D[i] @ v1[i] - applied
-        f1[i] = alpha * f[i] + (1.0 - alpha) * sides[i] * implied
+        f1[i][:] = alpha * f[i] + (1.0 - alpha) * sides[i] * implied
         return u
 
     return advance
@@ -533,7 +616,7 @@ def _soft_slave(loop: JointedLoop, dt: float, Bd: np.ndarray):
         f = S @ (-rows.B * (J @ w) - rows.K * (J @ y) - J @ (M_inv @ F))
         w1 = w + dt * (lhs @ (F + J.T @ f))
         y1 = y + dt * w1
-        q1[1], v1[1] = y1[:n], w1[:n]
+        q1[1][:], v1[1][:] = y1[:n], w1[:n]
         p1[0], p1[1] = y1[n], w1[n]
 
     return soft
@@ -552,11 +635,12 @@ def _wave_step(loop: JointedLoop, dt: float):
         pd, observer (the slave): v_d = (√(2b) w_in' - f̂)/b,  c = K x_d + B v_d,
                  w_out' = (b v_d - f̂)/√(2b),  x_d' = x_d + dt v_d
 
-    the arms, u and the observers as ``_sampled_step``'s; a packet carries the w_out
-    of the tick before (it leaves at the next tick).  The state stacks q, v, f̂, x_d,
-    w_in, w_out (2n each) and the registers (T ticks x n each).
+    the arms, u and the observers as ``_sampled_step``'s (in task space v', f̂ the law's,
+    its axes'); a packet carries the w_out of the tick before (it leaves at the next
+    tick).  The state stacks q, v, f̂ (n_m + n each), x_d, w_in, w_out (2d each) and the
+    registers (T ticks x d each).
     """
-    n = loop.n
+    n_m, n_s, d = loop.n_m, loop.n, loop.d
     T1, T2 = _ticks(loop, dt)
     b, cutoff, local_s, local_m, force = loop.wave
     a = math.exp(-cutoff * dt) if cutoff > 0 else 0.0
@@ -567,8 +651,8 @@ def _wave_step(loop: JointedLoop, dt: float):
     Kp, Bd = [], []
     for i in range(2):
         if not pd[i]:
-            Kp.append(np.zeros((n, n)))
-            Bd.append(b * np.eye(n))
+            Kp.append(np.zeros((d, d)))
+            Bd.append(b * np.eye(d))
         elif observer[i]:
             Kp.append(np.diag(K[i]))
             Bd.append(np.diag(B[i]))
@@ -576,39 +660,43 @@ def _wave_step(loop: JointedLoop, dt: float):
             Kp.append(np.diag(K[i] * b / (b + B[i])))
             Bd.append(np.diag(B[i] * b / (b + B[i])))
     advance = _arms(loop, dt, Kp, Bd)
-    base = 12 * n + n * (T1 + T2)
+    coords, estimate = _law_coordinates(loop)
+    arms = 3 * (n_m + n_s)
+    base = arms + 6 * d + d * (T1 + T2)
     size = base + _plate_states(loop)
 
     def split(X: np.ndarray):
-        parts = [X[k * 2 * n:(k + 1) * 2 * n].reshape(2, n) for k in range(6)]
-        regs = (X[12 * n:12 * n + n * T1].reshape(T1, n),
-                X[12 * n + n * T1:base].reshape(T2, n))
-        return (*parts, regs)
+        parts = [X[arms + k * 2 * d:arms + (k + 1) * 2 * d].reshape(2, d) for k in range(3)]
+        regs = (X[arms + 6 * d:arms + 6 * d + d * T1].reshape(T1, d),
+                X[arms + 6 * d + d * T1:base].reshape(T2, d))
+        return (*_split_arms(X, n_m, n_s, 3), *parts, regs)
 
-    def step(X: np.ndarray, f_in: np.ndarray | None = None) -> np.ndarray:
+    def step(X: np.ndarray, f_in=None) -> np.ndarray:
         q, v, f, x_d, w_in, w_out, regs = split(X)
         out = np.zeros_like(X)
         q1, v1, f1, x_d1, w_in1, w_out1, regs1 = split(out)
         p, p1 = X[base:], out[base:]
         for i in range(2):
             w = w_in1[i] = a * w_in[i] + (1.0 - a) * regs[1 - i][-1]
+            fh = estimate(i, f[i], q[i])
             if not pd[i]:
                 c = k_out * w
             elif observer[i]:
-                v_d = (k_out * w - f[i]) / b
+                v_d = (k_out * w - fh) / b
                 c = Kp[i] @ x_d[i] + Bd[i] @ v_d
             else:
                 c = Kp[i] @ x_d[i] + Bd[i] @ (k_ref * w)
             u = advance(i, c, q, v, f, f_in, q1, v1, f1, p, p1)
             if not pd[i]:
-                w_out1[i] = ((b * v1[i] - f[i]) / k_out if observer[i]
-                             else k_out * v1[i] - w)
+                xd1 = coords(i, v1[i])
+                w_out1[i] = ((b * xd1 - fh) / k_out if observer[i]
+                             else k_out * xd1 - w)
             else:
                 if not observer[i]:
                     v_d = (k_out * w - u) / b
                     w_out1[i] = (b * v_d - u) / k_out
                 else:
-                    w_out1[i] = (b * v_d - f[i]) / k_out
+                    w_out1[i] = (b * v_d - fh) / k_out
                 x_d1[i] = x_d[i] + dt * v_d
             regs1[i][1:] = regs[i][:-1]
             regs1[i][0] = w_out[i]
