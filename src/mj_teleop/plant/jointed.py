@@ -641,15 +641,10 @@ class ArmPlant:
             local = d.xmat[body].reshape(3, 3).T @ (point - d.xpos[body])
             J_n = self.wall_normal @ self._point_jacobian(body, local, self.dofs_s)
             points = self._contact_points()
-            if len(points) == 1:
-                # f_e = -Jᵀ F with F = -f_tip_e the wall's force on the slave: K_gs = ∂f_e/∂q.
-                K_gs = self._geometric_stiffness(body, local, -np.asarray(f_tip_e), self.q_s,
-                                                 self.dofs_s, np.ones(self.n))
-            else:  # each point's force held at its own point
-                K_gs = sum(self._geometric_stiffness(b, lp, f, self.q_s, self.dofs_s,
-                                                     np.ones(self.n))
-                           for b, lp, _, f in points)
             slip = self._contact_slip(points)
+            if len(points) == 1:  # the wall's force on the slave is F = -f_tip_e
+                points = [(*points[0][:3], -np.asarray(f_tip_e, dtype=float))]
+            K_gs = self._contact_stiffness(points)
         rows = self.contact_rows() if contact is not None else None
         return OperatingPoint(M_m=M_m, M_s=M[self._ix_s].copy(), J_n=J_n, K_gm=K_gm,
                               K_gs=K_gs, contact_spread=self._contact_spread(),
@@ -693,14 +688,11 @@ class ArmPlant:
         (``mj_contactForce``).  A contact within the margin that carries no normal force
         (below 1e-6 of the largest) holds nothing and is left out."""
         m, d = self.model, self.data
-        out, normal = [], []
+        out = []
         wrench = np.zeros(6)
-        for i in range(d.ncon):
+        for i in self._loaded_contacts():
             con = d.contact[i]
-            if self.wall_geom not in (con.geom1, con.geom2):
-                continue
             mujoco.mj_contactForce(m, d, i, wrench)
-            normal.append(abs(wrench[0]))
             frame = con.frame.reshape(3, 3)
             on_geom2 = frame.T @ wrench[:3]  # geom1's force on geom2, world
             on_slave = on_geom2 if con.geom1 == self.wall_geom else -on_geom2
@@ -708,8 +700,59 @@ class ArmPlant:
             body = int(m.geom_bodyid[other])
             local = d.xmat[body].reshape(3, 3).T @ (con.pos - d.xpos[body])
             out.append((body, local, frame.copy(), on_slave))
+        return out
+
+    def _loaded_contacts(self) -> list[int]:
+        """The indices of the plate's contacts at the pose now that carry a normal force
+        (above 1e-6 of the largest), in MuJoCo's order."""
+        m, d = self.model, self.data
+        found, normal = [], []
+        wrench = np.zeros(6)
+        for i in range(d.ncon):
+            con = d.contact[i]
+            if self.wall_geom not in (con.geom1, con.geom2):
+                continue
+            mujoco.mj_contactForce(m, d, i, wrench)
+            found.append(i)
+            normal.append(abs(wrench[0]))
         top = max(normal, default=0.0)
-        return [p for p, f_n in zip(out, normal, strict=True) if f_n > 1e-6 * top]
+        return [i for i, f_n in zip(found, normal, strict=True) if f_n > 1e-6 * top]
+
+    def _contact_stiffness(self, points: list) -> np.ndarray:
+        """K_gs = -∂(Σ J_c(q)ᵀ f)/∂q (n, n) of the contact's ``points``' forces f (N,
+        world, ``_contact_points``'), held while the slave moves, each at the point where
+        MuJoCo's collision puts that contact at the moved pose: a rolling contact's point
+        moves over its surface (a capsule's end on the plate: its force holds through the
+        end's centre, and held at a point fixed in the link it would add a turning
+        stiffness r f the contact does not have: 5 % of planar2_planar3's wrist response
+        to a turn, 0.02 % so).  Central differences (``_DQ``); a contact MuJoCo does not
+        find again at a moved pose (its pairs' count changes) is held at its point fixed
+        in the link instead."""
+        m, d = self.model, self.data
+        n = self.n
+        pairs = [(d.contact[i].geom1, d.contact[i].geom2) for i in self._loaded_contacts()]
+        K = np.zeros((n, n))
+        q0 = d.qpos.copy()
+        for j in range(n):
+            cols = []
+            for h in (+_DQ, -_DQ):
+                d.qpos[:] = q0
+                d.qpos[self.q_s[j]] += h
+                mujoco.mj_forward(m, d)
+                found = [(d.contact[i].geom1, d.contact[i].geom2) for i in range(d.ncon)]
+                moved = [i for i in range(d.ncon) if found[i] in pairs]
+                same = [found[i] for i in moved] == pairs
+                tau = np.zeros(n)
+                for k, (body, local, _, f) in enumerate(points):
+                    point = (d.contact[moved[k]].pos if same
+                             else d.xpos[body] + d.xmat[body].reshape(3, 3) @ local)
+                    at = d.xmat[body].reshape(3, 3).T @ (point - d.xpos[body])
+                    tau += self._point_jacobian(body, at, self.dofs_s).T @ f
+                cols.append(tau)
+            K[:, j] = -(cols[0] - cols[1]) / (2 * _DQ)
+        d.qpos[:] = q0
+        mujoco.mj_forward(m, d)
+        return K
 
     def _contact_slip(self, points: list) -> float:
         """``OperatingPoint.slip`` of the contact's ``points``: the largest |f_t| / (μ f_n)."""
