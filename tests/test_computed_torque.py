@@ -359,9 +359,8 @@ def test_the_held_torques_stiffness_is_the_motors_torques_derivative(name):
     q0 = np.asarray(plant.params.q0)
     x = (q0 + 0.2 * rng.standard_normal(n), q0 + 0.2 * rng.standard_normal(n))
     u = (rng.standard_normal(n), rng.standard_normal(n))  # N·m, the held law torques
-    traj = SimpleNamespace(x_m=x[0][None], x_s=x[1][None], u_m=u[0][None], u_s=u[1][None],
-                           wall_x=np.zeros(1))
-    K_p = _inertia_stiffness(plant, traj, 0, (nominal[0], nominal[1]))
+    rest = SimpleNamespace(x_m=x[0], x_s=x[1], u_m=u[0], u_s=u[1], wall_x=0.0)
+    K_p = _inertia_stiffness(plant, rest, (nominal[0], nominal[1]))
     K, B = np.full(n, 20.0), np.full(n, 3.0)
     for i, key in ((0, "K_pm"), (1, "K_ps")):
         c = u[i] + K * x[i]

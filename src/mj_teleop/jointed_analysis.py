@@ -27,6 +27,7 @@ from mj_teleop.analysis.jointed import (
     JOINTED_KINDS,
     ContactRows,
     JointedLoop,
+    TaskMaps,
     sampled_map,
     sampled_roots,
 )
@@ -39,7 +40,7 @@ __all__ = ["GROWTH_FACTOR", "REST_DRIFT", "REST_SWING", "REST_WINDOW", "SLIDE", 
            "analysis_tick", "check_joint_map_key", "four_channel_gains", "free_growth",
            "free_loop", "joint_maps", "joint_numbers", "joint_twoport", "joint_twoports",
            "jointed_verdict", "linearised_loop", "own_loop", "refuse_growing_free_loop",
-           "start_arms", "wave_config"]
+           "rest_point", "start_arms", "wave_config"]
 
 
 def linearised_loop(scene: Scene, traj: Trajectory, k: int) -> JointedLoop:
@@ -47,15 +48,39 @@ def linearised_loop(scene: Scene, traj: Trajectory, k: int) -> JointedLoop:
     return _linearised(scene, traj, k)[0]
 
 
+#: The columns a linearisation reads at its rest point (``rest_point``).
+_REST_COLUMNS = ("x_m", "x_s", "wall_x", "u_m", "u_s", "h_m", "h_s", "f_h", "f_tip_h",
+                 "f_tip_e", "F_m", "F_s", "f_h_hat", "f_e_hat")
+
+
+def rest_point(traj: Trajectory, k: int) -> Any:
+    """The run's rest point at kept tick ``k``: each column the linearisation reads (the
+    poses, the plate, the torques and forces held, the estimates; ``_REST_COLUMNS``) as
+    its mean over the ``REST_WINDOW`` before, so an oscillation about it averages out
+    (``stylus_openarm`` pd with B_m = 2 N·s/m: its contact force swings 4.5 N over the
+    last second, and the roots at single ticks spread from -0.074 to -0.054 1/s, the
+    mean's -0.0652 against the run's -0.0654), ``contact`` the slave's at ``k``."""
+    from types import SimpleNamespace
+
+    t = traj.t
+    window = (t > t[k] - REST_WINDOW) & (t <= t[k])
+    cols = {c: np.asarray(traj.columns[c])[window].mean(axis=0) for c in _REST_COLUMNS
+            if c in traj.columns}
+    return SimpleNamespace(**cols, contact=bool(traj.contact[k]))
+
+
 def _linearised(scene: Scene, traj: Trajectory, k: int) -> tuple[JointedLoop, Any]:
-    """``linearised_loop`` and the ``OperatingPoint`` it was read from (one reading)."""
-    blocks.joint_space_only(scene, "the linearised loop")
+    """``linearised_loop`` and the ``OperatingPoint`` it was read from (one reading), at
+    the run's rest point at kept tick ``k`` (``rest_point``)."""
+    if scene.arms.task:
+        return _linearised_task(scene, rest_point(traj, k))
+    rest = rest_point(traj, k)
     plant = arm_plant(scene, visuals=False)
     start = plant.begin()
     m_nom = (np.diag(start[5]).copy(), np.diag(start[6]).copy())
-    torques = (traj.u_m[k] + traj.h_m[k], traj.u_s[k] + traj.h_s[k], traj.f_h[k])
-    op = plant.operating_point(traj.x_m[k], traj.x_s[k], traj.wall_x[k], traj.f_tip_h[k],
-                               traj.f_tip_e[k] if traj.contact[k] else None, torques)
+    torques = (rest.u_m + rest.h_m, rest.u_s + rest.h_s, rest.f_h)
+    op = plant.operating_point(rest.x_m, rest.x_s, float(rest.wall_x), rest.f_tip_h,
+                               rest.f_tip_e if rest.contact else None, torques)
     M_m, M_s, J_n, K_gm, K_gs = op.M_m, op.M_s, op.J_n, op.K_gm, op.K_gs
     c, gains, w = scene.controller, blocks.joint_gains(scene), scene.wall
     nom_m, nom_s = (scene.arms.m_nom, scene.arms.m_nom) if scene.arms.m_nom else m_nom
@@ -72,22 +97,65 @@ def _linearised(scene: Scene, traj: Trajectory, k: int) -> tuple[JointedLoop, An
         wave=wave_config(c.options),
         rows=ContactRows(*op.rows) if op.rows is not None else None,
         computed_torque=scene.arms.computed_torque,
-        **(_inertia_stiffness(plant, traj, k, (np.asarray(nom_m, dtype=float),
-                                               np.asarray(nom_s, dtype=float)))
+        **(_inertia_stiffness(plant, rest, (np.asarray(nom_m, dtype=float),
+                                            np.asarray(nom_s, dtype=float)))
            if scene.arms.computed_torque else {})), op
+
+
+def _linearised_task(scene: Scene, rest: Any) -> tuple[JointedLoop, Any]:
+    """``_linearised`` of arms coupled in task space (issue 32): each side's ``TaskSide``
+    as the run made it (its start posture and orientation, its nominal axes), its task
+    layer linearised at the run's rest point ``rest`` (``rest_point``;
+    ``TaskSide.linearised``: the law's force and the joints' estimate held there), the
+    arms' own numbers read there as joint by joint (``ArmPlant.operating_point``), the
+    law's gains one an axis."""
+    from mj_teleop.simulate_jointed import task_controllers, task_nominal
+
+    plant = arm_plant(scene, visuals=False)
+    plant.begin()
+    m_nom, c_nom = task_nominal(scene, plant)
+    sides = task_controllers(scene, plant)
+    x = [np.asarray(rest.x_m, dtype=float), np.asarray(rest.x_s, dtype=float)]
+    wall_x = float(rest.wall_x)
+
+    def pose(i: int):
+        def put(q: np.ndarray) -> None:
+            plant.set_pose(*((q, x[1]) if i == 0 else (x[0], q)), wall_x)
+            plant.begin()
+        return put
+
+    maps = tuple(TaskMaps(*side.linearised(x[i], force, f_hat, pose(i)))
+                 for i, (side, force, f_hat) in enumerate(
+                     ((sides[0], rest.F_m, rest.f_h_hat), (sides[1], rest.F_s, rest.f_e_hat))))
+    torques = (rest.u_m + rest.h_m, rest.u_s + rest.h_s, rest.f_h)
+    op = plant.operating_point(x[0], x[1], wall_x, rest.f_tip_h,
+                               rest.f_tip_e if rest.contact else None, torques)
+    c, w, d = scene.controller, scene.wall, len(scene.arms.task_axes)
+    gains = {key: np.full(d, float(getattr(c, key))) for key in ("K_m", "B_m", "K_s", "B_s")}
+    return JointedLoop(
+        kind=c.kind, M_m=op.M_m, M_s=op.M_s, D_m=np.diag(plant.damping_m),
+        D_s=np.diag(plant.damping_s), **gains, T1=scene.channel.T1, T2=scene.channel.T2,
+        K_gm=op.K_gm, K_gs=op.K_gs, J_n=op.J_n, wall=(w.mass, w.damping, w.stiffness),
+        theta_m=c.theta_m, theta_s=c.theta_s, kappa_m=c.K1 / c.phi, kappa_s=c.K2 / c.phi,
+        m_nom_m=np.asarray(m_nom[0], dtype=float), m_nom_s=np.asarray(m_nom[1], dtype=float),
+        c_nom_m=np.asarray(c_nom[0], dtype=float), c_nom_s=np.asarray(c_nom[1], dtype=float),
+        L_h=c.L_h, L_e=c.L_e, channels=four_channel_gains(c.options),
+        wave=wave_config(c.options),
+        rows=ContactRows(*op.rows) if op.rows is not None else None, task=maps), op
 
 
 #: Central-difference step (rad) of the inertia's derivative (``_inertia_stiffness``).
 _DQ = 1e-6
 
 
-def _inertia_stiffness(plant: Any, traj: Trajectory, k: int,
-                       m_nom: tuple[np.ndarray, np.ndarray]) -> dict[str, np.ndarray]:
+def _inertia_stiffness(plant: Any, rest: Any, m_nom: tuple[np.ndarray, np.ndarray]
+                       ) -> dict[str, np.ndarray]:
     """``{"K_pm": ..., "K_ps": ...}``: with computed torque, -∂(M(q) M̂⁻¹ u*)/∂q of each
-    arm at the run's pose at kept tick ``k`` (``analysis.jointed``'s K_P), u* the law's
-    torque there; M by central differences (``_DQ``), the master's in its coordinates."""
-    x = [np.asarray(traj.x_m[k], dtype=float), np.asarray(traj.x_s[k], dtype=float)]
-    u = (np.asarray(traj.u_m[k], dtype=float), np.asarray(traj.u_s[k], dtype=float))
+    arm at the run's rest point ``rest`` (``rest_point``; ``analysis.jointed``'s K_P), u*
+    the law's torque there; M by central differences (``_DQ``), the master's in its
+    coordinates."""
+    x = [np.asarray(rest.x_m, dtype=float), np.asarray(rest.x_s, dtype=float)]
+    u = (np.asarray(rest.u_m, dtype=float), np.asarray(rest.u_s, dtype=float))
     n = plant.n
     out = [np.zeros((n, n)), np.zeros((n, n))]
     for i in range(2):
@@ -96,10 +164,10 @@ def _inertia_stiffness(plant: Any, traj: Trajectory, k: int,
             for h in (_DQ, -_DQ):
                 pose = [x[0].copy(), x[1].copy()]
                 pose[i][j] += h
-                plant.set_pose(pose[0], pose[1], float(traj.wall_x[k]))
+                plant.set_pose(pose[0], pose[1], float(rest.wall_x))
                 M.append(plant.begin()[5 + i].copy())
             out[i][:, j] = -((M[0] - M[1]) / (2 * _DQ)) @ (u[i] / m_nom[i])
-    plant.set_pose(x[0], x[1], float(traj.wall_x[k]))
+    plant.set_pose(x[0], x[1], float(rest.wall_x))
     return {"K_pm": out[0], "K_ps": out[1]}
 
 
@@ -358,6 +426,9 @@ def jointed_verdict(scene: Scene, traj: Trajectory, k: int) -> JointedVerdict:
             return JointedVerdict((), None, reason=(
                 f"the sliding variables reach {layer:.3g} phi in the second before: out of "
                 "the boundary layer, sat(s/phi) is not the linear gain kappa there"))
+    clutch = _clutch_reason(scene, traj, k)
+    if clutch:
+        return JointedVerdict((), None, reason=clutch)
     loop, op = _linearised(scene, traj, k)
     if op.slip > SLIP:
         return JointedVerdict((), None, reason=(
@@ -384,6 +455,25 @@ def jointed_verdict(scene: Scene, traj: Trajectory, k: int) -> JointedVerdict:
     return JointedVerdict(roots, bool(waves[0].real > 0), waves[0])
 
 
+def _clutch_reason(scene: Scene, traj: Trajectory, k: int) -> str:
+    """Why a task-space run's clutch (``arms.clutch``) gives no linearisation at kept
+    tick ``k``, or "": released there (the master's law is off, the sides uncoupled), or
+    engaged within ``controllers.task.ENGAGE_RAMP`` before (its force still blended in)."""
+    if not (scene.arms.task and scene.arms.clutch):
+        return ""
+    from mj_teleop.controllers.task import ENGAGE_RAMP
+
+    t, engaged = traj.t, np.asarray(traj.engaged, dtype=bool)
+    if not engaged[k]:
+        return (f"the clutch is released at t = {t[k]:g} s (arms.clutch): the master's law "
+                "is off there, and the linearised loop couples the sides")
+    window = (t > t[k] - ENGAGE_RAMP) & (t <= t[k])
+    if not engaged[window].all():
+        return (f"the clutch engaged within {ENGAGE_RAMP:g} s before t = {t[k]:g} s "
+                "(arms.clutch): the master's force is still being blended in there")
+    return ""
+
+
 def _slides(loop: JointedLoop, dt: float, roots: list[complex]) -> list[complex]:
     """Those of ``roots`` whose mode of the sampled map moves the slave along the plate
     (``SLIDE``): its eigenvector's slave joints q_s barely load the contact's normal.
@@ -392,11 +482,11 @@ def _slides(loop: JointedLoop, dt: float, roots: list[complex]) -> list[complex]
         return []
     A, _ = sampled_map(loop, dt)
     lam, vecs = np.linalg.eig(A)
-    n, norm_j = loop.n, float(np.linalg.norm(loop.J_n))
+    n_m, n, norm_j = loop.n_m, loop.n, float(np.linalg.norm(loop.J_n))
     out = []
     for root in roots:
         j = int(np.argmin(np.abs(lam - np.exp(root * dt))))
-        q_s = np.real(vecs[n:2 * n, j])
+        q_s = np.real(vecs[n_m:n_m + n, j])
         scale = norm_j * float(np.linalg.norm(q_s))
         if scale > 0 and abs(float(loop.J_n @ q_s)) < SLIDE * scale:
             out.append(root)
@@ -436,7 +526,6 @@ def own_loop(scene: Scene, at: float | None = None, progress: Any = None) -> Own
     from mj_teleop.paper_pair import n_joint_case
     from mj_teleop.simulate import run_or_diverged
 
-    blocks.joint_space_only(scene, "the own-loop verdict")
     reason = unmodelled(scene)
     if reason:
         return OwnLoop(JointedVerdict((), None, reason=reason))

@@ -65,7 +65,8 @@ from mj_teleop.trajectory import (
 )
 
 __all__ = ["COMPILED_KINDS", "arm_plant", "compiles", "joint_nominal", "joint_observers",
-           "jointed_controllers", "log_task_side", "run_jointed", "task_controllers"]
+           "jointed_controllers", "log_task_side", "run_jointed", "task_controllers",
+           "task_nominal"]
 
 _CHUNK = 1000  # ticks between progress calls and signal checks
 _BOUNDS = {"x": LIMITS["x"], "v": LIMITS["v"], "u": LIMITS["torque"]}
@@ -542,25 +543,41 @@ def task_controllers(scene: Scene, plant: ArmPlant) -> tuple:
     axes = task.axes_index(a.task_axes)
     x_m, _, x_s, *_ = plant.begin()  # the start: its joints and its kinematics
     kin = (lambda: plant.tool_state(+1.0), lambda: plant.tool_state(-1.0))
-    lam, ak = a.task_damping, a.scale * a.force_scale
-    nominal = [task.nominal_axes(J[list(axes)], M, c, lam) for (_, J, M, _), c in
-               zip((kin[0](), kin[1]()), (plant.damping_m, plant.damping_s), strict=True)]
-    m_nom = (nominal[0][0] / ak, nominal[1][0])
-    c_nom = (nominal[0][1] / ak, nominal[1][1])
-    if a.task_m_nom:
-        m_nom = (np.array(a.task_m_nom), np.array(a.task_m_nom))
+    m_nom, c_nom = task_nominal(scene, plant)
     params = blocks.joint_controller_params(scene, m_nom, c_nom)
     kind = scene.controller.kind
     laws = (make_vector(kind, params) if kind in VECTOR_KINDS
             else make_jointwise(specs()[kind].make, params))
     offset = (tuple(np.asarray(a.task_offset)[list(axes)]) if a.task_offset else None)
-    common = dict(axes=axes, damping=lam, posture_K=a.posture_K, posture_B=a.posture_B,
+    common = dict(axes=axes, damping=a.task_damping, posture_K=a.posture_K,
+                  posture_B=a.posture_B,
                   dt=scene.sim.tick)
     return task.pair(laws, kin, (
         task.TaskParams(q0=tuple(x_m), scale=a.scale, force_scale=a.force_scale,
                         offset=offset, clutch_times=tuple(a.clutch), **common),
         task.TaskParams(q0=tuple(x_s), orientation_K=a.orientation_K,
                         orientation_B=a.orientation_B, **common)))
+
+
+def task_nominal(scene: Scene, plant: ArmPlant) -> tuple[tuple[np.ndarray, np.ndarray],
+                                                         tuple[np.ndarray, np.ndarray]]:
+    """``((m̂_m, m̂_s), (ĉ_m, ĉ_s))``: each task axis's nominal mass and damping on each side
+    (``task_controllers``'): the diagonals of Λ and J⁺ᵀ C J⁺ at the pose ``plant.begin``
+    read last (the start), ``arms.task_m_nom`` for the masses when given; the master's
+    its virtual arm's, over α κ."""
+    from mj_teleop.controllers import task
+
+    a = scene.arms
+    axes = list(task.axes_index(a.task_axes))
+    lam, ak = a.task_damping, a.scale * a.force_scale
+    nominal = [task.nominal_axes(J[axes], M, c, lam) for (_, J, M, _), c in
+               zip((plant.tool_state(+1.0), plant.tool_state(-1.0)),
+                   (plant.damping_m, plant.damping_s), strict=True)]
+    m_nom = (nominal[0][0] / ak, nominal[1][0])
+    c_nom = (nominal[0][1] / ak, nominal[1][1])
+    if a.task_m_nom:
+        m_nom = (np.array(a.task_m_nom), np.array(a.task_m_nom))
+    return m_nom, c_nom
 
 
 def log_task_side(cols: dict[str, np.ndarray], r: int, side: Any, master: bool) -> None:

@@ -640,6 +640,7 @@ def _wave_step(loop: JointedLoop, dt: float):
     tick).  The state stacks q, v, f̂ (n_m + n each), x_d, w_in, w_out (2d each) and the
     registers (T ticks x d each).
     """
+    # Long: one tick's wave equations, a statement each, read against the docstring.
     n_m, n_s, d = loop.n_m, loop.n, loop.d
     T1, T2 = _ticks(loop, dt)
     b, cutoff, local_s, local_m, force = loop.wave

@@ -31,7 +31,9 @@ two-port in free motion, as above, in ``joints/<i>-<name>/`` (``--model`` as abo
 loop linearised where the run rests (``--at T``): ``stability.json`` holds its verdict
 or why none, and each joint's summary (``jointed_analysis``).  On every arm, the paper's
 pair included, the scene's own-loop verdict is that linearised loop's
-(``jointed_analysis.own_loop``).
+(``jointed_analysis.own_loop``).  Arms coupled in task space (``arms.coupling =
+"task"``) meet at their tools, not joint by joint: no joint's two-port (``--map``
+refused), the own-loop verdict of the task-space loop alone.
 
 Size: ``analysis.check_analysis_size`` refuses, with the estimate and before
 anything is computed, a grid or map above ``budget.memory_budget()`` (half
@@ -42,6 +44,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import math
 import re
 from typing import Any
 
@@ -156,10 +159,15 @@ def _analyze_jointed(args: argparse.Namespace, scene: Any) -> int:
         check_analysis_size(args.points, args.map_points if args.map else None)
         w = frequency_grid(*resolve_band(args), args.points, dt=scene.sim.tick,
                            dt_name=scene.sim.tick_key)
+    if scene.arms.task and args.map:
+        raise SceneError(f"{scene.path or scene.name}: arms.coupling = 'task': --map varies "
+                         "a joint's two-port numbers, and in task space there is no joint "
+                         "pairing to vary; analyze gives the task-space loop's own verdict "
+                         "(drop --map), or arms.coupling = 'joint' pairs alike arms")
     map_axes = _map_axes(args, scene) if args.map else None
     folder = OutputFolder(output_dir(args, scene.name), "analyze")
     with renamed_parameters(FLAGS):
-        joints = joint_twoports(scene, w, model, args.delay)
+        joints = None if scene.arms.task else joint_twoports(scene, w, model, args.delay)
         maps = (joint_maps(scene, *map_axes[0], *map_axes[1], w, model)
                 if map_axes is not None else ())
     with progress(args, f"analyze {scene.name}: the run") as bar:
@@ -169,7 +177,8 @@ def _analyze_jointed(args: argparse.Namespace, scene: Any) -> int:
               **own.to_json_dict()}
     result["joints"] = _joints_summary(joints, model)
     with folder as tmp:
-        for i, (name, report) in enumerate(zip(joints.names, joints.analyses, strict=True)):
+        for i, (name, report) in enumerate(zip(joints.names, joints.analyses, strict=True)
+                                           if joints is not None else ()):
             report.save(tmp / _joint_folder(i, name))
             if maps:
                 maps[i].save(tmp / _joint_folder(i, name))
@@ -179,7 +188,8 @@ def _analyze_jointed(args: argparse.Namespace, scene: Any) -> int:
     for i, m in enumerate(maps):
         print(f"joint {i} ({joints.names[i]}) map: {int(m.stable.sum())} of {m.stable.size} "
               f"points of {m.x_key} x {m.y_key} absolutely stable")
-    print(f"wrote {folder.out}/stability.json and {folder.out}/joints/")
+    print(f"wrote {folder.out}/stability.json" + ("" if joints is None else
+                                                  f" and {folder.out}/joints/"))
     return 0
 
 
@@ -214,8 +224,17 @@ def _linear_model(args: argparse.Namespace, scene: Any) -> str:
     return model
 
 
+#: ``stability.json``'s ``joints.reason`` of a scene coupled in task space.
+_TASK_JOINTS = ("arms.coupling = 'task': the arms meet at their tools, not joint by joint, so "
+               "there is no joint's two-port; the task-space loop's own verdict is above")
+
+
 def _joints_summary(joints: Any, model: str) -> dict:
-    """``stability.json``'s ``joints``: each joint's two-port verdicts."""
+    """``stability.json``'s ``joints``: each joint's two-port verdicts (none in task
+    space, ``joints`` None: ``_TASK_JOINTS`` says why)."""
+    if joints is None:
+        return {"model": model, "reason": _TASK_JOINTS, "n_joint_free_growth": None,
+                "each": []}
     growth = joints.free_growth
     return {"model": model, "reason": "",
             "n_joint_free_growth": growth if np.isfinite(growth) else None,
@@ -234,11 +253,12 @@ def _joint_folder(i: int, name: str) -> str:
 
 def _print_jointed(scene: Any, result: dict, verdict: Any, joints: Any,
                    at: float | None) -> None:
-    """The command's lines: each joint's two-port, the coupled free loop, the verdict."""
-    for report in joints.analyses:
+    """The command's lines: each joint's two-port, the coupled free loop, the verdict (in
+    task space, ``joints`` None, the verdict alone)."""
+    for report in joints.analyses if joints is not None else ():
         for line in report.summary_lines():
             print(line)
-    g = joints.free_growth
+    g = joints.free_growth if joints is not None else math.nan
     if np.isfinite(g):
         print(f"the {len(joints.names)}-joint free loop (the full inertia, the tick): "
               f"rightmost root {g:+.3g} 1/s, {'grows' if g > 0 else 'decays'}")

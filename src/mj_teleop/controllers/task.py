@@ -255,7 +255,14 @@ class TaskSide:
                 F = max(blend, 0.0) * F
         self._F_law = F
         self.force = self.kappa * F
-        tau = self._J.T @ self.force
+        z = self._zero_n
+        return (z, z, z, z, self._torque(x, v, self.force))
+
+    def _torque(self, x: np.ndarray, v: np.ndarray, force: np.ndarray) -> np.ndarray:
+        """The joints' torque of the force ``force`` at the tool (N, as applied) at the
+        kinematics read last: Jᵀ force, the orientation hold's moment and the posture in
+        the null space (the module's docstring)."""
+        tau = self._J.T @ force
         prm = self.params
         J_null = self._J
         if self._orient:  # the tool's orientation held: M_o = K_o e_o - B_o ω
@@ -266,8 +273,39 @@ class TaskSide:
         if prm.posture_K or prm.posture_B:
             tau0 = prm.posture_K * (self._q0 - x) - prm.posture_B * v
             tau = tau + null_space_torque(J_null, self._M, tau0, prm.damping)
-        z = self._zero_n
-        return (z, z, z, z, tau)
+        return tau
+
+    def linearised(self, x: np.ndarray, force: np.ndarray, f_hat: np.ndarray,
+                   pose: Callable[[np.ndarray], None], h: float = 1e-6
+                   ) -> tuple[np.ndarray, ...]:
+        """The side's task layer linearised about the arm at rest at ``x`` with the force
+        ``force`` at the tool held (N, as applied) and the joints' estimate ``f_hat``:
+        ``(S, T, K, B, W, W_q)`` of ``analysis.jointed.TaskMaps`` (the law's coordinates
+        α J, the torque per law force κ Jᵀ, -∂τ/∂q at the force held and -∂τ/∂q̇, the
+        estimate's rows J_w⁺ᵀ / κ and its change with q), the q-derivatives by central
+        differences of step ``h`` (rad).  ``pose(q)`` puts the arm at rest at q, so that
+        ``kinematics()`` reads there; it is left at ``x``."""
+        x = np.asarray(x, dtype=float)
+        n, d = x.size, len(self.axes)
+
+        def at(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+            pose(q)
+            self._J, self._M = self._read()[1:]
+            self._Jp = damped_pinv(self._J6[self._rows], self.params.damping)
+            return self._torque(q, np.zeros(n), force), (self._Jp.T @ f_hat)[:d]
+
+        K, W_q = np.empty((n, n)), np.empty((d, n))
+        for j in range(n):
+            plus, minus = x.copy(), x.copy()
+            plus[j] += h
+            minus[j] -= h
+            (tp, fp), (tm, fm) = at(plus), at(minus)
+            K[:, j] = -(tp - tm) / (2 * h)
+            W_q[:, j] = (fp - fm) / (2 * h) / self.kappa
+        rest, _ = at(x)
+        B = np.column_stack([rest - self._torque(x, e, force) for e in np.eye(n)])
+        return (self.alpha * self._J, self.kappa * self._J.T, K, B,
+                self._Jp.T[:d] / self.kappa, W_q)
 
     def update(self, v_new: np.ndarray, u_applied: np.ndarray, f_hat: np.ndarray) -> None:
         """The law's update along the axes: the tool's new velocity (J at the tick's

@@ -137,10 +137,11 @@ def joint_space_only(scene: Scene, what: str) -> None:
     ``SceneError`` naming the scene, the key and what does run it."""
     if scene.arms.task:
         raise SceneError(f"{scene.path or scene.name}: arms.coupling = 'task': {what} is not "
-                         "done in task space yet (its loop is linearised and identified "
-                         "joint by joint); `mj-teleop run` runs the scene (video, plot, "
-                         "sweeps, compare) and `mj-teleop serve` serves it, and "
-                         "arms.coupling = 'joint' pairs alike arms joint by joint")
+                         "done in task space yet (it works joint by joint); `mj-teleop "
+                         "run` runs the scene (video, plot, sweeps, compare), `mj-teleop "
+                         "analyze` gives its task-space loop's own verdict and `mj-teleop "
+                         "serve` serves it, and arms.coupling = 'joint' pairs alike arms "
+                         "joint by joint")
 
 
 def joint_gains(scene: Scene, n: int | None = None) -> dict[str, tuple[float, ...]]:
