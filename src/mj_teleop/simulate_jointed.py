@@ -550,8 +550,7 @@ def task_controllers(scene: Scene, plant: ArmPlant) -> tuple:
             else make_jointwise(specs()[kind].make, params))
     offset = (tuple(np.asarray(a.task_offset)[list(axes)]) if a.task_offset else None)
     common = dict(axes=axes, damping=a.task_damping, posture_K=a.posture_K,
-                  posture_B=a.posture_B,
-                  dt=scene.sim.tick)
+                  posture_B=a.posture_B, dt=scene.sim.tick)
     return task.pair(laws, kin, (
         task.TaskParams(q0=tuple(x_m), scale=a.scale, force_scale=a.force_scale,
                         offset=offset, clutch_times=tuple(a.clutch), **common),
