@@ -10,12 +10,14 @@ for every law with a linearised loop: within ``RATE`` of it, the same sign, and 
 own verdict the same.
 
 Measured (mujoco 4.1.0; rates in 1/s, predicted / the run's / the paper's continuous
-closed form of section 4): smc -0.0979 / -0.0989 / -0.0515; smc θ = 0 -0.1107 / -0.1099 /
--0.0756; smc T = 0.2 s, 1 N·s/m +0.0303 / +0.0319 / +0.0476; smc T = 0.15 s, 1 N·s/m
-(60 s: a faster mode decays over the first 30) +0.00635 / +0.00647 / +0.0380; pd
-T = 0.15 s -0.0673 / -0.0681 / -0.0776; four_channel T = 0.2 s +0.0324 / +0.0335 /
-+0.0253; wave 1 N·s/m -0.118 / -0.115 / none (neutral); wave 1000 N/m -0.0541 / -0.0535 /
-none.  The worst is 4.9 % (smc T = 0.2 s); the closed form misses by 14 % (pd) to 490 %.
+closed form of section 4): smc -0.0989 / -0.0989 / -0.0515; smc θ = 0 -0.1099 / -0.1099 /
+-0.0756; smc T = 0.2 s, 1 N·s/m +0.0311 / +0.0319 / +0.0476; smc T = 0.15 s, 1 N·s/m
+(60 s: a faster mode decays over the first 30) +0.00647 / +0.00647 / +0.0380; pd
+T = 0.15 s -0.0679 / -0.0681 / -0.0776; four_channel T = 0.2 s +0.0335 / +0.0335 /
++0.0253; wave 1 N·s/m -0.118 / -0.115 / none (neutral); wave 1000 N/m -0.0540 / -0.0535 /
+none.  The worst is 2.7 % (wave 1 N·s/m); the closed form misses by 14 % (pd) to 490 %.
+(Linearised at the run's last tick rather than its rest point, and with the contact's
+force held at a point fixed in the link, the worst had been 4.9 %.)
 """
 
 from __future__ import annotations

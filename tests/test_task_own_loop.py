@@ -16,13 +16,14 @@ point, the means over the second before).  Checked here against MuJoCo three way
   of it, the same sign, and the run's own verdict the same; the shipped scenes settle
   as their runs do.
 
-Measured (mujoco 4.1.0; 1/s, predicted / the run's): planar2_planar3 T = 0.15 s
--0.0884 / -0.0873, T = 0.2 s +0.0748 / +0.0756; stylus_openarm with B_m = 2 N·s/m, pd
--0.0652 / -0.0654, smc -1.0721 / -1.0717: the worst 1.2 %.  (Linearised at the run's
-last tick instead of its rest, stylus_openarm's pd rate moves from -0.074 to -0.054 1/s
-with the tick, its contact force swinging 4.5 N; with the contact's force held at a
-point fixed in the link, the capsule end's turning stiffness r f it does not have moves
-planar2_planar3's rates +0.006 1/s, 7 %.)
+Measured (mujoco 4.1.0; 1/s, predicted / the run's): planar2_planar3 -0.8087 / -0.8101,
+with T = 0.2 s +0.0747 / +0.0755; stylus_openarm with B_m = 2 N·s/m, pd -0.0646 /
+-0.0655, smc -1.0721 / -1.0715: the worst 1.4 %.  stylus_openarm itself settles at
+-4.06 1/s, its run keeping no swing to fit.  (Linearised at the run's last tick
+instead of its rest, stylus_openarm's pd rate moved from -0.074 to -0.054 1/s with the
+tick of a 20 s run, its contact force swinging 4.5 N; with the contact's force held at
+a point fixed in the link, the capsule end's turning stiffness r f it does not have
+moved planar2_planar3's rates +0.006 1/s, 7 % at T = 0.15 s.)
 """
 
 from __future__ import annotations
@@ -49,17 +50,18 @@ from mj_teleop.simulate_jointed import arm_plant
 #: The predicted rate within this fraction of the run's (the issue's acceptance).
 RATE = 0.15
 
+#: Each case: the scene, its overrides and the run's length (s).
 CASES = {
-    "planar2_planar3[T=0.15]": ("planar2_planar3", ("channel.T1=0.15", "channel.T2=0.15")),
-    "planar2_planar3[T=0.2]": ("planar2_planar3", ("channel.T1=0.2", "channel.T2=0.2")),
-    "stylus_openarm[pd,B_m=2]": ("stylus_openarm", ("controller.kind=pd",
-                                                    "controller.B_m=2")),
-    "stylus_openarm[smc,B_m=2]": ("stylus_openarm", ("controller.B_m=2",)),
+    "planar2_planar3": ("planar2_planar3", (), 8.0),
+    "planar2_planar3[T=0.2]": ("planar2_planar3", ("channel.T1=0.2", "channel.T2=0.2"), 15.0),
+    "stylus_openarm[pd,B_m=2]": ("stylus_openarm", ("controller.kind=pd", "controller.B_m=2"),
+                                 15.0),
+    "stylus_openarm[smc,B_m=2]": ("stylus_openarm", ("controller.B_m=2",), 15.0),
 }
 
 
 @functools.lru_cache(maxsize=8)
-def _run(name: str, extra: tuple[str, ...], duration: float = 20.0):
+def _run(name: str, extra: tuple[str, ...], duration: float):
     scene = mt.load_scene(name, [*extra, f"sim.duration={duration}"])
     traj = mt.run(scene)
     return scene, traj, analysis_tick(scene, traj)
@@ -70,7 +72,7 @@ def test_the_task_layer_linearised_is_the_runs_own_torque_and_estimate():
     # About the rest, the joints' torque each TaskSide applied (u_m, u_s) moves as
     # T dF - K dq - B dv and the estimate at the tool (F_h_hat, F_e_hat) as
     # κ (W df̂ + W_q dq), over the second before the analysis tick.
-    scene, traj, k = _run(*CASES["planar2_planar3[T=0.15]"])
+    scene, traj, k = _run(*CASES["planar2_planar3[T=0.2]"])
     loop, _ = _linearised(scene, traj, k)
     kappa = scene.arms.force_scale
     w = slice(k - 1000, k + 1)
@@ -95,7 +97,7 @@ def test_the_arm_in_contact_steps_as_mujoco_does_from_a_turned_pose():
     # (_soft_slave, with the contact's rows and its geometric stiffness) against
     # mj_step.  Held at the contact point fixed in the link, the wrist's response was
     # 5 % off; held where the collision puts it, 0.02 %.
-    scene, traj, k = _run(*CASES["planar2_planar3[T=0.15]"])
+    scene, traj, k = _run(*CASES["planar2_planar3[T=0.2]"])
     loop, _ = _linearised(scene, traj, k)
     rest = rest_point(traj, k)
     plant = arm_plant(scene, visuals=False)
@@ -143,13 +145,12 @@ def test_the_task_own_loop_rate_in_contact_is_the_runs(case):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name", ["planar2_planar3", "stylus_openarm"])
-def test_the_shipped_task_scenes_settle_as_their_runs_do(name):
-    # their contact oscillation decays fast (-0.79 and -1.3 1/s predicted): the runs
-    # keep no swing to fit, and MuJoCo's verdict is "settles", the linearisation's too
-    scene, traj, k = _run(name, (), mt.load_scene(name).sim.duration)
+def test_stylus_openarm_settles_as_its_run_does():
+    # its contact oscillation decays fast (-4.06 1/s predicted): the run keeps no swing to
+    # fit, and MuJoCo's verdict is "settles", the linearisation's too
+    scene, traj, k = _run("stylus_openarm", (), mt.load_scene("stylus_openarm").sim.duration)
     verdict = jointed_verdict(scene, traj, k)
-    assert verdict.grows is False and verdict.oscillation.real < -0.1, verdict
+    assert verdict.grows is False and verdict.oscillation.real < -1.0, verdict
     assert compute(traj)["contact_verdict"] == "settles"
 
 
@@ -168,3 +169,16 @@ def test_analyze_gives_a_task_scenes_own_verdict_and_refuses_a_map(tmp_path):
                                "--out", str(tmp_path / "b")])
     assert code == 2 and "--map varies a joint's two-port numbers" in stderr, stderr
     assert not (tmp_path / "b").exists()
+
+
+def test_the_clutch_released_or_just_engaged_gives_no_verdict_and_says_why():
+    # planar2_planar3's clutch released over 2-3 s: the master's law is off there, and
+    # over the 0.1 s after it engages its force is blended in; the sides are then not the
+    # loop the map couples
+    scene = mt.load_scene("planar2_planar3", ["arms.clutch=[2.0, 3.0]", "sim.duration=3.05"])
+    traj = mt.run(scene)
+    released = jointed_verdict(scene, traj, analysis_tick(scene, traj, 2.5))
+    assert released.grows is None
+    assert released.reason.startswith("the clutch is released at t = 2.5 s"), released.reason
+    blended = jointed_verdict(scene, traj, analysis_tick(scene, traj))
+    assert blended.grows is None and "the clutch engaged within 0.1 s" in blended.reason

@@ -397,13 +397,13 @@ def analysis_tick(scene: Scene, traj: Trajectory, at: float | None = None) -> in
 def jointed_verdict(scene: Scene, traj: Trajectory, k: int) -> JointedVerdict:
     """The linearised loop's verdict at kept tick ``k``, or no verdict and why: what it
     does not model (``unmodelled``: a kind, a channel that is not constant, a delay under
-    one tick); the arms not at rest there (the
-    linearisation is about a rest point); smc's sliding variables out of the boundary
-    layer over the second before (sat is not linear there).  The roots are those of
+    one tick; a task-space clutch released there or just engaged); the arms not at rest
+    there (the linearisation is about a rest point); smc's sliding variables out of the
+    boundary layer over the second before (sat is not linear there).  The roots are those of
     the sampled loop (``analysis.jointed.sampled_roots``: the control tick's own map,
     as MuJoCo integrates it); a real root right of ``SLOW_MODE`` grows."""
     c = scene.controller
-    reason = unmodelled(scene)
+    reason = unmodelled(scene) or _clutch_reason(scene, traj, k)
     if reason:
         return JointedVerdict((), None, reason=reason)
     t, w = traj.t, REST_WINDOW
@@ -426,9 +426,6 @@ def jointed_verdict(scene: Scene, traj: Trajectory, k: int) -> JointedVerdict:
             return JointedVerdict((), None, reason=(
                 f"the sliding variables reach {layer:.3g} phi in the second before: out of "
                 "the boundary layer, sat(s/phi) is not the linear gain kappa there"))
-    clutch = _clutch_reason(scene, traj, k)
-    if clutch:
-        return JointedVerdict((), None, reason=clutch)
     loop, op = _linearised(scene, traj, k)
     if op.slip > SLIP:
         return JointedVerdict((), None, reason=(
