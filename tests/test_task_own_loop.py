@@ -17,7 +17,9 @@ point, the means over the second before).  Checked here against MuJoCo three way
   as their runs do.
 
 Measured (mujoco 4.1.0; 1/s, predicted / the run's): planar2_planar3 -0.8087 / -0.8101,
-with T = 0.2 s +0.0747 / +0.0755; stylus_openarm with B_m = 2 N·s/m, pd -0.0646 /
+pd -0.8823 / -0.8767, four_channel -0.797 / -0.801 (over 15 s: over 8 its two slowest
+modes, -0.80 and -0.97 1/s, leave the envelope not one exponential), with T = 0.2 s
++0.0747 / +0.0755; stylus_openarm with B_m = 2 N·s/m, pd -0.0646 /
 -0.0655, smc -1.0721 / -1.0715: the worst 1.4 %.  stylus_openarm itself settles at
 -4.06 1/s, its run keeping no swing to fit.  (Linearised at the run's last tick
 instead of its rest, stylus_openarm's pd rate moved from -0.074 to -0.054 1/s with the
@@ -53,6 +55,9 @@ RATE = 0.15
 #: Each case: the scene, its overrides and the run's length (s).
 CASES = {
     "planar2_planar3": ("planar2_planar3", (), 8.0),
+    "planar2_planar3[pd]": ("planar2_planar3", ("controller.kind=pd",), 8.0),
+    "planar2_planar3[four_channel]": ("planar2_planar3", ("controller.kind=four_channel",),
+                                      15.0),
     "planar2_planar3[T=0.2]": ("planar2_planar3", ("channel.T1=0.2", "channel.T2=0.2"), 15.0),
     "stylus_openarm[pd,B_m=2]": ("stylus_openarm", ("controller.kind=pd", "controller.B_m=2"),
                                  15.0),
