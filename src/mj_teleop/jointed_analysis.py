@@ -72,9 +72,9 @@ def rest_point(traj: Trajectory, k: int) -> Any:
 def _linearised(scene: Scene, traj: Trajectory, k: int) -> tuple[JointedLoop, Any]:
     """``linearised_loop`` and the ``OperatingPoint`` it was read from (one reading), at
     the run's rest point at kept tick ``k`` (``rest_point``)."""
-    if scene.arms.task:
-        return _linearised_task(scene, rest_point(traj, k))
     rest = rest_point(traj, k)
+    if scene.arms.task:
+        return _linearised_task(scene, rest)
     plant = arm_plant(scene, visuals=False)
     start = plant.begin()
     m_nom = (np.diag(start[5]).copy(), np.diag(start[6]).copy())
