@@ -30,6 +30,7 @@ import copy
 import dataclasses
 import functools
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import mujoco
@@ -702,21 +703,26 @@ class ArmPlant:
             out.append((body, local, frame.copy(), on_slave))
         return out
 
-    def _loaded_contacts(self) -> list[int]:
-        """The indices of the plate's contacts at the pose now that carry a normal force
-        (above 1e-6 of the largest), in MuJoCo's order."""
+    def _plate_contacts(self) -> list[tuple[int, float]]:
+        """The plate's contacts at the pose now, each ``(index, |f_n|)``: its index in
+        ``data.contact`` and its normal force (``mj_contactForce``), in MuJoCo's order."""
         m, d = self.model, self.data
-        found, normal = [], []
+        out = []
         wrench = np.zeros(6)
         for i in range(d.ncon):
             con = d.contact[i]
             if self.wall_geom not in (con.geom1, con.geom2):
                 continue
             mujoco.mj_contactForce(m, d, i, wrench)
-            found.append(i)
-            normal.append(abs(wrench[0]))
-        top = max(normal, default=0.0)
-        return [i for i, f_n in zip(found, normal, strict=True) if f_n > 1e-6 * top]
+            out.append((i, abs(wrench[0])))
+        return out
+
+    def _loaded_contacts(self) -> list[int]:
+        """The indices of the plate's contacts at the pose now that carry a normal force
+        (above 1e-6 of the largest), in MuJoCo's order."""
+        found = self._plate_contacts()
+        top = max((f_n for _, f_n in found), default=0.0)
+        return [i for i, f_n in found if f_n > 1e-6 * top]
 
     def _contact_stiffness(self, points: list) -> np.ndarray:
         """K_gs = -∂(Σ J_c(q)ᵀ f)/∂q (n, n) of the contact's ``points``' forces f (N,
@@ -731,24 +737,37 @@ class ArmPlant:
         m, d = self.model, self.data
         n = self.n
         pairs = [(d.contact[i].geom1, d.contact[i].geom2) for i in self._loaded_contacts()]
+
+        def torque() -> np.ndarray:
+            mujoco.mj_forward(m, d)
+            found = [(d.contact[i].geom1, d.contact[i].geom2) for i in range(d.ncon)]
+            moved = [i for i in range(d.ncon) if found[i] in pairs]
+            same = [found[i] for i in moved] == pairs
+            tau = np.zeros(n)
+            for k, (body, local, _, f) in enumerate(points):
+                point = (d.contact[moved[k]].pos if same
+                         else d.xpos[body] + d.xmat[body].reshape(3, 3) @ local)
+                at = d.xmat[body].reshape(3, 3).T @ (point - d.xpos[body])
+                tau += self._point_jacobian(body, at, self.dofs_s).T @ f
+            return tau
+
+        return self._stiffness(self.q_s, np.ones(n), torque)
+
+    def _stiffness(self, qadr: np.ndarray, signs: np.ndarray,
+                   torque: Callable[[], np.ndarray]) -> np.ndarray:
+        """-∂τ/∂q̃ (n, n) by central differences (``_DQ``) of ``torque()``, the torque at
+        the pose in ``data`` (which it brings up to date itself), in the arm's coordinates
+        q̃ = signs q at the addresses ``qadr``; ``data`` is put back where it was."""
+        m, d = self.model, self.data
+        n = len(qadr)
         K = np.zeros((n, n))
         q0 = d.qpos.copy()
         for j in range(n):
             cols = []
             for h in (+_DQ, -_DQ):
                 d.qpos[:] = q0
-                d.qpos[self.q_s[j]] += h
-                mujoco.mj_forward(m, d)
-                found = [(d.contact[i].geom1, d.contact[i].geom2) for i in range(d.ncon)]
-                moved = [i for i in range(d.ncon) if found[i] in pairs]
-                same = [found[i] for i in moved] == pairs
-                tau = np.zeros(n)
-                for k, (body, local, _, f) in enumerate(points):
-                    point = (d.contact[moved[k]].pos if same
-                             else d.xpos[body] + d.xmat[body].reshape(3, 3) @ local)
-                    at = d.xmat[body].reshape(3, 3).T @ (point - d.xpos[body])
-                    tau += self._point_jacobian(body, at, self.dofs_s).T @ f
-                cols.append(tau)
+                d.qpos[qadr[j]] += signs[j] * h
+                cols.append(torque())
             K[:, j] = -(cols[0] - cols[1]) / (2 * _DQ)
         d.qpos[:] = q0
         mujoco.mj_forward(m, d)
@@ -820,15 +839,11 @@ class ArmPlant:
         body there, at the pose last put in ``data`` (None: no contact)."""
         m, d = self.model, self.data
         points, weights, body = [], [], -1
-        wrench = np.zeros(6)
-        for i in range(d.ncon):
+        for i, f_n in self._plate_contacts():
             con = d.contact[i]
-            if self.wall_geom not in (con.geom1, con.geom2):
-                continue
-            mujoco.mj_contactForce(m, d, i, wrench)
             other = con.geom1 if con.geom2 == self.wall_geom else con.geom2
             points.append(con.pos.copy())
-            weights.append(abs(wrench[0]) + 1e-300)
+            weights.append(f_n + 1e-300)
             body = int(m.geom_bodyid[other])
         if not points:
             return None
@@ -849,21 +864,13 @@ class ArmPlant:
         """-∂(Jᵀ f)/∂q̃ in the arm's coordinates q̃ = signs q: the force held, the point
         fixed in its link."""
         m, d = self.model, self.data
-        n = len(dofs)
-        K = np.zeros((n, n))
-        q0 = d.qpos.copy()
-        for j in range(n):
-            cols = []
-            for h in (+_DQ, -_DQ):
-                d.qpos[:] = q0
-                d.qpos[qadr[j]] += signs[j] * h
-                mujoco.mj_kinematics(m, d)
-                mujoco.mj_comPos(m, d)
-                cols.append(signs * (self._point_jacobian(body, local, dofs).T @ force))
-            K[:, j] = -(cols[0] - cols[1]) / (2 * _DQ)
-        d.qpos[:] = q0
-        mujoco.mj_forward(m, d)
-        return K
+
+        def torque() -> np.ndarray:
+            mujoco.mj_kinematics(m, d)
+            mujoco.mj_comPos(m, d)
+            return signs * (self._point_jacobian(body, local, dofs).T @ force)
+
+        return self._stiffness(qadr, signs, torque)
 
     @staticmethod
     def capture_warnings():
