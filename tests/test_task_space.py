@@ -121,6 +121,76 @@ def test_damped_least_squares_and_null_space_formulas():
     assert abs(null_space_torque(J, M, J.T @ F)).max() < 1e-12
 
 
+def _rotation(rng: np.random.Generator) -> np.ndarray:
+    Q, R = np.linalg.qr(rng.normal(size=(3, 3)))
+    return Q * np.sign(np.diag(R))
+
+
+@pytest.mark.parametrize("n, d", [(2, 2), (3, 2), (3, 3), (7, 3), (7, 1)])
+def test_the_ticks_kernels_are_lapacks_numbers(n, d):
+    """``task_kernels`` (the arithmetic both ticks share, every sum left to right) against
+    numpy's LAPACK and the formulas written out here, on random poses: the solve, J's least
+    singular value (also within 1e-9 of it near a singularity, σ_min = 1e-4 of σ_max), the
+    tool's read (J_w⁺ with the rotation rows, the estimate) and its torque (Jᵀ F, the
+    orientation hold, the null-space posture), each within 1e-11 of its scale; and an
+    exactly singular undamped J_w J_wᵀ gives NaN, not a number."""
+    from mj_teleop import task_kernels as tk
+
+    rng = np.random.default_rng(n * 10 + d)
+    for _ in range(20):
+        A = rng.normal(size=(n, n))
+        M = A @ A.T + 0.5 * np.eye(n)
+        B = rng.normal(size=(n, 2))
+        X = np.empty_like(B)
+        tk.cho_solve(M, B, X)
+        np.testing.assert_allclose(X, np.linalg.solve(M, B), rtol=0,
+                                   atol=1e-11 * abs(X).max())
+        J6 = rng.normal(size=(6, n))
+        axes = np.sort(rng.choice(3, size=d, replace=False)).astype(np.int64)
+        J = J6[axes]
+        assert tk.least_singular(np.ascontiguousarray(J)) == pytest.approx(
+            np.linalg.svd(J, compute_uv=False)[-1], rel=1e-11)
+        rows = np.array([*axes, 3, 4, 5][:max(d, min(n, d + 3))], dtype=np.int64)
+        lam, v, f_hat = 0.05, rng.normal(size=n), rng.normal(size=n)
+        p, Jr, Jp = np.empty(d), np.empty((d, n)), np.empty((n, rows.size))
+        pd, F = np.empty(d), np.empty(d)
+        p6 = rng.normal(size=3)
+        sigma = tk.tool_read(J6, p6, axes, rows, lam, v, f_hat, p, Jr, Jp, pd, F)
+        Jw = J6[rows]
+        want = np.linalg.solve(Jw @ Jw.T + lam**2 * np.eye(rows.size), Jw).T
+        np.testing.assert_allclose(Jp, want, rtol=0, atol=1e-11 * abs(want).max())
+        np.testing.assert_allclose(F, (want.T @ f_hat)[:d], rtol=0, atol=1e-11 * abs(F).max())
+        np.testing.assert_array_equal(p, p6[axes])
+        np.testing.assert_allclose(pd, J @ v, rtol=1e-12, atol=1e-14)
+        assert sigma == pytest.approx(np.linalg.svd(J, compute_uv=False)[-1], rel=1e-11)
+        R, R0 = _rotation(rng), _rotation(rng)
+        force, q0, x = rng.normal(size=d), rng.normal(size=n), rng.normal(size=n)
+        K_o, B_o, K_p, B_p = (0.0, 0.0, 2.0, 0.2) if n < d + 3 else (3.0, 0.3, 2.0, 0.2)
+        tau = np.empty(n)
+        tk.tool_torque(np.ascontiguousarray(J), J6, R, R0, K_o, B_o, K_p, B_p, q0, x, v, M,
+                       lam, force, tau)
+        # the plain formulas (controllers.task's docstring)
+        want = J.T @ force
+        J_null = J
+        if K_o:
+            J_rot = J6[3:]
+            turn = 0.5 * np.cross(R.T, R0.T).sum(axis=0)
+            want = want + J_rot.T @ (K_o * turn - B_o * (J_rot @ v))
+            J_null = np.vstack((J, J_rot))
+        tau0 = K_p * (q0 - x) - B_p * v
+        Minv_Jt = np.linalg.solve(M, J_null.T)
+        Jbar = Minv_Jt @ np.linalg.inv(J_null @ Minv_Jt + lam**2 * np.eye(len(J_null)))
+        want = want + tau0 - J_null.T @ (Jbar.T @ tau0)
+        np.testing.assert_allclose(tau, want, rtol=0, atol=1e-11 * abs(want).max())
+    # near a singularity: two rows almost parallel
+    J = np.array([[1.0, 0.0, 0.0], [1.0, 1e-4, 0.0]])
+    assert tk.least_singular(J) == pytest.approx(np.linalg.svd(J, compute_uv=False)[-1],
+                                                 rel=1e-9)
+    out = np.empty((2, 3))
+    tk.cho_solve(np.array([[1.0, 1.0], [1.0, 1.0]]), np.ones((2, 3)), out)
+    assert np.isnan(out).all()
+
+
 @pytest.mark.parametrize("name", SCENES)
 @pytest.mark.parametrize("kind", ["smc", "pd"])
 def test_steady_contact_balances_the_operator_and_reflects_the_estimate(kind, name):

@@ -49,7 +49,10 @@ import numpy as np
 from numba import carray, njit, types
 from numba.extending import intrinsic
 
-__all__ = ["ARRAYS", "FIELDS", "KINDS", "LP", "LS", "ROW_NAMES", "SCALARS", "Arrays", "row_width",
+from mj_teleop.task_kernels import matvec, tool_read, tool_torque
+
+__all__ = ["ARRAYS", "FIELDS", "KINDS", "LP", "LS", "ROW_NAMES", "SCALARS", "TASK_ROW",
+           "TASK_ROWS", "Arrays", "row_layout",
            "tick_advance", "tick_begin", "tick_command", "tick_contact", "tick_state",
            "tick_substep", "wall_contact"]
 
@@ -80,18 +83,31 @@ LS = ("s", "z", "tau", "w_in", "w_out", "started", "v_d", "e_in", "e_out", "td_s
 (_S, _Z, _TAU, _W_IN, _W_OUT, _STARTED, _V_D, _E_IN, _E_OUT, _TD_S, _SHED,
  _S_LOG) = range(len(LS))
 
-#: The kept row's pieces, in order, each (name, width in units of n joints or fixed):
-#: x, v, u, f_hat, s, h stacked [master; slave] (2n); the received packets' fields per
-#: side (n); f_h, f_e (n); the tip forces (3); and the tips (3).
+#: The kept row's pieces, in order: x, v, u, f_hat, h stacked [master; slave] (n_m + n
+#: joints), s [master; slave] (a side's law entries each: its joints, or the task axes);
+#: the received packets' fields per side (its law entries); f_h (n_m), f_e (n); the tip
+#: forces (3); and the tips (3); in task space then ``TASK_ROW``.
 ROW_NAMES = ("x", "v", "x_m_T", "x_s_T", "v_m_T", "v_s_T", "f_h_hat_T", "f_e_hat_T",
              "u", "f_h", "f_e", "f_hat", "s", "h", "f_tip_h", "f_tip_e", "tip_m", "tip_s")
-_WIDTH = {"x": 2, "v": 2, "u": 2, "f_hat": 2, "s": 2, "h": 2, "f_h": 1, "f_e": 1,
-          "x_m_T": 1, "x_s_T": 1, "v_m_T": 1, "v_s_T": 1, "f_h_hat_T": 1, "f_e_hat_T": 1}
+#: The task-space pieces (``_write_task_row``): the tools, the master's virtual tool, their
+#: velocities, the estimates and the forces (d each); σ_min of each side, the clutch (1).
+TASK_ROW = ("p_m", "p_s", "y_m", "pd_m", "pd_s", "F_h_hat", "F_e_hat", "F_m", "F_s",
+            "sigma_m", "sigma_s", "engaged")
+_JOINTS = ("x", "v", "u", "f_hat", "h")
+_PACKET = ("x_m_T", "x_s_T", "v_m_T", "v_s_T", "f_h_hat_T", "f_e_hat_T")
 
 
-def row_width(name: str, n: int) -> int:
-    """How many entries ``name`` takes in the kept row of arms with ``n`` joints."""
-    return _WIDTH[name] * n if name in _WIDTH else 3
+def row_layout(n_m: int, n: int, d: int = 0) -> list[tuple[str, int, int]]:
+    """The kept row's pieces of arms with ``n_m`` and ``n`` joints (``d`` task axes; 0: joint
+    space): ``(name, width, the master's share)`` each, in order (the share 0 for a piece
+    of one side)."""
+    e = d or n  # a side's law entries
+    width = {"f_h": n_m, "f_e": n, "s": 2 * e, **dict.fromkeys(_JOINTS, n_m + n),
+             **dict.fromkeys(_PACKET, e)}
+    share = {"s": e, **dict.fromkeys(_JOINTS, n_m)}
+    names = ROW_NAMES + (TASK_ROW if d else ())
+    return [(name, width.get(name, 1 if name.startswith(("sigma", "engaged")) else
+                     (d if name in TASK_ROW else 3)), share.get(name, 0)) for name in names]
 
 
 @njit(cache=True)
@@ -110,28 +126,25 @@ def tick_state(t, k):
     h, M_m, M_s, x_p = _f1(t, _HA), _f2(t, _M_MA), _f2(t, _M_SA), _f1(t, _X_P)
     u, work, f_hat, ls = _f1(t, _UA), _f1(t, _WORK), _f1(t, _F_HAT), _f2(t, _LSA)
     hist, x_lim, v_lim, n2 = _f3(t, _HIST), sc[_X_LIM], sc[_V_LIM], x.size
-    nj = n2 // 2
     for i in range(n2):
         x[i] = S2[i] * qpos[q2[i]]
         v[i] = S2[i] * qvel[d2[i]]
         h[i] = S2[i] * qfrc_bias[d2[i]]
-    for i in range(nj):
-        for j in range(nj):
+    for i in range(dm.size):
+        for j in range(dm.size):
             M_m[i, j] = (signs[i] * signs[j]) * M_full[dm[i], dm[j]]
+    for i in range(ds.size):
+        for j in range(ds.size):
             M_s[i, j] = M_full[ds[i], ds[j]]
     s = u[0] * (x[0] - x_p[0])
     for i in range(1, n2):
         s = s + u[i] * (x[i] - x_p[i])
     work[0] = work[0] + s
     work[1] = qpos[wall_q]
-    at = k % hist.shape[0]
     for i in range(n2):
         x_p[i] = x[i]
-        hist[at, 0, i] = x[i]
-        hist[at, 1, i] = v[i]
-        hist[at, 2, i] = f_hat[i]
-        hist[at, 3, i] = ls[_W_OUT, i]
-        hist[at, 4, i] = ls[_E_IN, i]
+    if sc[_TASK] == 0.0:  # in task space the packets are the tools' (_task_read)
+        _put_packets(hist, k, x, v, f_hat, ls)
     for i in range(n2):
         if not abs(x[i]) < x_lim:
             return 1
@@ -139,6 +152,19 @@ def tick_state(t, k):
         if not abs(v[i]) < v_lim:
             return 1
     return 0
+
+
+@njit(cache=True)
+def _put_packets(hist, k, x, v, f_hat, ls):
+    """The packets of tick ``k``, ``FIELDS`` of every law entry (x, v, f_hat as given, a
+    wave's w_out and tdpa's e_in from ``ls``), into row ``k % len(hist)`` of ``hist``."""
+    at = k % hist.shape[0]
+    for i in range(hist.shape[2]):
+        hist[at, 0, i] = x[i]
+        hist[at, 1, i] = v[i]
+        hist[at, 2, i] = f_hat[i]
+        hist[at, 3, i] = ls[_W_OUT, i]
+        hist[at, 4, i] = ls[_E_IN, i]
 
 
 @njit(cache=True)
@@ -227,12 +253,14 @@ def _tdpa_command(i, lp, ls, x_i, v_i, src, K, B, x_ref, v_ref, tau_ff):
 
 @njit(cache=True)
 def _law_commands(i_rm, i_rs, hist, init, f_hat, x, v, lp, ls, h, compensate, ctrl, Kc, Bc,
-                  computed, law):
+                  computed, law, task):
     """``tick_command``'s laws: each entry's impedance command toward its received packet
     (``_law_command``, tdpa's over it), its K, B into ``Kc``, ``Bc`` and its ctrl
     K x_ref + B v_ref + tau_ff (+ h), or with ``computed`` that torque, K and B into
-    ``law`` (``_computed_torque`` makes the ctrl)."""
-    n2 = ctrl.size
+    ``law`` (``_computed_torque`` makes the ctrl).  ``task``: the entries are the task
+    axes (x, v, f_hat the tools', ``_task_read``'s) and ``ctrl`` gets each one's task
+    force K (x_ref - x) + B (v_ref - v) + tau_ff (``TaskSide.command``)."""
+    n2 = ls.shape[1]
     nj = n2 // 2
     i_rm, i_rs = _slot(i_rm, hist), _slot(i_rs, hist)
     for i in range(n2):
@@ -246,6 +274,9 @@ def _law_commands(i_rm, i_rs, hist, init, f_hat, x, v, lp, ls, h, compensate, ct
         if lp[_TDPA, i] > 0:
             K, B, x_ref, v_ref, tau = _tdpa_command(i, lp, ls, x[i], v[i], src, K, B,
                                                     x_ref, v_ref, tau)
+        if task:
+            ctrl[i] = K * (x_ref - x[i]) + B * (v_ref - v[i]) + tau
+            continue
         Kc[i], Bc[i] = K, B
         if computed:
             law[0, i], law[1, i], law[2, i] = K * x_ref + B * v_ref + tau, K, B
@@ -285,17 +316,17 @@ def _computed_torque(law, x, v, M_m, M_s, nominal, h, compensate, ctrl, Kc, Bc):
 
 
 @njit(cache=True)
-def _set_impedance(Kc, Bc, gains, bias, b2, act2):
+def _set_impedance(Kc, Bc, gains, bias, b2, act2, nm):
     """``run_jointed``'s ``ArmPlant.set_impedance`` of a side whose K or B differ from
-    ``gains`` (those in its motors' biases now): -K, -B into ``bias``, -B into ``b2``."""
-    nj = Kc.size // 2
+    ``gains`` (those in its motors' biases now): -K, -B into ``bias``, -B into ``b2``;
+    the master's joints the first ``nm``."""
     for side in range(2):
-        lo = side * nj
+        lo, hi = (0, nm) if side == 0 else (nm, Kc.size)
         changed = False
-        for i in range(lo, lo + nj):
+        for i in range(lo, hi):
             if Kc[i] != gains[0, i] or Bc[i] != gains[1, i]:
                 changed = True
-        for i in range(lo, lo + nj):
+        for i in range(lo, hi):
             gains[0, i] = Kc[i]
             gains[1, i] = Bc[i]
             if changed:
@@ -365,12 +396,17 @@ def tick_command(t, k, i_rm, i_rs):
     qvel, joint_hand, act_h = _f1(t, _QVEL), sc[_JOINT_HAND] != 0.0, int(sc[_ACT_H])
     ds, computed, M_m, M_s = _i1(t, _DS), sc[_COMPUTED] != 0.0, _f2(t, _M_MA), _f2(t, _M_SA)
     nominal, law, n2 = _f2(t, _NOMINAL), _f2(t, _LAW), ctrl.size
-    nj, Kc, Bc = n2 // 2, np.empty(n2), np.empty(n2)
-    _law_commands(i_rm, i_rs, hist, init, f_hat, x, v, lp, ls, h, compensate, ctrl, Kc, Bc,
-                  computed, law)
+    nj, Kc, Bc = dm.size, np.empty(n2), np.empty(n2)
+    if sc[_TASK] != 0.0:  # the laws on the task axes, the motors' torque Jᵀ F + ...
+        _task_command(t, k, i_rm, i_rs)
+        Kc[:] = 0.0  # the motors hold no impedance (TaskSide.command)
+        Bc[:] = 0.0
+    else:
+        _law_commands(i_rm, i_rs, hist, init, f_hat, x, v, lp, ls, h, compensate, ctrl, Kc,
+                      Bc, computed, law, False)
     if computed:
         _computed_torque(law, x, v, M_m, M_s, nominal, h, compensate, ctrl, Kc, Bc)
-    _set_impedance(Kc, Bc, gains, bias, b2, act2)
+    _set_impedance(Kc, Bc, gains, bias, b2, act2, nj)
     for i in range(n2):
         if not (-ctrl_limit < ctrl[i] < ctrl_limit):
             return 2
@@ -421,6 +457,8 @@ def tick_begin(t, k, i_rm, i_rs):
     code = tick_state(t, k)
     if code:
         return code
+    if _f1(t, _SCALARS)[_TASK] != 0.0:
+        _task_read(t, k)
     return tick_command(t, k, i_rm, i_rs)
 
 
@@ -516,8 +554,8 @@ def tick_advance(t, k, r, i_rm, i_rs, contact):
     f_h, f_tip_h, tips = _f1(t, _F_H), _f1(t, _F_TIP_H), _f1(t, _TIPS)
     joint_hand, act_h, hand_w = sc[_JOINT_HAND] != 0.0, int(sc[_ACT_H]), _f1(t, _HAND_W)
     b2_h, hand_acc, computed = sc[_B2_H], _f1(t, _HAND_ACC), sc[_COMPUTED] != 0.0
-    law, n2 = _f2(t, _LAW), v.size
-    nj = n2 // 2
+    law, n2, task = _f2(t, _LAW), v.size, sc[_TASK] != 0.0
+    nj = _i1(t, _DM).size
     i_rm, i_rs = _slot(i_rm, hist), _slot(i_rs, hist)
     v1, ua, acc = np.empty(n2), np.empty(n2), np.empty(n2)
     for i in range(n2):
@@ -546,7 +584,7 @@ def tick_advance(t, k, r, i_rm, i_rs, contact):
         M = M_m if i < nj else M_s
         row_i = i - base
         mv = M[row_i, 0] * acc[base]
-        for j in range(1, nj):
+        for j in range(1, M.shape[1]):
             mv = mv + M[row_i, j] * acc[base + j]
         implied = mv + h[i] + damp[i] * v1[i] - ua[i]
         f_used[i] = f_hat[i]
@@ -555,7 +593,10 @@ def tick_advance(t, k, r, i_rm, i_rs, contact):
             u[i] = law[0, i] - law[1, i] * x[i] - law[2, i] * v1[i]
         else:
             u[i] = ua[i] - (h[i] if compensate else 0.0)
-        _law_update(i, lp, ls, v1[i], u[i], f_used[i])
+        if not task:
+            _law_update(i, lp, ls, v1[i], u[i], f_used[i])
+    if task:
+        _task_update(t, v1)
     for i in range(n2):
         if not abs(u[i]) < u_lim:
             return 3
@@ -563,8 +604,10 @@ def tick_advance(t, k, r, i_rm, i_rs, contact):
         if not abs(f_used[i]) < u_lim:
             return 3
     if r >= 0:
-        _write_row(row, x, v, u, f_h, f_e, f_used, ls[_S_LOG], h, compensate, f_tip_h,
-                   f_wall, tips, i_rm, i_rs, hist, init)
+        at = _write_row(row, x, v, u, f_h, f_e, f_used, ls[_S_LOG], h, compensate, f_tip_h,
+                        f_wall, tips, i_rm, i_rs, hist, init)
+        if task:
+            _write_task_row(row, at, _f2(t, _T_LAW), _f1(t, _T_SIG), _f1(t, _T_CLUTCH))
         work = _f1(t, _WORK)
         _f1(t, _WALL_COL)[r] = work[1]
         _f1(t, _ENERGY_COL)[r] = -work[0]
@@ -587,7 +630,7 @@ def tick_substep(t, j):
     fe_sum, fw_sum, joint_hand = _f1(t, _FE_SUM), _f1(t, _FW_SUM), sc[_JOINT_HAND] != 0.0
     act_h, hand_w, b2_h = int(sc[_ACT_H]), _f1(t, _HAND_W), sc[_B2_H]
     hand_acc, n2 = _f1(t, _HAND_ACC), v_p.size
-    nj = n2 // 2
+    nj = hand_w.size
     if joint_hand and j == 0:  # w·v where the tick starts (sums.dot: left to right)
         w_v = hand_w[0] * v_p[0]
         for q in range(1, nj):
@@ -654,9 +697,10 @@ def _law_update(i, lp, ls, v_new, u_applied, f_hat_i):
 @njit(cache=True)
 def _write_row(row, x, v, u, f_h, f_e, f_used, s_now, h, compensate, f_tip_h, f_wall,
                tips, i_rm, i_rs, hist, init):
-    """The kept row, in ``ROW_NAMES``' order (``tick_advance``'s)."""
+    """The kept row, in ``ROW_NAMES``' order (``tick_advance``'s): the joints' pieces, the
+    received packets' fields of the law entries (half a side).  Returns where it ends."""
     n2 = x.size
-    nj = n2 // 2
+    nj = hist.shape[2] // 2  # a side's law entries: its joints, or the task axes
     at = 0
     for i in range(n2):
         row[at + i] = x[i]
@@ -674,18 +718,18 @@ def _write_row(row, x, v, u, f_h, f_e, f_used, s_now, h, compensate, f_tip_h, f_
     for i in range(n2):
         row[at + i] = u[i]
     at += n2
-    for j in range(nj):
+    for j in range(f_h.size):
         row[at + j] = f_h[j]
-    at += nj
-    for j in range(nj):
+    at += f_h.size
+    for j in range(f_e.size):
         row[at + j] = f_e[j]
-    at += nj
+    at += f_e.size
     for i in range(n2):
         row[at + i] = f_used[i]
     at += n2
-    for i in range(n2):
+    for i in range(s_now.size):
         row[at + i] = s_now[i]
-    at += n2
+    at += s_now.size
     for i in range(n2):
         row[at + i] = h[i] if compensate else 0.0
     at += n2
@@ -694,6 +738,162 @@ def _write_row(row, x, v, u, f_h, f_e, f_used, s_now, h, compensate, f_tip_h, f_
         row[at + 3 + a] = f_wall[a]
         row[at + 6 + a] = tips[a]
         row[at + 9 + a] = tips[3 + a]
+    return at + 12
+
+
+# --- Task space (issue 32, ``arms.coupling = "task"``): ``controllers.task.TaskSide`` ----
+# The law entries are the task axes, d a side ([master; slave], 2d); the arms keep their
+# joints (n_m, n).  Each side's tool is read after ``tick_state`` (``_task_read``), its
+# law commands a force at the tool and the motors apply its torque (``_task_command``),
+# and the law is advanced on the tool's new velocity (``_task_update``): TaskSide's
+# expressions in its order, its linear algebra ``task_kernels``' own.
+
+#: The rows of ``t_law`` (each (2d,), the master's axes then the slave's): the law's x, v,
+#: f (the packet's coordinates: the virtual master's y = o + α p, α ṗ, F̂ / κ), the tool's
+#: p, ṗ, the estimate F̂ (N), the force applied κ F and the law's force F.
+TASK_ROWS = ("y", "yd", "f", "p", "pd", "F_hat", "force", "F_law")
+_TY, _TYD, _TF, _TP, _TPD, _TFHAT, _TFORCE, _TFLAW = range(len(TASK_ROWS))
+
+
+@njit(cache=True)
+def _task_side(t, side):
+    """A side's task arrays of table ``t`` (0 the master, 1 the slave): its joints' first
+    index and count, its 6 × n Jacobian, its J and J_w⁺, the wrench rows, the inertia."""
+    nm = _i1(t, _DM).size
+    if side == 0:
+        return (0, nm, _f2(t, _J6_M), _f2(t, _J_M), _f2(t, _JP_M), _i1(t, _T_ROWS_M),
+                _f2(t, _M_MA))
+    return (nm, _i1(t, _DS).size, _f2(t, _J6_S), _f2(t, _J_S), _f2(t, _JP_S),
+            _i1(t, _T_ROWS_S), _f2(t, _M_SA))
+
+
+@njit(cache=True)
+def _task_read(t, k):
+    """Both tools at tick ``k``'s start (``TaskSide.send``): each side's 6 × n Jacobian
+    from MuJoCo's (``jac6``, the master's times its signs) and its tool body's
+    orientation (``xmat``), ``task_kernels.tool_read``'s p, J, J_w⁺, ṗ, F̂ and σ_min; the
+    master's clutch (released at odd entries of ``t_times``, engaged at even ones, the
+    offset re-indexed on engaging); the law's x, v, f and the packets of tick ``k``
+    (the held target, at rest, while released) into ``hist``."""
+    sc, jac6, xmat, S2 = _f1(t, _SCALARS), _f3(t, _JAC6), _f2(t, _XMAT), _f1(t, _S2A)
+    v, f_hat, tl, sig = _f1(t, _VA), _f1(t, _F_HAT), _f2(t, _T_LAW), _f1(t, _T_SIG)
+    axes, R, off, held = _i1(t, _T_AXES), _f3(t, _T_R), _f1(t, _T_OFF), _f1(t, _T_HELD)
+    clutch, times, dm, ds = _f1(t, _T_CLUTCH), _f1(t, _T_TIMES), _i1(t, _DM), _i1(t, _DS)
+    d, lam = axes.size, sc[_T_LAM]
+    for side in range(2):
+        lo, n, J6, J, Jp, rows, _ = _task_side(t, side)
+        dofs = dm if side == 0 else ds
+        for a in range(6):
+            for j in range(n):
+                J6[a, j] = jac6[side, a, dofs[j]] * S2[lo + j]
+        body = int(sc[_T_BODY_M] if side == 0 else sc[_T_BODY_S])
+        for a in range(3):
+            for b in range(3):
+                R[side, a, b] = xmat[body, 3 * a + b]
+        p6 = _f1(t, _TIP_M) if side == 0 else _f1(t, _TIP_S)
+        e = side * d
+        sig[side] = tool_read(J6, p6, axes, rows, lam, v[lo:lo + n], f_hat[lo:lo + n],
+                              tl[_TP, e:e + d], J, Jp, tl[_TPD, e:e + d], tl[_TFHAT, e:e + d])
+    alpha, kappa = sc[_T_ALPHA], sc[_T_KAPPA]
+    if times.size:  # TaskSide._clutch
+        now = k * sc[_DT_S]
+        count = 0
+        for s in times:
+            if s <= now + 1e-12:
+                count += 1
+        engaged = count % 2 == 0
+        if engaged != (clutch[0] != 0.0):
+            for a in range(d):
+                if not engaged:  # released: hold where the slave was told to be
+                    held[a] = off[a] + alpha * tl[_TP, a]
+                else:  # engaged: y continues from the held target
+                    off[a] = held[a] - alpha * tl[_TP, a]
+            if engaged:
+                clutch[1] = now
+            clutch[0] = 1.0 if engaged else 0.0
+    px, pv, pf = np.empty(2 * d), np.empty(2 * d), np.empty(2 * d)
+    for i in range(2 * d):
+        master = i < d
+        o = off[i] if master else 0.0
+        a_i, k_i = (alpha, kappa) if master else (1.0, 1.0)
+        tl[_TY, i] = o + a_i * tl[_TP, i]
+        tl[_TYD, i] = a_i * tl[_TPD, i]
+        tl[_TF, i] = tl[_TFHAT, i] / k_i
+        if master and clutch[0] == 0.0:  # released: the held target, at rest
+            px[i], pv[i], pf[i] = held[i], 0.0, 0.0
+        else:
+            px[i], pv[i], pf[i] = tl[_TY, i], tl[_TYD, i], tl[_TF, i]
+    _put_packets(_f3(t, _HIST), k, px, pv, pf, _f2(t, _LSA))
+
+
+@njit(cache=True)
+def _task_command(t, k, i_rm, i_rs):
+    """``TaskSide.command`` on both sides: each axis's law toward its received packet
+    (``_law_commands``' task force), the master's off while released and blended in over
+    ``ENGAGE_RAMP`` after engaging, κ F at the tool; the motors' ctrl the joints' torque
+    (``task_kernels.tool_torque``: Jᵀ κF, the orientation hold, the posture in the null
+    space) plus the compensation h."""
+    sc, tl, x, v, h = _f1(t, _SCALARS), _f2(t, _T_LAW), _f1(t, _XA), _f1(t, _VA), _f1(t, _HA)
+    ls, ctrl, clutch = _f2(t, _LSA), _f1(t, _CTRL), _f1(t, _T_CLUTCH)
+    R, R0, q0 = _f3(t, _T_R), _f2(t, _T_R0), _f1(t, _T_Q0)
+    d, compensate = _i1(t, _T_AXES).size, sc[_COMPENSATE] != 0.0
+    F = np.empty(2 * d)
+    _law_commands(i_rm, i_rs, _f3(t, _HIST), _f2(t, _INIT), tl[_TF], tl[_TY], tl[_TYD],
+                  _f2(t, _LPA), ls, h, compensate, F, F, F, False, _f2(t, _LAW), True)
+    kappa = sc[_T_KAPPA]
+    for i in range(2 * d):
+        f = F[i]
+        if i < d:
+            if clutch[0] == 0.0:
+                f = 0.0
+            elif clutch[1] >= 0.0:  # just engaged: blended in
+                blend = (k * sc[_DT_S] - clutch[1]) / sc[_T_RAMP]
+                if blend < 1.0:
+                    f = max(blend, 0.0) * f
+        tl[_TFLAW, i] = f
+        tl[_TFORCE, i] = (kappa if i < d else 1.0) * f
+    for side in range(2):
+        lo, n, J6, J, _, _, M = _task_side(t, side)
+        K_o, B_o = (0.0, 0.0) if side == 0 else (sc[_T_KO], sc[_T_BO])
+        tau = np.empty(n)
+        tool_torque(J, J6, R[side], R0, K_o, B_o, sc[_T_KP], sc[_T_BP], q0[lo:lo + n],
+                    x[lo:lo + n], v[lo:lo + n], M, sc[_T_LAM], tl[_TFORCE, side * d:side * d + d],
+                    tau)
+        for j in range(n):  # the law's K x_ref + B v_ref + τ_ff, its K, B, x_ref, v_ref 0
+            g = h[lo + j] if compensate else 0.0
+            ctrl[lo + j] = 0.0 * 0.0 + 0.0 * 0.0 + tau[j] + g
+
+
+@njit(cache=True)
+def _task_update(t, v1):
+    """``TaskSide.update`` on both sides: each axis's law advanced on the tool's new
+    velocity α J v' (J of the tick's start), the law's force and the estimate it used;
+    the master's frozen while released."""
+    sc, tl, lp, ls = _f1(t, _SCALARS), _f2(t, _T_LAW), _f2(t, _LPA), _f2(t, _LSA)
+    d = _i1(t, _T_AXES).size
+    for side in range(2):
+        if side == 0 and _f1(t, _T_CLUTCH)[0] == 0.0:
+            continue
+        lo, n, _, J, _, _, _ = _task_side(t, side)
+        pd = np.empty(d)
+        matvec(J, v1[lo:lo + n], pd)
+        a_s = sc[_T_ALPHA] if side == 0 else 1.0
+        for a in range(d):
+            i = side * d + a
+            _law_update(i, lp, ls, a_s * pd[a], tl[_TFLAW, i], tl[_TF, i])
+
+
+@njit(cache=True)
+def _write_task_row(row, at, tl, sig, clutch):
+    """The kept row's task pieces from ``at`` (``TASK_ROW``'s order): p_m, p_s, y_m, ṗ_m,
+    ṗ_s, F̂_h, F̂_e, F_m, F_s (d each), σ_m, σ_s and the clutch engaged."""
+    d = tl.shape[1] // 2
+    for src, lo in ((_TP, 0), (_TP, d), (_TY, 0), (_TPD, 0), (_TPD, d), (_TFHAT, 0),
+                    (_TFHAT, d), (_TFORCE, 0), (_TFORCE, d)):
+        for a in range(d):
+            row[at + a] = tl[src, lo + a]
+        at += d
+    row[at], row[at + 1], row[at + 2] = sig[0], sig[1], clutch[0]
 
 
 # --- The tick's arrays, one table ----------------------------------------------------
@@ -730,6 +930,12 @@ ARRAYS = (
     ("v_p", 1, "f"), ("ua_sum", 1, "f"), ("fe_sum", 1, "f"), ("fw_sum", 1, "f"),
     ("buf", 2, "f"), ("wall_col", 1, "f"), ("energy_col", 1, "f"), ("touched", 1, "i"),
     ("scalars", 1, "f"), ("mj", 1, "i"),
+    # task space (``_task_read``; zero-sized in joint space)
+    ("xmat", 2, "f"), ("jac6", 3, "f"), ("J6_m", 2, "f"), ("J6_s", 2, "f"), ("J_m", 2, "f"),
+    ("J_s", 2, "f"), ("Jp_m", 2, "f"), ("Jp_s", 2, "f"), ("t_axes", 1, "i"),
+    ("t_rows_m", 1, "i"), ("t_rows_s", 1, "i"), ("t_q0", 1, "f"), ("t_R", 3, "f"),
+    ("t_R0", 2, "f"), ("t_off", 1, "f"), ("t_held", 1, "f"), ("t_clutch", 1, "f"),
+    ("t_times", 1, "f"), ("t_law", 2, "f"), ("t_sig", 1, "f"),
 )
 (_QPOS, _QVEL, _QFRC_BIAS, _ACTUATOR_FORCE, _D_CTRL, _D_APPLIED, _BIAS, _TIP_M, _TIP_S,
  _M_FULL, _JAC, _Q2, _D2, _DM, _DS, _ACT2, _S2A, _SIGNS, _B2, _XA, _VA, _HA, _M_MA, _M_SA,
@@ -737,16 +943,20 @@ ARRAYS = (
  _NOMINAL, _LAW,
  _DAMP, _ALPHA, _ONE_ALPHA, _SIDE, _FORCE, _PUSH, _P0, _HAND_W, _HAND_ACC, _TAU_H, _TAU_E,
  _F_H, _F_EA, _F_TIP_H, _F_WALL, _TIPS, _V_P, _UA_SUM, _FE_SUM, _FW_SUM, _BUF,
- _WALL_COL, _ENERGY_COL, _TOUCHED, _SCALARS, _MJ) = range(len(ARRAYS))
+ _WALL_COL, _ENERGY_COL, _TOUCHED, _SCALARS, _MJ, _XMAT, _JAC6, _J6_M, _J6_S, _J_M, _J_S,
+ _JP_M, _JP_S, _T_AXES, _T_ROWS_M, _T_ROWS_S, _T_Q0, _T_R, _T_R0, _T_OFF, _T_HELD, _T_CLUTCH,
+ _T_TIMES, _T_LAW, _T_SIG) = range(len(ARRAYS))
 #: The loop's numbers, the entries of ``scalars`` (flags 1.0 or 0.0): the bounds, the
 #: tick, the hand's impedance and its actuator's damping, the plate's qpos address and the
 #: hand's actuator, the sub-steps, and the options.
 SCALARS = ("x_lim", "v_lim", "u_lim", "ctrl_limit", "dt", "K_h", "B_h", "b2_h", "wall_q",
            "act_h", "sub", "compensate", "impedance", "joint_hand", "torqued", "env",
-           "computed", "wall_geom", "dense")
+           "computed", "wall_geom", "dense", "task", "t_lam", "t_Kp", "t_Bp", "t_Ko", "t_Bo",
+           "t_alpha", "t_kappa", "t_ramp", "t_body_m", "t_body_s")
 (_X_LIM, _V_LIM, _U_LIM, _CTRL_LIMIT, _DT_S, _K_H, _B_H, _B2_H, _WALL_Q, _ACT_H, _SUB,
  _COMPENSATE, _IMPEDANCE, _JOINT_HAND, _TORQUED, _ENV, _COMPUTED, _WALL_GEOM,
- _DENSE) = range(len(SCALARS))
+ _DENSE, _TASK, _T_LAM, _T_KP, _T_BP, _T_KO, _T_BO, _T_ALPHA, _T_KAPPA, _T_RAMP, _T_BODY_M,
+ _T_BODY_S) = range(len(SCALARS))
 
 
 class Arrays:

@@ -363,8 +363,11 @@ def _run_compiled(scene: Scene, plant: ArmPlant,
     # tick, inlined as simulate.run's is; run_jointed is its reference.
     from mj_teleop import compiled_tick as ct
 
-    con_m, con_s = jointed_controllers(scene, plant, vector=False)
-    nj, n2 = plant.n, 2 * plant.n
+    task = scene.arms.task
+    con_m, con_s = (task_controllers(scene, plant, vector=False) if task
+                    else jointed_controllers(scene, plant, vector=False))
+    nm, nj = plant.n_m, plant.n
+    n2 = nm + nj
     n, dt, every = scene.sim.n_steps, scene.sim.tick, scene.sim.log_every
     force, push, hand = _operator(scene, plant)
     impedance, joint_hand = hand is not None, plant.joint_hand
@@ -372,15 +375,16 @@ def _run_compiled(scene: Scene, plant: ArmPlant,
     if joint_hand:  # the hand in joint space: its actuator, its direction, its damping
         push = np.zeros(3)
     act_h, b2_h = plant.act_h, plant.b2_h
-    hand_w = plant.hand_w if joint_hand else np.zeros(nj)
+    hand_w = plant.hand_w if joint_hand else np.zeros(nm)
     obs, believe = joint_observers(scene, plant)
-    M_m, M_s = np.zeros((nj, nj)), np.zeros((nj, nj))  # the arms', from tick_state
+    M_m, M_s = np.zeros((nm, nm)), np.zeros((nj, nj))  # the arms', from tick_state
     Mo_m, Mo_s = believe if believe is not None else (M_m, M_s)  # the observers'
     alpha = np.concatenate([o.alpha for o in obs])
     one_alpha = 1.0 - alpha
-    side = np.concatenate([np.full(nj, o.side) for o in obs])
+    side = np.concatenate([np.full(o.c.size, o.side) for o in obs])
     damp = np.concatenate([o.c for o in obs])
-    lp, ls = _compiled_laws((*con_m.sides, *con_s.sides))
+    laws = (con_m.law, con_s.law) if task else (con_m, con_s)
+    lp, ls = _compiled_laws((*laws[0].sides, *laws[1].sides))
     gains = np.full((2, n2), np.nan)  # the K, B in the motors' biases: set at tick 0
     zero2 = np.zeros(n2)
     compensate = bool(plant.params.compensate)
@@ -395,9 +399,14 @@ def _run_compiled(scene: Scene, plant: ArmPlant,
     link_s, link_m = make_channel(blocks.link_params(scene), -1, -1)
     inline = isinstance(link_s, ConstantLink) and isinstance(link_m, ConstantLink)
     depth = max(link_s.T, link_m.T) + 1 if inline else n
-    hist = np.zeros((depth, len(ct.FIELDS), n2))
-    init = np.zeros((len(ct.FIELDS), n2))
-    init[0], init[1] = x0, v0
+    # the law entries: the joints, or the task axes (their initial packets the tools')
+    hist = np.zeros((depth, len(ct.FIELDS), ls.shape[1]))
+    init = np.zeros((len(ct.FIELDS), ls.shape[1]))
+    if task:
+        start = (con_m.initial_packet(x0[:nm], v0[:nm]), con_s.initial_packet(x0[nm:], v0[nm:]))
+        init[0], init[1] = (np.concatenate([pk[f] for pk in start]) for f in (0, 1))
+    else:
+        init[0], init[1] = x0, v0
     # Two constant delays: the packet held at tick k is tick k - T's (-1, the initial one,
     # before), the links' record a closed form of T (``ConstantLink.record``), so the
     # loop computes it and calls no link.
@@ -405,8 +414,8 @@ def _run_compiled(scene: Scene, plant: ArmPlant,
     tx_s, tx_m = link_s.transmit, link_m.transmit
     log = _Log(scene, plant, (link_s, link_m))
     cols = log.cols
-    layout = [(name, ct.row_width(name, nj)) for name in ct.ROW_NAMES]
-    buf = np.zeros((scene.sim.n_logged, sum(w for _, w in layout)))
+    layout = ct.row_layout(nm, nj, ls.shape[1] // 2 if task else 0)
+    buf = np.zeros((scene.sim.n_logged, sum(w for _, w, _ in layout)))
     wall_col, energy_col = cols["wall_x"], cols["channel_energy"]  # tick_advance's
     # MuJoCo's arrays, bound once (views that live as long as the data).
     m, d = plant.model, plant.data
@@ -433,18 +442,22 @@ def _run_compiled(scene: Scene, plant: ArmPlant,
     # wall's; the contact column is then the wall's, kept in touched)
     torqued, env = tau_h is not None, tau_e is not None
     jac_needed = not (torqued or joint_hand)  # the operator's Jᵀ f at the master's tip
+    # task space: both tools' 6 × nv Jacobians, read by MuJoCo each tick (_task_arrays)
+    task_scalars, task_arrays = _task_arrays(scene, plant, con_m, con_s)
+    jac6 = task_arrays["jac6"]
+    body_s, tip_s = plant.tip_s[0], plant.tip_s[1]()
     touched = np.zeros(scene.sim.n_logged, dtype=np.int64)  # with env: tick_advance's
     scalars = ct.Arrays.scalars(
         x_lim=x_lim, v_lim=v_lim, u_lim=u_lim, ctrl_limit=CTRL_LIMIT, dt=dt, K_h=K_h,
         B_h=B_h, b2_h=b2_h, wall_q=plant.wall_q, act_h=act_h, sub=sub, compensate=compensate,
         impedance=impedance, joint_hand=joint_hand, torqued=torqued, env=env,
-        computed=computed, wall_geom=wall_geom, dense=dense)
+        computed=computed, wall_geom=wall_geom, dense=dense, **task_scalars)
     # Every array the compiled calls take, by address: one argument a call (ct.Arrays,
     # which keeps them alive: bound here for the whole loop).
     arrays = ct.Arrays(
         qpos=d.qpos, qvel=qvel, qfrc_bias=d.qfrc_bias, actuator_force=d.actuator_force,
         d_ctrl=d.ctrl, d_applied=d.qfrc_applied, bias=m.actuator_biasprm, tip_m=tip_m,
-        tip_s=plant.tip_s[1](), M_full=M_full, jac=jac,
+        tip_s=tip_s, M_full=M_full, jac=jac,
         q2=plant._q2.astype(np.int64), d2=plant._d2, dm=plant.dofs_m, ds=ds,
         act2=plant._act2, S2=plant._S2, signs=plant.signs, b2=plant._b2_2, x=x, v=v, h=h,
         M_m=M_m, M_s=M_s, Mo_m=Mo_m, Mo_s=Mo_s, x_p=x_p, u=u, work=work,
@@ -453,11 +466,12 @@ def _run_compiled(scene: Scene, plant: ArmPlant,
         side=side, force=np.ascontiguousarray(force, dtype=float),
         push=np.array(push, dtype=float), p0=np.array(p0, dtype=float),
         hand_w=np.array(hand_w, dtype=float), hand_acc=np.zeros(2),
-        tau_h=tau_h if torqued else np.zeros((1, nj)),
-        tau_e=tau_e if env else np.zeros((1, nj)), f_h=np.zeros(nj), f_e=f_e,
+        tau_h=tau_h if torqued else np.zeros((1, nm)),
+        tau_e=tau_e if env else np.zeros((1, nj)), f_h=np.zeros(nm), f_e=f_e,
         f_tip_h=np.zeros(3), f_wall=f_wall, tips=np.zeros(6), v_p=v_p, ua_sum=np.zeros(n2),
         fe_sum=np.zeros(nj), fw_sum=np.zeros(3), buf=buf, wall_col=wall_col,
-        energy_col=energy_col, touched=touched, scalars=scalars, mj=contact_table(m, d))
+        energy_col=energy_col, touched=touched, scalars=scalars, mj=contact_table(m, d),
+        **task_arrays)
     table = arrays.table
 
     def contact() -> None:  # the plate's contact over the step just taken, into f_e, f_wall
@@ -468,14 +482,14 @@ def _run_compiled(scene: Scene, plant: ArmPlant,
         log.n = -(-k // every)  # the rows of the ticks before k, every one written
         _unstack(buf, layout, cols, log.n, touched if env else None)
         if code == 1:
-            bad = (_first_bad({"x_m": x[:nj], "x_s": x[nj:]}, x_lim)
-                   or _first_bad({"v_m": v[:nj], "v_s": v[nj:]}, v_lim))
+            bad = (_first_bad({"x_m": x[:nm], "x_s": x[nm:]}, x_lim)
+                   or _first_bad({"v_m": v[:nm], "v_s": v[nm:]}, v_lim))
         elif code == 2:
-            bad = _first_bad({"ctrl of the master's motors": ctrl[:nj],
-                              "ctrl of the slave's motors": ctrl[nj:]}, CTRL_LIMIT)
+            bad = _first_bad({"ctrl of the master's motors": ctrl[:nm],
+                              "ctrl of the slave's motors": ctrl[nm:]}, CTRL_LIMIT)
         else:
-            bad = _first_bad({"u_m": u[:nj], "u_s": u[nj:], "f_h_hat": f_used[:nj],
-                              "f_e_hat": f_used[nj:]}, u_lim)
+            bad = _first_bad({"u_m": u[:nm], "u_s": u[nm:], "f_h_hat": f_used[:nm],
+                              "f_e_hat": f_used[nm:]}, u_lim)
         log.diverged(k, bad)
 
     with plant.capture_warnings() as warned:
@@ -494,6 +508,9 @@ def _run_compiled(scene: Scene, plant: ArmPlant,
                 full_m(m, d, M_full)
                 if jac_needed:
                     mj_jac(m, d, jac, None, tip_m, body_m)
+                if task:
+                    mj_jac(m, d, jac6[0, :3], jac6[0, 3:], tip_m, body_m)
+                    mj_jac(m, d, jac6[1, :3], jac6[1, 3:], tip_s, body_s)
                 code = tick_begin(table, k, i_rm, i_rs)
                 if code:
                     stop(k, code)
@@ -531,12 +548,13 @@ def _run_compiled(scene: Scene, plant: ArmPlant,
 COMPILED_KINDS = ("smc", "pd", "four_channel", "wave")
 
 
-def task_controllers(scene: Scene, plant: ArmPlant) -> tuple:
+def task_controllers(scene: Scene, plant: ArmPlant, vector: bool = True) -> tuple:
     """The scene's ``controller.kind`` per task axis (``arms.coupling = "task"``,
     ``controllers.task``): each axis's gains ``[controller]``'s (N/m, N·s/m), its nominal
     mass and damping the diagonals of Λ and J⁺ᵀ C J⁺ at the start (``arms.task_m_nom``
-    when given; the master's its virtual arm's, over α κ), smc and pd over arrays, any
-    other kind one scalar law an axis; each side a ``TaskSide`` on the plant's tool."""
+    when given; the master's its virtual arm's, over α κ), smc and pd over arrays (unless
+    ``vector`` is False), any other kind one scalar law an axis; each side a ``TaskSide``
+    on the plant's tool."""
     from mj_teleop.controllers import task
 
     a = scene.arms
@@ -546,7 +564,7 @@ def task_controllers(scene: Scene, plant: ArmPlant) -> tuple:
     m_nom, c_nom = task_nominal(scene, plant)
     params = blocks.joint_controller_params(scene, m_nom, c_nom)
     kind = scene.controller.kind
-    laws = (make_vector(kind, params) if kind in VECTOR_KINDS
+    laws = (make_vector(kind, params) if vector and kind in VECTOR_KINDS
             else make_jointwise(specs()[kind].make, params))
     offset = (tuple(np.asarray(a.task_offset)[list(axes)]) if a.task_offset else None)
     common = dict(axes=axes, damping=a.task_damping, posture_K=a.posture_K,
@@ -600,16 +618,56 @@ def _log_task(cols: dict[str, np.ndarray], r: int, con_m: Any, con_s: Any) -> No
 
 
 def compiles(scene: Scene) -> bool:
-    """Whether the scene's ``controller.kind`` runs in the compiled tick (``_run_compiled``):
-    a kind of ``COMPILED_KINDS``, or tdpa over one; any other (a user's) runs in
-    ``run_jointed``'s own loop, and so does the task-space coupling (``arms.coupling =
-    "task"``: not compiled yet)."""
+    """Whether the scene's ``controller.kind`` runs in the compiled tick (``_run_compiled``),
+    in joint or in task space: a kind of ``COMPILED_KINDS``, or tdpa over one; any other
+    (a user's) runs in ``run_jointed``'s own loop."""
     c = scene.controller
-    if scene.arms.task:
-        return False
     if c.kind == "tdpa":
         return c.options.base in COMPILED_KINDS
     return c.kind in COMPILED_KINDS
+
+
+def _task_arrays(scene: Scene, plant: ArmPlant, con_m: Any, con_s: Any
+                 ) -> tuple[dict[str, float], dict[str, np.ndarray]]:
+    """``compiled_tick``'s task-space scalars and arrays (``SCALARS``' and ``ARRAYS``' t_*
+    entries, the Jacobians'), read off the ``TaskSide`` pair ``con_m``, ``con_s`` as they
+    start: its axes, wrench rows, posture start, held orientation, offset and clutch; in
+    joint space flags off and arrays of no size."""
+    from mj_teleop import compiled_tick as ct
+    from mj_teleop.controllers.task import ENGAGE_RAMP
+
+    m, task = plant.model, scene.arms.task
+    nm, n = plant.n_m, plant.n
+    if not task:
+        empty = np.zeros((0, 0))
+        return (dict.fromkeys(("task", "t_lam", "t_Kp", "t_Bp", "t_Ko", "t_Bo", "t_alpha",
+                               "t_kappa", "t_ramp", "t_body_m", "t_body_s"), 0.0),
+                {"xmat": empty, "jac6": np.zeros((2, 6, 0)), "J6_m": empty, "J6_s": empty,
+                 "J_m": empty, "J_s": empty, "Jp_m": empty, "Jp_s": empty,
+                 "t_axes": np.zeros(0, np.int64), "t_rows_m": np.zeros(0, np.int64),
+                 "t_rows_s": np.zeros(0, np.int64), "t_q0": np.zeros(0),
+                 "t_R": np.zeros((2, 3, 3)), "t_R0": np.zeros((3, 3)), "t_off": np.zeros(0),
+                 "t_held": np.zeros(0), "t_clutch": np.zeros(2), "t_times": np.zeros(0),
+                 "t_law": np.zeros((len(ct.TASK_ROWS), 0)), "t_sig": np.zeros(2)})
+    pm, ps = con_m.params, con_s.params
+    d = len(con_m.axes)
+    scalars = dict(task=1.0, t_lam=pm.damping, t_Kp=pm.posture_K, t_Bp=pm.posture_B,
+                   t_Ko=ps.orientation_K, t_Bo=ps.orientation_B, t_alpha=con_m.alpha,
+                   t_kappa=con_m.kappa, t_ramp=ENGAGE_RAMP, t_body_m=plant.tip_m[0],
+                   t_body_s=plant.tip_s[0])
+    rows = [np.asarray(c._rows, dtype=np.int64) for c in (con_m, con_s)]
+    arrays = {"xmat": plant.data.xmat, "jac6": np.zeros((2, 6, m.nv)),
+              "J6_m": np.zeros((6, nm)), "J6_s": np.zeros((6, n)), "J_m": np.zeros((d, nm)),
+              "J_s": np.zeros((d, n)), "Jp_m": np.zeros((nm, rows[0].size)),
+              "Jp_s": np.zeros((n, rows[1].size)),
+              "t_axes": np.asarray(con_m.axes, dtype=np.int64), "t_rows_m": rows[0],
+              "t_rows_s": rows[1],
+              "t_q0": np.concatenate([con_m._q0, con_s._q0]), "t_R": np.zeros((2, 3, 3)),
+              "t_R0": np.ascontiguousarray(con_s._R0), "t_off": con_m.offset.astype(float),
+              "t_held": np.zeros(d), "t_clutch": np.array([1.0, -1.0]),
+              "t_times": np.array(con_m._times, dtype=float),
+              "t_law": np.zeros((len(ct.TASK_ROWS), 2 * d)), "t_sig": np.zeros(2)}
+    return scalars, arrays
 
 
 def _compiled_laws(sides: tuple) -> tuple[np.ndarray, np.ndarray]:
@@ -670,18 +728,21 @@ _PAIRS = {"x": ("x_m", "x_s"), "v": ("v_m", "v_s"), "u": ("u_m", "u_s"),
           "f_hat": ("f_h_hat", "f_e_hat"), "s": ("s_m", "s_s"), "h": ("h_m", "h_s")}
 
 
-def _unstack(buf: np.ndarray, layout: list[tuple[str, int]], cols: dict[str, np.ndarray],
-             rows: int, touching: np.ndarray | None = None) -> None:
-    """The buffer's first ``rows`` rows into the log's columns, and ``contact`` from f_e
-    (from ``touching`` with an environment torque, which f_e then holds too)."""
+def _unstack(buf: np.ndarray, layout: list[tuple[str, int, int]],
+             cols: dict[str, np.ndarray], rows: int, touching: np.ndarray | None = None
+             ) -> None:
+    """The buffer's first ``rows`` rows into the log's columns (``compiled_tick.row_layout``:
+    a stacked piece split at the master's share), and ``contact`` from f_e (from
+    ``touching`` with an environment torque, which f_e then holds too)."""
     at = 0
-    for name, width in layout:
+    for name, width, share in layout:
         block = buf[:rows, at:at + width]
         at += width
         if name in _PAIRS:
-            half = width // 2
-            cols[_PAIRS[name][0]][:rows] = block[:, :half]
-            cols[_PAIRS[name][1]][:rows] = block[:, half:]
+            cols[_PAIRS[name][0]][:rows] = block[:, :share]
+            cols[_PAIRS[name][1]][:rows] = block[:, share:]
+        elif cols[name].ndim == 1:  # σ_min, the clutch: one entry a row
+            cols[name][:rows] = block[:, 0]
         else:
             cols[name][:rows] = block
     cols["contact"][:rows] = (cols["f_e"][:rows].any(axis=1) if touching is None

@@ -83,25 +83,50 @@ def wrench_rows(J: np.ndarray, axes: Sequence[int]) -> np.ndarray:
 
 def damped_pinv(J: np.ndarray, lam: float) -> np.ndarray:
     """J⁺ = Jᵀ (J Jᵀ + λ² I)⁻¹ (n × d): the damped least squares inverse of ``J`` (d × n);
-    λ = 0 is the Moore-Penrose inverse of a J of full row rank."""
-    d = J.shape[0]
-    return np.linalg.solve(J @ J.T + lam * lam * np.eye(d), J).T
+    λ = 0 is the Moore-Penrose inverse of a J of full row rank (``task_kernels.cho_solve``,
+    the ticks' own solver)."""
+    J = _floats(J)
+    X = np.empty_like(J)
+    _kernels().cho_solve(J @ J.T + lam * lam * np.eye(J.shape[0]), J, X)
+    return X.T.copy()
 
 
 def task_inertia(J: np.ndarray, M: np.ndarray, lam: float = 0.0) -> np.ndarray:
     """Λ = (J M⁻¹ Jᵀ + λ² I)⁻¹: the inertia the tool point feels along J's rows (kg)."""
-    A = J @ np.linalg.solve(M, J.T)
-    return np.linalg.inv(A + lam * lam * np.eye(len(A)))
+    J, M = _floats(J), _floats(M)
+    k = _kernels()
+    Minv_Jt = np.empty((M.shape[0], J.shape[0]))
+    k.cho_solve(M, _floats(J.T), Minv_Jt)
+    d = J.shape[0]
+    Lam = np.empty((d, d))
+    k.cho_solve(J @ Minv_Jt + lam * lam * np.eye(d), np.eye(d), Lam)
+    return Lam
 
 
 def null_space_torque(J: np.ndarray, M: np.ndarray, tau0: np.ndarray, lam: float = 0.0
                       ) -> np.ndarray:
     """(I - Jᵀ J̄ᵀ) τ₀, J̄ = M⁻¹ Jᵀ Λ: the part of ``tau0`` that gives the tool point no
-    acceleration (the dynamically consistent null space of J)."""
-    Minv_Jt = np.linalg.solve(M, J.T)
-    Lam = np.linalg.inv(J @ Minv_Jt + lam * lam * np.eye(J.shape[0]))
-    Jbar = Minv_Jt @ Lam
-    return tau0 - J.T @ (Jbar.T @ tau0)
+    acceleration (the dynamically consistent null space of J): ``task_kernels.tool_torque``
+    with no force, the ticks' own arithmetic."""
+    J, M, tau0 = _floats(J), _floats(M), _floats(tau0)
+    d, n = J.shape
+    tau = np.empty(n)
+    R = np.eye(3)
+    _kernels().tool_torque(J, np.zeros((6, n)), R, R, 0.0, 0.0, 1.0, 0.0, tau0, np.zeros(n),
+                           np.zeros(n), M, lam, np.zeros(d), tau)
+    return tau
+
+
+def _floats(a: np.ndarray) -> np.ndarray:
+    """``a`` as a C-contiguous float64 array (the kernels' layout: one compiled version)."""
+    return np.ascontiguousarray(a, dtype=np.float64)
+
+
+def _kernels():
+    """``mj_teleop.task_kernels``, imported on first use (numba loads with it)."""
+    from mj_teleop import task_kernels
+
+    return task_kernels
 
 
 def nominal_axes(J: np.ndarray, M: np.ndarray, c: np.ndarray, lam: float
@@ -161,10 +186,14 @@ class TaskSide:
         self.alpha = params.scale if master else 1.0
         self.kappa = params.force_scale if master else 1.0
         self._q0 = np.asarray(params.q0, dtype=float)
-        p, J, M = self._read()
+        self._J6, self._R = (_floats(a) for a in kinematics()[1::2])
         self._rows = wrench_rows(self._J6, self.axes)
+        n = self._J6.shape[1]
+        self._J, self._Jp = np.empty((d, n)), np.empty((n, len(self._rows)))
+        self.p, self.pd, self.f_hat = np.empty(d), np.empty(d), np.empty(d)
+        self._read(np.zeros(n), np.zeros(n))
+        p = self.p.copy()
         self._R0 = self._R.copy()  # the orientation held (orientation_K)
-        self._orient = bool(params.orientation_K or params.orientation_B)
         offset = (np.asarray(params.offset, dtype=float) if params.offset is not None
                   else (np.zeros(d) if p_start is None else p_start - self.alpha * p))
         self.offset = offset if master else np.zeros(d)
@@ -173,11 +202,9 @@ class TaskSide:
         self.engaged = True
         self._engaged_at = -1.0  # when the clutch last engaged (s; < 0: at the start)
         self._held: np.ndarray | None = None  # the target sent while released
-        self.p, self.pd = p, np.zeros(d)
-        self.f_hat, self.force = np.zeros(d), np.zeros(d)
-        self.sigma = float(np.linalg.svd(J, compute_uv=False)[-1])
-        self._J, self._Jp = J, damped_pinv(self._J6[self._rows], params.damping)
-        self._zero_n = np.zeros(J.shape[1])
+        self.pd[:], self.f_hat[:] = 0.0, 0.0
+        self.force = np.zeros(d)
+        self._zero_n = np.zeros(n)
         self._F_law = np.zeros(d)
 
     @property
@@ -185,53 +212,54 @@ class TaskSide:
         """The law's logged internal variable, one an axis."""
         return self.law.s
 
-    def _read(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        p, J, M, R = self.kinematics()
-        self._J6, self._R = J, R
-        return p[self.axes], J[self.axes], M
+    def _read(self, v: np.ndarray, f_hat: np.ndarray) -> None:
+        """The kinematics now (``task_kernels.tool_read``): new arrays ``p``, ``pd``,
+        ``f_hat`` (the logged ones are kept), J, J_w⁺ and σ_min at the joints' velocity
+        ``v`` and estimate ``f_hat``."""
+        p6, J6, M, R = self.kinematics()
+        self._J6, self._M, self._R = _floats(J6), _floats(M), _floats(R)
+        d = len(self.axes)
+        self.p, self.pd, self.f_hat = np.empty(d), np.empty(d), np.empty(d)
+        self.sigma = float(_kernels().tool_read(
+            self._J6, _floats(p6), self.axes, self._rows, float(self.params.damping),
+            _floats(v), _floats(f_hat), self.p, self._J, self._Jp, self.pd, self.f_hat))
 
-    def _state(self, x: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def _state(self, x: np.ndarray, v: np.ndarray, f_hat: np.ndarray
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The tool along the axes now, in packet coordinates (the virtual master's on the
-        master: o + α p, α ṗ), and J, J⁺ refreshed."""
-        p, J, M = self._read()
-        self._J, self._M = J, M
-        self._Jp = damped_pinv(self._J6[self._rows], self.params.damping)
-        self.p, self.pd = p, J @ v
-        self.sigma = float(np.linalg.svd(J, compute_uv=False)[-1])
-        return self.offset + self.alpha * p, self.alpha * self.pd
-
-    def _estimate(self, f_hat: np.ndarray) -> np.ndarray:
-        """The joints' estimate at the tool, Ŵ = J_w⁺ᵀ τ̂, its force along the axes (N), in
-        packet units (/ κ)."""
-        self.f_hat = (self._Jp.T @ f_hat)[:len(self.axes)]
-        return self.f_hat / self.kappa
+        master: o + α p, α ṗ), and the joints' estimate at the tool, Ŵ = J_w⁺ᵀ τ̂, its
+        force along the axes (N) in packet units (/ κ); J, J⁺ refreshed."""
+        self._read(v, f_hat)
+        return (self.offset + self.alpha * self.p, self.alpha * self.pd,
+                self.f_hat / self.kappa)
 
     def initial_packet(self, x: np.ndarray, v: np.ndarray) -> tuple:
         """The law's initial packet at the tool's start."""
-        y, yd = self._state(x, v)
+        y, yd, _ = self._state(x, v, np.zeros(np.shape(x)))
         return self.law.initial_packet(y, yd)
 
     def send(self, x: np.ndarray, v: np.ndarray, f_hat: np.ndarray) -> tuple:
         """The law's packet of the tool (held at the last target while released)."""
-        self._clutch()
-        y, yd = self._state(x, v)
-        f = self._estimate(f_hat)
+        self._clutch(v, f_hat)
+        y, yd, f = self._state(x, v, f_hat)
         if not self.engaged:
             return self.law.send(self._held, np.zeros_like(yd), np.zeros_like(f))
         return self.law.send(y, yd, f)
 
-    def _clutch(self) -> None:
+    def _clutch(self, v: np.ndarray, f_hat: np.ndarray) -> None:
         """The clutch at this tick (the master's): released at odd entries of the times,
-        engaged at even ones; on engaging the offset is re-indexed."""
+        engaged at even ones; on engaging the offset is re-indexed (the tool now read at
+        ``v``, ``f_hat``: ``_state`` reads it again)."""
         if not self._times:
             return
         t = self._k * self.params.dt
         engaged = sum(1 for s in self._times if s <= t + 1e-12) % 2 == 0
         if engaged != self.engaged:
+            self._read(v, f_hat)
             if not engaged:  # released: hold where the slave was told to be
-                self._held = self.offset + self.alpha * self._read()[0]
+                self._held = self.offset + self.alpha * self.p
             else:  # engaged: y continues from the held target
-                self.offset = self._held - self.alpha * self._read()[0]
+                self.offset = self._held - self.alpha * self.p
                 self._engaged_at = t
             self.engaged = engaged
 
@@ -262,17 +290,12 @@ class TaskSide:
         """The joints' torque of the force ``force`` at the tool (N, as applied) at the
         kinematics read last: Jᵀ force, the orientation hold's moment and the posture in
         the null space (the module's docstring)."""
-        tau = self._J.T @ force
         prm = self.params
-        J_null = self._J
-        if self._orient:  # the tool's orientation held: M_o = K_o e_o - B_o ω
-            J_rot = self._J6[3:]
-            turn = 0.5 * np.cross(self._R.T, self._R0.T).sum(axis=0)
-            tau = tau + J_rot.T @ (prm.orientation_K * turn - prm.orientation_B * (J_rot @ v))
-            J_null = np.vstack((self._J, J_rot))
-        if prm.posture_K or prm.posture_B:
-            tau0 = prm.posture_K * (self._q0 - x) - prm.posture_B * v
-            tau = tau + null_space_torque(J_null, self._M, tau0, prm.damping)
+        tau = np.empty(self._J.shape[1])
+        _kernels().tool_torque(
+            self._J, self._J6, self._R, self._R0, float(prm.orientation_K),
+            float(prm.orientation_B), float(prm.posture_K), float(prm.posture_B), self._q0,
+            _floats(x), _floats(v), self._M, float(prm.damping), _floats(force), tau)
         return tau
 
     def linearised(self, x: np.ndarray, force: np.ndarray, f_hat: np.ndarray,
@@ -290,9 +313,8 @@ class TaskSide:
 
         def at(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
             pose(q)
-            self._J, self._M = self._read()[1:]
-            self._Jp = damped_pinv(self._J6[self._rows], self.params.damping)
-            return self._torque(q, np.zeros(n), force), (self._Jp.T @ f_hat)[:d]
+            self._read(np.zeros(n), f_hat)
+            return self._torque(q, np.zeros(n), force), self.f_hat
 
         K, W_q = np.empty((n, n)), np.empty((d, n))
         for j in range(n):
@@ -312,7 +334,9 @@ class TaskSide:
         start), the force it applied and the estimate it used (frozen while released)."""
         if not self.engaged:
             return
-        self.law.update(self.alpha * (self._J @ v_new), self._F_law, self.f_hat / self.kappa)
+        pd = np.empty(len(self.axes))
+        _kernels().matvec(self._J, _floats(v_new), pd)
+        self.law.update(self.alpha * pd, self._F_law, self.f_hat / self.kappa)
 
 
 def axes_index(axes: str) -> tuple[int, ...]:
