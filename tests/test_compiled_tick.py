@@ -331,3 +331,59 @@ def test_reference_run_is_the_plain_tick_and_run_the_compiled_one_alike(monkeypa
         np.testing.assert_array_equal(fast[c], ref[c], err_msg=c)
     for k, v in fast.packets.items():
         np.testing.assert_array_equal(v, ref.packets[k], err_msg=k)
+
+
+#: Task-space scenes (issue 32, ``arms.coupling = "task"``) with options that reach each
+#: branch of the task tick: the wrench rows and the orientation hold (stylus_openarm's
+#: seven-joint follower), the clutch (released and engaged again, the blend), the jittery
+#: lossy network, sub-steps, every third tick kept, no compensation, no posture, λ = 0.
+_TASK = {
+    "planar2_planar3": ("planar2_planar3", []),
+    "stylus_openarm": ("stylus_openarm", ["sim.duration=1.5"]),
+    "stylus_openarm pd": ("stylus_openarm", ["sim.duration=1.5", 'controller.kind="pd"']),
+    "clutch": ("planar2_planar3", ["sim.duration=4.0", "arms.clutch=[1.5, 2.5]",
+                                   "human.t_start=1.0", "human.rise=2.0"]),
+    "jitter": ("planar2_planar3_jitter", []),
+    "options": ("planar2_planar3", ["sim.control_dt=0.002", "sim.log_every=3",
+                                    "arms.gravity=false", "arms.compensate=false",
+                                    "arms.posture_K=0.0",
+                                    "arms.posture_B=0.0", "arms.task_damping=0.0",
+                                    "arms.scale=1.5", "arms.force_scale=0.5"]),
+}
+
+
+@pytest.mark.parametrize("case", [*sorted(_TASK), *(f"kind {k}" for k in sorted(_KINDS))])
+def test_the_compiled_task_tick_is_the_plain_one(monkeypatch, case):
+    # In task space the compiled tick (the spy sees it) gives the plain loop's arrays,
+    # TaskSide's, every column (the task columns too) and packet: the tools' linear
+    # algebra is task_kernels' in both, the laws the scalar laws' per axis.
+    name, sets = _TASK[case] if case in _TASK else ("planar2_planar3", _KINDS[case[5:]])
+    scene = mt.load_scene(name).with_overrides(["sim.duration=2.5", *sets])
+    assert scene.arms.task and simulate_jointed.compiles(scene)
+    fast = _run_compiled(monkeypatch, scene)
+    # the slave meets the plate (four_channel's own gains: it swings off, F_m still acts)
+    assert (fast.contact.any() and np.abs(fast["F_e_hat"]).max() > 0.5
+            or case == "kind four_channel gains" and np.abs(fast["F_m"]).max() > 0.5)
+    if case == "clutch":
+        assert not fast["engaged"].all() and fast["engaged"][-1]
+    _same(fast, simulate_jointed.run_jointed(scene, reference=True))
+
+
+def test_the_compiled_task_tick_takes_an_environment_torque_and_stops_as_the_plain_one(
+        monkeypatch):
+    # run_jointed's env_torque (a pulse on the slave's joints) in task space, both loops;
+    # then u's bound lowered so that both stop at the same tick naming the same value.
+    scene = mt.load_scene("planar2_planar3").with_overrides(["sim.duration=2.0"])
+    tau = np.zeros((scene.sim.n_steps, 3))
+    tau[800:1000] = [0.0, 0.1, 0.2]
+    fast = simulate_jointed.run_jointed(scene, env_torque=tau)
+    _same(fast, simulate_jointed.run_jointed(scene, env_torque=tau, reference=True))
+    monkeypatch.setitem(simulate_jointed._BOUNDS, "u", 0.5)
+    with pytest.raises(mt.errors.DivergenceError) as fast:
+        mt.run(scene)
+    with pytest.raises(mt.errors.DivergenceError) as plain:
+        simulate_jointed.run_jointed(scene, reference=True)
+    f, p = fast.value, plain.value
+    assert (f.time, f.signal, f.value) == (p.time, p.signal, p.value)
+    assert 0 < f.time < 2.0
+    _same(f.trajectory, p.trajectory)
