@@ -191,17 +191,33 @@ def test_the_ticks_kernels_are_lapacks_numbers(n, d):
     assert np.isnan(out).all()
 
 
+#: Each law in task space (docs/howto/task-space.md derives its steady state): wave with a
+#: task axis's impedance (its default b is a joint's, too soft to reach the plate) and 12 s
+#: to settle; tdpa over its default base (pd) and over smc.
+LAWS = {
+    "smc": ['controller.kind="smc"'],
+    "pd": ['controller.kind="pd"'],
+    "four_channel": ['controller.kind="four_channel"'],
+    "wave": ['controller.kind="wave"', "controller.b=20.0", "sim.duration=12.0"],
+    "wave pd": ['controller.kind="wave"', "controller.b=20.0", 'controller.local="pd"',
+                'controller.master_local="pd"', "sim.duration=12.0"],
+    "tdpa": ['controller.kind="tdpa"'],
+    "tdpa smc": ['controller.kind="tdpa"', 'controller.base="smc"'],
+}
+
+
 @pytest.mark.parametrize("name", SCENES)
-@pytest.mark.parametrize("kind", ["smc", "pd"])
-def test_steady_contact_balances_the_operator_and_reflects_the_estimate(kind, name):
-    """In steady contact the master's motors' force at its tool (F_m) balances the
-    operator's (f_tip_h) within 2 %, and equals minus κ times the slave's estimate (F̂_e:
-    the reflected force; κ = 1 on planar2_planar3, 0.1 on stylus_openarm) within 2 %; the
-    estimate is the wall's force within 2 %, and that is the operator's over κ."""
+@pytest.mark.parametrize("law", LAWS)
+def test_steady_contact_balances_the_operator_and_reflects_the_estimate(law, name):
+    """In steady contact (the last 2 s) the master's motors' force at its tool (F_m)
+    balances the operator's (f_tip_h) within 2 %, and equals minus κ times the slave's
+    estimate (F̂_e: the reflected force; κ = 1 on planar2_planar3, 0.1 on stylus_openarm)
+    within 2 %; the estimate is the wall's force within 2 %, and that is the operator's
+    over κ: every law (measured at most 0.05 %, 0.74 %, 0.72 % and 0.78 %)."""
     scene = mt.load_scene(name)
     kappa, ax = scene.arms.force_scale, SCENES[name]
-    tr = _run(f'controller.kind="{kind}"', name=name)
-    w = _steady(tr)
+    tr = _run(*LAWS[law], name=name)
+    w = _steady(tr, tr["t"][-1] - 2.0)
     F_h, F_m = tr["f_tip_h"][w][:, ax].mean(0), tr["F_m"][w].mean(0)
     F_e_hat, F_e = tr["F_e_hat"][w].mean(0), tr["f_tip_e"][w][:, ax].mean(0)
     size = np.abs(F_h).max()

@@ -27,6 +27,14 @@ PD, observer force) or tdpa over any of them:
   law's ``update`` (smc's discrete (25)/(27), a wave's sent wave, tdpa's energies), the
   bounds, and the kept row.
 
+In task space (``arms.coupling = "task"``, ``controllers.task``) the arms keep their own
+joint counts (n_m, n: the stacked joints are n_m + n) and the laws' entries are the task
+axes, d a side: ``tick_begin`` reads both tools after ``tick_state`` (``_task_read``: the
+damped J_w⁺, the estimate at the tool, the clutch, the packets), each axis's law
+commands a force at the tool whose joint torque the motors apply (``_task_command``),
+and ``tick_advance`` moves the laws on the tools' new velocity (``_task_update``); the
+tools' linear algebra is ``task_kernels``', which ``TaskSide`` calls too.
+
 Each takes one table of every array's address and shape (``Arrays``) and reads its
 arrays by name from it, instead of forty-odd arrays as arguments: a compiled call from
 Python costs about 0.06 µs an array argument, and the four had taken some 150, so
