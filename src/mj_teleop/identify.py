@@ -328,9 +328,11 @@ def experiment_duration(period: float, periods: int) -> float:
 def experiment_plan(scene: Scene, period: float, periods: int) -> tuple[int, float]:
     """How many experiments ``identify`` runs on ``scene`` and how long each is (s of
     simulated time, ``experiment_duration``): two, or two a paired joint on arms with
-    many joints."""
+    many joints (a task axis in task space)."""
     joints = 1
-    if scene.arms.jointed:
+    if scene.arms.task:
+        joints = len(scene.arms.task_axes)
+    elif scene.arms.jointed:
         from mj_teleop.scene.blocks import arm_model
 
         joints = arm_model(scene).n

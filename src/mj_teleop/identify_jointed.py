@@ -31,6 +31,15 @@ Also measured: how far the other joints move (``cross_coupling``), and reported,
 sampled free loop's rightmost root (``free_growth``): a free loop that grows (planar2_wall
 as shipped does) has no frequency response, whatever the spectra say.
 
+In task space (``arms.coupling = "task"``, issue 32) the entries are the task axes, in the
+slave's coordinates as the laws see them (``_task_entries``): on axis a, A_a a force F̃_h
+along a at the master's virtual tool (F_h = κ F̃_h, its joints' torques κ J_mᵀ e_a at the
+start) against ẏ = α ṗ_m, B_a an environment force along a at the slave's tool (J_sᵀ e_a)
+against ṗ_s; ``h_model`` the axis's two-port with the tool's arm at the start (the
+diagonals of Λ and J⁺ᵀ C J⁺, the master's virtual arm's), ``h_sampled`` the task loop
+linearised at rest at the start (``jointed_analysis``' sampled map, ``TaskMaps``), no
+``h_coupled`` (the continuous loop is written joint by joint).
+
 The experiment (``joint_experiment``) is ``run_jointed`` itself, the one loop (the
 compiled tick where the kind compiles), with the scene's own controllers, channel and
 momentum observers and the multisine as its ``hand_torque`` (in place of the operator)
@@ -87,12 +96,12 @@ __all__ = ["JointedIdentification", "coupled_responses", "free_growth", "free_lo
 @dataclass(frozen=True)
 class JointedIdentification:
     """``identify`` of a scene of arms with many joints: one ``Identification`` a paired
-    joint (its ``h_model`` the one-joint two-port's), the n-joint loop's h_i and what
-    couples the joints (frozen).
+    joint, or a task axis in task space (its ``h_model`` the one-joint, or one-axis,
+    two-port's), the n-joint loop's h_i and what couples the entries (frozen).
 
     Attributes:
       joints: joint i's ``Identification`` (experiments A_i, B_i).
-      names: the paired joints' names (the slave's).
+      names: the paired joints' names (the slave's), or the task axes ("x", ...).
       h_coupled: complex (n, N, 2, 2): the continuous n-joint loop's h_i
         (``coupled_responses``: the one-joint model plus the off-diagonal inertia).
       h_sampled: the same for the sampled n-joint loop (``sampled_responses``: the
@@ -255,12 +264,12 @@ def coupled_responses(loop: JointedLoop, w: np.ndarray, i: int) -> tuple[np.ndar
 
 
 def sampled_responses(loop: JointedLoop, dt: float, w: np.ndarray) -> np.ndarray:
-    """(N, 2n, 2n) complex: ``[k, out, in]`` the velocity ``out`` ([v_m; v_s], at a tick's
-    start) per unit torque ``in`` ([master joints' f_h; slave joints' f_e], held over the
-    tick, as ``joint_experiment`` applies it) at z = e^{jω dt}, ω = ``w``: C (zI - A)^{-1} B
-    for the sampled loop's map A and its torques' input B (``analysis.jointed``'s
-    ``sampled_map``, ``sampled_input``: its state q, v, f̂, z of both arms and the delays'
-    registers).
+    """(N, n_m + n, n_m + n) complex: ``[k, out, in]`` the velocity ``out`` ([v_m; v_s], at
+    a tick's start) per unit torque ``in`` ([master joints' f_h; slave joints' f_e], held
+    over the tick, as ``joint_experiment`` applies it) at z = e^{jω dt}, ω = ``w``:
+    C (zI - A)^{-1} B for the sampled loop's map A and its torques' input B
+    (``analysis.jointed``'s ``sampled_map``, ``sampled_input``: its state q, v, f̂, z of
+    both arms and the delays' registers).
 
     Raises:
       ValueError: a loop in contact (``J_n`` given), or delays under one tick."""
@@ -268,9 +277,9 @@ def sampled_responses(loop: JointedLoop, dt: float, w: np.ndarray) -> np.ndarray
         raise ValueError("sampled_responses is written for the free loop (J_n None)")
     A, size = sampled_map(loop, dt)
     b = sampled_input(loop, dt)
-    n = loop.n
+    nn = loop.n_m + loop.n
     eye = np.eye(size)
-    return np.stack([np.linalg.solve(np.exp(1j * wk * dt) * eye - A, b)[2 * n:4 * n]
+    return np.stack([np.linalg.solve(np.exp(1j * wk * dt) * eye - A, b)[nn:2 * nn]
                      for wk in np.asarray(w, dtype=float)])
 
 
@@ -278,14 +287,16 @@ def joint_experiment(scene: Scene, f_h: np.ndarray | None = None,
                      f_e: np.ndarray | None = None, progress: Any = None
                      ) -> tuple[np.ndarray, np.ndarray, float]:
     """Run the scene's loop with joint torques in place of the operator's force: ``f_h``
-    (ticks, n) on the master's joints (its coordinates, as ``run_jointed``'s f_h column),
-    ``f_e`` (ticks, n) on the slave's (positive opposing +q, eq. (2)), None: none.
+    (ticks, n_m) on the master's joints (its coordinates, as ``run_jointed``'s f_h
+    column), ``f_e`` (ticks, n) on the slave's (positive opposing +q, eq. (2)), None:
+    none.
 
     The tick is ``run_jointed``'s, the one loop (compiled where the kind compiles), with
     the scene's controllers, channel and momentum observers (its ``hand_torque`` in place
     of the operator, its ``env_torque``).
     Returns ``(v_m, v_s, s_max)``: the joints' velocities at each tick's start (ticks,
-    n; the scene keeps every tick), and max |s| of the laws' sliding variables.
+    n; the scene keeps every tick; in task space the tools' along the axes, the master's
+    its virtual tool's α ṗ_m), and max |s| of the laws' sliding variables.
     ``progress``: called as ``progress(ticks_done, ticks_total)`` now and then.
 
     Raises:
@@ -294,27 +305,30 @@ def joint_experiment(scene: Scene, f_h: np.ndarray | None = None,
     """
     from mj_teleop.scene.blocks import arm_model
 
-    zero = np.zeros((scene.sim.n_steps, arm_model(scene).n))
+    zero = np.zeros((scene.sim.n_steps, arm_model(scene).n_m))
     traj = run_jointed(scene, progress, hand_torque=zero if f_h is None else f_h,
                        env_torque=f_e)
     s_max = max(float(np.abs(traj["s_m"]).max(initial=0.0)),
                 float(np.abs(traj["s_s"]).max(initial=0.0)))
+    if scene.arms.task:  # the tools along the axes, the master's the virtual one's
+        return scene.arms.scale * np.asarray(traj["pd_m"]), np.asarray(traj["pd_s"]), s_max
     return np.asarray(traj["v_m"]), np.asarray(traj["v_s"]), s_max
 
 
 def identify_joints(scene: Scene, model: str | None = None, w_min: float = 0.05,
                     w_max: float = 5.0, n_lines: int = 20, periods: int = 3,
                     amplitude: float = 0.005, progress: Any = None) -> JointedIdentification:
-    """Experiments A_i and B_i on every paired joint i, h_i at the multisine's lines, and
-    the models (module docstring); arguments as ``identify``'s (``model``: the one-joint
-    model, default the architecture's ``identify_model``).
+    """Experiments A_i and B_i on every paired joint i, or in task space (``arms.coupling =
+    "task"``) on every task axis, h_i at the multisine's lines, and the models (module
+    docstring); arguments as ``identify``'s (``model``: the one-joint, or one-axis,
+    model, default the architecture's ``identify_model``; ``amplitude`` N·m a line, N on
+    a task axis).
 
     Raises:
-      SceneError: a band, lines or size ``identify`` refuses; a scene coupled in task
-        space (``blocks.joint_space_only``).
+      SceneError: a band, lines or size ``identify`` refuses.
       DivergenceError: an experiment blew up (``joint_experiment``).
     """
-    blocks.joint_space_only(scene, "identify")
+    # Long: the lines, the models, then two experiments an entry, each a few lines.
     dt = scene.sim.tick
     period, k = multisine_lines(w_min, w_max, n_lines, dt, scene.sim.tick_key)
     check_size(scene, period, periods, len(k))
@@ -328,60 +342,132 @@ def identify_joints(scene: Scene, model: str | None = None, w_min: float = 0.05,
                                   amplitude=amplitude, offset=0.0)).human
     sc = experiment_scene(scene, period, periods, dict(profile="constant", value=0.0))
     torque = profile_values(human, np.arange(sc.sim.n_steps) * dt, seed=scene.sim.seed)
+    if model is None:
+        model = get_spec(scene.controller.kind).identify_model or NO_MODEL
+    ent = _task_entries(sc) if scene.arms.task else _joint_entries(sc)
+    N, count = len(k), len(ent.names)
+    resp_a, resp_b = np.empty((2, count, N, 2, count), dtype=complex)
+    h_coupled, h_sampled, samp_a, samp_b, growth = _n_joint_models(
+        ent.loop, count, dt, w, min(scene.T1_ticks, scene.T2_ticks) >= 1, ent.io)
+    refuse_growing_free_loop(scene, sc.sim.duration, growth)  # before any experiment
+    entries = []
+    for i in range(count):
+        coh, sliding = [], 0.0
+        for e, (resp, key) in enumerate(((resp_a, "f_h"), (resp_b, "f_e"))):
+            tau = np.outer(torque, ent.inputs[e][:, i])  # the entry's unit, as joint torques
+            v_m, v_s, s_max = joint_experiment(sc, **{key: tau}, progress=experiments(
+                progress, 2 * i + e, 2 * count))
+            sliding = max(sliding, s_max)
+            h1, c = line_spectra(torque, [*v_m.T, *v_s.T], n_per, dt, k)
+            resp[i] = np.stack(h1, axis=-1).reshape(N, 2, count)
+            coh.append(c[:, [i, count + i]])  # (F, V_m,i), (F, V_s,i)
+        h = hybrid_from_responses(resp_a[i, :, 0, i], resp_a[i, :, 1, i],
+                                  resp_b[i, :, 0, i], resp_b[i, :, 1, i])
+        tp = joint_twoport(sc, ent.params[i], *ent.arms, i)
+        h_model = (np.full((N, 2, 2), np.nan + 0j) if model == NO_MODEL
+                   else hybrid_matrix(1j * w, tp, model))
+        entries.append(Identification(
+            w=w, h_measured=h, h_model=h_model, coherence_a=coh[0], coherence_b=coh[1],
+            model=model,
+            max_sliding=sliding / scene.controller.phi if scene.controller.kind == "smc"
+            else math.nan,
+            params=tp, scene_name=f"{scene.name}, {ent.what} {i} ({ent.names[i]})"))
+    return JointedIdentification(
+        joints=tuple(entries), names=ent.names, h_coupled=h_coupled,
+        h_sampled=h_sampled, response_a=resp_a, response_b=resp_b, sampled_a=samp_a,
+        sampled_b=samp_b, growth=float(growth), scene_name=scene.name)
+
+
+@dataclass(frozen=True)
+class _Entries:
+    """What ``identify_joints`` identifies, entry by entry: a paired joint, or a task axis.
+
+    names: each entry's name (the slave's joint, or the axis); what: "joint" or "axis".
+    inputs: (master's, slave's): (n_m, count) and (n, count), the joint torques of a unit
+      input at each entry (the operator's on the master, the environment's on the slave).
+    io: None (joint by joint), or (out (2 count, n_m + n), in (n_m + n, 2 count)): the
+      entries' velocities of the joints' and the joints' torques of the entries' unit
+      inputs, for the sampled loop's responses.
+    params: each entry's ``ControllerParams``; arms: ``joint_twoport``'s (M_m, M_s, c_m,
+      c_s), the entries' own arms; loop: the free loop (None: a kind without one).
+    """
+
+    names: tuple[str, ...]
+    what: str
+    inputs: tuple[np.ndarray, np.ndarray]
+    io: tuple[np.ndarray, np.ndarray] | None
+    params: list
+    arms: tuple[np.ndarray, ...]
+    loop: JointedLoop | None
+
+
+def _joint_entries(sc: Scene) -> _Entries:
+    """Each paired joint: a unit torque on it, its arm the diagonal of M at the start."""
     plant = arm_plant(sc)
     start = plant.begin()
     M_m, M_s = start[5].copy(), start[6].copy()
     c_m, c_s = plant.damping_m, plant.damping_s
     params = blocks.joint_controller_params(sc, (np.diag(M_m).copy(), np.diag(M_s).copy()),
                                             (c_m, c_s))
-    if model is None:
-        model = get_spec(scene.controller.kind).identify_model or NO_MODEL
     # the model's observers see the arm's own M: none for observers that believe another
     loop = (free_loop(sc, params, M_m, M_s, c_m, c_s)
-            if scene.controller.kind in JOINTED_KINDS and scene.controller.nominal is None
+            if sc.controller.kind in JOINTED_KINDS and sc.controller.nominal is None
             else None)
-    nj, N = plant.n, len(k)
-    resp_a, resp_b = np.empty((2, nj, N, 2, nj), dtype=complex)
-    h_coupled, h_sampled, samp_a, samp_b, growth = _n_joint_models(
-        loop, nj, dt, w, min(scene.T1_ticks, scene.T2_ticks) >= 1)
-    refuse_growing_free_loop(scene, sc.sim.duration, growth)  # before any experiment
-    joints = []
-    for i in range(nj):
-        tau = np.zeros((sc.sim.n_steps, nj))
-        tau[:, i] = torque
-        coh, sliding = [], 0.0
-        for e, (resp, kw) in enumerate(((resp_a, {"f_h": tau}), (resp_b, {"f_e": tau}))):
-            v_m, v_s, s_max = joint_experiment(sc, **kw, progress=experiments(
-                progress, 2 * i + e, 2 * nj))
-            sliding = max(sliding, s_max)
-            h1, c = line_spectra(torque, [*v_m.T, *v_s.T], n_per, dt, k)
-            resp[i] = np.stack(h1, axis=-1).reshape(N, 2, nj)
-            coh.append(c[:, [i, nj + i]])  # (F, V_m,i), (F, V_s,i)
-        h = hybrid_from_responses(resp_a[i, :, 0, i], resp_a[i, :, 1, i],
-                                  resp_b[i, :, 0, i], resp_b[i, :, 1, i])
-        tp = joint_twoport(sc, params[i], M_m, M_s, c_m, c_s, i)
-        h_model = (np.full((N, 2, 2), np.nan + 0j) if model == NO_MODEL
-                   else hybrid_matrix(1j * w, tp, model))
-        name = plant.arms.slave_joints[i]
-        joints.append(Identification(
-            w=w, h_measured=h, h_model=h_model, coherence_a=coh[0], coherence_b=coh[1],
-            model=model,
-            max_sliding=sliding / scene.controller.phi if scene.controller.kind == "smc"
-            else math.nan,
-            params=tp, scene_name=f"{scene.name}, joint {i} ({name})"))
-    return JointedIdentification(
-        joints=tuple(joints), names=tuple(plant.arms.slave_joints), h_coupled=h_coupled,
-        h_sampled=h_sampled, response_a=resp_a, response_b=resp_b, sampled_a=samp_a,
-        sampled_b=samp_b, growth=float(growth), scene_name=scene.name)
+    eye = np.eye(plant.n)
+    return _Entries(tuple(plant.arms.slave_joints), "joint", (eye, eye), None, params,
+                    (M_m, M_s, c_m, c_s), loop)
+
+
+def _task_entries(sc: Scene) -> _Entries:
+    """Each task axis (``arms.coupling = "task"``), in the slave's coordinates as the laws
+    see it: on the master a unit force F̃_h along the axis at the virtual tool (F_h = κ
+    at the master's tool, its joint torques κ J_mᵀ e_a at the start) against ẏ = α ṗ_m;
+    on the slave a unit environment force along it (J_sᵀ e_a, opposing +a as F_e of
+    eq. (2)) against ṗ_s.  The axis's arm is the tool's at the start, the diagonals of Λ
+    and J⁺ᵀ C J⁺ (the master's its virtual arm's, over α κ); the free loop the task
+    loop linearised at rest at the start (``jointed_analysis``' sampled map)."""
+    from types import SimpleNamespace
+
+    from mj_teleop.controllers.task import axes_index
+    from mj_teleop.jointed_analysis import _linearised_task
+    from mj_teleop.simulate_jointed import task_nominal
+
+    a = sc.arms
+    plant = arm_plant(sc)
+    x_m, v_m, x_s, v_s, wall_x, _, _, h_m, h_s = plant.begin()
+    axes = list(axes_index(a.task_axes))
+    J_m, J_s = plant.tool_state(+1.0)[1][axes], plant.tool_state(-1.0)[1][axes]
+    m_arm, c_arm = task_nominal(sc, plant, given=False)
+    params = blocks.joint_controller_params(sc, *task_nominal(sc, plant))
+    d, nm, n = len(axes), plant.n_m, plant.n
+    alpha, kappa = a.scale, a.force_scale
+    loop = None
+    if sc.controller.kind in JOINTED_KINDS:
+        g = (h_m, h_s) if a.compensate else (np.zeros(nm), np.zeros(n))
+        rest = SimpleNamespace(
+            x_m=x_m, x_s=x_s, wall_x=wall_x, F_m=np.zeros(d), F_s=np.zeros(d),
+            f_h_hat=np.zeros(nm), f_e_hat=np.zeros(n), u_m=np.zeros(nm), u_s=np.zeros(n),
+            h_m=g[0], h_s=g[1], f_h=np.zeros(nm), f_tip_h=np.zeros(3), f_tip_e=np.zeros(3),
+            contact=False)
+        loop = _linearised_task(sc, rest)[0]
+    out = np.zeros((2 * d, nm + n))
+    out[:d, :nm], out[d:, nm:] = alpha * J_m, J_s
+    into = np.zeros((nm + n, 2 * d))
+    into[:nm, :d], into[nm:, d:] = kappa * J_m.T, J_s.T
+    return _Entries(tuple(a.task_axes), "axis", (into[:nm, :d], into[nm:, d:]),
+                    (out, into), params, (np.diag(m_arm[0]), np.diag(m_arm[1]), *c_arm),
+                    loop)
 
 
 def _n_joint_models(loop: JointedLoop | None, nj: int, dt: float, w: np.ndarray,
-                    sampled: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray,
-                                            float]:
+                    sampled: bool, io: tuple[np.ndarray, np.ndarray] | None = None
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, float]:
     """``(h_coupled, h_sampled, sampled_a, sampled_b, growth)`` of
-    ``JointedIdentification`` for the free loop ``loop`` of ``nj`` joints (None: a kind
+    ``JointedIdentification`` for the free loop ``loop`` of ``nj`` entries (None: a kind
     without one, every array NaN); ``sampled``: the delays are whole ticks of at least
-    one (``sampled_map``'s), else the sampled arrays are NaN too."""
+    one (``sampled_map``'s), else the sampled arrays are NaN too; ``io``: the entries'
+    velocities and inputs of the joints' (``_Entries.io``; None: the joints themselves),
+    and then no continuous loop (it is written joint by joint)."""
     N = len(w)
     h_coupled = np.full((nj, N, 2, 2), np.nan + 0j)
     h_sampled = h_coupled.copy()
@@ -391,11 +477,13 @@ def _n_joint_models(loop: JointedLoop | None, nj: int, dt: float, w: np.ndarray,
         return h_coupled, h_sampled, samp_a, samp_b, growth
     if sampled:
         R = sampled_responses(loop, dt, w)  # (N, [v_m; v_s], [f_h; f_e])
+        if io is not None:
+            R = io[0] @ R @ io[1]
         samp_a[:] = R[:, :, :nj].reshape(N, 2, nj, nj).transpose(3, 0, 1, 2)
         samp_b[:] = R[:, :, nj:].reshape(N, 2, nj, nj).transpose(3, 0, 1, 2)
         growth = free_growth(loop, dt)
     for i in range(nj):
-        if loop.kind in CONTINUOUS_KINDS:
+        if loop.kind in CONTINUOUS_KINDS and io is None:
             vm_a, vs_a, vm_b, vs_b = coupled_responses(loop, w, i)
             h_coupled[i] = hybrid_from_responses(vm_a[:, i], vs_a[:, i], vm_b[:, i],
                                                  vs_b[:, i])

@@ -576,12 +576,12 @@ def task_controllers(scene: Scene, plant: ArmPlant, vector: bool = True) -> tupl
                         orientation_B=a.orientation_B, **common)))
 
 
-def task_nominal(scene: Scene, plant: ArmPlant) -> tuple[tuple[np.ndarray, np.ndarray],
-                                                         tuple[np.ndarray, np.ndarray]]:
+def task_nominal(scene: Scene, plant: ArmPlant, given: bool = True
+                 ) -> tuple[tuple[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]]:
     """``((m̂_m, m̂_s), (ĉ_m, ĉ_s))``: each task axis's nominal mass and damping on each side
     (``task_controllers``'): the diagonals of Λ and J⁺ᵀ C J⁺ at the pose ``plant.begin``
-    read last (the start), ``arms.task_m_nom`` for the masses when given; the master's
-    its virtual arm's, over α κ."""
+    read last (the start), ``arms.task_m_nom`` for the masses when given (and ``given``:
+    False, the arms' own); the master's its virtual arm's, over α κ."""
     from mj_teleop.controllers import task
 
     a = scene.arms
@@ -592,7 +592,7 @@ def task_nominal(scene: Scene, plant: ArmPlant) -> tuple[tuple[np.ndarray, np.nd
                    (plant.damping_m, plant.damping_s), strict=True)]
     m_nom = (nominal[0][0] / ak, nominal[1][0])
     c_nom = (nominal[0][1] / ak, nominal[1][1])
-    if a.task_m_nom:
+    if a.task_m_nom and given:
         m_nom = (np.array(a.task_m_nom), np.array(a.task_m_nom))
     return m_nom, c_nom
 

@@ -18,7 +18,7 @@ from mj_teleop.identify import (
     identify,
     multisine_lines,
 )
-from mj_teleop.scene import blocks, load_scene
+from mj_teleop.scene import load_scene
 
 __all__ = ["add_identify_parser", "FLAGS", "identify_main"]
 
@@ -59,7 +59,6 @@ def identify_main(args: argparse.Namespace) -> int:
     if not (math.isfinite(args.amplitude) and args.amplitude > 0):
         raise SceneError(f"--amplitude = {args.amplitude}: must be finite and > 0 N*m")
     scene = load_scene(args.scene, args.overrides)
-    blocks.joint_space_only(scene, "identify")  # before the plan is printed
     if args.w_min is None:
         args.w_min = default_w_min(scene)
     with renamed_parameters(FLAGS):  # validate first
@@ -110,10 +109,13 @@ def _print_entries(summary: dict, indent: str, sampled: dict | None = None) -> N
 
 
 def _print_joints(scene: Any, result: Any, summary: dict, names: list[str], out: Any) -> None:
-    """``identify_main``'s report of a scene of arms with many joints, joint by joint."""
+    """``identify_main``'s report of a scene of arms with many joints, joint by joint (task
+    axis by task axis in task space)."""
+    what = "axis" if scene.arms.task else "joint"
+    many = "axes" if scene.arms.task else "joints"
     growth = summary["free_loop_growth"]
     print(f"mj-teleop identify {scene.name}: {scene.controller.kind} vs the '{result.model}' "
-          f"model on each of {len(result.joints)} joints, {len(result.w)} lines over "
+          f"model on each of {len(result.joints)} {many}, {len(result.w)} lines over "
           f"{result.w[0]:.3g}-{result.w[-1]:.3g} rad/s"
           + ("" if growth is None else f"; the sampled free loop's rightmost root "
              f"{growth:+.3g} 1/s"))
@@ -121,7 +123,7 @@ def _print_joints(scene: Any, result: Any, summary: dict, names: list[str], out:
         sliding = (f", max |s|/phi = {joint['max_sliding_over_phi']:.3g}"
                    if joint["max_sliding_over_phi"] is not None else "")
         cross = max(joint["cross_coupling"].values())
-        print(f"  joint {joint['joint']} ({joint['name']}){sliding}; the other joints' "
+        print(f"  {what} {joint['joint']} ({joint['name']}){sliding}; the other {many}' "
               f"velocity up to {cross:.3g} of its own")
         _print_entries(joint, "    ", joint["max_rel_error_sampled"]
                        if np.isfinite(result.h_sampled).all() else None)

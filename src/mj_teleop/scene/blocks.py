@@ -133,15 +133,15 @@ def arms_params(scene: Scene) -> ArmsParams:
 
 def joint_space_only(scene: Scene, what: str) -> None:
     """Refuse a scene coupled in task space (``arms.coupling = "task"``, issue 32) for
-    ``what`` (a command or function that works on joint coupling only, for now): a
-    ``SceneError`` naming the scene, the key and what does run it."""
+    ``what`` (a function that works on joint coupling only: ``analyze``'s joint
+    two-ports): a ``SceneError`` naming the scene, the key and what does run it."""
     if scene.arms.task:
         raise SceneError(f"{scene.path or scene.name}: arms.coupling = 'task': {what} is not "
                          "done in task space yet (it works joint by joint); `mj-teleop "
                          "run` runs the scene (video, plot, sweeps, compare), `mj-teleop "
-                         "analyze` gives its task-space loop's own verdict and `mj-teleop "
-                         "serve` serves it, and arms.coupling = 'joint' pairs alike arms "
-                         "joint by joint")
+                         "analyze` gives its task-space loop's own verdict, `mj-teleop "
+                         "identify` measures it axis by axis and `mj-teleop serve` serves "
+                         "it, and arms.coupling = 'joint' pairs alike arms joint by joint")
 
 
 def joint_gains(scene: Scene, n: int | None = None) -> dict[str, tuple[float, ...]]:
