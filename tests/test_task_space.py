@@ -191,15 +191,16 @@ def test_the_ticks_kernels_are_lapacks_numbers(n, d):
     assert np.isnan(out).all()
 
 
-#: Each law in task space (docs/howto/task-space.md derives its steady state): wave with a
-#: task axis's impedance (its default b is a joint's, too soft to reach the plate) and 12 s
-#: to settle; tdpa over its default base (pd) and over smc.
+#: Each law in task space (docs/howto/task-space.md derives its steady state): wave with its
+#: task-space impedance (b = B_s, N·s/m), 12 s to settle, and with b = 20 N·s/m; tdpa over
+#: its default base (pd) and over smc.
 LAWS = {
     "smc": ['controller.kind="smc"'],
     "pd": ['controller.kind="pd"'],
     "four_channel": ['controller.kind="four_channel"'],
-    "wave": ['controller.kind="wave"', "controller.b=20.0", "sim.duration=12.0"],
-    "wave pd": ['controller.kind="wave"', "controller.b=20.0", 'controller.local="pd"',
+    "wave": ['controller.kind="wave"', "sim.duration=12.0"],
+    "wave b": ['controller.kind="wave"', "controller.b=20.0", "sim.duration=12.0"],
+    "wave pd": ['controller.kind="wave"', 'controller.local="pd"',
                 'controller.master_local="pd"', "sim.duration=12.0"],
     "tdpa": ['controller.kind="tdpa"'],
     "tdpa smc": ['controller.kind="tdpa"', 'controller.base="smc"'],
@@ -548,3 +549,74 @@ def test_a_served_task_space_side_whose_peer_falls_silent_keeps_only_its_damping
     np.testing.assert_array_equal(served["F_s"][1200:],
                                   -scene.controller.B_s * served["pd_s"][1200:])
     np.testing.assert_array_equal(served["F_s"][:1200], tr["F_s"][:1200])
+
+
+@pytest.fixture(scope="module", params=sorted(SCENES))
+def identified(request):
+    """(scene name, its identification in task space): 1-5 rad/s, two analysed periods."""
+    from mj_teleop.identify import identify
+
+    scene = mt.load_scene(request.param)
+    return request.param, identify(scene, w_min=1.0, w_max=5.0, n_lines=5, periods=2)
+
+
+@pytest.mark.slow
+def test_identify_measures_each_task_axis_as_the_sampled_task_loop(identified):
+    """``identify`` in task space, axis by axis in the slave's coordinates (the master's
+    force over κ, its tool's velocity times α): the hybrid matrix measured in MuJoCo is
+    the sampled task loop's (``TaskMaps`` linearised at the start, the control tick) within
+    1e-3 at every line (measured 2.2e-4 on planar2_planar3, 1.1e-4 on stylus_openarm, α = 2
+    and κ = 0.1), and so is how far the other axes move (within 3 %); on planar2_planar3,
+    whose tool inertia is nearly diagonal, the one-axis two-port (the diagonal of Λ at the
+    start) is within 1 dB and 5 degrees too (measured 0.09 dB, 0.6 degrees)."""
+    name, result = identified
+    assert result.growth < 0
+    assert result.names == tuple(mt.load_scene(name).arms.task_axes)
+    for i, ident in enumerate(result.joints):
+        assert ident.model == "smc_boundary" and ident.max_sliding < 1.0
+        mask, rel = result.relative_errors(i, "sampled")
+        assert mask.all() and rel.max() < 1e-3, rel.max(axis=0)
+        measured, model = result.cross_coupling(i), result.cross_coupling(i, "sampled")
+        for key in measured:
+            assert measured[key] == pytest.approx(model[key], rel=0.03), (i, key)
+        if name == "planar2_planar3":
+            for r, c in ((0, 0), (1, 0), (0, 1), (1, 1)):
+                used, db, deg = ident.errors(r, c)
+                assert used.all(), (i, r, c)
+                assert np.abs(db).max() < 1.0 and np.abs(deg).max() < 5.0, (i, r, c)
+
+
+@pytest.mark.slow
+def test_the_identify_command_writes_each_task_axis_report(tmp_path):
+    from conftest import run_cli
+
+    out = tmp_path / "id"
+    code, stdout, stderr = run_cli(["identify", "planar2_planar3", "--out", str(out),
+                                    "--lines", "2", "--periods", "2", "--w-min", "4",
+                                    "--w-max", "8"])
+    assert code == 0, stderr
+    assert sorted(p.name for p in out.iterdir()) == [
+        "identify.json", "identify.npz", "identify_x.png", "identify_z.png", "status.json"]
+    assert "axis 0 (x)" in stdout and "axis 1 (z)" in stdout and "2 axes" in stdout
+    with np.load(out / "identify.npz") as z:
+        assert list(z["joints"]) == ["x", "z"]
+        assert np.isnan(z["h_coupled"]).all() and np.isfinite(z["h_sampled"]).all()
+
+
+def test_wave_in_task_space_defaults_its_impedance_to_the_slaves_damping(tmp_path):
+    """wave's ``b`` not given on arms coupled in task space is ``controller.B_s`` (N·s/m),
+    wave's own or under tdpa, and is written with the scene; given, it is kept; in joint
+    space the default stays the paper pair's 0.45 N·m·s/rad."""
+    from mj_teleop.scene import to_toml
+
+    scene = mt.load_scene("planar2_planar3")
+    wave = scene.with_overrides(['controller.kind="wave"'])
+    assert wave.controller.options.b == scene.controller.B_s == 30.0
+    tdpa = scene.with_overrides(['controller.kind="tdpa"', 'controller.base="wave"'])
+    assert tdpa.controller.options.base_options.b == 30.0
+    given = scene.with_overrides(['controller.kind="wave"', "controller.b=5.0"])
+    assert given.controller.options.b == 5.0
+    assert mt.load_scene("planar2_wall").with_overrides(
+        ['controller.kind="wave"']).controller.options.b == 0.45
+    (tmp_path / "scene.toml").write_text(to_toml(wave.with_overrides(["controller.B_s=40.0"])))
+    assert mt.load_scene(tmp_path / "scene.toml").controller.options.b == 30.0

@@ -185,25 +185,7 @@ def tool_torque(J, J6, R, R0, K_o, B_o, K_p, B_p, q0, x, v, M, lam, force, tau):
         for a in range(3):
             for j in range(n):
                 Jn[d + a, j] = J6[3 + a, j]
-        turn = np.zeros(3)
-        for i in range(3):  # ½ Σ_i r_i × r0_i, the columns' cross products summed in turn
-            cx = R[1, i] * R0[2, i] - R[2, i] * R0[1, i]
-            cy = R[2, i] * R0[0, i] - R[0, i] * R0[2, i]
-            cz = R[0, i] * R0[1, i] - R[1, i] * R0[0, i]
-            turn[0] = cx if i == 0 else turn[0] + cx
-            turn[1] = cy if i == 0 else turn[1] + cy
-            turn[2] = cz if i == 0 else turn[2] + cz
-        moment = np.empty(3)
-        for a in range(3):
-            w = J6[3 + a, 0] * v[0]
-            for j in range(1, n):
-                w = w + J6[3 + a, j] * v[j]
-            moment[a] = K_o * (0.5 * turn[a]) - B_o * w
-        for j in range(n):
-            s = J6[3, j] * moment[0]
-            s = s + J6[4, j] * moment[1]
-            s = s + J6[5, j] * moment[2]
-            tau[j] = tau[j] + s
+        _hold_orientation(J6, R, R0, K_o, B_o, v, tau)
     if not (K_p != 0.0 or B_p != 0.0):
         return
     tau0 = np.empty((n, 1))
@@ -230,3 +212,29 @@ def tool_torque(J, J6, R, R0, K_o, B_o, K_p, B_p, q0, x, v, M, lam, force, tau):
         for a in range(1, r):
             s = s + Jn[a, j] * b_vec[a, 0]
         tau[j] = tau[j] + (tau0[j, 0] - s)
+
+
+@njit(cache=True)
+def _hold_orientation(J6, R, R0, K_o, B_o, v, tau):
+    """``tau`` += J_rotᵀ (K_o e_o - B_o J_rot v): ``tool_torque``'s orientation hold,
+    e_o = ½ Σ_i r_i × r0_i (the columns' cross products summed in turn)."""
+    n = J6.shape[1]
+    turn = np.zeros(3)
+    for i in range(3):
+        cx = R[1, i] * R0[2, i] - R[2, i] * R0[1, i]
+        cy = R[2, i] * R0[0, i] - R[0, i] * R0[2, i]
+        cz = R[0, i] * R0[1, i] - R[1, i] * R0[0, i]
+        turn[0] = cx if i == 0 else turn[0] + cx
+        turn[1] = cy if i == 0 else turn[1] + cy
+        turn[2] = cz if i == 0 else turn[2] + cz
+    moment = np.empty(3)
+    for a in range(3):
+        w = J6[3 + a, 0] * v[0]
+        for j in range(1, n):
+            w = w + J6[3 + a, j] * v[j]
+        moment[a] = K_o * (0.5 * turn[a]) - B_o * w
+    for j in range(n):
+        s = J6[3, j] * moment[0]
+        s = s + J6[4, j] * moment[1]
+        s = s + J6[5, j] * moment[2]
+        tau[j] = tau[j] + s

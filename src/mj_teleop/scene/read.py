@@ -17,6 +17,7 @@ from typing import Any
 
 from mj_teleop import controllers
 from mj_teleop._text import MAX_TEXT_BYTES, excerpt, read_user_file
+from mj_teleop.controllers.wave import WaveConfig
 from mj_teleop.errors import ArgumentError, SceneError
 from mj_teleop.scene.files import resolve_file
 from mj_teleop.scene.schema import SECTIONS, ControllerConfig, NominalConfig, Scene
@@ -155,8 +156,29 @@ def from_dict(data: Mapping[str, Any], path: Path | None = None, name: str = "sc
             raise SceneError(f"{src}: [{sec}] must be a table, got {table!r}")
         built[sec] = _build(cls, table, src, sec, built)
     _check_nominal_table(data, built, src)
+    built["controller"] = _task_wave_impedance(built, data.get("controller", {}))
     built = _resolved_files(built, path)
     return Scene(**built, path=path, name=name)  # validated in Scene.__post_init__
+
+
+def _task_wave_impedance(built: Mapping[str, Any], table: Mapping[str, Any]) -> Any:
+    """``[controller]`` with wave's impedance ``b`` (wave's, or tdpa's over wave) on arms
+    coupled in task space, when the scene does not give it: the slave's damping gain
+    ``B_s`` (N·s/m, the damping the other laws give a task axis), not its joint-space
+    default 0.45 N·m·s/rad (the paper's pair's), which a task axis makes a damper of
+    0.45 N·s/m: the operator's 4 N push flings the master away and the slave never reaches
+    the plate.  Written out with the scene (``to_toml``), so a run folder names it."""
+    c = built["controller"]
+    if not built["arms"].task or "b" in table:
+        return c
+    o = c.options
+    if isinstance(o, WaveConfig):
+        return dataclasses.replace(c, options=dataclasses.replace(o, b=c.B_s))
+    base = getattr(o, "base_options", None)
+    if isinstance(base, WaveConfig):
+        return dataclasses.replace(c, options=dataclasses.replace(
+            o, base_options=dataclasses.replace(base, b=c.B_s)))
+    return c
 
 
 def _check_nominal_table(data: Mapping[str, Any], built: Mapping[str, Any], src: str) -> None:
