@@ -1,11 +1,15 @@
 """The feature table of issue 30 ("one answer for every arm"), kept as a test: each of
-``FEATURES`` on each of ``ARMS`` (the paper's single-link pair, planar2, OpenArm and a
-user's three-joint MJCF pair), one cell a test, on short runs.
+``FEATURES`` on each of ``ARMS`` (the paper's single-link pair, planar2, OpenArm, a
+user's three-joint MJCF pair, and unlike arms in task space: planar2_planar3, issue 32),
+one cell a test, on short runs.
 
 A cell works (exit 0 and what the feature writes, read back and checked) or refuses
 clearly at start (``REFUSED``: exit 2, the reason named, no output folder left).  Only
-tdpa's linear analysis refuses, on every arm alike: tdpa's passivity controller has no
-linear model (section 4's two-port needs one).  Each cell checks what the feature
+tdpa's linear analysis refuses on every arm alike: tdpa's passivity controller has no
+linear model (section 4's two-port needs one).  In task space two more refuse, by design
+(``TASK_REFUSED``): ``--map`` (it varies a joint's two-port, and the arms meet at their
+tools, not joint by joint) and a user's own law through ``mt.run`` (a law a joint; the
+task layer runs the scene's kind per axis).  Each cell checks what the feature
 makes, not how well: the numbers themselves are checked against closed forms and
 MuJoCo elsewhere (``test_own_loop``, ``test_identify*``, ``test_jointed*``, ...).
 """
@@ -36,10 +40,14 @@ ARMS = {
     "planar2": str(SCENES_DIR / "planar2_wall.toml"),
     "openarm": str(SCENES_DIR / "openarm_table.toml"),
     "arm3": str(ROOT / "tests" / "data" / "arm3" / "arm3_wall.toml"),
+    "task": str(SCENES_DIR / "planar2_planar3.toml"),
 }
 SHORT = ("sim.duration=0.6", "human.t_start=0.1")
 #: The cells that refuse, on every arm: (feature, the reason's pattern).
 REFUSED = {"analyze_tdpa": r"tdpa.*no linear model"}
+#: What refuses in task space besides (``ARMS["task"]``): the feature and its reason.
+TASK_REFUSED = {"analyze_map": r"arms.coupling = 'task': --map varies",
+                "python_api": r"arms.coupling = 'task'"}
 
 
 def _sets(*items: str) -> list[str]:
@@ -54,11 +62,18 @@ def _frames(path: Path) -> list[np.ndarray]:
 
 
 def _joints(arm: str) -> int:
-    """The arm's paired joints (1: the single-link pair)."""
+    """The arm's paired joints (1: the single-link pair; in task space the master's)."""
     from mj_teleop.scene.blocks import arm_model
 
     scene = mt.load_scene(ARMS[arm])
-    return arm_model(scene).n if scene.arms.jointed else 1
+    return arm_model(scene).n_m if scene.arms.jointed else 1
+
+
+def _entries(arm: str) -> int:
+    """What the arm's packet, identification and maps hold an entry of: its paired joints,
+    or in task space its task axes."""
+    scene = mt.load_scene(ARMS[arm])
+    return len(scene.arms.task_axes) if scene.arms.task else _joints(arm)
 
 
 class Cell(NamedTuple):
@@ -153,7 +168,7 @@ def run_dirs(tmp_path_factory) -> dict[str, Path]:
 def _serve_cell(arm: str, out: Path) -> None:
     """A served slave over UDP on loopback, fed by the example peer for its 1 s."""
     serve_port, peer_port = free_udp_ports(2)
-    joints = _joints(arm)
+    joints, entries = _joints(arm), _entries(arm)
     served = subprocess.Popen(
         [sys.executable, "-m", "mj_teleop.cli", "serve", ARMS[arm], "--side", "slave",
          "--listen", f"127.0.0.1:{serve_port}", "--peer", f"127.0.0.1:{peer_port}",
@@ -165,7 +180,7 @@ def _serve_cell(arm: str, out: Path) -> None:
         peer = subprocess.run(
             [sys.executable, str(ROOT / "examples" / "udp_peer.py"), "--listen",
              f"127.0.0.1:{peer_port}", "--peer", f"127.0.0.1:{serve_port}", "--duration",
-             "3", "--joints", str(joints), "--amplitude", "0.1"],
+             "3", "--joints", str(entries), "--amplitude", "0.1"],
             capture_output=True, text=True, timeout=120)
         _, err = served.communicate(timeout=120)
     finally:
@@ -198,6 +213,11 @@ def test_a_feature_works_or_refuses_at_start_on_every_arm(feature, arm, run_dirs
                                                          tmp_path):
     cell = FEATURES[feature]
     out = tmp_path / "out"
+    refused = REFUSED.get(feature) or (TASK_REFUSED.get(feature) if arm == "task" else None)
+    if cell.check == "api" and refused:
+        with pytest.raises(mt.errors.ArgumentError, match=refused):
+            _api_cell(arm)
+        return None
     if cell.check == "api":
         return _api_cell(arm)
     if cell.check == "serve":
@@ -212,12 +232,12 @@ def test_a_feature_works_or_refuses_at_start_on_every_arm(feature, arm, run_dirs
             .replace("CONTROL_DT", _control_dt(arm)) for a in cell.argv]
     argv = [str(run) if a == "RUN" else a for a in argv]
     code, stdout, stderr = run_cli(argv)
-    if cell.check == "refused":
-        assert code == 2 and re.search(REFUSED[feature], stderr), stderr
+    if refused:
+        assert code == 2 and re.search(refused, stderr), stderr
         assert "Traceback" not in stderr and not out.exists()
         return
     assert code == 0, stderr
-    joints = _joints(arm)
+    joints, entries = _joints(arm), _entries(arm)
     if cell.check == "run":
         _run_ok(out, joints)
     elif cell.check == "video":
@@ -238,16 +258,17 @@ def test_a_feature_works_or_refuses_at_start_on_every_arm(feature, arm, run_dirs
         assert json.loads((out / "stability.json").read_text(encoding="utf-8"))
         if cell.check == "map":
             maps = list(out.rglob("map.npz"))
-            assert len(maps) == joints, maps
+            assert len(maps) == entries, maps
     elif cell.check == "identify":
         assert runfolder.read_status(out)["command"] == "identify"
         # what it simulates, said before it starts: two experiments a joint, each one
         # settling and two analysed periods of 2 pi / 6 rad/s (whole ticks)
         period = round(2 * np.pi / 6 / mt.load_scene(ARMS[arm]).sim.tick) \
             * mt.load_scene(ARMS[arm]).sim.tick
-        assert f"{2 * joints} experiments of {round(3 * period, 9):g} s simulated" in stderr
+        assert (f"{2 * entries} experiments of {round(3 * period, 9):g} s simulated"
+                in stderr)
         report = json.loads((out / "identify.json").read_text(encoding="utf-8"))
-        assert len(report.get("joints", [report])) == joints
+        assert len(report.get("joints", [report])) == entries
         assert np.load(out / "identify.npz")["w"].size > 0
     elif cell.check == "sweep":
         with open(out / "sweep.csv", encoding="utf-8", newline="") as f:
