@@ -30,7 +30,7 @@ import math
 import numpy as np
 from numba import njit
 
-__all__ = ["cho_solve", "least_singular", "matvec", "tool_read", "tool_torque"]
+__all__ = ["cho_solve", "gram", "least_singular", "matvec", "tool_read", "tool_torque"]
 
 
 @njit(cache=True)
@@ -78,18 +78,26 @@ def matvec(A, x, out):
 
 
 @njit(cache=True)
+def gram(J, lam):
+    """J Jᵀ + λ² I (J (r, n)), each entry's sum left to right."""
+    r, n = J.shape
+    G = np.empty((r, r))
+    for a in range(r):
+        for b in range(r):
+            s = J[a, 0] * J[b, 0]
+            for j in range(1, n):
+                s = s + J[a, j] * J[b, j]
+            G[a, b] = s + lam * lam if a == b else s
+    return G
+
+
+@njit(cache=True)
 def least_singular(J):
     """J's least singular value (J (d, n), d ≤ n): √ of the least eigenvalue of G = J Jᵀ
     by cyclic Jacobi rotations (each sweep zeroes every off-diagonal entry in turn; the
     sweeps stop when they are all zero, or after 30)."""
-    d, n = J.shape
-    G = np.empty((d, d))
-    for a in range(d):
-        for b in range(d):
-            s = J[a, 0] * J[b, 0]
-            for j in range(1, n):
-                s = s + J[a, j] * J[b, j]
-            G[a, b] = s
+    d = J.shape[0]
+    G = gram(J, 0.0)
     for _ in range(30):
         off = 0.0
         for p in range(d):
@@ -140,15 +148,8 @@ def tool_read(J6, p6, axes, rows, lam, v, f_hat, p, J, Jp, pd, F_hat):
     for a in range(r):
         for j in range(n):
             Jw[a, j] = J6[rows[a], j]
-    A = np.empty((r, r))
-    for a in range(r):
-        for b in range(r):
-            s = Jw[a, 0] * Jw[b, 0]
-            for j in range(1, n):
-                s = s + Jw[a, j] * Jw[b, j]
-            A[a, b] = s + lam * lam if a == b else s
     X = np.empty((r, n))
-    cho_solve(A, Jw, X)
+    cho_solve(gram(Jw, lam), Jw, X)
     for j in range(n):
         for a in range(r):
             Jp[j, a] = X[a, j]

@@ -85,9 +85,9 @@ def damped_pinv(J: np.ndarray, lam: float) -> np.ndarray:
     """J⁺ = Jᵀ (J Jᵀ + λ² I)⁻¹ (n × d): the damped least squares inverse of ``J`` (d × n);
     λ = 0 is the Moore-Penrose inverse of a J of full row rank (``task_kernels.cho_solve``,
     the ticks' own solver)."""
-    J = _floats(J)
+    J, k = _floats(J), _kernels()
     X = np.empty_like(J)
-    _kernels().cho_solve(J @ J.T + lam * lam * np.eye(J.shape[0]), J, X)
+    k.cho_solve(k.gram(J, float(lam)), J, X)
     return X.T.copy()
 
 
