@@ -214,7 +214,7 @@ def test_steady_contact_balances_the_operator_and_reflects_the_estimate(law, nam
     balances the operator's (f_tip_h) within 2 %, and equals minus κ times the slave's
     estimate (F̂_e: the reflected force; κ = 1 on planar2_planar3, 0.1 on stylus_openarm)
     within 2 %; the estimate is the wall's force within 2 %, and that is the operator's
-    over κ: every law (measured at most 0.05 %, 0.74 %, 0.72 % and 0.78 %)."""
+    over κ: every law (measured at most 0.04 %, 0.74 %, 0.72 % and 0.78 %)."""
     scene = mt.load_scene(name)
     kappa, ax = scene.arms.force_scale, SCENES[name]
     tr = _run(*LAWS[law], name=name)
