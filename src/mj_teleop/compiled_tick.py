@@ -111,11 +111,11 @@ def row_layout(n_m: int, n: int, d: int = 0) -> list[tuple[str, int, int]]:
     of one side)."""
     e = d or n  # a side's law entries
     width = {"f_h": n_m, "f_e": n, "s": 2 * e, **dict.fromkeys(_JOINTS, n_m + n),
-             **dict.fromkeys(_PACKET, e)}
+             **dict.fromkeys(_PACKET, e), **dict.fromkeys(TASK_ROW, d),
+             **dict.fromkeys(("sigma_m", "sigma_s", "engaged"), 1)}
     share = {"s": e, **dict.fromkeys(_JOINTS, n_m)}
     names = ROW_NAMES + (TASK_ROW if d else ())
-    return [(name, width.get(name, 1 if name.startswith(("sigma", "engaged")) else
-                     (d if name in TASK_ROW else 3)), share.get(name, 0)) for name in names]
+    return [(name, width.get(name, 3), share.get(name, 0)) for name in names]
 
 
 @njit(cache=True)

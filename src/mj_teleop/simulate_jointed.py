@@ -441,10 +441,13 @@ def _run_compiled(scene: Scene, plant: ArmPlant,
     # run_jointed's hand_torque (in place of the operator) and env_torque (besides the
     # wall's; the contact column is then the wall's, kept in touched)
     torqued, env = tau_h is not None, tau_e is not None
-    jac_needed = not (torqued or joint_hand)  # the operator's Jᵀ f at the master's tip
-    # task space: both tools' 6 × nv Jacobians, read by MuJoCo each tick (_task_arrays)
+    # task space: both tools' 6 × nv Jacobians, read by MuJoCo each tick (_task_arrays);
+    # the master's tool is its tip, so the operator's Jᵀ f reads the first's rows
     task_scalars, task_arrays = _task_arrays(scene, plant, con_m, con_s)
     jac6 = task_arrays["jac6"]
+    if task:
+        jac = jac6[0, :3]
+    jac_needed = not (torqued or joint_hand or task)  # the operator's Jᵀ f at the tip
     body_s, tip_s = plant.tip_s[0], plant.tip_s[1]()
     touched = np.zeros(scene.sim.n_logged, dtype=np.int64)  # with env: tick_advance's
     scalars = ct.Arrays.scalars(
@@ -638,34 +641,31 @@ def _task_arrays(scene: Scene, plant: ArmPlant, con_m: Any, con_s: Any
 
     m, task = plant.model, scene.arms.task
     nm, n = plant.n_m, plant.n
-    if not task:
-        empty = np.zeros((0, 0))
-        return (dict.fromkeys(("task", "t_lam", "t_Kp", "t_Bp", "t_Ko", "t_Bo", "t_alpha",
-                               "t_kappa", "t_ramp", "t_body_m", "t_body_s"), 0.0),
-                {"xmat": empty, "jac6": np.zeros((2, 6, 0)), "J6_m": empty, "J6_s": empty,
-                 "J_m": empty, "J_s": empty, "Jp_m": empty, "Jp_s": empty,
-                 "t_axes": np.zeros(0, np.int64), "t_rows_m": np.zeros(0, np.int64),
-                 "t_rows_s": np.zeros(0, np.int64), "t_q0": np.zeros(0),
-                 "t_R": np.zeros((2, 3, 3)), "t_R0": np.zeros((3, 3)), "t_off": np.zeros(0),
-                 "t_held": np.zeros(0), "t_clutch": np.zeros(2), "t_times": np.zeros(0),
-                 "t_law": np.zeros((len(ct.TASK_ROWS), 0)), "t_sig": np.zeros(2)})
-    pm, ps = con_m.params, con_s.params
-    d = len(con_m.axes)
-    scalars = dict(task=1.0, t_lam=pm.damping, t_Kp=pm.posture_K, t_Bp=pm.posture_B,
-                   t_Ko=ps.orientation_K, t_Bo=ps.orientation_B, t_alpha=con_m.alpha,
-                   t_kappa=con_m.kappa, t_ramp=ENGAGE_RAMP, t_body_m=plant.tip_m[0],
-                   t_body_s=plant.tip_s[0])
-    rows = [np.asarray(c._rows, dtype=np.int64) for c in (con_m, con_s)]
-    arrays = {"xmat": plant.data.xmat, "jac6": np.zeros((2, 6, m.nv)),
+    scalars = dict.fromkeys(("task", "t_lam", "t_Kp", "t_Bp", "t_Ko", "t_Bo", "t_alpha",
+                             "t_kappa", "t_ramp", "t_body_m", "t_body_s"), 0.0)
+    if task:
+        pm, ps = con_m.params, con_s.params
+        scalars.update(task=1.0, t_lam=pm.damping, t_Kp=pm.posture_K, t_Bp=pm.posture_B,
+                       t_Ko=ps.orientation_K, t_Bo=ps.orientation_B, t_alpha=con_m.alpha,
+                       t_kappa=con_m.kappa, t_ramp=ENGAGE_RAMP, t_body_m=plant.tip_m[0],
+                       t_body_s=plant.tip_s[0])
+    else:  # every array of no size: the shapes below with no axes, joints or dofs
+        nm = n = 0
+    d = len(con_m.axes) if task else 0
+    rows = [np.asarray(c._rows if task else (), dtype=np.int64) for c in (con_m, con_s)]
+    arrays = {"xmat": plant.data.xmat if task else np.zeros((0, 9)),
+              "jac6": np.zeros((2, 6, m.nv if task else 0)),
               "J6_m": np.zeros((6, nm)), "J6_s": np.zeros((6, n)), "J_m": np.zeros((d, nm)),
               "J_s": np.zeros((d, n)), "Jp_m": np.zeros((nm, rows[0].size)),
               "Jp_s": np.zeros((n, rows[1].size)),
-              "t_axes": np.asarray(con_m.axes, dtype=np.int64), "t_rows_m": rows[0],
-              "t_rows_s": rows[1],
-              "t_q0": np.concatenate([con_m._q0, con_s._q0]), "t_R": np.zeros((2, 3, 3)),
-              "t_R0": np.ascontiguousarray(con_s._R0), "t_off": con_m.offset.astype(float),
+              "t_axes": np.asarray(con_m.axes if task else (), dtype=np.int64),
+              "t_rows_m": rows[0], "t_rows_s": rows[1],
+              "t_q0": np.concatenate([con_m._q0, con_s._q0]) if task else np.zeros(0),
+              "t_R": np.zeros((2, 3, 3)),
+              "t_R0": np.ascontiguousarray(con_s._R0) if task else np.zeros((3, 3)),
+              "t_off": con_m.offset.astype(float) if task else np.zeros(0),
               "t_held": np.zeros(d), "t_clutch": np.array([1.0, -1.0]),
-              "t_times": np.array(con_m._times, dtype=float),
+              "t_times": np.array(con_m._times if task else (), dtype=float),
               "t_law": np.zeros((len(ct.TASK_ROWS), 2 * d)), "t_sig": np.zeros(2)}
     return scalars, arrays
 
